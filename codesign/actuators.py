@@ -1,0 +1,197 @@
+"""Actuator scaling laws: mass (Eq 22-33, Table 1) and output inertia (Eq 34-53, Table 2).
+
+`actuator_mass` and `output_inertia` take the gearing ratio i (between clutch, or motor,
+and output, -) and the indicated actuator torque T_a,ind (N m), and use only arithmetic
+and `**`, so the same code serves floats, numpy arrays, CasADi symbols and SymPy symbols.
+The technology data lives in codesign/data/actuators.toml.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+from numbers import Real
+from pathlib import Path
+
+from .datafiles import Fields, load_toml, package_data_path
+from .errors import DataError, InputError
+from .readings import DEFAULT_READINGS, Readings
+
+MASS_KEYS = ("tau_m_c_ref", "T_m_c_ref", "tau_c_ref", "T_c_ref", "tau_g_p_c", "tau_g_m_c",
+             "tau_g_r_c", "tau_f_c", "OL_m", "OL_g", "r_p", "r_r", "N")
+INERTIA_KEYS = ("zeta_ref", "T_ref", "k", "tau_g", "OL_g", "r_r", "N")
+INFINITE_ALLOWED = {"tau_c_ref", "tau_g_p_c", "tau_g_m_c", "tau_g_r_c", "tau_f_c"}
+
+
+@dataclass(frozen=True)
+class Laws:
+    motor_torque_density_exponent: float
+    clutch_torque_density_exponent: float
+    torque_to_inertia_exponent: float
+    gearing_diameter_exponent: float
+
+
+@dataclass(frozen=True)
+class Technology:
+    name: str
+    kind: str                  # "mr" or "conventional"
+    description: str
+    motor: str | None
+    mass: dict                 # Table 1 column
+    inertia: dict              # Table 2 column
+    zeta_thousands_ambiguous: bool = False
+
+    @property
+    def is_mr(self) -> bool:
+        return self.kind == "mr"
+
+
+@dataclass(frozen=True)
+class Catalogue:
+    laws: Laws
+    technologies: dict
+
+    def get(self, name: str) -> Technology:
+        try:
+            return self.technologies[name]
+        except KeyError:
+            raise InputError(f"unknown technology {name!r}; known technologies: "
+                             f"{', '.join(sorted(self.technologies))}") from None
+
+    @property
+    def names(self):
+        return tuple(sorted(self.technologies))
+
+
+def load_catalogue(path: str | Path | None = None) -> Catalogue:
+    """Read and validate an actuator data file (default: the packaged Tables 1 and 2)."""
+    path = Path(path) if path is not None else package_data_path("actuators.toml")
+    root = Fields(load_toml(path), path)
+    lf = root.sub("laws")
+    laws = Laws(*(lf.number(k) for k in Laws.__dataclass_fields__))
+    lf.reject_unknown()
+    techs = {}
+    tf = root.sub("technologies")
+    for name in tf.table:
+        t = tf.sub(name)
+        kind = t.string("kind", choices={"mr", "conventional"})
+        desc = t.string("description", "")
+        motor = t.string("motor") if t.has("motor") else None
+        mf = t.sub("mass")
+        mass = {k: mf.number(k, positive=True, allow_inf=k in INFINITE_ALLOWED, integer=(k == "N"))
+                for k in MASS_KEYS}
+        mf.reject_unknown()
+        inf_ = t.sub("inertia")
+        inertia = {k: inf_.number(k, positive=True, integer=(k == "N")) for k in INERTIA_KEYS}
+        amb = inf_.boolean("zeta_ref_thousands_ambiguous", False)
+        inf_.reject_unknown()
+        t.reject_unknown()
+        if kind == "mr" and math.isinf(mass["tau_c_ref"]):
+            raise DataError(path, f"technologies.{name}.mass.tau_c_ref", "a finite clutch torque density for kind 'mr'")
+        if kind == "conventional":
+            for k in ("tau_c_ref", "tau_g_p_c", "tau_g_m_c"):
+                if not math.isinf(mass[k]):
+                    raise DataError(path, f"technologies.{name}.mass.{k}",
+                                    "inf for kind 'conventional' (Eq 29 with no clutch)", mass[k])
+        techs[name] = Technology(name, kind, desc, motor, mass, inertia, amb)
+    root.reject_unknown()
+    if not techs:
+        raise DataError(path, "technologies", "at least one technology")
+    return Catalogue(laws, techs)
+
+
+@lru_cache(maxsize=1)
+def default_catalogue() -> Catalogue:
+    return load_catalogue()
+
+
+def _resolve(tech):
+    return default_catalogue().get(tech) if isinstance(tech, str) else tech
+
+
+def _check_numeric(name, value):
+    """Validate plain numbers; symbolic and array inputs pass through untouched."""
+    if isinstance(value, Real) and not isinstance(value, bool):
+        if not math.isfinite(value) or value <= 0:
+            raise InputError(f"{name}: expected a finite number > 0, got {value!r}")
+
+
+def indicated_torque(rated_torque, readings: Readings = DEFAULT_READINGS):
+    """T_a,ind (N m) an actuator is sized for, given the joint's rated torque (N m); reading (f)."""
+    if readings.torque_basis == "brake":
+        return rated_torque / readings.mechanical_efficiency
+    return rated_torque
+
+
+def _overload_gearing(tech: Technology, table: str, readings: Readings):
+    src = readings.overload_source
+    if src == "per_table":
+        src = table
+    return tech.mass["OL_g"] if src == "table1" else tech.inertia["OL_g"]
+
+
+def actuator_mass(tech, ratio, torque, readings: Readings = DEFAULT_READINGS, laws: Laws | None = None):
+    """Actuator mass m_a (kg), Eq 29 with the size laws Eq 32 and Eq 33.
+
+    tech: technology name or Technology; ratio: i, clutch (or motor) to output (-);
+    torque: T_a,ind (N m).
+    """
+    tech = _resolve(tech)
+    _check_numeric("ratio", ratio)
+    _check_numeric("torque", torque)
+    laws = laws or default_catalogue().laws
+    p = tech.mass
+    OL_g = _overload_gearing(tech, "table1", readings)
+    N = p["N"] if tech.is_mr else 1
+    r_p = p["r_p"] if tech.is_mr else 1.0
+    # Torques along the chain: clutch T_c = T/(N i) (Eq 21), motor T_m = T_c/r_p (Eq 18 for
+    # conventional, r_p = N = 1), continuous motor torque T_m,c = T_m/OL_m (Eq 15).
+    T_c = torque / (N * ratio)
+    T_mc = T_c / (r_p * p["OL_m"])
+    tau_m = p["tau_m_c_ref"] * (T_mc / p["T_m_c_ref"]) ** laws.motor_torque_density_exponent   # Eq 32
+    per_clutch_torque = 1.0 / (r_p * tau_m * p["OL_m"])                     # motor (Eq 23)
+    if not math.isinf(p["tau_g_p_c"]):
+        per_clutch_torque = per_clutch_torque + 1.0 / (p["tau_g_p_c"] * OL_g)   # Eq 24
+    if tech.is_mr:
+        tau_c = p["tau_c_ref"] * (T_c / p["T_c_ref"]) ** readings.clutch_mass_exponent   # Eq 33
+        per_clutch_torque = per_clutch_torque + 1.0 / tau_c                  # Eq 25
+    per_output_torque = 0.0
+    if not math.isinf(p["tau_g_m_c"]):
+        per_output_torque += 1.0 / (p["r_r"] * p["tau_g_m_c"])               # Eq 26
+    if not math.isinf(p["tau_g_r_c"]):
+        per_output_torque += 1.0 / p["tau_g_r_c"]                            # Eq 27
+    if not math.isinf(p["tau_f_c"]):
+        per_output_torque += 1.0 / p["tau_f_c"]                              # Eq 28, OL_f = OL_g
+    # Eq 29: T/m_a = i / (per_clutch_torque + per_output_torque * i / OL_g)
+    return torque * (per_clutch_torque / ratio + per_output_torque / OL_g)
+
+
+def zeta_ref(tech, readings: Readings = DEFAULT_READINGS) -> float:
+    """Reference torque-to-inertia (N m/(kg m^2)) after reading (a)."""
+    tech = _resolve(tech)
+    z = tech.inertia["zeta_ref"]
+    if tech.zeta_thousands_ambiguous and readings.hd_zeta_reading == "thousands":
+        z = z * 1000.0
+    return z
+
+
+def output_inertia(tech, ratio, torque, readings: Readings = DEFAULT_READINGS, laws: Laws | None = None):
+    """Actuator inertia at the output I_a (kg m^2), Eq 52 (MR) or Eq 53 (conventional).
+
+    tech: technology name or Technology; ratio: i (-); torque: T_a,ind (N m).
+    For MR actuators only the clutch output and the gearing count (the clutch decouples
+    the motor); for conventional ones the motor rotor is reflected through i^2.
+    """
+    tech = _resolve(tech)
+    _check_numeric("ratio", ratio)
+    _check_numeric("torque", torque)
+    laws = laws or default_catalogue().laws
+    p = tech.inertia
+    gamma = -laws.torque_to_inertia_exponent           # 0.806
+    delta = laws.gearing_diameter_exponent             # 0.7
+    N = p["N"] if tech.is_mr else 1
+    r_r = p["r_r"] if tech.is_mr else 1.0
+    OL_g = _overload_gearing(tech, "table2", readings)
+    clutch = ratio ** (1.0 - gamma) / zeta_ref(tech, readings) * (torque / (p["T_ref"] * N)) ** gamma
+    gearing = p["k"] * torque ** delta * ratio ** 2 / (p["tau_g"] * OL_g * N ** delta * r_r ** (1.0 + delta))
+    return torque * (clutch + gearing)

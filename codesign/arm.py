@@ -1,0 +1,152 @@
+"""Arm data files: DH kinematics, published link data and the structural body model.
+
+An arm is data (codesign/data/arms/*.toml); a variant arm is a new file, not new code.
+Lengths in m, angles in rad, masses in kg, torques in N m, speeds in rad/s.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from .datafiles import Fields, load_toml, package_data_path
+from .errors import DataError, InputError
+
+AXES = ("x", "y", "z")
+
+
+@dataclass(frozen=True)
+class Cylinder:
+    """Solid cylinder geometry: axis in its link frame ('x'|'y'|'z'), radius and length (m)."""
+    axis: str
+    radius: float
+    length: float
+
+
+@dataclass(frozen=True)
+class Joint:
+    a: float          # m
+    d: float          # m
+    alpha: float      # rad
+    rated_torque: float   # N m
+    max_speed: float      # rad/s
+
+
+@dataclass(frozen=True)
+class Link:
+    mass: float | None            # published mass, kg (None: structure given explicitly)
+    com: tuple | None             # published COM in the link's DH frame, m
+    structure: Cylinder
+    structure_mass: float | None  # explicit structure mass (no calibration), kg
+    structure_com: tuple | None   # explicit structure COM, m
+
+
+@dataclass(frozen=True)
+class ActuatorMount:
+    link: int                     # carrying link (0 = base)
+    position: tuple               # housing centre in that link's frame, m
+    shape: Cylinder
+
+
+@dataclass(frozen=True)
+class Wrist:
+    joints: tuple                 # joints whose actuators can move (1-based)
+    host_link: int
+    wrist_point: tuple            # m, host-link frame, wrist_position = 0
+    elbow_point: tuple            # m, host-link frame, wrist_position = 1
+    axis: str
+
+
+@dataclass(frozen=True)
+class ArmData:
+    name: str
+    source: str
+    reach: float
+    joints: tuple
+    links: tuple
+    actuators: tuple
+    wrist: Wrist | None
+    calibration_technology: str
+    calibration_ratio: float
+    path: str
+
+    @property
+    def n(self) -> int:
+        return len(self.joints)
+
+    @property
+    def rated_torques(self) -> tuple:
+        return tuple(j.rated_torque for j in self.joints)
+
+
+def _cylinder(f: Fields) -> Cylinder:
+    c = Cylinder(f.string("axis", choices=set(AXES)), f.number("radius", positive=True),
+                 f.number("length", positive=True))
+    f.reject_unknown()
+    return c
+
+
+def load_arm(path: str | Path | None = None) -> ArmData:
+    """Read and validate an arm file. `path` None or a bare name ('ur5e') picks a packaged arm."""
+    if path is None:
+        path = "ur5e"
+    p = Path(path)
+    if not p.suffix and not p.exists():
+        p = package_data_path("arms", f"{path}.toml")
+        if not p.exists():
+            raise InputError(f"unknown arm {path!r}: no packaged arm of that name and no such file")
+    root = Fields(load_toml(p), p)
+    name = root.string("name")
+    source = root.string("source", "")
+    reach = root.number("reach", positive=True)
+    cal = root.sub("calibration")
+    cal_tech = cal.string("technology")
+    cal_ratio = cal.number("ratio", positive=True)
+    cal.reject_unknown()
+    joints = []
+    jfs = root.table_list("joints")
+    n = len(jfs)
+    if n < 1:
+        raise DataError(p, "joints", "at least one joint")
+    for jf in jfs:
+        joints.append(Joint(jf.number("a"), jf.number("d"), jf.number("alpha"),
+                            jf.number("rated_torque", positive=True), jf.number("max_speed", positive=True)))
+        jf.reject_unknown()
+    links = []
+    for lf in root.table_list("links", n):
+        structure = _cylinder(lf.sub("structure"))
+        mass = lf.number("mass", None, positive=True)
+        com = lf.vector("com", 3, None)
+        smass = lf.number("structure_mass", None, positive=True)
+        scom = lf.vector("structure_com", 3, None)
+        if (mass is None) != (com is None):
+            raise DataError(p, f"{lf.prefix}.mass/com", "both published mass and com, or neither")
+        if mass is None and (smass is None or scom is None):
+            raise DataError(p, f"{lf.prefix}.structure_mass", "structure_mass and structure_com when no published mass/com")
+        if mass is not None and (smass is not None or scom is not None):
+            raise DataError(p, f"{lf.prefix}.structure_mass", "either published mass/com (calibrated) or structure_mass/com, not both")
+        links.append(Link(mass, com, structure, smass, scom))
+        lf.reject_unknown()
+    acts = []
+    for af in root.table_list("actuators", n):
+        link = af.number("link", integer=True)
+        if not 0 <= link < n:
+            raise DataError(p, f"{af.prefix}.link", f"an integer in [0, {n - 1}]", link)
+        shape = Cylinder(af.string("axis", choices=set(AXES)), af.number("radius", positive=True),
+                         af.number("length", positive=True))
+        acts.append(ActuatorMount(link, af.vector("position"), shape))
+        af.reject_unknown()
+    wrist = None
+    if root.has("wrist"):
+        wf = root.sub("wrist")
+        wj = wf.raw("joints")
+        if not (isinstance(wj, list) and wj and all(isinstance(j, int) and 1 <= j <= n for j in wj)):
+            raise DataError(p, "wrist.joints", f"a non-empty list of joint numbers in 1..{n}", wj)
+        host = wf.number("host_link", integer=True)
+        if not 1 <= host < n or any(j - 1 < host for j in wj):
+            raise DataError(p, "wrist.host_link", "a link before every wrist joint's carrying link", host)
+        wrist = Wrist(tuple(wj), host, wf.vector("wrist_point"), wf.vector("elbow_point"),
+                      wf.string("axis", choices=set(AXES)))
+        wf.reject_unknown()
+    root.reject_unknown()
+    return ArmData(name, source, reach, tuple(joints), tuple(links), tuple(acts), wrist,
+                   cal_tech, cal_ratio, str(p))

@@ -1,0 +1,60 @@
+"""Small symbolic linear-algebra pieces that CasADi SX lacks, written once for SX and MX-free use.
+
+All functions take and return casadi.SX (or DM) and are differentiable where the
+underlying quantity is (eigenvalues: away from repeated eigenvalues).
+"""
+from __future__ import annotations
+
+import casadi as ca
+
+
+def skew(v):
+    return ca.vertcat(ca.horzcat(0, -v[2], v[1]), ca.horzcat(v[2], 0, -v[0]), ca.horzcat(-v[1], v[0], 0))
+
+
+def spd_inverse_quadratic(A, B):
+    """B A^-1 B^T for symmetric positive definite A (n x n) and B (m x n), via Cholesky."""
+    R = ca.chol(A)                 # A = R^T R, R upper triangular
+    n = A.shape[0]
+    Bt = B.T
+    # Forward substitution R^T Y = B^T, row by row.
+    rows = []
+    for i in range(n):
+        acc = Bt[i, :]
+        for k in range(i):
+            acc = acc - R[k, i] * rows[k]
+        rows.append(acc / R[i, i])
+    Y = ca.vertcat(*rows)
+    return Y.T @ Y
+
+
+def inv3_sym(W):
+    """Inverse of a symmetric 3x3 matrix by cofactors."""
+    a, b, c = W[0, 0], W[0, 1], W[0, 2]
+    d, e, f = W[1, 1], W[1, 2], W[2, 2]
+    c00 = d * f - e * e
+    c01 = c * e - b * f
+    c02 = b * e - c * d
+    c11 = a * f - c * c
+    c12 = b * c - a * e
+    c22 = a * d - b * b
+    det = a * c00 + b * c01 + c * c02
+    return ca.vertcat(ca.horzcat(c00, c01, c02), ca.horzcat(c01, c11, c12), ca.horzcat(c02, c12, c22)) / det
+
+
+def sym3_eig_max(M):
+    """Largest eigenvalue of a symmetric 3x3 matrix, closed form (trigonometric).
+
+    For the largest root all terms are non-negative (cos(phi) >= 1/2), so there is no
+    cancellation; callers that need the smallest eigenvalue of W should pass W^-1.
+    """
+    p1 = M[0, 1] ** 2 + M[0, 2] ** 2 + M[1, 2] ** 2
+    q = (M[0, 0] + M[1, 1] + M[2, 2]) / 3
+    p2 = (M[0, 0] - q) ** 2 + (M[1, 1] - q) ** 2 + (M[2, 2] - q) ** 2 + 2 * p1
+    p = ca.sqrt(p2 / 6)
+    B = (M - q * ca.SX.eye(3)) / p
+    r = ca.det(B) / 2
+    r = ca.fmin(ca.fmax(r, -1), 1)
+    phi = ca.acos(r) / 3
+    return q + 2 * p * ca.cos(phi)
+

@@ -1,0 +1,270 @@
+"""The symbolic arm model: mass matrix, end-effector Jacobian, reflected mass, safe speed.
+
+One ArmModel holds CasADi SX expressions in the joint angles q (rad, n) and the design
+vector p (layout in `design_names`); every numeric evaluation, derivative and generated
+C function is built from these expressions.
+
+Design vector p (SI):
+  gear_ratio_1..n   gearing ratio i of each actuator (clutch or motor -> output), -
+  torque_1..n       torque each joint must deliver (N m); T_a,ind follows reading (f)
+  reach_scale       factor on every length of the arm (-)
+  wrist_position    0 = wrist actuators at the wrist, 1 = at the elbow (-); used only
+                    when the model is built with wrist_delocalised=True
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from . import actuators as act
+from .arm import ArmData, load_arm
+from .bodies import Body, cylinder_inertia, link_parameters, spatial_inertia_world
+from .errors import InputError
+from .kinematics import frames, link_jacobian
+from .linalg import inv3_sym, spd_inverse_quadratic, sym3_eig_max
+from .readings import DEFAULT_READINGS, Readings
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """Structure body of each link, calibrated against the published link data (s = 1)."""
+    masses: tuple        # kg
+    coms: tuple          # m, link frame
+    reference_actuator_masses: tuple   # kg, calibration technology at its ratio
+
+
+def calibrate(arm: ArmData, readings: Readings, catalogue) -> Calibration:
+    tech = catalogue.get(arm.calibration_technology)
+    ref = tuple(float(act.actuator_mass(tech, arm.calibration_ratio, act.indicated_torque(t, readings), readings,
+                                        catalogue.laws)) for t in arm.rated_torques)
+    masses, coms = [], []
+    for l, link in enumerate(arm.links, start=1):
+        if link.mass is None:
+            masses.append(link.structure_mass)
+            coms.append(link.structure_com)
+            continue
+        carried = [(ref[j], np.array(a.position)) for j, a in enumerate(arm.actuators) if a.link == l]
+        ms = link.mass - sum(m for m, _ in carried)
+        if ms <= 0:
+            raise InputError(f"{arm.path}: links[{l - 1}].mass: expected more than the carried calibration "
+                             f"actuators' mass ({link.mass - ms:.4g} kg), got {link.mass}")
+        c = (link.mass * np.array(link.com) - sum((m * p for m, p in carried), np.zeros(3))) / ms
+        masses.append(ms)
+        coms.append(tuple(float(x) for x in c))
+    return Calibration(tuple(masses), tuple(coms), ref)
+
+
+class ArmModel:
+    def __init__(self, arm: ArmData | str | None = None, technologies="hd", readings: Readings = DEFAULT_READINGS,
+                 wrist_delocalised: bool = False, catalogue=None):
+        self.arm = arm if isinstance(arm, ArmData) else load_arm(arm)
+        n = self.arm.n
+        self.catalogue = catalogue or act.default_catalogue()
+        if isinstance(technologies, str):
+            technologies = (technologies,) * n
+        technologies = tuple(technologies)
+        if len(technologies) != n:
+            raise InputError(f"technologies: expected 1 or {n} names, got {len(technologies)}")
+        self.techs = tuple(self.catalogue.get(t) for t in technologies)
+        self.technologies = technologies
+        self.readings = readings
+        if wrist_delocalised and self.arm.wrist is None:
+            raise InputError(f"wrist_delocalised: arm {self.arm.name} ({self.arm.path}) has no [wrist] table")
+        self.wrist_delocalised = wrist_delocalised
+        self.calibration = calibrate(self.arm, readings, self.catalogue)
+        self.q = ca.SX.sym("q", n)
+        self.p = ca.SX.sym("p", self.n_design)
+        self._build()
+
+    # ---- design vector --------------------------------------------------------------
+    @property
+    def n(self):
+        return self.arm.n
+
+    @property
+    def n_design(self):
+        return 2 * self.arm.n + 2
+
+    @cached_property
+    def design_names(self):
+        n = self.n
+        return ([f"gear_ratio_{j}" for j in range(1, n + 1)] + [f"torque_{j}" for j in range(1, n + 1)]
+                + ["reach_scale", "wrist_position"])
+
+    def design(self, ratio=None, ratios=None, torques=None, reach_scale=1.0, wrist_position=None) -> np.ndarray:
+        """Numeric design vector. ratio: one ratio for all joints; ratios: one per joint (-);
+        torques: N m per joint (default: the arm's rated torques); reach_scale (-);
+        wrist_position in [0, 1] (default 1 if delocalised, else 0)."""
+        n = self.n
+        if ratios is None:
+            ratios = [ratio if ratio is not None else self.arm.calibration_ratio] * n
+        torques = list(self.arm.rated_torques) if torques is None else list(torques)
+        if wrist_position is None:
+            wrist_position = 1.0 if self.wrist_delocalised else 0.0
+        vals = {"ratios": list(ratios), "torques": torques}
+        for key, v in vals.items():
+            if len(v) != n:
+                raise InputError(f"{key}: expected {n} values, got {len(v)}")
+            for x in v:
+                if not np.isfinite(x) or x <= 0:
+                    raise InputError(f"{key}: expected finite numbers > 0, got {x!r}")
+        if not np.isfinite(reach_scale) or reach_scale <= 0:
+            raise InputError(f"reach_scale: expected a finite number > 0, got {reach_scale!r}")
+        if not 0.0 <= wrist_position <= 1.0:
+            raise InputError(f"wrist_position: expected a number in [0, 1], got {wrist_position!r}")
+        return np.array(list(ratios) + torques + [reach_scale, wrist_position], dtype=float)
+
+    def split(self, p):
+        n = self.n
+        return p[0:n], p[n:2 * n], p[2 * n], p[2 * n + 1]
+
+    # ---- symbolic construction ----------------------------------------------------
+    def actuator_masses(self, p):
+        """Mass (kg) of each actuator at design p (floats or symbols)."""
+        ratios, torques, _, _ = self.split(p)
+        return [act.actuator_mass(t, ratios[j], act.indicated_torque(torques[j], self.readings), self.readings,
+                                  self.catalogue.laws) for j, t in enumerate(self.techs)]
+
+    def actuator_inertias(self, p):
+        """Output inertia I_a (kg m^2) of each actuator at design p (floats or symbols)."""
+        ratios, torques, _, _ = self.split(p)
+        return [act.output_inertia(t, ratios[j], act.indicated_torque(torques[j], self.readings), self.readings,
+                                   self.catalogue.laws) for j, t in enumerate(self.techs)]
+
+    def bodies(self, p):
+        """All moving bodies at design p: structure cylinders and the actuator housings."""
+        arm, cal = self.arm, self.calibration
+        _, _, s, lam = self.split(p)
+        e = self.readings.structure_mass_exponent
+        out = []
+        for l, link in enumerate(arm.links, start=1):
+            cyl = link.structure
+            m = cal.masses[l - 1] * s ** e
+            r = cyl.radius * s ** ((e - 1) / 2)       # constant density under reach scaling
+            out.append(Body(f"structure_{l}", l, m, s * ca.SX(cal.coms[l - 1]),
+                            cylinder_inertia(m, r, cyl.length * s, cyl.axis)))
+        masses = self.actuator_masses(p)
+        wrist = arm.wrist
+        for j, mount in enumerate(arm.actuators, start=1):
+            m = masses[j - 1]
+            if self.wrist_delocalised and j in wrist.joints:
+                a, b = np.array(wrist.wrist_point), np.array(wrist.elbow_point)
+                link, pos, axis = wrist.host_link, ca.SX(a) + lam * ca.SX(b - a), wrist.axis
+            else:
+                link, pos, axis = mount.link, ca.SX(mount.position), mount.shape.axis
+            if link == 0:
+                continue                               # housing on the fixed base
+            out.append(Body(f"actuator_{j}", link, m, s * pos,
+                            cylinder_inertia(m, mount.shape.radius, mount.shape.length, axis)))
+        return out
+
+    def _build(self):
+        q, p, n = self.q, self.p, self.n
+        _, _, s, _ = self.split(p)
+        T = frames(self.arm.joints, q, s)
+        bodies = self.bodies(p)
+        As = ca.SX.zeros(n, n)
+        for l in range(1, n + 1):
+            m, h, I_o = link_parameters(bodies, l)
+            J = link_jacobian(T, l)
+            As = As + J.T @ spatial_inertia_world(m, h, I_o, T[l][:3, :3]) @ J
+        self.A_s = (As + As.T) / 2
+        self.A_a = ca.diag(ca.vertcat(*self.actuator_inertias(p)))
+        self.A = self.A_s + self.A_a
+        J6 = link_jacobian(T, n)
+        self.J = J6                                    # 6 x n geometric Jacobian of the flange
+        self.Jv = J6[:3, :]                            # translational, end effector on joint n's axis
+        self.frames = T
+        self._bodies_sym = bodies
+
+    def operational_inverse(self, A):
+        """Lambda_v^-1 (1/kg): J_v A^-1 J_v^T (Eq 13, reading 'khatib'), or Eq 5 as printed."""
+        if self.readings.lambda_form == "as_printed":
+            return self.Jv @ self.Jv.T                  # J A^-1 A J^T: no inertia at all
+        return spd_inverse_quadratic(A, self.Jv)
+
+    @cached_property
+    def W(self):
+        return self.operational_inverse(self.A)
+
+    @cached_property
+    def Lambda_v(self):
+        return inv3_sym(self.W)
+
+    @cached_property
+    def m_max(self):
+        """Maximal reflected mass of a pose (kg): the largest eigenvalue of Lambda_v."""
+        return sym3_eig_max(self.Lambda_v)
+
+    def max_reflected_mass_of(self, A):
+        """m_max for a given (symbolic) mass matrix, e.g. A_s alone or A_a alone."""
+        return sym3_eig_max(inv3_sym(self.operational_inverse(A)))
+
+    # ---- CasADi functions ----------------------------------------------------------
+    def function(self, name, expr, with_u=False):
+        ins = [self.q, self.p]
+        names = ["q", "p"]
+        if with_u:
+            ins.append(self._u)
+            names.append("u")
+        return ca.Function(name, ins, [expr], names, [name])
+
+    @cached_property
+    def _u(self):
+        return ca.SX.sym("u", 3)
+
+    @cached_property
+    def f_A(self):
+        return self.function("A", self.A)
+
+    @cached_property
+    def f_As(self):
+        return self.function("A_s", self.A_s)
+
+    @cached_property
+    def f_Aa(self):
+        return self.function("A_a", self.A_a)
+
+    @cached_property
+    def f_Jv(self):
+        return self.function("J_v", self.Jv)
+
+    @cached_property
+    def f_J(self):
+        return self.function("J", self.J)
+
+    @cached_property
+    def f_m_max(self):
+        return self.function("m_max", self.m_max)
+
+    @cached_property
+    def f_m_dir(self):
+        """Directional reflected mass m_u (kg), Eq 6/13; u is normalised inside."""
+        u = self._u / ca.norm_2(self._u)
+        return self.function("m_u", 1 / (u.T @ self.W @ u), with_u=True)
+
+    @cached_property
+    def f_bodies(self):
+        """Numeric body list: per body [link, mass, com(3), inertia(9)] as rows."""
+        rows = [ca.vertcat(b.link, b.mass, b.com, ca.reshape(b.inertia, 9, 1)).T for b in self._bodies_sym]
+        return ca.Function("bodies", [self.p], [ca.vertcat(*rows)], ["p"], ["bodies"])
+
+    def numeric_bodies(self, p):
+        """[(label, link, mass kg, com m, inertia kg m^2)] at numeric design p."""
+        M = np.array(self.f_bodies(p))
+        return [(b.label, int(r[0]), float(r[1]), r[2:5].copy(), r[5:14].reshape(3, 3, order="F"))
+                for b, r in zip(self._bodies_sym, M)]
+
+    def link_totals(self, p):
+        """Per link: total mass (kg) and COM (m, link frame) at numeric design p."""
+        out = []
+        bodies = self.numeric_bodies(p)
+        for l in range(1, self.n + 1):
+            bs = [b for b in bodies if b[1] == l]
+            m = sum(b[2] for b in bs)
+            c = sum((b[2] * b[3] for b in bs), np.zeros(3)) / m
+            out.append((m, c))
+        return out

@@ -1,0 +1,75 @@
+"""The readings chosen where the seed paper is ambiguous or contradicts itself.
+
+Each field is one documented choice (docs/model.md, section "Readings"); the default is
+the reading codesign argues for, the alternatives stay available because they change
+results. Problem files override them under [parameters].
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+from .errors import InputError
+
+CHOICES = {
+    "hd_zeta_reading": ("thousands", "as_printed"),
+    "overload_source": ("per_table", "table1", "table2"),
+    "lambda_form": ("khatib", "as_printed"),
+    "collision_model": ("iso_reduced_mass", "paper_eq1"),
+    "torque_basis": ("indicated", "brake"),
+    "contact": ("transient", "quasi_static"),
+}
+
+
+@dataclass(frozen=True)
+class Readings:
+    # (a) HD motor torque-to-inertia printed "28.977" N m/(kg m^2): "thousands" reads it as
+    # 28,977 (rotor 2.70/28977 = 9.3e-5 kg m^2, a frameless-motor value); "as_printed" keeps
+    # 28.977 (rotor 0.093 kg m^2, a thousand times too large).
+    hd_zeta_reading: str = "thousands"
+    # (b) clutch torque-to-mass size-law exponent: Eq 31 fits 0.34 and Eq 33 is said to be
+    # Eq 31 divided by itself, which keeps 0.34; Eq 33 prints 0.54.
+    clutch_mass_exponent: float = 0.34
+    # (c) OL_g differs between Table 1 (Gen3 2.00, HD 2.35) and Table 2 (2.3, 2.3).
+    # "per_table": mass model uses Table 1, inertia model Table 2 (k was fitted with it).
+    overload_source: str = "per_table"
+    # (d) Eq 5/7 printed J A^-1 A J^T (= J J^T). "khatib": Lambda^-1 = J A^-1 J^T, as Eq 13.
+    lambda_form: str = "khatib"
+    # (e) collision model: ISO/TS 15066 reduced mass mu = (1/m_H + 1/m_R)^-1, or the paper's
+    # Eq 1 effective mass m_R^2/(m_R + m_H).
+    collision_model: str = "iso_reduced_mass"
+    # (f) the torque T_a,ind each actuator is sized for: "indicated" takes the joint's rated
+    # torque as T_a,ind; "brake" takes it as the brake torque, T_a,ind = T / efficiency (Eq 17).
+    torque_basis: str = "indicated"
+    mechanical_efficiency: float = 0.85
+    # ISO/TS 15066 contact type for the force limit: transient (2x quasi-static) or quasi-static.
+    contact: str = "transient"
+    # Reach scaling: structure masses scale with (reach scale)^structure_mass_exponent.
+    structure_mass_exponent: float = 1.0
+    # Section 2.7 pose-sampling filter threshold on |det J|.
+    det_threshold: float = 0.005
+
+    def __post_init__(self):
+        for name, choices in CHOICES.items():
+            if getattr(self, name) not in choices:
+                raise InputError(f"reading '{name}': expected one of {list(choices)}, got {getattr(self, name)!r}")
+        for name in ("clutch_mass_exponent", "structure_mass_exponent", "det_threshold"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise InputError(f"reading '{name}': expected a finite number >= 0, got {v!r}")
+        e = self.mechanical_efficiency
+        if not isinstance(e, (int, float)) or not 0 < e <= 1:
+            raise InputError(f"reading 'mechanical_efficiency': expected a number in (0, 1], got {e!r}")
+
+    def replace(self, **kw) -> "Readings":
+        unknown = set(kw) - {f.name for f in dataclasses.fields(self)}
+        if unknown:
+            raise InputError(f"unknown reading(s) {sorted(unknown)}; known: {sorted(self.as_dict())}")
+        return dataclasses.replace(self, **kw)
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+DEFAULT_READINGS = Readings()
