@@ -20,6 +20,9 @@ class Body:
     mass: object          # kg (float or SX)
     com: object           # 3-vector, m, link frame
     inertia: object       # 3x3 about the COM, kg m^2, link frame
+    axis: str = "z"       # cylinder axis in the link frame
+    com0: tuple = (0.0, 0.0, 0.0)   # unit-reach COM: com = reach_scale * (com0 + wrist_position * com1)
+    com1: tuple = (0.0, 0.0, 0.0)
 
 
 def cylinder_inertia(mass, radius, length, axis):

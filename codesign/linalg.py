@@ -58,3 +58,38 @@ def sym3_eig_max(M):
     phi = ca.acos(r) / 3
     return q + 2 * p * ca.cos(phi)
 
+
+
+def sym3_eigvals(M):
+    """All three eigenvalues (descending) of a symmetric 3x3 matrix, closed form."""
+    p1 = M[0, 1] ** 2 + M[0, 2] ** 2 + M[1, 2] ** 2
+    q = (M[0, 0] + M[1, 1] + M[2, 2]) / 3
+    p2 = (M[0, 0] - q) ** 2 + (M[1, 1] - q) ** 2 + (M[2, 2] - q) ** 2 + 2 * p1
+    p = ca.sqrt(p2 / 6)
+    B = (M - q * ca.SX.eye(3)) / p
+    r = ca.fmin(ca.fmax(ca.det(B) / 2, -1), 1)
+    phi = ca.acos(r) / 3
+    l1 = q + 2 * p * ca.cos(phi)
+    l3 = q + 2 * p * ca.cos(phi + 2 * ca.pi / 3)
+    return l1, 3 * q - l1 - l3, l3
+
+
+def carlson_rf(x, y, z, iterations=10):
+    """Carlson's symmetric elliptic integral R_F(x, y, z) for x, y, z > 0 (duplication)."""
+    for _ in range(iterations):
+        sx, sy, sz = ca.sqrt(x), ca.sqrt(y), ca.sqrt(z)
+        lam = sx * sy + sy * sz + sz * sx
+        x, y, z = (x + lam) / 4, (y + lam) / 4, (z + lam) / 4
+    mu = (x + y + z) / 3
+    X, Y = 1 - x / mu, 1 - y / mu
+    Z = -(X + Y)
+    E2 = X * Y - Z * Z
+    E3 = X * Y * Z
+    return (1 - E2 / 10 + E3 / 14 + E2 * E2 / 24 - 3 * E2 * E3 / 44) / ca.sqrt(mu)
+
+
+def mean_reflected_mass(Lam):
+    """Direction-averaged reflected mass (kg) of a 3x3 Lambda_v: the mean over unit u of
+    1/(u^T Lambda^-1 u) = sqrt(det Lambda) R_F(mu_1, mu_2, mu_3), mu the eigenvalues of Lambda."""
+    m1, m2, m3 = sym3_eigvals(Lam)
+    return ca.sqrt(m1 * m2 * m3) * carlson_rf(m1, m2, m3)

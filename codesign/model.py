@@ -145,20 +145,22 @@ class ArmModel:
             m = cal.masses[l - 1] * s ** e
             r = cyl.radius * s ** ((e - 1) / 2)       # constant density under reach scaling
             out.append(Body(f"structure_{l}", l, m, s * ca.SX(cal.coms[l - 1]),
-                            cylinder_inertia(m, r, cyl.length * s, cyl.axis)))
+                            cylinder_inertia(m, r, cyl.length * s, cyl.axis), cyl.axis, cal.coms[l - 1]))
         masses = self.actuator_masses(p)
         wrist = arm.wrist
         for j, mount in enumerate(arm.actuators, start=1):
             m = masses[j - 1]
             if self.wrist_delocalised and j in wrist.joints:
                 a, b = np.array(wrist.wrist_point), np.array(wrist.elbow_point)
-                link, pos, axis = wrist.host_link, ca.SX(a) + lam * ca.SX(b - a), wrist.axis
+                link, c0, c1, axis = wrist.host_link, tuple(a), tuple(b - a), wrist.axis
             else:
-                link, pos, axis = mount.link, ca.SX(mount.position), mount.shape.axis
+                link, c0, c1, axis = mount.link, mount.position, (0.0, 0.0, 0.0), mount.shape.axis
             if link == 0:
                 continue                               # housing on the fixed base
+            pos = ca.SX(c0) + lam * ca.SX(c1)
             out.append(Body(f"actuator_{j}", link, m, s * pos,
-                            cylinder_inertia(m, mount.shape.radius, mount.shape.length, axis)))
+                            cylinder_inertia(m, mount.shape.radius, mount.shape.length, axis), axis,
+                            tuple(map(float, c0)), tuple(map(float, c1))))
         return out
 
     def _build(self):

@@ -1,0 +1,141 @@
+"""The design/pose split of the model: what does not depend on the design is computed once per pose.
+
+A_s is linear in each body's inertial parameters and, at unit reach, the link
+Jacobians do not depend on the design. Scaling every length by s multiplies the
+translational Jacobian rows by s, so each body contributes
+
+    s^2 m_b  Jhat^T Mhat(c0 + lam c1) Jhat      (point mass at its unit-reach centre)
+  + I_tr,b   Jw^T Jw  +  (I_ax,b - I_tr,b)  Jw^T (R e)(R e)^T Jw   (cylinder inertia)
+
+with Mhat quadratic in the wrist position lam. Each product splits into a pose
+regressor Y_k(q) (computed once, from the same symbolic builders as ArmModel) and a
+scalar coefficient c_k(p) (a CasADi expression of the design). Regressors with the same
+geometry are merged. Then per pose
+
+    A = sum_k c_k Y_k(q) + diag(I_a(p)),   Lambda_v^-1 = s^2 Jhat_v A^-1 Jhat_v^T.
+"""
+from __future__ import annotations
+
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from .arm import AXES
+from .bodies import Body, link_parameters, spatial_inertia_world
+from .kinematics import frames, link_jacobian
+from .linalg import inv3_sym, mean_reflected_mass, spd_inverse_quadratic, sym3_eig_max
+
+
+def _contribution(T, body):
+    J = link_jacobian(T, body.link)
+    m, h, I_o = link_parameters([body], body.link)
+    return J.T @ spatial_inertia_world(m, h, I_o, T[body.link][:3, :3]) @ J
+
+
+class FactoredModel:
+    """Pose regressors Y(q), coefficients c(p) and the per-pose reflected-mass function."""
+
+    def __init__(self, model):
+        self.model = model
+        n = model.n
+        q, p = model.q, model.p
+        _, _, s, lam = model.split(p)
+        T1 = frames(model.arm.joints, q, 1.0)
+        lam_sym = ca.SX.sym("lam")
+        regs, coefs = {}, {}
+
+        def add(key, Y, c):
+            if key in regs:
+                coefs[key] = coefs[key] + c
+            else:
+                regs[key], coefs[key] = Y, c
+
+        for b in model.bodies(p):
+            c0, c1 = np.array(b.com0), np.array(b.com1)
+            zero = ca.SX.zeros(3, 3)
+            unit = Body("unit", b.link, 1.0, ca.SX(c0) + lam_sym * ca.SX(c1), zero)
+            C = _contribution(T1, unit)
+            C0 = ca.substitute(C, lam_sym, 0)
+            add(("pm", b.link, tuple(c0), tuple(c1), 0), C0, s ** 2 * b.mass)
+            if np.any(c1 != 0):
+                C1 = ca.substitute(ca.jacobian(ca.vec(C), lam_sym), lam_sym, 0)
+                C2 = ca.substitute(ca.jacobian(ca.jacobian(ca.vec(C), lam_sym), lam_sym), lam_sym, 0) / 2
+                add(("pm", b.link, tuple(c0), tuple(c1), 1), ca.reshape(C1, n, n), s ** 2 * b.mass * lam)
+                add(("pm", b.link, tuple(c0), tuple(c1), 2), ca.reshape(C2, n, n), s ** 2 * b.mass * lam ** 2)
+            k = AXES.index(b.axis)
+            t = (k + 1) % 3
+            I_ax, I_tr = b.inertia[k, k], b.inertia[t, t]
+            iso = Body("iso", b.link, 0.0, ca.SX.zeros(3), ca.SX.eye(3))
+            add(("iso", b.link), _contribution(T1, iso), I_tr)
+            e = np.zeros(3)
+            e[k] = 1.0
+            ax = Body("axis", b.link, 0.0, ca.SX.zeros(3), ca.SX(np.outer(e, e)))
+            add(("axis", b.link, b.axis), _contribution(T1, ax), I_ax - I_tr)
+
+        self.keys = list(regs)
+        # Keep the structurally non-zero upper-triangle entries of each regressor.
+        self.entries = []
+        ys = []
+        for key in self.keys:
+            Y = regs[key]
+            idx = [(i, j) for i in range(n) for j in range(i, n) if not ca.SX(Y[i, j]).is_zero()]
+            self.entries.append(idx)
+            ys.extend(Y[i, j] for i, j in idx)
+        Jv1 = link_jacobian(T1, n)[:3, :]
+        ys.extend(Jv1[i, j] for j in range(n) for i in range(3))
+        self.n_y = len(ys)
+        self.f_pose_data = ca.Function("pose_data", [q], [ca.densify(ca.vertcat(*ys))], ["q"], ["y"])
+        ia = model.actuator_inertias(p)
+        self.n_terms = len(self.keys)
+        self.n_c = self.n_terms + n + 1
+        self.f_coef = ca.Function("coef", [p], [ca.densify(ca.vertcat(*[coefs[k] for k in self.keys], *ia, s ** 2))],
+                                  ["p"], ["c"])
+
+    def assemble(self, y, c):
+        """A (n x n) and the unit-reach translational Jacobian from pose data y and coefficients c."""
+        n = self.model.n
+        A = ca.SX.zeros(n, n)
+        pos = 0
+        for k, idx in enumerate(self.entries):
+            for i, j in idx:
+                A[i, j] = A[i, j] + c[k] * y[pos]
+                if i != j:
+                    A[j, i] = A[j, i] + c[k] * y[pos]
+                pos += 1
+        for j in range(n):
+            A[j, j] = A[j, j] + c[self.n_terms + j]
+        Jv = ca.reshape(y[pos:pos + 3 * n], 3, n)
+        return A, Jv
+
+    @cached_property
+    def pose_expressions(self):
+        y = ca.SX.sym("y", self.n_y)
+        c = ca.SX.sym("c", self.n_c)
+        A, Jv = self.assemble(y, c)
+        s2 = c[self.n_c - 1]
+        if self.model.readings.lambda_form == "as_printed":
+            W = s2 * (Jv @ Jv.T)
+        else:
+            W = s2 * spd_inverse_quadratic(A, Jv)
+        Lam = inv3_sym(W)
+        return y, c, sym3_eig_max(Lam), mean_reflected_mass(Lam)
+
+    @cached_property
+    def f_pose_mass(self):
+        """(y, c) -> (m_max kg, mrm kg): maximal and direction-averaged reflected mass."""
+        y, c, m, mrm = self.pose_expressions
+        return ca.Function("pose_mass", [y, c], [m, mrm], ["y", "c"], ["m_max", "mrm"])
+
+    @cached_property
+    def f_pose_mass_grad(self):
+        """(y, c) -> (m_max, mrm, d m_max/dc (1 x n_c), d mrm/dc (1 x n_c))."""
+        y, c, m, mrm = self.pose_expressions
+        return ca.Function("pose_mass_grad", [y, c], [m, mrm, ca.densify(ca.gradient(m, c).T), ca.densify(ca.gradient(mrm, c).T)],
+                           ["y", "c"], ["m_max", "mrm", "dm_dc", "dmrm_dc"])
+
+    @cached_property
+    def f_coef_jac(self):
+        p = self.model.p
+        c = self.f_coef(p)
+        return ca.Function("coef_jac", [p], [c, ca.jacobian(c, p)], ["p"], ["c", "dc_dp"])

@@ -1,0 +1,94 @@
+"""Workspace pose sample (section 2.7): a filtered Latin hypercube over joints 2..5.
+
+Joints 1 and the last joint are fixed (they do not change the maximal reflected mass).
+The filter |det J(q)| >= threshold uses the 6x6 geometric Jacobian of the reference
+(reach_scale = 1) arm, so the sample does not depend on the design being evaluated.
+Angles in rad.
+"""
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+from scipy.stats import qmc
+
+from .errors import InputError
+
+DEG = np.pi / 180
+DEFAULT_N_RAW = 164_000          # keeps ~115,000 poses on the UR5e after the filter (30% removed)
+DEFAULT_SEED = 0
+
+
+@dataclass(frozen=True)
+class SampleSpec:
+    n_raw: int = DEFAULT_N_RAW                     # Latin hypercube size before filtering
+    seed: int = DEFAULT_SEED
+    # Ranges (rad) of the sampled joints 2..5. Joint 2 in [0, 90] deg by the UR symmetry
+    # argument of section 2.7; joints 3-5 over a full turn (the paper does not say).
+    ranges: tuple = ((0.0, 90 * DEG), (-180 * DEG, 180 * DEG), (-180 * DEG, 180 * DEG), (-180 * DEG, 180 * DEG))
+    fixed: tuple = (0.0, 0.0)                      # joint 1 and joint 6 (rad)
+    det_threshold: float = 0.005                   # |det J| filter (m^3, the unit of det J)
+
+    def __post_init__(self):
+        if not isinstance(self.n_raw, (int, np.integer)) or self.n_raw < 1:
+            raise InputError(f"samples: expected a positive integer, got {self.n_raw!r}")
+        if not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise InputError(f"seed: expected a non-negative integer, got {self.seed!r}")
+        if len(self.ranges) != 4:
+            raise InputError(f"ranges: expected 4 (lower, upper) pairs for joints 2..5, got {len(self.ranges)}")
+        for j, (lo, hi) in enumerate(self.ranges, start=2):
+            if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+                raise InputError(f"ranges: joint {j}: expected finite lower < upper (rad), got ({lo}, {hi})")
+            if hi - lo > 2 * np.pi + 1e-12:
+                raise InputError(f"ranges: joint {j}: expected a span of at most 2 pi rad, got {hi - lo:.6g}")
+        if not np.isfinite(self.det_threshold) or self.det_threshold < 0:
+            raise InputError(f"det_threshold: expected a finite number >= 0, got {self.det_threshold!r}")
+
+    def key(self) -> str:
+        return hashlib.sha256(repr((int(self.n_raw), int(self.seed), tuple(map(tuple, self.ranges)),
+                                    self.fixed, self.det_threshold)).encode()).hexdigest()[:16]
+
+
+@dataclass
+class PoseSample:
+    q: np.ndarray              # (n_kept, 6) joint angles, rad
+    spec: SampleSpec
+    n_raw: int
+    det: np.ndarray = field(repr=False)   # |det J| of the kept poses
+
+    @property
+    def n(self) -> int:
+        return self.q.shape[0]
+
+    @property
+    def filtered_fraction(self) -> float:
+        return 1.0 - self.n / self.n_raw
+
+
+def det_function(model) -> ca.Function:
+    """|det J(q)| (m^3) of the 6x6 geometric Jacobian at reach_scale 1."""
+    p1 = ca.DM(model.design())
+    J = ca.substitute(model.J, model.p, p1)
+    return ca.Function("detJ", [model.q], [ca.fabs(ca.det(J))])
+
+
+def draw(model, spec: SampleSpec = SampleSpec()) -> PoseSample:
+    """Draw the seeded Latin hypercube and apply the determinant filter."""
+    if model.n != 6:
+        raise InputError(f"pose sampling: expected a 6-joint arm, got {model.n} joints")
+    lhs = qmc.LatinHypercube(d=4, seed=np.random.default_rng(spec.seed)).random(int(spec.n_raw))
+    lo = np.array([r[0] for r in spec.ranges])
+    hi = np.array([r[1] for r in spec.ranges])
+    q = np.empty((int(spec.n_raw), 6))
+    q[:, 0] = spec.fixed[0]
+    q[:, 1:5] = qmc.scale(lhs, lo, hi)
+    q[:, 5] = spec.fixed[1]
+    f = det_function(model).map(q.shape[0])
+    det = np.asarray(f(q.T)).ravel()
+    keep = det >= spec.det_threshold
+    if not keep.any():
+        raise InputError(f"pose sample is empty after the filter |det J| >= {spec.det_threshold}: "
+                         f"all {spec.n_raw} poses removed; lower det_threshold or widen the joint ranges")
+    return PoseSample(q[keep], spec, int(spec.n_raw), det[keep])
