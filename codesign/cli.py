@@ -44,6 +44,77 @@ def cmd_actuator(args):
     return 0
 
 
+def _ratios(text):
+    parts = text.split(",")
+    return [_positive_float(x) for x in parts]
+
+
+def _reading_pairs(items):
+    from .readings import Readings
+    kw = {}
+    for item in items or []:
+        if "=" not in item:
+            raise argparse.ArgumentTypeError(f"--set: expected NAME=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        try:
+            v = float(v)
+        except ValueError:
+            pass
+        kw[k] = v
+    return Readings().replace(**kw)
+
+
+def add_design_options(p):
+    p.add_argument("--arm", default=None, help="arm data file or packaged name (default: ur5e)")
+    p.add_argument("--tech", default="hd", help="technology of every joint, or six comma-separated names")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--ratio", type=_positive_float, help="one gearing ratio for all joints (-)")
+    g.add_argument("--ratios", type=_ratios, help="six comma-separated gearing ratios (-)")
+    p.add_argument("--reach", type=_positive_float, help="reach (m); lengths scale from the arm's own reach")
+    p.add_argument("--wrist-at-elbow", action="store_true", help="delocalise the wrist actuators to the elbow")
+    p.add_argument("--set", action="append", metavar="READING=VALUE",
+                   help="override a model reading (see docs/model.md), e.g. collision_model=paper_eq1")
+
+
+def add_sample_options(p):
+    from .sampling import DEFAULT_N_RAW, DEFAULT_SEED
+    p.add_argument("--samples", type=int, default=DEFAULT_N_RAW,
+                   help=f"Latin-hypercube size before the |det J| filter (default {DEFAULT_N_RAW})")
+    p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="sampling seed")
+
+
+def _techs(text):
+    parts = text.split(",")
+    return parts[0] if len(parts) == 1 else tuple(parts)
+
+
+def cmd_evaluate(args):
+    from .sampling import SampleSpec
+    from .workspace import evaluate
+    readings = _reading_pairs(args.set)
+    ratios = args.ratios
+    if ratios is not None and len(ratios) != 6:
+        raise CodesignError(f"--ratios: expected 6 comma-separated ratios, got {len(ratios)}")
+    res = evaluate(_techs(args.tech), ratio=args.ratio, ratios=ratios, reach=args.reach,
+                   wrist_at_elbow=args.wrist_at_elbow, region=args.region,
+                   spec=SampleSpec(n_raw=args.samples, seed=args.seed), readings=readings, arm=args.arm)
+    if args.json:
+        print(json.dumps(res, indent=2))
+        return 0
+    d = res["design"]
+    print(f"{res['arm']}  technologies {','.join(res['technologies'])}  reach {d['reach_m']:.4g} m"
+          f"{'  wrist actuators at ' + format(d['wrist_position'], 'g') + ' (0 wrist, 1 elbow)' if d['wrist_at_elbow'] else ''}")
+    print(f"  gear ratios            {', '.join(format(x, 'g') for x in d['gear_ratios'])}")
+    print(f"  poses                  {res['n_poses']} kept of {res['n_raw']} ({100 * res['filtered_fraction']:.1f}% filtered)")
+    print(f"  M_gm                   {res['M_gm_kg']:.4f} kg  (structure only {res['M_gm_structure_kg']:.4f}, "
+          f"actuators only {res['M_gm_actuator_kg']:.4f})")
+    print(f"  MRM                    {res['MRM_kg']:.4f} kg")
+    print(f"  R_100:1,HD             {100 * res['R_100_HD']:.2f} %  (reference M_gm {res['M_gm_reference_kg']:.4f} kg)")
+    print(f"  safe speed at M_gm     {res['safe_speed_m_s']:.4f} m/s  ({res['region']}, "
+          f"{res['readings']['collision_model']}, {res['readings']['contact']})")
+    return 0
+
+
 def build_parser():
     ap = argparse.ArgumentParser(prog="codesign", description=__doc__)
     ap.add_argument("--version", action="version", version=f"codesign {__version__}")
@@ -54,6 +125,13 @@ def build_parser():
     a.add_argument("--torque", type=_positive_float, required=True, help="indicated torque T_a,ind (N m)")
     a.add_argument("--json", action="store_true", help="print a JSON object")
     a.set_defaults(func=cmd_actuator)
+    from .workspace import DEFAULT_REGION
+    e = sub.add_parser("evaluate", help="workspace metrics of one fixed design")
+    add_design_options(e)
+    e.add_argument("--region", default=DEFAULT_REGION, help=f"ISO/TS 15066 body region (default {DEFAULT_REGION})")
+    add_sample_options(e)
+    e.add_argument("--json", action="store_true", help="print a JSON object")
+    e.set_defaults(func=cmd_evaluate)
     return ap
 
 

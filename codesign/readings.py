@@ -47,14 +47,12 @@ class Readings:
     contact: str = "transient"
     # Reach scaling: structure masses scale with (reach scale)^structure_mass_exponent.
     structure_mass_exponent: float = 1.0
-    # Section 2.7 pose-sampling filter threshold on |det J|.
-    det_threshold: float = 0.005
 
     def __post_init__(self):
         for name, choices in CHOICES.items():
             if getattr(self, name) not in choices:
                 raise InputError(f"reading '{name}': expected one of {list(choices)}, got {getattr(self, name)!r}")
-        for name in ("clutch_mass_exponent", "structure_mass_exponent", "det_threshold"):
+        for name in ("clutch_mass_exponent", "structure_mass_exponent"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise InputError(f"reading '{name}': expected a finite number >= 0, got {v!r}")

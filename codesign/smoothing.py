@@ -26,31 +26,43 @@ def dK(x):
 
 
 def smooth_median(m, eps):
-    """(t, weights): surrogate median of positive values m and dt/dm_i (weights sum to t/..)."""
+    """(t, dt/dm): surrogate median of positive values m (kg) and its gradient (per value)."""
     m = np.asarray(m, dtype=float)
-    if eps <= 0:
+    if not eps > 0:
         raise ValueError(f"smoothing eps: expected > 0, got {eps}")
     z = np.log(m)
     n = z.size
-    target = n / 2.0
-    # Bracket: the band around the exact median contains the root.
-    lo, hi = np.min(z) - eps, np.max(z) + eps
-    tau = float(np.median(z))
-    for _ in range(100):
-        F = K((tau - z) / eps).sum() - target
-        if abs(F) < 1e-10 * n:
+    # Since 1[z < tau - eps] <= K((tau - z)/eps) <= 1[z < tau + eps], the root lies within
+    # eps of the exact median, so only values within 2 eps of it need the kernel.
+    z_med = float(np.median(z))
+    band = np.flatnonzero(np.abs(z - z_med) < 2 * eps)
+    zb = z[band]
+    below = np.count_nonzero(z <= z_med - 2 * eps)
+    target = n / 2.0 - below
+    lo, hi = z_med - eps, z_med + eps
+    tau = z_med
+    for _ in range(200):
+        x = (tau - zb) / eps
+        F = K(x).sum() - target
+        if abs(F) < 1e-12 * n:
             break
         if F > 0:
             hi = tau
         else:
             lo = tau
-        dF = dK((tau - z) / eps).sum() / eps
+        dF = dK(x).sum() / eps
         step = tau - F / dF if dF > 0 else 0.5 * (lo + hi)
         tau = step if lo < step < hi else 0.5 * (lo + hi)
-    w = dK((tau - z) / eps)
+        if hi - lo < 1e-15 * max(1.0, abs(tau)):
+            break
+    w = dK((tau - zb) / eps)
+    if not w.sum() > 0:
+        # eps below the gap between the middle order statistics: the surrogate is the median.
+        return median_with_gradient(m)
+    grad = np.zeros(n)
     t = float(np.exp(tau))
-    # d t / d m_i = t * d tau / d z_i * d z_i / d m_i = t * (w_i / sum w) / m_i
-    grad = t * w / (w.sum() * m)
+    # dt/dm_i = t * (w_i / sum w) / m_i  (implicit function theorem, z = log m)
+    grad[band] = t * w / (w.sum() * m[band])
     return t, grad
 
 

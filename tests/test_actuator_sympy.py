@@ -40,6 +40,11 @@ def rat(x):
     return sp.oo if math.isinf(x) else sp.Rational(repr(float(x)))
 
 
+def hp(x):
+    """The decimal value written in the data file as a 50-digit SymPy Float (oo for inf)."""
+    return sp.oo if math.isinf(x) else sp.Float(repr(float(x)), 50)
+
+
 def exact_readings(clutch_exp=R(34, 100), overload_source="per_table", hd_zeta_reading="thousands"):
     """Duck-typed readings carrying an exact exponent (Readings itself only takes floats)."""
     return SimpleNamespace(clutch_mass_exponent=clutch_exp, overload_source=overload_source,
@@ -119,19 +124,26 @@ def is_zero(expr):
     return sp.simplify(expr) == 0
 
 
+class FiniteSymbol(sp.Symbol):
+    """A positive symbol that reports itself finite to math.isinf (the package branches on
+    inf to drop absent components; every symbol here stands for a finite density)."""
+
+    def __float__(self):
+        return 1.0
+
+
 def symbolic_technology(name):
-    """Catalogue entry with SymPy symbols for every parameter the package never branches on;
-    the gearing/frame densities the package tests against inf stay exact numbers."""
+    """Catalogue entry with a symbol for every finite parameter; absent components (inf in
+    the data file) stay sympy.oo."""
     tech = act.default_catalogue().get(name)
-    branch = {"tau_c_ref", "tau_g_p_c", "tau_g_m_c", "tau_g_r_c", "tau_f_c"}
-    mass = {}
-    for k, v in tech.mass.items():
-        if k in branch and (math.isinf(v) or k != "tau_c_ref"):
-            mass[k] = rat(v)
-        else:
-            mass[k] = sp.Symbol(f"m_{k}", positive=True)
-    inertia = {k: sp.Symbol(f"I_{k}", positive=True) for k in tech.inertia}
+    mass = {k: sp.oo if math.isinf(v) else FiniteSymbol(f"m_{k}", positive=True) for k, v in tech.mass.items()}
+    inertia = {k: FiniteSymbol(f"I_{k}", positive=True) for k in tech.inertia}
     return dataclasses.replace(tech, mass=mass, inertia=inertia)
+
+
+def exact(expr):
+    """The package writes some constants as float literals (1.0, 1.0 - gamma): make them exact."""
+    return sp.nsimplify(expr, rational=True)
 
 
 def effective_zeta(tech, hd_zeta_reading):
@@ -148,7 +160,7 @@ def effective_zeta(tech, hd_zeta_reading):
 def test_mass_closed_form_equals_component_sum(name, clutch_exp):
     tech = symbolic_technology(name)
     rd = exact_readings(clutch_exp)
-    package = act.actuator_mass(tech, i, T, rd, EXACT_LAWS)
+    package = exact(act.actuator_mass(tech, i, T, rd, EXACT_LAWS))
     components = mass_components(tech.kind, tech.mass, T, i, clutch_exp)
     assert components.free_symbols >= {i, T}
     assert is_zero(package - components)
@@ -161,7 +173,7 @@ def test_inertia_closed_form_equals_component_sum(name, hd_zeta_reading):
     tech = symbolic_technology(name)
     rd = exact_readings(hd_zeta_reading=hd_zeta_reading)
     zeta = effective_zeta(tech, hd_zeta_reading)
-    package = act.output_inertia(tech, i, T, rd, EXACT_LAWS)
+    package = exact(act.output_inertia(tech, i, T, rd, EXACT_LAWS))
     components = inertia_components(tech.kind, tech.inertia, T, i, zeta)
     assert sp.Symbol("c", positive=True) not in sp.simplify(components).free_symbols  # k absorbs c
     assert is_zero(package - components)
@@ -172,10 +184,10 @@ def test_component_sum_detects_a_wrong_closed_form():
     """The comparison is not vacuous: a 0.54 exponent or a dropped frame term is caught."""
     tech = symbolic_technology("gen2")
     good = mass_components("mr", tech.mass, T, i, R(34, 100))
-    wrong_exp = act.actuator_mass(tech, i, T, exact_readings(R(54, 100)), EXACT_LAWS)
+    wrong_exp = exact(act.actuator_mass(tech, i, T, exact_readings(R(54, 100)), EXACT_LAWS))
     assert not is_zero(wrong_exp - good)
     no_frame = good - T / (tech.mass["tau_f_c"] * tech.mass["OL_g"])
-    assert not is_zero(act.actuator_mass(tech, i, T, exact_readings(), EXACT_LAWS) - no_frame)
+    assert not is_zero(exact(act.actuator_mass(tech, i, T, exact_readings(), EXACT_LAWS)) - no_frame)
 
 
 # ---- the real call path: packaged data, float exponents, Readings objects ----------------
@@ -186,17 +198,17 @@ def test_component_sum_detects_a_wrong_closed_form():
                          ids=["default", "clutch054", "table1", "table2_asprinted"])
 @pytest.mark.parametrize("name", TECHS)
 def test_packaged_data_at_random_rationals(name, readings):
-    """Catalogue values as exact rationals in the component sums, evaluated to 40 digits,
+    """Catalogue values (as 50-digit decimals) in the component sums, evaluated to 40 digits,
     against the package's float evaluation at random rational (i, T)."""
     import numpy as np
     tech = act.default_catalogue().get(name)
     rng = np.random.default_rng(7 + TECHS.index(name))
     src = {"table1": "table1", "table2": "table2"}.get(readings.overload_source)
-    Pm = {k: rat(v) for k, v in tech.mass.items()}
-    Pi = {k: rat(v) for k, v in tech.inertia.items()}
+    Pm = {k: hp(v) for k, v in tech.mass.items()}
+    Pi = {k: hp(v) for k, v in tech.inertia.items()}
     if src is not None:                                 # reading (c): which table's OL_g
         og = tech.mass["OL_g"] if src == "table1" else tech.inertia["OL_g"]
-        Pm["OL_g"] = Pi["OL_g"] = rat(og)
+        Pm["OL_g"] = Pi["OL_g"] = hp(og)
     zeta = effective_zeta(SimpleNamespace(inertia=Pi, zeta_thousands_ambiguous=tech.zeta_thousands_ambiguous),
                           readings.hd_zeta_reading)
     e_c = rat(readings.clutch_mass_exponent)
