@@ -115,6 +115,21 @@ def cmd_evaluate(args):
     return 0
 
 
+def cmd_codegen(args):
+    from .collision import region
+    from .export import export
+    from .model import ArmModel
+    readings = _reading_pairs(args.set)
+    model = ArmModel(args.arm, _techs(args.tech), readings, args.wrist_at_elbow)
+    if args.ratios is not None and len(args.ratios) != model.n:
+        raise CodesignError(f"--ratios: expected {model.n} comma-separated ratios, got {len(args.ratios)}")
+    reach_scale = 1.0 if args.reach is None else args.reach / model.arm.reach
+    design = model.design(ratio=args.ratio, ratios=args.ratios, reach_scale=reach_scale)
+    lib = export(model, region(args.region), args.out, design)
+    print(f"wrote C source, header and {lib} (see {args.out}/model.json)")
+    return 0
+
+
 def build_parser():
     ap = argparse.ArgumentParser(prog="codesign", description=__doc__)
     ap.add_argument("--version", action="version", version=f"codesign {__version__}")
@@ -132,6 +147,11 @@ def build_parser():
     add_sample_options(e)
     e.add_argument("--json", action="store_true", help="print a JSON object")
     e.set_defaults(func=cmd_evaluate)
+    c = sub.add_parser("codegen", help="generate and compile C evaluators of the model")
+    add_design_options(c)
+    c.add_argument("--region", default=DEFAULT_REGION, help="ISO/TS 15066 body region of v_safe")
+    c.add_argument("--out", required=True, help="output directory")
+    c.set_defaults(func=cmd_codegen)
     return ap
 
 

@@ -95,8 +95,7 @@ def build_library(functions, name: str, driver: str = "", flags=DEFAULT_FLAGS, o
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         for f in entry.iterdir():
-            if f.name != "manifest.json" or True:
-                shutil.copy2(f, out / f.name)
+            shutil.copy2(f, out / f.name)
     return lib, entry
 
 

@@ -1,0 +1,38 @@
+import numpy as np
+import pytest
+
+from codesign.smoothing import median_with_gradient, smooth_median
+
+
+@pytest.mark.parametrize("n", [1001, 20000, 20001])
+def test_surrogate_converges_to_median(n):
+    rng = np.random.default_rng(n)
+    m = np.exp(rng.normal(1.5, 0.4, size=n))
+    med = np.median(m)
+    errs = [abs(smooth_median(m, eps)[0] - med) / med for eps in (0.1, 0.03, 0.01, 0.003, 0.001, 1e-4, 1e-6)]
+    assert errs[-1] < 1e-6 + (np.sort(m)[n // 2] - np.sort(m)[(n - 1) // 2]) / med
+    # error shrinks (weakly) as the smoothing goes to zero, from a visible one
+    assert errs[0] > 10 * errs[-1]
+    assert all(b <= a + 1e-4 for a, b in zip(errs, errs[1:]))
+
+
+def test_surrogate_gradient_matches_finite_differences():
+    rng = np.random.default_rng(0)
+    m = np.exp(rng.normal(size=5001))
+    t, g = smooth_median(m, 0.05)
+    assert g.sum() > 0 and np.count_nonzero(g) < m.size
+    for i in np.flatnonzero(g)[:10]:
+        h = 1e-7 * m[i]
+        mp = m.copy()
+        mp[i] += h
+        mm = m.copy()
+        mm[i] -= h
+        fd = (smooth_median(mp, 0.05)[0] - smooth_median(mm, 0.05)[0]) / (2 * h)
+        assert fd == pytest.approx(g[i], rel=1e-5)
+
+
+def test_exact_median_gradient_weights_middle_values():
+    m = np.array([5.0, 1.0, 3.0, 4.0])
+    v, g = median_with_gradient(m)
+    assert v == 3.5
+    assert g.tolist() == [0.0, 0.0, 0.5, 0.5]
