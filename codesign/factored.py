@@ -138,4 +138,4 @@ class FactoredModel:
     def f_coef_jac(self):
         p = self.model.p
         c = self.f_coef(p)
-        return ca.Function("coef_jac", [p], [c, ca.jacobian(c, p)], ["p"], ["c", "dc_dp"])
+        return ca.Function("coef_jac", [p], [c, ca.densify(ca.jacobian(c, p))], ["p"], ["c", "dc_dp"])

@@ -115,7 +115,7 @@ def test_each_technology(tech):
 
 
 @pytest.mark.parametrize("scale", [0.7, 1.4])
-@pytest.mark.parametrize("tech", ["hd", "gen2"])
+@pytest.mark.parametrize("tech", TECHS)
 def test_reach_scaled(tech, scale):
     model = get_model(tech)
     rng = np.random.default_rng(int(200 + 10 * scale))

@@ -13,7 +13,7 @@ from codesign.datafiles import package_data_path
 from codesign.model import ArmModel
 
 TECHS = ("hd", "gen1", "gen2", "gen3")
-PROFILE = settings(derandomize=True, max_examples=40, deadline=None,
+PROFILE = settings(derandomize=True, database=None, max_examples=40, deadline=None,
                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 
 _MODELS = {}

@@ -1,0 +1,60 @@
+import json
+
+import numpy as np
+import pytest
+
+from codesign.cli import main
+from codesign.collision import region, safe_speed
+from codesign.model import ArmModel
+from codesign.readings import Readings
+
+
+def _run(capsys, *args):
+    rc = main(["evaluate", "--samples", "3000", "--seed", "2", "--json", *args])
+    out = capsys.readouterr()
+    return rc, out
+
+
+def test_evaluate_json_keys_and_consistency(capsys):
+    rc, out = _run(capsys, "--tech", "gen2", "--ratio", "57", "--region", "chest")
+    assert rc == 0
+    r = json.loads(out.out)
+    for k in ("M_gm_kg", "R_100_HD", "safe_speed_m_s", "n_poses", "filtered_fraction"):
+        assert k in r
+    assert r["safe_speed_m_s"] == pytest.approx(float(safe_speed(r["M_gm_kg"], region("chest"), Readings())))
+    assert r["R_100_HD"] == pytest.approx(1 - r["M_gm_kg"] / r["M_gm_reference_kg"])
+    assert 0 < r["n_poses"] <= 3000 and r["n_poses"] == round(3000 * (1 - r["filtered_fraction"]))
+    # M_gm equals the median over the same sample computed with the direct model
+    from codesign.sampling import SampleSpec, draw
+    s = draw(ArmModel(), SampleSpec(n_raw=3000, seed=2))
+    m = ArmModel(technologies="gen2")
+    p = m.design(ratio=57)
+    direct = np.median([float(m.f_m_max(q, p)) for q in s.q])
+    assert r["M_gm_kg"] == pytest.approx(direct, rel=1e-12)
+
+
+def test_evaluate_hd_reference_has_zero_reduction(capsys):
+    rc, out = _run(capsys, "--tech", "hd", "--ratio", "100")
+    assert rc == 0 and json.loads(out.out)["R_100_HD"] == pytest.approx(0.0, abs=1e-14)
+
+
+def test_evaluate_options_change_results(capsys):
+    base = json.loads(_run(capsys, "--tech", "gen3", "--ratio", "100")[1].out)
+    short = json.loads(_run(capsys, "--tech", "gen3", "--ratio", "100", "--reach", "0.6")[1].out)
+    elbow = json.loads(_run(capsys, "--tech", "gen3", "--ratio", "100", "--wrist-at-elbow")[1].out)
+    per = json.loads(_run(capsys, "--tech", "gen3", "--ratios", "100,100,100,50,50,50")[1].out)
+    assert short["M_gm_kg"] < base["M_gm_kg"] and short["design"]["reach_m"] == 0.6
+    assert elbow["M_gm_kg"] < base["M_gm_kg"]
+    assert per["M_gm_kg"] != base["M_gm_kg"]
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--region", "elbowz"], "unknown body region"),
+    (["--tech", "gen9"], "unknown technology"),
+    (["--ratios", "1,2"], "--ratios"),
+    (["--set", "collision_model=foo"], "collision_model"),
+])
+def test_evaluate_bad_input(capsys, args, needle):
+    rc = main(["evaluate", "--samples", "500", *args])
+    assert rc != 0
+    assert needle in capsys.readouterr().err
