@@ -92,14 +92,19 @@ def main():
     p = model.design(ratios=[60, 60, 60, 100, 100, 100], reach_scale=1.0, wrist_position=0.5)
     p2 = model.design(ratios=[70, 55, 65, 90, 110, 95], reach_scale=0.95, wrist_position=0.6)
 
-    # Warm the compiled-artefact cache (compilation is a one-off per model configuration).
+    # Compile (or load from the cache) the model configuration: a one-off per configuration.
     t = time.perf_counter()
-    WorkspaceEvaluator(model, draw(model, SampleSpec(n_raw=200)))
+    prepared = WorkspaceEvaluator(model, draw(model, SampleSpec(n_raw=200)))
     t_compile = time.perf_counter() - t
 
     def codesign_fresh():
-        sample = draw(model, spec)
-        ev = WorkspaceEvaluator(model, sample)
+        """Fresh sample on the prepared model: draw + filter, pose regressors, metric."""
+        ev = prepared.for_sample(draw(model, spec))
+        return ev, float(np.median(ev.masses(p)))
+
+    def codesign_fresh_with_model():
+        """Also rebuilding the symbolic model and loading the cached library."""
+        ev = WorkspaceEvaluator(model, draw(model, spec))
         return ev, float(np.median(ev.masses(p)))
 
     def numpy_fresh():
@@ -111,6 +116,7 @@ def main():
         return Q, float(np.median(numpy_max_mass(model, Q, p)))
 
     t_cs, (ev, med_cs) = best(codesign_fresh, max(1, args.repeat // 2))
+    t_cs_model, _ = best(codesign_fresh_with_model, max(1, args.repeat // 2))
     t_np, (Q, med_np) = best(numpy_fresh, max(1, args.repeat // 2))
     assert Q.shape[0] == ev.n, (Q.shape, ev.n)
     assert abs(med_cs - med_np) <= 1e-10 * med_np, (med_cs, med_np)
@@ -126,9 +132,11 @@ def main():
     rss_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"poses: {ev.n} kept of {spec.n_raw} ({100 * ev.sample.filtered_fraction:.1f}% filtered); "
           f"design variables: {n_design}; M_gm {med_cs:.6f} kg (numpy {med_np:.6f} kg)")
-    print(f"one-off compile of the model configuration     {t_compile:8.3f} s")
+    print(f"model preparation (symbolic build + compile or cache load)  {t_compile:8.3f} s")
     print(f"full evaluation from a fresh sample  codesign {t_cs:8.3f} s   numpy {t_np:8.3f} s   "
           f"ratio {t_np / t_cs:6.1f}x   (target >= 10x)")
+    print(f"  the same, rebuilding the symbolic model and loading the cached library each time: "
+          f"{t_cs_model:.3f} s, ratio {t_np / t_cs_model:.1f}x")
     print(f"new design, value + gradient (smooth median)   {1e3 * t_val:8.1f} ms  (target <= 30 ms)")
     print(f"new design, value + gradient (exact median)    {1e3 * t_val_exact:8.1f} ms")
     print(f"numpy value only {1e3 * t_np_val:.1f} ms; value + FD gradient {1e3 * t_np_grad:.0f} ms; "

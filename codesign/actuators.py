@@ -26,7 +26,6 @@ INFINITE_ALLOWED = {"tau_c_ref", "tau_g_p_c", "tau_g_m_c", "tau_g_r_c", "tau_f_c
 @dataclass(frozen=True)
 class Laws:
     motor_torque_density_exponent: float
-    clutch_torque_density_exponent: float
     torque_to_inertia_exponent: float
     gearing_diameter_exponent: float
 
@@ -111,7 +110,9 @@ def _resolve(tech):
 
 def _check_numeric(name, value):
     """Validate plain numbers; symbolic and array inputs pass through untouched."""
-    if isinstance(value, Real) and not isinstance(value, bool):
+    if isinstance(value, bool):
+        raise InputError(f"{name}: expected a finite number > 0, got {value!r}")
+    if isinstance(value, Real):
         if not math.isfinite(value) or value <= 0:
             raise InputError(f"{name}: expected a finite number > 0, got {value!r}")
 

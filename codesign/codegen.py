@@ -99,9 +99,10 @@ def build_library(functions, name: str, driver: str = "", flags=DEFAULT_FLAGS, o
     return lib, entry
 
 
-def map_driver(name: str, fname: str) -> str:
+def map_driver(name: str, fname: str, includes: bool = True) -> str:
     """C loop applying generated function fname(in[n_in]) -> out[n_out] to many rows."""
-    return f"""
+    head = f'#include <stdlib.h>\n#include "{name}.h"\n' if includes else ""
+    return head + f"""
 long long cs_{fname}_map(const double* X, long long n, double* Y) {{
   casadi_int sz_arg, sz_res, sz_iw, sz_w;
   {fname}_work(&sz_arg, &sz_res, &sz_iw, &sz_w);

@@ -6,6 +6,7 @@ M_gm is the median over the sample of the maximal reflected mass (section 2.7).
 """
 from __future__ import annotations
 
+import copy
 import ctypes
 from dataclasses import dataclass
 from functools import cached_property
@@ -136,16 +137,27 @@ class WorkspaceEvaluator:
         pose_mmax = ca.Function("pose_mmax", [y, c], [m_max], ["y", "c"], ["m_max"])
         funcs = [F.f_pose_data, pose_mmax, F.f_pose_mass, F.f_pose_mass_grad]
         name = "cs_eval"
-        driver = DRIVER.format(name=name) + codegen.map_driver(name, "pose_data")
+        driver = DRIVER.format(name=name) + codegen.map_driver(name, "pose_data", includes=False)
         self.lib_path, _ = codegen.build_library(funcs, name, driver, flags)
         lib = codegen.load(self.lib_path)
         for fn in ("cs_mass_batch", "cs_mrm_batch", "cs_grad_sum", "cs_pose_data_map"):
             getattr(lib, fn).restype = ctypes.c_longlong
         self.lib = lib
-        q = np.ascontiguousarray(sample.q, dtype=float)
-        self.Y = np.empty((sample.n, F.n_y))
-        lib.cs_pose_data_map(_ptr(q), ctypes.c_longlong(sample.n), _ptr(self.Y))
         self._coef_jac = F.f_coef_jac
+        self._set_sample(sample)
+
+    def _set_sample(self, sample: PoseSample):
+        """Compute the design-independent pose regressors Y (n_poses x n_y) once."""
+        self.sample = sample
+        q = np.ascontiguousarray(sample.q, dtype=float)
+        self.Y = np.empty((sample.n, self.factored.n_y))
+        self.lib.cs_pose_data_map(_ptr(q), ctypes.c_longlong(sample.n), _ptr(self.Y))
+
+    def for_sample(self, sample: PoseSample) -> "WorkspaceEvaluator":
+        """An evaluator of the same compiled model on another sample (no recompilation)."""
+        other = copy.copy(self)
+        other._set_sample(sample)
+        return other
 
     @property
     def n(self):

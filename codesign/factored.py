@@ -85,7 +85,7 @@ class FactoredModel:
         Jv1 = link_jacobian(T1, n)[:3, :]
         ys.extend(Jv1[i, j] for j in range(n) for i in range(3))
         self.n_y = len(ys)
-        self.f_pose_data = ca.Function("pose_data", [q], [ca.densify(ca.vertcat(*ys))], ["q"], ["y"])
+        self.f_pose_data = ca.Function("pose_data", [q], [ca.cse(ca.densify(ca.vertcat(*ys)))], ["q"], ["y"])
         ia = model.actuator_inertias(p)
         self.n_terms = len(self.keys)
         self.n_c = self.n_terms + n + 1

@@ -74,6 +74,23 @@ def det_function(model) -> ca.Function:
     return ca.Function("detJ", [model.q], [ca.fabs(ca.det(J))])
 
 
+def compiled_det(model):
+    """|det J| of many poses (rows of q, rad) through compiled C."""
+    import ctypes
+    from . import codegen
+    lib_path, _ = codegen.build_library([det_function(model)], "cs_det", codegen.map_driver("cs_det", "detJ"))
+    lib = codegen.load(lib_path)
+    lib.cs_detJ_map.restype = ctypes.c_longlong
+    D = ctypes.POINTER(ctypes.c_double)
+
+    def run(q):
+        q = np.ascontiguousarray(q, dtype=float)
+        out = np.empty(q.shape[0])
+        lib.cs_detJ_map(q.ctypes.data_as(D), ctypes.c_longlong(q.shape[0]), out.ctypes.data_as(D))
+        return out
+    return run
+
+
 def draw(model, spec: SampleSpec = SampleSpec()) -> PoseSample:
     """Draw the seeded Latin hypercube and apply the determinant filter."""
     if model.n != 6:
@@ -85,8 +102,7 @@ def draw(model, spec: SampleSpec = SampleSpec()) -> PoseSample:
     q[:, 0] = spec.fixed[0]
     q[:, 1:5] = qmc.scale(lhs, lo, hi)
     q[:, 5] = spec.fixed[1]
-    f = det_function(model).map(q.shape[0])
-    det = np.asarray(f(q.T)).ravel()
+    det = compiled_det(model)(q)
     keep = det >= spec.det_threshold
     if not keep.any():
         raise InputError(f"pose sample is empty after the filter |det J| >= {spec.det_threshold}: "
