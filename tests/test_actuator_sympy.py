@@ -29,7 +29,7 @@ R = sp.Rational
 E_MOTOR = R(13, 100)          # Eq 30/32
 E_INERTIA = R(806, 1000)      # Eq 50/51: zeta ~ T^-0.806
 E_DIAM = R(7, 10)             # Eq 45/46
-EXACT_LAWS = act.Laws(motor_torque_density_exponent=E_MOTOR, clutch_torque_density_exponent=R(34, 100),
+EXACT_LAWS = act.Laws(motor_torque_density_exponent=E_MOTOR,
                       torque_to_inertia_exponent=-E_INERTIA, gearing_diameter_exponent=E_DIAM)
 
 i, T = sp.symbols("i T", positive=True)

@@ -58,9 +58,6 @@ def test_api_rejects_bad_ratio_and_torque(func, bad, tech):
     assert func(tech, 50.0, 100.0) > 0
 
 
-@pytest.mark.xfail(strict=True, reason="BUG codesign/actuators.py _check_numeric: bool is excluded from "
-                   "validation instead of rejected, so ratio=False reaches the formulas "
-                   "(ZeroDivisionError in actuator_mass, 0.0 from output_inertia)")
 @pytest.mark.parametrize("func", [act.actuator_mass, act.output_inertia])
 def test_api_rejects_bool_ratio(func):
     with pytest.raises(InputError, match="ratio"):
