@@ -3,155 +3,191 @@
 Per pose, the kinematic regressors (FactoredModel) are computed once; a new design
 costs the coefficient vector c(p) and one compiled pass over the poses. The metric
 M_gm is the median over the sample of the maximal reflected mass (section 2.7).
+
+A "program" is a per-pose CasADi function (y, c) -> o (a few scalars) and its
+Jacobian (y, c) -> do/dc, compiled with a batched, OpenMP-parallel driver: one pass
+gives o for every pose, and another the weighted sum of the gradients over chosen
+poses (all poses for a mean; the poses inside the smoothing band for a median).
 """
 from __future__ import annotations
 
 import copy
 import ctypes
 from dataclasses import dataclass
-from functools import cached_property
 
 import casadi as ca
 import numpy as np
 
 from . import codegen
-from .collision import region as get_region, safe_speed
 from .errors import InputError
 from .factored import FactoredModel
-from .sampling import PoseSample, SampleSpec, det_function
+from .motors import joint_speed_limit
+from .sampling import PoseSample
 from .smoothing import median_with_gradient, smooth_median
 
 _D = ctypes.POINTER(ctypes.c_double)
 _L = ctypes.POINTER(ctypes.c_longlong)
 
+SPEED_OUTPUTS = ("m_max", "v_safe", "v_reach", "v_reach_smooth", "achievable", "achievable_smooth", "log_margin")
+
 
 def _ptr(a):
-    return a.ctypes.data_as(_D)
+    return None if a is None else a.ctypes.data_as(_D)
 
 
-DRIVER = r"""
-#include <stdlib.h>
-#include <string.h>
-#include "{name}.h"
-
-long long cs_mass_batch(const double* Y, long long n, const double* c, double* m) {{
+PROGRAM_DRIVER = r"""
+/* {f}: o = f(y_i, c) for n poses; rows of Y have `stride` doubles, of O n_out doubles. */
+long long cs_{f}_batch(const double* Y, long long stride, long long n, const double* c, double* O) {{
   casadi_int sz_arg, sz_res, sz_iw, sz_w;
-  pose_mmax_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  const casadi_int ny = pose_mmax_sparsity_in(0)[0];
+  {f}_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+  const casadi_int n_out = {f}_sparsity_out(0)[0];
   #pragma omp parallel
   {{
-    const casadi_real** arg = malloc(sizeof(casadi_real*) * sz_arg);
-    casadi_real** res = malloc(sizeof(casadi_real*) * sz_res);
+    const casadi_real** arg = malloc(sizeof(casadi_real*) * (sz_arg + 1));
+    casadi_real** res = malloc(sizeof(casadi_real*) * (sz_res + 1));
     casadi_int* iw = malloc(sizeof(casadi_int) * (sz_iw + 1));
     casadi_real* w = malloc(sizeof(casadi_real) * (sz_w + 1));
     arg[1] = c;
     #pragma omp for schedule(static)
     for (long long i = 0; i < n; ++i) {{
-      arg[0] = Y + i * ny;
-      res[0] = m + i;
-      pose_mmax(arg, res, iw, w, 0);
+      arg[0] = Y + i * stride;
+      res[0] = O + i * n_out;
+      {f}(arg, res, iw, w, 0);
     }}
     free(arg); free(res); free(iw); free(w);
   }}
   return n;
 }}
 
-long long cs_mrm_batch(const double* Y, long long n, const double* c, double* m, double* mrm) {{
+/* g = sum_k sum_j W[k, j] d o_j / d c at pose idx[k] (idx NULL: pose k); J is n_out x n_c. */
+long long cs_{g}_wsum(const double* Y, long long stride, long long nsel, const long long* idx,
+                      const double* W, const double* c, double* g) {{
   casadi_int sz_arg, sz_res, sz_iw, sz_w;
-  pose_mass_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  const casadi_int ny = pose_mass_sparsity_in(0)[0];
-  #pragma omp parallel
-  {{
-    const casadi_real** arg = malloc(sizeof(casadi_real*) * sz_arg);
-    casadi_real** res = malloc(sizeof(casadi_real*) * sz_res);
-    casadi_int* iw = malloc(sizeof(casadi_int) * (sz_iw + 1));
-    casadi_real* w = malloc(sizeof(casadi_real) * (sz_w + 1));
-    arg[1] = c;
-    #pragma omp for schedule(static)
-    for (long long i = 0; i < n; ++i) {{
-      arg[0] = Y + i * ny;
-      res[0] = m + i;
-      res[1] = mrm + i;
-      pose_mass(arg, res, iw, w, 0);
-    }}
-    free(arg); free(res); free(iw); free(w);
-  }}
-  return n;
-}}
-
-/* g = sum over selected poses k of wm[k] dm_max/dc + wmrm[k] dmrm/dc (idx NULL: all poses). */
-long long cs_grad_sum(const double* Y, long long nsel, const long long* idx, const double* wm,
-                      const double* wmrm, const double* c, double* g) {{
-  casadi_int sz_arg, sz_res, sz_iw, sz_w;
-  pose_mass_grad_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  const casadi_int ny = pose_mass_grad_sparsity_in(0)[0];
-  const casadi_int nc = pose_mass_grad_sparsity_in(1)[0];
+  {g}_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
+  const casadi_int n_out = {g}_sparsity_out(0)[0];
+  const casadi_int nc = {g}_sparsity_out(0)[1];
   memset(g, 0, sizeof(double) * nc);
   #pragma omp parallel
   {{
-    const casadi_real** arg = malloc(sizeof(casadi_real*) * sz_arg);
-    casadi_real** res = malloc(sizeof(casadi_real*) * sz_res);
+    const casadi_real** arg = malloc(sizeof(casadi_real*) * (sz_arg + 1));
+    casadi_real** res = malloc(sizeof(casadi_real*) * (sz_res + 1));
     casadi_int* iw = malloc(sizeof(casadi_int) * (sz_iw + 1));
     casadi_real* w = malloc(sizeof(casadi_real) * (sz_w + 1));
     double* acc = calloc(nc, sizeof(double));
-    double* dm = malloc(sizeof(double) * nc);
-    double* dmrm = malloc(sizeof(double) * nc);
-    double mv, mrmv;
+    double* J = malloc(sizeof(double) * n_out * nc);
     arg[1] = c;
-    res[0] = &mv; res[1] = &mrmv; res[2] = dm; res[3] = dmrm;
+    res[0] = J;
     #pragma omp for schedule(static)
     for (long long k = 0; k < nsel; ++k) {{
       long long i = idx ? idx[k] : k;
-      arg[0] = Y + i * ny;
-      pose_mass_grad(arg, res, iw, w, 0);
-      double a = wm ? wm[k] : 0.0, b = wmrm ? wmrm[k] : 0.0;
-      for (casadi_int j = 0; j < nc; ++j) acc[j] += a * dm[j] + b * dmrm[j];
+      arg[0] = Y + i * stride;
+      {g}(arg, res, iw, w, 0);
+      for (casadi_int j = 0; j < n_out; ++j) {{
+        double a = W[k * n_out + j];
+        if (a == 0.0) continue;
+        for (casadi_int l = 0; l < nc; ++l) acc[l] += a * J[j + n_out * l];
+      }}
     }}
     #pragma omp critical
-    for (casadi_int j = 0; j < nc; ++j) g[j] += acc[j];
-    free(arg); free(res); free(iw); free(w); free(acc); free(dm); free(dmrm);
+    for (casadi_int l = 0; l < nc; ++l) g[l] += acc[l];
+    free(arg); free(res); free(iw); free(w); free(acc); free(J);
   }}
   return nsel;
 }}
 """
 
 
+class _Program:
+    def __init__(self, lib, f, g):
+        self.batch = getattr(lib, f"cs_{f}_batch")
+        self.wsum = getattr(lib, f"cs_{g}_wsum")
+        self.batch.restype = self.wsum.restype = ctypes.c_longlong
+
+
 @dataclass
 class Metrics:
     """Workspace metrics of one design (kg, m/s, -)."""
-    M_gm_kg: float              # median of the maximal reflected mass
-    MRM_kg: float               # mean over poses of the direction-averaged reflected mass
-    mean_max_kg: float          # mean of the maximal reflected mass
+    M_gm_kg: float
+    MRM_kg: float
+    mean_max_kg: float
     n_poses: int
 
 
 class WorkspaceEvaluator:
-    """Metrics of designs of one ArmModel on one PoseSample, through compiled C."""
+    """Metrics of designs of one ArmModel on one PoseSample, through compiled C.
 
-    def __init__(self, model, sample: PoseSample, flags=codegen.DEFAULT_FLAGS):
+    region/smoothing: when a body region is given, the speed program (ISO safe speed,
+    reachable speed under the motor speed limits, achievable safe speed) is compiled too.
+    """
+
+    def __init__(self, model, sample: PoseSample, region=None, smoothing=0.02, flags=codegen.DEFAULT_FLAGS):
         self.model = model
-        self.sample = sample
-        self.factored = FactoredModel(model)
-        F = self.factored
-        y, c, m_max, _ = F.pose_expressions
-        pose_mmax = ca.Function("pose_mmax", [y, c], [m_max], ["y", "c"], ["m_max"])
-        funcs = [F.f_pose_data, pose_mmax, F.f_pose_mass, F.f_pose_mass_grad]
+        self.factored = F = FactoredModel(model)
+        self.region, self.smoothing = region, smoothing
+        y, c, m_max, mrm = F.pose_expressions
+        progs = {"mass": [m_max], "mrm": [m_max, mrm]}
+        extra_in = []
+        if region is not None:
+            G = ca.SX.sym("G", 6, 3)
+            w = ca.SX.sym("w", model.n)
+            ys = ca.vertcat(y, ca.vec(G))
+            cs = ca.vertcat(c, w)
+            _, _, outs = F.speed_expressions(region, G, w, smoothing)
+            progs["speed"] = outs
+            extra_in = [(ys, cs)]
+        funcs = []
+        for name, outs in progs.items():
+            yy, cc = (ys, cs) if name == "speed" else (y, c)
+            o = ca.densify(ca.vertcat(*outs))
+            funcs.append(ca.Function(f"p_{name}", [yy, cc], [o], ["y", "c"], ["o"]))
+            funcs.append(ca.Function(f"p_{name}_jac", [yy, cc], [ca.densify(ca.jacobian(o, cc))], ["y", "c"], ["J"]))
+        funcs.append(F.f_pose_data)
+        funcs.append(ca.Function("pose_jac6", [model.q], [ca.densify(ca.vec(ca.substitute(
+            model.J, model.p, ca.DM(model.design()))))], ["q"], ["J"]))
         name = "cs_eval"
-        driver = DRIVER.format(name=name) + codegen.map_driver(name, "pose_data", includes=False)
+        driver = (f'#include <stdlib.h>\n#include <string.h>\n#include "{name}.h"\n'
+                  + "".join(PROGRAM_DRIVER.format(f=f"p_{k}", g=f"p_{k}_jac") for k in progs)
+                  + codegen.map_driver(name, "pose_data", includes=False)
+                  + codegen.map_driver(name, "pose_jac6", includes=False))
         self.lib_path, _ = codegen.build_library(funcs, name, driver, flags)
         lib = codegen.load(self.lib_path)
-        for fn in ("cs_mass_batch", "cs_mrm_batch", "cs_grad_sum", "cs_pose_data_map"):
+        self.programs = {k: _Program(lib, f"p_{k}", f"p_{k}_jac") for k in progs}
+        for fn in ("cs_pose_data_map", "cs_pose_jac6_map"):
             getattr(lib, fn).restype = ctypes.c_longlong
         self.lib = lib
         self._coef_jac = F.f_coef_jac
+        if region is not None:
+            ratios = model.split(model.p)[0]
+            wl = [joint_speed_limit(t, ratios[j], model.arm.joints[j].max_speed, model.readings.speed_cap)
+                  for j, t in enumerate(model.techs)]
+            wl = ca.vertcat(*wl)
+            self._speed_limits = ca.Function("w", [model.p], [wl, ca.densify(ca.jacobian(wl, model.p))])
         self._set_sample(sample)
 
+    # ---- sample-side (design-independent) data --------------------------------------
     def _set_sample(self, sample: PoseSample):
-        """Compute the design-independent pose regressors Y (n_poses x n_y) once."""
+        """Compute the design-independent pose data once: regressors Y, and the joint-rate map G."""
         self.sample = sample
+        n, ny = sample.n, self.factored.n_y
         q = np.ascontiguousarray(sample.q, dtype=float)
-        self.Y = np.empty((sample.n, self.factored.n_y))
-        self.lib.cs_pose_data_map(_ptr(q), ctypes.c_longlong(sample.n), _ptr(self.Y))
+        width = ny + (18 if self.region is not None else 0)
+        self.Y = np.empty((n, width))
+        if self.region is None:
+            self.lib.cs_pose_data_map(_ptr(q), ctypes.c_longlong(n), _ptr(self.Y))
+        else:
+            Yd = np.empty((n, ny))
+            self.lib.cs_pose_data_map(_ptr(q), ctypes.c_longlong(n), _ptr(Yd))
+            self.Y[:, :ny] = Yd
+            del Yd
+            J = np.empty((n, 36))
+            self.lib.cs_pose_jac6_map(_ptr(q), ctypes.c_longlong(n), _ptr(J))
+            J = J.reshape(n, 6, 6).transpose(0, 2, 1)         # column-major -> (n, 6, 6)
+            if self.model.readings.motion == "translation":
+                G = np.linalg.solve(J, np.broadcast_to(np.eye(6)[:, :3], (n, 6, 3)))
+            else:
+                Jv = J[:, :3, :]
+                G = np.swapaxes(Jv, 1, 2) @ np.linalg.inv(Jv @ np.swapaxes(Jv, 1, 2))
+            self.Y[:, ny:] = G.transpose(0, 2, 1).reshape(n, 18)   # column-major 6x3 per pose
 
     def for_sample(self, sample: PoseSample) -> "WorkspaceEvaluator":
         """An evaluator of the same compiled model on another sample (no recompilation)."""
@@ -163,24 +199,31 @@ class WorkspaceEvaluator:
     def n(self):
         return self.sample.n
 
-    def coefficients(self, p):
+    # ---- design-side --------------------------------------------------------------
+    def coefficients(self, p, speed=False):
         c, dc = self._coef_jac(np.asarray(p, dtype=float))
-        return np.asarray(c, dtype=float).ravel(), np.asarray(dc, dtype=float)
+        c, dc = np.asarray(c, dtype=float).ravel(), np.asarray(dc, dtype=float)
+        if speed:
+            w, dw = self._speed_limits(np.asarray(p, dtype=float))
+            c = np.concatenate([c, np.asarray(w).ravel()])
+            dc = np.vstack([dc, np.asarray(dw)])
+        return c, dc
 
-    def masses(self, p, part="total"):
-        """Maximal reflected mass (kg) of every pose. part: 'total', 'structure' (A_s alone)
-        or 'actuator' (A_a alone), as in the paper's Figures 8a-8c."""
-        c, _ = self.coefficients(p)
-        c = self._mask(c, part)
-        m = np.empty(self.n)
-        self.lib.cs_mass_batch(_ptr(self.Y), ctypes.c_longlong(self.n), _ptr(c), _ptr(m))
-        return m
+    def _run(self, prog, c):
+        pr = self.programs[prog]
+        n_out = {"mass": 1, "mrm": 2, "speed": len(SPEED_OUTPUTS)}[prog]
+        O = np.empty((self.n, n_out))
+        pr.batch(_ptr(self.Y), ctypes.c_longlong(self.Y.shape[1]), ctypes.c_longlong(self.n), _ptr(c), _ptr(O))
+        return O
 
-    def masses_and_mrm(self, p):
-        c, _ = self.coefficients(p)
-        m, mrm = np.empty(self.n), np.empty(self.n)
-        self.lib.cs_mrm_batch(_ptr(self.Y), ctypes.c_longlong(self.n), _ptr(c), _ptr(m), _ptr(mrm))
-        return m, mrm
+    def _wsum(self, prog, c, dc, W):
+        """Gradient wrt p of sum_i sum_j W[i, j] o_j(pose i) (W: n x n_out, sparse rows)."""
+        idx = np.flatnonzero(np.any(W != 0, axis=1)).astype(np.int64)
+        Wsel = np.ascontiguousarray(W[idx])
+        g = np.zeros(c.size)
+        self.programs[prog].wsum(_ptr(self.Y), ctypes.c_longlong(self.Y.shape[1]), ctypes.c_longlong(idx.size),
+                                 idx.ctypes.data_as(_L), _ptr(Wsel), _ptr(c), _ptr(g))
+        return g @ dc
 
     def _mask(self, c, part):
         c = c.copy()
@@ -193,40 +236,76 @@ class WorkspaceEvaluator:
             raise InputError(f"part: expected 'total', 'structure' or 'actuator', got {part!r}")
         return c
 
-    def _grad(self, c, dc, idx, wm=None, wmrm=None):
-        g = np.zeros(self.factored.n_c)
-        idx = np.ascontiguousarray(idx, dtype=np.int64)
-        wm_arr = np.ascontiguousarray(wm, dtype=float) if wm is not None else None
-        wmrm_arr = np.ascontiguousarray(wmrm, dtype=float) if wmrm is not None else None
-        self.lib.cs_grad_sum(_ptr(self.Y), ctypes.c_longlong(idx.size), idx.ctypes.data_as(_L),
-                             _ptr(wm_arr) if wm_arr is not None else None,
-                             _ptr(wmrm_arr) if wmrm_arr is not None else None, _ptr(c), _ptr(g))
-        return g @ dc
+    def masses(self, p, part="total"):
+        """Maximal reflected mass (kg) of every pose. part: 'total', 'structure' (A_s alone)
+        or 'actuator' (A_a alone), as in the paper's Figures 8a-8c."""
+        c, _ = self.coefficients(p)
+        return self._run("mass", self._mask(c, part))[:, 0]
+
+    def masses_and_mrm(self, p):
+        """Maximal and direction-averaged reflected mass (kg) of every pose."""
+        c, _ = self.coefficients(p)
+        O = self._run("mrm", c)
+        return O[:, 0], O[:, 1]
+
+    def speeds(self, p) -> dict:
+        """Per pose (SPEED_OUTPUTS): m_max kg, v_safe, v_reach, achievable m/s (+ smooth forms)."""
+        self._need_speed()
+        c, _ = self.coefficients(p, speed=True)
+        O = self._run("speed", c)
+        return {k: O[:, j] for j, k in enumerate(SPEED_OUTPUTS)}
+
+    def _need_speed(self):
+        if self.region is None:
+            raise InputError("speed metrics need an evaluator built with a body region")
 
     def objective(self, p, metric="median_smooth", eps=0.02):
-        """(value, gradient wrt p) of a workspace metric in kg.
+        """(value, gradient wrt p) of a workspace metric.
 
-        metric: 'median' (exact sample median, subgradient), 'median_smooth' (the
-        surrogate of codesign.smoothing with relative bandwidth eps), 'mrm' (mean of the
-        direction-averaged reflected mass) or 'mean' (mean of the maximal reflected mass).
+        Mass metrics (kg): 'median' (exact sample median, subgradient), 'median_smooth'
+        (surrogate of codesign.smoothing, relative bandwidth eps), 'mrm', 'mean'.
+        Speed metrics (m/s, to maximise): 'safe_speed' (ISO safe speed at the smooth median
+        of the maximal reflected mass), 'achievable_safe_speed' (smooth median over poses
+        of the smooth min(v_safe, v_reach)). Constraint metric (-): 'reachable_fraction'
+        (smoothed fraction of poses with v_reach >= v_safe).
         """
-        c, dc = self.coefficients(p)
+        n = self.n
+        if metric in ("median", "median_smooth", "mean"):
+            c, dc = self.coefficients(p)
+            m = self._run("mass", c)[:, 0]
+            if metric == "median":
+                val, w = median_with_gradient(m)
+            elif metric == "median_smooth":
+                val, w = smooth_median(m, eps)
+            else:
+                val, w = float(m.mean()), np.full(n, 1.0 / n)
+            return float(val), self._wsum("mass", c, dc, w[:, None])
         if metric == "mrm":
-            _, mrm = self.masses_and_mrm(p)
-            idx = np.arange(self.n)
-            return float(mrm.mean()), self._grad(c, dc, idx, None, np.full(self.n, 1.0 / self.n))
-        m = np.empty(self.n)
-        self.lib.cs_mass_batch(_ptr(self.Y), ctypes.c_longlong(self.n), _ptr(c), _ptr(m))
-        if metric == "median":
-            val, w = median_with_gradient(m)
-        elif metric == "median_smooth":
-            val, w = smooth_median(m, eps)
-        elif metric == "mean":
-            val, w = float(m.mean()), np.full(self.n, 1.0 / self.n)
-        else:
-            raise InputError(f"metric: expected 'median', 'median_smooth', 'mrm' or 'mean', got {metric!r}")
-        idx = np.flatnonzero(w)
-        return float(val), self._grad(c, dc, idx, w[idx])
+            c, dc = self.coefficients(p)
+            O = self._run("mrm", c)
+            W = np.zeros((n, 2))
+            W[:, 1] = 1.0 / n
+            return float(O[:, 1].mean()), self._wsum("mrm", c, dc, W)
+        if metric in ("safe_speed", "achievable_safe_speed", "reachable_fraction"):
+            self._need_speed()
+            c, dc = self.coefficients(p, speed=True)
+            O = self._run("speed", c)
+            W = np.zeros((n, O.shape[1]))
+            if metric == "safe_speed":
+                # v_safe is monotone in m, so the median of v_safe is v_safe at the median m
+                val, w = smooth_median(O[:, 1], eps)
+                W[:, 1] = w
+            elif metric == "achievable_safe_speed":
+                val, w = smooth_median(O[:, 5], eps)
+                W[:, 5] = w
+            else:
+                from .smoothing import K, dK
+                x = O[:, 6] / eps
+                val = float(K(x).mean())
+                W[:, 6] = dK(x) / (eps * n)
+            return float(val), self._wsum("speed", c, dc, W)
+        raise InputError(f"metric: expected one of median, median_smooth, mean, mrm, safe_speed, "
+                         f"achievable_safe_speed, reachable_fraction; got {metric!r}")
 
     def metrics(self, p) -> Metrics:
         m, mrm = self.masses_and_mrm(p)

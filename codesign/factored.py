@@ -121,6 +121,34 @@ class FactoredModel:
         Lam = inv3_sym(W)
         return y, c, sym3_eig_max(Lam), mean_reflected_mass(Lam)
 
+    def speed_expressions(self, region, G_sym, w_sym, smoothing):
+        """Per-pose safety and speed quantities (SX) for the design-side inputs.
+
+        G_sym: 6x3 joint rates per unit end-effector speed at unit reach (rad/m); w_sym: joint
+        speed limits (rad/s). Returns (m_max kg, v_safe m/s, v_reach m/s, v_reach smooth,
+        achievable m/s, achievable smooth, d = log(v_reach_smooth / v_safe)). The smooth
+        minima are p-norm minima with P = 1/smoothing (they under-estimate, by at most a
+        factor (number of terms)^smoothing).
+        """
+        from .collision import safe_speed
+        from .linalg import principal_eigvec3
+        y, c, m_max, _ = self.pose_expressions
+        A, Jv = self.assemble(y, c)
+        s2 = c[self.n_c - 1]
+        W = s2 * (Jv @ Jv.T) if self.model.readings.lambda_form == "as_printed" else s2 * spd_inverse_quadratic(A, Jv)
+        Lam = inv3_sym(W)
+        u = principal_eigvec3(Lam, m_max)
+        rates = (G_sym @ u) / ca.sqrt(s2)          # rad/s per m/s along u, per joint
+        ratio = ca.fabs(rates) / w_sym              # 1/(m/s): inverse reachable speed per joint
+        v_reach = 1 / ca.mmax(ratio)
+        P = 1.0 / smoothing
+        v_reach_s = ca.sum1(ratio ** P) ** (-1 / P)
+        v_safe = safe_speed(m_max, region, self.model.readings)
+        ach = ca.fmin(v_safe, v_reach)
+        ach_s = (v_safe ** (-P) + ca.sum1(ratio ** P)) ** (-1 / P)
+        d = ca.log(v_reach_s) - ca.log(v_safe)
+        return y, c, [m_max, v_safe, v_reach, v_reach_s, ach, ach_s, d]
+
     @cached_property
     def f_pose_mass(self):
         """(y, c) -> (m_max kg, mrm kg): maximal and direction-averaged reflected mass."""

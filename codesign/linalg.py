@@ -93,3 +93,16 @@ def mean_reflected_mass(Lam):
     1/(u^T Lambda^-1 u) = sqrt(det Lambda) R_F(mu_1, mu_2, mu_3), mu the eigenvalues of Lambda."""
     m1, m2, m3 = sym3_eigvals(Lam)
     return ca.sqrt(m1 * m2 * m3) * carlson_rf(m1, m2, m3)
+
+
+def principal_eigvec3(M, lam):
+    """Unit eigenvector of a symmetric 3x3 M for its eigenvalue lam (sign arbitrary).
+
+    The cross product of two rows of M - lam I is parallel to the eigenvector; the pair with
+    the largest cross product is used, so the result stays accurate for any orientation."""
+    B = M - lam * ca.SX.eye(3)
+    r0, r1, r2 = B[0, :].T, B[1, :].T, B[2, :].T
+    c01, c02, c12 = ca.cross(r0, r1), ca.cross(r0, r2), ca.cross(r1, r2)
+    n01, n02, n12 = ca.sumsqr(c01), ca.sumsqr(c02), ca.sumsqr(c12)
+    v = ca.if_else(n01 >= ca.fmax(n02, n12), c01, ca.if_else(n02 >= n12, c02, c12))
+    return v / ca.norm_2(v)

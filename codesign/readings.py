@@ -19,6 +19,8 @@ CHOICES = {
     "collision_model": ("iso_reduced_mass", "paper_eq1"),
     "torque_basis": ("indicated", "brake"),
     "contact": ("transient", "quasi_static"),
+    "speed_cap": ("conventional", "all", "none"),
+    "motion": ("translation", "min_norm"),
 }
 
 
@@ -45,6 +47,12 @@ class Readings:
     mechanical_efficiency: float = 0.85
     # ISO/TS 15066 contact type for the force limit: transient (2x quasi-static) or quasi-static.
     contact: str = "transient"
+    # Which joints the arm's own joint speed limit (UR5e 180 deg/s) caps, on top of the motor limit.
+    speed_cap: str = "conventional"
+    # End-effector motion used for the reachable speed along the worst collision direction:
+    # "translation" (pure translation, orientation held: qdot = J^-1 [u; 0] v) or
+    # "min_norm" (least-squares joint rates for the translation, qdot = J_v^+ u v).
+    motion: str = "translation"
     # Reach scaling: structure masses scale with (reach scale)^structure_mass_exponent.
     structure_mass_exponent: float = 1.0
 

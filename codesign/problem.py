@@ -1,0 +1,442 @@
+"""Design-problem files: a TOML declaration of one co-design problem, validated on load.
+
+`load_problem(path)` reads and checks a problem file (schema: docs/problems.md) and returns
+a frozen `Problem`. Every malformed value raises codesign.errors.DataError naming the file
+and the dotted key ("variables.gear_ratio.lower"). Loading writes nothing.
+
+All values are SI: gearing ratios (-), torques (N m), reach (m), wrist position (-, 0 =
+actuators at the wrist, 1 = at the elbow), masses (kg). The only non-SI input is
+[sample] joint_ranges_deg, whose key says the unit; it is converted to rad.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .actuators import default_catalogue
+from .arm import load_arm
+from .collision import default_regions
+from .datafiles import Fields, package_data_path
+from .errors import DataError, InputError
+from .readings import CHOICES as READING_CHOICES
+from .readings import DEFAULT_READINGS, Readings
+from .sampling import DEFAULT_N_RAW, DEFAULT_SEED, SampleSpec
+
+VARIABLE_UNITS = {"gear_ratio": "-", "gear_ratios": "-", "reach": "m", "wrist_position": "-", "torques": "N m"}
+
+OBJECTIVE_KINDS = ("M_gm", "M_gm_smooth", "MRM", "safe_speed", "achievable_safe_speed")
+DEFAULT_ARM = "ur5e"
+DEFAULT_TECHNOLOGY = "hd"
+DEFAULT_REGION = "hands_and_fingers"
+DEFAULT_SMOOTHING = 0.02
+DEFAULT_MULTISTART = 4
+
+TOP_LEVEL = ("problem", "variables", "parameters", "objective", "constraints", "sample", "solver")
+PARAMETER_KEYS = ("gear_ratio", "gear_ratios", "torques", "reach", "wrist_position", "readings")
+# design quantity (key of Problem.fixed) addressed by each variable / parameter name
+QUANTITY = {"gear_ratio": "gear_ratios", "gear_ratios": "gear_ratios", "torques": "torques",
+            "reach": "reach", "wrist_position": "wrist_position"}
+PER_JOINT = ("gear_ratios", "torques")
+
+
+@dataclass(frozen=True)
+class Variable:
+    name: str               # one of VARIABLE_UNITS
+    size: int               # 1 for gear_ratio, reach, wrist_position; n joints for gear_ratios, torques
+    lower: np.ndarray       # SI, shape (size,)
+    upper: np.ndarray
+    initial: np.ndarray
+    unit: str
+
+
+@dataclass(frozen=True)
+class Objective:
+    kind: str          # one of OBJECTIVE_KINDS
+    region: str        # ISO/TS 15066 body region
+    smoothing: float   # relative bandwidth of the smooth median / min, > 0
+
+
+@dataclass(frozen=True)
+class Constraints:
+    motor_speed_limits: bool
+    min_reachable_fraction: float | None
+    payload_kg: float | None
+    torque_safety_factor: float
+    max_M_gm_kg: float | None
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    multistart: int
+    seed: int
+    ipopt: dict
+    print_level: int
+
+
+@dataclass(frozen=True)
+class Problem:
+    path: str
+    sha256: str
+    name: str
+    description: str
+    arm: str
+    technologies: tuple
+    wrist_delocalised: bool
+    variables: tuple
+    fixed: dict
+    readings: Readings
+    objective: Objective
+    constraints: Constraints
+    sample: SampleSpec
+    solver: SolverSettings
+
+    def variable(self, name) -> Variable | None:
+        for v in self.variables:
+            if v.name == name:
+                return v
+        return None
+
+
+# ---- helpers ------------------------------------------------------------------------
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _domain(name):
+    """(check, text) of the admissible values of a design quantity."""
+    if name == "wrist_position":
+        return (lambda x: 0.0 <= x <= 1.0), "in [0, 1]"
+    return (lambda x: x > 0), "> 0"
+
+
+def _values(f: Fields, key: str, n: int, per_joint: bool, name: str, default=...):
+    """A scalar, or (per-joint quantities) a scalar or a list of n numbers; finite and in the
+    domain of `name`. Returns a float array of shape (n if per_joint else 1,)."""
+    val = f.raw(key, default)
+    if key not in f.table and default is not ...:
+        return default
+    path = f._path(key)
+    size = n if per_joint else 1
+    ok, dom = _domain(name)
+    if per_joint and isinstance(val, list):
+        if len(val) != n:
+            raise DataError(f.source, path, f"a number or a list of {n} numbers (one per joint)",
+                            f"a list of {len(val)}")
+        items = val
+    elif _is_number(val):
+        items = [val] * size
+    else:
+        what = f"a number or a list of {n} numbers" if per_joint else "a number"
+        raise DataError(f.source, path, what, val)
+    for i, x in enumerate(items):
+        where = f" (joint {i + 1})" if per_joint and isinstance(val, list) else ""
+        if not _is_number(x):
+            raise DataError(f.source, path, f"numbers{where}", x)
+        if not math.isfinite(x):
+            raise DataError(f.source, path, f"finite numbers{where}", x)
+        if not ok(x):
+            raise DataError(f.source, path, f"numbers {dom}{where}", x)
+    return np.array([float(x) for x in items])
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.setflags(write=False)
+    return a
+
+
+def _int(f: Fields, key: str, default, lo=None, hi=None):
+    v = f.number(key, default, integer=True)
+    rng = (f"an integer >= {lo}" if hi is None else f"an integer in [{lo}, {hi}]") if lo is not None else None
+    if lo is not None and (v < lo or (hi is not None and v > hi)):
+        raise DataError(f.source, f._path(key), rng, v)
+    return v
+
+
+def _optional_string(f: Fields, key: str, default):
+    if not f.has(key):
+        f.used.add(key)
+        return default
+    return f.string(key)
+
+
+def _packaged_arms():
+    return sorted(p.stem for p in package_data_path("arms").glob("*.toml"))
+
+
+# ---- sections -----------------------------------------------------------------------
+
+def _problem_section(root: Fields, path: Path):
+    pf = root.sub("problem")
+    name = pf.string("name")
+    if not name.strip():
+        raise DataError(path, "problem.name", "a non-empty string", name)
+    description = _optional_string(pf, "description", "")
+    arm_given = _optional_string(pf, "arm", DEFAULT_ARM)
+    arm = arm_given
+    if not Path(arm_given).is_absolute():
+        candidate = path.parent / arm_given
+        if candidate.is_file():
+            arm = str(candidate)
+    try:
+        arm_data = load_arm(arm)
+    except (InputError, DataError) as exc:
+        raise DataError(path, "problem.arm", f"a packaged arm name ({', '.join(_packaged_arms())}) or a valid arm "
+                        f"file (relative paths resolve against the problem file's directory) [{exc}]",
+                        arm_given) from None
+    n = arm_data.n
+    known = default_catalogue().names
+    tech = pf.raw("technology", DEFAULT_TECHNOLOGY)
+    if isinstance(tech, str):
+        techs = [tech] * n
+    elif isinstance(tech, list):
+        if len(tech) != n:
+            raise DataError(path, "problem.technology", f"one name or a list of {n} names (one per joint)",
+                            f"a list of {len(tech)}")
+        techs = tech
+    else:
+        raise DataError(path, "problem.technology", f"a technology name or a list of {n} names", tech)
+    for t in techs:
+        if not isinstance(t, str) or t not in known:
+            raise DataError(path, "problem.technology", f"a known technology ({', '.join(known)})", t)
+    wrist = pf.boolean("wrist_delocalised", False)
+    if wrist and arm_data.wrist is None:
+        raise DataError(path, "problem.wrist_delocalised",
+                        f"false: arm {arm_data.name} ({arm_data.path}) has no [wrist] table", wrist)
+    pf.reject_unknown()
+    return name, description, arm, tuple(techs), wrist, n
+
+
+def _variables_section(root: Fields, path: Path, n: int, wrist: bool):
+    vf = root.sub("variables")
+    known = ", ".join(VARIABLE_UNITS)
+    if not vf.table:
+        raise DataError(path, "variables", f"at least one variable table ([variables.NAME], NAME one of {known})",
+                        "none")
+    out = []
+    for name in vf.table:
+        if name not in VARIABLE_UNITS:
+            raise DataError(path, f"variables.{name}", f"a known variable ({known})", "unknown variable")
+        f = vf.sub(name)
+        key = f"variables.{name}"
+        per_joint = name in PER_JOINT
+        unit = f.raw("unit", None)
+        expected_unit = VARIABLE_UNITS[name]
+        if unit is None:
+            raise DataError(path, f"{key}.unit", f"unit = \"{expected_unit}\" (missing)")
+        if unit != expected_unit:
+            raise DataError(path, f"{key}.unit", f"\"{expected_unit}\" (SI; values are given in {expected_unit})",
+                            unit)
+        if name == "wrist_position" and not wrist:
+            raise DataError(path, key, "problem.wrist_delocalised = true for a wrist_position variable",
+                            "wrist_delocalised = false")
+        lower = _values(f, "lower", n, per_joint, name)
+        upper = _values(f, "upper", n, per_joint, name)
+        bad = np.nonzero(lower > upper)[0]
+        if bad.size:
+            j = int(bad[0])
+            where = f" (joint {j + 1})" if per_joint else ""
+            raise DataError(path, f"{key}.lower", f"lower <= upper{where}, upper = {upper[j]:g}", float(lower[j]))
+        if f.has("initial"):
+            initial = _values(f, "initial", n, per_joint, name)
+        elif name in ("reach", "wrist_position"):
+            initial = (lower + upper) / 2
+        else:
+            initial = np.sqrt(lower * upper)
+        bad = np.nonzero((initial < lower) | (initial > upper))[0]
+        if bad.size:
+            j = int(bad[0])
+            where = f" (joint {j + 1})" if per_joint else ""
+            raise DataError(path, f"{key}.initial", f"a value in [lower, upper] = [{lower[j]:g}, {upper[j]:g}]{where}",
+                            float(initial[j]))
+        f.reject_unknown()
+        out.append(Variable(name, n if per_joint else 1, _frozen(lower), _frozen(upper), _frozen(initial), unit))
+    names = [v.name for v in out]
+    if "gear_ratio" in names and "gear_ratios" in names:
+        raise DataError(path, "variables.gear_ratios", "either variables.gear_ratio (one ratio for all joints) or "
+                        "variables.gear_ratios (one per joint), not both", "both given")
+    return tuple(out)
+
+
+def _readings(pf: Fields, path: Path) -> Readings:
+    if not pf.has("readings"):
+        pf.used.add("readings")
+        return DEFAULT_READINGS
+    rf = pf.sub("readings")
+    fields = {f.name: f for f in dataclasses.fields(Readings)}
+    values = {}
+    for key, val in rf.table.items():
+        dotted = f"parameters.readings.{key}"
+        if key not in fields:
+            raise DataError(path, dotted, f"a known reading ({', '.join(fields)})", "unknown key")
+        if key in READING_CHOICES:
+            if not isinstance(val, str) or val not in READING_CHOICES[key]:
+                raise DataError(path, dotted, f"one of {list(READING_CHOICES[key])}", val)
+        else:
+            if not _is_number(val):
+                raise DataError(path, dotted, "a number", val)
+            val = float(val)
+        try:
+            DEFAULT_READINGS.replace(**{key: val})
+        except InputError as exc:
+            raise DataError(path, dotted, f"a value accepted by Readings ({exc})", val) from None
+        values[key] = val
+    try:
+        return DEFAULT_READINGS.replace(**values)
+    except InputError as exc:
+        raise DataError(path, "parameters.readings", f"a consistent set of readings ({exc})") from None
+
+
+def _parameters_section(root: Fields, path: Path, n: int, wrist: bool, variables):
+    pf = root.sub("parameters", {})
+    fixed = {}
+    if pf.has("gear_ratio") and pf.has("gear_ratios"):
+        raise DataError(path, "parameters.gear_ratios", "either parameters.gear_ratio or parameters.gear_ratios, "
+                        "not both", "both given")
+    var_names = {QUANTITY[v.name]: v.name for v in variables}
+    for key in ("gear_ratio", "gear_ratios", "torques", "reach", "wrist_position"):
+        if not pf.has(key):
+            continue
+        q = QUANTITY[key]
+        if q in var_names:
+            raise DataError(path, f"parameters.{key}", f"a design quantity that is not also a variable "
+                            f"(variables.{var_names[q]} is given)", "both a variable and a fixed parameter")
+        if key == "wrist_position" and not wrist:
+            raise DataError(path, "parameters.wrist_position",
+                            "problem.wrist_delocalised = true for a fixed wrist_position", "wrist_delocalised = false")
+        if key == "gear_ratio":
+            fixed["gear_ratios"] = (float(_values(pf, key, n, False, key)[0]),) * n
+        elif key in PER_JOINT:
+            fixed[key] = tuple(float(x) for x in _values(pf, key, n, True, key))
+        else:
+            fixed[key] = float(_values(pf, key, n, False, key)[0])
+    readings = _readings(pf, path)
+    pf.reject_unknown(PARAMETER_KEYS)
+    return fixed, readings
+
+
+def _objective_section(root: Fields, path: Path):
+    of = root.sub("objective")
+    kind = of.raw("kind")
+    if not isinstance(kind, str) or kind not in OBJECTIVE_KINDS:
+        raise DataError(path, "objective.kind", f"one of {', '.join(OBJECTIVE_KINDS)}", kind)
+    regs = list(default_regions())
+    region = of.raw("region", DEFAULT_REGION)
+    if not isinstance(region, str) or region not in regs:
+        raise DataError(path, "objective.region", f"an ISO/TS 15066 body region ({', '.join(regs)})", region)
+    smoothing = of.number("smoothing", DEFAULT_SMOOTHING, positive=True)
+    of.reject_unknown()
+    return Objective(kind, region, float(smoothing))
+
+
+def _constraints_section(root: Fields, path: Path, objective: Objective):
+    cf = root.sub("constraints", {})
+    speed = cf.boolean("motor_speed_limits", True)
+    frac = cf.number("min_reachable_fraction", None)
+    if frac is not None and not 0 < frac <= 1:
+        raise DataError(path, "constraints.min_reachable_fraction", "a number in (0, 1]", frac)
+    payload = cf.number("payload_kg", None, nonnegative=True)
+    factor = cf.number("torque_safety_factor", 1.0, positive=True)
+    max_mgm = cf.number("max_M_gm_kg", None, positive=True)
+    cf.reject_unknown()
+    if not speed:
+        if objective.kind == "achievable_safe_speed":
+            raise DataError(path, "constraints.motor_speed_limits", "true when objective.kind is "
+                            "'achievable_safe_speed' (the reachable speed comes from the motor speed limits)", speed)
+        if frac is not None:
+            raise DataError(path, "constraints.min_reachable_fraction", "no reachable-fraction constraint when "
+                            "constraints.motor_speed_limits = false (the reachable speed comes from the motor "
+                            "speed limits)", frac)
+    return Constraints(speed, frac, payload, float(factor), max_mgm)
+
+
+def _sample_section(root: Fields, path: Path) -> SampleSpec:
+    sf = root.sub("sample", {})
+    n_raw = _int(sf, "n_raw", DEFAULT_N_RAW, lo=1)
+    seed = _int(sf, "seed", DEFAULT_SEED, lo=0)
+    det = sf.number("det_threshold", SampleSpec.det_threshold, nonnegative=True)
+    kw = {"n_raw": n_raw, "seed": seed, "det_threshold": float(det)}
+    if sf.has("joint_ranges_deg"):
+        val = sf.raw("joint_ranges_deg")
+        key = "sample.joint_ranges_deg"
+        if not isinstance(val, list) or len(val) != 4:
+            raise DataError(path, key, "a list of 4 [lower, upper] pairs (deg) for joints 2..5", val)
+        ranges = []
+        for j, pair in enumerate(val):
+            k = f"{key}[{j}]"
+            if not (isinstance(pair, list) and len(pair) == 2 and all(_is_number(x) and math.isfinite(x)
+                                                                       for x in pair)):
+                raise DataError(path, k, f"[lower, upper] in deg for joint {j + 2}: two finite numbers", pair)
+            lo, hi = float(pair[0]), float(pair[1])
+            if not lo < hi:
+                raise DataError(path, k, f"lower < upper (deg) for joint {j + 2}", pair)
+            if hi - lo > 360.0:
+                raise DataError(path, k, f"a span of at most 360 deg for joint {j + 2}", pair)
+            ranges.append((math.radians(lo), math.radians(hi)))
+        kw["ranges"] = tuple(ranges)
+    sf.reject_unknown()
+    try:
+        return SampleSpec(**kw)
+    except InputError as exc:
+        raise DataError(path, "sample", f"a valid pose sample ({exc})") from None
+
+
+def _solver_section(root: Fields, path: Path) -> SolverSettings:
+    sf = root.sub("solver", {})
+    multistart = _int(sf, "multistart", DEFAULT_MULTISTART, lo=1)
+    seed = _int(sf, "seed", 0, lo=0)
+    print_level = _int(sf, "print_level", 0, lo=0, hi=12)
+    ipopt = {}
+    if sf.has("ipopt"):
+        inf_ = sf.sub("ipopt")
+        for key, val in inf_.table.items():
+            dotted = f"solver.ipopt.{key}"
+            if key == "print_level":
+                raise DataError(path, dotted, "solver.print_level instead (one place for the IPOPT print level)", val)
+            if isinstance(val, bool) or not isinstance(val, (int, float, str)):
+                raise DataError(path, dotted, "an IPOPT option value: an integer, a number or a string", val)
+            if isinstance(val, float) and math.isnan(val):
+                raise DataError(path, dotted, "a number that is not NaN", val)
+            ipopt[key] = val
+    else:
+        sf.used.add("ipopt")
+    sf.reject_unknown()
+    return SolverSettings(multistart, seed, ipopt, print_level)
+
+
+# ---- entry point ----------------------------------------------------------------------
+
+def load_problem(path) -> Problem:
+    """Read and validate a design-problem TOML file (schema: docs/problems.md)."""
+    p = Path(path)
+    try:
+        data = p.read_bytes()
+    except FileNotFoundError:
+        raise DataError(p, "<file>", "an existing problem file", "no such file") from None
+    except IsADirectoryError:
+        raise DataError(p, "<file>", "a problem file", "a directory") from None
+    sha = hashlib.sha256(data).hexdigest()
+    try:
+        doc = tomllib.loads(data.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise DataError(p, "<file>", "UTF-8 text", str(exc)) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise DataError(p, "<file>", "valid TOML", str(exc)) from None
+    root = Fields(doc, p)
+    root.reject_unknown(TOP_LEVEL)
+    name, description, arm, techs, wrist, n = _problem_section(root, p)
+    variables = _variables_section(root, p, n, wrist)
+    fixed, readings = _parameters_section(root, p, n, wrist, variables)
+    objective = _objective_section(root, p)
+    constraints = _constraints_section(root, p, objective)
+    sample = _sample_section(root, p)
+    solver = _solver_section(root, p)
+    return Problem(str(p), sha, name, description, arm, techs, wrist, variables, fixed, readings,
+                   objective, constraints, sample, solver)
