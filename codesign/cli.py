@@ -130,6 +130,40 @@ def cmd_codegen(args):
     return 0
 
 
+def cmd_solve(args):
+    from pathlib import Path
+    from .problem import load_problem
+    from .solve import solve
+    problem = load_problem(args.problem)
+    if args.samples is not None or args.seed is not None:
+        import dataclasses
+        spec = problem.sample
+        spec = dataclasses.replace(spec, **{k: v for k, v in (("n_raw", args.samples), ("seed", args.seed))
+                                            if v is not None})
+        problem = dataclasses.replace(problem, sample=spec)
+    if args.multistart is not None:
+        import dataclasses
+        problem = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, multistart=args.multistart))
+    out = Path(args.out) if args.out else Path("results") / problem.name
+    if not args.out:
+        print(f"writing results to {out}/")
+    res = solve(problem, out, progress=(lambda *a: None) if args.quiet else print)
+    if res["status"] == "converged":
+        m = res["metrics"]
+        print(f"{res['status']}: {res['objective_kind']} = {res['objective']:.6g} {res['objective_unit']} "
+              f"({res['solver']['n_converged']}/{res['solver']['multistart']} starts converged)")
+        for k, v in res["design"].items():
+            print(f"  {k:<16s} {v if not isinstance(v, list) else ', '.join(format(a, '.5g') for a in v)}")
+        print(f"  M_gm {m['M_gm_kg']:.4f} kg, R_100:1,HD {100 * m['R_100_HD']:.2f} %, safe speed "
+              f"{m['safe_speed_m_s']:.4f} m/s ({m['region']}), reachable in {100 * m['reachable_fraction']:.1f} % "
+              f"of poses, median achievable {m['median_achievable_safe_speed_m_s']:.4f} m/s")
+        print(f"  wrote {out}/result.json, design.csv, starts.csv, solve.log, distribution.png")
+        return 0
+    print(f"NOT CONVERGED: {res['status']} (no start converged; see {out}/result.json and solve.log)",
+          file=sys.stderr)
+    return 3
+
+
 def build_parser():
     ap = argparse.ArgumentParser(prog="codesign", description=__doc__)
     ap.add_argument("--version", action="version", version=f"codesign {__version__}")
@@ -152,6 +186,14 @@ def build_parser():
     c.add_argument("--region", default=DEFAULT_REGION, help="ISO/TS 15066 body region of v_safe")
     c.add_argument("--out", required=True, help="output directory")
     c.set_defaults(func=cmd_codegen)
+    s = sub.add_parser("solve", help="solve a declared design problem (TOML) with IPOPT")
+    s.add_argument("problem", help="problem file, e.g. problems/default.toml")
+    s.add_argument("--out", help="output directory (default results/<problem name>)")
+    s.add_argument("--samples", type=int, help="override the problem's Latin-hypercube size")
+    s.add_argument("--seed", type=int, help="override the problem's sampling seed")
+    s.add_argument("--multistart", type=int, help="override the number of starts")
+    s.add_argument("--quiet", action="store_true", help="no progress lines")
+    s.set_defaults(func=cmd_solve)
     return ap
 
 

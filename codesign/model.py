@@ -205,6 +205,20 @@ class ArmModel:
         """m_max for a given (symbolic) mass matrix, e.g. A_s alone or A_a alone."""
         return sym3_eig_max(inv3_sym(self.operational_inverse(A)))
 
+    def gravity_torque(self, q_ref=None, payload_kg=0.0, g=9.81):
+        """Joint torques (N m, SX in p) that hold the arm and a payload (kg, at the flange)
+        still against gravity (m/s^2, along -z of the base) at pose q_ref (rad; default all
+        zeros: for a UR arm the fully stretched horizontal pose, full reach)."""
+        q_ref = np.zeros(self.n) if q_ref is None else np.asarray(q_ref, dtype=float)
+        T = self.frames
+        V = 0
+        for b in self._bodies_sym:
+            pos = T[b.link] @ ca.vertcat(b.com, 1)
+            V = V + g * b.mass * pos[2]
+        V = V + g * payload_kg * T[self.n][2, 3]
+        tau = ca.jacobian(V, self.q).T
+        return ca.substitute(tau, self.q, ca.DM(q_ref))
+
     # ---- CasADi functions ----------------------------------------------------------
     def function(self, name, expr, with_u=False):
         ins = [self.q, self.p]

@@ -232,8 +232,8 @@ def _variables_section(root: Fields, path: Path, n: int, wrist: bool):
         if unit is None:
             raise DataError(path, f"{key}.unit", f"unit = \"{expected_unit}\" (missing)")
         if unit != expected_unit:
-            raise DataError(path, f"{key}.unit", f"\"{expected_unit}\" (SI; values are given in {expected_unit})",
-                            unit)
+            what = "dimensionless" if expected_unit == "-" else f"SI unit {expected_unit}"
+            raise DataError(path, f"{key}.unit", f"\"{expected_unit}\" ({name} is {what}; give values in SI)", unit)
         if name == "wrist_position" and not wrist:
             raise DataError(path, key, "problem.wrist_delocalised = true for a wrist_position variable",
                             "wrist_delocalised = false")
@@ -276,13 +276,19 @@ def _readings(pf: Fields, path: Path) -> Readings:
         dotted = f"parameters.readings.{key}"
         if key not in fields:
             raise DataError(path, dotted, f"a known reading ({', '.join(fields)})", "unknown key")
+        default = getattr(DEFAULT_READINGS, key)
         if key in READING_CHOICES:
             if not isinstance(val, str) or val not in READING_CHOICES[key]:
                 raise DataError(path, dotted, f"one of {list(READING_CHOICES[key])}", val)
-        else:
+        elif isinstance(default, bool):
+            if not isinstance(val, bool):
+                raise DataError(path, dotted, "true or false", val)
+        elif isinstance(default, (int, float)):
             if not _is_number(val):
                 raise DataError(path, dotted, "a number", val)
-            val = float(val)
+            val = float(val) if isinstance(default, float) else val
+        elif isinstance(default, str) and not isinstance(val, str):
+            raise DataError(path, dotted, "a string", val)
         try:
             DEFAULT_READINGS.replace(**{key: val})
         except InputError as exc:
@@ -324,6 +330,8 @@ def _parameters_section(root: Fields, path: Path, n: int, wrist: bool, variables
 
 def _objective_section(root: Fields, path: Path):
     of = root.sub("objective")
+    if not of.has("kind"):
+        raise DataError(path, "objective.kind", f"one of {', '.join(OBJECTIVE_KINDS)} (missing)")
     kind = of.raw("kind")
     if not isinstance(kind, str) or kind not in OBJECTIVE_KINDS:
         raise DataError(path, "objective.kind", f"one of {', '.join(OBJECTIVE_KINDS)}", kind)
