@@ -139,6 +139,20 @@ def main():
               f"{vals.min():>9.5f} {vals.max():>9.5f} {100 * spread:>10.3f}% {100 * dev:>12.3f}%")
     print(f"  largest |rel diff| {100 * worst[0]:.3f} %, largest |seed - big| {100 * worst[1]:.3f} % "
           f"(paper: +-0.43 % between ~115,000 and 700,000 poses)")
+    ref = ("hd", args.hd_ratio)
+    print()
+    print(f"R = 1 - M_gm/M_gm(HD {args.hd_ratio:g}:1), both on the same sample (R_100:1,HD when the HD ratio is 100);")
+    print("  seed range = max - min over the seeds, in percentage points")
+    head = f"  {'design':<12} {'R default':>10} {'R big':>8} {'seed min':>9} {'seed max':>9} {'seed range':>11}"
+    print(head)
+    print("  " + "-" * (len(head) - 2))
+    for d in designs:
+        if d == ref:
+            continue
+        name = f"{d[0].capitalize()} {d[1]:g}:1"
+        R = np.array([1 - M_seed[s][d] / M_seed[s][ref] for s in seeds])
+        print(f"  {name:<12} {100 * (1 - M_default[d] / M_default[ref]):>9.3f}% {100 * (1 - M_big[d] / M_big[ref]):>7.3f}% "
+              f"{100 * R.min():>8.3f}% {100 * R.max():>8.3f}% {100 * (R.max() - R.min()):>8.3f} pp")
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print()
     print(f"wall time {time.perf_counter() - t0:.1f} s; process peak RSS {rss:.0f} MiB")

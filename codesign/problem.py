@@ -54,6 +54,16 @@ class Variable:
     initial: np.ndarray
     unit: str
 
+    # arrays compare element-wise: equality and hashing by value
+    def __eq__(self, other):
+        if not isinstance(other, Variable):
+            return NotImplemented
+        return (self.name, self.size, self.unit) == (other.name, other.size, other.unit) and all(
+            np.array_equal(getattr(self, k), getattr(other, k)) for k in ("lower", "upper", "initial"))
+
+    def __hash__(self):
+        return hash((self.name, self.size, self.unit, tuple(self.lower), tuple(self.upper), tuple(self.initial)))
+
 
 @dataclass(frozen=True)
 class Objective:
@@ -136,13 +146,13 @@ def _values(f: Fields, key: str, n: int, per_joint: bool, name: str, default=...
         what = f"a number or a list of {n} numbers" if per_joint else "a number"
         raise DataError(f.source, path, what, val)
     for i, x in enumerate(items):
-        where = f" (joint {i + 1})" if per_joint and isinstance(val, list) else ""
+        what = f"a number (joint {i + 1})" if per_joint and isinstance(val, list) else "a number"
         if not _is_number(x):
-            raise DataError(f.source, path, f"numbers{where}", x)
+            raise DataError(f.source, path, what, x)
         if not math.isfinite(x):
-            raise DataError(f.source, path, f"finite numbers{where}", x)
+            raise DataError(f.source, path, f"{what} that is finite", x)
         if not ok(x):
-            raise DataError(f.source, path, f"numbers {dom}{where}", x)
+            raise DataError(f.source, path, f"{what} {dom}", x)
     return np.array([float(x) for x in items])
 
 
@@ -232,8 +242,8 @@ def _variables_section(root: Fields, path: Path, n: int, wrist: bool):
         if unit is None:
             raise DataError(path, f"{key}.unit", f"unit = \"{expected_unit}\" (missing)")
         if unit != expected_unit:
-            what = "dimensionless" if expected_unit == "-" else f"SI unit {expected_unit}"
-            raise DataError(path, f"{key}.unit", f"\"{expected_unit}\" ({name} is {what}; give values in SI)", unit)
+            what = "dimensionless" if expected_unit == "-" else f"in {expected_unit}, SI; no unit conversion"
+            raise DataError(path, f"{key}.unit", f"\"{expected_unit}\" ({name} is {what})", unit)
         if name == "wrist_position" and not wrist:
             raise DataError(path, key, "problem.wrist_delocalised = true for a wrist_position variable",
                             "wrist_delocalised = false")

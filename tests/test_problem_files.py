@@ -221,6 +221,13 @@ def test_relative_arm_path_resolved_against_problem_dir(tmp_path):
     assert Path(p.arm).resolve() == (sub / "myarm.toml").resolve()
 
 
+def test_problems_compare_by_value():
+    a = load_problem(PROBLEMS / "codesign_gen3_speed.toml")
+    b = load_problem(PROBLEMS / "codesign_gen3_speed.toml")
+    assert a == b and a.variables == b.variables and hash(a.variables[0]) == hash(b.variables[0])
+    assert a != load_problem(PROBLEMS / "codesign_gen2_speed.toml")
+
+
 def test_loading_writes_nothing(tmp_path):
     f = write(tmp_path, FULL, "full.toml")
     before = sorted(tmp_path.iterdir())
