@@ -5,7 +5,7 @@ costs the coefficient vector c(p) and one compiled pass over the poses. The metr
 M_gm is the median over the sample of the maximal reflected mass (section 2.7).
 
 A "program" is a per-pose CasADi function (y, c) -> o (a few scalars) and its
-Jacobian (y, c) -> do/dc, compiled with a batched, OpenMP-parallel driver: one pass
+vector-Jacobian product (y, c, w) -> w . do/dc (reverse mode), compiled with a batched, OpenMP-parallel driver: one pass
 gives o for every pose, and another the weighted sum of the gradients over chosen
 poses (all poses for a mean; the poses inside the smoothing band for a median).
 """
@@ -59,13 +59,13 @@ long long cs_{f}_batch(const double* Y, long long stride, long long n, const dou
   return n;
 }}
 
-/* g = sum_k sum_j W[k, j] d o_j / d c at pose idx[k] (idx NULL: pose k); J is n_out x n_c. */
+/* g = sum_k W[k, :] . d o / d c at pose idx[k] (idx NULL: pose k), by one reverse sweep per pose. */
 long long cs_{g}_wsum(const double* Y, long long stride, long long nsel, const long long* idx,
                       const double* W, const double* c, double* g) {{
   casadi_int sz_arg, sz_res, sz_iw, sz_w;
   {g}_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  const casadi_int n_out = {g}_sparsity_out(0)[0];
-  const casadi_int nc = {g}_sparsity_out(0)[1];
+  const casadi_int n_out = {g}_sparsity_in(2)[0];
+  const casadi_int nc = {g}_sparsity_out(0)[0];
   memset(g, 0, sizeof(double) * nc);
   #pragma omp parallel
   {{
@@ -74,23 +74,20 @@ long long cs_{g}_wsum(const double* Y, long long stride, long long nsel, const l
     casadi_int* iw = malloc(sizeof(casadi_int) * (sz_iw + 1));
     casadi_real* w = malloc(sizeof(casadi_real) * (sz_w + 1));
     double* acc = calloc(nc, sizeof(double));
-    double* J = malloc(sizeof(double) * n_out * nc);
+    double* gk = malloc(sizeof(double) * nc);
     arg[1] = c;
-    res[0] = J;
+    res[0] = gk;
     #pragma omp for schedule(static)
     for (long long k = 0; k < nsel; ++k) {{
       long long i = idx ? idx[k] : k;
       arg[0] = Y + i * stride;
+      arg[2] = W + k * n_out;
       {g}(arg, res, iw, w, 0);
-      for (casadi_int j = 0; j < n_out; ++j) {{
-        double a = W[k * n_out + j];
-        if (a == 0.0) continue;
-        for (casadi_int l = 0; l < nc; ++l) acc[l] += a * J[j + n_out * l];
-      }}
+      for (casadi_int l = 0; l < nc; ++l) acc[l] += gk[l];
     }}
     #pragma omp critical
     for (casadi_int l = 0; l < nc; ++l) g[l] += acc[l];
-    free(arg); free(res); free(iw); free(w); free(acc); free(J);
+    free(arg); free(res); free(iw); free(w); free(acc); free(gk);
   }}
   return nsel;
 }}
@@ -140,18 +137,20 @@ class WorkspaceEvaluator:
             yy, cc = (ys, cs) if name == "speed" else (y, c)
             o = ca.densify(ca.vertcat(*outs))
             funcs.append(ca.Function(f"p_{name}", [yy, cc], [o], ["y", "c"], ["o"]))
-            funcs.append(ca.Function(f"p_{name}_jac", [yy, cc], [ca.densify(ca.jacobian(o, cc))], ["y", "c"], ["J"]))
+            wo = ca.SX.sym("w", o.shape[0])
+            funcs.append(ca.Function(f"p_{name}_vjp", [yy, cc, wo], [ca.densify(ca.gradient(ca.dot(wo, o), cc))],
+                                     ["y", "c", "w"], ["g"]))
         funcs.append(F.f_pose_data)
         funcs.append(ca.Function("pose_jac6", [model.q], [ca.densify(ca.vec(ca.substitute(
             model.J, model.p, ca.DM(model.design()))))], ["q"], ["J"]))
         name = "cs_eval"
         driver = (f'#include <stdlib.h>\n#include <string.h>\n#include "{name}.h"\n'
-                  + "".join(PROGRAM_DRIVER.format(f=f"p_{k}", g=f"p_{k}_jac") for k in progs)
+                  + "".join(PROGRAM_DRIVER.format(f=f"p_{k}", g=f"p_{k}_vjp") for k in progs)
                   + codegen.map_driver(name, "pose_data", includes=False)
                   + codegen.map_driver(name, "pose_jac6", includes=False))
         self.lib_path, _ = codegen.build_library(funcs, name, driver, flags)
         lib = codegen.load(self.lib_path)
-        self.programs = {k: _Program(lib, f"p_{k}", f"p_{k}_jac") for k in progs}
+        self.programs = {k: _Program(lib, f"p_{k}", f"p_{k}_vjp") for k in progs}
         for fn in ("cs_pose_data_map", "cs_pose_jac6_map"):
             getattr(lib, fn).restype = ctypes.c_longlong
         self.lib = lib
