@@ -1,0 +1,226 @@
+"""Sweeps over design grids, checkpointed, on a local process pool or a Dask cluster.
+
+A sweep is a list of SweepPoint. Points that share a model configuration (technology,
+wrist delocalisation, readings, region, arm) form one task, so each worker compiles (or
+loads from the cache) one evaluator per configuration and evaluates its points in a row.
+Every finished point is written atomically to OUT/points/<key>.json; a rerun skips the
+points already there, so an interrupted sweep resumes without recomputation or loss.
+Execution goes through the concurrent.futures Executor interface: a ProcessPoolExecutor
+by default, Dask's `Client(address).get_executor()` with `scheduler=ADDRESS` (or a
+Client) -- the same code path for both.
+"""
+from __future__ import annotations
+
+import concurrent.futures as cf
+import hashlib
+import itertools
+import json
+import os
+import tempfile
+from dataclasses import asdict, dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from .sampling import SampleSpec
+
+RESULT_COLUMNS = ("M_gm_kg", "M_gm_structure_kg", "M_gm_actuator_kg", "MRM_kg", "M_gm_reference_kg", "R_100_HD",
+                  "safe_speed_m_s", "reachable_fraction", "median_reachable_speed_m_s",
+                  "median_achievable_safe_speed_m_s", "n_poses", "filtered_fraction")
+
+
+@dataclass(frozen=True)
+class SweepPoint:
+    """One design of a sweep. SI units.
+
+    technology: one name for all joints; ratio: global gearing ratio (-), or ratios: six
+    (tuple) -- ratios wins when given; reach: m (None: the arm's own); wrist: None for
+    actuators at their joints, else the wrist position in [0, 1] (1 = at the elbow);
+    region: ISO/TS 15066 body region; readings: sorted tuple of (name, value) overrides
+    of codesign.readings.Readings; arm: arm name or path; sample: the pose sample.
+    """
+    technology: str
+    ratio: float = 100.0
+    ratios: tuple | None = None
+    reach: float | None = None
+    wrist: float | None = None
+    region: str = "hands_and_fingers"
+    readings: tuple = ()
+    arm: str = "ur5e"
+    sample: SampleSpec = field(default_factory=SampleSpec)
+
+    def config(self):
+        """What decides the compiled evaluator (points with equal config share a worker task)."""
+        return (self.arm, self.technology, self.wrist is not None, self.readings, self.region, self.sample)
+
+    def key(self) -> str:
+        return hashlib.sha256(repr(self._record()).encode()).hexdigest()[:20]
+
+    def _record(self):
+        d = asdict(self)
+        d["sample"] = asdict(self.sample)
+        d["readings"] = [list(r) for r in self.readings]
+        return d
+
+    def record(self) -> dict:
+        """Flat dict of the point's fields (for the tidy table)."""
+        d = {"technology": self.technology, "ratio": self.ratio,
+             "ratios": None if self.ratios is None else ",".join(format(r, "g") for r in self.ratios),
+             "reach": self.reach, "wrist": self.wrist, "region": self.region, "arm": self.arm,
+             "readings": ";".join(f"{k}={v}" for k, v in self.readings) or "default",
+             "n_raw": self.sample.n_raw, "seed": self.sample.seed, "det_threshold": self.sample.det_threshold,
+             "joint_ranges": repr(self.sample.ranges)}
+        return d
+
+
+def grid(technologies, ratios, reaches=(None,), wrists=(None,), regions=("hands_and_fingers",), readings=({},),
+         arm="ur5e", sample: SampleSpec = SampleSpec()):
+    """The Cartesian product of the given axes as SweepPoints (readings: list of dicts)."""
+    pts = []
+    for tech, r, reach, w, reg, rd in itertools.product(technologies, ratios, reaches, wrists, regions, readings):
+        pts.append(SweepPoint(tech, float(r), None, reach, w, reg, tuple(sorted(dict(rd).items())), arm, sample))
+    return pts
+
+
+# ---- worker side ------------------------------------------------------------------------
+@lru_cache(maxsize=8)
+def _evaluator(config):
+    from .collision import region as get_region
+    from .evaluator import WorkspaceEvaluator
+    from .model import ArmModel
+    from .readings import Readings
+    from .sampling import draw
+    arm, tech, deloc, readings, reg, spec = config
+    rd = Readings().replace(**dict(readings))
+    model = ArmModel(arm, tech, rd, deloc)
+    return WorkspaceEvaluator(model, _sample(arm, spec), get_region(reg))
+
+
+@lru_cache(maxsize=4)
+def _sample(arm, spec):
+    from .model import ArmModel
+    from .sampling import draw
+    return draw(ArmModel(arm), spec)
+
+
+@lru_cache(maxsize=16)
+def _reference(arm, readings, spec):
+    from .workspace import reference_M_gm
+    from .readings import Readings
+    from .model import ArmModel
+    return reference_M_gm(ArmModel(arm).arm.path, Readings().replace(**dict(readings)), spec)
+
+
+def evaluate_point(pt: SweepPoint) -> dict:
+    """All sweep metrics of one point (runs in a worker)."""
+    from .collision import safe_speed
+    ev = _evaluator(pt.config())
+    model = ev.model
+    reach_scale = 1.0 if pt.reach is None else pt.reach / model.arm.reach
+    p = model.design(ratio=pt.ratio, ratios=pt.ratios, reach_scale=reach_scale, wrist_position=pt.wrist)
+    m, mrm = ev.masses_and_mrm(p)
+    sp = ev.speeds(p)
+    M_gm = float(np.median(m))
+    M_ref = _reference(pt.arm, pt.readings, pt.sample)
+    return {"M_gm_kg": M_gm, "M_gm_structure_kg": float(np.median(ev.masses(p, "structure"))),
+            "M_gm_actuator_kg": float(np.median(ev.masses(p, "actuator"))), "MRM_kg": float(mrm.mean()),
+            "M_gm_reference_kg": M_ref, "R_100_HD": 1.0 - M_gm / M_ref,
+            "safe_speed_m_s": float(safe_speed(M_gm, ev.region, model.readings)),
+            "reachable_fraction": float(np.mean(sp["v_reach"] >= sp["v_safe"])),
+            "median_reachable_speed_m_s": float(np.median(sp["v_reach"])),
+            "median_achievable_safe_speed_m_s": float(np.median(sp["achievable"])),
+            "n_poses": int(ev.n), "filtered_fraction": float(ev.sample.filtered_fraction)}
+
+
+def _write_atomic(path: Path, text: str):
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, path)
+
+
+def run_task(points, points_dir: str):
+    """Evaluate a group of same-configuration points, checkpointing each one as it finishes."""
+    d = Path(points_dir)
+    done = []
+    for pt in points:
+        res = evaluate_point(pt)
+        _write_atomic(d / f"{pt.key()}.json", json.dumps({"point": pt.record(), "result": res}))
+        done.append(pt.key())
+    return done
+
+
+# ---- driver side ----------------------------------------------------------------------
+def _executor(scheduler, workers):
+    if scheduler is None:
+        return cf.ProcessPoolExecutor(max_workers=workers or os.cpu_count()), None
+    from distributed import Client
+    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    return client.get_executor(), (None if isinstance(scheduler, Client) else client)
+
+
+def load_points(out_dir) -> dict:
+    """Finished points on disk: key -> {"point": ..., "result": ...}."""
+    d = Path(out_dir) / "points"
+    out = {}
+    if d.exists():
+        for f in d.glob("*.json"):
+            try:
+                out[f.stem] = json.loads(f.read_text())
+            except json.JSONDecodeError:
+                continue            # never happens with atomic writes; ignore foreign files
+    return out
+
+
+def run_sweep(points, out_dir, scheduler=None, workers=None, progress=True, chunk=None) -> pd.DataFrame:
+    """Run (or resume) a sweep and return the tidy table (one row per point, in order).
+
+    scheduler: None (local process pool of `workers` processes), a Dask scheduler address
+    or a distributed.Client. chunk: points per task (default: all points of a config split
+    into as many tasks as workers).
+    """
+    points = list(dict.fromkeys(points))            # de-duplicate, keep order
+    out = Path(out_dir)
+    (out / "points").mkdir(parents=True, exist_ok=True)
+    done = load_points(out)
+    todo = [pt for pt in points if pt.key() not in done]
+    groups = {}
+    for pt in todo:
+        groups.setdefault(pt.config(), []).append(pt)
+    n_workers = workers or os.cpu_count() or 1
+    tasks = []
+    for pts in groups.values():
+        size = chunk or max(1, -(-len(pts) // n_workers))
+        tasks.extend(pts[i:i + size] for i in range(0, len(pts), size))
+    if tasks:
+        from tqdm import tqdm
+        ex, own_client = _executor(scheduler, workers)
+        try:
+            bar = tqdm(total=len(todo), desc="sweep", unit="pt", disable=not progress,
+                       initial=0, postfix={"resumed": len(points) - len(todo)})
+            futs = [ex.submit(run_task, t, str(out / "points")) for t in tasks]
+            for f in cf.as_completed(futs):
+                bar.update(len(f.result()))
+            bar.close()
+        finally:
+            ex.shutdown(wait=True)
+            if own_client is not None:
+                own_client.close()
+    return gather(points, out)
+
+
+def gather(points, out_dir) -> pd.DataFrame:
+    """The tidy table of the given points from the checkpoints (missing points raise)."""
+    done = load_points(out_dir)
+    rows = []
+    for pt in points:
+        k = pt.key()
+        if k not in done:
+            raise RuntimeError(f"sweep point {pt} has no checkpoint in {out_dir}")
+        rows.append({**pt.record(), **done[k]["result"], "key": k})
+    df = pd.DataFrame(rows)
+    if len(df):
+        df.to_csv(Path(out_dir) / "sweep.csv", index=False)
+    return df
