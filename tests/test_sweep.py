@@ -1,0 +1,81 @@
+"""The sweep runner: checkpoints, resume after a killed Dask cluster, same results as uninterrupted."""
+import threading
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from codesign.sampling import SampleSpec
+from codesign.sweep import grid, load_points, run_sweep
+
+SPEC = SampleSpec(n_raw=20000, seed=7)
+COLS = ["M_gm_kg", "R_100_HD", "safe_speed_m_s", "reachable_fraction", "MRM_kg"]
+
+
+def _points():
+    return grid(["gen2", "hd"], np.linspace(40, 160, 12), regions=["chest"], sample=SPEC)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    """Uninterrupted run on the local process pool."""
+    return run_sweep(_points(), tmp_path_factory.mktemp("ref"), workers=2, progress=False)
+
+
+def test_sweep_table_is_tidy_and_complete(reference):
+    assert len(reference) == 24
+    assert set(reference.technology) == {"gen2", "hd"}
+    for c in COLS:
+        assert reference[c].notna().all()
+    # HD at 100:1 is the reference design: R_100:1,HD = 0 there
+    hd = reference[reference.technology == "hd"]
+    assert np.all(np.isfinite(hd.R_100_HD))
+
+
+def test_dask_sweep_killed_partway_resumes_to_the_same_table(tmp_path, reference):
+    from distributed import LocalCluster
+    pts = _points()
+    out = tmp_path / "dask"
+    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    errors = []
+
+    def run():
+        try:
+            run_sweep(pts, out, scheduler=cluster.scheduler_address, chunk=1, progress=False)
+        except Exception as exc:          # the cluster goes away under it
+            errors.append(exc)
+
+    th = threading.Thread(target=run)
+    th.start()
+    t0 = time.time()
+    while len(load_points(out)) < 3 and time.time() - t0 < 120:
+        time.sleep(0.005)
+    cluster.close()
+    th.join(timeout=120)
+    n_done = len(load_points(out))
+    assert 3 <= n_done < len(pts), f"kill was not partway: {n_done} of {len(pts)} done"
+    kept = {k: v["result"] for k, v in load_points(out).items()}
+    # resume on a fresh cluster: the finished points are not recomputed
+    cluster2 = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    try:
+        df = run_sweep(pts, out, scheduler=cluster2.scheduler_address, chunk=1, progress=False)
+    finally:
+        cluster2.close()
+    after = load_points(out)
+    assert len(after) == len(pts)
+    for k, res in kept.items():
+        assert after[k]["result"] == res            # untouched checkpoints
+    pd.testing.assert_frame_equal(df[COLS].reset_index(drop=True), reference[COLS].reset_index(drop=True),
+                                  check_exact=False, rtol=1e-12)
+
+
+def test_rerun_of_a_finished_sweep_computes_nothing(tmp_path):
+    pts = grid(["gen3"], [60.0, 90.0], sample=SampleSpec(n_raw=3000))
+    run_sweep(pts, tmp_path, workers=1, progress=False)
+    stamp = {f.name: f.stat().st_mtime_ns for f in (tmp_path / "points").glob("*.json")}
+    t = time.perf_counter()
+    df = run_sweep(pts, tmp_path, workers=1, progress=False)
+    assert time.perf_counter() - t < 5
+    assert {f.name: f.stat().st_mtime_ns for f in (tmp_path / "points").glob("*.json")} == stamp
+    assert len(df) == 2 and (tmp_path / "sweep.csv").exists()
