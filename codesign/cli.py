@@ -164,6 +164,31 @@ def cmd_solve(args):
     return 3
 
 
+def _floats(text):
+    return [float(x) for x in text.split(",")]
+
+
+def cmd_sweep(args):
+    from .sampling import SampleSpec
+    from .sweep import grid, run_sweep
+    spec = SampleSpec(n_raw=args.samples, seed=args.seed)
+    readings = [dict(kv.split("=", 1) for kv in group.split(";")) if group != "default" else {}
+                for group in (args.readings or ["default"])]
+    for rd in readings:
+        for k, v in list(rd.items()):
+            try:
+                rd[k] = float(v)
+            except ValueError:
+                pass
+        _reading_pairs([f"{k}={v}" for k, v in rd.items()])      # validate before any work
+    pts = grid(args.tech.split(","), _floats(args.ratios), [None] if args.reach is None else _floats(args.reach),
+               [None] if args.wrist is None else [None if w.strip() == "none" else float(w) for w in args.wrist.split(",")],
+               args.region.split(","), readings, args.arm or "ur5e", spec)
+    df = run_sweep(pts, args.out, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet)
+    print(f"{len(df)} points; table written to {args.out}/sweep.csv")
+    return 0
+
+
 def build_parser():
     ap = argparse.ArgumentParser(prog="codesign", description=__doc__)
     ap.add_argument("--version", action="version", version=f"codesign {__version__}")
@@ -194,6 +219,20 @@ def build_parser():
     s.add_argument("--multistart", type=int, help="override the number of starts")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
     s.set_defaults(func=cmd_solve)
+    w = sub.add_parser("sweep", help="evaluate a design grid (checkpointed, resumable; local pool or Dask)")
+    w.add_argument("--tech", default="hd,gen1,gen2,gen3", help="comma-separated technologies")
+    w.add_argument("--ratios", required=True, help="comma-separated global gearing ratios (-)")
+    w.add_argument("--reach", help="comma-separated reaches (m); default the arm's own")
+    w.add_argument("--wrist", help="comma-separated wrist positions in [0, 1] (delocalised) or 'none' (actuators at their joints)")
+    w.add_argument("--region", default="hands_and_fingers", help="comma-separated ISO/TS 15066 body regions")
+    w.add_argument("--readings", action="append", help="one reading set per option, 'name=value;name=value' or 'default'")
+    w.add_argument("--arm", default=None, help="arm data file or packaged name")
+    add_sample_options(w)
+    w.add_argument("--out", required=True, help="sweep directory (checkpoints, sweep.csv); rerun to resume")
+    w.add_argument("--scheduler", help="Dask scheduler address (default: local process pool)")
+    w.add_argument("--workers", type=int, help="local worker processes (default: CPU count)")
+    w.add_argument("--quiet", action="store_true")
+    w.set_defaults(func=cmd_sweep)
     return ap
 
 
