@@ -10,7 +10,7 @@ within +-0.43 %. This script compares, for several designs, M_gm (kg) on
 and prints a table with the relative differences and the kept counts of every sample.
 One compiled evaluator is built per technology (on a tiny sample) and reused through
 `for_sample`; the big sample is processed in chunks of poses so that only one chunk's
-pose regressors (~211 doubles per pose) are in memory at a time.
+pose regressors (230 doubles per pose for these designs) are in memory at a time.
 
     python benchmarks/convergence.py [--big 1000000] [--big-seed 0] [--seeds 0 1 2 3 4]
                                      [--chunk 200000] [--mr-ratios 20 57 114] [--hd-ratio 100]

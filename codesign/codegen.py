@@ -85,9 +85,14 @@ def build_library(functions, name: str, driver: str = "", flags=DEFAULT_FLAGS, o
                 raise CompilerError(f"compiling {name} failed ({' '.join(cmd)}):\n{res.stderr[-2000:]}")
             (tmp / "manifest.json").write_text(json.dumps({"key": key, "compiler": ident, "flags": list(flags),
                                                            "functions": [f.name() for f in functions]}))
-            if entry.exists():
-                shutil.rmtree(entry)
-            os.replace(tmp, entry)          # atomic publish: a half-built entry is never visible
+            try:
+                os.rename(tmp, entry)       # atomic publish: a half-built entry is never visible
+            except OSError:
+                # Another process published the same key first: its artefact is identical
+                # (same hash); keep it and discard ours. A stale entry without a manifest is replaced.
+                if not (entry / "manifest.json").exists():
+                    shutil.rmtree(entry, ignore_errors=True)
+                    os.rename(tmp, entry)
         finally:
             if tmp.exists():
                 shutil.rmtree(tmp, ignore_errors=True)

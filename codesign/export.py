@@ -8,7 +8,8 @@ Writes, into the output directory, CasADi-generated C (no Python needed to use i
 plus a driver with the sample metric and its gradient:
   long long codesign_metric(const double* Q, long long n, const double* p,
                             double* median, double* grad_median, double* mean, double* grad_mean)
-Q is n x 6 row-major (rad); p the design vector (layout in the README of the output).
+Q is n x 6 row-major (rad); p the design vector (layout: `design_vector` in model.json).
+The driver's prototype is in codesign_driver.h.
 """
 from __future__ import annotations
 
@@ -118,4 +119,9 @@ def export(model, region, out_dir, design=None, flags=codegen.DEFAULT_FLAGS):
             "wrist_delocalised": model.wrist_delocalised, "region": region.name, "readings": model.readings.as_dict(),
             "units": {"q": "rad", "m_max": "kg", "v_safe": "m/s", "p": "SI, see design_vector"}}
     (out / "model.json").write_text(json.dumps(info, indent=2))
+    (out / "codesign_driver.h").write_text(
+        "/* Sample metric of the generated model (see model.json for the design vector). */\n"
+        "#ifndef CODESIGN_DRIVER_H\n#define CODESIGN_DRIVER_H\n"
+        "long long codesign_metric(const double* Q, long long n, const double* p, double* median,\n"
+        "                          double* grad_median, double* mean, double* grad_mean);\n#endif\n")
     return out / f"lib{name}.so"

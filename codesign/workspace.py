@@ -30,7 +30,7 @@ def _sample(arm_path, spec: SampleSpec):
     return draw(ArmModel(arm_path), spec)
 
 
-@lru_cache(maxsize=16)
+@lru_cache(maxsize=4)
 def evaluator(arm_path, technologies: tuple, readings: Readings, wrist_delocalised: bool, spec: SampleSpec):
     """Compiled evaluator for one model configuration on one sample (cached in-process)."""
     model = ArmModel(arm_path, technologies, readings, wrist_delocalised)
