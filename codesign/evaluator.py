@@ -167,6 +167,7 @@ class WorkspaceEvaluator:
     def _set_sample(self, sample: PoseSample):
         """Compute the design-independent pose data once: regressors Y, and the joint-rate map G."""
         self.sample = sample
+        self._memo = {}
         n, ny = sample.n, self.factored.n_y
         q = np.ascontiguousarray(sample.q, dtype=float)
         width = ny + (18 if self.region is not None else 0)
@@ -191,6 +192,7 @@ class WorkspaceEvaluator:
     def for_sample(self, sample: PoseSample) -> "WorkspaceEvaluator":
         """An evaluator of the same compiled model on another sample (no recompilation)."""
         other = copy.copy(self)
+        other._memo = {}
         other._set_sample(sample)
         return other
 
@@ -209,6 +211,18 @@ class WorkspaceEvaluator:
         return c, dc
 
     def _run(self, prog, c):
+        # The objective and the constraints of an NLP iterate evaluate the same design:
+        # the last pass of each program is kept and reused.
+        key = (prog, c.tobytes())
+        memo = self.__dict__.setdefault("_memo", {})
+        if memo.get(prog, (None,))[0] == key:
+            return memo[prog][1]
+        O = self._run_uncached(prog, c)
+        O.setflags(write=False)
+        memo[prog] = (key, O)
+        return O
+
+    def _run_uncached(self, prog, c):
         pr = self.programs[prog]
         n_out = {"mass": 1, "mrm": 2, "speed": len(SPEED_OUTPUTS)}[prog]
         O = np.empty((self.n, n_out))
