@@ -59,21 +59,31 @@ long long cs_{f}_batch(const double* Y, long long stride, long long n, const dou
   return n;
 }}
 
-/* g = sum_k W[k, :] . d o / d c at pose idx[k] (idx NULL: pose k), by one reverse sweep per pose. */
+/* g = sum_k W[k, :] . d o / d c at pose idx[k] (idx NULL: pose k), one reverse sweep per pose.
+   Each thread sums a fixed, static block of poses into its own buffer; the buffers are
+   added in thread order afterwards, so the result does not depend on thread timing. */
 long long cs_{g}_wsum(const double* Y, long long stride, long long nsel, const long long* idx,
                       const double* W, const double* c, double* g) {{
   casadi_int sz_arg, sz_res, sz_iw, sz_w;
   {g}_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
   const casadi_int n_out = {g}_sparsity_in(2)[0];
   const casadi_int nc = {g}_sparsity_out(0)[0];
-  memset(g, 0, sizeof(double) * nc);
-  #pragma omp parallel
+  int nt = 1;
+#ifdef _OPENMP
+  nt = omp_get_max_threads();
+#endif
+  double* accs = calloc((size_t)nt * nc, sizeof(double));
+  #pragma omp parallel num_threads(nt)
   {{
+    int tid = 0;
+#ifdef _OPENMP
+    tid = omp_get_thread_num();
+#endif
     const casadi_real** arg = malloc(sizeof(casadi_real*) * (sz_arg + 1));
     casadi_real** res = malloc(sizeof(casadi_real*) * (sz_res + 1));
     casadi_int* iw = malloc(sizeof(casadi_int) * (sz_iw + 1));
     casadi_real* w = malloc(sizeof(casadi_real) * (sz_w + 1));
-    double* acc = calloc(nc, sizeof(double));
+    double* acc = accs + (size_t)tid * nc;
     double* gk = malloc(sizeof(double) * nc);
     arg[1] = c;
     res[0] = gk;
@@ -85,10 +95,12 @@ long long cs_{g}_wsum(const double* Y, long long stride, long long nsel, const l
       {g}(arg, res, iw, w, 0);
       for (casadi_int l = 0; l < nc; ++l) acc[l] += gk[l];
     }}
-    #pragma omp critical
-    for (casadi_int l = 0; l < nc; ++l) g[l] += acc[l];
-    free(arg); free(res); free(iw); free(w); free(acc); free(gk);
+    free(arg); free(res); free(iw); free(w); free(gk);
   }}
+  memset(g, 0, sizeof(double) * nc);
+  for (int t = 0; t < nt; ++t)
+    for (casadi_int l = 0; l < nc; ++l) g[l] += accs[(size_t)t * nc + l];
+  free(accs);
   return nsel;
 }}
 """
@@ -123,7 +135,6 @@ class WorkspaceEvaluator:
         self.region, self.smoothing = region, smoothing
         y, c, m_max, mrm = F.pose_expressions
         progs = {"mass": [m_max], "mrm": [m_max, mrm]}
-        extra_in = []
         if region is not None:
             G = ca.SX.sym("G", 6, 3)
             w = ca.SX.sym("w", model.n)
@@ -131,7 +142,6 @@ class WorkspaceEvaluator:
             cs = ca.vertcat(c, w)
             _, _, outs = F.speed_expressions(region, G, w, smoothing)
             progs["speed"] = outs
-            extra_in = [(ys, cs)]
         funcs = []
         for name, outs in progs.items():
             yy, cc = (ys, cs) if name == "speed" else (y, c)
@@ -144,7 +154,7 @@ class WorkspaceEvaluator:
         funcs.append(ca.Function("pose_jac6", [model.q], [ca.densify(ca.vec(ca.substitute(
             model.J, model.p, ca.DM(model.design()))))], ["q"], ["J"]))
         name = "cs_eval"
-        driver = (f'#include <stdlib.h>\n#include <string.h>\n#include "{name}.h"\n'
+        driver = (f'#include <stdlib.h>\n#include <string.h>\n#ifdef _OPENMP\n#include <omp.h>\n#endif\n#include "{name}.h"\n'
                   + "".join(PROGRAM_DRIVER.format(f=f"p_{k}", g=f"p_{k}_vjp") for k in progs)
                   + codegen.map_driver(name, "pose_data", includes=False)
                   + codegen.map_driver(name, "pose_jac6", includes=False))

@@ -142,10 +142,17 @@ class FactoredModel:
         ratio = ca.fabs(rates) / w_sym              # 1/(m/s): inverse reachable speed per joint
         v_reach = 1 / ca.mmax(ratio)
         P = 1.0 / smoothing
-        v_reach_s = ca.sum1(ratio ** P) ** (-1 / P)
         v_safe = safe_speed(m_max, region, self.model.readings)
         ach = ca.fmin(v_safe, v_reach)
-        ach_s = (v_safe ** (-P) + ca.sum1(ratio ** P)) ** (-1 / P)
+
+        def pnorm(x):
+            # (sum x^P)^(1/P) written as x_max (sum (x/x_max)^P)^(1/P): the same smooth
+            # function, without overflow or underflow for any P
+            xm = ca.mmax(x)
+            return xm * ca.sum1((x / xm) ** P) ** (1 / P)
+
+        v_reach_s = 1 / pnorm(ratio)
+        ach_s = 1 / pnorm(ca.vertcat(1 / v_safe, ratio))
         d = ca.log(v_reach_s) - ca.log(v_safe)
         return y, c, [m_max, v_safe, v_reach, v_reach_s, ach, ach_s, d]
 

@@ -8,10 +8,6 @@ from __future__ import annotations
 import casadi as ca
 
 
-def skew(v):
-    return ca.vertcat(ca.horzcat(0, -v[2], v[1]), ca.horzcat(v[2], 0, -v[0]), ca.horzcat(-v[1], v[0], 0))
-
-
 def spd_inverse_quadratic(A, B):
     """B A^-1 B^T for symmetric positive definite A (n x n) and B (m x n), via Cholesky."""
     R = ca.chol(A)                 # A = R^T R, R upper triangular
@@ -42,33 +38,32 @@ def inv3_sym(W):
     return ca.vertcat(ca.horzcat(c00, c01, c02), ca.horzcat(c01, c11, c12), ca.horzcat(c02, c12, c22)) / det
 
 
-def sym3_eig_max(M):
-    """Largest eigenvalue of a symmetric 3x3 matrix, closed form (trigonometric).
-
-    For the largest root all terms are non-negative (cos(phi) >= 1/2), so there is no
-    cancellation; callers that need the smallest eigenvalue of W should pass W^-1.
-    """
+def _sym3_trig(M):
+    """(q, p, phi) of the trigonometric eigenvalue formula: eigenvalues q + 2p cos(phi + 2 pi k/3)."""
     p1 = M[0, 1] ** 2 + M[0, 2] ** 2 + M[1, 2] ** 2
     q = (M[0, 0] + M[1, 1] + M[2, 2]) / 3
     p2 = (M[0, 0] - q) ** 2 + (M[1, 1] - q) ** 2 + (M[2, 2] - q) ** 2 + 2 * p1
     p = ca.sqrt(p2 / 6)
-    B = (M - q * ca.SX.eye(3)) / p
-    r = ca.det(B) / 2
-    r = ca.fmin(ca.fmax(r, -1), 1)
-    phi = ca.acos(r) / 3
-    return q + 2 * p * ca.cos(phi)
+    # an isotropic M (p = 0) has all eigenvalues q; guard the division, the result is q
+    B = (M - q * ca.SX.eye(3)) / ca.fmax(p, 1e-300 + 1e-15 * ca.fabs(q))
+    r = ca.fmin(ca.fmax(ca.det(B) / 2, -1), 1)
+    return q, p, ca.acos(r) / 3
 
+
+def sym3_eig_max(M):
+    """Largest eigenvalue of a symmetric 3x3 matrix, closed form (trigonometric).
+
+    For the largest root all terms are non-negative (cos(phi) >= 1/2): no cancellation in
+    the formula itself (the accuracy of M, e.g. an inverse, is the caller's). Close to a
+    repeated largest eigenvalue the derivative degrades (acos near +-1).
+    """
+    q, p, phi = _sym3_trig(M)
+    return q + 2 * p * ca.cos(phi)
 
 
 def sym3_eigvals(M):
     """All three eigenvalues (descending) of a symmetric 3x3 matrix, closed form."""
-    p1 = M[0, 1] ** 2 + M[0, 2] ** 2 + M[1, 2] ** 2
-    q = (M[0, 0] + M[1, 1] + M[2, 2]) / 3
-    p2 = (M[0, 0] - q) ** 2 + (M[1, 1] - q) ** 2 + (M[2, 2] - q) ** 2 + 2 * p1
-    p = ca.sqrt(p2 / 6)
-    B = (M - q * ca.SX.eye(3)) / p
-    r = ca.fmin(ca.fmax(ca.det(B) / 2, -1), 1)
-    phi = ca.acos(r) / 3
+    q, p, phi = _sym3_trig(M)
     l1 = q + 2 * p * ca.cos(phi)
     l3 = q + 2 * p * ca.cos(phi + 2 * ca.pi / 3)
     return l1, 3 * q - l1 - l3, l3
@@ -105,4 +100,6 @@ def principal_eigvec3(M, lam):
     c01, c02, c12 = ca.cross(r0, r1), ca.cross(r0, r2), ca.cross(r1, r2)
     n01, n02, n12 = ca.sumsqr(c01), ca.sumsqr(c02), ca.sumsqr(c12)
     v = ca.if_else(n01 >= ca.fmax(n02, n12), c01, ca.if_else(n02 >= n12, c02, c12))
-    return v / ca.norm_2(v)
+    nv = ca.norm_2(v)
+    # isotropic M: every direction is an eigenvector; return e_x rather than 0/0
+    return ca.if_else(nv > 0, v / ca.fmax(nv, 1e-300), ca.DM([1.0, 0.0, 0.0]))

@@ -57,6 +57,11 @@ def calibrate(arm: ArmData, readings: Readings, catalogue) -> Calibration:
     return Calibration(tuple(masses), tuple(coms), ref)
 
 
+# Gravity-torque reference poses (rad): the UR arm stretched horizontally at full reach,
+# and the same with joint 4 at -pi/2 so the wrist links are horizontal too.
+TORQUE_POSES = (np.zeros(6), np.array([0.0, 0.0, 0.0, -np.pi / 2, 0.0, 0.0]))
+
+
 class ArmModel:
     def __init__(self, arm: ArmData | str | None = None, technologies="hd", readings: Readings = DEFAULT_READINGS,
                  wrist_delocalised: bool = False, catalogue=None):
@@ -206,7 +211,7 @@ class ArmModel:
         return sym3_eig_max(inv3_sym(self.operational_inverse(A)))
 
     def gravity_torque(self, q_ref=None, payload_kg=0.0, g=9.81):
-        """Joint torques (N m, SX in p) that hold the arm and a payload (kg, at the flange)
+        """Joint torques (N m, SX in p) that hold the arm and a payload (kg, float or SX; at the flange)
         still against gravity (m/s^2, along -z of the base) at pose q_ref (rad; default all
         zeros: for a UR arm the fully stretched horizontal pose, full reach)."""
         q_ref = np.zeros(self.n) if q_ref is None else np.asarray(q_ref, dtype=float)
@@ -218,6 +223,16 @@ class ArmModel:
         V = V + g * payload_kg * T[self.n][2, 3]
         tau = ca.jacobian(V, self.q).T
         return ca.substitute(tau, self.q, ca.DM(q_ref))
+
+    @cached_property
+    def _f_holding(self):
+        pay = ca.SX.sym("payload")
+        taus = [self.gravity_torque(q, pay) for q in TORQUE_POSES]
+        return ca.Function("holding", [self.p, pay], [ca.horzcat(*taus)])
+
+    def holding_torques(self, p, payload_kg=0.0) -> np.ndarray:
+        """Per joint, the largest |gravity torque| (N m) over TORQUE_POSES with a payload (kg)."""
+        return np.abs(np.array(self._f_holding(p, payload_kg))).max(axis=1)
 
     # ---- CasADi functions ----------------------------------------------------------
     def function(self, name, expr, with_u=False):

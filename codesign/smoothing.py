@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import InputError
+
 
 def K(x):
     x = np.clip(x, -1.0, 1.0)
@@ -29,7 +31,11 @@ def smooth_median(m, eps):
     """(t, dt/dm): surrogate median of positive values m (kg) and its gradient (per value)."""
     m = np.asarray(m, dtype=float)
     if not eps > 0:
-        raise ValueError(f"smoothing eps: expected > 0, got {eps}")
+        raise InputError(f"smoothing eps: expected > 0, got {eps}")
+    bad = ~(np.isfinite(m) & (m > 0))
+    if bad.any():
+        raise InputError(f"smooth median: expected finite values > 0, got {int(bad.sum())} others "
+                         f"(first at index {int(np.flatnonzero(bad)[0])})")
     z = np.log(m)
     n = z.size
     # Since 1[z < tau - eps] <= K((tau - z)/eps) <= 1[z < tau + eps], the root lies within

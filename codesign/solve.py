@@ -12,31 +12,28 @@ import io
 import json
 import math
 import os
-import sys
+import shutil
 import tempfile
 import time
-from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
 import numpy as np
 from scipy.stats import qmc
 
-from .collision import region as get_region, safe_speed
-from .errors import CodesignError
+from .collision import region as get_region
+from .datafiles import atomic_write
 from .evaluator import WorkspaceEvaluator
-from .model import ArmModel
+from .model import TORQUE_POSES, ArmModel
 from .problem import Problem
 from .sampling import draw
-from .workspace import reference_M_gm, versions
+from .workspace import design_metrics, reference_M_gm, versions
 
 MAXIMISE = {"safe_speed", "achievable_safe_speed"}
 METRIC_OF = {"M_gm": "median", "M_gm_smooth": "median_smooth", "MRM": "mrm",
              "safe_speed": "safe_speed", "achievable_safe_speed": "achievable_safe_speed"}
-# Gravity-torque reference poses (rad): stretched horizontal arm, and the same with the
-# wrist links horizontal, so that every joint's holding torque is exercised.
-TORQUE_POSES = (np.zeros(6), np.array([0.0, 0.0, 0.0, -np.pi / 2, 0.0, 0.0]))
+OUTPUT_FILES = ("result.json", "design.csv", "starts.csv", "solve.log", "distribution.png")
 
 
 class _Cached:
@@ -230,6 +227,7 @@ class DesignNLP:
             opts["ipopt.file_print_level"] = 5
         for k, v in prob.solver.ipopt.items():
             opts[f"ipopt.{k}"] = v
+        self.options = {k: v for k, v in opts.items() if k.startswith("ipopt.") and "output_file" not in k}
         self.lbg, self.ubg = lbg, ubg
         self.solver = ca.nlpsol("design", "ipopt", nlp, opts)
         return self.solver
@@ -270,40 +268,17 @@ class DesignNLP:
         return out
 
     def metrics(self, x) -> dict:
+        """Exact metrics at x, plus the smooth objective's value (design_metrics)."""
         p = self.p_of_x(x)
-        m, mrm = self.ev.masses_and_mrm(p)
-        sp = self.ev.speeds(p)
-        M_gm = float(np.median(m))
         prob = self.problem
         M_ref = reference_M_gm(self.model.arm.path, prob.readings, prob.sample)
-        reach_ok = sp["v_reach"] >= sp["v_safe"]
-        out = {
-            "M_gm_kg": M_gm,
-            "M_gm_smooth_kg": float(self.ev.objective(p, "median_smooth", self.eps)[0]),
-            "MRM_kg": float(mrm.mean()),
-            "M_gm_structure_kg": float(np.median(self.ev.masses(p, "structure"))),
-            "M_gm_actuator_kg": float(np.median(self.ev.masses(p, "actuator"))),
-            "M_gm_reference_kg": M_ref,
-            "R_100_HD": 1.0 - M_gm / M_ref,
-            "region": self.region.name,
-            "safe_speed_m_s": float(safe_speed(M_gm, self.region, prob.readings)),
-            "reachable_fraction": float(np.mean(reach_ok)),
-            "median_reachable_speed_m_s": float(np.median(sp["v_reach"])),
-            "median_achievable_safe_speed_m_s": float(np.median(sp["achievable"])),
-            "actuator_masses_kg": [float(a) for a in self.model.actuator_masses(p)],
-            "actuator_output_inertias_kg_m2": [float(a) for a in self.model.actuator_inertias(p)],
-        }
-        if self.problem.constraints.payload_kg is not None:
-            tq = np.array(self._torque_fun(p)).ravel()
-            out["torque_margin_min"] = float(tq.min())
+        out = design_metrics(self.ev, p, M_ref, prob.constraints.payload_kg or 0.0)
+        out["M_gm_smooth_kg"] = float(self.ev.objective(p, "median_smooth", self.eps)[0])
+        if not prob.constraints.motor_speed_limits:
+            # speeds under motor limits were not asked for: do not report them
+            for k in ("reachable_fraction", "median_reachable_speed_m_s", "median_achievable_safe_speed_m_s"):
+                out.pop(k, None)
         return out
-
-
-def _atomic_write(path: Path, text: str):
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
 
 
 def solve(problem: Problem, out_dir=None, progress=print, sample=None) -> dict:
@@ -314,8 +289,16 @@ def solve(problem: Problem, out_dir=None, progress=print, sample=None) -> dict:
     nlp = DesignNLP(problem, sample)
     t_setup = time.perf_counter() - t0
     out.mkdir(parents=True, exist_ok=True)
-    log_path = out / "solve.log"
-    ipopt_log = Path(tempfile.mkdtemp()) / "ipopt.log"
+    for name in OUTPUT_FILES:                 # never leave an earlier run's files beside this one's
+        (out / name).unlink(missing_ok=True)
+    log_dir = Path(tempfile.mkdtemp(prefix="codesign-ipopt-"))
+    try:
+        return _solve(problem, nlp, out, log_dir / "ipopt.log", progress, t0, t_setup)
+    finally:
+        shutil.rmtree(log_dir, ignore_errors=True)
+
+
+def _solve(problem, nlp, out, ipopt_log, progress, t0, t_setup):
     nlp.build(ipopt_log)
     starts = []
     zs = nlp.starts()
@@ -323,15 +306,17 @@ def solve(problem: Problem, out_dir=None, progress=print, sample=None) -> dict:
              f"(setup {t_setup:.1f} s)")
     log_lines = []
     for k, z0 in enumerate(zs):
+        offset = ipopt_log.stat().st_size if ipopt_log.exists() else 0
         st = nlp.solve_from(k, z0)
         starts.append(st)
-        if ipopt_log.exists():
-            log_lines.append(f"===== start {k} =====\n" + ipopt_log.read_text())
+        if ipopt_log.exists():                # IPOPT appends: keep only this start's part
+            with open(ipopt_log) as fh:
+                fh.seek(offset if ipopt_log.stat().st_size >= offset else 0)
+                log_lines.append(f"===== start {k} =====\n" + fh.read())
         obj = "nan" if st.objective is None else f"{st.objective:.6g}"
         progress(f"  start {k + 1}/{len(zs)}: {st.status:<28s} objective {obj:>12s}  "
                  f"{st.iterations:4d} it  {st.time_s:6.2f} s")
     converged = [s for s in starts if s.status == "converged"]
-    best_pool = converged
     sense = -1.0 if problem.objective.kind in MAXIMISE else 1.0
     result = {"problem": problem.name, "problem_file": str(problem.path), "description": problem.description,
               "objective_kind": problem.objective.kind,
@@ -350,7 +335,7 @@ def solve(problem: Problem, out_dir=None, progress=print, sample=None) -> dict:
                                     "constraint_violation": best.constraint_violation})
     ev_calls = nlp._obj.cached.calls
     result["solver"] = {"name": "ipopt", "multistart": len(zs), "seed": problem.solver.seed,
-                        "n_converged": len(converged), "options": problem.solver.ipopt,
+                        "n_converged": len(converged), "options": nlp.options,
                         "starts": [s.__dict__ for s in starts], "objective_evaluations": ev_calls,
                         "setup_time_s": t_setup, "total_time_s": time.perf_counter() - t0}
     result["provenance"] = {"versions": versions(), "problem_sha256": problem.sha256,
@@ -363,7 +348,7 @@ def solve(problem: Problem, out_dir=None, progress=print, sample=None) -> dict:
 
 
 def _write_outputs(out: Path, result, nlp, starts, log_lines):
-    _atomic_write(out / "result.json", json.dumps(result, indent=2, default=float))
+    atomic_write(out / "result.json", json.dumps(result, indent=2, default=float))
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(["variable", "value", "unit"])
@@ -372,7 +357,7 @@ def _write_outputs(out: Path, result, nlp, starts, log_lines):
         for name, val in result["design"].items():
             for k, a in enumerate(val if isinstance(val, list) else [val]):
                 w.writerow([name if not isinstance(val, list) else f"{name}[{k + 1}]", repr(a), units[name]])
-    _atomic_write(out / "design.csv", buf.getvalue())
+    atomic_write(out / "design.csv", buf.getvalue())
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(["start", "status", "objective", "iterations", "time_s", "constraint_violation"] +
@@ -380,8 +365,8 @@ def _write_outputs(out: Path, result, nlp, starts, log_lines):
     for s in starts:
         w.writerow([s.index, s.status, s.objective, s.iterations, f"{s.time_s:.3f}", s.constraint_violation]
                    + s.x0 + s.x)
-    _atomic_write(out / "starts.csv", buf.getvalue())
-    _atomic_write(out / "solve.log", "\n".join(log_lines))
+    atomic_write(out / "starts.csv", buf.getvalue())
+    atomic_write(out / "solve.log", "\n".join(log_lines))
     if result["design"] is not None:
         _figure(out, nlp, np.array(starts[result["best_start"]].x), result)
 

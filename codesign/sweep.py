@@ -15,8 +15,8 @@ import concurrent.futures as cf
 import hashlib
 import itertools
 import json
+import multiprocessing
 import os
-import tempfile
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -24,11 +24,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from .datafiles import atomic_write
+from .errors import CodesignError
 from .sampling import SampleSpec
 
-RESULT_COLUMNS = ("M_gm_kg", "M_gm_structure_kg", "M_gm_actuator_kg", "MRM_kg", "M_gm_reference_kg", "R_100_HD",
-                  "safe_speed_m_s", "reachable_fraction", "median_reachable_speed_m_s",
-                  "median_achievable_safe_speed_m_s", "n_poses", "filtered_fraction")
+RESULT_COLUMNS = ("M_gm_kg", "M_gm_structure_kg", "M_gm_actuator_kg", "MRM_kg", "mean_max_reflected_mass_kg",
+                  "M_gm_reference_kg", "R_100_HD", "torque_margin_min", "payload_kg", "safe_speed_m_s",
+                  "reachable_fraction", "median_reachable_speed_m_s", "median_achievable_safe_speed_m_s",
+                  "n_poses", "filtered_fraction")
 
 
 @dataclass(frozen=True)
@@ -56,7 +59,13 @@ class SweepPoint:
         return (self.arm, self.technology, self.wrist is not None, self.readings, self.region, self.sample)
 
     def key(self) -> str:
-        return hashlib.sha256(repr(self._record()).encode()).hexdigest()[:20]
+        """Checkpoint key: the point's fields, the readings resolved to every value, and a
+        fingerprint of the package's code and data, so a changed model never reuses a result."""
+        from .readings import Readings
+        resolved = Readings().replace(**dict(self.readings)).as_dict()
+        fields = {k: v for k, v in self._record().items() if k != "readings"}
+        blob = repr((fields, sorted(resolved.items()), code_fingerprint(self.arm)))
+        return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
     def _record(self):
         d = asdict(self)
@@ -75,6 +84,18 @@ class SweepPoint:
         return d
 
 
+@lru_cache(maxsize=8)
+def code_fingerprint(arm="ur5e") -> str:
+    """SHA-256 of codesign's sources and data files and of the arm file."""
+    from .arm import load_arm
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for f in sorted(list(root.glob("*.py")) + list(root.glob("data/**/*.toml"))) + [Path(load_arm(arm).path)]:
+        h.update(f.name.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
 def grid(technologies, ratios, reaches=(None,), wrists=(None,), regions=("hands_and_fingers",), readings=({},),
          arm="ur5e", sample: SampleSpec = SampleSpec()):
     """The Cartesian product of the given axes as SweepPoints (readings: list of dicts)."""
@@ -85,60 +106,21 @@ def grid(technologies, ratios, reaches=(None,), wrists=(None,), regions=("hands_
 
 
 # ---- worker side ------------------------------------------------------------------------
-@lru_cache(maxsize=8)
-def _evaluator(config):
-    from .collision import region as get_region
-    from .evaluator import WorkspaceEvaluator
-    from .model import ArmModel
-    from .readings import Readings
-    from .sampling import draw
-    arm, tech, deloc, readings, reg, spec = config
-    rd = Readings().replace(**dict(readings))
-    model = ArmModel(arm, tech, rd, deloc)
-    return WorkspaceEvaluator(model, _sample(arm, spec), get_region(reg))
-
-
-@lru_cache(maxsize=4)
-def _sample(arm, spec):
-    from .model import ArmModel
-    from .sampling import draw
-    return draw(ArmModel(arm), spec)
-
-
-@lru_cache(maxsize=16)
-def _reference(arm, readings, spec):
-    from .workspace import reference_M_gm
-    from .readings import Readings
-    from .model import ArmModel
-    return reference_M_gm(ArmModel(arm).arm.path, Readings().replace(**dict(readings)), spec)
-
-
 def evaluate_point(pt: SweepPoint) -> dict:
-    """All sweep metrics of one point (runs in a worker)."""
-    from .collision import safe_speed
-    ev = _evaluator(pt.config())
+    """All sweep metrics of one point (runs in a worker; evaluators are cached per process)."""
+    from .readings import Readings
+    from .workspace import design_metrics, evaluator, reference_M_gm
+    from .model import ArmModel
+    arm_path = ArmModel(pt.arm).arm.path
+    readings = Readings().replace(**dict(pt.readings))
+    ev = evaluator(arm_path, (pt.technology,) * 6, readings, pt.wrist is not None, pt.sample, pt.region)
     model = ev.model
     reach_scale = 1.0 if pt.reach is None else pt.reach / model.arm.reach
     p = model.design(ratio=pt.ratio, ratios=pt.ratios, reach_scale=reach_scale, wrist_position=pt.wrist)
-    m, mrm = ev.masses_and_mrm(p)
-    sp = ev.speeds(p)
-    M_gm = float(np.median(m))
-    M_ref = _reference(pt.arm, pt.readings, pt.sample)
-    return {"M_gm_kg": M_gm, "M_gm_structure_kg": float(np.median(ev.masses(p, "structure"))),
-            "M_gm_actuator_kg": float(np.median(ev.masses(p, "actuator"))), "MRM_kg": float(mrm.mean()),
-            "M_gm_reference_kg": M_ref, "R_100_HD": 1.0 - M_gm / M_ref,
-            "safe_speed_m_s": float(safe_speed(M_gm, ev.region, model.readings)),
-            "reachable_fraction": float(np.mean(sp["v_reach"] >= sp["v_safe"])),
-            "median_reachable_speed_m_s": float(np.median(sp["v_reach"])),
-            "median_achievable_safe_speed_m_s": float(np.median(sp["achievable"])),
-            "n_poses": int(ev.n), "filtered_fraction": float(ev.sample.filtered_fraction)}
-
-
-def _write_atomic(path: Path, text: str):
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
+    res = design_metrics(ev, p, reference_M_gm(arm_path, readings, pt.sample))
+    res = {k: v for k, v in res.items() if not isinstance(v, list)}
+    res.update(n_poses=int(ev.n), filtered_fraction=float(ev.sample.filtered_fraction))
+    return res
 
 
 def run_task(points, points_dir: str):
@@ -147,7 +129,7 @@ def run_task(points, points_dir: str):
     done = []
     for pt in points:
         res = evaluate_point(pt)
-        _write_atomic(d / f"{pt.key()}.json", json.dumps({"point": pt.record(), "result": res}))
+        atomic_write(d / f"{pt.key()}.json", json.dumps({"point": pt.record(), "result": res}))
         done.append(pt.key())
     return done
 
@@ -155,7 +137,9 @@ def run_task(points, points_dir: str):
 # ---- driver side ----------------------------------------------------------------------
 def _executor(scheduler, workers):
     if scheduler is None:
-        return cf.ProcessPoolExecutor(max_workers=workers or os.cpu_count()), None
+        # spawn, not fork: a forked child of a process that has run OpenMP hangs in libgomp
+        ctx = multiprocessing.get_context("spawn")
+        return cf.ProcessPoolExecutor(max_workers=workers or os.cpu_count(), mp_context=ctx), None
     from distributed import Client
     client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
     return client.get_executor(), (None if isinstance(scheduler, Client) else client)
@@ -218,9 +202,9 @@ def gather(points, out_dir) -> pd.DataFrame:
     for pt in points:
         k = pt.key()
         if k not in done:
-            raise RuntimeError(f"sweep point {pt} has no checkpoint in {out_dir}")
+            raise CodesignError(f"sweep point {pt.record()} has no checkpoint in {out_dir}/points")
         rows.append({**pt.record(), **done[k]["result"], "key": k})
     df = pd.DataFrame(rows)
     if len(df):
-        df.to_csv(Path(out_dir) / "sweep.csv", index=False)
+        atomic_write(Path(out_dir) / "sweep.csv", df.to_csv(index=False))
     return df

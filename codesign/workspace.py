@@ -1,6 +1,8 @@
 """Workspace metrics of one design, with its reference, as a plain dict (the `evaluate` job).
 
-Units: kg, m/s, m; every result records the sample, the readings and the versions.
+This module is the one place where the reported metric set is assembled (`design_metrics`)
+and where compiled evaluators and samples are cached in-process; `evaluate`, the sweep
+runner and the solver all use it. Units: kg, m/s, m, N m.
 """
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ import numpy as np
 
 from . import __version__
 from .collision import region as get_region, safe_speed
+from .errors import InputError
 from .evaluator import WorkspaceEvaluator
 from .model import ArmModel
 from .readings import DEFAULT_READINGS, Readings
@@ -25,28 +28,61 @@ def versions() -> dict:
             "python": platform.python_version()}
 
 
-@lru_cache(maxsize=8)
-def _sample(arm_path, spec: SampleSpec):
+@lru_cache(maxsize=4)
+def sample(arm_path, spec: SampleSpec):
+    """The pose sample of an arm (it depends only on the kinematics at unit reach)."""
     return draw(ArmModel(arm_path), spec)
 
 
 @lru_cache(maxsize=4)
-def evaluator(arm_path, technologies: tuple, readings: Readings, wrist_delocalised: bool, spec: SampleSpec):
-    """Compiled evaluator for one model configuration on one sample (cached in-process)."""
+def evaluator(arm_path, technologies: tuple, readings: Readings, wrist_delocalised: bool, spec: SampleSpec,
+              region_name: str | None = None):
+    """Compiled evaluator of one model configuration on one sample (cached in-process; each
+    holds the sample's pose regressors, ~200 MiB at the default size, hence the small cache)."""
     model = ArmModel(arm_path, technologies, readings, wrist_delocalised)
-    return WorkspaceEvaluator(model, _sample(arm_path, spec))
+    return WorkspaceEvaluator(model, sample(arm_path, spec), None if region_name is None else get_region(region_name))
 
 
+@lru_cache(maxsize=16)
 def reference_M_gm(arm_path, readings: Readings, spec: SampleSpec) -> float:
     """M_gm (kg) of the reference arm: the calibration technology at its ratio, unit reach."""
-    ev = evaluator(arm_path, _calibration_techs(arm_path), readings, False, spec)
+    arm = ArmModel(arm_path).arm
+    ev = evaluator(arm_path, (arm.calibration_technology,) * arm.n, readings, False, spec)
     return float(np.median(ev.masses(ev.model.design())))
 
 
-@lru_cache(maxsize=8)
-def _calibration_techs(arm_path):
-    m = ArmModel(arm_path)
-    return (m.arm.calibration_technology,) * m.n
+def design_metrics(ev: WorkspaceEvaluator, p, M_ref: float, payload_kg: float = 0.0) -> dict:
+    """The reported metrics of design p (exact medians and fractions over ev's sample)."""
+    model = ev.model
+    m, mrm = ev.masses_and_mrm(p)
+    M_gm = float(np.median(m))
+    hold = model.holding_torques(p, payload_kg)
+    torques = np.asarray(p[model.n:2 * model.n], dtype=float)
+    out = {
+        "M_gm_kg": M_gm,
+        "M_gm_structure_kg": float(np.median(ev.masses(p, "structure"))),
+        "M_gm_actuator_kg": float(np.median(ev.masses(p, "actuator"))),
+        "MRM_kg": float(mrm.mean()),
+        "mean_max_reflected_mass_kg": float(m.mean()),
+        "M_gm_reference_kg": M_ref,
+        "R_100_HD": 1.0 - M_gm / M_ref,
+        "actuator_masses_kg": [float(x) for x in model.actuator_masses(p)],
+        "actuator_output_inertias_kg_m2": [float(x) for x in model.actuator_inertias(p)],
+        # Does each joint's torque rating hold the arm (and payload) still at full reach?
+        "holding_torques_N_m": hold.tolist(),
+        "payload_kg": payload_kg,
+        "torque_margin_min": float(np.min((torques - hold) / torques)),
+    }
+    if ev.region is not None:
+        sp = ev.speeds(p)
+        out.update({
+            "region": ev.region.name,
+            "safe_speed_m_s": float(safe_speed(M_gm, ev.region, model.readings)),
+            "reachable_fraction": float(np.mean(sp["v_reach"] >= sp["v_safe"])),
+            "median_reachable_speed_m_s": float(np.median(sp["v_reach"])),
+            "median_achievable_safe_speed_m_s": float(np.median(sp["achievable"])),
+        })
+    return out
 
 
 def evaluate(technologies="hd", ratio=None, ratios=None, reach=None, wrist_at_elbow=False, wrist_position=None,
@@ -59,36 +95,27 @@ def evaluate(technologies="hd", ratio=None, ratios=None, reach=None, wrist_at_el
     wrist_position (default 1 = elbow); torques: N m per joint; region: ISO/TS 15066 body
     region for the safe speed.
     """
+    if wrist_position is not None and not wrist_at_elbow:
+        raise InputError("wrist_position: only meaningful with wrist_at_elbow (delocalised wrist actuators)")
     base = ArmModel(arm, "hd", readings)
     arm_path = base.arm.path
     techs = (technologies,) * base.n if isinstance(technologies, str) else tuple(technologies)
     reg = get_region(region)
-    ev = evaluator(arm_path, techs, readings, bool(wrist_at_elbow), spec)
+    ev = evaluator(arm_path, techs, readings, bool(wrist_at_elbow), spec, reg.name)
     model = ev.model
     reach_scale = 1.0 if reach is None else reach / model.arm.reach
     p = model.design(ratio=ratio, ratios=ratios, torques=torques, reach_scale=reach_scale,
                      wrist_position=wrist_position)
-    m, mrm = ev.masses_and_mrm(p)
-    M_gm = float(np.median(m))
-    M_ref = reference_M_gm(arm_path, readings, spec)
     n = model.n
-    return {
+    res = {
         "arm": model.arm.name,
         "technologies": list(techs),
         "design": {"gear_ratios": p[:n].tolist(), "torques_N_m": p[n:2 * n].tolist(),
                    "reach_m": float(reach_scale * model.arm.reach), "reach_scale": float(reach_scale),
                    "wrist_at_elbow": bool(wrist_at_elbow), "wrist_position": float(p[2 * n + 1])},
-        "M_gm_kg": M_gm,
-        "M_gm_structure_kg": float(np.median(ev.masses(p, "structure"))),
-        "M_gm_actuator_kg": float(np.median(ev.masses(p, "actuator"))),
-        "MRM_kg": float(mrm.mean()),
-        "mean_max_reflected_mass_kg": float(m.mean()),
-        "M_gm_reference_kg": M_ref,
-        "R_100_HD": 1.0 - M_gm / M_ref,
-        "region": reg.name,
-        "safe_speed_m_s": float(safe_speed(M_gm, reg, readings)),
-        "actuator_masses_kg": [float(x) for x in model.actuator_masses(p)],
-        "actuator_output_inertias_kg_m2": [float(x) for x in model.actuator_inertias(p)],
+    }
+    res.update(design_metrics(ev, p, reference_M_gm(arm_path, readings, spec)))
+    res.update({
         "n_poses": ev.n,
         "n_raw": ev.sample.n_raw,
         "filtered_fraction": ev.sample.filtered_fraction,
@@ -96,4 +123,5 @@ def evaluate(technologies="hd", ratio=None, ratios=None, reach=None, wrist_at_el
                    "det_threshold": spec.det_threshold},
         "readings": readings.as_dict(),
         "versions": versions(),
-    }
+    })
+    return res

@@ -260,4 +260,5 @@ def test_laws_and_default_exponent_are_the_papers():
     assert laws.motor_torque_density_exponent == 0.13
     assert laws.torque_to_inertia_exponent == -0.806
     assert laws.gearing_diameter_exponent == 0.7
-    assert DEFAULT_READINGS.clutch_mass_exponent in (0.34, 0.54)
+    # reading (b): Eq 31's fitted 0.34, not Eq 33's printed 0.54 (docs/model.md)
+    assert DEFAULT_READINGS.clutch_mass_exponent == 0.34

@@ -187,3 +187,35 @@ def test_speed_codesign_respects_its_constraints(tmp_path):
     assert nlp.metric_value(x, "reachable_fraction")[0] >= 0.3 - 1e-6
     # better than the initial design
     assert res["objective"] >= nlp.metric_value(nlp.x_init)[0]
+
+
+def test_failed_solve_leaves_no_stale_files(tmp_path):
+    ok = _problem(tmp_path, GLOBAL.format(tech="gen2", lo=5.0, hi=200.0, x0=30.0), "ok")
+    out = tmp_path / "same"
+    solve(ok, out, progress=lambda *a: None)
+    assert (out / "distribution.png").exists()
+    path = tmp_path / "inf.toml"
+    path.write_text('[problem]\nname = "inf"\n' + INFEASIBLE + SAMPLE)
+    res = solve(load_problem(path), out, progress=lambda *a: None)
+    assert res["status"] == "infeasible"
+    assert not (out / "distribution.png").exists()          # the earlier optimum's figure is gone
+    assert json.loads((out / "result.json").read_text())["status"] == "infeasible"
+    log = (out / "solve.log").read_text()
+    assert log.count("===== start") == 2 and log.count("This is Ipopt") <= 2
+
+
+def test_smooth_minimum_is_finite_at_small_smoothing(small_sample):
+    from codesign.collision import region
+    from codesign.evaluator import WorkspaceEvaluator
+    from codesign.model import ArmModel
+    model = ArmModel(technologies="gen2")
+    for eps in (0.002, 0.02):
+        ev = WorkspaceEvaluator(model, small_sample, region=region("chest"), smoothing=eps)
+        for p in (model.design(ratio=5.0, reach_scale=1.5), model.design(ratio=200.0, reach_scale=0.6)):
+            sp = ev.speeds(p)
+            for k in ("v_reach_smooth", "achievable_smooth"):
+                assert np.all(np.isfinite(sp[k])) and np.all(sp[k] > 0)
+            assert np.all(sp["v_reach_smooth"] <= sp["v_reach"] * (1 + 1e-12))
+            assert np.all(sp["v_reach_smooth"] >= sp["v_reach"] * 7.0 ** (-eps) * (1 - 1e-12))
+            v, g = ev.objective(p, "achievable_safe_speed", eps)
+            assert np.isfinite(v) and np.all(np.isfinite(g))

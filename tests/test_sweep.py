@@ -14,7 +14,7 @@ COLS = ["M_gm_kg", "R_100_HD", "safe_speed_m_s", "reachable_fraction", "MRM_kg"]
 
 
 def _points():
-    return grid(["gen2", "hd"], np.linspace(40, 160, 12), regions=["chest"], sample=SPEC)
+    return grid(["gen2", "hd"], np.append(np.linspace(40, 160, 12), 100.0), regions=["chest"], sample=SPEC)
 
 
 @pytest.fixture(scope="module")
@@ -24,13 +24,14 @@ def reference(tmp_path_factory):
 
 
 def test_sweep_table_is_tidy_and_complete(reference):
-    assert len(reference) == 24
+    assert len(reference) == 26
     assert set(reference.technology) == {"gen2", "hd"}
     for c in COLS:
         assert reference[c].notna().all()
     # HD at 100:1 is the reference design: R_100:1,HD = 0 there
-    hd = reference[reference.technology == "hd"]
-    assert np.all(np.isfinite(hd.R_100_HD))
+    ref = reference[(reference.technology == "hd") & (reference.ratio == 100.0)]
+    assert len(ref) == 1 and abs(float(ref.R_100_HD.iloc[0])) < 1e-12
+    assert np.all(reference[reference.technology == "gen2"].R_100_HD > 0)
 
 
 def test_dask_sweep_killed_partway_resumes_to_the_same_table(tmp_path, reference):
@@ -79,3 +80,22 @@ def test_rerun_of_a_finished_sweep_computes_nothing(tmp_path):
     assert time.perf_counter() - t < 5
     assert {f.name: f.stat().st_mtime_ns for f in (tmp_path / "points").glob("*.json")} == stamp
     assert len(df) == 2 and (tmp_path / "sweep.csv").exists()
+
+
+def test_local_pool_after_openmp_in_the_parent(tmp_path):
+    """Regression: forked workers of a process that has run OpenMP hang in libgomp."""
+    from codesign.model import ArmModel
+    from codesign.sampling import draw
+    draw(ArmModel(), SampleSpec(n_raw=500))           # runs the compiled OpenMP filter here
+    t = time.perf_counter()
+    df = run_sweep(grid(["gen1"], [30.0, 60.0], sample=SampleSpec(n_raw=2000)), tmp_path, workers=2, progress=False)
+    assert len(df) == 2 and time.perf_counter() - t < 300
+
+
+def test_checkpoint_key_depends_on_resolved_readings_and_code():
+    from codesign.sweep import SweepPoint, code_fingerprint
+    a = SweepPoint("gen2", 50.0)
+    b = SweepPoint("gen2", 50.0, readings=(("clutch_mass_exponent", 0.34),))   # the default, spelled out
+    c = SweepPoint("gen2", 50.0, readings=(("clutch_mass_exponent", 0.54),))
+    assert a.key() == b.key() != c.key()
+    assert len(code_fingerprint()) == 64
