@@ -57,6 +57,14 @@ def generate_source(functions, name: str) -> tuple[str, str]:
         return (Path(tmp, f"{name}.c").read_text(), Path(tmp, f"{name}.h").read_text())
 
 
+def _manifest_key(manifest: Path):
+    """The key recorded in a cache entry's manifest, or None if absent or unreadable."""
+    try:
+        return json.loads(manifest.read_text()).get("key")
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
 def build_library(functions, name: str, driver: str = "", flags=DEFAULT_FLAGS, out_dir: str | Path | None = None):
     """Generate, compile (or reuse from the cache) and return (library path, source dir).
 
@@ -69,7 +77,7 @@ def build_library(functions, name: str, driver: str = "", flags=DEFAULT_FLAGS, o
     entry = cache_root() / f"{name}-{key}"
     lib = entry / f"lib{name}.so"
     manifest = entry / "manifest.json"
-    if not (lib.exists() and manifest.exists() and json.loads(manifest.read_text()).get("key") == key):
+    if not (lib.exists() and _manifest_key(manifest) == key):
         entry.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f"{name}-", dir=entry.parent))
         try:
@@ -92,7 +100,10 @@ def build_library(functions, name: str, driver: str = "", flags=DEFAULT_FLAGS, o
                 # (same hash); keep it and discard ours. A stale entry without a manifest is replaced.
                 if not (entry / "manifest.json").exists():
                     shutil.rmtree(entry, ignore_errors=True)
-                    os.rename(tmp, entry)
+                    try:
+                        os.rename(tmp, entry)
+                    except OSError:
+                        pass                # yet another process published it meanwhile
         finally:
             if tmp.exists():
                 shutil.rmtree(tmp, ignore_errors=True)
