@@ -15,14 +15,7 @@ TECHS = ("hd", "gen1", "gen2", "gen3")
 RTOL = 1e-9
 N_POSES = 60
 
-_MODELS = {}
-
-
-def get_model(technologies="hd", wrist_delocalised=False):
-    key = (technologies, wrist_delocalised)
-    if key not in _MODELS:
-        _MODELS[key] = ArmModel(technologies=technologies, wrist_delocalised=wrist_delocalised)
-    return _MODELS[key]
+from models import get_model  # noqa: E402
 
 
 def random_design(model, rng, reach_scale=1.0):

@@ -80,14 +80,7 @@ def compare(model: ArmModel, p, rng):
     return worst
 
 
-_MODELS = {}
-
-
-def get_model(technologies="hd", wrist_delocalised=False):
-    key = (technologies, wrist_delocalised)
-    if key not in _MODELS:
-        _MODELS[key] = ArmModel(technologies=technologies, wrist_delocalised=wrist_delocalised)
-    return _MODELS[key]
+from models import get_model  # noqa: E402
 
 
 def test_baseline_is_sensitive_to_armature():

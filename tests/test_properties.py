@@ -16,14 +16,7 @@ TECHS = ("hd", "gen1", "gen2", "gen3")
 PROFILE = settings(derandomize=True, database=None, max_examples=40, deadline=None,
                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 
-_MODELS = {}
-
-
-def get_model(technologies="hd", wrist_delocalised=False):
-    key = (technologies, wrist_delocalised)
-    if key not in _MODELS:
-        _MODELS[key] = ArmModel(technologies=technologies, wrist_delocalised=wrist_delocalised)
-    return _MODELS[key]
+from models import get_model  # noqa: E402
 
 
 angle = st.floats(-np.pi, np.pi, allow_nan=False)
