@@ -189,6 +189,18 @@ def cmd_sweep(args):
     return 0
 
 
+def cmd_report(args):
+    from .report import build_report
+    from .sampling import DEFAULT_N_RAW, DEFAULT_SEED, SampleSpec
+    cmd = f"codesign report --out {args.out}"
+    cmd += f" --samples {args.samples}" if args.samples != DEFAULT_N_RAW else ""
+    cmd += f" --seed {args.seed}" if args.seed != DEFAULT_SEED else ""
+    cmd += f" --docs {args.docs}" if args.docs else ""
+    build_report(args.out, SampleSpec(n_raw=args.samples, seed=args.seed), docs_page=args.docs,
+                 scheduler=args.scheduler, workers=args.workers, progress=not args.quiet, command=cmd)
+    return 0
+
+
 def build_parser():
     ap = argparse.ArgumentParser(prog="codesign", description=__doc__)
     ap.add_argument("--version", action="version", version=f"codesign {__version__}")
@@ -233,6 +245,14 @@ def build_parser():
     w.add_argument("--workers", type=int, help="local worker processes (default: CPU count)")
     w.add_argument("--quiet", action="store_true")
     w.set_defaults(func=cmd_sweep)
+    r = sub.add_parser("report", help="regenerate every analysis: figures, tables and the results page")
+    r.add_argument("--out", required=True, help="output directory (figures/, tables/, sweeps/, results.md); rerun resumes")
+    add_sample_options(r)
+    r.add_argument("--docs", help="also write the page here (e.g. docs/results.md), PNGs to its figures/ folder")
+    r.add_argument("--scheduler", help="Dask scheduler address (default: local process pool)")
+    r.add_argument("--workers", type=int, help="local worker processes (default: CPU count)")
+    r.add_argument("--quiet", action="store_true", help="no progress output")
+    r.set_defaults(func=cmd_report)
     return ap
 
 

@@ -69,8 +69,12 @@ def sym3_eigvals(M):
     return l1, 3 * q - l1 - l3, l3
 
 
-def carlson_rf(x, y, z, iterations=10):
-    """Carlson's symmetric elliptic integral R_F(x, y, z) for x, y, z > 0 (duplication)."""
+def carlson_rf(x, y, z, iterations=6):
+    """Carlson's symmetric elliptic integral R_F(x, y, z) for x, y, z > 0 (duplication).
+
+    Each duplication shrinks the relative spread of the arguments four-fold, and the
+    fifth-order series leaves an error of order spread^6: six steps bring a spread of 2
+    (X in (-2, 1)) to below 1e-17."""
     for _ in range(iterations):
         sx, sy, sz = ca.sqrt(x), ca.sqrt(y), ca.sqrt(z)
         lam = sx * sy + sy * sz + sz * sx

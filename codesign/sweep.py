@@ -84,13 +84,20 @@ class SweepPoint:
         return d
 
 
+# The modules whose code decides a sweep point's numbers (not the CLI, the report or the solver).
+MODEL_MODULES = ("actuators", "arm", "bodies", "codegen", "collision", "datafiles", "evaluator", "factored",
+                 "kinematics", "linalg", "model", "motors", "readings", "sampling", "smoothing", "sweep",
+                 "workspace")
+
+
 @lru_cache(maxsize=8)
 def code_fingerprint(arm="ur5e") -> str:
-    """SHA-256 of codesign's sources and data files and of the arm file."""
+    """SHA-256 of the model's modules, of codesign's data files and of the arm file."""
     from .arm import load_arm
     root = Path(__file__).resolve().parent
     h = hashlib.sha256()
-    for f in sorted(list(root.glob("*.py")) + list(root.glob("data/**/*.toml"))) + [Path(load_arm(arm).path)]:
+    files = [root / f"{m}.py" for m in MODEL_MODULES] + sorted(root.glob("data/**/*.toml"))
+    for f in files + [Path(load_arm(arm).path)]:
         h.update(f.name.encode())
         h.update(f.read_bytes())
     return h.hexdigest()

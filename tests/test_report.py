@@ -1,0 +1,125 @@
+"""The results report: every figure and table, consistent optima, the page, and resume on rerun."""
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from codesign.report import BOUNDS, FIGURES, TABLES, TECHS, ReportGrid, build_report, sensitivity_rows
+from codesign.sampling import SampleSpec
+
+SPEC = SampleSpec(n_raw=3000)
+GRID = ReportGrid()
+
+
+def _checkpoints(out):
+    return {f.relative_to(out).as_posix(): f.stat().st_mtime_ns for f in (out / "sweeps").glob("*/points/*.json")}
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    docs = out / "docs" / "results.md"
+    t = time.perf_counter()
+    tables = build_report(out, SPEC, docs_page=docs, progress=False)
+    return out, docs, tables, time.perf_counter() - t
+
+
+def test_every_figure_and_table_is_written(run):
+    out, docs, tables, _ = run
+    for name in FIGURES:
+        for ext in ("png", "pdf"):
+            f = out / "figures" / f"{name}.{ext}"
+            assert f.exists() and f.stat().st_size > 1000, f
+        assert (docs.parent / "figures" / f"{name}.png").exists()
+    assert set(tables) == set(TABLES)
+    for name in TABLES:
+        csv = pd.read_csv(out / "tables" / f"{name}.csv")
+        assert len(csv) == len(tables[name]) > 0, name
+
+
+def test_tables_have_the_expected_rows_and_columns(run):
+    _, _, T, _ = run
+    n_beyond = len(GRID.beyond_factors)
+    assert len(T["global_ratio_sweep"]) == len(TECHS) * (GRID.n_global + n_beyond) + 1     # + HD 100:1
+    assert len(T["wrist_sweep"]) == len(TECHS) * GRID.n_wrist + 1
+    assert len(T["reach_map"]) == len(GRID.reaches) * (len(TECHS) * GRID.n_reach_ratios + 1)
+    assert len(T["reach_optima"]) == len(GRID.reaches) * len(TECHS)
+    for name in ("global_ratio_optima", "wrist_optima", "table3_per_joint_ratios", "table4_R_one_vs_six"):
+        assert list(T[name].technology) == list(TECHS), name
+    t3 = T["table3_per_joint_ratios"]
+    assert (t3.status == "converged").all()
+    for t in TECHS:
+        r = t3[t3.technology == t][[f"ratio_j{j}" for j in range(1, 7)]].values.ravel()
+        lo, hi = BOUNDS[t]
+        assert np.all((r >= lo * (1 - 1e-6)) & (r <= hi * (1 + 1e-6)))
+    t4 = T["table4_R_one_vs_six"]
+    assert {"R_global", "R_six_ratios", "gain_pp"} <= set(t4.columns)
+    ss = T["safe_speed_regions"]
+    assert len(ss) == 12 * (len(TECHS) + 1)
+    assert (ss.safe_speed_iso_reduced_mass_m_s > 0).all() and (ss.safe_speed_paper_eq1_m_s > 0).all()
+    sd = T["sensitivity"]
+    rows = sensitivity_rows(SPEC, GRID.sensitivity_reach)
+    assert list(dict.fromkeys(sd.row)) == [r.name for r in rows]
+    assert len(sd) == len(rows) * len(TECHS)
+    assert sd[["ratio_opt", "M_gm_opt_kg", "R_100_HD_opt", "safe_speed_hands_m_s"]].notna().all().all()
+    # readings that only change speeds leave M_gm unchanged, and change the safe speed
+    d = sd.set_index(["row", "technology"])
+    for t in TECHS:
+        assert d.loc[("collision_paper_eq1", t), "M_gm_opt_kg"] == d.loc[("default", t), "M_gm_opt_kg"]
+        assert d.loc[("collision_paper_eq1", t), "safe_speed_hands_m_s"] != d.loc[("default", t), "safe_speed_hands_m_s"]
+    assert len(T["sensitivity_summary"]) == len(rows) - 1
+    pc = T["paper_comparison"]
+    assert len(pc) == 5 and set(pc.verdict) <= {"agrees", "differs", "differs in part"}
+    assert len(T["distribution_summary"]) == len(TECHS) + 1
+    assert "total (wall, before writing the page)" in set(T["timing"].analysis)
+
+
+def test_global_optimum_is_no_worse_than_any_sweep_value(run):
+    _, _, T, _ = run
+    sw, opt = T["global_ratio_sweep"], T["global_ratio_optima"].set_index("technology")
+    for t in TECHS:
+        curve = sw[(sw.technology == t) & sw.in_bounds]
+        lo, hi = BOUNDS[t]
+        assert lo <= opt.ratio_opt[t] <= hi
+        assert opt.M_gm_opt_kg[t] <= curve.M_gm_kg.min() * (1 + 1e-12), t
+        assert np.isclose(opt.R_100_HD_opt[t], 1 - opt.M_gm_opt_kg[t] / curve.M_gm_reference_kg.iloc[0])
+    w, wo = T["wrist_sweep"], T["wrist_optima"].set_index("technology")
+    for t in TECHS:
+        assert wo.M_gm_opt_kg[t] <= w[w.technology == t].M_gm_kg.min() * (1 + 1e-12), t
+
+
+def test_results_page_mentions_every_figure_and_the_command(run):
+    out, docs, T, _ = run
+    page = (out / "results.md").read_text()
+    assert page == docs.read_text()
+    for name in FIGURES:
+        assert f"(figures/{name}.png)" in page, name
+    assert "Comparison with the paper's qualitative statements" in page
+    for r in T["paper_comparison"].itertuples():
+        assert r.verdict in page
+    assert f"{int(T['global_ratio_sweep'].n_poses.iloc[0]):,} poses" in page
+    assert "build_report(" in page                  # the API call that produced it (the CLI records its command)
+
+
+def test_second_run_resumes_without_new_sweep_points(run):
+    out, _, first, t_first = run
+    before = _checkpoints(out)
+    t = time.perf_counter()
+    tables = build_report(out, SPEC, progress=False)
+    t_second = time.perf_counter() - t
+    assert _checkpoints(out) == before                 # same checkpoint files, none rewritten
+    tm = tables["timing"].set_index("analysis")
+    assert tm.points_computed.sum() == 0
+    assert tm.points_resumed["total (wall, before writing the page)"] == len(before)
+    assert t_second < t_first
+    pd.testing.assert_frame_equal(tables["global_ratio_optima"], first["global_ratio_optima"])
+    pd.testing.assert_frame_equal(tables["sensitivity"], first["sensitivity"])
+
+
+def test_cli_report_options():
+    from codesign.cli import build_parser
+    a = build_parser().parse_args(["report", "--out", "x", "--samples", "3000", "--seed", "2", "--docs", "d.md",
+                                   "--scheduler", "tcp://h:1", "--workers", "2"])
+    assert (a.out, a.samples, a.seed, a.docs, a.scheduler, a.workers) == ("x", 3000, 2, "d.md", "tcp://h:1", 2)
+    assert a.func.__name__ == "cmd_report"
