@@ -54,7 +54,7 @@ def _reading_pairs(items):
     kw = {}
     for item in items or []:
         if "=" not in item:
-            raise argparse.ArgumentTypeError(f"--set: expected NAME=VALUE, got {item!r}")
+            raise CodesignError(f"--set: expected NAME=VALUE, got {item!r}")
         k, v = item.split("=", 1)
         try:
             v = float(v)
@@ -112,6 +112,12 @@ def cmd_evaluate(args):
     print(f"  R_100:1,HD             {100 * res['R_100_HD']:.2f} %  (reference M_gm {res['M_gm_reference_kg']:.4f} kg)")
     print(f"  safe speed at M_gm     {res['safe_speed_m_s']:.4f} m/s  ({res['region']}, "
           f"{res['readings']['collision_model']}, {res['readings']['contact']})")
+    print(f"  under motor limits     safe speed reachable in {100 * res['reachable_fraction']:.1f} % of poses; "
+          f"median achievable {res['median_achievable_safe_speed_m_s']:.4f} m/s")
+    if res["torque_margin_min"] < 0:
+        print(f"  WARNING: the torque ratings do not hold the arm still at full reach (holding torques "
+              f"{', '.join(format(t, '.1f') for t in res['holding_torques_N_m'])} N m); give --torques or "
+              f"see docs/solving.md", file=sys.stderr)
     return 0
 
 
@@ -164,16 +170,23 @@ def cmd_solve(args):
     return 3
 
 
-def _floats(text):
-    return [float(x) for x in text.split(",")]
+def _floats(text, option):
+    try:
+        return [float(x) for x in text.split(",")]
+    except ValueError:
+        raise CodesignError(f"{option}: expected comma-separated numbers, got {text!r}") from None
 
 
 def cmd_sweep(args):
     from .sampling import SampleSpec
     from .sweep import grid, run_sweep
     spec = SampleSpec(n_raw=args.samples, seed=args.seed)
-    readings = [dict(kv.split("=", 1) for kv in group.split(";")) if group != "default" else {}
-                for group in (args.readings or ["default"])]
+    readings = []
+    for group in args.readings or ["default"]:
+        pairs = [] if group == "default" else group.split(";")
+        if any("=" not in kv for kv in pairs):
+            raise CodesignError(f"--readings: expected 'name=value;name=value' or 'default', got {group!r}")
+        readings.append(dict(kv.split("=", 1) for kv in pairs))
     for rd in readings:
         for k, v in list(rd.items()):
             try:
@@ -181,8 +194,11 @@ def cmd_sweep(args):
             except ValueError:
                 pass
         _reading_pairs([f"{k}={v}" for k, v in rd.items()])      # validate before any work
-    pts = grid(args.tech.split(","), _floats(args.ratios), [None] if args.reach is None else _floats(args.reach),
-               [None] if args.wrist is None else [None if w.strip() == "none" else float(w) for w in args.wrist.split(",")],
+    wrists = None
+    if args.wrist is not None:
+        wrists = [None if w.strip() == "none" else _floats(w, "--wrist")[0] for w in args.wrist.split(",")]
+    pts = grid(args.tech.split(","), _floats(args.ratios, "--ratios"),
+               [None] if args.reach is None else _floats(args.reach, "--reach"), wrists or [None],
                args.region.split(","), readings, args.arm or "ur5e", spec)
     df = run_sweep(pts, args.out, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet)
     print(f"{len(df)} points; table written to {args.out}/sweep.csv")
