@@ -121,8 +121,12 @@ def main():
     assert Q.shape[0] == ev.n, (Q.shape, ev.n)
     assert abs(med_cs - med_np) <= 1e-10 * med_np, (med_cs, med_np)
 
-    t_val, _ = best(lambda: ev.objective(p2, "median_smooth"), args.repeat)
-    t_val_exact, _ = best(lambda: ev.objective(p2, "median"), args.repeat)
+    # every timed call gets a design it has not seen (the evaluator reuses the last pass of
+    # an identical design, which would time a cache hit)
+    rng = np.random.default_rng(1)
+    fresh = iter([p2 * rng.uniform(0.98, 1.02, p2.size) for _ in range(4 * args.repeat)])
+    t_val, _ = best(lambda: ev.objective(next(fresh), "median_smooth"), args.repeat)
+    t_val_exact, _ = best(lambda: ev.objective(next(fresh), "median"), args.repeat)
     t_np_val, _ = best(lambda: np.median(numpy_max_mass(model, Q, p2)), max(1, args.repeat // 2))
     n_design = model.n_design
     # numpy has no derivatives: value + gradient by forward differences costs 1 + n_design evaluations
