@@ -30,6 +30,7 @@ import contextlib
 import ctypes
 import dataclasses
 import datetime as _dt
+import hashlib
 import json
 import os
 import platform
@@ -802,7 +803,11 @@ def per_joint_solves(rep: Report) -> dict:
         prob = dataclasses.replace(prob, sample=rep.spec,
                                    solver=dataclasses.replace(prob.solver, multistart=rep.grid.multistart))
         out = rep.out / "solves" / prob.name
-        marker = {"sha256": prob.sha256, "sample": rep.spec.key(), "multistart": rep.grid.multistart}
+        from .sweep import code_fingerprint
+        solver_code = hashlib.sha256(b"".join((Path(__file__).resolve().parent / f).read_bytes()
+                                              for f in ("solve.py", "problem.py"))).hexdigest()
+        marker = {"sha256": prob.sha256, "sample": rep.spec.key(), "multistart": rep.grid.multistart,
+                  "model_code": code_fingerprint(), "solver_code": solver_code}
         mfile = out / "report_key.json"
         res = None
         if mfile.exists() and (out / "result.json").exists():
