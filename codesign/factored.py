@@ -24,7 +24,8 @@ import numpy as np
 from .arm import AXES
 from .bodies import Body, link_parameters, spatial_inertia_world
 from .kinematics import frames, link_jacobian
-from .linalg import inv3_sym, mean_reflected_mass, spd_inverse_quadratic, sym3_eig_max
+from .linalg import inv3_sym, mean_reflected_mass, sym3_eig_max
+from .model import operational_inverse
 
 
 def _contribution(T, body):
@@ -109,16 +110,17 @@ class FactoredModel:
         return A, Jv
 
     @cached_property
-    def pose_expressions(self):
+    def _pose_core(self):
+        """(y, c, Lambda_v) of the per-pose program: Lambda_v^-1 = s^2 Jhat_v A^-1 Jhat_v^T."""
         y = ca.SX.sym("y", self.n_y)
         c = ca.SX.sym("c", self.n_c)
         A, Jv = self.assemble(y, c)
-        s2 = c[self.n_c - 1]
-        if self.model.readings.lambda_form == "as_printed":
-            W = s2 * (Jv @ Jv.T)
-        else:
-            W = s2 * spd_inverse_quadratic(A, Jv)
-        Lam = inv3_sym(W)
+        W = c[self.n_c - 1] * operational_inverse(A, Jv, self.model.readings.lambda_form)
+        return y, c, inv3_sym(W)
+
+    @cached_property
+    def pose_expressions(self):
+        y, c, Lam = self._pose_core
         return y, c, sym3_eig_max(Lam), mean_reflected_mass(Lam)
 
     def speed_expressions(self, region, G_sym, w_sym, smoothing):
@@ -133,10 +135,8 @@ class FactoredModel:
         from .collision import safe_speed
         from .linalg import principal_eigvec3
         y, c, m_max, _ = self.pose_expressions
-        A, Jv = self.assemble(y, c)
+        _, _, Lam = self._pose_core
         s2 = c[self.n_c - 1]
-        W = s2 * (Jv @ Jv.T) if self.model.readings.lambda_form == "as_printed" else s2 * spd_inverse_quadratic(A, Jv)
-        Lam = inv3_sym(W)
         u = principal_eigvec3(Lam, m_max)
         rates = (G_sym @ u) / ca.sqrt(s2)          # rad/s per m/s along u, per joint
         ratio = ca.fabs(rates) / w_sym              # 1/(m/s): inverse reachable speed per joint

@@ -57,6 +57,14 @@ def calibrate(arm: ArmData, readings: Readings, catalogue) -> Calibration:
     return Calibration(tuple(masses), tuple(coms), ref)
 
 
+def operational_inverse(A, Jv, lambda_form="khatib"):
+    """Lambda_v^-1 (1/kg): J_v A^-1 J_v^T (Eq 13, reading 'khatib'), or Eq 5 as printed
+    (J A^-1 A J^T = J J^T: no inertia at all, kept only to show the reading)."""
+    if lambda_form == "as_printed":
+        return Jv @ Jv.T
+    return spd_inverse_quadratic(A, Jv)
+
+
 # Gravity-torque reference poses (rad): the UR arm stretched horizontally at full reach,
 # and the same with joint 4 at -pi/2 so the wrist links are horizontal too.
 TORQUE_POSES = (np.zeros(6), np.array([0.0, 0.0, 0.0, -np.pi / 2, 0.0, 0.0]))
@@ -188,10 +196,8 @@ class ArmModel:
         self._bodies_sym = bodies
 
     def operational_inverse(self, A):
-        """Lambda_v^-1 (1/kg): J_v A^-1 J_v^T (Eq 13, reading 'khatib'), or Eq 5 as printed."""
-        if self.readings.lambda_form == "as_printed":
-            return self.Jv @ self.Jv.T                  # J A^-1 A J^T: no inertia at all
-        return spd_inverse_quadratic(A, self.Jv)
+        """Lambda_v^-1 (1/kg) of this model's end-effector Jacobian (reading (d))."""
+        return operational_inverse(A, self.Jv, self.readings.lambda_form)
 
     @cached_property
     def W(self):
