@@ -264,7 +264,7 @@ class Report:
         self.timings: list[dict] = []
         self.defer_figures = False
         self._deferred = []
-        self._evs, self._samples, self._solves = {}, {}, {}
+        self._evs, self._solves = {}, {}
         self._computed_keys, self._found_keys = set(), set()
         self._cur = None
         self.compiled = 0
@@ -319,12 +319,9 @@ class Report:
 
     # -- sample and evaluators (this process)
     def sample(self, spec=None):
-        spec = spec or self.spec
-        if spec not in self._samples:
-            from .model import ArmModel
-            from .sampling import draw
-            self._samples[spec] = draw(ArmModel(ARM), spec)
-        return self._samples[spec]
+        from .model import ArmModel
+        from .workspace import sample
+        return sample(ArmModel(ARM).arm.path, spec or self.spec)
 
     def evaluator(self, tech, wrist=False, readings=(), spec=None):
         """Compiled evaluator of one configuration in this process (region: hands and fingers),
@@ -341,25 +338,9 @@ class Report:
         return self._evs[key]
 
     def point_metrics(self, ev, p, M_ref):
-        """The sweep's metric set of one design, computed with ev in this process."""
-        try:
-            from .workspace import design_metrics          # what the sweep workers use
-        except ImportError:
-            design_metrics = None
-        if design_metrics is not None:
-            res = {k: v for k, v in design_metrics(ev, p, M_ref).items() if not isinstance(v, list)}
-        else:                                               # pragma: no cover - older workspace.py
-            from .collision import safe_speed
-            m, mrm = ev.masses_and_mrm(p)
-            sp = ev.speeds(p)
-            M = float(np.median(m))
-            res = {"M_gm_kg": M, "M_gm_structure_kg": float(np.median(ev.masses(p, "structure"))),
-                   "M_gm_actuator_kg": float(np.median(ev.masses(p, "actuator"))), "MRM_kg": float(mrm.mean()),
-                   "M_gm_reference_kg": M_ref, "R_100_HD": 1 - M / M_ref,
-                   "safe_speed_m_s": float(safe_speed(M, ev.region, ev.model.readings)),
-                   "reachable_fraction": float(np.mean(sp["v_reach"] >= sp["v_safe"])),
-                   "median_reachable_speed_m_s": float(np.median(sp["v_reach"])),
-                   "median_achievable_safe_speed_m_s": float(np.median(sp["achievable"]))}
+        """The sweep's metric set of one design (codesign.workspace.design_metrics), in this process."""
+        from .workspace import design_metrics
+        res = {k: v for k, v in design_metrics(ev, p, M_ref).items() if not isinstance(v, list)}
         res["n_poses"] = int(ev.n)
         return res
 
