@@ -15,9 +15,9 @@ import time
 
 import numpy as np
 
-from codesign.evaluator import WorkspaceEvaluator
+from codesign.metric.evaluator import WorkspaceEvaluator
 from codesign.model import ArmModel
-from codesign.sampling import SampleSpec, draw
+from codesign.metric.sampling import SampleSpec, draw
 
 
 def numpy_dh(q, a, d, alpha):

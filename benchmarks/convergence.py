@@ -23,9 +23,9 @@ import time
 
 import numpy as np
 
-from codesign.evaluator import WorkspaceEvaluator
+from codesign.metric.evaluator import WorkspaceEvaluator
 from codesign.model import ArmModel
-from codesign.sampling import DEFAULT_N_RAW, PoseSample, SampleSpec, draw
+from codesign.metric.sampling import DEFAULT_N_RAW, PoseSample, SampleSpec, draw
 
 
 def chunks(sample: PoseSample, size: int):

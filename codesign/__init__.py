@@ -4,4 +4,4 @@ All quantities are SI (m, kg, s, rad, N, N m, kg m^2) unless a name says otherwi
 """
 __version__ = "0.1.0"
 
-from .errors import CodesignError, DataError, InputError  # noqa: F401
+from codesign.errors import CodesignError, DataError, InputError  # noqa: F401

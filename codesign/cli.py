@@ -6,8 +6,8 @@ import json
 import math
 import sys
 
-from . import __version__
-from .errors import CodesignError
+from codesign import __version__
+from codesign.errors import CodesignError
 
 
 def _positive_float(text):
@@ -21,9 +21,10 @@ def _positive_float(text):
 
 
 def cmd_actuator(args):
-    from . import actuators as act
-    from .readings import Readings
-    cat = act.default_catalogue()
+    from codesign.model import actuator_laws as act
+    from codesign.records.catalogue import default_catalogue
+    from codesign.records.readings import Readings
+    cat = default_catalogue()
     tech = cat.get(args.tech)
     readings = Readings()
     mass = float(act.actuator_mass(tech, args.ratio, args.torque, readings))
@@ -50,7 +51,7 @@ def _ratios(text):
 
 
 def _reading_pairs(items):
-    from .readings import Readings
+    from codesign.records.readings import Readings
     kw = {}
     for item in items or []:
         if "=" not in item:
@@ -77,7 +78,7 @@ def add_design_options(p):
 
 
 def add_sample_options(p):
-    from .sampling import DEFAULT_N_RAW, DEFAULT_SEED
+    from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED
     p.add_argument("--samples", type=int, default=DEFAULT_N_RAW,
                    help=f"Latin-hypercube size before the |det J| filter (default {DEFAULT_N_RAW})")
     p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="sampling seed")
@@ -89,8 +90,8 @@ def _techs(text):
 
 
 def cmd_evaluate(args):
-    from .sampling import SampleSpec
-    from .workspace import evaluate
+    from codesign.metric.sampling import SampleSpec
+    from codesign.metric.workspace import evaluate
     readings = _reading_pairs(args.set)
     ratios = args.ratios
     if ratios is not None and len(ratios) != 6:
@@ -122,24 +123,23 @@ def cmd_evaluate(args):
 
 
 def cmd_codegen(args):
-    from .collision import region
-    from .export import export
-    from .model import ArmModel
+    from codesign.codegen.export import export
+    from codesign.model.arm_model import ArmModel
     readings = _reading_pairs(args.set)
     model = ArmModel(args.arm, _techs(args.tech), readings, args.wrist_at_elbow)
     if args.ratios is not None and len(args.ratios) != model.n:
         raise CodesignError(f"--ratios: expected {model.n} comma-separated ratios, got {len(args.ratios)}")
     reach_scale = 1.0 if args.reach is None else args.reach / model.arm.reach
     design = model.design(ratio=args.ratio, ratios=args.ratios, reach_scale=reach_scale)
-    lib = export(model, region(args.region), args.out, design)
+    lib = export(model, model.catalogue.region(args.region), args.out, design)
     print(f"wrote C source, header and {lib} (see {args.out}/model.json)")
     return 0
 
 
 def cmd_solve(args):
     from pathlib import Path
-    from .problem import load_problem
-    from .solve import solve
+    from codesign.problem.loader import load_problem
+    from codesign.solve.multistart import solve
     problem = load_problem(args.problem)
     if args.samples is not None or args.seed is not None:
         import dataclasses
@@ -178,8 +178,8 @@ def _floats(text, option):
 
 
 def cmd_sweep(args):
-    from .sampling import SampleSpec
-    from .sweep import grid, run_sweep
+    from codesign.metric.sampling import SampleSpec
+    from codesign.study.sweep import grid, run_sweep
     spec = SampleSpec(n_raw=args.samples, seed=args.seed)
     readings = []
     for group in args.readings or ["default"]:
@@ -206,8 +206,8 @@ def cmd_sweep(args):
 
 
 def cmd_report(args):
-    from .report import build_report
-    from .sampling import DEFAULT_N_RAW, DEFAULT_SEED, SampleSpec
+    from codesign.study.report.legacy import build_report
+    from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED, SampleSpec
     cmd = f"codesign report --out {args.out}"
     cmd += f" --samples {args.samples}" if args.samples != DEFAULT_N_RAW else ""
     cmd += f" --seed {args.seed}" if args.seed != DEFAULT_SEED else ""
@@ -227,7 +227,7 @@ def build_parser():
     a.add_argument("--torque", type=_positive_float, required=True, help="indicated torque T_a,ind (N m)")
     a.add_argument("--json", action="store_true", help="print a JSON object")
     a.set_defaults(func=cmd_actuator)
-    from .workspace import DEFAULT_REGION
+    from codesign.metric.workspace import DEFAULT_REGION
     e = sub.add_parser("evaluate", help="workspace metrics of one fixed design")
     add_design_options(e)
     e.add_argument("--region", default=DEFAULT_REGION, help=f"ISO/TS 15066 body region (default {DEFAULT_REGION})")

@@ -10,5 +10,5 @@ os.environ.setdefault("CODESIGN_CACHE", tempfile.mkdtemp(prefix="codesign-cache-
 @pytest.fixture(scope="session")
 def small_sample():
     from codesign.model import ArmModel
-    from codesign.sampling import SampleSpec, draw
+    from codesign.metric.sampling import SampleSpec, draw
     return draw(ArmModel(), SampleSpec(n_raw=3000, seed=1))

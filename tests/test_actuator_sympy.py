@@ -19,8 +19,10 @@ from types import SimpleNamespace
 import pytest
 import sympy as sp
 
-from codesign import actuators as act
-from codesign.readings import DEFAULT_READINGS, Readings
+from codesign.model import actuator_laws as act
+from codesign.records import technologies as tech_records
+from codesign.records.catalogue import default_catalogue
+from codesign.records.readings import DEFAULT_READINGS, Readings
 
 TECHS = ("hd", "gen1", "gen2", "gen3")
 R = sp.Rational
@@ -29,7 +31,7 @@ R = sp.Rational
 E_MOTOR = R(13, 100)          # Eq 30/32
 E_INERTIA = R(806, 1000)      # Eq 50/51: zeta ~ T^-0.806
 E_DIAM = R(7, 10)             # Eq 45/46
-EXACT_LAWS = act.Laws(motor_torque_density_exponent=E_MOTOR,
+EXACT_LAWS = tech_records.Laws(motor_torque_density_exponent=E_MOTOR,
                       torque_to_inertia_exponent=-E_INERTIA, gearing_diameter_exponent=E_DIAM)
 
 i, T = sp.symbols("i T", positive=True)
@@ -135,7 +137,7 @@ class FiniteSymbol(sp.Symbol):
 def symbolic_technology(name):
     """Catalogue entry with a symbol for every finite parameter; absent components (inf in
     the data file) stay sympy.oo."""
-    tech = act.default_catalogue().get(name)
+    tech = default_catalogue().get(name)
     mass = {k: sp.oo if math.isinf(v) else FiniteSymbol(f"m_{k}", positive=True) for k, v in tech.mass.items()}
     inertia = {k: FiniteSymbol(f"I_{k}", positive=True) for k in tech.inertia}
     return dataclasses.replace(tech, mass=mass, inertia=inertia)
@@ -201,7 +203,7 @@ def test_packaged_data_at_random_rationals(name, readings):
     """Catalogue values (as 50-digit decimals) in the component sums, evaluated to 40 digits,
     against the package's float evaluation at random rational (i, T)."""
     import numpy as np
-    tech = act.default_catalogue().get(name)
+    tech = default_catalogue().get(name)
     rng = np.random.default_rng(7 + TECHS.index(name))
     src = {"table1": "table1", "table2": "table2"}.get(readings.overload_source)
     Pm = {k: hp(v) for k, v in tech.mass.items()}
@@ -245,18 +247,18 @@ TABLE2 = {  # zeta_ref (alpha_ref), T_ref, k, tau_g (tau_g,m,c or tau_g,r,c), OL
 
 @pytest.mark.parametrize("name", TECHS)
 def test_catalogue_matches_printed_tables(name):
-    tech = act.default_catalogue().get(name)
-    for key, printed in zip(act.MASS_KEYS, TABLE1[name]):
+    tech = default_catalogue().get(name)
+    for key, printed in zip(tech_records.MASS_KEYS, TABLE1[name]):
         if printed is not None:
             assert tech.mass[key] == printed, key
-    for key, printed in zip(act.INERTIA_KEYS, TABLE2[name]):
+    for key, printed in zip(tech_records.INERTIA_KEYS, TABLE2[name]):
         if printed is not None:
             assert tech.inertia[key] == printed, key
     assert tech.kind == ("conventional" if name == "hd" else "mr")
 
 
 def test_laws_and_default_exponent_are_the_papers():
-    laws = act.default_catalogue().laws
+    laws = default_catalogue().laws
     assert laws.motor_torque_density_exponent == 0.13
     assert laws.torque_to_inertia_exponent == -0.806
     assert laws.gearing_diameter_exponent == 0.7

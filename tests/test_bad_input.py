@@ -12,10 +12,12 @@ import numpy as np
 import pytest
 
 from codesign import CodesignError, DataError, InputError
-from codesign import actuators as act
-from codesign.arm import load_arm
+from codesign.model import actuator_laws as act
+from codesign.records import technologies as tech_records
+from codesign.records.catalogue import default_catalogue
+from codesign.records.arm import load_arm
 from codesign.cli import main
-from codesign.datafiles import package_data_path
+from codesign.records.fields import package_data_path
 from codesign.model import ArmModel
 
 KNOWN = ("gen1", "gen2", "gen3", "hd")
@@ -25,9 +27,16 @@ BAD_NUMBERS = [0.0, -0.0, -1.0, -150.0, math.nan, math.inf, -math.inf, np.float6
 
 # ---- unknown technology ---------------------------------------------------------------
 
+def test_technology_names_are_case_insensitive():
+    # The paper writes Gen2 and HD; both spellings name the same record, output uses the file's.
+    assert act.output_inertia("HD", 10.0, 10.0) == act.output_inertia("hd", 10.0, 10.0)
+    assert default_catalogue().technology("Gen2").name == "gen2"
+    assert default_catalogue().region("Hands_And_Fingers").name == "hands_and_fingers"
+
+
 @pytest.mark.parametrize("call", [lambda: act.actuator_mass("gen4", 10.0, 10.0),
-                                  lambda: act.output_inertia("HD", 10.0, 10.0),
-                                  lambda: act.default_catalogue().get(""),
+                                  lambda: act.output_inertia("HD2", 10.0, 10.0),
+                                  lambda: default_catalogue().get(""),
                                   lambda: ArmModel(technologies="mr"),
                                   lambda: ArmModel(technologies=("hd",) * 5 + ("gen9",))])
 def test_unknown_technology_lists_known_ones(call):
@@ -218,7 +227,7 @@ def test_unmodified_copies_load(tmp_path):
     """Control for the harness: verbatim copies load and equal the packaged data."""
     (tmp_path / "a.toml").write_text(ACT_TEXT)
     (tmp_path / "arm.toml").write_text(ARM_TEXT)
-    assert act.load_catalogue(tmp_path / "a.toml") == act.default_catalogue()
+    assert tech_records.load_technologies(tmp_path / "a.toml") == tech_records.load_technologies()
     copy, packaged = load_arm(tmp_path / "arm.toml"), load_arm()
     assert copy.joints == packaged.joints and copy.links == packaged.links and copy.wrist == packaged.wrist
 
@@ -265,19 +274,19 @@ def test_malformed_actuator_file(case, tmp_path):
     edit, field = ACT_CASES[case]
     broken = edit(ACT_TEXT)
     assert broken != ACT_TEXT
-    check_data_error(act.load_catalogue, tmp_path, f"actuators_{case}.toml", broken, field)
+    check_data_error(tech_records.load_technologies, tmp_path, f"actuators_{case}.toml", broken, field)
 
 
 def test_actuator_file_without_technologies(tmp_path):
     lines = ACT_TEXT.splitlines(keepends=True)
     cut = _header_index(lines, "[technologies.gen1]", 0)
-    check_data_error(act.load_catalogue, tmp_path, "a.toml", "".join(lines[:cut]), "technologies")
-    check_data_error(act.load_catalogue, tmp_path, "b.toml", "".join(lines[:cut]) + "[technologies]\n",
+    check_data_error(tech_records.load_technologies, tmp_path, "a.toml", "".join(lines[:cut]), "technologies")
+    check_data_error(tech_records.load_technologies, tmp_path, "b.toml", "".join(lines[:cut]) + "[technologies]\n",
                      "technologies")
 
 
 def test_missing_files(tmp_path):
-    for loader in (act.load_catalogue, load_arm):
+    for loader in (tech_records.load_technologies, load_arm):
         path = tmp_path / "nope.toml"
         with pytest.raises(DataError) as exc:
             loader(path)

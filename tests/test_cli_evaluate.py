@@ -4,9 +4,12 @@ import numpy as np
 import pytest
 
 from codesign.cli import main
-from codesign.collision import region, safe_speed
+from codesign.model.safety import safe_speed
+from codesign.records.catalogue import default_catalogue
+
+region = default_catalogue().region
 from codesign.model import ArmModel
-from codesign.readings import Readings
+from codesign.records.readings import Readings
 
 
 def _run(capsys, *args):
@@ -25,7 +28,7 @@ def test_evaluate_json_keys_and_consistency(capsys):
     assert r["R_100_HD"] == pytest.approx(1 - r["M_gm_kg"] / r["M_gm_reference_kg"])
     assert 0 < r["n_poses"] <= 3000 and r["n_poses"] == round(3000 * (1 - r["filtered_fraction"]))
     # M_gm equals the median over the same sample computed with the direct model
-    from codesign.sampling import SampleSpec, draw
+    from codesign.metric.sampling import SampleSpec, draw
     s = draw(ArmModel(), SampleSpec(n_raw=3000, seed=2))
     m = ArmModel(technologies="gen2")
     p = m.design(ratio=57)

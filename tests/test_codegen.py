@@ -8,12 +8,14 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from codesign import codegen
+from codesign.codegen import build as codegen
 from codesign.cli import main
-from codesign.collision import region
-from codesign.export import export
+from codesign.records.catalogue import default_catalogue
+
+region = default_catalogue().region
+from codesign.codegen.export import export
 from codesign.model import ArmModel
-from codesign.smoothing import median_with_gradient
+from codesign.metric.smoothing import median_with_gradient
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 
@@ -30,7 +32,7 @@ def test_external_pose_safety_matches_in_process(exported, small_sample):
     model, lib, _ = exported
     ext = ca.external("pose_safety", str(lib))
     reg = region("chest")
-    from codesign.collision import safe_speed
+    from codesign.model.safety import safe_speed
     rng = np.random.default_rng(2)
     for q in small_sample.q[:20]:
         p = model.design(ratios=rng.uniform(5, 200, 6), reach_scale=rng.uniform(0.7, 1.3), wrist_position=rng.uniform())
@@ -88,7 +90,7 @@ int main(void) {{
                    check=True)
     m, v = (float(x) for x in subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.split())
     assert m == pytest.approx(float(model.f_m_max(q, p)), rel=1e-12)
-    from codesign.collision import safe_speed
+    from codesign.model.safety import safe_speed
     assert v == pytest.approx(float(safe_speed(m, region("chest"), model.readings)), rel=1e-12)
 
 

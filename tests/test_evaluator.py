@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from codesign.evaluator import WorkspaceEvaluator
+from codesign.metric.evaluator import WorkspaceEvaluator
 from codesign.model import ArmModel
 
 CASES = [

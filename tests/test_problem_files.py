@@ -10,8 +10,8 @@ import pytest
 
 from codesign import DataError
 from codesign.problem import VARIABLE_UNITS, Problem, load_problem
-from codesign.readings import DEFAULT_READINGS
-from codesign.sampling import DEFAULT_N_RAW, SampleSpec
+from codesign.records.readings import DEFAULT_READINGS
+from codesign.metric.sampling import DEFAULT_N_RAW, SampleSpec
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 FILES = sorted(PROBLEMS.glob("*.toml"))
@@ -210,7 +210,7 @@ def test_gear_ratios_parameter_and_default_initial(tmp_path):
 
 
 def test_relative_arm_path_resolved_against_problem_dir(tmp_path):
-    from codesign.datafiles import package_data_path
+    from codesign.records.fields import package_data_path
     sub = tmp_path / "arms"
     sub.mkdir()
     (sub / "myarm.toml").write_bytes(package_data_path("arms", "ur5e.toml").read_bytes())

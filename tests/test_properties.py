@@ -8,8 +8,10 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from codesign import actuators as act
-from codesign.datafiles import package_data_path
+from codesign.model import actuator_laws as act
+from codesign.records import technologies as tech_records
+from codesign.records.catalogue import default_catalogue
+from codesign.records.fields import package_data_path
 from codesign.model import ArmModel
 
 TECHS = ("hd", "gen1", "gen2", "gen3")

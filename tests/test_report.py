@@ -5,8 +5,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from codesign.report import BOUNDS, FIGURES, TABLES, TECHS, ReportGrid, build_report, sensitivity_rows
-from codesign.sampling import SampleSpec
+from codesign.study.report.legacy import BOUNDS, FIGURES, TABLES, TECHS, ReportGrid, build_report, sensitivity_rows
+from codesign.metric.sampling import SampleSpec
 
 SPEC = SampleSpec(n_raw=3000)
 GRID = ReportGrid()

@@ -3,7 +3,7 @@ import pytest
 
 from codesign.errors import InputError
 from codesign.model import ArmModel
-from codesign.sampling import SampleSpec, det_function, draw
+from codesign.metric.sampling import SampleSpec, det_function, draw
 
 
 def test_sample_is_seeded_filtered_and_in_range():

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from codesign.smoothing import median_with_gradient, smooth_median
+from codesign.metric.smoothing import median_with_gradient, smooth_median
 
 
 @pytest.mark.parametrize("n", [1001, 20000, 20001])

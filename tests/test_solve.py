@@ -205,8 +205,9 @@ def test_failed_solve_leaves_no_stale_files(tmp_path):
 
 
 def test_smooth_minimum_is_finite_at_small_smoothing(small_sample):
-    from codesign.collision import region
-    from codesign.evaluator import WorkspaceEvaluator
+    from codesign.records.catalogue import default_catalogue
+    region = default_catalogue().region
+    from codesign.metric.evaluator import WorkspaceEvaluator
     from codesign.model import ArmModel
     model = ArmModel(technologies="gen2")
     for eps in (0.002, 0.02):

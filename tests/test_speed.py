@@ -2,12 +2,22 @@
 import numpy as np
 import pytest
 
-from codesign import actuators as act
-from codesign.collision import region, safe_speed
-from codesign.evaluator import WorkspaceEvaluator
+from codesign.model import actuator_laws as act
+from codesign.records import technologies as tech_records
+from codesign.records.catalogue import default_catalogue
+from codesign.model.safety import safe_speed
+from codesign.records.catalogue import default_catalogue
+
+region = default_catalogue().region
+from codesign.metric.evaluator import WorkspaceEvaluator
 from codesign.model import ArmModel
-from codesign.motors import default_motors, joint_speed_limit
-from codesign.readings import Readings
+from codesign.model.speed_limits import joint_speed_limit
+from codesign.records.catalogue import default_catalogue as _cat
+
+
+def default_motors():
+    return _cat().motors
+from codesign.records.readings import Readings
 
 
 def _numpy_reach(model, q, p, limits):
@@ -46,7 +56,7 @@ def test_reachable_speed_against_numpy(techs, motion, small_sample):
 
 
 def test_joint_speed_limits_follow_the_motor_and_cap():
-    cat = act.default_catalogue()
+    cat = default_catalogue()
     motors = default_motors()
     gen2, hd = cat.get("gen2"), cat.get("hd")
     w = joint_speed_limit(gen2, 57.0, np.pi)

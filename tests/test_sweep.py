@@ -6,8 +6,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from codesign.sampling import SampleSpec
-from codesign.sweep import grid, load_points, run_sweep
+from codesign.metric.sampling import SampleSpec
+from codesign.study.sweep import grid, load_points, run_sweep
 
 SPEC = SampleSpec(n_raw=20000, seed=7)
 COLS = ["M_gm_kg", "R_100_HD", "safe_speed_m_s", "reachable_fraction", "MRM_kg"]
@@ -85,7 +85,7 @@ def test_rerun_of_a_finished_sweep_computes_nothing(tmp_path):
 def test_local_pool_after_openmp_in_the_parent(tmp_path):
     """Regression: forked workers of a process that has run OpenMP hang in libgomp."""
     from codesign.model import ArmModel
-    from codesign.sampling import draw
+    from codesign.metric.sampling import draw
     draw(ArmModel(), SampleSpec(n_raw=500))           # runs the compiled OpenMP filter here
     t = time.perf_counter()
     df = run_sweep(grid(["gen1"], [30.0, 60.0], sample=SampleSpec(n_raw=2000)), tmp_path, workers=2, progress=False)
@@ -93,7 +93,7 @@ def test_local_pool_after_openmp_in_the_parent(tmp_path):
 
 
 def test_checkpoint_key_depends_on_resolved_readings_and_code():
-    from codesign.sweep import SweepPoint, code_fingerprint
+    from codesign.study.sweep import SweepPoint, code_fingerprint
     a = SweepPoint("gen2", 50.0)
     b = SweepPoint("gen2", 50.0, readings=(("clutch_mass_exponent", 0.34),))   # the default, spelled out
     c = SweepPoint("gen2", 50.0, readings=(("clutch_mass_exponent", 0.54),))

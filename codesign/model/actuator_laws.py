@@ -3,105 +3,17 @@
 `actuator_mass` and `output_inertia` take the gearing ratio i (between clutch, or motor,
 and output, -) and the indicated actuator torque T_a,ind (N m), and use only arithmetic
 and `**`, so the same code serves floats, numpy arrays, CasADi symbols and SymPy symbols.
-The technology data lives in codesign/data/actuators.toml.
+The technology records are in codesign.records.technologies.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from functools import lru_cache
 from numbers import Real
-from pathlib import Path
 
-from .datafiles import Fields, load_toml, package_data_path
-from .errors import DataError, InputError
-from .readings import DEFAULT_READINGS, Readings
-
-MASS_KEYS = ("tau_m_c_ref", "T_m_c_ref", "tau_c_ref", "T_c_ref", "tau_g_p_c", "tau_g_m_c",
-             "tau_g_r_c", "tau_f_c", "OL_m", "OL_g", "r_p", "r_r", "N")
-INERTIA_KEYS = ("zeta_ref", "T_ref", "k", "tau_g", "OL_g", "r_r", "N")
-INFINITE_ALLOWED = {"tau_c_ref", "tau_g_p_c", "tau_g_m_c", "tau_g_r_c", "tau_f_c"}
-
-
-@dataclass(frozen=True)
-class Laws:
-    motor_torque_density_exponent: float
-    torque_to_inertia_exponent: float
-    gearing_diameter_exponent: float
-
-
-@dataclass(frozen=True)
-class Technology:
-    name: str
-    kind: str                  # "mr" or "conventional"
-    description: str
-    motor: str | None
-    mass: dict                 # Table 1 column
-    inertia: dict              # Table 2 column
-    zeta_thousands_ambiguous: bool = False
-
-    @property
-    def is_mr(self) -> bool:
-        return self.kind == "mr"
-
-
-@dataclass(frozen=True)
-class Catalogue:
-    laws: Laws
-    technologies: dict
-
-    def get(self, name: str) -> Technology:
-        try:
-            return self.technologies[name]
-        except KeyError:
-            raise InputError(f"unknown technology {name!r}; known technologies: "
-                             f"{', '.join(sorted(self.technologies))}") from None
-
-    @property
-    def names(self):
-        return tuple(sorted(self.technologies))
-
-
-def load_catalogue(path: str | Path | None = None) -> Catalogue:
-    """Read and validate an actuator data file (default: the packaged Tables 1 and 2)."""
-    path = Path(path) if path is not None else package_data_path("actuators.toml")
-    root = Fields(load_toml(path), path)
-    lf = root.sub("laws")
-    laws = Laws(*(lf.number(k) for k in Laws.__dataclass_fields__))
-    lf.reject_unknown()
-    techs = {}
-    tf = root.sub("technologies")
-    for name in tf.table:
-        t = tf.sub(name)
-        kind = t.string("kind", choices={"mr", "conventional"})
-        desc = t.string("description", "")
-        motor = t.string("motor") if t.has("motor") else None
-        mf = t.sub("mass")
-        mass = {k: mf.number(k, positive=True, allow_inf=k in INFINITE_ALLOWED, integer=(k == "N"))
-                for k in MASS_KEYS}
-        mf.reject_unknown()
-        inf_ = t.sub("inertia")
-        inertia = {k: inf_.number(k, positive=True, integer=(k == "N")) for k in INERTIA_KEYS}
-        amb = inf_.boolean("zeta_ref_thousands_ambiguous", False)
-        inf_.reject_unknown()
-        t.reject_unknown()
-        if kind == "mr" and math.isinf(mass["tau_c_ref"]):
-            raise DataError(path, f"technologies.{name}.mass.tau_c_ref", "a finite clutch torque density for kind 'mr'")
-        if kind == "conventional":
-            for k in ("tau_c_ref", "tau_g_p_c", "tau_g_m_c"):
-                if not math.isinf(mass[k]):
-                    raise DataError(path, f"technologies.{name}.mass.{k}",
-                                    "inf for kind 'conventional' (Eq 29 with no clutch)", mass[k])
-        techs[name] = Technology(name, kind, desc, motor, mass, inertia, amb)
-    root.reject_unknown()
-    if not techs:
-        raise DataError(path, "technologies", "at least one technology")
-    return Catalogue(laws, techs)
-
-
-@lru_cache(maxsize=1)
-def default_catalogue() -> Catalogue:
-    return load_catalogue()
+from ..errors import InputError
+from ..records.catalogue import default_catalogue
+from ..records.readings import DEFAULT_READINGS, Readings
+from ..records.technologies import Laws, Technology
 
 
 def _resolve(tech):

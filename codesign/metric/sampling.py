@@ -14,7 +14,7 @@ import casadi as ca
 import numpy as np
 from scipy.stats import qmc
 
-from .errors import InputError
+from codesign.errors import InputError
 
 DEG = np.pi / 180
 DEFAULT_N_RAW = 164_000          # keeps ~115,000 poses on the UR5e after the filter (30% removed)
@@ -77,7 +77,7 @@ def det_function(model) -> ca.Function:
 def compiled_det(model):
     """|det J| of many poses (rows of q, rad) through compiled C."""
     import ctypes
-    from . import codegen
+    from codesign.codegen import build as codegen
     lib_path, _ = codegen.build_library([det_function(model)], "cs_det", codegen.map_driver("cs_det", "detJ"))
     lib = codegen.load(lib_path)
     lib.cs_detJ_map.restype = ctypes.c_longlong

@@ -22,13 +22,13 @@ import casadi as ca
 import numpy as np
 from scipy.stats import qmc
 
-from .collision import region as get_region
-from .datafiles import atomic_write
-from .evaluator import WorkspaceEvaluator
-from .model import TORQUE_POSES, ArmModel
-from .problem import Problem
-from .sampling import draw
-from .workspace import design_metrics, reference_M_gm, versions
+from codesign.infra.atomic import atomic_write
+from codesign.infra.provenance import versions
+from codesign.metric.evaluator import WorkspaceEvaluator
+from codesign.model.arm_model import TORQUE_POSES, ArmModel
+from codesign.problem.loader import Problem
+from codesign.metric.sampling import draw
+from codesign.metric.workspace import design_metrics, reference_M_gm
 
 MAXIMISE = {"safe_speed", "achievable_safe_speed"}
 METRIC_OF = {"M_gm": "median", "M_gm_smooth": "median_smooth", "MRM": "mrm",
@@ -109,7 +109,7 @@ class DesignNLP:
         self.problem = problem
         self.model = ArmModel(problem.arm, problem.technologies, problem.readings, problem.wrist_delocalised)
         m = self.model
-        self.region = get_region(problem.objective.region)
+        self.region = self.model.catalogue.region(problem.objective.region)
         self.sample = sample if sample is not None else draw(m, problem.sample)
         self.ev = WorkspaceEvaluator(m, self.sample, self.region, problem.objective.smoothing)
         self.eps = problem.objective.smoothing

@@ -12,7 +12,7 @@ import tomllib
 from importlib import resources
 from pathlib import Path
 
-from .errors import DataError
+from codesign.errors import DataError
 
 
 def package_data_path(*parts: str) -> Path:
@@ -114,18 +114,3 @@ class Fields:
             if key not in allowed:
                 raise DataError(self.source, self._path(key), f"a known key ({', '.join(sorted(allowed))})",
                                 "unknown key")
-
-
-def atomic_write(path, text: str, mode: int = 0o644):
-    """Write text to path through a temporary file and a rename: never half-written."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.chmod(tmp, mode)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise

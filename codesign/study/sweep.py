@@ -24,9 +24,10 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .datafiles import atomic_write
-from .errors import CodesignError
-from .sampling import SampleSpec
+from codesign.infra.atomic import atomic_write
+from codesign.infra.provenance import code_fingerprint as fingerprint
+from codesign.errors import CodesignError
+from codesign.metric.sampling import SampleSpec
 
 RESULT_COLUMNS = ("M_gm_kg", "M_gm_structure_kg", "M_gm_actuator_kg", "MRM_kg", "mean_max_reflected_mass_kg",
                   "M_gm_reference_kg", "R_100_HD", "torque_margin_min", "payload_kg", "safe_speed_m_s",
@@ -61,7 +62,7 @@ class SweepPoint:
     def key(self) -> str:
         """Checkpoint key: the point's fields, the readings resolved to every value, and a
         fingerprint of the package's code and data, so a changed model never reuses a result."""
-        from .readings import Readings
+        from codesign.records.readings import Readings
         resolved = Readings().replace(**dict(self.readings)).as_dict()
         fields = {k: v for k, v in self._record().items() if k != "readings"}
         blob = repr((fields, sorted(resolved.items()), code_fingerprint(self.arm)))
@@ -85,22 +86,13 @@ class SweepPoint:
 
 
 # The modules whose code decides a sweep point's numbers (not the CLI, the report or the solver).
-MODEL_MODULES = ("actuators", "arm", "bodies", "codegen", "collision", "datafiles", "evaluator", "factored",
-                 "kinematics", "linalg", "model", "motors", "readings", "sampling", "smoothing", "sweep",
-                 "workspace")
-
-
 @lru_cache(maxsize=8)
 def code_fingerprint(arm="ur5e") -> str:
-    """SHA-256 of the model's modules, of codesign's data files and of the arm file."""
-    from .arm import load_arm
-    root = Path(__file__).resolve().parent
-    h = hashlib.sha256()
-    files = [root / f"{m}.py" for m in MODEL_MODULES] + sorted(root.glob("data/**/*.toml"))
-    for f in files + [Path(load_arm(arm).path)]:
-        h.update(f.name.encode())
-        h.update(f.read_bytes())
-    return h.hexdigest()
+    """SHA-256 of everything a sweep point's numbers depend on: the records, model, metric
+    and codegen subpackages, this module, the packaged data and the arm file."""
+    from codesign.records.arm import load_arm
+    return fingerprint(("records", "model", "metric", "codegen", "data", "study/sweep.py"),
+                       (str(load_arm(arm).path),))
 
 
 def grid(technologies, ratios, reaches=(None,), wrists=(None,), regions=("hands_and_fingers",), readings=({},),
@@ -115,9 +107,9 @@ def grid(technologies, ratios, reaches=(None,), wrists=(None,), regions=("hands_
 # ---- worker side ------------------------------------------------------------------------
 def evaluate_point(pt: SweepPoint) -> dict:
     """All sweep metrics of one point (runs in a worker; evaluators are cached per process)."""
-    from .readings import Readings
-    from .workspace import design_metrics, evaluator, reference_M_gm
-    from .model import ArmModel
+    from codesign.records.readings import Readings
+    from codesign.metric.workspace import design_metrics, evaluator, reference_M_gm
+    from codesign.model.arm_model import ArmModel
     arm_path = ArmModel(pt.arm).arm.path
     readings = Readings().replace(**dict(pt.readings))
     ev = evaluator(arm_path, (pt.technology,) * 6, readings, pt.wrist is not None, pt.sample, pt.region)

@@ -10,7 +10,7 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 
-from .errors import InputError
+from codesign.errors import InputError
 
 CHOICES = {
     "hd_zeta_reading": ("thousands", "as_printed"),

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import InputError
+from codesign.errors import InputError
 
 
 def K(x):

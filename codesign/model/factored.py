@@ -21,11 +21,11 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from .arm import AXES
-from .bodies import Body, link_parameters, spatial_inertia_world
-from .kinematics import frames, link_jacobian
-from .linalg import inv3_sym, mean_reflected_mass, sym3_eig_max
-from .model import operational_inverse
+from codesign.records.arm import AXES
+from codesign.model.bodies import Body, link_parameters, spatial_inertia_world
+from codesign.model.kinematics import frames, link_jacobian
+from codesign.model.linalg import inv3_sym, mean_reflected_mass, sym3_eig_max
+from codesign.model.arm_model import operational_inverse
 
 
 def _contribution(T, body):
@@ -132,8 +132,8 @@ class FactoredModel:
         minima are p-norm minima with P = 1/smoothing (they under-estimate, by at most a
         factor (number of terms)^smoothing).
         """
-        from .collision import safe_speed
-        from .linalg import principal_eigvec3
+        from codesign.model.safety import safe_speed
+        from codesign.model.linalg import principal_eigvec3
         y, c, m_max, _ = self.pose_expressions
         _, _, Lam = self._pose_core
         s2 = c[self.n_c - 1]

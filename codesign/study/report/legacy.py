@@ -43,8 +43,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from .sampling import DEG, SampleSpec
-from .sweep import SweepPoint, load_points, run_sweep
+from codesign.metric.sampling import DEG, SampleSpec
+from codesign.study.sweep import SweepPoint, load_points, run_sweep
 
 TECHS = ("hd", "gen1", "gen2", "gen3")
 LABEL = {"hd": "HD", "gen1": "Gen1", "gen2": "Gen2", "gen3": "Gen3"}
@@ -319,8 +319,8 @@ class Report:
 
     # -- sample and evaluators (this process)
     def sample(self, spec=None):
-        from .model import ArmModel
-        from .workspace import sample
+        from codesign.model.arm_model import ArmModel
+        from codesign.metric.workspace import sample
         return sample(ArmModel(ARM).arm.path, spec or self.spec)
 
     def evaluator(self, tech, wrist=False, readings=(), spec=None):
@@ -329,17 +329,16 @@ class Report:
         spec = spec or self.spec
         key = (tech, bool(wrist), tuple(readings), spec)
         if key not in self._evs:
-            from .collision import region
-            from .evaluator import WorkspaceEvaluator
-            from .model import ArmModel
-            from .readings import Readings
+            from codesign.metric.evaluator import WorkspaceEvaluator
+            from codesign.model.arm_model import ArmModel
+            from codesign.records.readings import Readings
             model = ArmModel(ARM, tech, Readings().replace(**dict(readings)), bool(wrist))
-            self._evs[key] = WorkspaceEvaluator(model, self.sample(spec), region(REGION))
+            self._evs[key] = WorkspaceEvaluator(model, self.sample(spec), model.catalogue.region(REGION))
         return self._evs[key]
 
     def point_metrics(self, ev, p, M_ref):
         """The sweep's metric set of one design (codesign.workspace.design_metrics), in this process."""
-        from .workspace import design_metrics
+        from codesign.metric.workspace import design_metrics
         res = {k: v for k, v in design_metrics(ev, p, M_ref).items() if not isinstance(v, list)}
         res["n_poses"] = int(ev.n)
         return res
@@ -774,9 +773,9 @@ def _fig10(rep, df, opt):
 def per_joint_solves(rep: Report) -> dict:
     """Solve problems/ur5e_per_joint_{tech}.toml (multistart reduced) on the report's sample;
     results kept in OUT/solves/<problem>/ and reused on a rerun with the same key."""
-    from .problem import load_problem
-    from .solve import solve
-    root = Path(__file__).resolve().parent.parent / "problems"
+    from codesign.problem.loader import load_problem
+    from codesign.solve.multistart import solve
+    root = Path(__file__).resolve().parents[3] / "problems"
     for t in TECHS:
         if t in rep._solves:
             continue
@@ -784,9 +783,9 @@ def per_joint_solves(rep: Report) -> dict:
         prob = dataclasses.replace(prob, sample=rep.spec,
                                    solver=dataclasses.replace(prob.solver, multistart=rep.grid.multistart))
         out = rep.out / "solves" / prob.name
-        from .sweep import code_fingerprint
-        solver_code = hashlib.sha256(b"".join((Path(__file__).resolve().parent / f).read_bytes()
-                                              for f in ("solve.py", "problem.py"))).hexdigest()
+        from codesign.study.sweep import code_fingerprint
+        from codesign.infra.provenance import code_fingerprint as fingerprint
+        solver_code = fingerprint(("solve", "problem"))
         marker = {"sha256": prob.sha256, "sample": rep.spec.key(), "multistart": rep.grid.multistart,
                   "model_code": code_fingerprint(), "solver_code": solver_code}
         mfile = out / "report_key.json"
@@ -838,15 +837,16 @@ def safe_speeds(rep: Report) -> pd.DataFrame:
     """ISO/TS 15066 safe speed at M_gm for every body region, for HD 100:1 and each technology at
     its optimum, under the ISO reduced-mass model and the paper's Eq 1 (transient contact).
     v_safe(M_gm) is the same function (collision.safe_speed) the sweep applies to M_gm."""
-    from .collision import default_regions, safe_speed
-    from .readings import Readings
+    from codesign.model.safety import safe_speed
+    from codesign.records.catalogue import default_catalogue
+    from codesign.records.readings import Readings
     _need(rep, "optima", global_ratio)
     with rep.timed("safe speed per body region"):
         designs = [("HD 100:1 (reference)", "hd", REFERENCE_RATIO, float(rep.reference.M_gm_kg))] + \
             [(f"{LABEL[t]} at optimum", t, float(rep.optima.loc[t].ratio_opt), float(rep.optima.loc[t].M_gm_opt_kg))
              for t in TECHS]
         rows = []
-        for name, reg in default_regions().items():
+        for name, reg in default_catalogue().regions.items():
             for label, t, r, M in designs:
                 row = {"region": name, "design": label, "technology": t, "ratio": r, "M_gm_kg": M,
                        "m_H_kg": reg.m_H, "k_N_per_m": reg.k,
@@ -1007,13 +1007,14 @@ def _model_signature(tech, readings: dict, reach=None):
     the structure calibration (HD 100:1 housings), the actuator mass and output inertia laws
     at rated torques over ratios 1-400, the Lambda form and, off the arm's reach, the
     structure-mass exponent. Equal signatures give the same m_max at every pose."""
-    from . import actuators as act
-    from .arm import load_arm
-    from .model import calibrate
-    from .readings import Readings
+    from codesign.model import actuator_laws as act
+    from codesign.records.arm import load_arm
+    from codesign.model.arm_model import calibrate
+    from codesign.records.readings import Readings
     R = Readings().replace(**readings)
     arm = load_arm(ARM)
-    cat = act.default_catalogue()
+    from codesign.records.catalogue import default_catalogue
+    cat = default_catalogue()
     cal = calibrate(arm, R, cat)
     sig = [cal.masses, cal.coms, cal.reference_actuator_masses, R.lambda_form,
            R.structure_mass_exponent if reach is not None else None]
@@ -1080,11 +1081,12 @@ def sensitivity(rep: Report) -> pd.DataFrame:
     optimum is swept (extended while the minimum sits on a window edge inside the bounds) and
     the optimum is the parabolic refinement of the window minimum; the default row uses the
     same procedure, so rows compare like with like."""
-    from .collision import region, safe_speed
-    from .readings import Readings
+    from codesign.model.safety import safe_speed
+    from codesign.records.catalogue import default_catalogue
+    from codesign.records.readings import Readings
     g = rep.grid
     rows_def = sensitivity_rows(rep.spec, g.sensitivity_reach)
-    reg = region(REGION)
+    reg = default_catalogue().region(REGION)
     _need(rep, "optima", global_ratio)
     _need(rep, "reach_optima", reach_map)
     with rep.timed("sensitivity"):
@@ -1376,13 +1378,8 @@ PCT1 = lambda v: f"{100 * v:.1f}"           # noqa: E731
 
 
 def _versions():
-    import casadi
-    import matplotlib
-    import scipy
-    from . import __version__
-    return {"codesign": __version__, "python": platform.python_version(), "casadi": casadi.__version__,
-            "numpy": np.__version__, "scipy": scipy.__version__, "pandas": pd.__version__,
-            "matplotlib": matplotlib.__version__}
+    from codesign.infra.provenance import versions
+    return versions()
 
 
 def write_page(rep: Report, command: str, docs_page=None) -> str:
@@ -1665,7 +1662,7 @@ def _write(path: Path, text: str):
 
 
 def _cache_entries():
-    from .codegen import cache_root
+    from codesign.codegen.build import cache_root
     root = cache_root()
     return {p.name for p in root.iterdir()} if root.exists() else set()
 

@@ -18,9 +18,9 @@ from pathlib import Path
 
 import casadi as ca
 
-from . import codegen
-from .collision import safe_speed
-from .factored import FactoredModel
+from codesign.codegen import build as codegen
+from codesign.model.safety import safe_speed
+from codesign.model.factored import FactoredModel
 
 METRIC_DRIVER = r"""
 #include <stdlib.h>

@@ -18,12 +18,12 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from . import codegen
-from .errors import InputError
-from .factored import FactoredModel
-from .motors import joint_speed_limit
-from .sampling import PoseSample
-from .smoothing import median_with_gradient, smooth_median
+from codesign.codegen import build as codegen
+from codesign.errors import InputError
+from codesign.model.factored import FactoredModel
+from codesign.model.speed_limits import joint_speed_limit
+from codesign.metric.sampling import PoseSample
+from codesign.metric.smoothing import median_with_gradient, smooth_median
 
 _D = ctypes.POINTER(ctypes.c_double)
 _L = ctypes.POINTER(ctypes.c_longlong)
@@ -322,7 +322,7 @@ class WorkspaceEvaluator:
                 val, w = smooth_median(O[:, 5], eps)
                 W[:, 5] = w
             else:
-                from .smoothing import K, dK
+                from codesign.metric.smoothing import K, dK
                 x = O[:, 6] / eps
                 val = float(K(x).mean())
                 W[:, 6] = dK(x) / (eps * n)

@@ -19,17 +19,14 @@ from pathlib import Path
 
 import casadi as ca
 
-from .errors import CodesignError
+from codesign.errors import CodesignError
+from codesign.infra.cache import cache_root
 
 DEFAULT_FLAGS = ("-O3", "-fPIC", "-shared", "-fopenmp", "-fno-math-errno")
 
 
 class CompilerError(CodesignError):
     """No usable C compiler, or compilation failed."""
-
-
-def cache_root() -> Path:
-    return Path(os.environ.get("CODESIGN_CACHE", Path.home() / ".cache" / "codesign"))
 
 
 def find_compiler() -> str:

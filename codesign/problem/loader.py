@@ -19,14 +19,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .actuators import default_catalogue
-from .arm import load_arm
-from .collision import default_regions
-from .datafiles import Fields, package_data_path
-from .errors import DataError, InputError
-from .readings import CHOICES as READING_CHOICES
-from .readings import DEFAULT_READINGS, Readings
-from .sampling import DEFAULT_N_RAW, DEFAULT_SEED, SampleSpec
+from codesign.records.catalogue import default_catalogue
+from codesign.records.arm import load_arm
+from codesign.records.fields import Fields, package_data_path
+from codesign.errors import DataError, InputError
+from codesign.records.readings import CHOICES as READING_CHOICES
+from codesign.records.readings import DEFAULT_READINGS, Readings
+from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED, SampleSpec
 
 VARIABLE_UNITS = {"gear_ratio": "-", "gear_ratios": "-", "reach": "m", "wrist_position": "-", "torques": "N m"}
 
@@ -345,7 +344,7 @@ def _objective_section(root: Fields, path: Path):
     kind = of.raw("kind")
     if not isinstance(kind, str) or kind not in OBJECTIVE_KINDS:
         raise DataError(path, "objective.kind", f"one of {', '.join(OBJECTIVE_KINDS)}", kind)
-    regs = list(default_regions())
+    regs = list(default_catalogue().regions)
     region = of.raw("region", DEFAULT_REGION)
     if not isinstance(region, str) or region not in regs:
         raise DataError(path, "objective.region", f"an ISO/TS 15066 body region ({', '.join(regs)})", region)

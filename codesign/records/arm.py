@@ -8,8 +8,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from .datafiles import Fields, load_toml, package_data_path
-from .errors import DataError, InputError
+from codesign.records.fields import Fields, load_toml, package_data_path
+from codesign.errors import DataError, InputError
 
 AXES = ("x", "y", "z")
 

@@ -12,20 +12,16 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from . import __version__
-from .collision import region as get_region, safe_speed
-from .errors import InputError
-from .evaluator import WorkspaceEvaluator
-from .model import ArmModel
-from .readings import DEFAULT_READINGS, Readings
-from .sampling import SampleSpec, draw
+from codesign.infra.provenance import versions
+from codesign.model.safety import safe_speed
+from codesign.records.catalogue import default_catalogue
+from codesign.errors import InputError
+from codesign.metric.evaluator import WorkspaceEvaluator
+from codesign.model.arm_model import ArmModel
+from codesign.records.readings import DEFAULT_READINGS, Readings
+from codesign.metric.sampling import SampleSpec, draw
 
 DEFAULT_REGION = "hands_and_fingers"
-
-
-def versions() -> dict:
-    return {"codesign": __version__, "casadi": ca.__version__, "numpy": np.__version__,
-            "python": platform.python_version()}
 
 
 @lru_cache(maxsize=4)
@@ -40,7 +36,7 @@ def evaluator(arm_path, technologies: tuple, readings: Readings, wrist_delocalis
     """Compiled evaluator of one model configuration on one sample (cached in-process; each
     holds the sample's pose regressors, ~200 MiB at the default size, hence the small cache)."""
     model = ArmModel(arm_path, technologies, readings, wrist_delocalised)
-    return WorkspaceEvaluator(model, sample(arm_path, spec), None if region_name is None else get_region(region_name))
+    return WorkspaceEvaluator(model, sample(arm_path, spec), None if region_name is None else default_catalogue().region(region_name))
 
 
 @lru_cache(maxsize=16)
@@ -100,7 +96,7 @@ def evaluate(technologies="hd", ratio=None, ratios=None, reach=None, wrist_at_el
     base = ArmModel(arm, "hd", readings)
     arm_path = base.arm.path
     techs = (technologies,) * base.n if isinstance(technologies, str) else tuple(technologies)
-    reg = get_region(region)
+    reg = default_catalogue().region(region)
     ev = evaluator(arm_path, techs, readings, bool(wrist_at_elbow), spec, reg.name)
     model = ev.model
     reach_scale = 1.0 if reach is None else reach / model.arm.reach

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from .arm import AXES
+from codesign.records.arm import AXES
 
 
 @dataclass(frozen=True)

@@ -19,13 +19,14 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from . import actuators as act
-from .arm import ArmData, load_arm
-from .bodies import Body, cylinder_inertia, link_parameters, spatial_inertia_world
-from .errors import InputError
-from .kinematics import frames, link_jacobian
-from .linalg import inv3_sym, spd_inverse_quadratic, sym3_eig_max
-from .readings import DEFAULT_READINGS, Readings
+from codesign.model import actuator_laws as act
+from codesign.records.arm import ArmData, load_arm
+from codesign.model.bodies import Body, cylinder_inertia, link_parameters, spatial_inertia_world
+from codesign.errors import InputError
+from codesign.model.kinematics import frames, link_jacobian
+from codesign.model.linalg import inv3_sym, spd_inverse_quadratic, sym3_eig_max
+from codesign.records.catalogue import default_catalogue
+from codesign.records.readings import DEFAULT_READINGS, Readings
 
 
 @dataclass(frozen=True)
@@ -75,7 +76,7 @@ class ArmModel:
                  wrist_delocalised: bool = False, catalogue=None):
         self.arm = arm if isinstance(arm, ArmData) else load_arm(arm)
         n = self.arm.n
-        self.catalogue = catalogue or act.default_catalogue()
+        self.catalogue = catalogue or default_catalogue()
         if isinstance(technologies, str):
             technologies = (technologies,) * n
         technologies = tuple(technologies)

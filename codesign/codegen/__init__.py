@@ -1,0 +1,1 @@
+"""C code generation: building and caching compiled CasADi functions, and `codesign codegen`."""

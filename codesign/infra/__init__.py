@@ -1,0 +1,1 @@
+"""Infrastructure written once: atomic writes, provenance (versions, code fingerprint), cache location."""

@@ -1,0 +1,52 @@
+"""Provenance: the versions and the code fingerprint recorded in every result and checkpoint."""
+from __future__ import annotations
+
+import hashlib
+import platform
+from functools import lru_cache
+from importlib import metadata
+from pathlib import Path
+
+PACKAGE_ROOT = Path(__file__).resolve().parent.parent
+
+# Packages whose versions change numbers or files; read from the installed metadata, so
+# nothing heavy is imported just to record a version.
+_DISTRIBUTIONS = ("casadi", "numpy", "scipy", "pandas", "matplotlib")
+
+
+def versions() -> dict:
+    """Versions of codesign, Python and the numerical packages (those installed)."""
+    from codesign import __version__
+    out = {"codesign": __version__, "python": platform.python_version()}
+    for d in _DISTRIBUTIONS:
+        try:
+            out[d] = metadata.version(d)
+        except metadata.PackageNotFoundError:
+            pass
+    return out
+
+
+def _package_files(parts):
+    """Python sources, C sources and data files of the given subpackages (all: None)."""
+    roots = [PACKAGE_ROOT] if parts is None else [PACKAGE_ROOT / p for p in parts]
+    files = set()
+    for root in roots:
+        if root.is_file():
+            files.add(root)
+            continue
+        for pattern in ("**/*.py", "**/*.c", "**/*.toml"):
+            files.update(root.glob(pattern))
+    return sorted(f for f in files if "__pycache__" not in f.parts)
+
+
+@lru_cache(maxsize=16)
+def code_fingerprint(parts: tuple | None = ("records", "model", "metric", "data"), extra: tuple = ()) -> str:
+    """SHA-256 over the package's own files under `parts` (subpackages or files, relative to
+    the package), plus `extra` files (e.g. a user's arm file). Computed from the tree, so a
+    new module is covered without anyone listing it."""
+    h = hashlib.sha256()
+    for f in _package_files(parts) + [Path(e) for e in extra]:
+        rel = f.relative_to(PACKAGE_ROOT).as_posix() if f.is_relative_to(PACKAGE_ROOT) else f.name
+        h.update(rel.encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()

@@ -1,0 +1,1 @@
+"""Studies over many designs: checkpointed sweeps and the paper's report."""
