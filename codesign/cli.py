@@ -129,8 +129,7 @@ def cmd_codegen(args):
     model = ArmModel(args.arm, _techs(args.tech), readings, args.wrist_at_elbow)
     if args.ratios is not None and len(args.ratios) != model.n:
         raise CodesignError(f"--ratios: expected {model.n} comma-separated ratios, got {len(args.ratios)}")
-    reach_scale = 1.0 if args.reach is None else args.reach / model.arm.reach
-    design = model.design(ratio=args.ratio, ratios=args.ratios, reach_scale=reach_scale)
+    design = model.layout.pack(ratio=args.ratio, ratios=args.ratios, reach=args.reach)
     lib = export(model, model.catalogue.region(args.region), args.out, design)
     print(f"wrote C source, header and {lib} (see {args.out}/model.json)")
     return 0

@@ -114,7 +114,7 @@ def export(model, region, out_dir, design=None, flags=codegen.DEFAULT_FLAGS):
     lib, _ = codegen.build_library(funcs, name, METRIC_DRIVER.format(name=name), flags, out_dir)
     out = Path(out_dir)
     info = {"library": f"lib{name}.so", "header": f"{name}.h", "functions": [f.name() for f in funcs],
-            "driver": "codesign_metric", "design_vector": model.design_names,
+            "driver": "codesign_metric", "design_vector": model.layout.names,
             "design": [float(x) for x in (design if design is not None else model.design())], "technologies": list(model.technologies),
             "wrist_delocalised": model.wrist_delocalised, "region": region.name, "readings": model.readings.as_dict(),
             "units": {"q": "rad", "m_max": "kg", "v_safe": "m/s", "p": "SI, see design_vector"}}

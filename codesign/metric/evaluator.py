@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import copy
 import ctypes
-from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -23,12 +22,13 @@ from codesign.errors import InputError
 from codesign.model.factored import FactoredModel
 from codesign.model.speed_limits import joint_speed_limit
 from codesign.metric.sampling import PoseSample
-from codesign.metric.smoothing import median_with_gradient, smooth_median
+from codesign.metric import registry
+from codesign.metric.smoothing import K, dK, median_with_gradient, smooth_median
 
 _D = ctypes.POINTER(ctypes.c_double)
 _L = ctypes.POINTER(ctypes.c_longlong)
 
-SPEED_OUTPUTS = ("m_max", "v_safe", "v_reach", "v_reach_smooth", "achievable", "achievable_smooth", "log_margin")
+SPEED_OUTPUTS = registry.PROGRAM_OUTPUTS["speed"]
 
 
 def _ptr(a):
@@ -113,15 +113,6 @@ class _Program:
         self.batch.restype = self.wsum.restype = ctypes.c_longlong
 
 
-@dataclass
-class Metrics:
-    """Workspace metrics of one design (kg, m/s, -)."""
-    M_gm_kg: float
-    MRM_kg: float
-    mean_max_kg: float
-    n_poses: int
-
-
 class WorkspaceEvaluator:
     """Metrics of designs of one ArmModel on one PoseSample, through compiled C.
 
@@ -166,8 +157,9 @@ class WorkspaceEvaluator:
         self.lib = lib
         self._coef_jac = F.f_coef_jac
         if region is not None:
-            ratios = model.split(model.p)[0]
-            wl = [joint_speed_limit(t, ratios[j], model.arm.joints[j].max_speed, model.readings.speed_cap)
+            ratios = model.layout.split(model.p)[0]
+            wl = [joint_speed_limit(t, ratios[j], model.arm.joints[j].max_speed, model.readings.speed_cap,
+                                    model.catalogue)
                   for j, t in enumerate(model.techs)]
             wl = ca.vertcat(*wl)
             self._speed_limits = ca.Function("w", [model.p], [wl, ca.densify(ca.jacobian(wl, model.p))])
@@ -234,7 +226,7 @@ class WorkspaceEvaluator:
 
     def _run_uncached(self, prog, c):
         pr = self.programs[prog]
-        n_out = {"mass": 1, "mrm": 2, "speed": len(SPEED_OUTPUTS)}[prog]
+        n_out = len(registry.PROGRAM_OUTPUTS[prog])
         O = np.empty((self.n, n_out))
         pr.batch(_ptr(self.Y), ctypes.c_longlong(self.Y.shape[1]), ctypes.c_longlong(self.n), _ptr(c), _ptr(O))
         return O
@@ -282,54 +274,27 @@ class WorkspaceEvaluator:
         if self.region is None:
             raise InputError("speed metrics need an evaluator built with a body region")
 
-    def objective(self, p, metric="median_smooth", eps=0.02):
-        """(value, gradient wrt p) of a workspace metric.
-
-        Mass metrics (kg): 'median' (exact sample median, subgradient), 'median_smooth'
-        (surrogate of codesign.smoothing, relative bandwidth eps), 'mrm', 'mean'.
-        Speed metrics (m/s, to maximise): 'safe_speed' (ISO safe speed at the smooth median
-        of the maximal reflected mass), 'achievable_safe_speed' (smooth median over poses
-        of the smooth min(v_safe, v_reach)). Constraint metric (-): 'reachable_fraction'
-        (smoothed fraction of poses with v_reach >= v_safe).
-        """
-        n = self.n
-        if metric in ("median", "median_smooth", "mean"):
-            c, dc = self.coefficients(p)
-            m = self._run("mass", c)[:, 0]
-            if metric == "median":
-                val, w = median_with_gradient(m)
-            elif metric == "median_smooth":
-                val, w = smooth_median(m, eps)
-            else:
-                val, w = float(m.mean()), np.full(n, 1.0 / n)
-            return float(val), self._wsum("mass", c, dc, w[:, None])
-        if metric == "mrm":
-            c, dc = self.coefficients(p)
-            O = self._run("mrm", c)
-            W = np.zeros((n, 2))
-            W[:, 1] = 1.0 / n
-            return float(O[:, 1].mean()), self._wsum("mrm", c, dc, W)
-        if metric in ("safe_speed", "achievable_safe_speed", "reachable_fraction"):
+    def objective(self, p, metric="M_gm_smooth", eps=0.02):
+        """(value, gradient wrt p) of a registered workspace metric (codesign.metric.registry),
+        by name or alias ('median', 'median_smooth', 'mrm', 'mean'). eps: relative band of the
+        smooth median, or the band of the smoothed fraction."""
+        spec = registry.metric(metric)
+        if spec.needs_region:
             self._need_speed()
-            c, dc = self.coefficients(p, speed=True)
-            O = self._run("speed", c)
-            W = np.zeros((n, O.shape[1]))
-            if metric == "safe_speed":
-                # v_safe is monotone in m, so the median of v_safe is v_safe at the median m
-                val, w = smooth_median(O[:, 1], eps)
-                W[:, 1] = w
-            elif metric == "achievable_safe_speed":
-                val, w = smooth_median(O[:, 5], eps)
-                W[:, 5] = w
-            else:
-                from codesign.metric.smoothing import K, dK
-                x = O[:, 6] / eps
-                val = float(K(x).mean())
-                W[:, 6] = dK(x) / (eps * n)
-            return float(val), self._wsum("speed", c, dc, W)
-        raise InputError(f"metric: expected one of median, median_smooth, mean, mrm, safe_speed, "
-                         f"achievable_safe_speed, reachable_fraction; got {metric!r}")
-
-    def metrics(self, p) -> Metrics:
-        m, mrm = self.masses_and_mrm(p)
-        return Metrics(float(np.median(m)), float(mrm.mean()), float(m.mean()), self.n)
+        c, dc = self.coefficients(p, speed=spec.needs_region)
+        O = self._run(spec.program, c)
+        col = spec.column
+        x = O[:, col]
+        n = self.n
+        if spec.reduction == "median":
+            val, w = median_with_gradient(x)
+        elif spec.reduction == "smooth_median":
+            # v_safe is monotone in m, so the median of v_safe is v_safe at the median m
+            val, w = smooth_median(x, eps)
+        elif spec.reduction == "mean":
+            val, w = float(x.mean()), np.full(n, 1.0 / n)
+        else:                                                   # smooth_fraction
+            val, w = float(K(x / eps).mean()), dK(x / eps) / (eps * n)
+        W = np.zeros((n, O.shape[1]))
+        W[:, col] = w
+        return float(val), self._wsum(spec.program, c, dc, W)

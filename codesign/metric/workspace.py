@@ -19,9 +19,9 @@ from codesign.errors import InputError
 from codesign.metric.evaluator import WorkspaceEvaluator
 from codesign.model.arm_model import ArmModel
 from codesign.records.readings import DEFAULT_READINGS, Readings
+from codesign.records.regions import DEFAULT_REGION  # noqa: F401  (public here too)
 from codesign.metric.sampling import SampleSpec, draw
 
-DEFAULT_REGION = "hands_and_fingers"
 
 
 @lru_cache(maxsize=4)
@@ -53,7 +53,7 @@ def design_metrics(ev: WorkspaceEvaluator, p, M_ref: float, payload_kg: float = 
     m, mrm = ev.masses_and_mrm(p)
     M_gm = float(np.median(m))
     hold = model.holding_torques(p, payload_kg)
-    torques = np.asarray(p[model.n:2 * model.n], dtype=float)
+    torques = np.asarray(p[model.layout.torques], dtype=float)
     out = {
         "M_gm_kg": M_gm,
         "M_gm_structure_kg": float(np.median(ev.masses(p, "structure"))),
@@ -99,16 +99,11 @@ def evaluate(technologies="hd", ratio=None, ratios=None, reach=None, wrist_at_el
     reg = default_catalogue().region(region)
     ev = evaluator(arm_path, techs, readings, bool(wrist_at_elbow), spec, reg.name)
     model = ev.model
-    reach_scale = 1.0 if reach is None else reach / model.arm.reach
-    p = model.design(ratio=ratio, ratios=ratios, torques=torques, reach_scale=reach_scale,
-                     wrist_position=wrist_position)
-    n = model.n
+    p = model.layout.pack(ratio=ratio, ratios=ratios, torques=torques, reach=reach, wrist_position=wrist_position)
     res = {
         "arm": model.arm.name,
         "technologies": list(techs),
-        "design": {"gear_ratios": p[:n].tolist(), "torques_N_m": p[n:2 * n].tolist(),
-                   "reach_m": float(reach_scale * model.arm.reach), "reach_scale": float(reach_scale),
-                   "wrist_at_elbow": bool(wrist_at_elbow), "wrist_position": float(p[2 * n + 1])},
+        "design": model.layout.describe(p),
     }
     res.update(design_metrics(ev, p, reference_M_gm(arm_path, readings, spec)))
     res.update({

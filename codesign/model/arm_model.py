@@ -4,12 +4,7 @@ One ArmModel holds CasADi SX expressions in the joint angles q (rad, n) and the 
 vector p (layout in `design_names`); every numeric evaluation, derivative and generated
 C function is built from these expressions.
 
-Design vector p (SI):
-  gear_ratio_1..n   gearing ratio i of each actuator (clutch or motor -> output), -
-  torque_1..n       torque each joint must deliver (N m); T_a,ind follows reading (f)
-  reach_scale       factor on every length of the arm (-)
-  wrist_position    0 = wrist actuators at the wrist, 1 = at the elbow (-); used only
-                    when the model is built with wrist_delocalised=True
+The design vector's layout is codesign.model.design.DesignLayout (model.layout).
 """
 from __future__ import annotations
 
@@ -21,41 +16,14 @@ import numpy as np
 
 from codesign.model import actuator_laws as act
 from codesign.records.arm import ArmData, load_arm
+from codesign.model.calibration import Calibration, calibrate  # noqa: F401
+from codesign.model.design import DesignLayout
 from codesign.model.bodies import Body, cylinder_inertia, link_parameters, spatial_inertia_world
 from codesign.errors import InputError
 from codesign.model.kinematics import frames, link_jacobian
 from codesign.model.linalg import inv3_sym, spd_inverse_quadratic, sym3_eig_max
 from codesign.records.catalogue import default_catalogue
 from codesign.records.readings import DEFAULT_READINGS, Readings
-
-
-@dataclass(frozen=True)
-class Calibration:
-    """Structure body of each link, calibrated against the published link data (s = 1)."""
-    masses: tuple        # kg
-    coms: tuple          # m, link frame
-    reference_actuator_masses: tuple   # kg, calibration technology at its ratio
-
-
-def calibrate(arm: ArmData, readings: Readings, catalogue) -> Calibration:
-    tech = catalogue.get(arm.calibration_technology)
-    ref = tuple(float(act.actuator_mass(tech, arm.calibration_ratio, act.indicated_torque(t, readings), readings,
-                                        catalogue.laws)) for t in arm.rated_torques)
-    masses, coms = [], []
-    for l, link in enumerate(arm.links, start=1):
-        if link.mass is None:
-            masses.append(link.structure_mass)
-            coms.append(link.structure_com)
-            continue
-        carried = [(ref[j], np.array(a.position)) for j, a in enumerate(arm.actuators) if a.link == l]
-        ms = link.mass - sum(m for m, _ in carried)
-        if ms <= 0:
-            raise InputError(f"{arm.path}: links[{l - 1}].mass: expected more than the carried calibration "
-                             f"actuators' mass ({link.mass - ms:.4g} kg), got {link.mass}")
-        c = (link.mass * np.array(link.com) - sum((m * p for m, p in carried), np.zeros(3))) / ms
-        masses.append(ms)
-        coms.append(tuple(float(x) for x in c))
-    return Calibration(tuple(masses), tuple(coms), ref)
 
 
 def operational_inverse(A, Jv, lambda_form="khatib"):
@@ -88,52 +56,33 @@ class ArmModel:
         if wrist_delocalised and self.arm.wrist is None:
             raise InputError(f"wrist_delocalised: arm {self.arm.name} ({self.arm.path}) has no [wrist] table")
         self.wrist_delocalised = wrist_delocalised
+        self.layout = DesignLayout(n, self.arm.reach, self.arm.calibration_ratio, self.arm.rated_torques,
+                                   wrist_delocalised)
         self.calibration = calibrate(self.arm, readings, self.catalogue)
         self.q = ca.SX.sym("q", n)
         self.p = ca.SX.sym("p", self.n_design)
         self._build()
 
-    # ---- design vector --------------------------------------------------------------
+    # ---- design vector (codesign.model.design) ------------------------------------
     @property
     def n(self):
         return self.arm.n
 
     @property
     def n_design(self):
-        return 2 * self.arm.n + 2
+        return self.layout.size
 
-    @cached_property
+    @property
     def design_names(self):
-        n = self.n
-        return ([f"gear_ratio_{j}" for j in range(1, n + 1)] + [f"torque_{j}" for j in range(1, n + 1)]
-                + ["reach_scale", "wrist_position"])
+        return self.layout.names
 
-    def design(self, ratio=None, ratios=None, torques=None, reach_scale=1.0, wrist_position=None) -> np.ndarray:
-        """Numeric design vector. ratio: one ratio for all joints; ratios: one per joint (-);
-        torques: N m per joint (default: the arm's rated torques); reach_scale (-);
-        wrist_position in [0, 1] (default 1 if delocalised, else 0)."""
-        n = self.n
-        if ratios is None:
-            ratios = [ratio if ratio is not None else self.arm.calibration_ratio] * n
-        torques = list(self.arm.rated_torques) if torques is None else list(torques)
-        if wrist_position is None:
-            wrist_position = 1.0 if self.wrist_delocalised else 0.0
-        vals = {"ratios": list(ratios), "torques": torques}
-        for key, v in vals.items():
-            if len(v) != n:
-                raise InputError(f"{key}: expected {n} values, got {len(v)}")
-            for x in v:
-                if not np.isfinite(x) or x <= 0:
-                    raise InputError(f"{key}: expected finite numbers > 0, got {x!r}")
-        if not np.isfinite(reach_scale) or reach_scale <= 0:
-            raise InputError(f"reach_scale: expected a finite number > 0, got {reach_scale!r}")
-        if not 0.0 <= wrist_position <= 1.0:
-            raise InputError(f"wrist_position: expected a number in [0, 1], got {wrist_position!r}")
-        return np.array(list(ratios) + torques + [reach_scale, wrist_position], dtype=float)
+    def design(self, ratio=None, ratios=None, torques=None, reach_scale=None, wrist_position=None,
+               reach=None) -> np.ndarray:
+        """Numeric design vector (see DesignLayout.pack)."""
+        return self.layout.pack(ratio, ratios, torques, reach_scale, reach, wrist_position)
 
     def split(self, p):
-        n = self.n
-        return p[0:n], p[n:2 * n], p[2 * n], p[2 * n + 1]
+        return self.layout.split(p)
 
     # ---- symbolic construction ----------------------------------------------------
     def actuator_masses(self, p):

@@ -41,7 +41,7 @@ class FactoredModel:
         self.model = model
         n = model.n
         q, p = model.q, model.p
-        _, _, s, lam = model.split(p)
+        _, _, s, lam = model.layout.split(p)
         T1 = frames(model.arm.joints, q, 1.0)
         lam_sym = ca.SX.sym("lam")
         regs, coefs = {}, {}

@@ -25,14 +25,14 @@ from codesign.records.fields import Fields, package_data_path
 from codesign.errors import DataError, InputError
 from codesign.records.readings import CHOICES as READING_CHOICES
 from codesign.records.readings import DEFAULT_READINGS, Readings
+from codesign.metric.registry import OBJECTIVE_KINDS
 from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED, SampleSpec
+from codesign.records.regions import DEFAULT_REGION
 
 VARIABLE_UNITS = {"gear_ratio": "-", "gear_ratios": "-", "reach": "m", "wrist_position": "-", "torques": "N m"}
 
-OBJECTIVE_KINDS = ("M_gm", "M_gm_smooth", "MRM", "safe_speed", "achievable_safe_speed")
 DEFAULT_ARM = "ur5e"
 DEFAULT_TECHNOLOGY = "hd"
-DEFAULT_REGION = "hands_and_fingers"
 DEFAULT_SMOOTHING = 0.02
 DEFAULT_MULTISTART = 4
 

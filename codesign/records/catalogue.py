@@ -31,13 +31,27 @@ def _lookup(table, name: str, what: str):
     return hit
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Catalogue:
     laws: Laws
     technologies: MappingProxyType
     motors: MappingProxyType
     regions: MappingProxyType
     sources: tuple = field(default=())      # files read, packaged first
+
+    @property
+    def key(self) -> str:
+        """Content hash: equal catalogues have equal keys (used for caches and checkpoints)."""
+        import hashlib
+        blob = repr((self.laws, sorted(self.technologies.items()), sorted(self.motors.items()),
+                     sorted(self.regions.items())))
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+    def __eq__(self, other):
+        return isinstance(other, Catalogue) and self.key == other.key
+
+    def __hash__(self):
+        return hash(self.key)
 
     def technology(self, name) -> Technology:
         """A technology by name (case-insensitive), or the Technology itself."""

@@ -9,6 +9,9 @@ from pathlib import Path
 
 from .fields import Fields, load_toml, package_data_path
 
+# The region the paper's results use (its test bench: a 0.6 kg mass on a 75 N/mm spring).
+DEFAULT_REGION = "hands_and_fingers"
+
 
 @dataclass(frozen=True)
 class BodyRegion:

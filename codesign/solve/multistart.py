@@ -24,15 +24,13 @@ from scipy.stats import qmc
 
 from codesign.infra.atomic import atomic_write
 from codesign.infra.provenance import versions
+from codesign.metric import registry
 from codesign.metric.evaluator import WorkspaceEvaluator
 from codesign.model.arm_model import TORQUE_POSES, ArmModel
 from codesign.problem.loader import Problem
 from codesign.metric.sampling import draw
 from codesign.metric.workspace import design_metrics, reference_M_gm
 
-MAXIMISE = {"safe_speed", "achievable_safe_speed"}
-METRIC_OF = {"M_gm": "median", "M_gm_smooth": "median_smooth", "MRM": "mrm",
-             "safe_speed": "safe_speed", "achievable_safe_speed": "achievable_safe_speed"}
 OUTPUT_FILES = ("result.json", "design.csv", "starts.csv", "solve.log", "distribution.png")
 
 
@@ -115,29 +113,16 @@ class DesignNLP:
         self.eps = problem.objective.smoothing
         # design vector p = p0 + M x (x in SI units of the variables)
         fixed = problem.fixed
-        n = m.n
-        p0 = m.design(ratios=fixed.get("gear_ratios"), torques=fixed.get("torques"),
-                      reach_scale=fixed.get("reach", m.arm.reach) / m.arm.reach,
-                      wrist_position=fixed.get("wrist_position"))
+        layout = m.layout
+        p0 = layout.pack(ratios=fixed.get("gear_ratios"), torques=fixed.get("torques"),
+                         reach=fixed.get("reach"), wrist_position=fixed.get("wrist_position"))
         cols, lo, hi, x0, names = [], [], [], [], []
         for v in problem.variables:
             for k in range(v.size):
-                col = np.zeros(m.n_design)
-                if v.name == "gear_ratio":
-                    col[:n] = 1.0
-                    p0[:n] = 0.0
-                elif v.name == "gear_ratios":
-                    col[k] = 1.0
-                    p0[k] = 0.0
-                elif v.name == "torques":
-                    col[n + k] = 1.0
-                    p0[n + k] = 0.0
-                elif v.name == "reach":
-                    col[2 * n] = 1.0 / m.arm.reach
-                    p0[2 * n] = 0.0
-                elif v.name == "wrist_position":
-                    col[2 * n + 1] = 1.0
-                    p0[2 * n + 1] = 0.0
+                col = np.zeros(layout.size)
+                idx, factor = layout.entry(v.name, k)
+                col[idx] = factor
+                p0[idx] = 0.0
                 cols.append(col)
                 names.append(v.name if v.size == 1 else f"{v.name}[{k}]")
             lo.extend(v.lower)
@@ -148,8 +133,9 @@ class DesignNLP:
         self.lo, self.hi, self.x_init = np.array(lo), np.array(hi), np.array(x0)
         self.names = names
         self.nx = len(names)
-        self.metric = METRIC_OF[problem.objective.kind]
-        self.sign = -1.0 if problem.objective.kind in MAXIMISE else 1.0
+        self.objective_metric = registry.metric(problem.objective.kind)
+        self.metric = self.objective_metric.name
+        self.sign = self.objective_metric.sign
         self.f_scale = 1.0 / max(abs(self.metric_value(self.x_init)[0]), 1e-12)
 
     # ---- maps ---------------------------------------------------------------------
@@ -184,7 +170,7 @@ class DesignNLP:
         self.torque_rows = []
         if con.payload_kg is not None:
             m = self.model
-            T = m.split(m.p)[1]
+            T = m.layout.split(m.p)[1]
             rows = []
             for q_ref in TORQUE_POSES:
                 tau = m.gravity_torque(q_ref, con.payload_kg)
@@ -210,7 +196,7 @@ class DesignNLP:
             ubg.append(math.inf)
         if con.max_M_gm_kg is not None:
             def mgm(zv):
-                v, g = self.metric_value(self.x_of_z(zv), "median_smooth")
+                v, g = self.metric_value(self.x_of_z(zv), "M_gm_smooth")
                 return v / con.max_M_gm_kg, g * span / con.max_M_gm_kg
             cb = _Fun("M_gm", mgm, nx)
             self._callbacks.append(cb)
@@ -273,7 +259,7 @@ class DesignNLP:
         prob = self.problem
         M_ref = reference_M_gm(self.model.arm.path, prob.readings, prob.sample)
         out = design_metrics(self.ev, p, M_ref, prob.constraints.payload_kg or 0.0)
-        out["M_gm_smooth_kg"] = float(self.ev.objective(p, "median_smooth", self.eps)[0])
+        out[registry.metric("M_gm_smooth").result_key] = float(self.ev.objective(p, "M_gm_smooth", self.eps)[0])
         if not prob.constraints.motor_speed_limits:
             # speeds under motor limits were not asked for: do not report them
             for k in ("reachable_fraction", "median_reachable_speed_m_s", "median_achievable_safe_speed_m_s"):
@@ -317,11 +303,10 @@ def _solve(problem, nlp, out, ipopt_log, progress, t0, t_setup):
         progress(f"  start {k + 1}/{len(zs)}: {st.status:<28s} objective {obj:>12s}  "
                  f"{st.iterations:4d} it  {st.time_s:6.2f} s")
     converged = [s for s in starts if s.status == "converged"]
-    sense = -1.0 if problem.objective.kind in MAXIMISE else 1.0
+    spec = nlp.objective_metric
+    sense = spec.sign
     result = {"problem": problem.name, "problem_file": str(problem.path), "description": problem.description,
-              "objective_kind": problem.objective.kind,
-              "objective_sense": "maximise" if sense < 0 else "minimise",
-              "objective_unit": "m/s" if sense < 0 else "kg"}
+              "objective_kind": problem.objective.kind, "objective_sense": spec.sense, "objective_unit": spec.unit}
     if converged:
         best = min(converged, key=lambda s: sense * s.objective)
         result.update(status="converged", objective=best.objective, design=nlp.design_dict(best.x),

@@ -114,8 +114,7 @@ def evaluate_point(pt: SweepPoint) -> dict:
     readings = Readings().replace(**dict(pt.readings))
     ev = evaluator(arm_path, (pt.technology,) * 6, readings, pt.wrist is not None, pt.sample, pt.region)
     model = ev.model
-    reach_scale = 1.0 if pt.reach is None else pt.reach / model.arm.reach
-    p = model.design(ratio=pt.ratio, ratios=pt.ratios, reach_scale=reach_scale, wrist_position=pt.wrist)
+    p = model.layout.pack(ratio=pt.ratio, ratios=pt.ratios, reach=pt.reach, wrist_position=pt.wrist)
     res = design_metrics(ev, p, reference_M_gm(arm_path, readings, pt.sample))
     res = {k: v for k, v in res.items() if not isinstance(v, list)}
     res.update(n_poses=int(ev.n), filtered_fraction=float(ev.sample.filtered_fraction))

@@ -1,0 +1,84 @@
+"""The metric registry: every workspace metric declared once.
+
+A metric is a per-pose output of one compiled program (`program`, `output`), reduced over
+the pose sample (`reduction`), with an optimisation `sense`, a `unit` and the key under
+which results report it. Problem objective kinds, constraint kinds, the solver's sense and
+the result keys and units all derive from this table; the evaluator computes any entry
+generically (codesign.metric.evaluator.WorkspaceEvaluator.objective).
+
+Reductions (all with exact gradients through the per-pose programs):
+  median            exact sample median (a subgradient: the weight sits on the median pose)
+  smooth_median     the smooth surrogate of codesign.metric.smoothing (relative band eps)
+  mean              sample mean
+  smooth_fraction   share of poses whose output is >= 0, smoothed over a band eps
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from codesign.errors import InputError
+
+# Per-pose outputs of each compiled program, in column order.
+PROGRAM_OUTPUTS = {
+    "mass": ("m_max",),
+    "mrm": ("m_max", "mrm"),
+    "speed": ("m_max", "v_safe", "v_reach", "v_reach_smooth", "achievable", "achievable_smooth", "log_margin"),
+}
+
+
+@dataclass(frozen=True)
+class Metric:
+    name: str            # objective kind in problem files and the metric's public name
+    program: str         # key of PROGRAM_OUTPUTS
+    output: str          # per-pose output it reduces
+    reduction: str       # median | smooth_median | mean | smooth_fraction
+    sense: str           # minimise | maximise (the direction that is better)
+    unit: str            # kg | m/s | -
+    result_key: str      # key in result metrics (units in the name)
+    objective: bool      # may be a problem's objective
+    description: str
+
+    @property
+    def column(self) -> int:
+        return PROGRAM_OUTPUTS[self.program].index(self.output)
+
+    @property
+    def needs_region(self) -> bool:
+        return self.program == "speed"
+
+    @property
+    def sign(self) -> float:
+        """+1 to minimise the value, -1 to maximise it."""
+        return -1.0 if self.sense == "maximise" else 1.0
+
+
+METRICS = {m.name: m for m in (
+    Metric("M_gm", "mass", "m_max", "median", "minimise", "kg", "M_gm_kg", True,
+           "global maximal reflected mass: sample median of the per-pose maximal reflected mass"),
+    Metric("M_gm_smooth", "mass", "m_max", "smooth_median", "minimise", "kg", "M_gm_smooth_kg", True,
+           "smooth surrogate of M_gm (exact gradient, relative band objective.smoothing)"),
+    Metric("MRM", "mrm", "mrm", "mean", "minimise", "kg", "MRM_kg", True,
+           "mean reflected mass: reflected mass averaged over directions, then over poses"),
+    Metric("mean_max_reflected_mass", "mass", "m_max", "mean", "minimise", "kg", "mean_max_reflected_mass_kg",
+           False, "sample mean of the per-pose maximal reflected mass"),
+    Metric("safe_speed", "speed", "v_safe", "smooth_median", "maximise", "m/s", "safe_speed_m_s", True,
+           "ISO/TS 15066 safe speed at the (smooth) median maximal reflected mass"),
+    Metric("achievable_safe_speed", "speed", "achievable_smooth", "smooth_median", "maximise", "m/s",
+           "median_achievable_safe_speed_m_s", True,
+           "median over poses of min(safe speed, speed the motors reach along the worst direction)"),
+    Metric("reachable_fraction", "speed", "log_margin", "smooth_fraction", "maximise", "-", "reachable_fraction",
+           False, "share of poses where the motors reach the safe speed along the worst direction"),
+)}
+
+# The evaluator's historical metric names, kept as accepted aliases.
+ALIASES = {"median": "M_gm", "median_smooth": "M_gm_smooth", "mrm": "MRM", "mean": "mean_max_reflected_mass"}
+
+OBJECTIVE_KINDS = tuple(name for name, m in METRICS.items() if m.objective)
+
+
+def metric(name: str) -> Metric:
+    """A metric by name or alias."""
+    m = METRICS.get(ALIASES.get(name, name))
+    if m is None:
+        raise InputError(f"metric: expected one of {', '.join(METRICS)}; got {name!r}")
+    return m
