@@ -138,7 +138,7 @@ def cmd_codegen(args):
 def cmd_solve(args):
     from pathlib import Path
     from codesign.problem.loader import load_problem
-    from codesign.solve.multistart import solve
+    from codesign.solve import solve
     problem = load_problem(args.problem)
     if args.samples is not None or args.seed is not None:
         import dataclasses
@@ -153,18 +153,18 @@ def cmd_solve(args):
     if not args.out:
         print(f"writing results to {out}/")
     res = solve(problem, out, progress=(lambda *a: None) if args.quiet else print)
-    if res["status"] == "converged":
-        m = res["metrics"]
-        print(f"{res['status']}: {res['objective_kind']} = {res['objective']:.6g} {res['objective_unit']} "
-              f"({res['solver']['n_converged']}/{res['solver']['multistart']} starts converged)")
-        for k, v in res["design"].items():
+    if res.success:
+        m = res.metrics
+        print(f"{res.status}: {res.objective_kind} = {res.fun:.6g} {res.objective_unit} "
+              f"({res.solver['n_converged']}/{res.solver['multistart']} starts converged)")
+        for k, v in res.design.items():
             print(f"  {k:<16s} {v if not isinstance(v, list) else ', '.join(format(a, '.5g') for a in v)}")
         print(f"  M_gm {m['M_gm_kg']:.4f} kg, R_100:1,HD {100 * m['R_100_HD']:.2f} %, safe speed "
               f"{m['safe_speed_m_s']:.4f} m/s ({m['region']}), reachable in {100 * m['reachable_fraction']:.1f} % "
               f"of poses, median achievable {m['median_achievable_safe_speed_m_s']:.4f} m/s")
         print(f"  wrote {out}/result.json, design.csv, starts.csv, solve.log, distribution.png")
         return 0
-    print(f"NOT CONVERGED: {res['status']} (no start converged; see {out}/result.json and solve.log)",
+    print(f"NOT CONVERGED: {res.status} ({res.message}; see {out}/result.json and solve.log)",
           file=sys.stderr)
     return 3
 

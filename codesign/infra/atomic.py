@@ -19,3 +19,18 @@ def atomic_write(path, text: str, mode: int = 0o644):
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def atomic_savefig(fig, path, **savefig_kw):
+    """Save a matplotlib figure to path through a temporary file in the same folder and a rename."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
+    os.close(fd)
+    try:
+        fig.savefig(tmp, **savefig_kw)
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise

@@ -1,0 +1,62 @@
+"""CasADi callbacks that put a compiled workspace metric (value and exact gradient) into an NLP.
+
+IPOPT asks for the value and the gradient at the same x in separate calls; `_Cached`
+computes both once per x, as scipy's MemoizeJac does.
+"""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+
+class Cached:
+    """Value and gradient of one scalar function of x, computed once per x."""
+
+    def __init__(self, fun):
+        self.fun, self.x, self.val = fun, None, None
+        self.calls = 0
+
+    def __call__(self, x):
+        x = np.asarray(x, dtype=float).ravel()
+        if self.x is None or not np.array_equal(x, self.x):
+            self.val = self.fun(x)
+            self.x = x.copy()
+            self.calls += 1
+        return self.val
+
+
+class _Jacobian(ca.Callback):
+    def __init__(self, name, cached, nx, opts={}):
+        ca.Callback.__init__(self)
+        self.cached, self.nx = cached, nx
+        self.construct(name, opts)
+
+    def get_n_in(self): return 2
+    def get_n_out(self): return 1
+    def get_sparsity_in(self, i): return ca.Sparsity.dense(self.nx, 1) if i == 0 else ca.Sparsity.dense(1, 1)
+    def get_sparsity_out(self, i): return ca.Sparsity.dense(1, self.nx)
+
+    def eval(self, arg):
+        return [ca.DM(self.cached(arg[0])[1]).T]
+
+
+class MetricCallback(ca.Callback):
+    """A scalar function of x with its exact gradient, for IPOPT."""
+
+    def __init__(self, name, fun, nx, opts={}):
+        ca.Callback.__init__(self)
+        self.cached, self.nx = Cached(fun), nx
+        self.construct(name, opts)
+
+    def get_n_in(self): return 1
+    def get_n_out(self): return 1
+    def get_sparsity_in(self, i): return ca.Sparsity.dense(self.nx, 1)
+    def get_sparsity_out(self, i): return ca.Sparsity.dense(1, 1)
+    def has_jacobian(self): return True
+
+    def get_jacobian(self, name, inames, onames, opts):
+        self._jac = _Jacobian(name, self.cached, self.nx, opts)
+        return self._jac
+
+    def eval(self, arg):
+        return [self.cached(arg[0])[0]]

@@ -1,0 +1,48 @@
+"""Files of a solve: result.json, design.csv, starts.csv, solve.log and distribution.png."""
+from __future__ import annotations
+
+import csv
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+
+from codesign.infra.atomic import atomic_write
+from codesign.solve.result import SolveResult
+
+OUTPUT_FILES = ("result.json", "design.csv", "starts.csv", "solve.log", "distribution.png")
+
+
+def _csv(rows) -> str:
+    buf = io.StringIO()
+    csv.writer(buf).writerows(rows)
+    return buf.getvalue()
+
+
+def write_result(result: SolveResult, out_dir, nlp=None):
+    """Write the result's files into out_dir (created). The figure needs the NLP (its sample
+    and evaluator); without it the figure is skipped. Files of an earlier run that this run
+    does not produce are removed, so a folder never mixes two runs."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    for name in OUTPUT_FILES:
+        (out / name).unlink(missing_ok=True)
+    atomic_write(out / "result.json", json.dumps(result.as_dict(), indent=2, default=float))
+    units = {v.name: v.unit for v in nlp.problem.variables} if nlp is not None else {}
+    rows = [["variable", "value", "unit"]]
+    for name, val in (result.design or {}).items():
+        for k, a in enumerate(val if isinstance(val, list) else [val]):
+            rows.append([name if not isinstance(val, list) else f"{name}[{k + 1}]", repr(a), units.get(name, "")])
+    atomic_write(out / "design.csv", _csv(rows))
+    names = nlp.names if nlp is not None else [f"x{k}" for k in range(len(result.starts[0].x))] if result.starts else []
+    rows = [["start", "status", "objective", "iterations", "time_s", "constraint_violation"]
+            + [f"x0_{n}" for n in names] + [f"x_{n}" for n in names]]
+    for s in result.starts:
+        rows.append([s.index, s.status, s.objective, s.iterations, f"{s.time_s:.3f}", s.constraint_violation]
+                    + s.x0 + s.x)
+    atomic_write(out / "starts.csv", _csv(rows))
+    atomic_write(out / "solve.log", result.log)
+    if result.success and nlp is not None:
+        from codesign.solve.figures import distribution_figure
+        distribution_figure(out, nlp, np.asarray(result.x), result.as_dict())

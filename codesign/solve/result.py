@@ -1,0 +1,79 @@
+"""The typed result of a solve, in the spirit of scipy's OptimizeResult and rockit's solution.
+
+`SolveResult` answers the questions a caller asks (`success`, `x`, `fun`, `design`,
+`metrics`, `value(key)`, every start) and turns into the JSON record `result.json` holds
+(`as_dict()`); `result["key"]` reads that record, so code written against the JSON works
+on the object too. Writing files is codesign.solve.outputs' job, not this module's.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class Start:
+    """One IPOPT run of a multistart."""
+    index: int
+    x0: list                   # variables at the start (SI)
+    status: str                # converged | infeasible | IPOPT's return status
+    return_status: str         # IPOPT's own word
+    objective: float | None    # in the objective's unit
+    x: list                    # variables at the end (SI)
+    iterations: int
+    time_s: float
+    constraint_violation: float
+
+
+@dataclass
+class SolveResult:
+    problem: str
+    status: str                       # converged | infeasible | failed: ... | interrupted
+    success: bool                     # True only if at least one start converged
+    message: str                      # one line for a person
+    objective_kind: str
+    objective_sense: str              # minimise | maximise
+    objective_unit: str
+    x: np.ndarray | None              # best converged variables (SI), None if none converged
+    fun: float | None                 # objective at x
+    design: dict | None               # x by variable name
+    metrics: dict | None              # exact metrics at x (codesign.metric.workspace.design_metrics)
+    best_start: int | None
+    starts: list = field(default_factory=list)
+    nit: int = 0                      # IPOPT iterations of the best start
+    nfev: int = 0                     # objective evaluations over all starts
+    maxcv: float = 0.0                # constraint violation at x (or at the least-violating start)
+    last_iterate: dict | None = None  # when nothing converged: the least-violating start's end
+    solver: dict = field(default_factory=dict)
+    provenance: dict = field(default_factory=dict)
+    problem_file: str = ""
+    description: str = ""
+    log: str = ""                     # IPOPT's output, start by start
+
+    def value(self, key: str):
+        """A reported metric at the optimum by its result key (e.g. 'M_gm_kg')."""
+        if self.metrics is None:
+            raise ValueError(f"{self.problem}: no optimum ({self.status}); no value of {key!r}")
+        return self.metrics[key]
+
+    def as_dict(self) -> dict:
+        """The JSON record written to result.json."""
+        out = {"problem": self.problem, "problem_file": self.problem_file, "description": self.description,
+               "objective_kind": self.objective_kind, "objective_sense": self.objective_sense,
+               "objective_unit": self.objective_unit, "status": self.status, "success": self.success,
+               "message": self.message, "objective": self.fun, "design": self.design, "metrics": self.metrics}
+        if self.best_start is not None:
+            out["best_start"] = self.best_start
+        if self.last_iterate is not None:
+            out["last_iterate"] = self.last_iterate
+        out["nit"], out["nfev"], out["maxcv"] = self.nit, self.nfev, self.maxcv
+        out["solver"] = dict(self.solver, starts=[asdict(s) for s in self.starts])
+        out["provenance"] = self.provenance
+        return out
+
+    def __getitem__(self, key):
+        return self.as_dict()[key]
+
+    def __contains__(self, key):
+        return key in self.as_dict()
