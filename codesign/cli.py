@@ -45,6 +45,16 @@ def cmd_actuator(args):
     return 0
 
 
+def _unit_interval(text):
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}") from None
+    if not 0.0 <= v <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}")
+    return v
+
+
 def _ratios(text):
     parts = text.split(",")
     return [_positive_float(x) for x in parts]
@@ -67,12 +77,17 @@ def _reading_pairs(items):
 
 def add_design_options(p):
     p.add_argument("--arm", default=None, help="arm data file or packaged name (default: ur5e)")
-    p.add_argument("--tech", default="hd", help="technology of every joint, or six comma-separated names")
+    p.add_argument("--tech", default="hd", help="technology of every joint, or one comma-separated name per joint")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--ratio", type=_positive_float, help="one gearing ratio for all joints (-)")
-    g.add_argument("--ratios", type=_ratios, help="six comma-separated gearing ratios (-)")
+    g.add_argument("--ratios", type=_ratios, help="one comma-separated gearing ratio per joint (-)")
     p.add_argument("--reach", type=_positive_float, help="reach (m); lengths scale from the arm's own reach")
-    p.add_argument("--wrist-at-elbow", action="store_true", help="delocalise the wrist actuators to the elbow")
+    w = p.add_mutually_exclusive_group()
+    w.add_argument("--wrist-position", type=_unit_interval, metavar="X",
+                   help="wrist delocalisation: move the wrist actuators towards the elbow, 0 = at the wrist, "
+                        "1 = at the elbow")
+    w.add_argument("--wrist-at-elbow", action="store_const", const=1.0, dest="wrist_position",
+                   help="the same as --wrist-position 1")
     p.add_argument("--set", action="append", metavar="READING=VALUE",
                    help="override a model reading (see docs/model.md), e.g. collision_model=paper_eq1")
 
@@ -93,11 +108,13 @@ def cmd_evaluate(args):
     from codesign.metric.sampling import SampleSpec
     from codesign.metric.workspace import evaluate
     readings = _reading_pairs(args.set)
-    ratios = args.ratios
-    if ratios is not None and len(ratios) != 6:
-        raise CodesignError(f"--ratios: expected 6 comma-separated ratios, got {len(ratios)}")
-    res = evaluate(_techs(args.tech), ratio=args.ratio, ratios=ratios, reach=args.reach,
-                   wrist_at_elbow=args.wrist_at_elbow, region=args.region,
+    if args.ratios is not None:
+        from codesign.records.arm import load_arm
+        n = load_arm(args.arm).n
+        if len(args.ratios) != n:
+            raise CodesignError(f"--ratios: expected {n} comma-separated ratios (one per joint), got {len(args.ratios)}")
+    res = evaluate(_techs(args.tech), ratio=args.ratio, ratios=args.ratios, reach=args.reach,
+                   wrist_position=args.wrist_position, region=args.region,
                    spec=SampleSpec(n_raw=args.samples, seed=args.seed), readings=readings, arm=args.arm)
     if args.json:
         print(json.dumps(res, indent=2))
@@ -126,10 +143,11 @@ def cmd_codegen(args):
     from codesign.codegen.export import export
     from codesign.model.arm_model import ArmModel
     readings = _reading_pairs(args.set)
-    model = ArmModel(args.arm, _techs(args.tech), readings, args.wrist_at_elbow)
+    model = ArmModel(args.arm, _techs(args.tech), readings, args.wrist_position is not None)
     if args.ratios is not None and len(args.ratios) != model.n:
         raise CodesignError(f"--ratios: expected {model.n} comma-separated ratios, got {len(args.ratios)}")
-    design = model.layout.pack(ratio=args.ratio, ratios=args.ratios, reach=args.reach)
+    design = model.layout.pack(ratio=args.ratio, ratios=args.ratios, reach=args.reach,
+                               wrist_position=args.wrist_position)
     lib = export(model, model.catalogue.region(args.region), args.out, design)
     print(f"wrote C source, header and {lib} (see {args.out}/model.json)")
     return 0
@@ -194,8 +212,9 @@ def cmd_sweep(args):
                 pass
         _reading_pairs([f"{k}={v}" for k, v in rd.items()])      # validate before any work
     wrists = None
-    if args.wrist is not None:
-        wrists = [None if w.strip() == "none" else _floats(w, "--wrist")[0] for w in args.wrist.split(",")]
+    if args.wrist_position is not None:
+        wrists = [None if w.strip() == "none" else _floats(w, "--wrist-position")[0]
+                  for w in args.wrist_position.split(",")]
     pts = grid(args.tech.split(","), _floats(args.ratios, "--ratios"),
                [None] if args.reach is None else _floats(args.reach, "--reach"), wrists or [None],
                args.region.split(","), readings, args.arm or "ur5e", spec)
@@ -250,8 +269,10 @@ def build_parser():
     w.add_argument("--tech", default="hd,gen1,gen2,gen3", help="comma-separated technologies")
     w.add_argument("--ratios", required=True, help="comma-separated global gearing ratios (-)")
     w.add_argument("--reach", help="comma-separated reaches (m); default the arm's own")
-    w.add_argument("--wrist", help="comma-separated wrist positions in [0, 1] (delocalised) or 'none' (actuators at their joints)")
-    w.add_argument("--region", default="hands_and_fingers", help="comma-separated ISO/TS 15066 body regions")
+    w.add_argument("--wrist-position", "--wrist", dest="wrist_position",
+                   help="comma-separated wrist delocalisations in [0, 1] (0 = at the wrist, 1 = at the elbow) "
+                        "or 'none' (no delocalisation: actuators at their joints)")
+    w.add_argument("--region", default=DEFAULT_REGION, help="comma-separated ISO/TS 15066 body regions")
     w.add_argument("--readings", action="append", help="one reading set per option, 'name=value;name=value' or 'default'")
     w.add_argument("--arm", default=None, help="arm data file or packaged name")
     add_sample_options(w)

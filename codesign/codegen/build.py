@@ -112,33 +112,5 @@ def build_library(functions, name: str, driver: str = "", flags=DEFAULT_FLAGS, o
     return lib, entry
 
 
-def map_driver(name: str, fname: str, includes: bool = True) -> str:
-    """C loop applying generated function fname(in[n_in]) -> out[n_out] to many rows."""
-    head = f'#include <stdlib.h>\n#include "{name}.h"\n' if includes else ""
-    return head + f"""
-long long cs_{fname}_map(const double* X, long long n, double* Y) {{
-  casadi_int sz_arg, sz_res, sz_iw, sz_w;
-  {fname}_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  const casadi_int n_in = {fname}_sparsity_in(0)[0] * {fname}_sparsity_in(0)[1];
-  const casadi_int n_out = {fname}_sparsity_out(0)[0] * {fname}_sparsity_out(0)[1];
-  #pragma omp parallel
-  {{
-    const casadi_real** arg = malloc(sizeof(casadi_real*) * (sz_arg > 1 ? sz_arg : 1));
-    casadi_real** res = malloc(sizeof(casadi_real*) * (sz_res > 1 ? sz_res : 1));
-    casadi_int* iw = malloc(sizeof(casadi_int) * (sz_iw > 0 ? sz_iw : 1));
-    casadi_real* w = malloc(sizeof(casadi_real) * (sz_w > 0 ? sz_w : 1));
-    #pragma omp for schedule(static)
-    for (long long i = 0; i < n; ++i) {{
-      arg[0] = X + i * n_in;
-      res[0] = Y + i * n_out;
-      {fname}(arg, res, iw, w, 0);
-    }}
-    free(arg); free(res); free(iw); free(w);
-  }}
-  return n;
-}}
-"""
-
-
 def load(lib: Path) -> ctypes.CDLL:
     return ctypes.CDLL(str(lib))

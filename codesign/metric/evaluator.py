@@ -18,6 +18,7 @@ import casadi as ca
 import numpy as np
 
 from codesign.codegen import build as codegen
+from codesign.codegen import drivers
 from codesign.errors import InputError
 from codesign.model.factored import FactoredModel
 from codesign.model.speed_limits import joint_speed_limit
@@ -33,77 +34,6 @@ SPEED_OUTPUTS = registry.PROGRAM_OUTPUTS["speed"]
 
 def _ptr(a):
     return None if a is None else a.ctypes.data_as(_D)
-
-
-PROGRAM_DRIVER = r"""
-/* {f}: o = f(y_i, c) for n poses; rows of Y have `stride` doubles, of O n_out doubles. */
-long long cs_{f}_batch(const double* Y, long long stride, long long n, const double* c, double* O) {{
-  casadi_int sz_arg, sz_res, sz_iw, sz_w;
-  {f}_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  const casadi_int n_out = {f}_sparsity_out(0)[0];
-  #pragma omp parallel
-  {{
-    const casadi_real** arg = malloc(sizeof(casadi_real*) * (sz_arg + 1));
-    casadi_real** res = malloc(sizeof(casadi_real*) * (sz_res + 1));
-    casadi_int* iw = malloc(sizeof(casadi_int) * (sz_iw + 1));
-    casadi_real* w = malloc(sizeof(casadi_real) * (sz_w + 1));
-    arg[1] = c;
-    #pragma omp for schedule(static)
-    for (long long i = 0; i < n; ++i) {{
-      arg[0] = Y + i * stride;
-      res[0] = O + i * n_out;
-      {f}(arg, res, iw, w, 0);
-    }}
-    free(arg); free(res); free(iw); free(w);
-  }}
-  return n;
-}}
-
-/* g = sum_k W[k, :] . d o / d c at pose idx[k] (idx NULL: pose k), one reverse sweep per pose.
-   Each thread sums a fixed, static block of poses into its own buffer; the buffers are
-   added in thread order afterwards, so the result does not depend on thread timing. */
-long long cs_{g}_wsum(const double* Y, long long stride, long long nsel, const long long* idx,
-                      const double* W, const double* c, double* g) {{
-  casadi_int sz_arg, sz_res, sz_iw, sz_w;
-  {g}_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
-  const casadi_int n_out = {g}_sparsity_in(2)[0];
-  const casadi_int nc = {g}_sparsity_out(0)[0];
-  int nt = 1;
-#ifdef _OPENMP
-  nt = omp_get_max_threads();
-#endif
-  double* accs = calloc((size_t)nt * nc, sizeof(double));
-  #pragma omp parallel num_threads(nt)
-  {{
-    int tid = 0;
-#ifdef _OPENMP
-    tid = omp_get_thread_num();
-#endif
-    const casadi_real** arg = malloc(sizeof(casadi_real*) * (sz_arg + 1));
-    casadi_real** res = malloc(sizeof(casadi_real*) * (sz_res + 1));
-    casadi_int* iw = malloc(sizeof(casadi_int) * (sz_iw + 1));
-    casadi_real* w = malloc(sizeof(casadi_real) * (sz_w + 1));
-    double* acc = accs + (size_t)tid * nc;
-    double* gk = malloc(sizeof(double) * nc);
-    arg[1] = c;
-    res[0] = gk;
-    #pragma omp for schedule(static)
-    for (long long k = 0; k < nsel; ++k) {{
-      long long i = idx ? idx[k] : k;
-      arg[0] = Y + i * stride;
-      arg[2] = W + k * n_out;
-      {g}(arg, res, iw, w, 0);
-      for (casadi_int l = 0; l < nc; ++l) acc[l] += gk[l];
-    }}
-    free(arg); free(res); free(iw); free(w); free(gk);
-  }}
-  memset(g, 0, sizeof(double) * nc);
-  for (int t = 0; t < nt; ++t)
-    for (casadi_int l = 0; l < nc; ++l) g[l] += accs[(size_t)t * nc + l];
-  free(accs);
-  return nsel;
-}}
-"""
 
 
 class _Program:
@@ -145,10 +75,8 @@ class WorkspaceEvaluator:
         funcs.append(ca.Function("pose_jac6", [model.q], [ca.densify(ca.vec(ca.substitute(
             model.J, model.p, ca.DM(model.design()))))], ["q"], ["J"]))
         name = "cs_eval"
-        driver = (f'#include <stdlib.h>\n#include <string.h>\n#ifdef _OPENMP\n#include <omp.h>\n#endif\n#include "{name}.h"\n'
-                  + "".join(PROGRAM_DRIVER.format(f=f"p_{k}", g=f"p_{k}_vjp") for k in progs)
-                  + codegen.map_driver(name, "pose_data", includes=False)
-                  + codegen.map_driver(name, "pose_jac6", includes=False))
+        driver = drivers.driver(name, maps=("pose_data", "pose_jac6"),
+                                programs=[(f"p_{k}", f"p_{k}_vjp") for k in progs])
         self.lib_path, _ = codegen.build_library(funcs, name, driver, flags)
         lib = codegen.load(self.lib_path)
         self.programs = {k: _Program(lib, f"p_{k}", f"p_{k}_vjp") for k in progs}

@@ -12,7 +12,6 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
-from scipy.stats import qmc
 
 from codesign.errors import InputError
 
@@ -78,7 +77,8 @@ def compiled_det(model):
     """|det J| of many poses (rows of q, rad) through compiled C."""
     import ctypes
     from codesign.codegen import build as codegen
-    lib_path, _ = codegen.build_library([det_function(model)], "cs_det", codegen.map_driver("cs_det", "detJ"))
+    from codesign.codegen.drivers import driver
+    lib_path, _ = codegen.build_library([det_function(model)], "cs_det", driver("cs_det", maps=("detJ",)))
     lib = codegen.load(lib_path)
     lib.cs_detJ_map.restype = ctypes.c_longlong
     D = ctypes.POINTER(ctypes.c_double)
@@ -95,6 +95,7 @@ def draw(model, spec: SampleSpec = SampleSpec()) -> PoseSample:
     """Draw the seeded Latin hypercube and apply the determinant filter."""
     if model.n != 6:
         raise InputError(f"pose sampling: expected a 6-joint arm, got {model.n} joints")
+    from scipy.stats import qmc          # here, not at import: scipy.stats costs ~0.7 s
     lhs = qmc.LatinHypercube(d=4, seed=np.random.default_rng(spec.seed)).random(int(spec.n_raw))
     lo = np.array([r[0] for r in spec.ranges])
     hi = np.array([r[1] for r in spec.ranges])

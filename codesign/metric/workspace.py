@@ -20,14 +20,28 @@ from codesign.metric.evaluator import WorkspaceEvaluator
 from codesign.model.arm_model import ArmModel
 from codesign.records.readings import DEFAULT_READINGS, Readings
 from codesign.records.regions import DEFAULT_REGION  # noqa: F401  (public here too)
-from codesign.metric.sampling import SampleSpec, draw
+from codesign.infra.cache import cached_arrays, cached_value, digest
+from codesign.metric.sampling import PoseSample, SampleSpec, draw
 
+
+
+def _arm_key(arm_path) -> str:
+    from pathlib import Path
+    from codesign.infra.provenance import code_fingerprint
+    return digest(Path(arm_path).read_bytes() if Path(arm_path).is_file() else str(arm_path), code_fingerprint())
 
 
 @lru_cache(maxsize=4)
 def sample(arm_path, spec: SampleSpec):
-    """The pose sample of an arm (it depends only on the kinematics at unit reach)."""
-    return draw(ArmModel(arm_path), spec)
+    """The pose sample of an arm (it depends only on the kinematics at unit reach); kept in
+    the cache, keyed by the arm file, the sample settings and the package's code."""
+    model = ArmModel(arm_path)
+
+    def compute():
+        s = draw(model, spec)
+        return {"q": s.q, "det": s.det}
+    a = cached_arrays("samples", digest(_arm_key(model.arm.path), spec.key()), compute)
+    return PoseSample(a["q"], spec, int(spec.n_raw), a["det"])
 
 
 @lru_cache(maxsize=4)
@@ -41,10 +55,15 @@ def evaluator(arm_path, technologies: tuple, readings: Readings, wrist_delocalis
 
 @lru_cache(maxsize=16)
 def reference_M_gm(arm_path, readings: Readings, spec: SampleSpec) -> float:
-    """M_gm (kg) of the reference arm: the calibration technology at its ratio, unit reach."""
+    """M_gm (kg) of the reference arm: the calibration technology at its ratio, unit reach
+    (Eq 54's M_gm,100:1,HD for the UR5e). Kept in the cache like the sample."""
     arm = ArmModel(arm_path).arm
-    ev = evaluator(arm_path, (arm.calibration_technology,) * arm.n, readings, False, spec)
-    return float(np.median(ev.masses(ev.model.design())))
+
+    def compute():
+        ev = evaluator(arm_path, (arm.calibration_technology,) * arm.n, readings, False, spec)
+        return float(np.median(ev.masses(ev.model.design())))
+    return cached_value("reference_M_gm", digest(_arm_key(arm.path), repr(readings), spec.key(),
+                                                 default_catalogue().key), compute)
 
 
 def design_metrics(ev: WorkspaceEvaluator, p, M_ref: float, payload_kg: float = 0.0) -> dict:
@@ -91,8 +110,7 @@ def evaluate(technologies="hd", ratio=None, ratios=None, reach=None, wrist_at_el
     wrist_position (default 1 = elbow); torques: N m per joint; region: ISO/TS 15066 body
     region for the safe speed.
     """
-    if wrist_position is not None and not wrist_at_elbow:
-        raise InputError("wrist_position: only meaningful with wrist_at_elbow (delocalised wrist actuators)")
+    wrist_at_elbow = bool(wrist_at_elbow or wrist_position is not None)
     base = ArmModel(arm, "hd", readings)
     arm_path = base.arm.path
     techs = (technologies,) * base.n if isinstance(technologies, str) else tuple(technologies)

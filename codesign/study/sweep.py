@@ -28,6 +28,7 @@ from codesign.infra.atomic import atomic_write
 from codesign.infra.provenance import code_fingerprint as fingerprint
 from codesign.errors import CodesignError
 from codesign.metric.sampling import SampleSpec
+from codesign.records.regions import DEFAULT_REGION
 
 RESULT_COLUMNS = ("M_gm_kg", "M_gm_structure_kg", "M_gm_actuator_kg", "MRM_kg", "mean_max_reflected_mass_kg",
                   "M_gm_reference_kg", "R_100_HD", "torque_margin_min", "payload_kg", "safe_speed_m_s",
@@ -39,9 +40,9 @@ RESULT_COLUMNS = ("M_gm_kg", "M_gm_structure_kg", "M_gm_actuator_kg", "MRM_kg", 
 class SweepPoint:
     """One design of a sweep. SI units.
 
-    technology: one name for all joints; ratio: global gearing ratio (-), or ratios: six
-    (tuple) -- ratios wins when given; reach: m (None: the arm's own); wrist: None for
-    actuators at their joints, else the wrist position in [0, 1] (1 = at the elbow);
+    technology: one name for all joints; ratio: global gearing ratio (-), or ratios: one per
+    joint (tuple) -- ratios wins when given; reach: m (None: the arm's own); wrist_position:
+    None for actuators at their joints, else the wrist delocalisation in [0, 1] (1 = at the elbow);
     region: ISO/TS 15066 body region; readings: sorted tuple of (name, value) overrides
     of codesign.readings.Readings; arm: arm name or path; sample: the pose sample.
     """
@@ -49,15 +50,15 @@ class SweepPoint:
     ratio: float = 100.0
     ratios: tuple | None = None
     reach: float | None = None
-    wrist: float | None = None
-    region: str = "hands_and_fingers"
+    wrist_position: float | None = None
+    region: str = DEFAULT_REGION
     readings: tuple = ()
     arm: str = "ur5e"
     sample: SampleSpec = field(default_factory=SampleSpec)
 
     def config(self):
         """What decides the compiled evaluator (points with equal config share a worker task)."""
-        return (self.arm, self.technology, self.wrist is not None, self.readings, self.region, self.sample)
+        return (self.arm, self.technology, self.wrist_position is not None, self.readings, self.region, self.sample)
 
     def key(self) -> str:
         """Checkpoint key: the point's fields, the readings resolved to every value, and a
@@ -78,7 +79,7 @@ class SweepPoint:
         """Flat dict of the point's fields (for the tidy table)."""
         d = {"technology": self.technology, "ratio": self.ratio,
              "ratios": None if self.ratios is None else ",".join(format(r, "g") for r in self.ratios),
-             "reach": self.reach, "wrist": self.wrist, "region": self.region, "arm": self.arm,
+             "reach": self.reach, "wrist_position": self.wrist_position, "region": self.region, "arm": self.arm,
              "readings": ";".join(f"{k}={v}" for k, v in self.readings) or "default",
              "n_raw": self.sample.n_raw, "seed": self.sample.seed, "det_threshold": self.sample.det_threshold,
              "joint_ranges": repr(self.sample.ranges)}
@@ -95,11 +96,15 @@ def code_fingerprint(arm="ur5e") -> str:
                        (str(load_arm(arm).path),))
 
 
-def grid(technologies, ratios, reaches=(None,), wrists=(None,), regions=("hands_and_fingers",), readings=({},),
-         arm="ur5e", sample: SampleSpec = SampleSpec()):
-    """The Cartesian product of the given axes as SweepPoints (readings: list of dicts)."""
+def grid(technologies, ratios, reaches=(None,), wrist_positions=(None,), regions=(DEFAULT_REGION,), readings=({},),
+         arm="ur5e", sample: SampleSpec = SampleSpec(), wrists=None):
+    """The Cartesian product of the given axes as SweepPoints (readings: list of dicts).
+    wrists: the former name of wrist_positions, still accepted."""
+    if wrists is not None:
+        wrist_positions = wrists
     pts = []
-    for tech, r, reach, w, reg, rd in itertools.product(technologies, ratios, reaches, wrists, regions, readings):
+    for tech, r, reach, w, reg, rd in itertools.product(technologies, ratios, reaches, wrist_positions, regions,
+                                                        readings):
         pts.append(SweepPoint(tech, float(r), None, reach, w, reg, tuple(sorted(dict(rd).items())), arm, sample))
     return pts
 
@@ -112,9 +117,10 @@ def evaluate_point(pt: SweepPoint) -> dict:
     from codesign.model.arm_model import ArmModel
     arm_path = ArmModel(pt.arm).arm.path
     readings = Readings().replace(**dict(pt.readings))
-    ev = evaluator(arm_path, (pt.technology,) * 6, readings, pt.wrist is not None, pt.sample, pt.region)
+    n = ArmModel(pt.arm).n
+    ev = evaluator(arm_path, (pt.technology,) * n, readings, pt.wrist_position is not None, pt.sample, pt.region)
     model = ev.model
-    p = model.layout.pack(ratio=pt.ratio, ratios=pt.ratios, reach=pt.reach, wrist_position=pt.wrist)
+    p = model.layout.pack(ratio=pt.ratio, ratios=pt.ratios, reach=pt.reach, wrist_position=pt.wrist_position)
     res = design_metrics(ev, p, reference_M_gm(arm_path, readings, pt.sample))
     res = {k: v for k, v in res.items() if not isinstance(v, list)}
     res.update(n_poses=int(ev.n), filtered_fraction=float(ev.sample.filtered_fraction))
