@@ -206,7 +206,7 @@ def cmd_sweep(args):
 
 
 def cmd_report(args):
-    from codesign.study.report.legacy import build_report
+    from codesign.study.report import build_report
     from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED, SampleSpec
     cmd = f"codesign report --out {args.out}"
     cmd += f" --samples {args.samples}" if args.samples != DEFAULT_N_RAW else ""

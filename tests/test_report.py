@@ -5,7 +5,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from codesign.study.report.legacy import BOUNDS, FIGURES, TABLES, TECHS, ReportGrid, build_report, sensitivity_rows
+from codesign.study.report import BOUNDS, FIGURES, TABLES, TECHS, ReportGrid, build_report, sensitivity_rows
 from codesign.metric.sampling import SampleSpec
 
 SPEC = SampleSpec(n_raw=3000)

@@ -6,16 +6,25 @@ import tempfile
 from pathlib import Path
 
 
-def atomic_write(path, text: str, mode: int = 0o644):
-    """Write text to path through a temporary file and a rename: never half-written."""
+def _atomic(path, data, mode: int, binary: bool):
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
+        with os.fdopen(fd, "wb" if binary else "w") as fh:
+            fh.write(data)
         os.chmod(tmp, mode)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def atomic_write(path, text: str, mode: int = 0o644):
+    """Write text to path through a temporary file and a rename: never half-written."""
+    _atomic(path, text, mode, binary=False)
+
+
+def atomic_write_bytes(path, data: bytes, mode: int = 0o644):
+    """atomic_write for binary content (figures, copied files)."""
+    _atomic(path, data, mode, binary=True)

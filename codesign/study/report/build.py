@@ -1,0 +1,103 @@
+"""build_report: every analysis in an order that overlaps the sweeps with this process's work."""
+from __future__ import annotations
+
+import time
+
+import pandas as pd
+
+from codesign.metric.sampling import SampleSpec
+from codesign.study.report.comparison import paper_comparison
+from codesign.study.report.context import ReportContext
+from codesign.study.report.distribution import distribution
+from codesign.study.report.global_ratio import global_points, global_ratio
+from codesign.study.report.grids import GRIDS, TECHS, ReportGrid
+from codesign.study.report.page import write_page
+from codesign.study.report.parallel import one_thread_per_worker, serial_openmp_in_this_thread
+from codesign.study.report.per_joint import per_joint, solve_per_joint
+from codesign.study.report.reach import reach_map, reach_points
+from codesign.study.report.reachable import reachable
+from codesign.study.report.safety import safe_speeds
+from codesign.study.report.sensitivity import SENS, sensitivity, sensitivity_points
+from codesign.study.report.wrist import wrist_at_elbow, wrist_points
+
+
+def _cache_entries():
+    from codesign.codegen.build import cache_root
+    root = cache_root()
+    return {p.name for p in root.iterdir()} if root.exists() else set()
+
+
+def build_report(out_dir, sample: SampleSpec = SampleSpec(), docs_page=None, scheduler=None, workers=None,
+                 progress=True, grid: ReportGrid = ReportGrid(), command=None) -> dict:
+    """Run every analysis, write figures, tables and the results page; return the tables.
+
+    out_dir: output folder (figures/, tables/, sweeps/, solves/, results.md); sample: the pose
+    sample of every analysis; docs_page: also write the page there (PNGs to its figures/ folder);
+    scheduler/workers: as codesign.study.sweep.run_sweep; grid: grid sizes; command: the command
+    line recorded on the page.
+
+    Order: the grids of the global-ratio, wrist and reach analyses run as one background sweep
+    while this process builds its evaluators and solves the per-joint problems; the
+    sensitivity windows (which need the optima) run as a second background sweep while this
+    process draws the figures and does the analytic analyses.
+    """
+    t0 = time.perf_counter()
+    before = _cache_entries()
+    ctx = ReportContext(out_dir, sample, grid, scheduler, workers, progress)
+    ctx.defer_figures = True
+    with one_thread_per_worker(scheduler is None):
+        with ctx.timed("setup: pose sample"):
+            s = ctx.sample()
+            ctx.log(f"sample: {s.n:,} poses of {s.n_raw:,} ({100 * s.filtered_fraction:.2f} % filtered)")
+        # one task per model configuration: each worker builds a configuration once
+        bg = ctx.sweep_background(GRIDS, global_points(ctx) + wrist_points(ctx) + reach_points(ctx), chunk=10 ** 6,
+                                  label="global ratio, wrist and reach grids")
+        with serial_openmp_in_this_thread():       # the workers have both cores
+            with ctx.timed("setup: evaluators of this process (8 configurations)"):
+                for t in TECHS:
+                    ctx.evaluator(t)
+                    ctx.evaluator(t, wrist=True)
+            with ctx.timed("per-joint IPOPT solves (Table 3)"):
+                solves = solve_per_joint(ctx)
+            bg.result()
+        gr = global_ratio(ctx)
+        wr = wrist_at_elbow(ctx, gr)
+        rm = reach_map(ctx)
+        bg = ctx.sweep_background(SENS, sensitivity_points(ctx, gr, rm), chunk=2 * grid.window_points,
+                                  label="sensitivity windows")
+        with serial_openmp_in_this_thread():
+            pj = per_joint(ctx, gr, solves)
+            ss = safe_speeds(ctx, gr)
+            rf = reachable(ctx, gr)
+            dist = distribution(ctx, gr)
+            with ctx.timed("figures (PNG + PDF)"):
+                ctx.draw_deferred()
+            bg.result()
+        ctx.defer_figures = False
+        sens = sensitivity(ctx, gr, rm)
+        pc = paper_comparison(ctx, gr, wr, rm, pj)
+    compiled = len(_cache_entries() - before)
+    total = time.perf_counter() - t0
+    tm = ctx.table("timing", pd.DataFrame(ctx.timings + [
+        {"analysis": "total (wall, before writing the page)", "time_s": total,
+         "points_computed": len(ctx.computed_keys),
+         "points_resumed": len(ctx.found_keys - ctx.computed_keys)}]))
+    if command is None:
+        command = (f"python -c \"from codesign.study.report import build_report; "
+                   f"from codesign.metric.sampling import SampleSpec; "
+                   f"build_report({str(out_dir)!r}, SampleSpec(n_raw={sample.n_raw}, seed={sample.seed})"
+                   f"{', docs_page=' + repr(str(docs_page)) if docs_page else ''})\"")
+    t_page = time.perf_counter()
+    write_page(ctx, command, global_ratio=gr, reach=rm, wrist=wr, per_joint=pj, safe_speeds=ss, reachable=rf,
+               distribution=dist, sensitivity=sens, comparison=pc, timing=tm, compiled=compiled,
+               docs_page=docs_page)
+    t_page = time.perf_counter() - t_page
+    if progress:
+        print("\ntiming breakdown (wall s; background sweeps overlap the rows after them):")
+        for r in tm.itertuples():
+            print(f"  {r.analysis:<72s} {r.time_s:7.1f}   sweep points computed {r.points_computed:4d}, "
+                  f"resumed {r.points_resumed:4d}")
+        print(f"  {'page (markdown, figure copies)':<72s} {t_page:7.1f}")
+        print(f"  compiled libraries built during the run: {compiled}")
+        print(f"wrote {ctx.out}/results.md" + (f" and {docs_page}" if docs_page else ""))
+    return ctx.tables

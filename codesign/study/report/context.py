@@ -1,0 +1,185 @@
+"""The run context of one report: output folders, pose sample, evaluators, sweep runner, outputs.
+
+It holds what every analysis shares (where to write, which sample, compiled evaluators, the
+sweep checkpoints, timings) and records what was written (tables, figure captions). Analysis
+results are not kept here: each analysis returns its own and later analyses take it as an
+argument.
+"""
+from __future__ import annotations
+
+import contextlib
+import io
+import os
+import threading
+import time
+from pathlib import Path
+
+import pandas as pd
+
+from codesign.infra.atomic import atomic_write, atomic_write_bytes
+from codesign.metric.sampling import SampleSpec
+from codesign.study.report.grids import ARM, REGION, ReportGrid
+from codesign.study.report.parallel import partition_points, serial_openmp_in_this_thread
+from codesign.study.report.style import DPI
+from codesign.study.sweep import load_points, run_sweep
+
+
+class ReportContext:
+    """State of one report run shared by the analyses (see the module docstring)."""
+
+    def __init__(self, out_dir, sample: SampleSpec = SampleSpec(), grid: ReportGrid = ReportGrid(),
+                 scheduler=None, workers=None, progress=True):
+        self.out = Path(out_dir)
+        for d in ("figures", "tables", "sweeps", "solves"):
+            (self.out / d).mkdir(parents=True, exist_ok=True)
+        self.spec, self.grid = sample, grid
+        self.scheduler, self.workers, self.progress = scheduler, workers, progress
+        self.tables: dict[str, pd.DataFrame] = {}    # written so far (build_report returns them)
+        self.figures: dict[str, str] = {}            # written so far: name -> caption
+        self.timings: list[dict] = []
+        self.defer_figures = False
+        self._deferred = []
+        self._evs = {}
+        self.computed_keys, self.found_keys = set(), set()
+        self._cur = None
+
+    # -- bookkeeping
+    def log(self, msg):
+        if self.progress:
+            print(f"[report] {msg}", flush=True)
+
+    @contextlib.contextmanager
+    def timed(self, name):
+        rec = {"analysis": name, "time_s": 0.0, "points_computed": 0, "points_resumed": 0}
+        prev, self._cur = self._cur, rec
+        t = time.perf_counter()
+        try:
+            yield rec
+        finally:
+            rec["time_s"] = time.perf_counter() - t
+            self._cur = prev
+            self.timings.append(rec)
+            self.log(f"{name}: {rec['time_s']:.1f} s ({rec['points_computed']} sweep points computed, "
+                     f"{rec['points_resumed']} resumed)")
+
+    # -- outputs
+    def table(self, name, df: pd.DataFrame):
+        self.tables[name] = df
+        atomic_write(self.out / "tables" / f"{name}.csv", df.to_csv(index=False))
+        return df
+
+    def draw(self, fn, *args):
+        """Draw a figure now, or later (build_report defers figures to overlap a sweep)."""
+        if self.defer_figures:
+            self._deferred.append((fn, args))
+        else:
+            fn(self, *args)
+
+    def draw_deferred(self):
+        while self._deferred:
+            fn, args = self._deferred.pop(0)
+            fn(self, *args)
+
+    def figure(self, name, fig, caption):
+        import matplotlib.pyplot as plt
+        for ext in ("png", "pdf"):
+            buf = io.BytesIO()
+            fig.savefig(buf, dpi=DPI, format=ext)
+            atomic_write_bytes(self.out / "figures" / f"{name}.{ext}", buf.getvalue())
+        plt.close(fig)
+        self.figures[name] = caption
+
+    # -- sample and evaluators (this process)
+    def sample(self, spec=None):
+        from codesign.metric.workspace import sample
+        from codesign.model.arm_model import ArmModel
+        return sample(ArmModel(ARM).arm.path, spec or self.spec)
+
+    def evaluator(self, tech, wrist=False, readings=(), spec=None):
+        """Compiled evaluator of one configuration in this process (the report's region), the
+        same model and sample as the sweep points of that configuration."""
+        spec = spec or self.spec
+        key = (tech, bool(wrist), tuple(readings), spec)
+        if key not in self._evs:
+            from codesign.metric.evaluator import WorkspaceEvaluator
+            from codesign.model.arm_model import ArmModel
+            from codesign.records.readings import Readings
+            model = ArmModel(ARM, tech, Readings().replace(**dict(readings)), bool(wrist))
+            self._evs[key] = WorkspaceEvaluator(model, self.sample(spec), model.catalogue.region(REGION))
+        return self._evs[key]
+
+    def point_metrics(self, ev, p, M_ref):
+        """The sweep's metric set of one design (codesign.metric.workspace.design_metrics), here."""
+        from codesign.metric.workspace import design_metrics
+        res = {k: v for k, v in design_metrics(ev, p, M_ref).items() if not isinstance(v, list)}
+        res["n_poses"] = int(ev.n)
+        return res
+
+    # -- sweeps
+    def todo(self, name, points):
+        """Number of points without a checkpoint; records which keys this run computes and which
+        it finds from an earlier run."""
+        out = self.out / "sweeps" / name
+        done = set(load_points(out)) if (out / "points").exists() else set()
+        keys = {(name, p.key()) for p in points}
+        todo = {k for k in keys if k[1] not in done}
+        self.computed_keys |= todo
+        self.found_keys |= keys - todo
+        return len(todo)
+
+    def run_sweep(self, name, points, chunk, progress, workers=None):
+        with serial_openmp_in_this_thread():
+            return run_sweep(list(dict.fromkeys(points)), self.out / "sweeps" / name, scheduler=self.scheduler,
+                             workers=workers or self.workers, progress=progress, chunk=chunk)
+
+    def sweep(self, name, points, chunk=None) -> pd.DataFrame:
+        """run_sweep into OUT/sweeps/<name> (resumes); counts computed/resumed points."""
+        points = list(dict.fromkeys(points))
+        todo = self.todo(name, points)
+        df = self.run_sweep(name, points, chunk, self.progress)
+        if self._cur is not None:
+            self._cur["points_computed"] += todo
+            self._cur["points_resumed"] += len(points) - todo
+        return df
+
+    def sweep_background(self, name, points, chunk=None, label=None) -> "Background":
+        return Background(self, name, list(dict.fromkeys(points)), chunk, label)
+
+
+class Background:
+    """A sweep running in threads while this process does other work: with the local pool,
+    one single-worker sweep per core over a partition of whole configurations."""
+
+    def __init__(self, ctx: ReportContext, name, points, chunk, label=None):
+        self.ctx, self.name = ctx, name
+        self.errors, self.dfs = [], []
+        todo = ctx.todo(name, points)
+        if ctx.scheduler is None:
+            parts = partition_points(points, ctx.workers or os.cpu_count() or 1)
+            jobs = [(part, 1) for part in parts]
+        else:
+            parts, jobs = [points], [(points, ctx.workers)]
+        self.record = {"analysis": f"background sweep: {label or name} ({len(parts)} workers; overlaps the rows "
+                                   f"below it)",
+                       "time_s": 0.0, "points_computed": todo, "points_resumed": len(points) - todo}
+        ctx.timings.append(self.record)         # listed where it starts; time_s set when it ends
+        self.t0 = time.perf_counter()
+        self.threads = [threading.Thread(target=self._run, args=(pts, w, chunk), daemon=True) for pts, w in jobs]
+        for th in self.threads:
+            th.start()
+
+    def _run(self, pts, workers, chunk):
+        try:
+            self.dfs.append(self.ctx.run_sweep(self.name, pts, chunk, progress=False, workers=workers))
+        except BaseException as exc:          # re-raised in result()
+            self.errors.append(exc)
+
+    def result(self):
+        for th in self.threads:
+            th.join()
+        self.record["time_s"] = time.perf_counter() - self.t0
+        self.ctx.log(f"{self.record['analysis']}: {self.record['time_s']:.1f} s, "
+                     f"{self.record['points_computed']} points computed, {self.record['points_resumed']} resumed")
+        if self.errors:
+            raise self.errors[0]
+        return pd.concat(self.dfs, ignore_index=True) if self.dfs else pd.DataFrame()

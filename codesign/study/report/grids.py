@@ -1,0 +1,62 @@
+"""Constants of the report, its design grids and the sweep points they expand to."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from codesign.metric.workspace import DEFAULT_REGION
+from codesign.study.sweep import SweepPoint
+
+TECHS = ("hd", "gen1", "gen2", "gen3")
+LABEL = {"hd": "HD", "gen1": "Gen1", "gen2": "Gen2", "gen3": "Gen3"}
+# Bounds of the paper, section 2.7: [5, 200] for MR actuators, [50, 160] for HD.
+BOUNDS = {"hd": (50.0, 160.0), "gen1": (5.0, 200.0), "gen2": (5.0, 200.0), "gen3": (5.0, 200.0)}
+REGION = DEFAULT_REGION            # every sweep point and evaluator of the report
+ARM = "ur5e"
+REFERENCE_RATIO = 100.0            # the UR5e's own HD ratio, the reference of R_100:1,HD
+GRIDS = "grids"                    # one sweep folder for every grid, so coinciding points are shared
+
+FIGURES = ("fig8_global_ratio", "fig9_R_global_ratio", "fig10_reach_map", "fig11_wrist_at_elbow",
+           "safe_speed_regions", "reachable_fraction", "distribution_histogram", "distribution_map",
+           "sensitivity")
+TABLES = ("global_ratio_sweep", "global_ratio_optima", "wrist_sweep", "wrist_optima", "reach_map",
+          "reach_optima", "table3_per_joint_ratios", "table4_R_one_vs_six", "safe_speed_regions",
+          "reachable_fraction", "distribution_summary", "sensitivity", "sensitivity_summary",
+          "paper_comparison", "timing")
+
+
+@dataclass(frozen=True)
+class ReportGrid:
+    """Sizes of the design grids (chosen for the time budget; see docs/results.md)."""
+    n_global: int = 20                 # global ratio, log-spaced over each technology's bounds
+    beyond_factors: tuple = (0.8, 1.25)   # extra points beyond the bounds (x lower, x upper)
+    n_wrist: int = 10
+    reaches: tuple = (0.5, 0.6, 0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3)   # m
+    n_reach_ratios: int = 6            # per technology (HD also gets 100:1, the UR design)
+    window_points: int = 3             # sensitivity: points around the default optimum
+    window_factor: float = 1.35        # ... from r/f to r*f (clipped to the bounds)
+    max_extensions: int = 4
+    multistart: int = 2                # per-joint solves (Table 3)
+    sensitivity_reach: float = 0.6     # m, reach of the structure-mass-exponent rows
+
+
+def ratio_grid(tech, n):
+    lo, hi = BOUNDS[tech]
+    return np.geomspace(lo, hi, n)
+
+
+def point(tech, ratio, spec, reach=None, wrist=None, readings=()):
+    """One sweep point of the report (its arm and region)."""
+    return SweepPoint(tech, float(ratio), None, None if reach is None else float(reach),
+                      None if wrist is None else float(wrist), REGION, tuple(readings), ARM, spec)
+
+
+def at_bound(tech, ratio, rel=5e-3):
+    """'lower'/'upper' when ratio is within rel of that bound of tech, else ''."""
+    lo, hi = BOUNDS[tech]
+    if ratio <= lo * (1 + rel):
+        return "lower"
+    if ratio >= hi * (1 - rel):
+        return "upper"
+    return ""

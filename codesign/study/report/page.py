@@ -1,0 +1,325 @@
+"""The markdown results page, written from the analyses' result objects."""
+from __future__ import annotations
+
+import datetime as _dt
+import os
+import platform
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from codesign.infra.atomic import atomic_write, atomic_write_bytes
+from codesign.infra.provenance import versions
+from codesign.study.report.grids import LABEL, REGION, TECHS
+from codesign.study.report.markdown import PCT, PCT1, md_table
+
+
+def write_page(ctx, command, *, global_ratio, reach, wrist, per_joint, safe_speeds, reachable, distribution,
+               sensitivity, comparison, timing: pd.DataFrame, compiled: int, docs_page=None) -> str:
+    """OUT/results.md and, if docs_page, that file with its PNGs in docs_page's folder/figures.
+    Figure captions are those the context recorded when it wrote each figure."""
+    L = []
+    a = L.append
+    fig = _figure_writer(a, ctx.figures)
+    _header(a, ctx, command, global_ratio)
+    _global(a, global_ratio, fig)
+    _reach(a, reach, fig)
+    _wrist(a, wrist, fig)
+    _per_joint(a, ctx.grid, per_joint)
+    _safe_speeds(a, safe_speeds, fig)
+    _reachable(a, reachable, global_ratio, fig)
+    _distribution(a, distribution, fig)
+    _sensitivity(a, sensitivity, fig)
+    _comparison(a, comparison)
+    _timing(a, timing, compiled)
+    text = "\n".join(L) + "\n"
+    atomic_write(ctx.out / "results.md", text)
+    if docs_page is not None:
+        dp = Path(docs_page)
+        (dp.parent / "figures").mkdir(parents=True, exist_ok=True)
+        for name in ctx.figures:
+            atomic_write_bytes(dp.parent / "figures" / f"{name}.png",
+                               (ctx.out / "figures" / f"{name}.png").read_bytes())
+        atomic_write(dp, text)
+    return text
+
+
+def _figure_writer(a, captions):
+    def fig(name):
+        a(f"![{name}](figures/{name}.png)")
+        a("")
+        a(f"*{name}: {captions[name]}*")
+        a("")
+    return fig
+
+
+def _header(a, ctx, command, global_ratio):
+    s = ctx.sample()
+    a("# Results (generated)")
+    a("")
+    a(f"This page is written by `codesign report` (codesign/study/report/); do not edit it by hand. "
+      f"Generated {_dt.datetime.now().strftime('%Y-%m-%d %H:%M')} by")
+    a("")
+    a("```")
+    a(command)
+    a("```")
+    a("")
+    v = versions()
+    a(f"**Sample.** Latin hypercube n_raw = {s.n_raw:,}, seed {s.spec.seed}, |det J| >= {s.spec.det_threshold} m^3: "
+      f"**{s.n:,} poses** kept ({100 * s.filtered_fraction:.2f} % filtered); joint ranges (deg) "
+      + ", ".join(f"q{j + 2} [{np.degrees(lo):.0f}, {np.degrees(hi):.0f}]" for j, (lo, hi) in enumerate(s.spec.ranges))
+      + f". Default readings of docs/model.md; safe speeds for `{REGION}` unless a table says otherwise; "
+      f"reference M_gm(HD 100:1, 0.85 m) = {global_ratio.reference.M_gm_kg:.4f} kg.")
+    a("")
+    a("**Versions.** " + ", ".join(f"{k} {x}" for k, x in v.items()) + f"; {platform.machine()}, "
+      f"{os.cpu_count()} CPUs.")
+    a("")
+    g = ctx.grid
+    a(f"**Grids** (`ReportGrid`): global ratio {g.n_global} log-spaced points per technology over its bounds plus "
+      f"{len(g.beyond_factors)} outside; wrist at elbow {g.n_wrist}; reach map {len(g.reaches)} reaches x "
+      f"{g.n_reach_ratios} ratios (HD also 100:1); sensitivity windows of {g.window_points} points over "
+      f"[r/{g.window_factor:g}, r x {g.window_factor:g}] around the default optimum r; per-joint solves with "
+      f"{g.multistart} IPOPT starts. Every grid ran through `codesign.study.sweep.run_sweep` (checkpoints in "
+      f"`OUT/sweeps/`). Tables: `OUT/tables/*.csv`; figures: `OUT/figures/*.png|pdf`.")
+    a("")
+    a("Contents: [1 Global ratio](#1-global-gearing-ratio-figures-8-and-9) · [2 Reach](#2-reach-figure-10) · "
+      "[3 Wrist at the elbow](#3-wrist-actuators-at-the-elbow-figure-11) · [4 Per-joint ratios]"
+      "(#4-per-joint-ratios-tables-3-and-4) · [5 Safe speed per body region](#5-safe-speed-per-body-region) · "
+      "[6 Reachable safe speed](#6-reachable-safe-speed) · [7 Distribution](#7-distribution-of-the-maximal-reflected-mass) · "
+      "[8 Sensitivity](#8-sensitivity) · [9 Comparison with the paper](#9-comparison-with-the-papers-qualitative-statements) · "
+      "[10 Timing](#10-timing)")
+    a("")
+
+
+def _global(a, global_ratio, fig):
+    a("## 1 Global gearing ratio (Figures 8 and 9)")
+    a("")
+    a("One ratio on all six joints of the UR5e; the optimum is the sweep's grid minimum refined by bounded Brent "
+      "on the exact median (`refine_source`: which one won). Table `global_ratio_optima`:")
+    a("")
+    a(md_table(global_ratio.optima, ["technology", "ratio_opt", "M_gm_opt_kg", "M_gm_structure_opt_kg",
+                                     "M_gm_actuator_opt_kg", "R_100_HD_opt", "safe_speed_opt_m_s",
+                                     "reachable_fraction_opt", "at_bound", "refine_source", "ratio_grid_min",
+                                     "M_gm_grid_min_kg", "ratio_within_0.5pct_lo", "ratio_within_0.5pct_hi"],
+               {"ratio_opt": ".4g", "M_gm_opt_kg": ".4f", "M_gm_structure_opt_kg": ".4f", "M_gm_actuator_opt_kg": ".4g",
+                "R_100_HD_opt": PCT, "safe_speed_opt_m_s": ".4f", "reachable_fraction_opt": PCT1,
+                "ratio_grid_min": ".4g", "M_gm_grid_min_kg": ".4f", "ratio_within_0.5pct_lo": ".3g",
+                "ratio_within_0.5pct_hi": ".3g"},
+               {"ratio_opt": "optimal ratio", "M_gm_opt_kg": "M_gm (kg)", "M_gm_structure_opt_kg": "structure only (kg)",
+                "M_gm_actuator_opt_kg": "actuators only (kg)", "R_100_HD_opt": "R_100:1,HD (%)",
+                "safe_speed_opt_m_s": "safe speed (m/s)", "reachable_fraction_opt": "reachable (%)",
+                "ratio_grid_min": "grid min ratio", "M_gm_grid_min_kg": "grid min M_gm (kg)",
+                "ratio_within_0.5pct_lo": "M_gm within 0.5 %: from", "ratio_within_0.5pct_hi": "to"}))
+    a("")
+    a("The last two columns give the swept ratios whose M_gm is within 0.5 % of the optimum (about the sampling "
+      "uncertainty of M_gm, docs/workspace.md section 10): the optimum is flat over that range, so a shift of the "
+      "optimal ratio inside it is not a resolved change.")
+    a("")
+    fig("fig8_global_ratio")
+    fig("fig9_R_global_ratio")
+
+
+def _reach(a, reach, fig):
+    a("## 2 Reach (Figure 10)")
+    a("")
+    ro = reach.optima
+    a("Optimal global ratio at each reach (grid minimum + parabola in log ratio) and R_100:1,HD there (reference: "
+      "HD 100:1 at 0.85 m, so R includes the effect of the reach itself); the last columns give the reduction against "
+      "HD 100:1, and against HD at its own optimal ratio, at the *same* reach. Table `reach_optima`:")
+    a("")
+
+    def wide(col, techs):
+        return ro.pivot(index="reach_m", columns="technology", values=col)[list(techs)]
+    ratio, R = wide("ratio_opt", TECHS), wide("R_100_HD_opt", TECHS)
+    vs100, vsopt = wide("benefit_vs_hd100_same_reach", TECHS[1:]), wide("benefit_vs_hd_opt_same_reach", TECHS[1:])
+    tab = pd.DataFrame({"reach (m)": ratio.index})
+    for t in TECHS:
+        tab[f"{LABEL[t]} ratio"] = ratio[t].values
+    for t in TECHS:
+        tab[f"{LABEL[t]} R (%)"] = R[t].values
+    for t in TECHS[1:]:
+        tab[f"{LABEL[t]} vs HD 100:1 same reach (%)"] = vs100[t].values
+    for t in TECHS[1:]:
+        tab[f"{LABEL[t]} vs HD opt. same reach (%)"] = vsopt[t].values
+    fm = {c: (".3g" if "ratio" in c else PCT1) for c in tab.columns if c != "reach (m)"}
+    fm["reach (m)"] = ".2f"
+    a(md_table(tab, formats=fm))
+    a("")
+    fig("fig10_reach_map")
+
+
+def _wrist(a, wrist, fig):
+    a("## 3 Wrist actuators at the elbow (Figure 11)")
+    a("")
+    a("Wrist actuators at the elbow (`wrist_position` = 1, docs/model.md section 2), optimum by grid + Brent as in "
+      "section 1; `baseline` is the UR5e of section 1. The `vs HD` columns are 1 - M_gm/M_gm(HD) on the same arm "
+      "(HD at 100:1, or HD at its own optimum). Table `wrist_optima`:")
+    a("")
+    a(md_table(wrist.optima, ["technology", "ratio_opt", "M_gm_opt_kg", "M_gm_structure_opt_kg", "M_gm_actuator_opt_kg",
+                              "R_100_HD_opt", "baseline_ratio_opt", "baseline_M_gm_opt_kg", "M_gm_reduction_vs_baseline",
+                              "benefit_vs_hd100_same_arm", "baseline_benefit_vs_hd100", "benefit_vs_hd_opt_same_arm",
+                              "baseline_benefit_vs_hd_opt", "at_bound"],
+               {"ratio_opt": ".4g", "M_gm_opt_kg": ".4f", "M_gm_structure_opt_kg": ".4f", "M_gm_actuator_opt_kg": ".4g",
+                "R_100_HD_opt": PCT, "baseline_ratio_opt": ".4g", "baseline_M_gm_opt_kg": ".4f",
+                "M_gm_reduction_vs_baseline": PCT, "benefit_vs_hd100_same_arm": PCT, "baseline_benefit_vs_hd100": PCT,
+                "benefit_vs_hd_opt_same_arm": PCT, "baseline_benefit_vs_hd_opt": PCT},
+               {"ratio_opt": "optimal ratio", "M_gm_opt_kg": "M_gm (kg)", "M_gm_structure_opt_kg": "structure only (kg)",
+                "M_gm_actuator_opt_kg": "actuators only (kg)", "R_100_HD_opt": "R_100:1,HD (%)",
+                "baseline_ratio_opt": "baseline ratio", "baseline_M_gm_opt_kg": "baseline M_gm (kg)",
+                "M_gm_reduction_vs_baseline": "M_gm reduction (%)",
+                "benefit_vs_hd100_same_arm": "vs HD 100:1, wrist at elbow (%)",
+                "baseline_benefit_vs_hd100": "vs HD 100:1, baseline (%)",
+                "benefit_vs_hd_opt_same_arm": "vs HD opt., wrist at elbow (%)",
+                "baseline_benefit_vs_hd_opt": "vs HD opt., baseline (%)"}))
+    a("")
+    fig("fig11_wrist_at_elbow")
+
+
+def _per_joint(a, g, per_joint):
+    a("## 4 Per-joint ratios (Tables 3 and 4)")
+    a("")
+    a(f"`problems/ur5e_per_joint_{{tech}}.toml` solved with `codesign.solve.solve` (objective M_gm_smooth, "
+      f"{g.multistart} starts) on this sample; M_gm and R are the exact median at the solution. `joints_at_bound`: "
+      f"joints whose ratio is on the lower (L) or upper (U) bound. Table 3 (`table3_per_joint_ratios`):")
+    a("")
+    t3 = per_joint.table3
+    a(md_table(t3, [c for c in ["technology", "ratio_j1", "ratio_j2", "ratio_j3", "ratio_j4", "ratio_j5", "ratio_j6",
+                                "M_gm_kg", "R_100_HD", "joints_at_bound", "status", "converged_starts"] if c in t3],
+               {**{f"ratio_j{j}": ".4g" for j in range(1, 7)}, "M_gm_kg": ".4f", "R_100_HD": PCT},
+               {"R_100_HD": "R_100:1,HD (%)", "M_gm_kg": "M_gm (kg)"}))
+    a("")
+    a("Table 4 (`table4_R_one_vs_six`): R_100:1,HD with the optimal global ratio against the six per-joint ratios.")
+    a("")
+    a(md_table(per_joint.table4, formats={"ratio_global_opt": ".4g", "M_gm_global_kg": ".4f", "R_global": PCT,
+                                          "M_gm_six_ratios_kg": ".4f", "R_six_ratios": PCT, "gain_pp": ".2f"},
+               headers={"R_global": "R one ratio (%)", "R_six_ratios": "R six ratios (%)", "gain_pp": "gain (pp)"}))
+    a("")
+
+
+def _safe_speeds(a, safe_speeds, fig):
+    a("## 5 Safe speed per body region")
+    a("")
+    a("ISO/TS 15066 safe speed v = F_lim / sqrt(k m_eff) at M_gm, transient contact, for the UR5e and each "
+      "technology at its optimal global ratio; m_eff is the ISO reduced mass (default) or the paper's Eq 1 term "
+      "(docs/model.md reading (e)). Skull/forehead and face have no transient limit in the standard: quasi-static used. "
+      "Table `safe_speed_regions` (m/s):")
+    a("")
+    ss = safe_speeds.table
+    wide = pd.DataFrame({"region": list(dict.fromkeys(ss.region))})
+    for dname in dict.fromkeys(ss.design):
+        d = ss[ss.design == dname].set_index("region")
+        short = dname.replace(" (reference)", "").replace(" at optimum", " opt")
+        wide[f"{short} ISO"] = d.loc[wide.region, "safe_speed_iso_reduced_mass_m_s"].values
+        wide[f"{short} Eq1"] = d.loc[wide.region, "safe_speed_paper_eq1_m_s"].values
+    a(md_table(wide, formats={c: ".3f" for c in wide.columns if c != "region"}))
+    a("")
+    fig("safe_speed_regions")
+
+
+def _reachable(a, reachable, global_ratio, fig):
+    a("## 6 Reachable safe speed")
+    a("")
+    rf = reachable.table
+    a("Fraction of poses where the hands-and-fingers ISO safe speed can be reached along the worst collision "
+      "direction under the motor speed limits (docs/solving.md), at a few ratios of the global sweep "
+      "(full curve: `reachable_fraction.csv`) and at each optimum:")
+    a("")
+    sel = []
+    for t in TECHS:        # six ratios spread over each curve
+        d = rf[rf.technology == t].sort_values("ratio")
+        idx = np.unique(np.linspace(0, len(d) - 1, 6).round().astype(int))
+        sel.append(d.iloc[idx])
+    a(md_table(pd.concat(sel), ["technology", "ratio", "reachable_fraction", "median_reachable_speed_m_s",
+                                "median_achievable_safe_speed_m_s", "safe_speed_m_s"],
+               {"ratio": ".4g", "reachable_fraction": PCT1, "median_reachable_speed_m_s": ".3g",
+                "median_achievable_safe_speed_m_s": ".3g", "safe_speed_m_s": ".3f"},
+               {"reachable_fraction": "reachable (%)", "median_reachable_speed_m_s": "median reachable speed (m/s)",
+                "median_achievable_safe_speed_m_s": "median achievable safe speed (m/s)",
+                "safe_speed_m_s": "safe speed at M_gm (m/s)"}))
+    a("")
+    a("At the optima: " + "; ".join(f"{LABEL[r.technology]} {r.ratio_opt:.3g}:1 {100 * r.reachable_fraction_opt:.1f} %"
+                                   for r in global_ratio.optima.itertuples()) + ".")
+    a("")
+    fig("reachable_fraction")
+
+
+def _distribution(a, distribution, fig):
+    a("## 7 Distribution of the maximal reflected mass")
+    a("")
+    a("M_gm is the median of the per-pose maximal reflected mass; the table shows where it sits in the distribution "
+      "(`distribution_summary`, kg):")
+    a("")
+    a(md_table(distribution.summary, ["design", "n_poses", "min_kg", "p05_kg", "p25_kg", "median_kg", "p75_kg",
+                                      "p95_kg", "p99_kg", "max_kg", "mean_kg", "fraction_above_2x_median"],
+               {**{c: ".3f" for c in ["min_kg", "p05_kg", "p25_kg", "median_kg", "p75_kg", "p95_kg", "p99_kg", "mean_kg"]},
+                "max_kg": ".4g", "fraction_above_2x_median": PCT1},
+               {"fraction_above_2x_median": "> 2 x median (%)"}))
+    a("")
+    fig("distribution_histogram")
+    fig("distribution_map")
+
+
+def _sensitivity(a, sensitivity, fig):
+    a("## 8 Sensitivity")
+    a("")
+    a("Headline results per technology under each reading (docs/model.md section 2) and uncertain modelling choice. "
+      "Deltas are against the `default` row (the reach exponent-3 row against the exponent-1 row at the same reach). "
+      "`method` says how each value was obtained. The safe speed is hands and fingers at M_gm, with the row's "
+      "collision model and contact type. Not varied: reading (d) `lambda_form` (its as-printed form J A^-1 A J^T = "
+      "J J^T contains no inertia, so the metric is no longer a mass), and `speed_cap`/`motion`, which change only "
+      "the reachable speed of section 6, not M_gm, R or the safe speed. Table `sensitivity`:")
+    a("")
+    a(md_table(sensitivity.table, ["row", "technology", "ratio_opt", "M_gm_opt_kg", "R_100_HD_opt",
+                                   "safe_speed_hands_m_s", "delta_ratio_opt_pct", "delta_M_gm_opt_kg_pct",
+                                   "delta_R_100_HD_opt_pp", "delta_safe_speed_hands_m_s_pct", "at_bound", "n_poses",
+                                   "method"],
+               {"ratio_opt": ".4g", "M_gm_opt_kg": ".4f", "R_100_HD_opt": PCT, "safe_speed_hands_m_s": ".4f",
+                "delta_ratio_opt_pct": "+.1f", "delta_M_gm_opt_kg_pct": "+.2f", "delta_R_100_HD_opt_pp": "+.2f",
+                "delta_safe_speed_hands_m_s_pct": "+.2f", "technology": lambda t: LABEL[t]},
+               {"ratio_opt": "optimal ratio", "M_gm_opt_kg": "M_gm (kg)", "R_100_HD_opt": "R (%)",
+                "safe_speed_hands_m_s": "safe speed (m/s)", "delta_ratio_opt_pct": "Δratio (%)",
+                "delta_M_gm_opt_kg_pct": "ΔM_gm (%)", "delta_R_100_HD_opt_pp": "ΔR (pp)",
+                "delta_safe_speed_hands_m_s_pct": "Δspeed (%)"}))
+    a("")
+    a("Which assumptions move the conclusions (`sensitivity_summary`): `moves` lists a change of the ranking of "
+      "the technologies by M_gm at their optima, an optimal ratio moving by more than 20 %, an R moving by more "
+      "than 5 percentage points, an MR technology's R changing sign, or an optimum reaching or leaving a bound.")
+    a("")
+    a(md_table(sensitivity.summary, ["row", "assumption", "ranking_by_M_gm", "max_abs_delta_ratio_opt_pct",
+                                     "max_abs_delta_M_gm_opt_pct", "max_abs_delta_R_pp",
+                                     "max_abs_delta_safe_speed_pct", "moves"],
+               {"max_abs_delta_ratio_opt_pct": ".1f", "max_abs_delta_M_gm_opt_pct": ".2f", "max_abs_delta_R_pp": ".2f",
+                "max_abs_delta_safe_speed_pct": ".2f"},
+               {"ranking_by_M_gm": "M_gm at the optima, ascending", "max_abs_delta_ratio_opt_pct": "max |Δratio| (%)",
+                "max_abs_delta_M_gm_opt_pct": "max |ΔM_gm| (%)", "max_abs_delta_R_pp": "max |ΔR| (pp)",
+                "max_abs_delta_safe_speed_pct": "max |Δspeed| (%)"}))
+    a("")
+    fig("sensitivity")
+
+
+def _comparison(a, comparison):
+    a("## 9 Comparison with the paper's qualitative statements")
+    a("")
+    a("The paper's Results section is not in the reference text; the statements are those of its abstract and "
+      "section 2.7, checked against the numbers above with the stated criterion. `differs` means the numbers of "
+      "this model do not support the statement as worded.")
+    a("")
+    pc = comparison.table
+    a("Summary: " + "; ".join(f"{r.statement.split(')')[0]}) **{r.verdict}**" for r in pc.itertuples()) + ".")
+    a("")
+    for r in pc.itertuples():
+        a(f"- **{r.statement}** — **{r.verdict}**. Criterion: {r.criterion}. Numbers: {r.evidence}.")
+    a("")
+
+
+def _timing(a, timing, compiled):
+    a("## 10 Timing")
+    a("")
+    a(f"Wall time of this run, per step (sweep points computed in this run / resumed from checkpoints). The two "
+      f"background sweeps run in worker processes while this process does the steps listed after them, so their "
+      f"times overlap those rows; the total is the wall time. {compiled} compiled libraries were built during "
+      f"the run (0 = warm compile cache).")
+    a("")
+    a(md_table(timing, formats={"time_s": ".1f"}, headers={"time_s": "wall time (s)"}))
+    a("")

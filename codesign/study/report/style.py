@@ -1,0 +1,44 @@
+"""The report's plot style: colours, rcParams, log-ratio axes (matplotlib imported lazily, Agg)."""
+from __future__ import annotations
+
+import functools
+
+COLOR = {"hd": "#444444", "gen1": "#1f77b4", "gen2": "#2ca02c", "gen3": "#d62728"}
+DPI = 110
+RC = {"font.size": 8.5, "axes.titlesize": 9, "axes.labelsize": 8.5, "legend.fontsize": 7.5, "axes.grid": True,
+      "grid.alpha": 0.3, "figure.constrained_layout.use": True}
+
+
+def plt():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as pyplot
+    return pyplot
+
+
+def styled(fn):
+    """Run a figure function under the report's matplotlib style (global rcParams untouched)."""
+    @functools.wraps(fn)
+    def wrapper(*a, **k):
+        with plt().rc_context(RC):
+            return fn(*a, **k)
+    return wrapper
+
+
+def plain_log_axis(axis, ticks):
+    from matplotlib.ticker import FixedLocator, NullFormatter, ScalarFormatter
+    axis.set_major_locator(FixedLocator(ticks))
+    axis.set_major_formatter(ScalarFormatter())
+    axis.set_minor_formatter(NullFormatter())
+
+
+def log_ratio_axis(ax):
+    ax.set_xscale("log")
+    plain_log_axis(ax.xaxis, [3, 5, 10, 20, 30, 50, 100, 200, 300])
+    ax.set_xlabel("global gearing ratio i (-)")
+
+
+def curve(df, tech, col, in_bounds=True):
+    """(ratio, col) of one technology's sweep rows, sorted by ratio."""
+    d = df[(df.technology == tech) & (df.in_bounds == in_bounds)].sort_values("ratio")
+    return d.ratio.values, d[col].values
