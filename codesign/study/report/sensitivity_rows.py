@@ -23,7 +23,7 @@ class SensitivityRow:
 
 def sensitivity_rows(spec: SampleSpec, reach: float = 0.6):
     """The assumptions varied in the sensitivity table (docs/model.md section 2, workspace.md 1)."""
-    rep = dataclasses.replace
+    replace = dataclasses.replace
     r345 = ((0.0, 90 * DEG), (-90 * DEG, 90 * DEG), (-90 * DEG, 90 * DEG), (-90 * DEG, 90 * DEG))
     return [
         SensitivityRow("default", "default readings and sample"),
@@ -40,10 +40,10 @@ def sensitivity_rows(spec: SampleSpec, reach: float = 0.6):
                        (("torque_basis", "brake"),)),
         SensitivityRow("collision_paper_eq1", "(e) collision model: the paper's Eq 1", (("collision_model", "paper_eq1"),)),
         SensitivityRow("contact_quasi_static", "ISO/TS 15066 quasi-static contact limits", (("contact", "quasi_static"),)),
-        SensitivityRow("det_threshold_0.001", "pose filter |det J| >= 0.001 m^3", sample=rep(spec, det_threshold=0.001)),
-        SensitivityRow("det_threshold_0.02", "pose filter |det J| >= 0.02 m^3", sample=rep(spec, det_threshold=0.02)),
+        SensitivityRow("det_threshold_0.001", "pose filter |det J| >= 0.001 m^3", sample=replace(spec, det_threshold=0.001)),
+        SensitivityRow("det_threshold_0.02", "pose filter |det J| >= 0.02 m^3", sample=replace(spec, det_threshold=0.02)),
         SensitivityRow("joints345_90deg", "joints 3-5 sampled in [-90, 90] deg instead of full turns",
-                       sample=rep(spec, ranges=r345)),
+                       sample=replace(spec, ranges=r345)),
         SensitivityRow(f"reach{reach:g}_exponent1", f"reach {reach:g} m, structure mass ~ s^1 (same cross-sections); "
                        f"against the default 0.85 m arm this row shows the effect of the reach itself",
                        reach=reach),
