@@ -6,13 +6,12 @@ import tempfile
 from pathlib import Path
 
 
-def atomic_write(path, text: str, mode: int = 0o644):
-    """Write text to path through a temporary file and a rename: never half-written."""
+def _atomic(path, data, mode: int, binary: bool):
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
     try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
+        with os.fdopen(fd, "wb" if binary else "w") as fh:
+            fh.write(data)
         os.chmod(tmp, mode)
         os.replace(tmp, path)
     except BaseException:
@@ -21,16 +20,20 @@ def atomic_write(path, text: str, mode: int = 0o644):
         raise
 
 
+def atomic_write(path, text: str, mode: int = 0o644):
+    """Write text to path through a temporary file and a rename: never half-written."""
+    _atomic(path, text, mode, binary=False)
+
+
+def atomic_write_bytes(path, data: bytes, mode: int = 0o644):
+    """atomic_write for binary content (figures, copied files)."""
+    _atomic(path, data, mode, binary=True)
+
+
 def atomic_savefig(fig, path, **savefig_kw):
-    """Save a matplotlib figure to path through a temporary file in the same folder and a rename."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=path.suffix)
-    os.close(fd)
-    try:
-        fig.savefig(tmp, **savefig_kw)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    """Save a matplotlib figure to path atomically (rendered to memory, then written)."""
+    import io
+    buf = io.BytesIO()
+    fmt = savefig_kw.pop("format", Path(path).suffix.lstrip(".") or "png")
+    fig.savefig(buf, format=fmt, **savefig_kw)
+    atomic_write_bytes(path, buf.getvalue())

@@ -36,7 +36,10 @@ def _package_files(parts):
             continue
         for pattern in ("**/*.py", "**/*.c", "**/*.toml"):
             files.update(root.glob(pattern))
-    return sorted(f for f in files if "__pycache__" not in f.parts)
+    # data/problems is the repository's problems/ folder (a symlink in a checkout, copies in
+    # a wheel): problem files decide no model number, so they never enter a fingerprint.
+    skip = PACKAGE_ROOT / "data" / "problems"
+    return sorted(f for f in files if "__pycache__" not in f.parts and not f.is_relative_to(skip))
 
 
 @lru_cache(maxsize=16)
