@@ -114,6 +114,7 @@ def evaluate(technologies="hd", ratio=None, ratios=None, reach=None, wrist_at_el
     base = ArmModel(arm, "hd", readings)
     arm_path = base.arm.path
     techs = (technologies,) * base.n if isinstance(technologies, str) else tuple(technologies)
+    techs = tuple(base.catalogue.canonical(t) for t in techs)        # outputs use one spelling
     reg = default_catalogue().region(region)
     ev = evaluator(arm_path, techs, readings, bool(wrist_at_elbow), spec, reg.name)
     model = ev.model

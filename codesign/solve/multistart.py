@@ -89,4 +89,5 @@ def _solve(problem, nlp, ipopt_log, progress, t0, t_setup) -> SolveResult:
                                            "constraint_violation": least.constraint_violation}, **common)
     result.solver = dict(solver, total_time_s=time.perf_counter() - t0)
     result.provenance = provenance
+    result.nlp = nlp
     return result

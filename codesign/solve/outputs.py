@@ -22,8 +22,9 @@ def _csv(rows) -> str:
 
 def write_result(result: SolveResult, out_dir, nlp=None):
     """Write the result's files into out_dir (created). The figure needs the NLP (its sample
-    and evaluator); without it the figure is skipped. Files of an earlier run that this run
-    does not produce are removed, so a folder never mixes two runs."""
+    and evaluator: result.nlp unless given); without it the figure is skipped. Files of an
+    earlier run that this run does not produce are removed, so a folder never mixes two runs."""
+    nlp = nlp if nlp is not None else result.nlp
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     for name in OUTPUT_FILES:

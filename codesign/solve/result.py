@@ -50,6 +50,7 @@ class SolveResult:
     problem_file: str = ""
     description: str = ""
     log: str = ""                     # IPOPT's output, start by start
+    nlp: object = field(default=None, repr=False, compare=False)   # the DesignNLP (for figures); not saved
 
     def value(self, key: str):
         """A reported metric at the optimum by its result key (e.g. 'M_gm_kg')."""
