@@ -43,7 +43,7 @@ def test_reachable_speed_against_numpy(techs, motion, small_sample):
     rng = np.random.default_rng(4)
     p = model.design(ratios=rng.uniform(20, 160, 6), reach_scale=1.2)
     out = ev.speeds(p)
-    limits = np.array([joint_speed_limit(t, p[j], model.arm.joints[j].max_speed) for j, t in enumerate(model.techs)])
+    limits = np.array([joint_speed_limit(t, p[j], model.arm.joints[j].max_speed) for j, t in enumerate(model.technology_records)])
     for i in rng.choice(small_sample.n, 20, replace=False):
         m, v = _numpy_reach(model, small_sample.q[i], p, limits)
         assert out["m_max"][i] == pytest.approx(m, rel=1e-10)

@@ -88,7 +88,7 @@ class WorkspaceEvaluator:
             ratios = model.layout.split(model.p)[0]
             wl = [joint_speed_limit(t, ratios[j], model.arm.joints[j].max_speed, model.readings.speed_cap,
                                     model.catalogue)
-                  for j, t in enumerate(model.techs)]
+                  for j, t in enumerate(model.technology_records)]
             wl = ca.vertcat(*wl)
             self._speed_limits = ca.Function("w", [model.p], [wl, ca.densify(ca.jacobian(wl, model.p))])
         self._set_sample(sample)

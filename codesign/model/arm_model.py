@@ -50,8 +50,8 @@ class ArmModel:
         technologies = tuple(technologies)
         if len(technologies) != n:
             raise InputError(f"technologies: expected 1 or {n} names, got {len(technologies)}")
-        self.techs = tuple(self.catalogue.get(t) for t in technologies)
-        self.technologies = technologies
+        self.technology_records = tuple(self.catalogue.technology(t) for t in technologies)
+        self.technologies = tuple(t.name for t in self.technology_records)     # canonical names
         self.readings = readings
         if wrist_delocalised and self.arm.wrist is None:
             raise InputError(f"wrist_delocalised: arm {self.arm.name} ({self.arm.path}) has no [wrist] table")
@@ -89,13 +89,13 @@ class ArmModel:
         """Mass (kg) of each actuator at design p (floats or symbols)."""
         ratios, torques, _, _ = self.split(p)
         return [act.actuator_mass(t, ratios[j], act.indicated_torque(torques[j], self.readings), self.readings,
-                                  self.catalogue.laws) for j, t in enumerate(self.techs)]
+                                  self.catalogue.laws) for j, t in enumerate(self.technology_records)]
 
     def actuator_inertias(self, p):
         """Output inertia I_a (kg m^2) of each actuator at design p (floats or symbols)."""
         ratios, torques, _, _ = self.split(p)
         return [act.output_inertia(t, ratios[j], act.indicated_torque(torques[j], self.readings), self.readings,
-                                   self.catalogue.laws) for j, t in enumerate(self.techs)]
+                                   self.catalogue.laws) for j, t in enumerate(self.technology_records)]
 
     def bodies(self, p):
         """All moving bodies at design p: structure cylinders and the actuator housings."""
@@ -206,14 +206,6 @@ class ArmModel:
     @cached_property
     def f_A(self):
         return self.function("A", self.A)
-
-    @cached_property
-    def f_As(self):
-        return self.function("A_s", self.A_s)
-
-    @cached_property
-    def f_Aa(self):
-        return self.function("A_a", self.A_a)
 
     @cached_property
     def f_Jv(self):

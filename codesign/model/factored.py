@@ -157,12 +157,6 @@ class FactoredModel:
         return y, c, [m_max, v_safe, v_reach, v_reach_s, ach, ach_s, d]
 
     @cached_property
-    def f_pose_mass(self):
-        """(y, c) -> (m_max kg, mrm kg): maximal and direction-averaged reflected mass."""
-        y, c, m, mrm = self.pose_expressions
-        return ca.Function("pose_mass", [y, c], [m, mrm], ["y", "c"], ["m_max", "mrm"])
-
-    @cached_property
     def f_pose_mass_grad(self):
         """(y, c) -> (m_max, mrm, d m_max/dc (1 x n_c), d mrm/dc (1 x n_c))."""
         y, c, m, mrm = self.pose_expressions
