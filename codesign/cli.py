@@ -20,15 +20,26 @@ def _positive_float(text):
     return v
 
 
+def _catalogue(args):
+    """The packaged catalogue with the --catalogue files merged over it (in order)."""
+    from codesign.records.catalogue import load_catalogue
+    return load_catalogue(*(getattr(args, "catalogue", None) or ()))
+
+
+def add_catalogue_option(p):
+    p.add_argument("--catalogue", action="append", metavar="FILE",
+                   help="a TOML file of technologies/motors/regions merged over the packaged ones "
+                        "(repeatable; later files win; see docs/data-files.md)")
+
+
 def cmd_actuator(args):
     from codesign.model import actuator_laws as act
-    from codesign.records.catalogue import default_catalogue
     from codesign.records.readings import Readings
-    cat = default_catalogue()
+    cat = _catalogue(args)
     tech = cat.get(args.tech)
     readings = Readings()
-    mass = float(act.actuator_mass(tech, args.ratio, args.torque, readings))
-    inertia = float(act.output_inertia(tech, args.ratio, args.torque, readings))
+    mass = float(act.actuator_mass(tech, args.ratio, args.torque, readings, cat.laws))
+    inertia = float(act.output_inertia(tech, args.ratio, args.torque, readings, cat.laws))
     out = {"technology": tech.name, "kind": tech.kind, "ratio": args.ratio, "torque_N_m": args.torque,
            "mass_kg": mass, "output_inertia_kg_m2": inertia,
            "torque_to_mass_N_m_per_kg": args.torque / mass, "torque_to_inertia_N_m_per_kg_m2": args.torque / inertia}
@@ -75,6 +86,7 @@ def add_design_options(p):
     p.add_argument("--wrist-at-elbow", action="store_true", help="delocalise the wrist actuators to the elbow")
     p.add_argument("--set", action="append", metavar="READING=VALUE",
                    help="override a model reading (see docs/model.md), e.g. collision_model=paper_eq1")
+    add_catalogue_option(p)
 
 
 def add_sample_options(p):
@@ -98,7 +110,8 @@ def cmd_evaluate(args):
         raise CodesignError(f"--ratios: expected 6 comma-separated ratios, got {len(ratios)}")
     res = evaluate(_techs(args.tech), ratio=args.ratio, ratios=ratios, reach=args.reach,
                    wrist_at_elbow=args.wrist_at_elbow, region=args.region,
-                   spec=SampleSpec(n_raw=args.samples, seed=args.seed), readings=readings, arm=args.arm)
+                   spec=SampleSpec(n_raw=args.samples, seed=args.seed), readings=readings, arm=args.arm,
+                   catalogue=_catalogue(args))
     if args.json:
         print(json.dumps(res, indent=2))
         return 0
@@ -126,7 +139,7 @@ def cmd_codegen(args):
     from codesign.codegen.export import export
     from codesign.model.arm_model import ArmModel
     readings = _reading_pairs(args.set)
-    model = ArmModel(args.arm, _techs(args.tech), readings, args.wrist_at_elbow)
+    model = ArmModel(args.arm, _techs(args.tech), readings, args.wrist_at_elbow, catalogue=_catalogue(args))
     if args.ratios is not None and len(args.ratios) != model.n:
         raise CodesignError(f"--ratios: expected {model.n} comma-separated ratios, got {len(args.ratios)}")
     design = model.layout.pack(ratio=args.ratio, ratios=args.ratios, reach=args.reach)
@@ -139,7 +152,7 @@ def cmd_solve(args):
     from pathlib import Path
     from codesign.problem.loader import load_problem
     from codesign.solve.multistart import solve
-    problem = load_problem(args.problem)
+    problem = load_problem(args.problem, extra_catalogues=args.catalogue or ())
     if args.samples is not None or args.seed is not None:
         import dataclasses
         spec = problem.sample
@@ -177,6 +190,7 @@ def _floats(text, option):
 
 
 def cmd_sweep(args):
+    from pathlib import Path
     from codesign.metric.sampling import SampleSpec
     from codesign.study.sweep import grid, run_sweep
     spec = SampleSpec(n_raw=args.samples, seed=args.seed)
@@ -198,7 +212,8 @@ def cmd_sweep(args):
         wrists = [None if w.strip() == "none" else _floats(w, "--wrist")[0] for w in args.wrist.split(",")]
     pts = grid(args.tech.split(","), _floats(args.ratios, "--ratios"),
                [None] if args.reach is None else _floats(args.reach, "--reach"), wrists or [None],
-               args.region.split(","), readings, args.arm or "ur5e", spec)
+               args.region.split(","), readings, args.arm or "ur5e", spec,
+               catalogue=tuple(str(Path(c).resolve()) for c in args.catalogue or ()))
     df = run_sweep(pts, args.out, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet)
     print(f"{len(df)} points; table written to {args.out}/sweep.csv")
     return 0
@@ -225,6 +240,7 @@ def build_parser():
     a.add_argument("--ratio", type=_positive_float, required=True, help="gearing ratio i (-)")
     a.add_argument("--torque", type=_positive_float, required=True, help="indicated torque T_a,ind (N m)")
     a.add_argument("--json", action="store_true", help="print a JSON object")
+    add_catalogue_option(a)
     a.set_defaults(func=cmd_actuator)
     from codesign.metric.workspace import DEFAULT_REGION
     e = sub.add_parser("evaluate", help="workspace metrics of one fixed design")
@@ -245,6 +261,7 @@ def build_parser():
     s.add_argument("--seed", type=int, help="override the problem's sampling seed")
     s.add_argument("--multistart", type=int, help="override the number of starts")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_catalogue_option(s)
     s.set_defaults(func=cmd_solve)
     w = sub.add_parser("sweep", help="evaluate a design grid (checkpointed, resumable; local pool or Dask)")
     w.add_argument("--tech", default="hd,gen1,gen2,gen3", help="comma-separated technologies")
@@ -254,6 +271,7 @@ def build_parser():
     w.add_argument("--region", default="hands_and_fingers", help="comma-separated ISO/TS 15066 body regions")
     w.add_argument("--readings", action="append", help="one reading set per option, 'name=value;name=value' or 'default'")
     w.add_argument("--arm", default=None, help="arm data file or packaged name")
+    add_catalogue_option(w)
     add_sample_options(w)
     w.add_argument("--out", required=True, help="sweep directory (checkpoints, sweep.csv); rerun to resume")
     w.add_argument("--scheduler", help="Dask scheduler address (default: local process pool)")

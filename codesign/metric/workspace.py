@@ -32,18 +32,20 @@ def sample(arm_path, spec: SampleSpec):
 
 @lru_cache(maxsize=4)
 def evaluator(arm_path, technologies: tuple, readings: Readings, wrist_delocalised: bool, spec: SampleSpec,
-              region_name: str | None = None):
+              region_name: str | None = None, catalogue=None):
     """Compiled evaluator of one model configuration on one sample (cached in-process; each
-    holds the sample's pose regressors, ~200 MiB at the default size, hence the small cache)."""
-    model = ArmModel(arm_path, technologies, readings, wrist_delocalised)
-    return WorkspaceEvaluator(model, sample(arm_path, spec), None if region_name is None else default_catalogue().region(region_name))
+    holds the sample's pose regressors, ~200 MiB at the default size, hence the small cache).
+    catalogue: a records.catalogue.Catalogue (default: the packaged one); it is hashed by content."""
+    cat = catalogue or default_catalogue()
+    model = ArmModel(arm_path, technologies, readings, wrist_delocalised, catalogue=cat)
+    return WorkspaceEvaluator(model, sample(arm_path, spec), None if region_name is None else cat.region(region_name))
 
 
 @lru_cache(maxsize=16)
-def reference_M_gm(arm_path, readings: Readings, spec: SampleSpec) -> float:
+def reference_M_gm(arm_path, readings: Readings, spec: SampleSpec, catalogue=None) -> float:
     """M_gm (kg) of the reference arm: the calibration technology at its ratio, unit reach."""
-    arm = ArmModel(arm_path).arm
-    ev = evaluator(arm_path, (arm.calibration_technology,) * arm.n, readings, False, spec)
+    arm = ArmModel(arm_path, catalogue=catalogue).arm
+    ev = evaluator(arm_path, (arm.calibration_technology,) * arm.n, readings, False, spec, None, catalogue)
     return float(np.median(ev.masses(ev.model.design())))
 
 
@@ -83,21 +85,23 @@ def design_metrics(ev: WorkspaceEvaluator, p, M_ref: float, payload_kg: float = 
 
 def evaluate(technologies="hd", ratio=None, ratios=None, reach=None, wrist_at_elbow=False, wrist_position=None,
              torques=None, region=DEFAULT_REGION, spec: SampleSpec = SampleSpec(),
-             readings: Readings = DEFAULT_READINGS, arm=None) -> dict:
+             readings: Readings = DEFAULT_READINGS, arm=None, catalogue=None) -> dict:
     """Metrics of one fixed design on the pose sample.
 
     technologies: one name or one per joint; ratio / ratios: gearing (-); reach: m
     (default: the arm's own); wrist_at_elbow: delocalise the wrist actuators, placed at
     wrist_position (default 1 = elbow); torques: N m per joint; region: ISO/TS 15066 body
-    region for the safe speed.
+    region for the safe speed; catalogue: a Catalogue (records.catalogue.load_catalogue),
+    default the packaged one.
     """
     if wrist_position is not None and not wrist_at_elbow:
         raise InputError("wrist_position: only meaningful with wrist_at_elbow (delocalised wrist actuators)")
-    base = ArmModel(arm, "hd", readings)
+    cat = catalogue or default_catalogue()
+    base = ArmModel(arm, "hd", readings, catalogue=cat)
     arm_path = base.arm.path
     techs = (technologies,) * base.n if isinstance(technologies, str) else tuple(technologies)
-    reg = default_catalogue().region(region)
-    ev = evaluator(arm_path, techs, readings, bool(wrist_at_elbow), spec, reg.name)
+    reg = cat.region(region)
+    ev = evaluator(arm_path, techs, readings, bool(wrist_at_elbow), spec, reg.name, cat)
     model = ev.model
     p = model.layout.pack(ratio=ratio, ratios=ratios, torques=torques, reach=reach, wrist_position=wrist_position)
     res = {
@@ -105,7 +109,7 @@ def evaluate(technologies="hd", ratio=None, ratios=None, reach=None, wrist_at_el
         "technologies": list(techs),
         "design": model.layout.describe(p),
     }
-    res.update(design_metrics(ev, p, reference_M_gm(arm_path, readings, spec)))
+    res.update(design_metrics(ev, p, reference_M_gm(arm_path, readings, spec, cat)))
     res.update({
         "n_poses": ev.n,
         "n_raw": ev.sample.n_raw,
@@ -114,5 +118,6 @@ def evaluate(technologies="hd", ratio=None, ratios=None, reach=None, wrist_at_el
                    "det_threshold": spec.det_threshold},
         "readings": readings.as_dict(),
         "versions": versions(),
+        "catalogue": {"sources": list(cat.sources), "key": cat.key},
     })
     return res

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codesign.records.catalogue import default_catalogue
+from codesign.records.catalogue import Catalogue, default_catalogue, load_catalogue
 from codesign.records.arm import load_arm
 from codesign.records.fields import Fields, package_data_path
 from codesign.errors import DataError, InputError
@@ -104,6 +104,7 @@ class Problem:
     constraints: Constraints
     sample: SampleSpec
     solver: SolverSettings
+    catalogue: Catalogue = None      # packaged records merged with problem.catalogue files (None: packaged)
 
     def variable(self, name) -> Variable | None:
         for v in self.variables:
@@ -182,7 +183,19 @@ def _packaged_arms():
 
 # ---- sections -----------------------------------------------------------------------
 
-def _problem_section(root: Fields, path: Path):
+def _catalogue_files(pf: Fields, path: Path, extra=()):
+    """problem.catalogue: a list of user catalogue files (relative to the problem file), then `extra`."""
+    val = pf.raw("catalogue", [])
+    if not (isinstance(val, list) and all(isinstance(v, str) and v for v in val)):
+        raise DataError(path, "problem.catalogue", "a list of catalogue file paths (strings)", val)
+    files = [str(p if p.is_absolute() else path.parent / p) for p in map(Path, val)]
+    try:
+        return load_catalogue(*files, *extra)
+    except (InputError, DataError) as exc:
+        raise DataError(path, "problem.catalogue", f"catalogue files that load [{exc}]", val) from None
+
+
+def _problem_section(root: Fields, path: Path, extra_catalogues=()):
     pf = root.sub("problem")
     name = pf.string("name")
     if not name.strip():
@@ -201,7 +214,9 @@ def _problem_section(root: Fields, path: Path):
                         f"file (relative paths resolve against the problem file's directory) [{exc}]",
                         arm_given) from None
     n = arm_data.n
-    known = default_catalogue().names
+    catalogue = _catalogue_files(pf, path, extra_catalogues)
+    known = catalogue.names
+    low = {k.lower(): k for k in known}
     tech = pf.raw("technology", DEFAULT_TECHNOLOGY)
     if isinstance(tech, str):
         techs = [tech] * n
@@ -213,14 +228,14 @@ def _problem_section(root: Fields, path: Path):
     else:
         raise DataError(path, "problem.technology", f"a technology name or a list of {n} names", tech)
     for t in techs:
-        if not isinstance(t, str) or t not in known:
+        if not isinstance(t, str) or (t not in known and (catalogue is default_catalogue() or t.lower() not in low)):
             raise DataError(path, "problem.technology", f"a known technology ({', '.join(known)})", t)
     wrist = pf.boolean("wrist_delocalised", False)
     if wrist and arm_data.wrist is None:
         raise DataError(path, "problem.wrist_delocalised",
                         f"false: arm {arm_data.name} ({arm_data.path}) has no [wrist] table", wrist)
     pf.reject_unknown()
-    return name, description, arm, tuple(techs), wrist, n
+    return name, description, arm, tuple(techs), wrist, n, catalogue
 
 
 def _variables_section(root: Fields, path: Path, n: int, wrist: bool):
@@ -337,14 +352,14 @@ def _parameters_section(root: Fields, path: Path, n: int, wrist: bool, variables
     return fixed, readings
 
 
-def _objective_section(root: Fields, path: Path):
+def _objective_section(root: Fields, path: Path, catalogue=None):
     of = root.sub("objective")
     if not of.has("kind"):
         raise DataError(path, "objective.kind", f"one of {', '.join(OBJECTIVE_KINDS)} (missing)")
     kind = of.raw("kind")
     if not isinstance(kind, str) or kind not in OBJECTIVE_KINDS:
         raise DataError(path, "objective.kind", f"one of {', '.join(OBJECTIVE_KINDS)}", kind)
-    regs = list(default_catalogue().regions)
+    regs = list((catalogue or default_catalogue()).regions)
     region = of.raw("region", DEFAULT_REGION)
     if not isinstance(region, str) or region not in regs:
         raise DataError(path, "objective.region", f"an ISO/TS 15066 body region ({', '.join(regs)})", region)
@@ -430,8 +445,11 @@ def _solver_section(root: Fields, path: Path) -> SolverSettings:
 
 # ---- entry point ----------------------------------------------------------------------
 
-def load_problem(path) -> Problem:
-    """Read and validate a design-problem TOML file (schema: docs/problems.md)."""
+def load_problem(path, extra_catalogues=()) -> Problem:
+    """Read and validate a design-problem TOML file (schema: docs/problems.md).
+
+    extra_catalogues: catalogue files merged after the problem's own problem.catalogue
+    (the command line's --catalogue)."""
     p = Path(path)
     try:
         data = p.read_bytes()
@@ -448,12 +466,12 @@ def load_problem(path) -> Problem:
         raise DataError(p, "<file>", "valid TOML", str(exc)) from None
     root = Fields(doc, p)
     root.reject_unknown(TOP_LEVEL)
-    name, description, arm, techs, wrist, n = _problem_section(root, p)
+    name, description, arm, techs, wrist, n, catalogue = _problem_section(root, p, extra_catalogues)
     variables = _variables_section(root, p, n, wrist)
     fixed, readings = _parameters_section(root, p, n, wrist, variables)
-    objective = _objective_section(root, p)
+    objective = _objective_section(root, p, catalogue)
     constraints = _constraints_section(root, p, objective)
     sample = _sample_section(root, p)
     solver = _solver_section(root, p)
     return Problem(str(p), sha, name, description, arm, techs, wrist, variables, fixed, readings,
-                   objective, constraints, sample, solver)
+                   objective, constraints, sample, solver, catalogue)

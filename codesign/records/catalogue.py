@@ -13,10 +13,11 @@ from functools import lru_cache
 from pathlib import Path
 from types import MappingProxyType
 
-from ..errors import InputError
-from .motors import Motor, load_motors
-from .regions import BodyRegion, load_regions
-from .technologies import Laws, Technology, load_technologies
+from ..errors import DataError, InputError
+from .fields import Fields, load_toml
+from .motors import Motor, load_motors, parse_motor
+from .regions import BodyRegion, load_regions, parse_region
+from .technologies import Laws, Technology, load_technologies, parse_laws, parse_technology
 
 
 def _lookup(table, name: str, what: str):
@@ -97,3 +98,70 @@ def catalogue_from(technologies=None, motors=None, regions=None) -> Catalogue:
     return Catalogue(laws, MappingProxyType(techs), MappingProxyType(load_motors(motors)),
                      MappingProxyType(load_regions(regions)),
                      tuple(str(p) if p is not None else "packaged" for p in (technologies, motors, regions)))
+
+
+USER_TABLES = ("laws", "technologies", "motors", "regions", "source")
+
+
+def _merge(table: dict, name: str, entry, path, what: str, replaced: list):
+    """Put `entry` under `name`, removing any entry of the same name case-insensitively."""
+    low = name.lower()
+    for old in [k for k in table if k.lower() == low]:
+        replaced.append((what, old))
+        del table[old]
+    table[name] = entry
+
+
+def load_catalogue(*paths, base: Catalogue | None = None, notes=None) -> Catalogue:
+    """The packaged catalogue (or `base`) with the user's files merged over it, in order.
+
+    A user file may hold any of [laws], [technologies.NAME], [motors.NAME], [regions.NAME]
+    (and a `source` string), with the schemas of the packaged files (docs/data-files.md).
+    Clash rule: an entry replaces the entry of the same name (case-insensitive) whole, a
+    later file wins over an earlier one; [laws] keys given replace those keys only. Each
+    replacement of an existing entry is reported through `notes` (default: a line on
+    stderr). The result's `sources` lists "packaged" and then the files. Every technology's
+    motor must be in the merged motors.
+    """
+    import sys
+    base = base or default_catalogue()
+    if not paths:
+        return base
+    if notes is None:
+        def notes(msg):
+            print(f"codesign: note: {msg}", file=sys.stderr)
+    laws = base.laws
+    techs, motors, regions = dict(base.technologies), dict(base.motors), dict(base.regions)
+    owner = {}                                  # (table, name) -> file that defined it last
+    sources = list(base.sources)
+    for raw in paths:
+        path = Path(raw)
+        root = Fields(load_toml(path), path)
+        if not any(root.has(k) for k in USER_TABLES[:4]):
+            raise DataError(path, "<root>", f"at least one of the tables {', '.join(USER_TABLES[:4])}", "none")
+        if root.has("laws"):
+            laws = parse_laws(root.sub("laws"), partial=True, base=laws)
+        for what, table, parse in (("technologies", techs, lambda n, f: parse_technology(n, f, path)),
+                                   ("motors", motors, lambda n, f: parse_motor(n, f, path)),
+                                   ("regions", regions, parse_region)):
+            if not root.has(what):
+                continue
+            tf = root.sub(what)
+            for name in tf.table:
+                replaced = []
+                _merge(table, name, parse(name, tf.sub(name)), path, what, replaced)
+                for _, old in replaced:
+                    prev = owner.get((what, old.lower()), "the packaged catalogue")
+                    notes(f"{path}: {what}.{name} replaces {what}.{old} of {prev}")
+                owner[(what, name.lower())] = str(path)
+        root.string("source", "")
+        root.reject_unknown(USER_TABLES)
+        sources.append(str(path))
+    low_motors = {k.lower() for k in motors}
+    for name, t in techs.items():
+        if t.motor is not None and t.motor.lower() not in low_motors:
+            where = owner.get(("technologies", name.lower()), "the packaged catalogue")
+            raise DataError(where, f"technologies.{name}.motor",
+                            f"a motor of the merged catalogue ({', '.join(sorted(motors))})", t.motor)
+    return Catalogue(laws, MappingProxyType(techs), MappingProxyType(motors), MappingProxyType(regions),
+                     tuple(sources))

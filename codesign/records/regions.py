@@ -28,17 +28,19 @@ class BodyRegion:
         return self.F_quasi_static
 
 
+def parse_region(name: str, f: Fields) -> BodyRegion:
+    """One [regions.NAME] table (schema: docs/data-files.md)."""
+    reg = BodyRegion(name, f.number("k", positive=True), f.number("m_H", positive=True),
+                     f.number("F_quasi_static", positive=True), f.number("F_transient", None, positive=True))
+    f.reject_unknown()
+    return reg
+
+
 def load_regions(path: str | Path | None = None) -> dict:
     path = Path(path) if path is not None else package_data_path("iso_ts_15066.toml")
     root = Fields(load_toml(path), path)
     root.string("source", "")
-    regs = {}
     rf = root.sub("regions")
-    for name in rf.table:
-        f = rf.sub(name)
-        regs[name] = BodyRegion(name, f.number("k", positive=True), f.number("m_H", positive=True),
-                                f.number("F_quasi_static", positive=True),
-                                f.number("F_transient", None, positive=True))
-        f.reject_unknown()
+    regs = {name: parse_region(name, rf.sub(name)) for name in rf.table}
     root.reject_unknown()
     return regs

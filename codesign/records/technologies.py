@@ -41,38 +41,45 @@ class Technology:
         return self.kind == "mr"
 
 
+def parse_laws(lf: Fields, partial: bool = False, base: Laws | None = None) -> Laws:
+    """The [laws] table; with `partial`, keys not given keep their value in `base`."""
+    vals = {k: (lf.number(k) if not partial or lf.has(k) else getattr(base, k)) for k in Laws.__dataclass_fields__}
+    lf.reject_unknown()
+    return Laws(**vals)
+
+
+def parse_technology(name: str, t: Fields, path) -> Technology:
+    """One [technologies.NAME] table (schema: docs/data-files.md)."""
+    kind = t.string("kind", choices={"mr", "conventional"})
+    desc = t.string("description", "")
+    motor = t.string("motor") if t.has("motor") else None
+    mf = t.sub("mass")
+    mass = {k: mf.number(k, positive=True, allow_inf=k in INFINITE_ALLOWED, integer=(k == "N"))
+            for k in MASS_KEYS}
+    mf.reject_unknown()
+    inf_ = t.sub("inertia")
+    inertia = {k: inf_.number(k, positive=True, integer=(k == "N")) for k in INERTIA_KEYS}
+    amb = inf_.boolean("zeta_ref_thousands_ambiguous", False)
+    inf_.reject_unknown()
+    t.reject_unknown()
+    if kind == "mr" and math.isinf(mass["tau_c_ref"]):
+        raise DataError(path, f"technologies.{name}.mass.tau_c_ref", "a finite clutch torque density for kind 'mr'")
+    if kind == "conventional":
+        for k in ("tau_c_ref", "tau_g_p_c", "tau_g_m_c"):
+            if not math.isinf(mass[k]):
+                raise DataError(path, f"technologies.{name}.mass.{k}",
+                                "inf for kind 'conventional' (Eq 29 with no clutch)", mass[k])
+    return Technology(name, kind, desc, motor, mass, inertia, amb)
+
+
 def load_technologies(path: str | Path | None = None) -> tuple[Laws, dict]:
     """Read and validate an actuator data file (default: the packaged Tables 1 and 2):
     the size laws and the technologies by name."""
     path = Path(path) if path is not None else package_data_path("actuators.toml")
     root = Fields(load_toml(path), path)
-    lf = root.sub("laws")
-    laws = Laws(*(lf.number(k) for k in Laws.__dataclass_fields__))
-    lf.reject_unknown()
-    techs = {}
+    laws = parse_laws(root.sub("laws"))
     tf = root.sub("technologies")
-    for name in tf.table:
-        t = tf.sub(name)
-        kind = t.string("kind", choices={"mr", "conventional"})
-        desc = t.string("description", "")
-        motor = t.string("motor") if t.has("motor") else None
-        mf = t.sub("mass")
-        mass = {k: mf.number(k, positive=True, allow_inf=k in INFINITE_ALLOWED, integer=(k == "N"))
-                for k in MASS_KEYS}
-        mf.reject_unknown()
-        inf_ = t.sub("inertia")
-        inertia = {k: inf_.number(k, positive=True, integer=(k == "N")) for k in INERTIA_KEYS}
-        amb = inf_.boolean("zeta_ref_thousands_ambiguous", False)
-        inf_.reject_unknown()
-        t.reject_unknown()
-        if kind == "mr" and math.isinf(mass["tau_c_ref"]):
-            raise DataError(path, f"technologies.{name}.mass.tau_c_ref", "a finite clutch torque density for kind 'mr'")
-        if kind == "conventional":
-            for k in ("tau_c_ref", "tau_g_p_c", "tau_g_m_c"):
-                if not math.isinf(mass[k]):
-                    raise DataError(path, f"technologies.{name}.mass.{k}",
-                                    "inf for kind 'conventional' (Eq 29 with no clutch)", mass[k])
-        techs[name] = Technology(name, kind, desc, motor, mass, inertia, amb)
+    techs = {name: parse_technology(name, tf.sub(name), path) for name in tf.table}
     root.reject_unknown()
     if not techs:
         raise DataError(path, "technologies", "at least one technology")

@@ -105,7 +105,8 @@ class DesignNLP:
 
     def __init__(self, problem: Problem, sample=None):
         self.problem = problem
-        self.model = ArmModel(problem.arm, problem.technologies, problem.readings, problem.wrist_delocalised)
+        self.model = ArmModel(problem.arm, problem.technologies, problem.readings, problem.wrist_delocalised,
+                              catalogue=problem.catalogue)
         m = self.model
         self.region = self.model.catalogue.region(problem.objective.region)
         self.sample = sample if sample is not None else draw(m, problem.sample)
@@ -257,7 +258,7 @@ class DesignNLP:
         """Exact metrics at x, plus the smooth objective's value (design_metrics)."""
         p = self.p_of_x(x)
         prob = self.problem
-        M_ref = reference_M_gm(self.model.arm.path, prob.readings, prob.sample)
+        M_ref = reference_M_gm(self.model.arm.path, prob.readings, prob.sample, prob.catalogue)
         out = design_metrics(self.ev, p, M_ref, prob.constraints.payload_kg or 0.0)
         out[registry.metric("M_gm_smooth").result_key] = float(self.ev.objective(p, "M_gm_smooth", self.eps)[0])
         if not prob.constraints.motor_speed_limits:
@@ -327,7 +328,9 @@ def _solve(problem, nlp, out, ipopt_log, progress, t0, t_setup):
                             "seed": problem.sample.seed, "sample_n_raw": problem.sample.n_raw,
                             "n_poses": nlp.sample.n, "filtered_fraction": nlp.sample.filtered_fraction,
                             "readings": problem.readings.as_dict(), "technologies": list(problem.technologies),
-                            "wrist_delocalised": problem.wrist_delocalised}
+                            "wrist_delocalised": problem.wrist_delocalised,
+                            "catalogue": {"sources": list(nlp.model.catalogue.sources),
+                                          "key": nlp.model.catalogue.key}}
     _write_outputs(out, result, nlp, starts, log_lines)
     return result
 

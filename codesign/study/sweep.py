@@ -43,7 +43,8 @@ class SweepPoint:
     (tuple) -- ratios wins when given; reach: m (None: the arm's own); wrist: None for
     actuators at their joints, else the wrist position in [0, 1] (1 = at the elbow);
     region: ISO/TS 15066 body region; readings: sorted tuple of (name, value) overrides
-    of codesign.readings.Readings; arm: arm name or path; sample: the pose sample.
+    of codesign.readings.Readings; arm: arm name or path; sample: the pose sample;
+    catalogue: user catalogue files (absolute paths) merged over the packaged records.
     """
     technology: str
     ratio: float = 100.0
@@ -54,24 +55,28 @@ class SweepPoint:
     readings: tuple = ()
     arm: str = "ur5e"
     sample: SampleSpec = field(default_factory=SampleSpec)
+    catalogue: tuple = ()
 
     def config(self):
         """What decides the compiled evaluator (points with equal config share a worker task)."""
-        return (self.arm, self.technology, self.wrist is not None, self.readings, self.region, self.sample)
+        return (self.arm, self.technology, self.wrist is not None, self.readings, self.region, self.sample,
+                self.catalogue)
 
     def key(self) -> str:
         """Checkpoint key: the point's fields, the readings resolved to every value, and a
         fingerprint of the package's code and data, so a changed model never reuses a result."""
         from codesign.records.readings import Readings
         resolved = Readings().replace(**dict(self.readings)).as_dict()
-        fields = {k: v for k, v in self._record().items() if k != "readings"}
-        blob = repr((fields, sorted(resolved.items()), code_fingerprint(self.arm)))
+        fields = {k: v for k, v in self._record().items() if k not in ("readings", "catalogue")}
+        extra = (point_catalogue(self.catalogue).key,) if self.catalogue else ()   # by content, not path
+        blob = repr((fields, sorted(resolved.items()), code_fingerprint(self.arm)) + extra)
         return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
     def _record(self):
         d = asdict(self)
         d["sample"] = asdict(self.sample)
         d["readings"] = [list(r) for r in self.readings]
+        d["catalogue"] = list(self.catalogue)
         return d
 
     def record(self) -> dict:
@@ -82,7 +87,16 @@ class SweepPoint:
              "readings": ";".join(f"{k}={v}" for k, v in self.readings) or "default",
              "n_raw": self.sample.n_raw, "seed": self.sample.seed, "det_threshold": self.sample.det_threshold,
              "joint_ranges": repr(self.sample.ranges)}
+        if self.catalogue:
+            d["catalogue"] = ";".join(self.catalogue)
         return d
+
+
+@lru_cache(maxsize=8)
+def point_catalogue(files: tuple):
+    """The catalogue of a point's files (notes about replaced entries are not repeated here)."""
+    from codesign.records.catalogue import load_catalogue
+    return load_catalogue(*files, notes=lambda msg: None)
 
 
 # The modules whose code decides a sweep point's numbers (not the CLI, the report or the solver).
@@ -96,11 +110,13 @@ def code_fingerprint(arm="ur5e") -> str:
 
 
 def grid(technologies, ratios, reaches=(None,), wrists=(None,), regions=("hands_and_fingers",), readings=({},),
-         arm="ur5e", sample: SampleSpec = SampleSpec()):
-    """The Cartesian product of the given axes as SweepPoints (readings: list of dicts)."""
+         arm="ur5e", sample: SampleSpec = SampleSpec(), catalogue: tuple = ()):
+    """The Cartesian product of the given axes as SweepPoints (readings: list of dicts;
+    catalogue: user catalogue files, the same for every point)."""
     pts = []
     for tech, r, reach, w, reg, rd in itertools.product(technologies, ratios, reaches, wrists, regions, readings):
-        pts.append(SweepPoint(tech, float(r), None, reach, w, reg, tuple(sorted(dict(rd).items())), arm, sample))
+        pts.append(SweepPoint(tech, float(r), None, reach, w, reg, tuple(sorted(dict(rd).items())), arm, sample,
+                              tuple(catalogue)))
     return pts
 
 
@@ -112,10 +128,11 @@ def evaluate_point(pt: SweepPoint) -> dict:
     from codesign.model.arm_model import ArmModel
     arm_path = ArmModel(pt.arm).arm.path
     readings = Readings().replace(**dict(pt.readings))
-    ev = evaluator(arm_path, (pt.technology,) * 6, readings, pt.wrist is not None, pt.sample, pt.region)
+    cat = point_catalogue(pt.catalogue) if pt.catalogue else None
+    ev = evaluator(arm_path, (pt.technology,) * 6, readings, pt.wrist is not None, pt.sample, pt.region, cat)
     model = ev.model
     p = model.layout.pack(ratio=pt.ratio, ratios=pt.ratios, reach=pt.reach, wrist_position=pt.wrist)
-    res = design_metrics(ev, p, reference_M_gm(arm_path, readings, pt.sample))
+    res = design_metrics(ev, p, reference_M_gm(arm_path, readings, pt.sample, cat))
     res = {k: v for k, v in res.items() if not isinstance(v, list)}
     res.update(n_poses=int(ev.n), filtered_fraction=float(ev.sample.filtered_fraction))
     return res
