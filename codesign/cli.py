@@ -219,6 +219,26 @@ def cmd_sweep(args):
     return 0
 
 
+def cmd_arms(args):
+    from codesign.records.arm import load_arm
+    from codesign.records.fields import package_data_path
+    arms = [load_arm(p.stem) for p in sorted(package_data_path("arms").glob("*.toml"))]
+    rows = [{"name": _stem(a.path), "label": a.name, "reach_m": a.reach, "dof": a.n,
+             "published_tensors": all(l.inertia is not None for l in a.links), "source": a.source} for a in arms]
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    print(f"{'arm':<8s} {'reach':>7s} {'DOF':>4s} {'tensors':>8s}  source")
+    for r in rows:
+        print(f"{r['name']:<8s} {r['reach_m']:>6.3g}m {r['dof']:>4d} {'yes' if r['published_tensors'] else 'no':>8s}  {r['source']}")
+    return 0
+
+
+def _stem(path):
+    from pathlib import Path
+    return Path(path).stem
+
+
 def cmd_report(args):
     from codesign.study.report.legacy import build_report
     from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED, SampleSpec
@@ -278,6 +298,9 @@ def build_parser():
     w.add_argument("--workers", type=int, help="local worker processes (default: CPU count)")
     w.add_argument("--quiet", action="store_true")
     w.set_defaults(func=cmd_sweep)
+    ar = sub.add_parser("arms", help="list the packaged arms: reach, degrees of freedom, source")
+    ar.add_argument("--json", action="store_true", help="print a JSON list")
+    ar.set_defaults(func=cmd_arms)
     r = sub.add_parser("report", help="regenerate every analysis: figures, tables and the results page")
     r.add_argument("--out", required=True, help="output directory (figures/, tables/, sweeps/, results.md); rerun resumes")
     add_sample_options(r)

@@ -144,3 +144,23 @@ def test_wrist_bodies_move_to_host_link():
     A0 = np.array(model.f_A(q, model.design(ratio=100.0, wrist_position=0.0)))
     A1 = np.array(model.f_A(q, model.design(ratio=100.0, wrist_position=1.0)))
     assert np.linalg.norm(A0 - A1) > 1e-6 * np.linalg.norm(A0)
+
+
+# ---- every packaged arm (issue 10) ----------------------------------------------------
+from codesign.records.fields import package_data_path  # noqa: E402
+
+PACKAGED_ARMS = sorted(p.stem for p in package_data_path("arms").glob("*.toml"))
+
+
+def test_several_arms_are_packaged():
+    assert {"ur3e", "ur5e", "ur10e", "ur16e"} <= set(PACKAGED_ARMS)
+
+
+@pytest.mark.parametrize("tech", ["hd", "gen2"])
+@pytest.mark.parametrize("arm", PACKAGED_ARMS)
+def test_each_packaged_arm(arm, tech):
+    model = ArmModel(arm, tech)
+    rng = np.random.default_rng(500 + PACKAGED_ARMS.index(arm))
+    compare(model, model.design(), rng)
+    compare(model, random_design(model, rng), rng)
+    compare(model, random_design(model, rng, reach_scale=0.6), rng)

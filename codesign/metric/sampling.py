@@ -2,7 +2,8 @@
 
 Joints 1 and the last joint are fixed (they do not change the maximal reflected mass).
 The filter |det J(q)| >= threshold uses the 6x6 geometric Jacobian of the reference
-(reach_scale = 1) arm, so the sample does not depend on the design being evaluated.
+(reach_scale = 1) arm, so the sample does not depend on the design being evaluated; the
+threshold is scaled by the arm's (reach / 0.85 m)^3, so it does not depend on the arm's size.
 Angles in rad.
 """
 from __future__ import annotations
@@ -19,6 +20,10 @@ from codesign.errors import InputError
 DEG = np.pi / 180
 DEFAULT_N_RAW = 164_000          # keeps ~115,000 poses on the UR5e after the filter (30% removed)
 DEFAULT_SEED = 0
+# det_threshold is stated for an arm of this reach (m, the UR5e's); on an arm of reach R it
+# becomes det_threshold (R / REFERENCE_REACH)^3, because det J scales as length^3. The
+# filter then removes the same poses of geometrically similar arms of any size.
+REFERENCE_REACH = 0.85
 
 
 @dataclass(frozen=True)
@@ -29,7 +34,7 @@ class SampleSpec:
     # argument of section 2.7; joints 3-5 over a full turn (the paper does not say).
     ranges: tuple = ((0.0, 90 * DEG), (-180 * DEG, 180 * DEG), (-180 * DEG, 180 * DEG), (-180 * DEG, 180 * DEG))
     fixed: tuple = (0.0, 0.0)                      # joint 1 and joint 6 (rad)
-    det_threshold: float = 0.005                   # |det J| filter (m^3, the unit of det J)
+    det_threshold: float = 0.005                   # |det J| filter (m^3) at REFERENCE_REACH; scaled by (reach/0.85)^3
 
     def __post_init__(self):
         if not isinstance(self.n_raw, (int, np.integer)) or self.n_raw < 1:
@@ -91,6 +96,11 @@ def compiled_det(model):
     return run
 
 
+def applied_threshold(spec: SampleSpec, reach: float) -> float:
+    """The |det J| threshold (m^3) applied to an arm of reach `reach` (m): size-independent filter."""
+    return spec.det_threshold * (reach / REFERENCE_REACH) ** 3
+
+
 def draw(model, spec: SampleSpec = SampleSpec()) -> PoseSample:
     """Draw the seeded Latin hypercube and apply the determinant filter."""
     if model.n != 6:
@@ -103,8 +113,9 @@ def draw(model, spec: SampleSpec = SampleSpec()) -> PoseSample:
     q[:, 1:5] = qmc.scale(lhs, lo, hi)
     q[:, 5] = spec.fixed[1]
     det = compiled_det(model)(q)
-    keep = det >= spec.det_threshold
+    threshold = applied_threshold(spec, model.arm.reach)
+    keep = det >= threshold
     if not keep.any():
-        raise InputError(f"pose sample is empty after the filter |det J| >= {spec.det_threshold}: "
+        raise InputError(f"pose sample is empty after the filter |det J| >= {threshold:.6g} m^3: "
                          f"all {spec.n_raw} poses removed; lower det_threshold or widen the joint ranges")
     return PoseSample(q[keep], spec, int(spec.n_raw), det[keep])

@@ -20,7 +20,7 @@ from codesign.metric.evaluator import WorkspaceEvaluator
 from codesign.model.arm_model import ArmModel
 from codesign.records.readings import DEFAULT_READINGS, Readings
 from codesign.records.regions import DEFAULT_REGION  # noqa: F401  (public here too)
-from codesign.metric.sampling import SampleSpec, draw
+from codesign.metric.sampling import SampleSpec, applied_threshold, draw
 
 
 
@@ -115,7 +115,8 @@ def evaluate(technologies="hd", ratio=None, ratios=None, reach=None, wrist_at_el
         "n_raw": ev.sample.n_raw,
         "filtered_fraction": ev.sample.filtered_fraction,
         "sample": {"n_raw": spec.n_raw, "seed": spec.seed, "ranges_rad": [list(r) for r in spec.ranges],
-                   "det_threshold": spec.det_threshold},
+                   "det_threshold": spec.det_threshold,
+                   "det_threshold_applied_m3": applied_threshold(spec, model.arm.reach)},
         "readings": readings.as_dict(),
         "versions": versions(),
         "catalogue": {"sources": list(cat.sources), "key": cat.key},

@@ -19,6 +19,7 @@ from codesign.records.arm import ArmData, load_arm
 from codesign.model.calibration import Calibration, calibrate  # noqa: F401
 from codesign.model.design import DesignLayout
 from codesign.model.bodies import Body, cylinder_inertia, link_parameters, spatial_inertia_world
+from codesign.model.published_bodies import scaled_inertia
 from codesign.errors import InputError
 from codesign.model.kinematics import frames, link_jacobian
 from codesign.model.linalg import inv3_sym, spd_inverse_quadratic, sym3_eig_max
@@ -103,8 +104,14 @@ class ArmModel:
         _, _, s, lam = self.split(p)
         e = self.readings.structure_mass_exponent
         out = []
+        published = self.published_structure if self.readings.structure_model == "published_tensors" else None
         for l, link in enumerate(arm.links, start=1):
             cyl = link.structure
+            if published is not None:                  # model/published_bodies.py
+                sb = published[l - 1]
+                out.append(Body(f"structure_{l}", l, sb.mass * s ** e, s * ca.SX(sb.com),
+                                scaled_inertia(sb, cyl.axis, s, e), cyl.axis, sb.com))
+                continue
             m = cal.masses[l - 1] * s ** e
             r = cyl.radius * s ** ((e - 1) / 2)       # constant density under reach scaling
             out.append(Body(f"structure_{l}", l, m, s * ca.SX(cal.coms[l - 1]),
@@ -125,6 +132,12 @@ class ArmModel:
                             cylinder_inertia(m, mount.shape.radius, mount.shape.length, axis), axis,
                             tuple(map(float, c0)), tuple(map(float, c1))))
         return out
+
+    @cached_property
+    def published_structure(self):
+        """Structure bodies from the published link tensors (reading structure_model)."""
+        from codesign.model.published_bodies import structure_bodies
+        return structure_bodies(self.arm, self.calibration.reference_actuator_masses)
 
     def _build(self):
         q, p, n = self.q, self.p, self.n

@@ -8,6 +8,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from codesign.records.fields import Fields, load_toml, package_data_path
 from codesign.errors import DataError, InputError
 
@@ -38,6 +40,7 @@ class Link:
     structure: Cylinder
     structure_mass: float | None  # explicit structure mass (no calibration), kg
     structure_com: tuple | None   # explicit structure COM, m
+    inertia: tuple | None = None  # published inertia about the COM, DH-frame axes, kg m^2 (3x3 rows)
 
 
 @dataclass(frozen=True)
@@ -85,6 +88,35 @@ def _cylinder(f: Fields) -> Cylinder:
     return c
 
 
+# A mapped ROS centre of mass must match the DH-article one to this (m): both are published
+# to 0.1 mm or better, so a larger gap means a wrong frame or a typing error.
+ROS_COM_TOLERANCE = 1e-6
+
+
+def _link_inertia(lf: Fields, path, joint: Joint, mass, com):
+    """The published inertia about the COM (DH axes, kg m^2) from `inertia` (DH axes) or
+    `ros_inertial` (ROS link frame, mapped by records.ros_frames), or None."""
+    from codesign.records.ros_frames import ros_to_dh, tensor_matrix
+    if lf.has("inertia") and lf.has("ros_inertial"):
+        raise DataError(path, f"{lf.prefix}.inertia", "either inertia or ros_inertial, not both")
+    if not (lf.has("inertia") or lf.has("ros_inertial")):
+        return None
+    if mass is None:
+        raise DataError(path, f"{lf.prefix}.mass", "the published mass and com with a published inertia")
+    if lf.has("inertia"):
+        I = tensor_matrix(lf.vector("inertia", 6))
+    else:
+        rf = lf.sub("ros_inertial")
+        c, I = ros_to_dh(joint.a, joint.alpha, rf.vector("cog"), rf.vector("rpy"), rf.vector("tensor", 6))
+        rf.reject_unknown()
+        gap = float(np.max(np.abs(c - np.array(com))))
+        if gap > ROS_COM_TOLERANCE:
+            raise DataError(path, f"{rf.prefix}.cog", f"a ROS COM that maps to com = {list(com)} in the DH "
+                            f"frame (within {ROS_COM_TOLERANCE} m)", f"{list(rf.vector('cog'))}, which maps to "
+                            f"{[round(float(x), 9) for x in c]} ({gap:.3g} m off)")
+    return tuple(tuple(float(x) for x in row) for row in I)
+
+
 def load_arm(path: str | Path | None = None) -> ArmData:
     """Read and validate an arm file. `path` None or a bare name ('ur5e') picks a packaged arm."""
     if path is None:
@@ -124,7 +156,8 @@ def load_arm(path: str | Path | None = None) -> ArmData:
             raise DataError(p, f"{lf.prefix}.structure_mass", "structure_mass and structure_com when no published mass/com")
         if mass is not None and (smass is not None or scom is not None):
             raise DataError(p, f"{lf.prefix}.structure_mass", "either published mass/com (calibrated) or structure_mass/com, not both")
-        links.append(Link(mass, com, structure, smass, scom))
+        inertia = _link_inertia(lf, p, joints[len(links)], mass, com)
+        links.append(Link(mass, com, structure, smass, scom, inertia))
         lf.reject_unknown()
     acts = []
     for af in root.table_list("actuators", n):

@@ -21,6 +21,7 @@ CHOICES = {
     "contact": ("transient", "quasi_static"),
     "speed_cap": ("conventional", "all", "none"),
     "motion": ("translation", "min_norm"),
+    "structure_model": ("cylinders", "published_tensors"),
 }
 
 
@@ -55,6 +56,10 @@ class Readings:
     motion: str = "translation"
     # Reach scaling: structure masses scale with (reach scale)^structure_mass_exponent.
     structure_mass_exponent: float = 1.0
+    # Rotational inertia of the structure bodies: "cylinders" (the arm file's structure
+    # cylinders, section 2.2) or "published_tensors" (the published link tensor minus the
+    # calibration actuators' bodies, exactly; needs an arm file with link tensors).
+    structure_model: str = "cylinders"
 
     def __post_init__(self):
         for name, choices in CHOICES.items():
