@@ -3,6 +3,7 @@ and the structure bodies taken from published tensors (structure_model = publish
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -184,3 +185,30 @@ def test_filter_is_size_independent():
     assert 0.1 < big_s.filtered_fraction < 0.5
     np.testing.assert_array_equal(big_s.q, small_s.q)
     np.testing.assert_allclose(small_s.det, big_s.det * k ** 3, rtol=1e-9)
+
+
+def test_cli_arms_lists_packaged_arms(capsys):
+    import json
+    from codesign.cli import main
+    assert main(["arms", "--json"]) == 0
+    rows = {r["name"]: r for r in json.loads(capsys.readouterr().out)}
+    assert set(UR) <= set(rows)
+    for name in UR:
+        arm = load_arm(name)
+        assert rows[name]["reach_m"] == arm.reach and rows[name]["dof"] == 6 and rows[name]["published_tensors"]
+        assert "Universal Robots" in rows[name]["source"]
+    assert main(["arms"]) == 0
+    assert "ur10e" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("name", ["ur3e", "ur10e", "ur16e"])
+def test_evaluate_other_arms_is_finite(name, capsys):
+    import json
+    from codesign.cli import main
+    assert main(["evaluate", "--arm", name, "--tech", "hd", "--ratio", "100", "--json", "--samples", "3000"]) == 0
+    res = json.loads(capsys.readouterr().out)
+    assert res["arm"] == load_arm(name).name
+    for k in ("M_gm_kg", "MRM_kg", "safe_speed_m_s", "R_100_HD", "median_achievable_safe_speed_m_s"):
+        assert math.isfinite(res[k]), k
+    assert res["M_gm_kg"] > 0 and res["R_100_HD"] == pytest.approx(0.0, abs=1e-12)   # HD 100:1 is the reference
+    assert 0.2 < res["filtered_fraction"] < 0.45
