@@ -219,6 +219,39 @@ def cmd_sweep(args):
     return 0
 
 
+def cmd_fit_actuator(args):
+    from codesign.infra.atomic import atomic_write
+    from codesign.study.fit_actuator import fit, load_fit_file, technology_toml
+    cat = _catalogue(args)
+    spec = load_fit_file(args.file, cat)
+    res = fit(spec, cat.laws)
+    snippet = technology_toml(res["technology"], f"fitted by codesign fit-actuator from {args.file}")
+    if args.out:
+        from pathlib import Path
+        atomic_write(Path(args.out), snippet)
+    if args.json:
+        out = {k: v for k, v in res.items() if k != "technology"}
+        out["technology_toml"] = snippet
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"{spec.name}: {len(spec.fit)} parameters of {spec.base.name} fitted to {len(res['points'])} datasheet values")
+    for k, v in res["parameters"].items():
+        print(f"  {k:<22s} {v:.6g}")
+    print(f"  {'ratio':>8s} {'torque N m':>11s} {'quantity':<15s} {'datasheet':>11s} {'model':>11s} {'residual':>9s}")
+    for r in res["points"]:
+        print(f"  {r['ratio']:>8g} {r['torque_N_m']:>11g} {r['quantity']:<15s} {r['datasheet']:>11.5g} "
+              f"{r['model']:>11.5g} {100 * r['relative_residual']:>8.2f}%")
+    print(f"  RMS relative residual {100 * res['rms_relative_residual']:.3f} %, max {100 * res['max_abs_relative_residual']:.3f} %")
+    if not res["identifiable"]:
+        print(f"  WARNING: the data determine only {res['jacobian_rank']} of the {len(spec.fit)} parameters; "
+              f"fit fewer parameters or add points at other ratios/torques", file=sys.stderr)
+    if args.out:
+        print(f"  wrote {args.out} (use it with --catalogue {args.out})")
+    else:
+        print("\n" + snippet)
+    return 0
+
+
 def cmd_arms(args):
     from codesign.records.arm import load_arm
     from codesign.records.fields import package_data_path
@@ -298,6 +331,12 @@ def build_parser():
     w.add_argument("--workers", type=int, help="local worker processes (default: CPU count)")
     w.add_argument("--quiet", action="store_true")
     w.set_defaults(func=cmd_sweep)
+    fa = sub.add_parser("fit-actuator", help="fit scaling-law parameters of a technology to datasheet points")
+    fa.add_argument("file", help="fit file: [actuator] name, base, fit and [[points]] (see docs/data-files.md)")
+    fa.add_argument("--out", help="write the fitted [technologies.NAME] table here (a user catalogue file)")
+    fa.add_argument("--json", action="store_true", help="print a JSON object")
+    add_catalogue_option(fa)
+    fa.set_defaults(func=cmd_fit_actuator)
     ar = sub.add_parser("arms", help="list the packaged arms: reach, degrees of freedom, source")
     ar.add_argument("--json", action="store_true", help="print a JSON list")
     ar.set_defaults(func=cmd_arms)
