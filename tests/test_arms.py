@@ -212,3 +212,21 @@ def test_evaluate_other_arms_is_finite(name, capsys):
         assert math.isfinite(res[k]), k
     assert res["M_gm_kg"] > 0 and res["R_100_HD"] == pytest.approx(0.0, abs=1e-12)   # HD 100:1 is the reference
     assert 0.2 < res["filtered_fraction"] < 0.45
+
+
+def test_factored_evaluator_with_published_tensors(small_sample):
+    """The compiled per-pose programs (factored model) reproduce the direct model's m_max
+    when structure bodies carry full tensors."""
+    from codesign.metric.evaluator import WorkspaceEvaluator
+    arm, _, _ = synthetic_arm(np.random.default_rng(21))
+    model = ArmModel(arm, "gen2", PUBLISHED)
+    ev = WorkspaceEvaluator(model, small_sample)
+    rng = np.random.default_rng(22)
+    p = model.design(ratios=rng.uniform(10, 150, 6), reach_scale=1.2)
+    m = ev.masses(p)
+    idx = rng.choice(small_sample.n, 25, replace=False)
+    direct = np.array([float(model.f_m_max(small_sample.q[i], p)) for i in idx])
+    np.testing.assert_allclose(m[idx], direct, rtol=1e-9)
+    cyl = ArmModel(arm, "gen2")
+    assert abs(np.median(m) - np.median(WorkspaceEvaluator(cyl, small_sample).masses(cyl.design(
+        ratios=p[:6], reach_scale=1.2)))) > 1e-4

@@ -110,7 +110,7 @@ class ArmModel:
             if published is not None:                  # model/published_bodies.py
                 sb = published[l - 1]
                 out.append(Body(f"structure_{l}", l, sb.mass * s ** e, s * ca.SX(sb.com),
-                                scaled_inertia(sb, cyl.axis, s, e), cyl.axis, sb.com))
+                                scaled_inertia(sb, cyl.axis, s, e), cyl.axis, sb.com, general_inertia=True))
                 continue
             m = cal.masses[l - 1] * s ** e
             r = cyl.radius * s ** ((e - 1) / 2)       # constant density under reach scaling

@@ -23,6 +23,7 @@ class Body:
     axis: str = "z"       # cylinder axis in the link frame
     com0: tuple = (0.0, 0.0, 0.0)   # unit-reach COM: com = reach_scale * (com0 + wrist_position * com1)
     com1: tuple = (0.0, 0.0, 0.0)
+    general_inertia: bool = False   # inertia is a full tensor, not a cylinder's about `axis`
 
 
 def cylinder_inertia(mass, radius, length, axis):

@@ -6,6 +6,7 @@ translational Jacobian rows by s, so each body contributes
 
     s^2 m_b  Jhat^T Mhat(c0 + lam c1) Jhat      (point mass at its unit-reach centre)
   + I_tr,b   Jw^T Jw  +  (I_ax,b - I_tr,b)  Jw^T (R e)(R e)^T Jw   (cylinder inertia)
+  (or, for a body with a full tensor, sum_ij I_ij,b Jw^T R E_ij R^T Jw over the 6 components)
 
 with Mhat quadratic in the wrist position lam. Each product splits into a pose
 regressor Y_k(q) (computed once, from the same symbolic builders as ArmModel) and a
@@ -64,6 +65,13 @@ class FactoredModel:
                 C2 = ca.substitute(ca.jacobian(ca.jacobian(ca.vec(C), lam_sym), lam_sym), lam_sym, 0) / 2
                 add(("pm", b.link, tuple(c0), tuple(c1), 1), ca.reshape(C1, n, n), s ** 2 * b.mass * lam)
                 add(("pm", b.link, tuple(c0), tuple(c1), 2), ca.reshape(C2, n, n), s ** 2 * b.mass * lam ** 2)
+            if b.general_inertia:                      # a full tensor: one regressor per component
+                for i, j in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)):
+                    E = np.zeros((3, 3))
+                    E[i, j] = E[j, i] = 1.0
+                    add(("tensor", b.link, i, j), _contribution(T1, Body("E", b.link, 0.0, ca.SX.zeros(3), ca.SX(E))),
+                        b.inertia[i, j])
+                continue
             k = AXES.index(b.axis)
             t = (k + 1) % 3
             I_ax, I_tr = b.inertia[k, k], b.inertia[t, t]
