@@ -207,6 +207,8 @@ def cmd_sweep(args):
             except ValueError:
                 pass
         _reading_pairs([f"{k}={v}" for k, v in rd.items()])      # validate before any work
+    if args.catalogue:
+        _catalogue(args)                                         # validate (and note replacements) before any work
     wrists = None
     if args.wrist is not None:
         wrists = [None if w.strip() == "none" else _floats(w, "--wrist")[0] for w in args.wrist.split(",")]
