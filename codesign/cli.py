@@ -20,15 +20,26 @@ def _positive_float(text):
     return v
 
 
+def _catalogue(args):
+    """The packaged catalogue with the --catalogue files merged over it (in order)."""
+    from codesign.records.catalogue import load_catalogue
+    return load_catalogue(*(getattr(args, "catalogue", None) or ()))
+
+
+def add_catalogue_option(p):
+    p.add_argument("--catalogue", action="append", metavar="FILE",
+                   help="a TOML file of technologies/motors/regions merged over the packaged ones "
+                        "(repeatable; later files win; see docs/data-files.md)")
+
+
 def cmd_actuator(args):
     from codesign.model import actuator_laws as act
-    from codesign.records.catalogue import default_catalogue
     from codesign.records.readings import Readings
-    cat = default_catalogue()
+    cat = _catalogue(args)
     tech = cat.get(args.tech)
     readings = Readings()
-    mass = float(act.actuator_mass(tech, args.ratio, args.torque, readings))
-    inertia = float(act.output_inertia(tech, args.ratio, args.torque, readings))
+    mass = float(act.actuator_mass(tech, args.ratio, args.torque, readings, cat.laws))
+    inertia = float(act.output_inertia(tech, args.ratio, args.torque, readings, cat.laws))
     out = {"technology": tech.name, "kind": tech.kind, "ratio": args.ratio, "torque_N_m": args.torque,
            "mass_kg": mass, "output_inertia_kg_m2": inertia,
            "torque_to_mass_N_m_per_kg": args.torque / mass, "torque_to_inertia_N_m_per_kg_m2": args.torque / inertia}
@@ -90,6 +101,7 @@ def add_design_options(p):
                    help="the same as --wrist-position 1")
     p.add_argument("--set", action="append", metavar="READING=VALUE",
                    help="override a model reading (see docs/model.md), e.g. collision_model=paper_eq1")
+    add_catalogue_option(p)
 
 
 def add_sample_options(p):
@@ -115,7 +127,8 @@ def cmd_evaluate(args):
             raise CodesignError(f"--ratios: expected {n} comma-separated ratios (one per joint), got {len(args.ratios)}")
     res = evaluate(_techs(args.tech), ratio=args.ratio, ratios=args.ratios, reach=args.reach,
                    wrist_position=args.wrist_position, region=args.region,
-                   spec=SampleSpec(n_raw=args.samples, seed=args.seed), readings=readings, arm=args.arm)
+                   spec=SampleSpec(n_raw=args.samples, seed=args.seed), readings=readings, arm=args.arm,
+                   catalogue=_catalogue(args))
     if args.json:
         print(json.dumps(res, indent=2))
         return 0
@@ -143,7 +156,8 @@ def cmd_codegen(args):
     from codesign.codegen.export import export
     from codesign.model.arm_model import ArmModel
     readings = _reading_pairs(args.set)
-    model = ArmModel(args.arm, _techs(args.tech), readings, args.wrist_position is not None)
+    model = ArmModel(args.arm, _techs(args.tech), readings, args.wrist_position is not None,
+                     catalogue=_catalogue(args))
     if args.ratios is not None and len(args.ratios) != model.n:
         raise CodesignError(f"--ratios: expected {model.n} comma-separated ratios, got {len(args.ratios)}")
     design = model.layout.pack(ratio=args.ratio, ratios=args.ratios, reach=args.reach,
@@ -157,7 +171,7 @@ def cmd_solve(args):
     from pathlib import Path
     from codesign.problem.loader import load_problem
     from codesign.solve import solve
-    problem = load_problem(args.problem)
+    problem = load_problem(args.problem, extra_catalogues=args.catalogue or ())
     if args.samples is not None or args.seed is not None:
         import dataclasses
         spec = problem.sample
@@ -195,6 +209,7 @@ def _floats(text, option):
 
 
 def cmd_sweep(args):
+    from pathlib import Path
     from codesign.metric.sampling import SampleSpec
     from codesign.study.sweep import grid, run_sweep
     spec = SampleSpec(n_raw=args.samples, seed=args.seed)
@@ -211,16 +226,72 @@ def cmd_sweep(args):
             except ValueError:
                 pass
         _reading_pairs([f"{k}={v}" for k, v in rd.items()])      # validate before any work
+    if args.catalogue:
+        _catalogue(args)                                         # validate (and note replacements) before any work
     wrists = None
     if args.wrist_position is not None:
         wrists = [None if w.strip() == "none" else _floats(w, "--wrist-position")[0]
                   for w in args.wrist_position.split(",")]
     pts = grid(args.tech.split(","), _floats(args.ratios, "--ratios"),
                [None] if args.reach is None else _floats(args.reach, "--reach"), wrists or [None],
-               args.region.split(","), readings, args.arm or "ur5e", spec)
+               args.region.split(","), readings, args.arm or "ur5e", spec,
+               catalogue=tuple(str(Path(c).resolve()) for c in args.catalogue or ()))
     df = run_sweep(pts, args.out, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet)
     print(f"{len(df)} points; table written to {args.out}/sweep.csv")
     return 0
+
+
+def cmd_fit_actuator(args):
+    from codesign.infra.atomic import atomic_write
+    from codesign.study.fit_actuator import fit, load_fit_file, technology_toml
+    cat = _catalogue(args)
+    spec = load_fit_file(args.file, cat)
+    res = fit(spec, cat.laws)
+    snippet = technology_toml(res["technology"], f"fitted by codesign fit-actuator from {args.file}")
+    if args.out:
+        from pathlib import Path
+        atomic_write(Path(args.out), snippet)
+    if args.json:
+        out = {k: v for k, v in res.items() if k != "technology"}
+        out["technology_toml"] = snippet
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"{spec.name}: {len(spec.fit)} parameters of {spec.base.name} fitted to {len(res['points'])} datasheet values")
+    for k, v in res["parameters"].items():
+        print(f"  {k:<22s} {v:.6g}")
+    print(f"  {'ratio':>8s} {'torque N m':>11s} {'quantity':<15s} {'datasheet':>11s} {'model':>11s} {'residual':>9s}")
+    for r in res["points"]:
+        print(f"  {r['ratio']:>8g} {r['torque_N_m']:>11g} {r['quantity']:<15s} {r['datasheet']:>11.5g} "
+              f"{r['model']:>11.5g} {100 * r['relative_residual']:>8.2f}%")
+    print(f"  RMS relative residual {100 * res['rms_relative_residual']:.3f} %, max {100 * res['max_abs_relative_residual']:.3f} %")
+    if not res["identifiable"]:
+        print(f"  WARNING: the data determine only {res['jacobian_rank']} of the {len(spec.fit)} parameters; "
+              f"fit fewer parameters or add points at other ratios/torques", file=sys.stderr)
+    if args.out:
+        print(f"  wrote {args.out} (use it with --catalogue {args.out})")
+    else:
+        print("\n" + snippet)
+    return 0
+
+
+def cmd_arms(args):
+    from codesign.records.arm import load_arm
+    from codesign.records.fields import package_data_path
+    arms = [load_arm(p.stem) for p in sorted(package_data_path("arms").glob("*.toml"))]
+    rows = [{"name": _stem(a.path), "label": a.name, "reach_m": a.reach, "dof": a.n,
+             "published_tensors": all(l.inertia is not None for l in a.links), "source": a.source} for a in arms]
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    print(f"{'arm':<8s} {'reach':>7s} {'DOF':>4s} {'tensors':>8s}  source")
+    for r in rows:
+        print(f"{r['name']:<8s} {r['reach_m']:>6.3g}m {r['dof']:>4d} {'yes' if r['published_tensors'] else 'no':>8s}  {r['source']}")
+    return 0
+
+
+def _stem(path):
+    from pathlib import Path
+    return Path(path).stem
 
 
 def cmd_report(args):
@@ -244,6 +315,7 @@ def build_parser():
     a.add_argument("--ratio", type=_positive_float, required=True, help="gearing ratio i (-)")
     a.add_argument("--torque", type=_positive_float, required=True, help="indicated torque T_a,ind (N m)")
     a.add_argument("--json", action="store_true", help="print a JSON object")
+    add_catalogue_option(a)
     a.set_defaults(func=cmd_actuator)
     from codesign.metric.workspace import DEFAULT_REGION
     e = sub.add_parser("evaluate", help="workspace metrics of one fixed design")
@@ -264,6 +336,7 @@ def build_parser():
     s.add_argument("--seed", type=int, help="override the problem's sampling seed")
     s.add_argument("--multistart", type=int, help="override the number of starts")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_catalogue_option(s)
     s.set_defaults(func=cmd_solve)
     w = sub.add_parser("sweep", help="evaluate a design grid (checkpointed, resumable; local pool or Dask)")
     w.add_argument("--tech", default="hd,gen1,gen2,gen3", help="comma-separated technologies")
@@ -275,12 +348,22 @@ def build_parser():
     w.add_argument("--region", default=DEFAULT_REGION, help="comma-separated ISO/TS 15066 body regions")
     w.add_argument("--readings", action="append", help="one reading set per option, 'name=value;name=value' or 'default'")
     w.add_argument("--arm", default=None, help="arm data file or packaged name")
+    add_catalogue_option(w)
     add_sample_options(w)
     w.add_argument("--out", required=True, help="sweep directory (checkpoints, sweep.csv); rerun to resume")
     w.add_argument("--scheduler", help="Dask scheduler address (default: local process pool)")
     w.add_argument("--workers", type=int, help="local worker processes (default: CPU count)")
     w.add_argument("--quiet", action="store_true")
     w.set_defaults(func=cmd_sweep)
+    fa = sub.add_parser("fit-actuator", help="fit scaling-law parameters of a technology to datasheet points")
+    fa.add_argument("file", help="fit file: [actuator] name, base, fit and [[points]] (see docs/data-files.md)")
+    fa.add_argument("--out", help="write the fitted [technologies.NAME] table here (a user catalogue file)")
+    fa.add_argument("--json", action="store_true", help="print a JSON object")
+    add_catalogue_option(fa)
+    fa.set_defaults(func=cmd_fit_actuator)
+    ar = sub.add_parser("arms", help="list the packaged arms: reach, degrees of freedom, source")
+    ar.add_argument("--json", action="store_true", help="print a JSON list")
+    ar.set_defaults(func=cmd_arms)
     r = sub.add_parser("report", help="regenerate every analysis: figures, tables and the results page")
     r.add_argument("--out", required=True, help="output directory (figures/, tables/, sweeps/, results.md); rerun resumes")
     add_sample_options(r)

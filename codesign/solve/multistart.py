@@ -69,7 +69,8 @@ def _solve(problem, nlp, ipopt_log, progress, t0, t_setup) -> SolveResult:
                   "seed": problem.sample.seed, "sample_n_raw": problem.sample.n_raw,
                   "n_poses": nlp.sample.n, "filtered_fraction": nlp.sample.filtered_fraction,
                   "readings": problem.readings.as_dict(), "technologies": list(problem.technologies),
-                  "wrist_delocalised": problem.wrist_delocalised}
+                  "wrist_delocalised": problem.wrist_delocalised,
+                  "catalogue": {"sources": list(nlp.model.catalogue.sources), "key": nlp.model.catalogue.key}}
     if converged:
         best = min(converged, key=lambda s: spec.sign * s.objective)
         x = np.array(best.x)

@@ -28,7 +28,8 @@ class DesignNLP:
 
     def __init__(self, problem: Problem, sample=None):
         self.problem = problem
-        self.model = ArmModel(problem.arm, problem.technologies, problem.readings, problem.wrist_delocalised)
+        self.model = ArmModel(problem.arm, problem.technologies, problem.readings, problem.wrist_delocalised,
+                              catalogue=problem.catalogue)
         m = self.model
         self.region = self.model.catalogue.region(problem.objective.region)
         self.sample = sample if sample is not None else draw(m, problem.sample)
@@ -181,7 +182,7 @@ class DesignNLP:
         """Exact metrics at x, plus the smooth objective's value (design_metrics)."""
         p = self.p_of_x(x)
         prob = self.problem
-        M_ref = reference_M_gm(self.model.arm.path, prob.readings, prob.sample)
+        M_ref = reference_M_gm(self.model.arm.path, prob.readings, prob.sample, prob.catalogue)
         out = design_metrics(self.ev, p, M_ref, prob.constraints.payload_kg or 0.0)
         out[registry.metric("M_gm_smooth").result_key] = float(self.ev.objective(p, "M_gm_smooth", self.eps)[0])
         if not prob.constraints.motor_speed_limits:
