@@ -141,4 +141,9 @@ long long cs_{fname}_map(const double* X, long long n, double* Y) {{
 
 
 def load(lib: Path) -> ctypes.CDLL:
+    # OpenMP's default spin-waiting between parallel regions costs tens of ms per region when
+    # the cores are shared (measured ~4x slower passes on a loaded 2-core machine); passive
+    # waiting does not. Read by libgomp when it first loads, so set before the first library;
+    # a user's own OMP_WAIT_POLICY wins.
+    os.environ.setdefault("OMP_WAIT_POLICY", "passive")
     return ctypes.CDLL(str(lib))

@@ -35,6 +35,7 @@ DEFAULT_ARM = "ur5e"
 DEFAULT_TECHNOLOGY = "hd"
 DEFAULT_SMOOTHING = 0.02
 DEFAULT_MULTISTART = 4
+DEFAULT_PRESOLVE_POSES = 4000   # staged solve (codesign.solve.staged); used when the sample has >= 4x as many
 
 TOP_LEVEL = ("problem", "variables", "parameters", "objective", "constraints", "sample", "solver")
 PARAMETER_KEYS = ("gear_ratio", "gear_ratios", "torques", "reach", "wrist_position", "readings")
@@ -86,6 +87,7 @@ class SolverSettings:
     seed: int
     ipopt: dict
     print_level: int
+    presolve_poses: int = 0     # staged solve: starts on this many poses, refined on all (0: off)
 
 
 @dataclass(frozen=True)
@@ -410,6 +412,7 @@ def _solver_section(root: Fields, path: Path) -> SolverSettings:
     multistart = _int(sf, "multistart", DEFAULT_MULTISTART, lo=1)
     seed = _int(sf, "seed", 0, lo=0)
     print_level = _int(sf, "print_level", 0, lo=0, hi=12)
+    presolve = _int(sf, "presolve_poses", DEFAULT_PRESOLVE_POSES, lo=0)
     ipopt = {}
     if sf.has("ipopt"):
         inf_ = sf.sub("ipopt")
@@ -425,7 +428,7 @@ def _solver_section(root: Fields, path: Path) -> SolverSettings:
     else:
         sf.used.add("ipopt")
     sf.reject_unknown()
-    return SolverSettings(multistart, seed, ipopt, print_level)
+    return SolverSettings(multistart, seed, ipopt, print_level, presolve)
 
 
 # ---- entry point ----------------------------------------------------------------------

@@ -60,3 +60,38 @@ class MetricCallback(ca.Callback):
 
     def eval(self, arg):
         return [self.cached(arg[0])[0]]
+
+
+class IterationProgress(ca.Callback):
+    """IPOPT's iteration callback (CasADi option `iteration_callback`): calls
+    report(iteration, f, g) with the iterate's scaled objective f and constraints g."""
+
+    def __init__(self, nx, ng, report, opts={}):
+        ca.Callback.__init__(self)
+        self.nx, self.ng, self.report, self.iteration = nx, ng, report, 0
+        self.construct("progress", opts)
+
+    def reset(self):
+        self.iteration = 0
+
+    def get_n_in(self): return ca.nlpsol_n_out()
+    def get_n_out(self): return 1
+    def get_name_in(self, i): return ca.nlpsol_out(i)
+    def get_name_out(self, i): return "ret"
+
+    def get_sparsity_in(self, i):
+        name = ca.nlpsol_out(i)
+        if name == "f":
+            return ca.Sparsity.scalar()
+        if name in ("x", "lam_x"):
+            return ca.Sparsity.dense(self.nx)
+        if name in ("g", "lam_g"):
+            return ca.Sparsity.dense(self.ng)
+        return ca.Sparsity(0, 0)
+
+    def eval(self, arg):
+        names = [ca.nlpsol_out(i) for i in range(ca.nlpsol_n_out())]
+        d = dict(zip(names, arg))
+        self.report(self.iteration, float(d["f"]), np.array(d["g"]).ravel())
+        self.iteration += 1
+        return [0]

@@ -16,22 +16,35 @@ import numpy as np
 from codesign.infra.provenance import versions
 from codesign.problem import Problem
 from codesign.solve.nlp import DesignNLP
-from codesign.solve.outputs import write_result
+from codesign.solve.outputs import append_start, write_result
 from codesign.solve.result import SolveResult
+
+
+PROGRESS_EVERY_S = 2.0     # an iteration line at most this often while a start runs
 
 
 def solve(problem: Problem, out_dir=None, progress=print, sample=None) -> SolveResult:
     """Solve a declared problem by IPOPT multistart and return a SolveResult.
 
-    out_dir: if given, the result's files are also written there (codesign.solve.outputs);
-    progress: called with one line of text per event; sample: a PoseSample to use instead
-    of drawing the problem's own."""
+    out_dir: if given, the result's files are also written there (codesign.solve.outputs),
+    and starts.csv / solve.log are appended as each start ends; progress: called with one
+    line of text per event (each start, and IPOPT's iteration, objective and constraint
+    violation every PROGRESS_EVERY_S while a start runs); sample: a PoseSample to use
+    instead of drawing the problem's own. With `[solver] presolve_poses` below the sample
+    size, the starts run on a sub-sample and the best is refined on the full sample
+    (codesign.solve.staged)."""
     t0 = time.perf_counter()
     nlp = DesignNLP(problem, sample)
     t_setup = time.perf_counter() - t0
     log_dir = Path(tempfile.mkdtemp(prefix="codesign-ipopt-"))
+    on_start = None
+    if out_dir is not None:
+        Path(out_dir).mkdir(parents=True, exist_ok=True)
+        for name in ("starts.csv", "solve.log"):
+            (Path(out_dir) / name).unlink(missing_ok=True)
+        on_start = lambda st, log: append_start(out_dir, st, nlp.names, log)  # noqa: E731
     try:
-        result = _solve(problem, nlp, log_dir / "ipopt.log", progress, t0, t_setup)
+        result = _solve(problem, nlp, log_dir / "ipopt.log", progress, t0, t_setup, on_start)
     finally:
         shutil.rmtree(log_dir, ignore_errors=True)
     if out_dir is not None:
@@ -39,32 +52,62 @@ def solve(problem: Problem, out_dir=None, progress=print, sample=None) -> SolveR
     return result
 
 
-def _solve(problem, nlp, ipopt_log, progress, t0, t_setup) -> SolveResult:
-    nlp.build(ipopt_log)
-    starts = []
+def iteration_reporter(progress, label, every_s=None):
+    """An NLP progress callback (iteration, objective, violation) that prints one line at most
+    every every_s seconds (default PROGRESS_EVERY_S)."""
+    every_s = PROGRESS_EVERY_S if every_s is None else every_s
+    last = [time.perf_counter()]
+
+    def report(it, f, viol):
+        now = time.perf_counter()
+        if now - last[0] >= every_s:
+            last[0] = now
+            progress(f"    {label} iteration {it:4d}: objective {f:.6g}, constraint violation {viol:.2e}")
+    return report
+
+
+def run_start(nlp, k, z0, ipopt_log, label, progress, on_start, **warm) -> tuple:
+    """One start: solve, cut its part out of IPOPT's log, report; returns (Start, log text)."""
+    offset = ipopt_log.stat().st_size if ipopt_log.exists() else 0
+    st = nlp.solve_from(k, z0, **warm)
+    text = ""
+    if ipopt_log.exists():                # IPOPT appends: keep only this start's part
+        with open(ipopt_log) as fh:
+            fh.seek(offset if ipopt_log.stat().st_size >= offset else 0)
+            text = f"===== {label} =====\n" + fh.read()
+    obj = "nan" if st.objective is None else f"{st.objective:.6g}"
+    progress(f"  {label}: {st.status:<28s} objective {obj:>12s}  {st.iterations:4d} it  {st.time_s:6.2f} s")
+    if on_start is not None:
+        on_start(st, text)
+    return st, text
+
+
+def _solve(problem, nlp, ipopt_log, progress, t0, t_setup, on_start=None) -> SolveResult:
+    from codesign.solve.staged import presolve_size, solve_staged
     zs = nlp.starts()
+    n_sub = presolve_size(problem, nlp.sample.n)
+    stage = f"; starts on {n_sub} poses, refined on all" if n_sub else ""
     progress(f"{problem.name}: {nlp.sample.n} poses, {nlp.nx} variables, {len(zs)} starts "
-             f"(setup {t_setup:.1f} s)")
-    log_lines = []
-    for k, z0 in enumerate(zs):
-        offset = ipopt_log.stat().st_size if ipopt_log.exists() else 0
-        st = nlp.solve_from(k, z0)
-        starts.append(st)
-        if ipopt_log.exists():                # IPOPT appends: keep only this start's part
-            with open(ipopt_log) as fh:
-                fh.seek(offset if ipopt_log.stat().st_size >= offset else 0)
-                log_lines.append(f"===== start {k} =====\n" + fh.read())
-        obj = "nan" if st.objective is None else f"{st.objective:.6g}"
-        progress(f"  start {k + 1}/{len(zs)}: {st.status:<28s} objective {obj:>12s}  "
-                 f"{st.iterations:4d} it  {st.time_s:6.2f} s")
-    converged = [s for s in starts if s.status == "converged"]
+             f"(setup {t_setup:.1f} s){stage}")
+    extra = {}
+    if n_sub:
+        starts, log_lines, converged, extra = solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start)
+    else:
+        nlp.build(ipopt_log, progress=iteration_reporter(progress, "start"))
+        starts, log_lines = [], []
+        for k, z0 in enumerate(zs):
+            st, text = run_start(nlp, k, z0, ipopt_log, f"start {k + 1}/{len(zs)}", progress, on_start)
+            starts.append(st)
+            log_lines.append(text)
+        converged = [s for s in starts if s.status == "converged"]
     spec = nlp.objective_metric
     ev_calls = nlp._obj.cached.calls
     common = dict(problem=problem.name, problem_file=str(problem.path), description=problem.description,
                   objective_kind=problem.objective.kind, objective_sense=spec.sense, objective_unit=spec.unit,
                   starts=starts, nfev=ev_calls, log="\n".join(log_lines))
+    message = extra.pop("message", None)
     solver = {"name": "ipopt", "multistart": len(zs), "seed": problem.solver.seed, "n_converged": len(converged),
-              "options": nlp.options, "objective_evaluations": ev_calls, "setup_time_s": t_setup}
+              "options": nlp.options, "objective_evaluations": ev_calls, "setup_time_s": t_setup, **extra}
     provenance = {"versions": versions(), "problem_sha256": problem.sha256,
                   "seed": problem.sample.seed, "sample_n_raw": problem.sample.n_raw,
                   "n_poses": nlp.sample.n, "filtered_fraction": nlp.sample.filtered_fraction,
@@ -74,7 +117,7 @@ def _solve(problem, nlp, ipopt_log, progress, t0, t_setup) -> SolveResult:
         best = min(converged, key=lambda s: spec.sign * s.objective)
         x = np.array(best.x)
         result = SolveResult(status="converged", success=True,
-                             message=f"{len(converged)}/{len(zs)} starts converged; best is start {best.index}",
+                             message=message or f"{len(converged)}/{len(zs)} starts converged; best is start {best.index}",
                              x=x, fun=best.objective, design=nlp.design_dict(best.x), metrics=nlp.metrics(x),
                              best_start=best.index, nit=best.iterations, maxcv=best.constraint_violation,
                              **common)

@@ -19,20 +19,42 @@ from codesign.metric.sampling import draw
 from codesign.metric.workspace import design_metrics, reference_M_gm
 from codesign.model.arm_model import TORQUE_POSES, ArmModel
 from codesign.problem import Problem
-from codesign.solve.callbacks import MetricCallback
+from codesign.solve.callbacks import IterationProgress, MetricCallback
 from codesign.solve.result import Start
+
+
+# A warm start from a nearby optimum (the sub-sample solve): start the barrier small and
+# keep the start point and its multipliers, so IPOPT does not first push the variables on
+# their bounds back into the interior.
+WARM_START_OPTIONS = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-6,
+                      "ipopt.warm_start_bound_push": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
+                      "ipopt.warm_start_slack_bound_push": 1e-9}
+
+
+def _violation(g, lbg, ubg) -> float:
+    """Largest violation of lbg <= g <= ubg (0 when there are no constraints)."""
+    if not len(lbg):
+        return 0.0
+    g = np.asarray(g, dtype=float).ravel()
+    return float(max(0.0, np.max(np.asarray(lbg) - g), np.max(g - np.asarray(ubg))))
 
 
 class DesignNLP:
     """The NLP of one problem: variables <-> design vector, objective, constraints."""
 
-    def __init__(self, problem: Problem, sample=None):
+    def __init__(self, problem: Problem, sample=None, evaluator=None):
+        """sample: a PoseSample instead of the problem's own; evaluator: a WorkspaceEvaluator of
+        this problem's model (e.g. another NLP's, `for_sample` of a sub-sample) to reuse."""
         self.problem = problem
-        self.model = ArmModel(problem.arm, problem.technologies, problem.readings, problem.wrist_delocalised)
+        if evaluator is not None:
+            self.model, self.sample, self.ev = evaluator.model, evaluator.sample, evaluator
+        else:
+            self.model = ArmModel(problem.arm, problem.technologies, problem.readings, problem.wrist_delocalised)
+            self.sample = sample if sample is not None else draw(self.model, problem.sample)
         m = self.model
         self.region = self.model.catalogue.region(problem.objective.region)
-        self.sample = sample if sample is not None else draw(m, problem.sample)
-        self.ev = WorkspaceEvaluator(m, self.sample, self.region, problem.objective.smoothing)
+        if evaluator is None:
+            self.ev = WorkspaceEvaluator(m, self.sample, self.region, problem.objective.smoothing)
         self.eps = problem.objective.smoothing
         # design vector p = p0 + M x (x in SI units of the variables)
         fixed = problem.fixed
@@ -74,7 +96,11 @@ class DesignNLP:
         return val, g @ self.M
 
     # ---- NLP --------------------------------------------------------------------------
-    def build(self, log_file=None):
+    def build(self, log_file=None, progress=None, warm=False, options=None):
+        """The IPOPT solver of this NLP. progress: called as progress(iteration, objective
+        (objective's unit), constraint violation) from IPOPT's iteration callback; warm: IPOPT
+        options for a warm start near a known optimum (solve_from's lam_x0 / lam_g0); options:
+        IPOPT options ({"ipopt.tol": ...}) over the defaults (the problem's [solver.ipopt] wins)."""
         prob = self.problem
         nx = self.nx
         span = self.hi - self.lo
@@ -134,10 +160,18 @@ class DesignNLP:
         if log_file is not None:
             opts["ipopt.output_file"] = str(log_file)
             opts["ipopt.file_print_level"] = 5
+        if warm:
+            opts.update(WARM_START_OPTIONS)
+        opts.update(options or {})
         for k, v in prob.solver.ipopt.items():
             opts[f"ipopt.{k}"] = v
         self.options = {k: v for k, v in opts.items() if k.startswith("ipopt.") and "output_file" not in k}
         self.lbg, self.ubg = lbg, ubg
+        if progress is not None:
+            ng = len(lbg)
+            self._progress = IterationProgress(nx, ng, lambda it, f, g: progress(
+                it, self.sign * f / self.f_scale, _violation(g, self.lbg, self.ubg)))
+            opts["iteration_callback"] = self._progress
         self.solver = ca.nlpsol("design", "ipopt", nlp, opts)
         return self.solver
 
@@ -150,19 +184,26 @@ class DesignNLP:
             z0.extend(lhs)
         return z0
 
-    def solve_from(self, index, z0) -> Start:
+    def solve_from(self, index, z0, lam_x0=None, lam_g0=None) -> Start:
+        """One IPOPT run from z0 (normalised variables); lam_x0 / lam_g0: multipliers of a warm
+        start (self.last_solution of another run). The raw solution is kept in self.last_solution."""
         t = time.perf_counter()
-        sol = self.solver(x0=z0, lbx=0.0, ubx=1.0, lbg=self.lbg, ubg=self.ubg)
+        if getattr(self, "_progress", None) is not None:
+            self._progress.reset()
+        kw = {}
+        if lam_x0 is not None:
+            kw["lam_x0"] = lam_x0
+        if lam_g0 is not None and self.lbg:
+            kw["lam_g0"] = lam_g0
+        sol = self.solver(x0=z0, lbx=0.0, ubx=1.0, lbg=self.lbg, ubg=self.ubg, **kw)
+        self.last_solution = {k: np.array(v).ravel() for k, v in sol.items()}
         st = self.solver.stats()
         dt = time.perf_counter() - t
         rs = st.get("return_status", "unknown")
         status = "converged" if rs == "Solve_Succeeded" else ("infeasible" if rs == "Infeasible_Problem_Detected" else rs)
         z = np.array(sol["x"]).ravel()
         x = self.x_of_z(z)
-        viol = 0.0
-        if self.lbg:
-            gv = np.array(sol["g"]).ravel()
-            viol = float(max(0.0, np.max(np.array(self.lbg) - gv), np.max(gv - np.array(self.ubg))))
+        viol = _violation(np.array(sol["g"]).ravel(), self.lbg, self.ubg)
         obj = self.sign * float(sol["f"]) / self.f_scale
         return Start(index, self.x_of_z(z0).tolist(), status, rs, obj, x.tolist(), int(st.get("iter_count", -1)), dt,
                      viol)

@@ -20,6 +20,30 @@ def _csv(rows) -> str:
     return buf.getvalue()
 
 
+def _start_header(names):
+    return (["start", "status", "objective", "iterations", "time_s", "constraint_violation"]
+            + [f"x0_{n}" for n in names] + [f"x_{n}" for n in names] + ["stage"])
+
+
+def _start_row(s):
+    return ([s.index, s.status, s.objective, s.iterations, f"{s.time_s:.3f}", s.constraint_violation]
+            + s.x0 + s.x + [s.stage])
+
+
+def append_start(out_dir, start, names, log_text=""):
+    """Append one finished start to out_dir/starts.csv (header first if new) and its IPOPT
+    output to out_dir/solve.log, so both grow while a solve runs; write_result rewrites
+    them whole at the end."""
+    out = Path(out_dir)
+    path = out / "starts.csv"
+    rows = ([] if path.exists() else [_start_header(names)]) + [_start_row(start)]
+    with open(path, "a", newline="") as fh:
+        fh.write(_csv(rows))
+    if log_text:
+        with open(out / "solve.log", "a") as fh:
+            fh.write(log_text + "\n")
+
+
 def write_result(result: SolveResult, out_dir, nlp=None):
     """Write the result's files into out_dir (created). The figure needs the NLP (its sample
     and evaluator); without it the figure is skipped. Files of an earlier run that this run
@@ -36,11 +60,7 @@ def write_result(result: SolveResult, out_dir, nlp=None):
             rows.append([name if not isinstance(val, list) else f"{name}[{k + 1}]", repr(a), units.get(name, "")])
     atomic_write(out / "design.csv", _csv(rows))
     names = nlp.names if nlp is not None else [f"x{k}" for k in range(len(result.starts[0].x))] if result.starts else []
-    rows = [["start", "status", "objective", "iterations", "time_s", "constraint_violation"]
-            + [f"x0_{n}" for n in names] + [f"x_{n}" for n in names]]
-    for s in result.starts:
-        rows.append([s.index, s.status, s.objective, s.iterations, f"{s.time_s:.3f}", s.constraint_violation]
-                    + s.x0 + s.x)
+    rows = [_start_header(names)] + [_start_row(s) for s in result.starts]
     atomic_write(out / "starts.csv", _csv(rows))
     atomic_write(out / "solve.log", result.log)
     if result.success and nlp is not None:

@@ -24,6 +24,8 @@ class Start:
     iterations: int
     time_s: float
     constraint_violation: float
+    stage: str = "full"        # full: on the full sample; presolve: on the sub-sample; refine: a presolve
+                               # optimum refined on the full sample (codesign.solve.staged)
 
 
 @dataclass
