@@ -65,11 +65,13 @@ def main(argv=None):
                 print("          design", {k: np.round(v, 4).tolist() for k, v in res.design.items()})
         if len(out) == 2 and all(r.success for r in out.values()):
             d = out["staged"].fun - out["full"].fun
-            line = f"  staged - full = {d:+.4g} {out['full'].objective_unit}"
-            if a.seeds > 1:
-                sd, _ = sampling_error(problem, out["full"].x, a.seeds)
-                line += f"; sampling error (sd over {a.seeds} samples) {sd:.4g}"
-            print(line)
+            dx = np.max(np.abs(out["staged"].x - out["full"].x) / np.maximum(np.abs(out["full"].x), 1e-12))
+            print(f"  staged - full = {d:+.4g} {out['full'].objective_unit}; largest relative design difference {dx:.2g}")
+        ok = [r for r in out.values() if r.success]
+        if ok and a.seeds > 1:
+            sd, vals = sampling_error(problem, ok[0].x, a.seeds)
+            print(f"  sampling error of the objective at the {list(out)[0]} optimum: sd {sd:.4g} over {a.seeds} "
+                  f"independent samples ({', '.join(f'{v:.5g}' for v in vals)})")
 
 
 if __name__ == "__main__":

@@ -171,14 +171,18 @@ class ArmModel:
         still against gravity (m/s^2, along -z of the base) at pose q_ref (rad; default all
         zeros: for a UR arm the fully stretched horizontal pose, full reach)."""
         q_ref = np.zeros(self.n) if q_ref is None else np.asarray(q_ref, dtype=float)
+        return ca.substitute(self.gravity_vector(payload_kg, g), self.q, ca.DM(q_ref))
+
+    def gravity_vector(self, payload_kg=0.0, g=9.81):
+        """g(q) (N m, SX in q and p): joint torques that hold the arm and a point payload (kg, float
+        or SX; at the flange origin) still against gravity (m/s^2, along -z of the base), dV/dq."""
         T = self.frames
         V = 0
         for b in self._bodies_sym:
             pos = T[b.link] @ ca.vertcat(b.com, 1)
             V = V + g * b.mass * pos[2]
         V = V + g * payload_kg * T[self.n][2, 3]
-        tau = ca.jacobian(V, self.q).T
-        return ca.substitute(tau, self.q, ca.DM(q_ref))
+        return ca.jacobian(V, self.q).T
 
     @cached_property
     def _f_holding(self):
