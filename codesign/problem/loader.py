@@ -37,7 +37,7 @@ DEFAULT_SMOOTHING = 0.02
 DEFAULT_MULTISTART = 4
 DEFAULT_PRESOLVE_POSES = 4000   # staged solve (codesign.solve.staged); used when the sample has >= 4x as many
 
-TOP_LEVEL = ("problem", "variables", "parameters", "objective", "constraints", "sample", "solver")
+TOP_LEVEL = ("problem", "variables", "parameters", "objective", "constraints", "sample", "solver", "task")
 PARAMETER_KEYS = ("gear_ratio", "gear_ratios", "torques", "reach", "wrist_position", "readings")
 # design quantity (key of Problem.fixed) addressed by each variable / parameter name
 QUANTITY = {"gear_ratio": "gear_ratios", "gear_ratios": "gear_ratios", "torques": "torques",
@@ -106,6 +106,7 @@ class Problem:
     constraints: Constraints
     sample: SampleSpec
     solver: SolverSettings
+    task: object = None        # codesign.problem.task.Task, or None without a [task] section
 
     def variable(self, name) -> Variable | None:
         for v in self.variables:
@@ -458,5 +459,15 @@ def load_problem(path) -> Problem:
     constraints = _constraints_section(root, p, objective)
     sample = _sample_section(root, p)
     solver = _solver_section(root, p)
+    from codesign.problem.task import parse_task
+    task = parse_task(root, p, n)
+    if task is not None and task.reach_m is not None:
+        v = next((v for v in variables if v.name == "reach"), None)
+        if v is not None and task.reach_m > v.upper[0]:
+            raise DataError(p, "task.reach_m", f"at most variables.reach.upper = {v.upper[0]:g} m", task.reach_m)
+        reach = fixed.get("reach", None if v is not None else load_arm(arm).reach)
+        if reach is not None and reach < task.reach_m:
+            raise DataError(p, "task.reach_m", f"at most the fixed reach {reach:g} m (or make reach a variable)",
+                            task.reach_m)
     return Problem(str(p), sha, name, description, arm, techs, wrist, variables, fixed, readings,
-                   objective, constraints, sample, solver)
+                   objective, constraints, sample, solver, task)

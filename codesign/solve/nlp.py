@@ -77,6 +77,14 @@ class DesignNLP:
         self.p0 = p0
         self.lo, self.hi, self.x_init = np.array(lo), np.array(hi), np.array(x0)
         self.names = names
+        if problem.task is not None:
+            from codesign.solve.task_constraints import TaskRequirement, task_poses
+            self.task_requirement = TaskRequirement(m, problem.task)
+            self.task_poses = task_poses(problem.task, self.sample)
+            if problem.task.reach_m is not None and "reach" in names:   # the reach the task keeps
+                k = names.index("reach")
+                self.lo[k] = max(self.lo[k], problem.task.reach_m)
+                self.x_init[k] = max(self.x_init[k], self.lo[k])
         self.nx = len(names)
         self.objective_metric = registry.metric(problem.objective.kind)
         self.metric = self.objective_metric.name
@@ -134,6 +142,11 @@ class DesignNLP:
             g_list.append(ftq(p_mx))
             lbg += [0.0] * len(rows)
             ubg += [math.inf] * len(rows)
+        if prob.task is not None:               # [task]: codesign.solve.task_constraints
+            rows, self.task_labels = self.task_requirement.rows(p_mx, self.task_poses, self.p_of_x(self.x_init))
+            g_list.append(rows)
+            lbg += [0.0] * rows.shape[0]
+            ubg += [math.inf] * rows.shape[0]
         if con.min_reachable_fraction is not None:
             def frac(zv):
                 v, g = self.metric_value(self.x_of_z(zv), "reachable_fraction")
@@ -225,6 +238,8 @@ class DesignNLP:
         M_ref = reference_M_gm(self.model.arm.path, prob.readings, prob.sample)
         out = design_metrics(self.ev, p, M_ref, prob.constraints.payload_kg or 0.0)
         out[registry.metric("M_gm_smooth").result_key] = float(self.ev.objective(p, "M_gm_smooth", self.eps)[0])
+        if prob.task is not None:
+            out["task"] = self.task_requirement.report(p, self.task_poses)
         if not prob.constraints.motor_speed_limits:
             # speeds under motor limits were not asked for: do not report them
             for k in ("reachable_fraction", "median_reachable_speed_m_s", "median_achievable_safe_speed_m_s"):

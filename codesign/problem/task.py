@@ -1,0 +1,64 @@
+"""The `[task]` section of a problem file: what the arm must do, instead of bounds on its design.
+
+Fields (SI; schema in docs/problems.md): the payload (kg, and optionally its principal
+inertia, kg m^2, about its centre at the flange origin, flange axes), the reach the arm
+must keep (m), the end-effector acceleration (m/s^2) and speed (m/s) the actuators must
+deliver in every direction with the payload, and the task poses where they must (joint
+angles in deg, or the first `n_poses` poses of the problem's pose sample). The NLP rows
+built from it are codesign.solve.task_constraints.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from codesign.errors import DataError
+
+DEFAULT_TASK_POSES = 32
+
+
+@dataclass(frozen=True)
+class Task:
+    payload_kg: float
+    payload_inertia_kg_m2: tuple       # principal moments (Ixx, Iyy, Izz) about the payload centre, flange axes
+    reach_m: float | None              # the reach variable's lower bound (a fixed reach must be at least this)
+    acceleration_m_s2: float           # in every direction, at every task pose (0: gravity only)
+    speed_m_s: float | None            # in every direction, at every task pose, under the joint speed limits
+    poses_rad: tuple | None            # declared task poses (rad), or None: the sample's first n_poses
+    n_poses: int
+
+
+def _number(v):
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def parse_task(root, path, n: int) -> Task | None:
+    """The validated [task] table of a problem file (root: its Fields), or None if absent."""
+    if not root.has("task"):
+        root.used.add("task")
+        return None
+    tf = root.sub("task")
+    payload = tf.number("payload_kg", 0.0, nonnegative=True)
+    inertia = tf.raw("payload_inertia_kg_m2", [0.0, 0.0, 0.0])
+    if not (isinstance(inertia, list) and len(inertia) == 3 and all(_number(x) and x >= 0 for x in inertia)):
+        raise DataError(path, "task.payload_inertia_kg_m2", "3 principal moments >= 0 (kg m^2, flange axes)",
+                        inertia)
+    reach = tf.number("reach_m", None, positive=True)
+    acc = tf.number("acceleration_m_s2", 0.0, nonnegative=True)
+    speed = tf.number("speed_m_s", None, positive=True)
+    n_poses = tf.number("n_poses", DEFAULT_TASK_POSES, integer=True)
+    if n_poses < 1:
+        raise DataError(path, "task.n_poses", "an integer >= 1", n_poses)
+    poses = None
+    if tf.has("poses_deg"):
+        val = tf.raw("poses_deg")
+        if not (isinstance(val, list) and val):
+            raise DataError(path, "task.poses_deg", f"a non-empty list of poses, each {n} joint angles (deg)", val)
+        poses = []
+        for k, q in enumerate(val):
+            if not (isinstance(q, list) and len(q) == n and all(_number(x) for x in q)):
+                raise DataError(path, f"task.poses_deg[{k}]", f"{n} finite joint angles (deg)", q)
+            poses.append(tuple(math.radians(x) for x in q))
+        poses = tuple(poses)
+    tf.reject_unknown()
+    return Task(float(payload), tuple(float(x) for x in inertia), reach, float(acc), speed, poses, int(n_poses))

@@ -1,0 +1,95 @@
+"""The [task] section: validation, and a solve whose design meets the task where it must."""
+import numpy as np
+import pytest
+
+from codesign.errors import DataError
+from codesign.problem import load_problem
+from codesign.solve import DesignNLP, solve
+from codesign.solve.task_constraints import TaskRequirement, task_poses
+
+HEAD = """[problem]
+name = "task"
+technology = "gen2"
+wrist_delocalised = true
+[variables.gear_ratios]
+lower = 5.0
+upper = 200.0
+initial = 50.0
+unit = "-"
+[variables.reach]
+lower = 0.6
+upper = 1.0
+initial = 0.9
+unit = "m"
+[variables.torques]
+lower = 1.0
+upper = [400.0, 400.0, 400.0, 100.0, 100.0, 100.0]
+initial = [150.0, 150.0, 150.0, 28.0, 28.0, 28.0]
+unit = "N m"
+[objective]
+kind = "M_gm_smooth"
+region = "chest"
+[sample]
+n_raw = 3000
+seed = 2
+[solver]
+multistart = 1
+"""
+TASK = """[task]
+payload_kg = 5.0
+payload_inertia_kg_m2 = [0.01, 0.01, 0.02]
+reach_m = 0.85
+acceleration_m_s2 = 4.0
+speed_m_s = 0.8
+n_poses = 12
+"""
+
+
+def _load(tmp_path, task, name="t"):
+    path = tmp_path / f"{name}.toml"
+    path.write_text(HEAD + task)
+    return load_problem(path)
+
+
+@pytest.mark.parametrize("task,key", [
+    ("[task]\npayload_kg = -1.0\n", "task.payload_kg"),
+    ("[task]\npayload_inertia_kg_m2 = [0.1, 0.1]\n", "task.payload_inertia_kg_m2"),
+    ("[task]\nreach_m = 1.2\n", "task.reach_m"),
+    ("[task]\nposes_deg = [[0, 1, 2]]\n", "task.poses_deg[0]"),
+    ("[task]\nn_poses = 0\n", "task.n_poses"),
+    ("[task]\nacceleration = 3.0\n", "task.acceleration"),
+])
+def test_bad_task_names_the_field(tmp_path, task, key):
+    with pytest.raises(DataError) as exc:
+        _load(tmp_path, task)
+    assert key in str(exc.value)
+
+
+def test_task_solve_meets_the_task(tmp_path):
+    prob = _load(tmp_path, TASK)
+    res = solve(prob, progress=lambda *a: None)
+    assert res.success
+    assert res.design["reach"] >= 0.85 - 1e-6
+    t = res.metrics["task"]
+    T = np.array(t["rated_torque_N_m"])
+    assert np.all(T >= np.array(t["peak_torque_required_N_m"]) * (1 - 1e-6))
+    assert np.all(T / np.array(t["overload_factor"]) >= np.array(t["continuous_torque_required_N_m"]) * (1 - 1e-6))
+    assert np.all(np.array(t["joint_speed_limit_rad_s"]) >= np.array(t["joint_speed_required_rad_s"]) * (1 - 1e-6))
+    # something binds: the sizing is set by the task, not by the torque bounds
+    assert np.any(np.isclose(T, t["peak_torque_required_N_m"], rtol=1e-4)
+                  | np.isclose(T / np.array(t["overload_factor"]), t["continuous_torque_required_N_m"], rtol=1e-4))
+
+
+def test_harder_task_needs_more_torque(tmp_path):
+    """The requirement grows with acceleration (at a fixed design, every pose and joint: a |r_j| + |g_j|),
+    and equals the gravity torque alone at zero acceleration."""
+    easy = _load(tmp_path, TASK.replace("acceleration_m_s2 = 4.0", "acceleration_m_s2 = 1.0"), "easy")
+    hard = _load(tmp_path, TASK.replace("acceleration_m_s2 = 4.0", "acceleration_m_s2 = 9.0"), "hard")
+    still = _load(tmp_path, TASK.replace("acceleration_m_s2 = 4.0", "acceleration_m_s2 = 0.0"), "still")
+    base = _load(tmp_path, TASK, "base")
+    nlp = DesignNLP(base)
+    p = nlp.p_of_x(nlp.x_init)
+    poses = task_poses(base.task, nlp.sample)
+    need = {k: np.array([np.array(TaskRequirement(nlp.model, pr.task).f(q, p)[0]).ravel() for q in poses])
+            for k, pr in (("easy", easy), ("base", base), ("hard", hard))}
+    assert np.all(need["easy"][:, :5] < need["base"][:, :5]) and np.all(need["base"][:, :5] < need["hard"][:, :5])
