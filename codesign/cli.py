@@ -162,11 +162,28 @@ def cmd_solve(args):
         print(f"  M_gm {m['M_gm_kg']:.4f} kg, R_100:1,HD {100 * m['R_100_HD']:.2f} %, safe speed "
               f"{m['safe_speed_m_s']:.4f} m/s ({m['region']}), reachable in {100 * m['reachable_fraction']:.1f} % "
               f"of poses, median achievable {m['median_achievable_safe_speed_m_s']:.4f} m/s")
+        _print_explanation(res)
         print(f"  wrote {out}/result.json, design.csv, starts.csv, solve.log, distribution.png")
         return 0
     print(f"NOT CONVERGED: {res.status} ({res.message}; see {out}/result.json and solve.log)",
           file=sys.stderr)
     return 3
+
+
+def _print_explanation(res):
+    """Masses, active bounds and constraints with their prices, and warnings (codesign.solve.explain)."""
+    e = res.explanation
+    if e:
+        base = f", {e['actuator_mass_on_base_kg']:.3g} kg of it on the base" if e["actuators_on_base"] else ""
+        print(f"  arm mass {e['total_arm_mass_kg']:.3f} kg (structure {e['structure_mass_kg']:.3f} kg, actuators "
+              f"{e['actuator_mass_kg']:.3f} kg{base})")
+        for b in e["variables_on_bounds"]:
+            print(f"  on {b['bound']} bound: {b['variable']} = {b['value']:.4g} {b['unit']}  "
+                  f"(price {b['price_per_unit']:+.3g} {b['price_unit']})")
+        for c in e["active_constraints"]:
+            print(f"  active: {c['constraint']}  (price {c['price_per_unit']:+.3g} {c['price_unit']})")
+    for w in res.warnings:
+        print(f"  WARNING: {w}")
 
 
 def _floats(text, option):

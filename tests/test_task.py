@@ -93,3 +93,17 @@ def test_harder_task_needs_more_torque(tmp_path):
     need = {k: np.array([np.array(TaskRequirement(nlp.model, pr.task).f(q, p)[0]).ravel() for q in poses])
             for k, pr in (("easy", easy), ("base", base), ("hard", hard))}
     assert np.all(need["easy"][:, :5] < need["base"][:, :5]) and np.all(need["base"][:, :5] < need["hard"][:, :5])
+
+
+def test_price_of_an_active_bound_predicts_a_resolve(tmp_path):
+    """The reach bound's price (objective per m) against re-solving with the bound 1 cm higher."""
+    a = solve(_load(tmp_path, TASK, "a"), progress=lambda *a: None)
+    b = solve(_load(tmp_path, TASK.replace("reach_m = 0.85", "reach_m = 0.86"), "b"), progress=lambda *a: None)
+    assert a.success and b.success
+    on = {e["variable"]: e for e in a.explanation["variables_on_bounds"]}
+    assert on["reach"]["bound"] == "lower"
+    predicted = on["reach"]["price_per_unit"] * 0.01
+    assert b.fun - a.fun == pytest.approx(predicted, rel=0.1)
+    e = a.explanation
+    assert e["total_arm_mass_kg"] == pytest.approx(e["structure_mass_kg"] + e["actuator_mass_kg"])
+    assert e["actuators_on_base"] == [1] and e["actuator_mass_on_base_kg"] > 0

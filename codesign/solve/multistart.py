@@ -70,6 +70,7 @@ def run_start(nlp, k, z0, ipopt_log, label, progress, on_start, **warm) -> tuple
     """One start: solve, cut its part out of IPOPT's log, report; returns (Start, log text)."""
     offset = ipopt_log.stat().st_size if ipopt_log.exists() else 0
     st = nlp.solve_from(k, z0, **warm)
+    st.solution = nlp.last_solution       # not a dataclass field: kept for explain(), not recorded
     text = ""
     if ipopt_log.exists():                # IPOPT appends: keep only this start's part
         with open(ipopt_log) as fh:
@@ -130,6 +131,9 @@ def _solve(problem, nlp, ipopt_log, progress, t0, t_setup, on_start=None) -> Sol
                              nit=least.iterations, maxcv=least.constraint_violation,
                              last_iterate={"design": nlp.design_dict(least.x), "objective": least.objective,
                                            "constraint_violation": least.constraint_violation}, **common)
+    if converged:
+        from codesign.solve.explain import explain
+        result.explanation, result.warnings = explain(nlp, best, result.metrics)
     result.solver = dict(solver, total_time_s=time.perf_counter() - t0)
     result.provenance = provenance
     return result

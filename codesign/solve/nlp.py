@@ -125,6 +125,7 @@ class DesignNLP:
         x_mx = ca.DM(self.lo) + z * ca.DM(span)
         p_mx = ca.DM(self.p0) + ca.mtimes(ca.DM(self.M), x_mx)
         self.torque_rows = []
+        self.row_info = []          # per constraint row: (name, unit, scale); margin in unit = g * scale
         if con.payload_kg is not None:
             m = self.model
             T = m.layout.split(m.p)[1]
@@ -141,11 +142,14 @@ class DesignNLP:
             self._torque_fun = ftq
             g_list.append(ftq(p_mx))
             lbg += [0.0] * len(rows)
+            self.row_info += [(f"payload_torque joint {j} at q = {list(np.round(q, 3))}", "(N m)^2",
+                               max(m.arm.rated_torques[j - 1], 1.0) ** 2) for j, q in self.torque_rows]
             ubg += [math.inf] * len(rows)
         if prob.task is not None:               # [task]: codesign.solve.task_constraints
             rows, self.task_labels = self.task_requirement.rows(p_mx, self.task_poses, self.p_of_x(self.x_init))
             g_list.append(rows)
             lbg += [0.0] * rows.shape[0]
+            self.row_info += self.task_requirement.row_info(self.task_labels, self.p_of_x(self.x_init))
             ubg += [math.inf] * rows.shape[0]
         if con.min_reachable_fraction is not None:
             def frac(zv):
@@ -155,6 +159,7 @@ class DesignNLP:
             self._callbacks.append(cb)
             g_list.append(cb(z))
             lbg.append(con.min_reachable_fraction)
+            self.row_info.append(("min_reachable_fraction", "-", 1.0))
             ubg.append(math.inf)
         if con.max_M_gm_kg is not None:
             def mgm(zv):
@@ -164,6 +169,7 @@ class DesignNLP:
             self._callbacks.append(cb)
             g_list.append(cb(z))
             lbg.append(-math.inf)
+            self.row_info.append(("max_M_gm_kg", "kg", con.max_M_gm_kg))
             ubg.append(1.0)
         nlp = {"x": z, "f": f}
         if g_list:
@@ -210,6 +216,7 @@ class DesignNLP:
             kw["lam_g0"] = lam_g0
         sol = self.solver(x0=z0, lbx=0.0, ubx=1.0, lbg=self.lbg, ubg=self.ubg, **kw)
         self.last_solution = {k: np.array(v).ravel() for k, v in sol.items()}
+        self.last_solution["lbg"], self.last_solution["ubg"] = np.array(self.lbg), np.array(self.ubg)
         st = self.solver.stats()
         dt = time.perf_counter() - t
         rs = st.get("return_status", "unknown")

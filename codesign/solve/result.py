@@ -52,6 +52,8 @@ class SolveResult:
     problem_file: str = ""
     description: str = ""
     log: str = ""                     # IPOPT's output, start by start
+    explanation: dict | None = None   # active bounds and constraints with multipliers, masses (solve.explain)
+    warnings: list = field(default_factory=list)   # what the design cannot do that its numbers suggest
 
     def value(self, key: str):
         """A reported metric at the optimum by its result key (e.g. 'M_gm_kg')."""
@@ -72,6 +74,9 @@ class SolveResult:
         out["nit"], out["nfev"], out["maxcv"] = self.nit, self.nfev, self.maxcv
         out["solver"] = dict(self.solver, starts=[asdict(s) for s in self.starts])
         out["provenance"] = self.provenance
+        if self.explanation is not None:
+            out["explanation"] = self.explanation
+        out["warnings"] = list(self.warnings)
         return out
 
     def __getitem__(self, key):

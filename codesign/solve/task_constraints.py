@@ -83,6 +83,16 @@ class TaskRequirement:
                 labels += [("speed", j + 1, k) for j in range(n)]
         return ca.vertcat(*out), labels
 
+    def row_info(self, labels, p_init):
+        """(name, unit, scale) of each row of rows(): margin in its unit = row value * scale."""
+        T_ref = np.maximum(np.array(self.model.arm.rated_torques, dtype=float), 1.0)
+        w_ref = np.maximum(np.array(self.f_design(p_init)[1]).ravel(), 1e-9)
+        out = []
+        for kind, j, k in labels:
+            unit, scale = ("rad/s", w_ref[j - 1]) if kind == "speed" else ("N m", T_ref[j - 1])
+            out.append((f"task {kind} joint {j} at task pose {k}", unit, scale))
+        return out
+
     def report(self, p, poses) -> dict:
         """The requirement and the design's capacity (N m, rad/s), worst over the task poses."""
         P = [np.array(v) for v in zip(*[[np.array(a).ravel() for a in self.f(q, p)] for q in poses])]

@@ -1,0 +1,103 @@
+"""What a solved design says about itself: active bounds and constraints with their prices, masses, warnings.
+
+Prices are IPOPT's multipliers turned into designer units. IPOPT minimises the scaled
+objective s f (s = sign / f_scale, codesign.solve.nlp) subject to lbg <= g <= ubg and
+0 <= z <= 1; at the optimum, relaxing an active bound by d moves the optimal scaled
+objective by -lambda d. Back in the objective's unit and the bound's own unit (a row g is
+a margin divided by `scale`; z a variable divided by its span), "price" is the change of
+the objective (its unit, e.g. m/s) per unit (N m, m, kg, ...) that the requirement or bound
+is *tightened*: negative means tightening costs objective (for a maximised objective, speed lost).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+ACTIVE_Z = 1e-6          # normalised distance to a variable bound counted as "on the bound"
+ACTIVE_G = 1e-6          # row distance to its bound counted as active
+LOW_REACHABLE = 0.5      # warn when the safe speed is reachable in fewer poses than this share
+
+
+def explain(nlp, best, metrics) -> tuple[dict, list]:
+    """(explanation dict, warnings) of the best start `best` (its .solution from solve_from)."""
+    sol = getattr(best, "solution", None)
+    prob = nlp.problem
+    sign, fs = nlp.sign, nlp.f_scale
+    units = {v.name: v.unit for v in prob.variables}
+    span = nlp.hi - nlp.lo
+    bounds, active = [], []
+    if sol is not None:
+        z, lam_x = sol["x"], sol["lam_x"]
+        for k, name in enumerate(nlp.names):
+            side = "lower" if z[k] <= ACTIVE_Z else "upper" if z[k] >= 1 - ACTIVE_Z else None
+            if side is None:
+                continue
+            # scaled objective s f = sign f_scale f; d(s f)/dz_bound = -lam_x; tightening a lower
+            # bound raises it (+), an upper bound lowers it (-)
+            tighten = 1.0 if side == "lower" else -1.0
+            d_obj = tighten * (-lam_x[k]) / (sign * fs) / span[k] if span[k] > 0 else 0.0
+            base = name.split("[")[0]
+            bounds.append({"variable": name, "bound": side, "value": float(nlp.x_of_z(z)[k]),
+                           "unit": units.get(base, ""), "price_per_unit": float(d_obj),
+                           "price_unit": f"{prob_unit(nlp)} per {units.get(base, '')}"})
+        g, lam_g = sol["g"], sol["lam_g"]
+        lbg, ubg = sol["lbg"], sol["ubg"]
+        for i, (name, unit, scale) in enumerate(getattr(nlp, "row_info", [])):
+            if i >= len(g):
+                break
+            low = np.isfinite(lbg[i]) and g[i] - lbg[i] <= ACTIVE_G
+            up = np.isfinite(ubg[i]) and ubg[i] - g[i] <= ACTIVE_G
+            if not (low or up):
+                continue
+            # tightening a row = raising its requirement: for a lower bound lbg by +1/scale
+            tighten = 1.0 if low else -1.0
+            d_obj = tighten * (-lam_g[i]) / (sign * fs) / scale
+            active.append({"constraint": name, "bound": "lower" if low else "upper",
+                           "price_per_unit": float(d_obj), "price_unit": f"{prob_unit(nlp)} per {unit}"})
+    masses = total_masses(nlp, nlp.p_of_x(np.asarray(best.x)))
+    expl = {"price_convention": "change of the objective per unit the bound or requirement is tightened",
+            "variables_on_bounds": bounds, "active_constraints": active, **masses}
+    return expl, warnings(nlp, metrics, bounds)
+
+
+def prob_unit(nlp):
+    return nlp.objective_metric.unit
+
+
+def total_masses(nlp, p) -> dict:
+    """Arm mass (kg): structure bodies plus every actuator, including those the reflected mass
+    does not see (housed on the fixed base, e.g. the UR base actuator)."""
+    m = nlp.model
+    bodies = m.numeric_bodies(p)
+    structure = sum(b[2] for b in bodies if b[0].startswith("structure_"))
+    act = [float(a) for a in m.actuator_masses(p)]
+    moving = {b[0] for b in bodies}
+    unseen = [j + 1 for j in range(m.n) if f"actuator_{j + 1}" not in moving]
+    return {"structure_mass_kg": float(structure), "actuator_mass_kg": float(sum(act)),
+            "total_arm_mass_kg": float(structure + sum(act)), "actuators_on_base": unseen,
+            "actuator_mass_on_base_kg": float(sum(act[j - 1] for j in unseen))}
+
+
+def warnings(nlp, metrics, bounds) -> list:
+    """Plain sentences: what the design cannot do that its numbers suggest."""
+    out = []
+    if metrics is None:
+        return out
+    frac = metrics.get("reachable_fraction")
+    if frac is not None and frac < LOW_REACHABLE:
+        out.append(f"the motors reach the design's own safe speed ({metrics['safe_speed_m_s']:.3g} m/s) in only "
+                   f"{100 * frac:.2g} % of poses; the median achievable safe speed is "
+                   f"{metrics['median_achievable_safe_speed_m_s']:.3g} m/s")
+    if metrics.get("torque_margin_min", 0.0) < 0:
+        out.append(f"the rated torques do not hold the arm and {metrics.get('payload_kg', 0):g} kg still at full "
+                   f"reach (smallest margin {100 * metrics['torque_margin_min']:.3g} %)")
+    task = nlp.problem.task
+    for b in bounds:
+        base = b["variable"].split("[")[0]
+        if base == "torques" and b["bound"] == "lower":
+            out.append(f"{b['variable']} sits on its lower bound {b['value']:.3g} N m: the bound, not a "
+                       "requirement, sizes this actuator" + ("" if task is not None else
+                                                             " (declare a [task] to size it)"))
+        if base == "reach" and b["bound"] == "lower" and (task is None or task.reach_m is None):
+            out.append(f"reach sits on its lower bound {b['value']:.3g} m: a shorter arm always reflects less "
+                       "mass; declare [task] reach_m for the reach the arm must keep")
+    return out
