@@ -170,6 +170,22 @@ def cmd_solve(args):
     return 3
 
 
+def cmd_pareto(args):
+    import dataclasses
+    from codesign.problem.loader import load_problem
+    from codesign.study.pareto import trace
+    problem = load_problem(args.problem)
+    if args.samples is not None:
+        problem = dataclasses.replace(problem, sample=dataclasses.replace(problem.sample, n_raw=args.samples))
+    rows = trace(problem, args.quantity, _floats(args.values, "--values"), args.out,
+                 progress=(lambda *a: None) if args.quiet else print)
+    for r in rows:
+        obj = "-" if r["objective"] is None else f"{r['objective']:.5g} {r['objective_unit']}"
+        print(f"  {args.quantity} = {r[args.quantity]:g}: {r['status']}, {r['objective_kind']} {obj}")
+    print(f"  wrote {args.out}/pareto.csv, pareto.json, pareto.png")
+    return 0 if all(r["status"] == "converged" for r in rows) else 3
+
+
 def _print_explanation(res):
     """Masses, active bounds and constraints with their prices, and warnings (codesign.solve.explain)."""
     e = res.explanation
@@ -263,6 +279,15 @@ def build_parser():
     s.add_argument("--multistart", type=int, help="override the number of starts")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
     s.set_defaults(func=cmd_solve)
+    pa = sub.add_parser("pareto", help="objective against one [task] requirement, warm-started along the front")
+    pa.add_argument("problem", help="problem file with a [task] section, e.g. problems/ur5e_task_gen2.toml")
+    pa.add_argument("--quantity", default="payload_kg",
+                    help="task requirement swept: payload_kg, acceleration_m_s2, speed_m_s or reach_m")
+    pa.add_argument("--values", required=True, help="comma-separated values of the requirement (SI)")
+    pa.add_argument("--out", required=True, help="front directory (point_KK/, pareto.csv/json/png); rerun resumes")
+    pa.add_argument("--samples", type=int, help="override the problem's Latin-hypercube size")
+    pa.add_argument("--quiet", action="store_true", help="no progress lines")
+    pa.set_defaults(func=cmd_pareto)
     w = sub.add_parser("sweep", help="evaluate a design grid (checkpointed, resumable; local pool or Dask)")
     w.add_argument("--tech", default="hd,gen1,gen2,gen3", help="comma-separated technologies")
     w.add_argument("--ratios", required=True, help="comma-separated global gearing ratios (-)")

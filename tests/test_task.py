@@ -107,3 +107,19 @@ def test_price_of_an_active_bound_predicts_a_resolve(tmp_path):
     e = a.explanation
     assert e["total_arm_mass_kg"] == pytest.approx(e["structure_mass_kg"] + e["actuator_mass_kg"])
     assert e["actuators_on_base"] == [1] and e["actuator_mass_on_base_kg"] > 0
+
+
+def test_pareto_front_is_monotone_and_resumable(tmp_path):
+    from codesign.study.pareto import trace
+    prob = _load(tmp_path, TASK, "front")
+    lines = []
+    rows = trace(prob, "payload_kg", [0.0, 4.0, 8.0], tmp_path / "front", progress=lines.append)
+    assert [r["status"] for r in rows] == ["converged"] * 3
+    obj = [r["objective"] for r in rows]
+    assert obj[0] < obj[1] < obj[2]          # M_gm (minimised) grows with the payload the actuators carry
+    assert rows[0]["actuator_mass_kg"] < rows[2]["actuator_mass_kg"]
+    for name in ("pareto.csv", "pareto.json", "pareto.png"):
+        assert (tmp_path / "front" / name).exists()
+    again = trace(prob, "payload_kg", [0.0, 4.0, 8.0], tmp_path / "front", progress=lines.append)
+    assert [r["objective"] for r in again] == obj
+    assert sum("reused" in ln for ln in lines) == 3

@@ -66,7 +66,8 @@ def _pick(nlp, presolved):
 
 def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
     """Run the starts zs (normalised variables) of nlp on its first n_sub poses and refine the best
-    on all. Returns (starts, log texts, converged refine starts, extra solver-record entries)."""
+    on all. Returns (starts, log texts, converged refine starts, extra solver-record entries:
+    n_converged counts the starts converged on the sub-sample, refine_converged the refines)."""
     from codesign.solve.multistart import iteration_reporter, run_start
     from codesign.solve.nlp import DesignNLP
     sub = DesignNLP(nlp.problem, evaluator=nlp.ev.for_sample(subsample(nlp.sample, n_sub)))
@@ -111,5 +112,5 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
         message = f"no start converged on the {n_sub}-pose sub-sample"
     extra = {"presolve": {"poses": n_sub, "n_converged": n_pre, "refined": tried,
                           "objective_evaluations": sub._obj.cached.calls},
-             "n_converged": len(converged), "message": message}
+             "n_converged": n_pre, "refine_converged": len(converged), "message": message}
     return starts, logs, converged, extra

@@ -1,0 +1,118 @@
+"""Pareto fronts of a task problem: the objective against one task requirement, point by point.
+
+An epsilon-constraint sweep: the requirement (a `[task]` field: payload_kg,
+acceleration_m_s2, speed_m_s or reach_m) is fixed at each value in turn, which makes it a
+constraint of the solve, and the problem is solved for the best objective. The first
+point uses the problem's multistart; every later point starts from the previous optimum
+(one start, warm along the front). Each point's result goes to OUT/point_KK/ (the solve's
+usual files) and the front to OUT/pareto.csv, pareto.json and pareto.png after every
+point; a rerun with the same problem, quantity, values and sample reuses the points it
+finds (resumable, like sweeps).
+"""
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+from pathlib import Path
+
+import numpy as np
+
+from codesign.errors import InputError
+from codesign.infra.atomic import atomic_write
+
+QUANTITIES = {"payload_kg": "kg", "acceleration_m_s2": "m/s^2", "speed_m_s": "m/s", "reach_m": "m"}
+
+
+def _with_value(problem, quantity, value, initial=None, multistart=None):
+    task = dataclasses.replace(problem.task, **{quantity: float(value)})
+    variables = problem.variables
+    if initial is not None:                       # warm start: the previous optimum, inside the bounds
+        pos, out = 0, []
+        for v in variables:
+            x0 = np.clip(np.asarray(initial[pos:pos + v.size], dtype=float), v.lower, v.upper)
+            if quantity == "reach_m" and v.name == "reach":
+                x0 = np.maximum(x0, float(value))
+            x0.setflags(write=False)
+            out.append(dataclasses.replace(v, initial=x0))
+            pos += v.size
+        variables = tuple(out)
+    solver = problem.solver if multistart is None else dataclasses.replace(problem.solver, multistart=multistart)
+    return dataclasses.replace(problem, task=task, variables=variables, solver=solver)
+
+
+def trace(problem, quantity, values, out_dir, progress=print) -> list:
+    """Solve `problem` at each value of the task requirement `quantity`; returns the front's rows."""
+    from codesign.metric.sampling import draw
+    from codesign.model.arm_model import ArmModel
+    from codesign.solve.multistart import solve
+    if problem.task is None:
+        raise InputError(f"{problem.path}: pareto needs a [task] section (the swept requirement lives there)")
+    if quantity not in QUANTITIES:
+        raise InputError(f"--quantity: expected one of {', '.join(QUANTITIES)}, got {quantity!r}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    sample = draw(ArmModel(problem.arm), problem.sample)
+    rows, x_prev = [], None
+    for k, value in enumerate(values):
+        prob = _with_value(problem, quantity, value, x_prev, None if x_prev is None else 1)
+        pdir = out / f"point_{k:02d}"
+        key = {"problem_sha256": problem.sha256, "quantity": quantity, "value": float(value),
+               "sample": problem.sample.key(), "warm": x_prev is not None}
+        res = None
+        if (pdir / "pareto_key.json").exists() and (pdir / "result.json").exists():
+            try:
+                if json.loads((pdir / "pareto_key.json").read_text()) == key:
+                    res = json.loads((pdir / "result.json").read_text())
+                    progress(f"{quantity} = {value:g}: reused {pdir}/result.json")
+            except json.JSONDecodeError:
+                res = None
+        if res is None:
+            progress(f"{quantity} = {value:g} {QUANTITIES[quantity]}")
+            res = solve(prob, pdir, progress=progress, sample=sample).as_dict()
+            atomic_write(pdir / "pareto_key.json", json.dumps(key))
+        row = {quantity: float(value), "status": res["status"], "objective": res["objective"],
+               "objective_kind": res["objective_kind"], "objective_unit": res["objective_unit"]}
+        if res["status"] == "converged":
+            m, e = res["metrics"], res.get("explanation") or {}
+            row.update({"M_gm_kg": m["M_gm_kg"], "safe_speed_m_s": m.get("safe_speed_m_s"),
+                        "reachable_fraction": m.get("reachable_fraction"),
+                        "median_achievable_safe_speed_m_s": m.get("median_achievable_safe_speed_m_s"),
+                        "total_arm_mass_kg": e.get("total_arm_mass_kg"),
+                        "actuator_mass_kg": e.get("actuator_mass_kg"), "design": res["design"]})
+            x_prev = np.concatenate([np.atleast_1d(np.asarray(v, dtype=float)) for v in res["design"].values()])
+        rows.append(row)
+        _write(out, quantity, rows, problem)
+    return rows
+
+
+def _write(out, quantity, rows, problem):
+    cols = [quantity, "status", "objective", "objective_unit", "M_gm_kg", "safe_speed_m_s", "reachable_fraction",
+            "median_achievable_safe_speed_m_s", "total_arm_mass_kg", "actuator_mass_kg"]
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(cols)
+    for r in rows:
+        w.writerow([r.get(c, "") for c in cols])
+    atomic_write(out / "pareto.csv", buf.getvalue())
+    atomic_write(out / "pareto.json", json.dumps({"problem": problem.name, "problem_file": str(problem.path),
+                                                  "problem_sha256": problem.sha256, "quantity": quantity,
+                                                  "unit": QUANTITIES[quantity], "points": rows},
+                                                 indent=2, default=float))
+    ok = [r for r in rows if r["status"] == "converged"]
+    if ok:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, ax = plt.subplots(figsize=(5.5, 3.8))
+        ax.plot([r[quantity] for r in ok], [r["objective"] for r in ok], "o-")
+        ax.set_xlabel(f"{quantity} ({QUANTITIES[quantity]})")
+        ax.set_ylabel(f"{ok[0]['objective_kind']} ({ok[0]['objective_unit']})")
+        ax.set_title(problem.name)
+        ax.grid(alpha=0.3)
+        fig.tight_layout()
+        tmp = out / "pareto.tmp.png"
+        fig.savefig(tmp, dpi=120)
+        plt.close(fig)
+        tmp.replace(out / "pareto.png")
