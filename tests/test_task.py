@@ -123,3 +123,22 @@ def test_pareto_front_is_monotone_and_resumable(tmp_path):
     again = trace(prob, "payload_kg", [0.0, 4.0, 8.0], tmp_path / "front", progress=lines.append)
     assert [r["objective"] for r in again] == obj
     assert sum("reused" in ln for ln in lines) == 3
+
+
+def test_total_mass_constraint_binds(tmp_path):
+    free = solve(_load(tmp_path, TASK, "free"), progress=lambda *a: None)
+    m_free = free.explanation["total_arm_mass_kg"]
+    cap = 0.98 * m_free
+    text = TASK.replace("[task]", f"[constraints]\nmax_total_mass_kg = {cap}\n[task]")
+    capped = solve(_load(tmp_path, text, "capped"), progress=lambda *a: None)
+    assert capped.success
+    assert capped.explanation["total_arm_mass_kg"] == pytest.approx(cap, rel=1e-5)
+    assert capped.fun >= free.fun * (1 - 1e-9)          # M_gm (minimised) can only get worse
+    names = [c["constraint"] for c in capped.explanation["active_constraints"]]
+    assert "max_total_mass_kg" in names
+    # the total is structure + every actuator, by an independent sum over the model's bodies
+    nlp = DesignNLP(_load(tmp_path, text, "capped"))
+    p = nlp.p_of_x(capped.x)
+    moving = sum(b[2] for b in nlp.model.numeric_bodies(p))
+    base = [float(a) for a in nlp.model.actuator_masses(p)][0]        # the UR base actuator is not a body
+    assert moving + base == pytest.approx(capped.explanation["total_arm_mass_kg"], rel=1e-9)

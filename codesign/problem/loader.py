@@ -79,6 +79,7 @@ class Constraints:
     payload_kg: float | None
     torque_safety_factor: float
     max_M_gm_kg: float | None
+    max_total_mass_kg: float | None = None   # structure + every actuator (incl. those on the base), kg
 
 
 @dataclass(frozen=True)
@@ -365,6 +366,7 @@ def _constraints_section(root: Fields, path: Path, objective: Objective):
     payload = cf.number("payload_kg", None, nonnegative=True)
     factor = cf.number("torque_safety_factor", 1.0, positive=True)
     max_mgm = cf.number("max_M_gm_kg", None, positive=True)
+    max_total = cf.number("max_total_mass_kg", None, positive=True)
     cf.reject_unknown()
     if not speed:
         if objective.kind == "achievable_safe_speed":
@@ -374,7 +376,7 @@ def _constraints_section(root: Fields, path: Path, objective: Objective):
             raise DataError(path, "constraints.min_reachable_fraction", "no reachable-fraction constraint when "
                             "constraints.motor_speed_limits = false (the reachable speed comes from the motor "
                             "speed limits)", frac)
-    return Constraints(speed, frac, payload, float(factor), max_mgm)
+    return Constraints(speed, frac, payload, float(factor), max_mgm, max_total)
 
 
 def _sample_section(root: Fields, path: Path) -> SampleSpec:

@@ -63,14 +63,22 @@ def prob_unit(nlp):
     return nlp.objective_metric.unit
 
 
+def mass_expressions(model):
+    """(structure mass, actuator masses) in kg, SX in model.p: every structure body and every
+    actuator, including those housed on the fixed base that the reflected mass does not see."""
+    structure = sum(b.mass for b in model._bodies_sym if b.label.startswith("structure_"))
+    return structure, model.actuator_masses(model.p)
+
+
 def total_masses(nlp, p) -> dict:
     """Arm mass (kg): structure bodies plus every actuator, including those the reflected mass
     does not see (housed on the fixed base, e.g. the UR base actuator)."""
+    import casadi as ca
     m = nlp.model
-    bodies = m.numeric_bodies(p)
-    structure = sum(b[2] for b in bodies if b[0].startswith("structure_"))
-    act = [float(a) for a in m.actuator_masses(p)]
-    moving = {b[0] for b in bodies}
+    s_expr, a_expr = mass_expressions(m)
+    structure, act = ca.Function("masses", [m.p], [s_expr, ca.vertcat(*a_expr)])(p)
+    structure, act = float(structure), [float(a) for a in np.array(act).ravel()]
+    moving = {b[0] for b in m.numeric_bodies(p)}
     unseen = [j + 1 for j in range(m.n) if f"actuator_{j + 1}" not in moving]
     return {"structure_mass_kg": float(structure), "actuator_mass_kg": float(sum(act)),
             "total_arm_mass_kg": float(structure + sum(act)), "actuators_on_base": unseen,

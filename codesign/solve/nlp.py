@@ -151,6 +151,14 @@ class DesignNLP:
             lbg += [0.0] * rows.shape[0]
             self.row_info += self.task_requirement.row_info(self.task_labels, self.p_of_x(self.x_init))
             ubg += [math.inf] * rows.shape[0]
+        if getattr(con, "max_total_mass_kg", None) is not None:   # structure + every actuator <= max
+            from codesign.solve.explain import mass_expressions
+            s_expr, a_expr = mass_expressions(self.model)
+            ftot = ca.Function("total_mass", [self.model.p], [s_expr + sum(a_expr)])
+            g_list.append((con.max_total_mass_kg - ftot(p_mx)) / con.max_total_mass_kg)
+            lbg.append(0.0)
+            ubg.append(math.inf)
+            self.row_info.append(("max_total_mass_kg", "kg", con.max_total_mass_kg))
         if con.min_reachable_fraction is not None:
             def frac(zv):
                 v, g = self.metric_value(self.x_of_z(zv), "reachable_fraction")
