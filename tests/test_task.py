@@ -142,3 +142,32 @@ def test_total_mass_constraint_binds(tmp_path):
     moving = sum(b[2] for b in nlp.model.numeric_bodies(p))
     base = [float(a) for a in nlp.model.actuator_masses(p)][0]        # the UR base actuator is not a body
     assert moving + base == pytest.approx(capped.explanation["total_arm_mass_kg"], rel=1e-9)
+
+
+def test_motor_envelope_shape():
+    from codesign.model.motor_envelope import torque_fraction
+    from codesign.records.catalogue import default_catalogue
+    for name in ("gen2", "gen3", "hd"):
+        motor = default_catalogue().motor_of(default_catalogue().get(name))
+        wb, wm = motor.base_speed, motor.max_speed
+        exact = lambda w: float(torque_fraction(motor, w, softness=0))        # noqa: E731
+        assert exact(0.5 * wb) == 1.0 and exact(wm) == pytest.approx(0.0, abs=1e-12)
+        mid = (wb + wm) / 2
+        assert exact(mid) == pytest.approx(0.5)
+        # the smooth form never exceeds the exact one and is within s log 2 of it
+        for w in np.linspace(0, wm, 41):
+            sm = float(torque_fraction(motor, w))
+            assert sm <= exact(w) + 1e-12 and sm >= exact(w) - 0.01 * np.log(2) - 1e-12
+
+
+def test_task_solve_meets_torque_at_speed(tmp_path):
+    prob = _load(tmp_path, TASK, "env")
+    res = solve(prob, progress=lambda *a: None)
+    nlp = DesignNLP(prob)
+    p = nlp.p_of_x(res.x)
+    tr = nlp.task_requirement
+    T = np.array(tr.f_design(p)[0]).ravel()
+    for q in nlp.task_poses:
+        need = np.array(tr.f(q, p)[0]).ravel()
+        # IPOPT holds each row to ~1e-8 of its torque reference (N m): 1e-5 N m absolute slack
+        assert np.all(T * np.array(tr.f_envelope(q, p)).ravel() >= need * (1 - 1e-6) - 1e-5)

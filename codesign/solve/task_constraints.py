@@ -10,7 +10,10 @@ At every task pose q_k and joint j (codesign.model.dynamics for the torque):
   and gearing both sized at rated torque / OL);
 * speed (with speed_m_s): w_j(p) >= v |G_j(q_k)|, where w_j is the joint speed limit from the
   motor (codesign.model.speed_limits) and G = J^-1[:, 0:3] (joint rates per unit
-  end-effector velocity): every direction of end-effector speed v is reachable.
+  end-effector velocity): every direction of end-effector speed v is reachable;
+* peak torque at speed (with speed_m_s): T_j f(w_m,j) >= a |r_j| + |g_j|, with f the motor's
+  torque-speed envelope (codesign.model.motor_envelope) at the motor speed of joint rate
+  v |G_j|: the acceleration is delivered while the tool already moves at v.
 
 Every row is written as a margin divided by a reference (the arm's rated torque, or the
 joint speed limit at the initial design), >= 0. Rows, not an aggregate: the requirement
@@ -23,6 +26,7 @@ import numpy as np
 
 from codesign.model.arm_model import TORQUE_POSES
 from codesign.model.dynamics import Dynamics
+from codesign.model.motor_envelope import motor_speed, torque_fraction
 from codesign.model.speed_limits import joint_speed_limit
 
 
@@ -57,6 +61,10 @@ class TaskRequirement:
         rate = ca.sqrt(ca.sum2(G * G) + d2)          # rad/s per m/s of end-effector speed, worst direction
         self.f = ca.Function("task_need", [m.q, m.p], [peak, cont, rate], ["q", "p"], ["peak", "cont", "rate"])
         ratios, torques, _, _ = model.layout.split(m.p)
+        v = task.speed_m_s or 0.0
+        frac = ca.vertcat(*[torque_fraction(m.catalogue.motor_of(t), motor_speed(t, ratios[j], v * rate[j]))
+                            for j, t in enumerate(m.techs)])
+        self.f_envelope = ca.Function("task_envelope", [m.q, m.p], [frac], ["q", "p"], ["fraction"])
         w = ca.vertcat(*[joint_speed_limit(t, ratios[j], m.arm.joints[j].max_speed, m.readings.speed_cap,
                                            m.catalogue) for j, t in enumerate(m.techs)])
         self.f_design = ca.Function("task_design", [m.p], [torques, w], ["p"], ["T", "w"])
@@ -81,6 +89,8 @@ class TaskRequirement:
             if self.task.speed_m_s is not None and not static_only:
                 out.append((w - self.task.speed_m_s * rate) / w_ref)
                 labels += [("speed", j + 1, k) for j in range(n)]
+                out.append((T * self.f_envelope(ca.DM(q), p) - peak) / T_ref)
+                labels += [("peak_torque_at_speed", j + 1, k) for j in range(n)]
         return ca.vertcat(*out), labels
 
     def row_info(self, labels, p_init):
@@ -107,4 +117,6 @@ class TaskRequirement:
         if self.task.speed_m_s is not None:
             out["joint_speed_required_rad_s"] = (self.task.speed_m_s * rate).tolist()
             out["joint_speed_limit_rad_s"] = w.tolist()
+            out["torque_fraction_at_speed_min"] = np.min(
+                [np.array(self.f_envelope(q, p)).ravel() for q in poses], axis=0).tolist()
         return out
