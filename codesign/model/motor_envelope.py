@@ -21,7 +21,8 @@ def torque_fraction(motor, w_motor, softness=SOFTNESS):
     if softness == 0:
         return ca.fmin(1.0, line) if isinstance(line, (ca.SX, ca.MX)) else min(1.0, line)
     s = softness
-    return -s * ca.log(ca.exp(-1.0 / s) + ca.exp(-line / s))
+    # -s log(exp(-1/s) + exp(-line/s)), written so that no exponential overflows far past max_speed
+    return ca.fmin(1.0, line) - s * ca.log1p(ca.exp(-ca.fabs(1.0 - line) / s))
 
 
 def motor_speed(tech, ratio, joint_rate):
