@@ -35,8 +35,9 @@ DEFAULT_ARM = "ur5e"
 DEFAULT_TECHNOLOGY = "hd"
 DEFAULT_SMOOTHING = 0.02
 DEFAULT_MULTISTART = 4
+DEFAULT_PRESOLVE_POSES = 4000   # staged solve (codesign.solve.staged); used when the sample has >= 4x as many
 
-TOP_LEVEL = ("problem", "variables", "parameters", "objective", "constraints", "sample", "solver")
+TOP_LEVEL = ("problem", "variables", "parameters", "objective", "constraints", "sample", "solver", "task")
 PARAMETER_KEYS = ("gear_ratio", "gear_ratios", "torques", "reach", "wrist_position", "readings")
 # design quantity (key of Problem.fixed) addressed by each variable / parameter name
 QUANTITY = {"gear_ratio": "gear_ratios", "gear_ratios": "gear_ratios", "torques": "torques",
@@ -78,6 +79,7 @@ class Constraints:
     payload_kg: float | None
     torque_safety_factor: float
     max_M_gm_kg: float | None
+    max_total_mass_kg: float | None = None   # structure + every actuator (incl. those on the base), kg
 
 
 @dataclass(frozen=True)
@@ -86,6 +88,7 @@ class SolverSettings:
     seed: int
     ipopt: dict
     print_level: int
+    presolve_poses: int = 0     # staged solve: starts on this many poses, refined on all (0: off)
 
 
 @dataclass(frozen=True)
@@ -105,6 +108,7 @@ class Problem:
     sample: SampleSpec
     solver: SolverSettings
     catalogue: Catalogue = None      # packaged records merged with problem.catalogue files (None: packaged)
+    task: object = None        # codesign.problem.task.Task, or None without a [task] section
 
     def variable(self, name) -> Variable | None:
         for v in self.variables:
@@ -377,6 +381,7 @@ def _constraints_section(root: Fields, path: Path, objective: Objective):
     payload = cf.number("payload_kg", None, nonnegative=True)
     factor = cf.number("torque_safety_factor", 1.0, positive=True)
     max_mgm = cf.number("max_M_gm_kg", None, positive=True)
+    max_total = cf.number("max_total_mass_kg", None, positive=True)
     cf.reject_unknown()
     if not speed:
         if objective.kind == "achievable_safe_speed":
@@ -386,7 +391,7 @@ def _constraints_section(root: Fields, path: Path, objective: Objective):
             raise DataError(path, "constraints.min_reachable_fraction", "no reachable-fraction constraint when "
                             "constraints.motor_speed_limits = false (the reachable speed comes from the motor "
                             "speed limits)", frac)
-    return Constraints(speed, frac, payload, float(factor), max_mgm)
+    return Constraints(speed, frac, payload, float(factor), max_mgm, max_total)
 
 
 def _sample_section(root: Fields, path: Path) -> SampleSpec:
@@ -425,6 +430,7 @@ def _solver_section(root: Fields, path: Path) -> SolverSettings:
     multistart = _int(sf, "multistart", DEFAULT_MULTISTART, lo=1)
     seed = _int(sf, "seed", 0, lo=0)
     print_level = _int(sf, "print_level", 0, lo=0, hi=12)
+    presolve = _int(sf, "presolve_poses", DEFAULT_PRESOLVE_POSES, lo=0)
     ipopt = {}
     if sf.has("ipopt"):
         inf_ = sf.sub("ipopt")
@@ -440,7 +446,7 @@ def _solver_section(root: Fields, path: Path) -> SolverSettings:
     else:
         sf.used.add("ipopt")
     sf.reject_unknown()
-    return SolverSettings(multistart, seed, ipopt, print_level)
+    return SolverSettings(multistart, seed, ipopt, print_level, presolve)
 
 
 # ---- entry point ----------------------------------------------------------------------
@@ -473,5 +479,15 @@ def load_problem(path, extra_catalogues=()) -> Problem:
     constraints = _constraints_section(root, p, objective)
     sample = _sample_section(root, p)
     solver = _solver_section(root, p)
+    from codesign.problem.task import parse_task
+    task = parse_task(root, p, n)
+    if task is not None and task.reach_m is not None:
+        v = next((v for v in variables if v.name == "reach"), None)
+        if v is not None and task.reach_m > v.upper[0]:
+            raise DataError(p, "task.reach_m", f"at most variables.reach.upper = {v.upper[0]:g} m", task.reach_m)
+        reach = fixed.get("reach", None if v is not None else load_arm(arm).reach)
+        if reach is not None and reach < task.reach_m:
+            raise DataError(p, "task.reach_m", f"at most the fixed reach {reach:g} m (or make reach a variable)",
+                            task.reach_m)
     return Problem(str(p), sha, name, description, arm, techs, wrist, variables, fixed, readings,
-                   objective, constraints, sample, solver, catalogue)
+                   objective, constraints, sample, solver, catalogue, task)

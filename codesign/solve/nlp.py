@@ -19,21 +19,43 @@ from codesign.metric.sampling import draw
 from codesign.metric.workspace import design_metrics, reference_M_gm
 from codesign.model.arm_model import TORQUE_POSES, ArmModel
 from codesign.problem import Problem
-from codesign.solve.callbacks import MetricCallback
+from codesign.solve.callbacks import IterationProgress, MetricCallback
 from codesign.solve.result import Start
+
+
+# A warm start from a nearby optimum (the sub-sample solve): start the barrier small and
+# keep the start point and its multipliers, so IPOPT does not first push the variables on
+# their bounds back into the interior.
+WARM_START_OPTIONS = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-6,
+                      "ipopt.warm_start_bound_push": 1e-9, "ipopt.warm_start_mult_bound_push": 1e-9,
+                      "ipopt.warm_start_slack_bound_push": 1e-9}
+
+
+def _violation(g, lbg, ubg) -> float:
+    """Largest violation of lbg <= g <= ubg (0 when there are no constraints)."""
+    if not len(lbg):
+        return 0.0
+    g = np.asarray(g, dtype=float).ravel()
+    return float(max(0.0, np.max(np.asarray(lbg) - g), np.max(g - np.asarray(ubg))))
 
 
 class DesignNLP:
     """The NLP of one problem: variables <-> design vector, objective, constraints."""
 
-    def __init__(self, problem: Problem, sample=None):
+    def __init__(self, problem: Problem, sample=None, evaluator=None):
+        """sample: a PoseSample instead of the problem's own; evaluator: a WorkspaceEvaluator of
+        this problem's model (e.g. another NLP's, `for_sample` of a sub-sample) to reuse."""
         self.problem = problem
-        self.model = ArmModel(problem.arm, problem.technologies, problem.readings, problem.wrist_delocalised,
-                              catalogue=problem.catalogue)
+        if evaluator is not None:
+            self.model, self.sample, self.ev = evaluator.model, evaluator.sample, evaluator
+        else:
+            self.model = ArmModel(problem.arm, problem.technologies, problem.readings, problem.wrist_delocalised,
+                                  catalogue=problem.catalogue)
+            self.sample = sample if sample is not None else draw(self.model, problem.sample)
         m = self.model
         self.region = self.model.catalogue.region(problem.objective.region)
-        self.sample = sample if sample is not None else draw(m, problem.sample)
-        self.ev = WorkspaceEvaluator(m, self.sample, self.region, problem.objective.smoothing)
+        if evaluator is None:
+            self.ev = WorkspaceEvaluator(m, self.sample, self.region, problem.objective.smoothing)
         self.eps = problem.objective.smoothing
         # design vector p = p0 + M x (x in SI units of the variables)
         fixed = problem.fixed
@@ -56,6 +78,14 @@ class DesignNLP:
         self.p0 = p0
         self.lo, self.hi, self.x_init = np.array(lo), np.array(hi), np.array(x0)
         self.names = names
+        if problem.task is not None:
+            from codesign.solve.task_constraints import TaskRequirement, task_poses
+            self.task_requirement = TaskRequirement(m, problem.task)
+            self.task_poses = task_poses(problem.task, self.sample)
+            if problem.task.reach_m is not None and "reach" in names:   # the reach the task keeps
+                k = names.index("reach")
+                self.lo[k] = max(self.lo[k], problem.task.reach_m)
+                self.x_init[k] = max(self.x_init[k], self.lo[k])
         self.nx = len(names)
         self.objective_metric = registry.metric(problem.objective.kind)
         self.metric = self.objective_metric.name
@@ -75,7 +105,11 @@ class DesignNLP:
         return val, g @ self.M
 
     # ---- NLP --------------------------------------------------------------------------
-    def build(self, log_file=None):
+    def build(self, log_file=None, progress=None, warm=False, options=None):
+        """The IPOPT solver of this NLP. progress: called as progress(iteration, objective
+        (objective's unit), constraint violation) from IPOPT's iteration callback; warm: IPOPT
+        options for a warm start near a known optimum (solve_from's lam_x0 / lam_g0); options:
+        IPOPT options ({"ipopt.tol": ...}) over the defaults (the problem's [solver.ipopt] wins)."""
         prob = self.problem
         nx = self.nx
         span = self.hi - self.lo
@@ -92,6 +126,7 @@ class DesignNLP:
         x_mx = ca.DM(self.lo) + z * ca.DM(span)
         p_mx = ca.DM(self.p0) + ca.mtimes(ca.DM(self.M), x_mx)
         self.torque_rows = []
+        self.row_info = []          # per constraint row: (name, unit, scale); margin in unit = g * scale
         if con.payload_kg is not None:
             m = self.model
             T = m.layout.split(m.p)[1]
@@ -108,7 +143,23 @@ class DesignNLP:
             self._torque_fun = ftq
             g_list.append(ftq(p_mx))
             lbg += [0.0] * len(rows)
+            self.row_info += [(f"payload_torque joint {j} at q = {list(np.round(q, 3))}", "(N m)^2",
+                               max(m.arm.rated_torques[j - 1], 1.0) ** 2) for j, q in self.torque_rows]
             ubg += [math.inf] * len(rows)
+        if prob.task is not None:               # [task]: codesign.solve.task_constraints
+            rows, self.task_labels = self.task_requirement.rows(p_mx, self.task_poses, self.p_of_x(self.x_init))
+            g_list.append(rows)
+            lbg += [0.0] * rows.shape[0]
+            self.row_info += self.task_requirement.row_info(self.task_labels, self.p_of_x(self.x_init))
+            ubg += [math.inf] * rows.shape[0]
+        if getattr(con, "max_total_mass_kg", None) is not None:   # structure + every actuator <= max
+            from codesign.solve.explain import mass_expressions
+            s_expr, a_expr = mass_expressions(self.model)
+            ftot = ca.Function("total_mass", [self.model.p], [s_expr + sum(a_expr)])
+            g_list.append((con.max_total_mass_kg - ftot(p_mx)) / con.max_total_mass_kg)
+            lbg.append(0.0)
+            ubg.append(math.inf)
+            self.row_info.append(("max_total_mass_kg", "kg", con.max_total_mass_kg))
         if con.min_reachable_fraction is not None:
             def frac(zv):
                 v, g = self.metric_value(self.x_of_z(zv), "reachable_fraction")
@@ -117,6 +168,7 @@ class DesignNLP:
             self._callbacks.append(cb)
             g_list.append(cb(z))
             lbg.append(con.min_reachable_fraction)
+            self.row_info.append(("min_reachable_fraction", "-", 1.0))
             ubg.append(math.inf)
         if con.max_M_gm_kg is not None:
             def mgm(zv):
@@ -126,6 +178,7 @@ class DesignNLP:
             self._callbacks.append(cb)
             g_list.append(cb(z))
             lbg.append(-math.inf)
+            self.row_info.append(("max_M_gm_kg", "kg", con.max_M_gm_kg))
             ubg.append(1.0)
         nlp = {"x": z, "f": f}
         if g_list:
@@ -135,10 +188,18 @@ class DesignNLP:
         if log_file is not None:
             opts["ipopt.output_file"] = str(log_file)
             opts["ipopt.file_print_level"] = 5
+        if warm:
+            opts.update(WARM_START_OPTIONS)
+        opts.update(options or {})
         for k, v in prob.solver.ipopt.items():
             opts[f"ipopt.{k}"] = v
         self.options = {k: v for k, v in opts.items() if k.startswith("ipopt.") and "output_file" not in k}
         self.lbg, self.ubg = lbg, ubg
+        if progress is not None:
+            ng = len(lbg)
+            self._progress = IterationProgress(nx, ng, lambda it, f, g: progress(
+                it, self.sign * f / self.f_scale, _violation(g, self.lbg, self.ubg)))
+            opts["iteration_callback"] = self._progress
         self.solver = ca.nlpsol("design", "ipopt", nlp, opts)
         return self.solver
 
@@ -151,19 +212,27 @@ class DesignNLP:
             z0.extend(lhs)
         return z0
 
-    def solve_from(self, index, z0) -> Start:
+    def solve_from(self, index, z0, lam_x0=None, lam_g0=None) -> Start:
+        """One IPOPT run from z0 (normalised variables); lam_x0 / lam_g0: multipliers of a warm
+        start (self.last_solution of another run). The raw solution is kept in self.last_solution."""
         t = time.perf_counter()
-        sol = self.solver(x0=z0, lbx=0.0, ubx=1.0, lbg=self.lbg, ubg=self.ubg)
+        if getattr(self, "_progress", None) is not None:
+            self._progress.reset()
+        kw = {}
+        if lam_x0 is not None:
+            kw["lam_x0"] = lam_x0
+        if lam_g0 is not None and self.lbg:
+            kw["lam_g0"] = lam_g0
+        sol = self.solver(x0=z0, lbx=0.0, ubx=1.0, lbg=self.lbg, ubg=self.ubg, **kw)
+        self.last_solution = {k: np.array(v).ravel() for k, v in sol.items()}
+        self.last_solution["lbg"], self.last_solution["ubg"] = np.array(self.lbg), np.array(self.ubg)
         st = self.solver.stats()
         dt = time.perf_counter() - t
         rs = st.get("return_status", "unknown")
         status = "converged" if rs == "Solve_Succeeded" else ("infeasible" if rs == "Infeasible_Problem_Detected" else rs)
         z = np.array(sol["x"]).ravel()
         x = self.x_of_z(z)
-        viol = 0.0
-        if self.lbg:
-            gv = np.array(sol["g"]).ravel()
-            viol = float(max(0.0, np.max(np.array(self.lbg) - gv), np.max(gv - np.array(self.ubg))))
+        viol = _violation(np.array(sol["g"]).ravel(), self.lbg, self.ubg)
         obj = self.sign * float(sol["f"]) / self.f_scale
         return Start(index, self.x_of_z(z0).tolist(), status, rs, obj, x.tolist(), int(st.get("iter_count", -1)), dt,
                      viol)
@@ -185,6 +254,8 @@ class DesignNLP:
         M_ref = reference_M_gm(self.model.arm.path, prob.readings, prob.sample, prob.catalogue)
         out = design_metrics(self.ev, p, M_ref, prob.constraints.payload_kg or 0.0)
         out[registry.metric("M_gm_smooth").result_key] = float(self.ev.objective(p, "M_gm_smooth", self.eps)[0])
+        if prob.task is not None:
+            out["task"] = self.task_requirement.report(p, self.task_poses)
         if not prob.constraints.motor_speed_limits:
             # speeds under motor limits were not asked for: do not report them
             for k in ("reachable_fraction", "median_reachable_speed_m_s", "median_achievable_safe_speed_m_s"):

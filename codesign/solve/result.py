@@ -24,6 +24,8 @@ class Start:
     iterations: int
     time_s: float
     constraint_violation: float
+    stage: str = "full"        # full: on the full sample; presolve: on the sub-sample; refine: a presolve
+                               # optimum refined on the full sample (codesign.solve.staged)
 
 
 @dataclass
@@ -50,6 +52,8 @@ class SolveResult:
     problem_file: str = ""
     description: str = ""
     log: str = ""                     # IPOPT's output, start by start
+    explanation: dict | None = None   # active bounds and constraints with multipliers, masses (solve.explain)
+    warnings: list = field(default_factory=list)   # what the design cannot do that its numbers suggest
     nlp: object = field(default=None, repr=False, compare=False)   # the DesignNLP (for figures); not saved
 
     def value(self, key: str):
@@ -71,6 +75,9 @@ class SolveResult:
         out["nit"], out["nfev"], out["maxcv"] = self.nit, self.nfev, self.maxcv
         out["solver"] = dict(self.solver, starts=[asdict(s) for s in self.starts])
         out["provenance"] = self.provenance
+        if self.explanation is not None:
+            out["explanation"] = self.explanation
+        out["warnings"] = list(self.warnings)
         return out
 
     def __getitem__(self, key):

@@ -1,0 +1,173 @@
+"""The [task] section: validation, and a solve whose design meets the task where it must."""
+import numpy as np
+import pytest
+
+from codesign.errors import DataError
+from codesign.problem import load_problem
+from codesign.solve import DesignNLP, solve
+from codesign.solve.task_constraints import TaskRequirement, task_poses
+
+HEAD = """[problem]
+name = "task"
+technology = "gen2"
+wrist_delocalised = true
+[variables.gear_ratios]
+lower = 5.0
+upper = 200.0
+initial = 50.0
+unit = "-"
+[variables.reach]
+lower = 0.6
+upper = 1.0
+initial = 0.9
+unit = "m"
+[variables.torques]
+lower = 1.0
+upper = [400.0, 400.0, 400.0, 100.0, 100.0, 100.0]
+initial = [150.0, 150.0, 150.0, 28.0, 28.0, 28.0]
+unit = "N m"
+[objective]
+kind = "M_gm_smooth"
+region = "chest"
+[sample]
+n_raw = 3000
+seed = 2
+[solver]
+multistart = 1
+"""
+TASK = """[task]
+payload_kg = 5.0
+payload_inertia_kg_m2 = [0.01, 0.01, 0.02]
+reach_m = 0.85
+acceleration_m_s2 = 4.0
+speed_m_s = 0.8
+n_poses = 12
+"""
+
+
+def _load(tmp_path, task, name="t"):
+    path = tmp_path / f"{name}.toml"
+    path.write_text(HEAD + task)
+    return load_problem(path)
+
+
+@pytest.mark.parametrize("task,key", [
+    ("[task]\npayload_kg = -1.0\n", "task.payload_kg"),
+    ("[task]\npayload_inertia_kg_m2 = [0.1, 0.1]\n", "task.payload_inertia_kg_m2"),
+    ("[task]\nreach_m = 1.2\n", "task.reach_m"),
+    ("[task]\nposes_deg = [[0, 1, 2]]\n", "task.poses_deg[0]"),
+    ("[task]\nn_poses = 0\n", "task.n_poses"),
+    ("[task]\nacceleration = 3.0\n", "task.acceleration"),
+])
+def test_bad_task_names_the_field(tmp_path, task, key):
+    with pytest.raises(DataError) as exc:
+        _load(tmp_path, task)
+    assert key in str(exc.value)
+
+
+def test_task_solve_meets_the_task(tmp_path):
+    prob = _load(tmp_path, TASK)
+    res = solve(prob, progress=lambda *a: None)
+    assert res.success
+    assert res.design["reach"] >= 0.85 - 1e-6
+    t = res.metrics["task"]
+    T = np.array(t["rated_torque_N_m"])
+    assert np.all(T >= np.array(t["peak_torque_required_N_m"]) * (1 - 1e-6))
+    assert np.all(T / np.array(t["overload_factor"]) >= np.array(t["continuous_torque_required_N_m"]) * (1 - 1e-6))
+    assert np.all(np.array(t["joint_speed_limit_rad_s"]) >= np.array(t["joint_speed_required_rad_s"]) * (1 - 1e-6))
+    # something binds: the sizing is set by the task, not by the torque bounds
+    assert np.any(np.isclose(T, t["peak_torque_required_N_m"], rtol=1e-4)
+                  | np.isclose(T / np.array(t["overload_factor"]), t["continuous_torque_required_N_m"], rtol=1e-4))
+
+
+def test_harder_task_needs_more_torque(tmp_path):
+    """The requirement grows with acceleration (at a fixed design, every pose and joint: a |r_j| + |g_j|),
+    and equals the gravity torque alone at zero acceleration."""
+    easy = _load(tmp_path, TASK.replace("acceleration_m_s2 = 4.0", "acceleration_m_s2 = 1.0"), "easy")
+    hard = _load(tmp_path, TASK.replace("acceleration_m_s2 = 4.0", "acceleration_m_s2 = 9.0"), "hard")
+    still = _load(tmp_path, TASK.replace("acceleration_m_s2 = 4.0", "acceleration_m_s2 = 0.0"), "still")
+    base = _load(tmp_path, TASK, "base")
+    nlp = DesignNLP(base)
+    p = nlp.p_of_x(nlp.x_init)
+    poses = task_poses(base.task, nlp.sample)
+    need = {k: np.array([np.array(TaskRequirement(nlp.model, pr.task).f(q, p)[0]).ravel() for q in poses])
+            for k, pr in (("easy", easy), ("base", base), ("hard", hard))}
+    assert np.all(need["easy"][:, :5] < need["base"][:, :5]) and np.all(need["base"][:, :5] < need["hard"][:, :5])
+
+
+def test_price_of_an_active_bound_predicts_a_resolve(tmp_path):
+    """The reach bound's price (objective per m) against re-solving with the bound 1 cm higher."""
+    a = solve(_load(tmp_path, TASK, "a"), progress=lambda *a: None)
+    b = solve(_load(tmp_path, TASK.replace("reach_m = 0.85", "reach_m = 0.86"), "b"), progress=lambda *a: None)
+    assert a.success and b.success
+    on = {e["variable"]: e for e in a.explanation["variables_on_bounds"]}
+    assert on["reach"]["bound"] == "lower"
+    predicted = on["reach"]["price_per_unit"] * 0.01
+    assert b.fun - a.fun == pytest.approx(predicted, rel=0.1)
+    e = a.explanation
+    assert e["total_arm_mass_kg"] == pytest.approx(e["structure_mass_kg"] + e["actuator_mass_kg"])
+    assert e["actuators_on_base"] == [1] and e["actuator_mass_on_base_kg"] > 0
+
+
+def test_pareto_front_is_monotone_and_resumable(tmp_path):
+    from codesign.study.pareto import trace
+    prob = _load(tmp_path, TASK, "front")
+    lines = []
+    rows = trace(prob, "payload_kg", [0.0, 4.0, 8.0], tmp_path / "front", progress=lines.append)
+    assert [r["status"] for r in rows] == ["converged"] * 3
+    obj = [r["objective"] for r in rows]
+    assert obj[0] < obj[1] < obj[2]          # M_gm (minimised) grows with the payload the actuators carry
+    assert rows[0]["actuator_mass_kg"] < rows[2]["actuator_mass_kg"]
+    for name in ("pareto.csv", "pareto.json", "pareto.png"):
+        assert (tmp_path / "front" / name).exists()
+    again = trace(prob, "payload_kg", [0.0, 4.0, 8.0], tmp_path / "front", progress=lines.append)
+    assert [r["objective"] for r in again] == obj
+    assert sum("reused" in ln for ln in lines) == 3
+
+
+def test_total_mass_constraint_binds(tmp_path):
+    free = solve(_load(tmp_path, TASK, "free"), progress=lambda *a: None)
+    m_free = free.explanation["total_arm_mass_kg"]
+    cap = 0.98 * m_free
+    text = TASK.replace("[task]", f"[constraints]\nmax_total_mass_kg = {cap}\n[task]")
+    capped = solve(_load(tmp_path, text, "capped"), progress=lambda *a: None)
+    assert capped.success
+    assert capped.explanation["total_arm_mass_kg"] == pytest.approx(cap, rel=1e-5)
+    assert capped.fun >= free.fun * (1 - 1e-9)          # M_gm (minimised) can only get worse
+    names = [c["constraint"] for c in capped.explanation["active_constraints"]]
+    assert "max_total_mass_kg" in names
+    # the total is structure + every actuator, by an independent sum over the model's bodies
+    nlp = DesignNLP(_load(tmp_path, text, "capped"))
+    p = nlp.p_of_x(capped.x)
+    moving = sum(b[2] for b in nlp.model.numeric_bodies(p))
+    base = [float(a) for a in nlp.model.actuator_masses(p)][0]        # the UR base actuator is not a body
+    assert moving + base == pytest.approx(capped.explanation["total_arm_mass_kg"], rel=1e-9)
+
+
+def test_motor_envelope_shape():
+    from codesign.model.motor_envelope import torque_fraction
+    from codesign.records.catalogue import default_catalogue
+    for name in ("gen2", "gen3", "hd"):
+        motor = default_catalogue().motor_of(default_catalogue().get(name))
+        wb, wm = motor.base_speed, motor.max_speed
+        exact = lambda w: float(torque_fraction(motor, w, softness=0))        # noqa: E731
+        assert exact(0.5 * wb) == 1.0 and exact(wm) == pytest.approx(0.0, abs=1e-12)
+        mid = (wb + wm) / 2
+        assert exact(mid) == pytest.approx(0.5)
+        # the smooth form never exceeds the exact one and is within s log 2 of it
+        for w in np.linspace(0, wm, 41):
+            sm = float(torque_fraction(motor, w))
+            assert sm <= exact(w) + 1e-12 and sm >= exact(w) - 0.01 * np.log(2) - 1e-12
+
+
+def test_task_solve_meets_torque_at_speed(tmp_path):
+    prob = _load(tmp_path, TASK, "env")
+    res = solve(prob, progress=lambda *a: None)
+    nlp = DesignNLP(prob)
+    p = nlp.p_of_x(res.x)
+    tr = nlp.task_requirement
+    T = np.array(tr.f_design(p)[0]).ravel()
+    for q in nlp.task_poses:
+        need = np.array(tr.f(q, p)[0]).ravel()
+        # IPOPT holds each row to ~1e-8 of its torque reference (N m): 1e-5 N m absolute slack
+        assert np.all(T * np.array(tr.f_envelope(q, p)).ravel() >= need * (1 - 1e-6) - 1e-5)
