@@ -110,7 +110,8 @@ def cmd_evaluate(args):
     print(f"  M_gm                   {res['M_gm_kg']:.4f} kg  (structure only {res['M_gm_structure_kg']:.4f}, "
           f"actuators only {res['M_gm_actuator_kg']:.4f})")
     print(f"  MRM                    {res['MRM_kg']:.4f} kg")
-    print(f"  R_100:1,HD             {100 * res['R_100_HD']:.2f} %  (reference M_gm {res['M_gm_reference_kg']:.4f} kg)")
+    print(f"  R_100:1,HD (Eq 54)     {res['R_100_HD']:.4f} x  (M_gm reduction {100 * res['M_gm_reduction']:.2f} %, "
+          f"reference M_gm {res['M_gm_reference_kg']:.4f} kg)")
     print(f"  safe speed at M_gm     {res['safe_speed_m_s']:.4f} m/s  ({res['region']}, "
           f"{res['readings']['collision_model']}, {res['readings']['contact']})")
     print(f"  under motor limits     safe speed reachable in {100 * res['reachable_fraction']:.1f} % of poses; "
@@ -159,7 +160,7 @@ def cmd_solve(args):
               f"({res['solver']['n_converged']}/{res['solver']['multistart']} starts converged)")
         for k, v in res["design"].items():
             print(f"  {k:<16s} {v if not isinstance(v, list) else ', '.join(format(a, '.5g') for a in v)}")
-        print(f"  M_gm {m['M_gm_kg']:.4f} kg, R_100:1,HD {100 * m['R_100_HD']:.2f} %, safe speed "
+        print(f"  M_gm {m['M_gm_kg']:.4f} kg, R_100:1,HD {m['R_100_HD']:.4f} x, safe speed "
               f"{m['safe_speed_m_s']:.4f} m/s ({m['region']}), reachable in {100 * m['reachable_fraction']:.1f} % "
               f"of poses, median achievable {m['median_achievable_safe_speed_m_s']:.4f} m/s")
         print(f"  wrote {out}/result.json, design.csv, starts.csv, solve.log, distribution.png")

@@ -25,7 +25,8 @@ def test_evaluate_json_keys_and_consistency(capsys):
     for k in ("M_gm_kg", "R_100_HD", "safe_speed_m_s", "n_poses", "filtered_fraction"):
         assert k in r
     assert r["safe_speed_m_s"] == pytest.approx(float(safe_speed(r["M_gm_kg"], region("chest"), Readings())))
-    assert r["R_100_HD"] == pytest.approx(1 - r["M_gm_kg"] / r["M_gm_reference_kg"])
+    # Eq 54: R_100:1,HD is the factor M_gm(HD 100:1) / M_gm; the fraction is M_gm_reduction
+    assert r["M_gm_reduction"] == pytest.approx(1 - r["M_gm_kg"] / r["M_gm_reference_kg"])
     assert 0 < r["n_poses"] <= 3000 and r["n_poses"] == round(3000 * (1 - r["filtered_fraction"]))
     # M_gm equals the median over the same sample computed with the direct model
     from codesign.metric.sampling import SampleSpec, draw
@@ -34,11 +35,17 @@ def test_evaluate_json_keys_and_consistency(capsys):
     p = m.design(ratio=57)
     direct = np.median([float(m.f_m_max(q, p)) for q in s.q])
     assert r["M_gm_kg"] == pytest.approx(direct, rel=1e-12)
+    hd = ArmModel(technologies="hd")
+    ref = np.median([float(hd.f_m_max(q, hd.design(ratio=100))) for q in s.q])
+    assert r["M_gm_reference_kg"] == pytest.approx(ref, rel=1e-12)
+    assert r["R_100_HD"] == pytest.approx(ref / direct, rel=1e-12) and r["R_100_HD"] > 1
 
 
-def test_evaluate_hd_reference_has_zero_reduction(capsys):
+def test_evaluate_hd_reference_has_unit_factor(capsys):
     rc, out = _run(capsys, "--tech", "hd", "--ratio", "100")
-    assert rc == 0 and json.loads(out.out)["R_100_HD"] == pytest.approx(0.0, abs=1e-14)
+    r = json.loads(out.out)
+    assert rc == 0 and r["R_100_HD"] == pytest.approx(1.0, abs=1e-14)
+    assert r["M_gm_reduction"] == pytest.approx(0.0, abs=1e-14)
 
 
 def test_evaluate_options_change_results(capsys):

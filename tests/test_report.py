@@ -83,7 +83,7 @@ def test_global_optimum_is_no_worse_than_any_sweep_value(run):
         lo, hi = BOUNDS[t]
         assert lo <= opt.ratio_opt[t] <= hi
         assert opt.M_gm_opt_kg[t] <= curve.M_gm_kg.min() * (1 + 1e-12), t
-        assert np.isclose(opt.R_100_HD_opt[t], 1 - opt.M_gm_opt_kg[t] / curve.M_gm_reference_kg.iloc[0])
+        assert np.isclose(opt.R_100_HD_opt[t], curve.M_gm_reference_kg.iloc[0] / opt.M_gm_opt_kg[t])   # Eq 54
     w, wo = T["wrist_sweep"], T["wrist_optima"].set_index("technology")
     for t in TECHS:
         assert wo.M_gm_opt_kg[t] <= w[w.technology == t].M_gm_kg.min() * (1 + 1e-12), t

@@ -28,10 +28,13 @@ def test_sweep_table_is_tidy_and_complete(reference):
     assert set(reference.technology) == {"gen2", "hd"}
     for c in COLS:
         assert reference[c].notna().all()
-    # HD at 100:1 is the reference design: R_100:1,HD = 0 there
+    # HD at 100:1 is the reference design: the factor R_100:1,HD (Eq 54) is 1 there
     ref = reference[(reference.technology == "hd") & (reference.ratio == 100.0)]
-    assert len(ref) == 1 and abs(float(ref.R_100_HD.iloc[0])) < 1e-12
-    assert np.all(reference[reference.technology == "gen2"].R_100_HD > 0)
+    assert len(ref) == 1 and abs(float(ref.R_100_HD.iloc[0]) - 1) < 1e-12
+    assert abs(float(ref.M_gm_reduction.iloc[0])) < 1e-12
+    g2 = reference[reference.technology == "gen2"]
+    assert np.all(g2.R_100_HD > 1)
+    np.testing.assert_allclose(g2.R_100_HD, g2.M_gm_reference_kg / g2.M_gm_kg, rtol=1e-12)
 
 
 def test_dask_sweep_killed_partway_resumes_to_the_same_table(tmp_path, reference):

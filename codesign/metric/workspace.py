@@ -61,7 +61,10 @@ def design_metrics(ev: WorkspaceEvaluator, p, M_ref: float, payload_kg: float = 
         "MRM_kg": float(mrm.mean()),
         "mean_max_reflected_mass_kg": float(m.mean()),
         "M_gm_reference_kg": M_ref,
-        "R_100_HD": 1.0 - M_gm / M_ref,
+        # Eq 54: R_100:1,HD = M_gm,100:1,HD / M_gm, an improvement factor (> 1: less reflected
+        # mass than the reference); the fractional reduction 1 - M_gm/M_gm,ref is kept apart.
+        "R_100_HD": M_ref / M_gm,
+        "M_gm_reduction": 1.0 - M_gm / M_ref,
         "actuator_masses_kg": [float(x) for x in model.actuator_masses(p)],
         "actuator_output_inertias_kg_m2": [float(x) for x in model.actuator_inertias(p)],
         # Does each joint's torque rating hold the arm (and payload) still at full reach?

@@ -26,12 +26,23 @@ from codesign.records.catalogue import default_catalogue
 from codesign.records.readings import DEFAULT_READINGS, Readings
 
 
-def operational_inverse(A, Jv, lambda_form="khatib"):
+def operational_inverse(A, Jv, lambda_form="khatib", Jw=None):
     """Lambda_v^-1 (1/kg): J_v A^-1 J_v^T (Eq 13, reading 'khatib'), or Eq 5 as printed
-    (J A^-1 A J^T = J J^T: no inertia at all, kept only to show the reading)."""
-    if lambda_form == "as_printed":
-        return Jv @ Jv.T
-    return spd_inverse_quadratic(A, Jv)
+    (J A^-1 A J^T = J J^T: no inertia at all, kept only to show the reading).
+
+    With the angular Jacobian Jw (3 x n, reading (g) 'orientation_held'), the inverse of the
+    translational 3x3 block of the full Lambda(x) = (J A^-1 J^T)^-1 of Eq 4, J = [Jv; Jw]:
+    by the block inverse, W_vv - W_vw W_ww^-1 W_wv with W = J A^-1 J^T (the Schur complement;
+    needs Jw of rank 3)."""
+    if Jw is None:
+        if lambda_form == "as_printed":
+            return Jv @ Jv.T
+        return spd_inverse_quadratic(A, Jv)
+    J = ca.vertcat(Jv, Jw)
+    W = J @ J.T if lambda_form == "as_printed" else spd_inverse_quadratic(A, J)
+    Wvv, Wvw, Www = W[:3, :3], W[:3, 3:], W[3:, 3:]
+    S = Wvv - Wvw @ inv3_sym(Www) @ Wvw.T
+    return (S + S.T) / 2
 
 
 # Gravity-torque reference poses (rad): the UR arm stretched horizontally at full reach,
@@ -88,8 +99,10 @@ class ArmModel:
     def actuator_masses(self, p):
         """Mass (kg) of each actuator at design p (floats or symbols)."""
         ratios, torques, _, _ = self.split(p)
-        return [act.actuator_mass(t, ratios[j], act.indicated_torque(torques[j], self.readings), self.readings,
-                                  self.catalogue.laws) for j, t in enumerate(self.techs)]
+        k = self.readings.calibration_actuator_mass_scale     # on the calibration technology only
+        return [(k if t.name == self.arm.calibration_technology else 1.0)
+                * act.actuator_mass(t, ratios[j], act.indicated_torque(torques[j], self.readings), self.readings,
+                                    self.catalogue.laws) for j, t in enumerate(self.techs)]
 
     def actuator_inertias(self, p):
         """Output inertia I_a (kg m^2) of each actuator at design p (floats or symbols)."""
@@ -146,8 +159,9 @@ class ArmModel:
         self._bodies_sym = bodies
 
     def operational_inverse(self, A):
-        """Lambda_v^-1 (1/kg) of this model's end-effector Jacobian (reading (d))."""
-        return operational_inverse(A, self.Jv, self.readings.lambda_form)
+        """Lambda_v^-1 (1/kg) of this model's end-effector Jacobian (readings (d) and (g))."""
+        Jw = self.J[3:, :] if self.readings.reflected_mass == "orientation_held" else None
+        return operational_inverse(A, self.Jv, self.readings.lambda_form, Jw)
 
     @cached_property
     def W(self):

@@ -12,7 +12,10 @@ regressor Y_k(q) (computed once, from the same symbolic builders as ArmModel) an
 scalar coefficient c_k(p) (a CasADi expression of the design). Regressors with the same
 geometry are merged. Then per pose
 
-    A = sum_k c_k Y_k(q) + diag(I_a(p)),   Lambda_v^-1 = s^2 Jhat_v A^-1 Jhat_v^T.
+    A = sum_k c_k Y_k(q) + diag(I_a(p)),   Lambda_v^-1 = s^2 Jhat_v A^-1 Jhat_v^T
+
+(reading (g) 'orientation_held': the Schur complement of the angular block, also s^2 times
+its unit-reach value, as Jw does not scale).
 """
 from __future__ import annotations
 
@@ -83,8 +86,13 @@ class FactoredModel:
             idx = [(i, j) for i in range(n) for j in range(i, n) if not ca.SX(Y[i, j]).is_zero()]
             self.entries.append(idx)
             ys.extend(Y[i, j] for i, j in idx)
-        Jv1 = link_jacobian(T1, n)[:3, :]
+        J1 = link_jacobian(T1, n)
+        Jv1 = J1[:3, :]
         ys.extend(Jv1[i, j] for j in range(n) for i in range(3))
+        # reading (g) 'orientation_held' also needs the angular Jacobian (reach-independent)
+        self.held = model.readings.reflected_mass == "orientation_held"
+        if self.held:
+            ys.extend(J1[3 + i, j] for j in range(n) for i in range(3))
         self.n_y = len(ys)
         self.f_pose_data = ca.Function("pose_data", [q], [ca.cse(ca.densify(ca.vertcat(*ys)))], ["q"], ["y"])
         ia = model.actuator_inertias(p)
@@ -109,13 +117,22 @@ class FactoredModel:
         Jv = ca.reshape(y[pos:pos + 3 * n], 3, n)
         return A, Jv
 
+    def angular_jacobian(self, y):
+        """The angular Jacobian (3 x n) in the pose data, or None (reading (g) 'orientation_free')."""
+        if not self.held:
+            return None
+        n = self.model.n
+        pos = self.n_y - 3 * n
+        return ca.reshape(y[pos:pos + 3 * n], 3, n)
+
     @cached_property
     def _pose_core(self):
         """(y, c, Lambda_v) of the per-pose program: Lambda_v^-1 = s^2 Jhat_v A^-1 Jhat_v^T."""
         y = ca.SX.sym("y", self.n_y)
         c = ca.SX.sym("c", self.n_c)
         A, Jv = self.assemble(y, c)
-        W = c[self.n_c - 1] * operational_inverse(A, Jv, self.model.readings.lambda_form)
+        # with Jw the Schur complement is s^2 times that of the unit-reach Jv, like Jv A^-1 Jv^T
+        W = c[self.n_c - 1] * operational_inverse(A, Jv, self.model.readings.lambda_form, self.angular_jacobian(y))
         return y, c, inv3_sym(W)
 
     @cached_property

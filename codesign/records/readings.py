@@ -21,6 +21,7 @@ CHOICES = {
     "contact": ("transient", "quasi_static"),
     "speed_cap": ("conventional", "all", "none"),
     "motion": ("translation", "min_norm"),
+    "reflected_mass": ("orientation_free", "orientation_held"),
 }
 
 
@@ -55,6 +56,20 @@ class Readings:
     motion: str = "translation"
     # Reach scaling: structure masses scale with (reach scale)^structure_mass_exponent.
     structure_mass_exponent: float = 1.0
+    # (g) the operational-space mass whose largest eigenvalue is m_max: "orientation_free" is
+    # Eq 13's Lambda_v = (J_v A^-1 J_v^T)^-1 (the end effector may rotate in the collision);
+    # "orientation_held" the translational 3x3 block of the full 6x6 Lambda(x) = J^-T A J^-1 of
+    # Eq 4 (orientation held), as the paper's "eigenvector of Lambda(x)" may mean.
+    reflected_mass: str = "orientation_free"
+    # Share of each published link mass's residual (published mass minus the calibration
+    # actuators it carries) that is structure: one number for every link or one per link, in
+    # (0, 1]. 1 (default) = the published link masses are exact at the calibration design;
+    # below 1 the arm is lighter than published by (1 - share) x residual.
+    structure_share: float | tuple = 1.0
+    # Scale on the calibration technology's actuator mass law (HD for the UR5e, at every
+    # ratio), in (0, 10]: the published link masses stay exact at the calibration design, the
+    # structure is what the scaled actuators leave (structure = published - scale x law).
+    calibration_actuator_mass_scale: float = 1.0
 
     def __post_init__(self):
         for name, choices in CHOICES.items():
@@ -64,6 +79,19 @@ class Readings:
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise InputError(f"reading '{name}': expected a finite number >= 0, got {v!r}")
+        share = self.structure_share
+        if isinstance(share, list):
+            share = tuple(share)
+            object.__setattr__(self, "structure_share", share)   # frozen: tuples stay hashable
+        for v in (share if isinstance(share, tuple) else (share,)):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v <= 1):
+                raise InputError(f"reading 'structure_share': expected a number in (0, 1] or a list of them "
+                                 f"(one per link), got {self.structure_share!r}")
+        if isinstance(share, tuple) and not share:
+            raise InputError("reading 'structure_share': expected a number in (0, 1] or a non-empty list")
+        k = self.calibration_actuator_mass_scale
+        if isinstance(k, bool) or not isinstance(k, (int, float)) or not (0 < k <= 10):
+            raise InputError(f"reading 'calibration_actuator_mass_scale': expected a number in (0, 10], got {k!r}")
         e = self.mechanical_efficiency
         if not isinstance(e, (int, float)) or not 0 < e <= 1:
             raise InputError(f"reading 'mechanical_efficiency': expected a number in (0, 1], got {e!r}")
@@ -75,7 +103,19 @@ class Readings:
         return dataclasses.replace(self, **kw)
 
     def as_dict(self) -> dict:
-        return dataclasses.asdict(self)
+        d = dataclasses.asdict(self)
+        if isinstance(d["structure_share"], tuple):
+            d["structure_share"] = list(d["structure_share"])
+        return d
+
+    def structure_shares(self, n: int) -> tuple:
+        """structure_share as one value per link (n links)."""
+        s = self.structure_share
+        if not isinstance(s, tuple):
+            return (float(s),) * n
+        if len(s) != n:
+            raise InputError(f"reading 'structure_share': expected 1 or {n} values (one per link), got {len(s)}")
+        return tuple(float(x) for x in s)
 
 
 DEFAULT_READINGS = Readings()

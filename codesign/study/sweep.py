@@ -30,7 +30,7 @@ from codesign.errors import CodesignError
 from codesign.metric.sampling import SampleSpec
 
 RESULT_COLUMNS = ("M_gm_kg", "M_gm_structure_kg", "M_gm_actuator_kg", "MRM_kg", "mean_max_reflected_mass_kg",
-                  "M_gm_reference_kg", "R_100_HD", "torque_margin_min", "payload_kg", "safe_speed_m_s",
+                  "M_gm_reference_kg", "R_100_HD", "M_gm_reduction", "torque_margin_min", "payload_kg", "safe_speed_m_s",
                   "reachable_fraction", "median_reachable_speed_m_s", "median_achievable_safe_speed_m_s",
                   "n_poses", "filtered_fraction")
 
