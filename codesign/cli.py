@@ -65,6 +65,32 @@ def _reading_pairs(items):
     return Readings().replace(**kw)
 
 
+def _reading_dict(items):
+    """--set NAME=VALUE pairs as a dict (numbers where they parse)."""
+    kw = {}
+    for item in items or []:
+        if "=" not in item:
+            raise CodesignError(f"--set: expected NAME=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        try:
+            v = float(v)
+        except ValueError:
+            pass
+        kw[k] = v
+    return kw
+
+
+def _readings_of(args):
+    """Readings of a command: defaults, then --preset, then --readings-file, then --set."""
+    from codesign.records.readings_file import resolve
+    return resolve(getattr(args, "preset", None), getattr(args, "readings_file", None), _reading_dict(args.set))
+
+
+def add_readings_file_options(p):
+    p.add_argument("--preset", help="packaged readings preset, e.g. 'paper' (docs/calibration.md)")
+    p.add_argument("--readings-file", help="readings file (TOML [readings] table, e.g. written by codesign calibrate)")
+
+
 def add_design_options(p):
     p.add_argument("--arm", default=None, help="arm data file or packaged name (default: ur5e)")
     p.add_argument("--tech", default="hd", help="technology of every joint, or six comma-separated names")
@@ -75,6 +101,7 @@ def add_design_options(p):
     p.add_argument("--wrist-at-elbow", action="store_true", help="delocalise the wrist actuators to the elbow")
     p.add_argument("--set", action="append", metavar="READING=VALUE",
                    help="override a model reading (see docs/model.md), e.g. collision_model=paper_eq1")
+    add_readings_file_options(p)
 
 
 def add_sample_options(p):
@@ -92,7 +119,7 @@ def _techs(text):
 def cmd_evaluate(args):
     from codesign.metric.sampling import SampleSpec
     from codesign.metric.workspace import evaluate
-    readings = _reading_pairs(args.set)
+    readings = _readings_of(args)
     ratios = args.ratios
     if ratios is not None and len(ratios) != 6:
         raise CodesignError(f"--ratios: expected 6 comma-separated ratios, got {len(ratios)}")
@@ -126,7 +153,7 @@ def cmd_evaluate(args):
 def cmd_codegen(args):
     from codesign.codegen.export import export
     from codesign.model.arm_model import ArmModel
-    readings = _reading_pairs(args.set)
+    readings = _readings_of(args)
     model = ArmModel(args.arm, _techs(args.tech), readings, args.wrist_at_elbow)
     if args.ratios is not None and len(args.ratios) != model.n:
         raise CodesignError(f"--ratios: expected {model.n} comma-separated ratios, got {len(args.ratios)}")
@@ -150,6 +177,11 @@ def cmd_solve(args):
     if args.multistart is not None:
         import dataclasses
         problem = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, multistart=args.multistart))
+    if args.preset or args.readings_file:
+        import dataclasses
+        from codesign.records.readings_file import base_overrides
+        problem = dataclasses.replace(problem, readings=problem.readings.replace(
+            **base_overrides(args.preset, args.readings_file)))
     out = Path(args.out) if args.out else Path("results") / problem.name
     if not args.out:
         print(f"writing results to {out}/")
@@ -187,13 +219,17 @@ def cmd_sweep(args):
         if any("=" not in kv for kv in pairs):
             raise CodesignError(f"--readings: expected 'name=value;name=value' or 'default', got {group!r}")
         readings.append(dict(kv.split("=", 1) for kv in pairs))
-    for rd in readings:
+    from codesign.records.readings_file import base_overrides
+    base = {k: (tuple(v) if isinstance(v, list) else v)
+            for k, v in base_overrides(args.preset, args.readings_file).items()}
+    for i, rd in enumerate(readings):
         for k, v in list(rd.items()):
             try:
                 rd[k] = float(v)
             except ValueError:
                 pass
         _reading_pairs([f"{k}={v}" for k, v in rd.items()])      # validate before any work
+        readings[i] = {**base, **rd}
     wrists = None
     if args.wrist is not None:
         wrists = [None if w.strip() == "none" else _floats(w, "--wrist")[0] for w in args.wrist.split(",")]
@@ -246,6 +282,7 @@ def build_parser():
     s.add_argument("--seed", type=int, help="override the problem's sampling seed")
     s.add_argument("--multistart", type=int, help="override the number of starts")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_readings_file_options(s)
     s.set_defaults(func=cmd_solve)
     w = sub.add_parser("sweep", help="evaluate a design grid (checkpointed, resumable; local pool or Dask)")
     w.add_argument("--tech", default="hd,gen1,gen2,gen3", help="comma-separated technologies")
@@ -255,6 +292,7 @@ def build_parser():
     w.add_argument("--region", default="hands_and_fingers", help="comma-separated ISO/TS 15066 body regions")
     w.add_argument("--readings", action="append", help="one reading set per option, 'name=value;name=value' or 'default'")
     w.add_argument("--arm", default=None, help="arm data file or packaged name")
+    add_readings_file_options(w)
     add_sample_options(w)
     w.add_argument("--out", required=True, help="sweep directory (checkpoints, sweep.csv); rerun to resume")
     w.add_argument("--scheduler", help="Dask scheduler address (default: local process pool)")
@@ -269,7 +307,54 @@ def build_parser():
     r.add_argument("--workers", type=int, help="local worker processes (default: CPU count)")
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.set_defaults(func=cmd_report)
+    k = sub.add_parser("calibrate", help="fit free readings to published targets (weighted least squares, IPOPT)")
+    k.add_argument("problem", help="calibration-problem file, e.g. problems/calibrate_paper_table4.toml")
+    k.add_argument("--out", required=True, help="output directory (result.json, targets.csv, parameters.csv, readings.toml)")
+    k.add_argument("--free", help="comma-separated subset of the declared parameters to fit")
+    k.add_argument("--set", action="append", metavar="READING=VALUE", help="fix a reading, e.g. reflected_mass=orientation_held")
+    k.add_argument("--samples", type=int, help="override the problem's Latin-hypercube size")
+    k.add_argument("--seed", type=int, help="override the problem's sampling seed")
+    k.add_argument("--multistart", type=int, help="override the number of starts")
+    k.add_argument("--quiet", action="store_true", help="no progress lines")
+    k.set_defaults(func=cmd_calibrate)
     return ap
+
+
+def cmd_calibrate(args):
+    import dataclasses
+    from codesign.calibrate.fit import fit
+    from codesign.calibrate.problem import load_calibration_problem
+    from codesign.calibrate.writer import write
+    prob = load_calibration_problem(args.problem)
+    if args.set:
+        prob = prob.with_readings(**_reading_dict(args.set))
+    if args.free:
+        prob = prob.select([x.strip() for x in args.free.split(",")])
+    if args.samples is not None or args.seed is not None:
+        spec = dataclasses.replace(prob.sample, **{k: v for k, v in (("n_raw", args.samples), ("seed", args.seed))
+                                                   if v is not None})
+        prob = dataclasses.replace(prob, sample=spec)
+    if args.multistart is not None:
+        prob = dataclasses.replace(prob, solver=dataclasses.replace(prob.solver, multistart=args.multistart))
+    say = (lambda *a: None) if args.quiet else (lambda *a: print(*a, flush=True))
+    say(f"calibrating {', '.join(f.name for f in prob.free)} against {len(prob.targets)} targets "
+        f"({prob.sample.n_raw} raw poses, seed {prob.sample.seed}, {prob.solver.multistart} starts)")
+    res = fit(prob, progress=say)
+    cmd = " ".join(["codesign", "calibrate"] + sys.argv[2:]) if sys.argv[1:2] == ["calibrate"] else ""
+    out = write(prob, res, args.out, cmd)
+    if res.status != "converged":
+        print(f"FAILED: no start converged (see {args.out}/result.json)", file=sys.stderr)
+        return 3
+    print(f"converged: chi^2 {res.chi2:.4g} ({len(prob.targets)} targets, {len(prob.free)} parameters)")
+    for t in out["targets"]:
+        extra = f" at {t['ratio_opt']:.4g}:1" if t["ratio_opt"] == t["ratio_opt"] and t["ratio_opt"] is not None else ""
+        print(f"  {t['target']:<34s} model {t['model']:.4g}{extra}  target {t['value']:.4g}  "
+              f"residual {t['residual']:+.3g} ({100 * t['relative_residual']:+.1f} %)")
+    for r in out["parameters"]:
+        print(f"  {r['parameter']:<34s} {r['value']:.5g} +- {r['std']:.2g}{'  (at bound)' if r['at_bound'] else ''}")
+    print(f"  singular values (range-scaled) {', '.join(format(x, '.3g') for x in res.singular_values)}")
+    print(f"  wrote {args.out}/result.json, targets.csv, parameters.csv, readings.toml")
+    return 0
 
 
 def main(argv=None):

@@ -14,7 +14,9 @@ from codesign.records.readings import DEFAULT_READINGS
 from codesign.metric.sampling import DEFAULT_N_RAW, SampleSpec
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
-FILES = sorted(PROBLEMS.glob("*.toml"))
+# calibrate_*.toml are calibration problems (codesign calibrate), not design problems
+FILES = sorted(f for f in PROBLEMS.glob("*.toml") if not f.name.startswith("calibrate_"))
+CALIBRATION_FILES = sorted(PROBLEMS.glob("calibrate_*.toml"))
 
 BASE = """
 [problem]
@@ -46,6 +48,13 @@ def test_problem_files_exist():
                 for t in ("hd", "gen1", "gen2", "gen3")}
     expected |= {"ur5e_reach_gen2", "codesign_gen2_speed", "codesign_gen3_speed", "default"}
     assert expected <= names
+
+
+@pytest.mark.parametrize("path", CALIBRATION_FILES, ids=lambda p: p.name)
+def test_every_calibration_problem_file_loads(path):
+    from codesign.calibrate.problem import load_calibration_problem
+    c = load_calibration_problem(path)
+    assert c.free and c.targets and c.sha256 == hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 @pytest.mark.parametrize("path", FILES, ids=lambda p: p.name)

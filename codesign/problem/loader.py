@@ -37,7 +37,8 @@ DEFAULT_SMOOTHING = 0.02
 DEFAULT_MULTISTART = 4
 
 TOP_LEVEL = ("problem", "variables", "parameters", "objective", "constraints", "sample", "solver")
-PARAMETER_KEYS = ("gear_ratio", "gear_ratios", "torques", "reach", "wrist_position", "readings")
+PARAMETER_KEYS = ("gear_ratio", "gear_ratios", "torques", "reach", "wrist_position", "readings", "preset",
+                  "readings_file")
 # design quantity (key of Problem.fixed) addressed by each variable / parameter name
 QUANTITY = {"gear_ratio": "gear_ratios", "gear_ratios": "gear_ratios", "torques": "torques",
             "reach": "reach", "wrist_position": "wrist_position"}
@@ -292,6 +293,8 @@ def _readings(pf: Fields, path: Path) -> Readings:
         elif isinstance(default, bool):
             if not isinstance(val, bool):
                 raise DataError(path, dotted, "true or false", val)
+        elif key == "structure_share" and isinstance(val, list):
+            val = tuple(val)                       # one share per link
         elif isinstance(default, (int, float)):
             if not _is_number(val):
                 raise DataError(path, dotted, "a number", val)
@@ -305,6 +308,33 @@ def _readings(pf: Fields, path: Path) -> Readings:
         values[key] = val
     try:
         return DEFAULT_READINGS.replace(**values)
+    except InputError as exc:
+        raise DataError(path, "parameters.readings", f"a consistent set of readings ({exc})") from None
+
+
+def _preset_readings(pf: Fields, path: Path, readings: Readings) -> Readings:
+    """parameters.preset / parameters.readings_file (a packaged preset, a readings file; docs/calibration.md)
+    under the explicit [parameters.readings] values."""
+    from codesign.records.readings_file import load_readings_file, preset_path
+    base = {}
+    if pf.has("preset"):
+        name = pf.string("preset")
+        try:
+            base.update(load_readings_file(preset_path(name)))
+        except InputError as exc:
+            raise DataError(path, "parameters.preset", "a packaged preset", f"{name} ({exc})") from None
+    if pf.has("readings_file"):
+        f = Path(pf.string("readings_file"))
+        f = f if f.is_absolute() else path.parent / f
+        if not f.is_file():
+            raise DataError(path, "parameters.readings_file", "an existing readings file (relative paths resolve "
+                            "against the problem file's directory)", str(f))
+        base.update(load_readings_file(f))
+    if not base:
+        return readings
+    explicit = {k: getattr(readings, k) for k in (pf.table.get("readings") or {})}
+    try:
+        return DEFAULT_READINGS.replace(**{**base, **explicit})
     except InputError as exc:
         raise DataError(path, "parameters.readings", f"a consistent set of readings ({exc})") from None
 
@@ -333,6 +363,7 @@ def _parameters_section(root: Fields, path: Path, n: int, wrist: bool, variables
         else:
             fixed[key] = float(_values(pf, key, n, False, key)[0])
     readings = _readings(pf, path)
+    readings = _preset_readings(pf, path, readings)
     pf.reject_unknown(PARAMETER_KEYS)
     return fixed, readings
 

@@ -1,0 +1,268 @@
+"""Weighted least squares of the free readings against the targets, solved with IPOPT.
+
+Variables are the free parameters scaled to z in [0, 1] over their bounds. The objective is
+1/2 |r(z)|^2 with r_i = (model_i - value_i) / sigma_i for every target and
+(theta_k - prior_mean_k) / prior_sd_k for every prior. Each residual evaluation rebuilds
+the model for the new readings (the structure bodies are data of the model), so the
+gradient J^T r is formed from a central-difference Jacobian of r (step `fd_step` x range);
+the Hessian given to IPOPT is the Gauss-Newton J^T J (exact for a zero residual,
+positive semi-definite always). Multistart: the declared start, then
+seeded uniform draws within the bounds; the best converged start is the fit.
+
+Uncertainty: Gauss-Newton covariance Cov = s^2 (J_theta^T J_theta)^-1 of the whitened
+Jacobian at the fit, with s^2 = chi^2 / (m - p) when there are more targets than
+parameters (the sigmas then only set relative weights), else 1. The singular values are
+those of the whitened Jacobian with each column multiplied by its parameter's range (the
+change in normalised residual for a full-range change of the parameter): a small one means
+the targets cannot tell that combination of parameters apart.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from codesign.calibrate.targets import TargetModel
+from codesign.errors import CodesignError
+from codesign.records.readings import Readings
+
+SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+
+
+def readings_of(problem, theta, n_links: int) -> Readings:
+    """The problem's fixed readings with the free parameters set to theta."""
+    kw = {}
+    shares = list(problem.readings.structure_shares(n_links))
+    per_link = False
+    for f, v in zip(problem.free, theta):
+        if f.name.startswith("structure_share_"):
+            shares[int(f.name.rsplit("_", 1)[1]) - 1] = float(v)
+            per_link = True
+        else:
+            kw[f.name] = float(v)
+    if per_link:
+        kw["structure_share"] = tuple(shares)
+    return problem.readings.replace(**kw)
+
+
+@dataclass
+class Start:
+    index: int
+    z0: list
+    status: str
+    theta: list | None = None
+    cost: float | None = None
+    iterations: int = 0
+    seconds: float = 0.0
+
+
+@dataclass
+class FitResult:
+    status: str                          # "converged" | "failed"
+    theta: np.ndarray | None
+    readings: Readings | None
+    values: list = field(default_factory=list)      # per target (value, detail)
+    residuals: np.ndarray | None = None             # whitened, targets then priors
+    jacobian: np.ndarray | None = None              # d r / d theta (whitened)
+    covariance: np.ndarray | None = None
+    singular_values: np.ndarray | None = None
+    chi2: float | None = None
+    s2: float | None = None
+    starts: list = field(default_factory=list)
+    n_evaluations: int = 0
+    seconds: float = 0.0
+
+
+class _Residuals:
+    """r(z) with a small memo (IPOPT evaluates f and its gradient at the same points)."""
+
+    def __init__(self, problem, progress):
+        self.problem, self.progress = problem, progress
+        self.tm = TargetModel(problem)
+        lo = np.array([f.lower for f in problem.free])
+        hi = np.array([f.upper for f in problem.free])
+        self.lo, self.span = lo, hi - lo
+        self.h = problem.solver.fd_step
+        self._memo = {}
+
+    def theta(self, z):
+        return self.lo + self.span * np.clip(np.asarray(z, dtype=float), 0.0, 1.0)
+
+    def __call__(self, z):
+        z = np.clip(np.asarray(z, dtype=float).ravel(), 0.0, 1.0)
+        key = z.tobytes()
+        if key not in self._memo:
+            th = self.theta(z)
+            vals = self.tm.values(readings_of(self.problem, th, self.tm.arm.n))
+            r = [(v - t.value) / t.sigma for (v, _), t in zip(vals, self.problem.targets)]
+            r += [(x - f.prior_mean) / f.prior_sd for x, f in zip(th, self.problem.free) if f.prior_sd is not None]
+            if len(self._memo) > 64:
+                self._memo.clear()
+            self._memo[key] = (np.array(r), vals)
+        return self._memo[key]
+
+    def jacobian(self, z):
+        """Central differences dr/dz (one-sided at the bounds)."""
+        z = np.clip(np.asarray(z, dtype=float).ravel(), 0.0, 1.0)
+        key = ("J", z.tobytes())
+        if key not in self._memo:
+            self._memo[key] = self._jacobian(z)
+        return self._memo[key]
+
+    def _jacobian(self, z):
+        r0, _ = self(z)
+        J = np.zeros((r0.size, z.size))
+        for k in range(z.size):
+            a, b = z.copy(), z.copy()
+            a[k], b[k] = max(z[k] - self.h, 0.0), min(z[k] + self.h, 1.0)
+            J[:, k] = (self(b)[0] - self(a)[0]) / (b[k] - a[k])
+        return J
+
+
+class _Gradient(ca.Callback):
+    def __init__(self, res, n):
+        ca.Callback.__init__(self)
+        self.res, self.n = res, n
+        self.construct("calibration_gradient", {})
+
+    def get_n_in(self):
+        return 2
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self.n, 1) if i == 0 else ca.Sparsity.dense(1, 1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(1, self.n)
+
+    def eval(self, arg):
+        z = np.array(arg[0]).ravel()
+        r, _ = self.res(z)
+        return [ca.DM(self.res.jacobian(z).T @ r).T]
+
+    def has_jacobian(self):
+        return True
+
+    def get_jacobian(self, name, inames, onames, opts):
+        h = _GaussNewton(self.res, self.n)
+        self._keep = getattr(self, "_keep", []) + [h]   # keep a reference: CasADi does not
+        return h
+
+
+class _GaussNewton(ca.Callback):
+    """The Gauss-Newton Hessian J^T J of 1/2 |r|^2 (the Jacobian of _Gradient, for IPOPT's exact mode)."""
+
+    def __init__(self, res, n):
+        ca.Callback.__init__(self)
+        self.res, self.n = res, n
+        self.construct("calibration_gauss_newton", {})
+
+    def get_n_in(self):
+        return 3
+
+    def get_n_out(self):
+        return 2
+
+    def get_sparsity_in(self, i):
+        return [ca.Sparsity.dense(self.n, 1), ca.Sparsity.dense(1, 1), ca.Sparsity.dense(1, self.n)][i]
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(self.n, self.n) if i == 0 else ca.Sparsity.dense(self.n, 1)
+
+    def eval(self, arg):
+        J = self.res.jacobian(np.array(arg[0]).ravel())
+        return [ca.DM(J.T @ J), ca.DM.zeros(self.n, 1)]
+
+
+class _Cost(ca.Callback):
+    def __init__(self, res, n):
+        ca.Callback.__init__(self)
+        self.res, self.n = res, n
+        self._keep = []
+        self.construct("calibration_cost", {})
+
+    def get_n_in(self):
+        return 1
+
+    def get_n_out(self):
+        return 1
+
+    def get_sparsity_in(self, i):
+        return ca.Sparsity.dense(self.n, 1)
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(1, 1)
+
+    def eval(self, arg):
+        r, _ = self.res(np.array(arg[0]).ravel())
+        return [0.5 * float(r @ r)]
+
+    def has_jacobian(self):
+        return True
+
+    def get_jacobian(self, name, inames, onames, opts):
+        g = _Gradient(self.res, self.n)
+        self._keep.append(g)                           # keep a reference: CasADi does not
+        return g
+
+
+def fit(problem, progress=print) -> FitResult:
+    """Fit the free parameters of a CalibrationProblem (see the module docstring)."""
+    t0 = time.perf_counter()
+    res = _Residuals(problem, progress)
+    n = len(problem.free)
+    cost = _Cost(res, n)
+    z = ca.MX.sym("z", n)
+    opts = {"ipopt.max_iter": problem.solver.max_iter, "ipopt.tol": problem.solver.tol,
+            "ipopt.print_level": 0, "print_time": False,
+            "ipopt.sb": "yes", "ipopt.acceptable_tol": 1e3 * problem.solver.tol, "ipopt.acceptable_iter": 3}
+    solver = ca.nlpsol("calibration", "ipopt", {"x": z, "f": cost(z)}, opts)
+    rng = np.random.default_rng(problem.solver.seed)
+    z_first = np.array([(f.start - f.lower) / (f.upper - f.lower) for f in problem.free])
+    starts = [z_first] + [rng.uniform(0, 1, n) for _ in range(problem.solver.multistart - 1)]
+    runs, best = [], None
+    for i, z0 in enumerate(starts):
+        ts = time.perf_counter()
+        try:
+            sol = solver(x0=z0, lbx=0.0, ubx=1.0)
+            stats = solver.stats()
+            status = stats["return_status"]
+        except RuntimeError as exc:                    # an evaluation failed inside IPOPT
+            runs.append(Start(i, z0.tolist(), f"error: {exc}", seconds=time.perf_counter() - ts))
+            continue
+        zs = np.clip(np.array(sol["x"]).ravel(), 0, 1)
+        c = float(sol["f"])
+        run = Start(i, z0.tolist(), status, res.theta(zs).tolist(), c, int(stats.get("iter_count", 0)),
+                    time.perf_counter() - ts)
+        runs.append(run)
+        progress(f"  start {i}: {status}, cost {c:.6g}, parameters "
+                 + ", ".join(f"{f.name}={v:.5g}" for f, v in zip(problem.free, run.theta)))
+        if status in SUCCESS and (best is None or c < best[1]):
+            best = (zs, c)
+    out = FitResult("failed", None, None, starts=runs, n_evaluations=res.tm.n_evaluations)
+    if best is None:
+        out.seconds = time.perf_counter() - t0
+        return out
+    zs = best[0]
+    theta = res.theta(zs)
+    r, vals = res(zs)
+    Jz = res.jacobian(zs)
+    Jt = Jz / res.span                                   # d r / d theta
+    m_t = len(problem.targets)
+    chi2 = float(r @ r)
+    dof = r.size - n
+    s2 = chi2 / dof if dof > 0 else 1.0
+    try:
+        cov = s2 * np.linalg.inv(Jt.T @ Jt)
+    except np.linalg.LinAlgError:
+        cov = np.full((n, n), np.nan)
+    out = FitResult("converged", theta, readings_of(problem, theta, res.tm.arm.n), vals, r, Jt, cov,
+                    np.linalg.svd(Jz, compute_uv=False), chi2, s2, runs, res.tm.n_evaluations,
+                    time.perf_counter() - t0)
+    if not np.all(np.isfinite(r[:m_t])):
+        raise CodesignError("calibration: non-finite residual at the fit")
+    return out
