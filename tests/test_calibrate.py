@@ -20,12 +20,15 @@ N_RAW = 1200
 Q = [0.1, -0.7, 1.2, 0.4, 0.9, 0.0]
 
 
-def _median_mass(tech, ratio, readings):
-    """M_gm (kg) with the direct symbolic model, pose by pose (independent of the compiled evaluator)."""
+def _median_mass(tech, ratio, readings, smooth=True):
+    """M_gm (kg) with the direct symbolic model, pose by pose (independent of the compiled evaluator);
+    smooth: the smooth median the fit uses (band 0.02), else the exact median."""
+    from codesign.metric.smoothing import smooth_median
     s = draw(ArmModel(), SampleSpec(n_raw=N_RAW, seed=3))
     m = ArmModel(technologies=tech, readings=readings)
     p = m.design(ratio=ratio)
-    return float(np.median([float(m.f_m_max(q, p)) for q in s.q]))
+    x = np.array([float(m.f_m_max(q, p)) for q in s.q])
+    return float(smooth_median(x, 0.02)[0]) if smooth else float(np.median(x))
 
 
 def _problem(tmp_path, targets, free="", solver="", extra=""):
@@ -58,7 +61,7 @@ def truth():
     M_ref = _median_mass("hd", 100, r)
     m = ArmModel(technologies="gen3", readings=r)
     mq = float(m.f_m_max(Q, m.design(ratio=114)))
-    return {"M2": M2, "R2": M_ref / M2, "mq": mq}
+    return {"M2": M2, "R2": M_ref / M2, "mq": mq, "M2_exact": _median_mass("gen2", 57, r, smooth=False)}
 
 
 def _targets(truth):
@@ -96,6 +99,8 @@ def test_recovers_a_known_structure_share(tmp_path, truth, capsys):
     assert P.value[0] == pytest.approx(0.55, abs=2e-4)
     T = pd.read_csv(out / "targets.csv")
     assert len(T) == 3 and (T.relative_residual.abs() < 1e-3).all()
+    # the exact-median value at the fit is reported beside the smooth one that was fitted
+    assert T.model_exact_median[0] == pytest.approx(truth["M2_exact"], rel=2e-3)
     assert len(res["singular_values_range_scaled"]) == 1 and res["singular_values_range_scaled"][0] > 0
     # the readings file holds the fitted value and evaluate accepts it
     rd = load_readings_file(out / "readings.toml")
@@ -104,7 +109,7 @@ def test_recovers_a_known_structure_share(tmp_path, truth, capsys):
     assert main(["evaluate", "--samples", str(N_RAW), "--seed", "3", "--tech", "gen2", "--ratio", "57", "--json",
                  "--readings-file", str(out / "readings.toml")]) == 0
     r = json.loads(capsys.readouterr().out)
-    assert r["M_gm_kg"] == pytest.approx(truth["M2"], rel=2e-3)
+    assert r["M_gm_kg"] == pytest.approx(truth["M2_exact"], rel=2e-3)
     assert r["readings"]["structure_share"] == pytest.approx(P.value[0], rel=1e-6)
 
 

@@ -5,7 +5,8 @@ Variables are the free parameters scaled to z in [0, 1] over their bounds. The o
 (theta_k - prior_mean_k) / prior_sd_k for every prior. Each residual evaluation rebuilds
 the model for the new readings (the structure bodies are data of the model), so the
 gradient J^T r is formed from a central-difference Jacobian of r (step `fd_step` x range);
-the Hessian given to IPOPT is the Gauss-Newton J^T J (exact for a zero residual,
+medians are smooth medians (band `smoothing`; the exact-median values at the fit are
+reported too); the Hessian given to IPOPT is the Gauss-Newton J^T J (exact for a zero residual,
 positive semi-definite always). Multistart: the declared start, then
 seeded uniform draws within the bounds; the best converged start is the fit.
 
@@ -80,12 +81,13 @@ class _Residuals:
 
     def __init__(self, problem, progress):
         self.problem, self.progress = problem, progress
-        self.tm = TargetModel(problem)
+        self.tm = TargetModel(problem, problem.solver.smoothing)
         lo = np.array([f.lower for f in problem.free])
         hi = np.array([f.upper for f in problem.free])
         self.lo, self.span = lo, hi - lo
         self.h = problem.solver.fd_step
         self._memo = {}
+        self.scale = 1.0         # objective scale: 1/2 |r|^2 at the first start (IPOPT sees O(1) values)
 
     def theta(self, z):
         return self.lo + self.span * np.clip(np.asarray(z, dtype=float), 0.0, 1.0)
@@ -101,6 +103,9 @@ class _Residuals:
             if len(self._memo) > 64:
                 self._memo.clear()
             self._memo[key] = (np.array(r), vals)
+            self.progress(f"    evaluation {self.tm.n_evaluations}: "
+                          + ", ".join(f"{f.name}={x:.6g}" for f, x in zip(self.problem.free, th))
+                          + f", |r|^2 = {float(np.dot(r, r)):.6g}")
         return self._memo[key]
 
     def jacobian(self, z):
@@ -142,7 +147,7 @@ class _Gradient(ca.Callback):
     def eval(self, arg):
         z = np.array(arg[0]).ravel()
         r, _ = self.res(z)
-        return [ca.DM(self.res.jacobian(z).T @ r).T]
+        return [ca.DM(self.res.jacobian(z).T @ r / self.res.scale).T]
 
     def has_jacobian(self):
         return True
@@ -175,7 +180,7 @@ class _GaussNewton(ca.Callback):
 
     def eval(self, arg):
         J = self.res.jacobian(np.array(arg[0]).ravel())
-        return [ca.DM(J.T @ J), ca.DM.zeros(self.n, 1)]
+        return [ca.DM(J.T @ J / self.res.scale), ca.DM.zeros(self.n, 1)]
 
 
 class _Cost(ca.Callback):
@@ -199,7 +204,7 @@ class _Cost(ca.Callback):
 
     def eval(self, arg):
         r, _ = self.res(np.array(arg[0]).ravel())
-        return [0.5 * float(r @ r)]
+        return [0.5 * float(r @ r) / self.res.scale]
 
     def has_jacobian(self):
         return True
@@ -217,12 +222,18 @@ def fit(problem, progress=print) -> FitResult:
     n = len(problem.free)
     cost = _Cost(res, n)
     z = ca.MX.sym("z", n)
+    # The medians make r piecewise smooth (many small kinks as poses swap places), so the
+    # gradient carries noise of the order of the kinks: besides the tolerance, IPOPT also stops
+    # once the objective no longer changes (acceptable_* options).
     opts = {"ipopt.max_iter": problem.solver.max_iter, "ipopt.tol": problem.solver.tol,
-            "ipopt.print_level": 0, "print_time": False,
-            "ipopt.sb": "yes", "ipopt.acceptable_tol": 1e3 * problem.solver.tol, "ipopt.acceptable_iter": 3}
+            "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.nlp_scaling_method": "none",
+            "ipopt.acceptable_tol": problem.solver.acceptable_tol, "ipopt.acceptable_iter": 2,
+            "ipopt.acceptable_obj_change_tol": 1e-6}
     solver = ca.nlpsol("calibration", "ipopt", {"x": z, "f": cost(z)}, opts)
     rng = np.random.default_rng(problem.solver.seed)
     z_first = np.array([(f.start - f.lower) / (f.upper - f.lower) for f in problem.free])
+    r0, _ = res(z_first)
+    res.scale = max(1.0, 0.5 * float(r0 @ r0))
     starts = [z_first] + [rng.uniform(0, 1, n) for _ in range(problem.solver.multistart - 1)]
     runs, best = [], None
     for i, z0 in enumerate(starts):
@@ -235,7 +246,7 @@ def fit(problem, progress=print) -> FitResult:
             runs.append(Start(i, z0.tolist(), f"error: {exc}", seconds=time.perf_counter() - ts))
             continue
         zs = np.clip(np.array(sol["x"]).ravel(), 0, 1)
-        c = float(sol["f"])
+        c = float(sol["f"]) * res.scale
         run = Start(i, z0.tolist(), status, res.theta(zs).tolist(), c, int(stats.get("iter_count", 0)),
                     time.perf_counter() - ts)
         runs.append(run)
@@ -260,6 +271,12 @@ def fit(problem, progress=print) -> FitResult:
         cov = s2 * np.linalg.inv(Jt.T @ Jt)
     except np.linalg.LinAlgError:
         cov = np.full((n, n), np.nan)
+    exact = TargetModel(problem).values(readings_of(problem, theta, res.tm.arm.n)) if problem.solver.smoothing > 0 \
+        else vals
+    for (_, d), (ve, de) in zip(vals, exact):
+        d["model_exact_median"] = ve
+        if "ratio_opt" in de:
+            d["ratio_opt_exact_median"] = de["ratio_opt"]
     out = FitResult("converged", theta, readings_of(problem, theta, res.tm.arm.n), vals, r, Jt, cov,
                     np.linalg.svd(Jz, compute_uv=False), chi2, s2, runs, res.tm.n_evaluations,
                     time.perf_counter() - t0)

@@ -6,7 +6,7 @@ Schema (docs/calibration.md). Every error names the file and the dotted key.
     arm = "ur5e"                            # packaged name or file (optional)
     [readings]                              # fixed readings (not fitted), like [parameters.readings]
     [sample]  n_raw = 4000, seed = 1        # pose sample (det threshold and ranges: the defaults)
-    [solver]  multistart = 3, seed = 0, max_iter = 50, tol = 1e-6, fd_step = 1e-4
+    [solver]  multistart = 3, seed = 0, max_iter = 50, tol = 1e-6, fd_step = 1e-2, acceptable_tol = 1e-3
     [calibration.structure_share]           # one free parameter: a numeric reading
     lower = 0.1; upper = 1.0; start = 0.8; prior_mean = 0.7; prior_sd = 0.2   (start, priors optional)
     free = ["structure_share"]              # which declared parameters are fitted (default: all)
@@ -74,7 +74,9 @@ class SolverSettings:
     seed: int = 0
     max_iter: int = 50
     tol: float = 1e-6
-    fd_step: float = 1e-4          # central-difference step, as a fraction of each parameter's range
+    fd_step: float = 1e-2          # central-difference step, as a fraction of each parameter's range
+    acceptable_tol: float = 1e-3   # IPOPT acceptable tolerance (with a stalled objective)
+    smoothing: float = 0.02        # relative band of the smooth median the fit uses (0: exact median)
 
 
 @dataclass(frozen=True)
@@ -244,7 +246,9 @@ def load_calibration_problem(path) -> CalibrationProblem:
                             vf.number("seed", 0, integer=True),
                             vf.number("max_iter", 50, integer=True, positive=True),
                             vf.number("tol", 1e-6, positive=True),
-                            vf.number("fd_step", 1e-4, positive=True))
+                            vf.number("fd_step", 1e-2, positive=True),
+                            vf.number("acceptable_tol", 1e-3, positive=True),
+                            vf.number("smoothing", 0.02, nonnegative=True))
     vf.reject_unknown()
     free = _free(root.sub("calibration"), p, n)
     if root.has("free"):                      # the declared parameters fitted by default

@@ -1,7 +1,9 @@
 """The model's value of each calibration target for one set of readings.
 
 M_gm and R_100_HD (Eq 54) use the compiled workspace evaluator on the problem's pose
-sample; a target "at the optimal ratio" is an inner, bounded 1-D minimisation of M_gm over
+sample, with the exact median or (`smoothing` > 0, what the fit uses) the smooth median of
+codesign.metric.smoothing: the exact median is piecewise smooth in the readings (poses swap
+places), which would leave kinks in the least-squares objective; a target "at the optimal ratio" is an inner, bounded 1-D minimisation of M_gm over
 the global gearing ratio (a log-spaced grid, then Brent's method in log ratio around the
 grid minimum); a measured reflected mass is the direct symbolic model at one pose.
 """
@@ -13,6 +15,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from codesign.metric.evaluator import WorkspaceEvaluator
+from codesign.metric.smoothing import smooth_median
 from codesign.metric.workspace import sample as workspace_sample
 from codesign.model.arm_model import ArmModel
 from codesign.records.readings import Readings
@@ -24,8 +27,9 @@ XATOL = 1e-3               # Brent tolerance in log(ratio): M_gm is flat at its 
 class TargetModel:
     """Evaluates every target of a problem for given readings (evaluators cached per readings)."""
 
-    def __init__(self, problem):
+    def __init__(self, problem, smoothing: float = 0.0):
         self.problem = problem
+        self.smoothing = smoothing          # relative band of the smooth median; 0: exact median
         self.arm = ArmModel(problem.arm).arm
         self.sample = workspace_sample(self.arm.path, problem.sample)
         self._evs = {}
@@ -40,9 +44,12 @@ class TargetModel:
             self._evs[key] = WorkspaceEvaluator(ArmModel(self.arm, techs, readings, wrist), self.sample)
         return self._evs[key]
 
+    def median(self, x):
+        return float(smooth_median(x, self.smoothing)[0]) if self.smoothing > 0 else float(np.median(x))
+
     def reference(self, readings):
         ev = self.evaluator(readings, (self.arm.calibration_technology,) * self.arm.n, False)
-        return float(np.median(ev.masses(ev.model.design())))
+        return self.median(ev.masses(ev.model.design()))
 
     def optimum(self, readings, target):
         """(ratio, M_gm kg) minimising M_gm over the global ratio within the target's bounds."""
@@ -52,7 +59,7 @@ class TargetModel:
 
         def M(x):
             p = lay.pack(ratio=math.exp(x), reach=target.reach, wrist_position=target.wrist_position)
-            return float(np.median(ev.masses(p)))
+            return self.median(ev.masses(p))
 
         lo, hi = (math.log(b) for b in target.ratio_bounds)
         xs = np.linspace(lo, hi, GRID_POINTS)
@@ -81,7 +88,7 @@ class TargetModel:
             else:
                 ev = self.evaluator(readings, t.technologies, t.wrist_position is not None)
                 p = ev.model.layout.pack(ratios=t.ratios, reach=t.reach, wrist_position=t.wrist_position)
-                M = float(np.median(ev.masses(p)))
+                M = self.median(ev.masses(p))
                 detail = {"M_gm_kg": M}
             if t.quantity == "M_gm_kg":
                 out.append((M, detail))

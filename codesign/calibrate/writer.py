@@ -24,7 +24,9 @@ def target_rows(problem, fit) -> pd.DataFrame:
         rows.append({"target": t.name, "quantity": t.quantity, "technologies": ",".join(dict.fromkeys(t.technologies)),
                      "at": t.at, "value": t.value, "sigma": t.sigma, "model": v, "residual": v - t.value,
                      "relative_residual": (v - t.value) / t.value, "normalised_residual": float(fit.residuals[k]),
+                     "model_exact_median": detail.get("model_exact_median", v),
                      "ratio_opt": detail.get("ratio_opt", np.nan), "M_gm_kg": detail.get("M_gm_kg", np.nan),
+                     "ratio_opt_exact_median": detail.get("ratio_opt_exact_median", np.nan),
                      "M_gm_reference_kg": detail.get("M_gm_reference_kg", np.nan)})
     return pd.DataFrame(rows)
 
