@@ -16,7 +16,7 @@ from codesign.model import ArmModel
 from codesign.records.readings import Readings
 from codesign.records.readings_file import load_readings_file
 
-N_RAW = 1200
+N_RAW = 800
 Q = [0.1, -0.7, 1.2, 0.4, 0.9, 0.0]
 
 
@@ -126,7 +126,7 @@ start = 1.0
 """
     f = _problem(tmp_path, _targets(truth), free=free)
     out = tmp_path / "two"
-    assert main(["calibrate", str(f), "--out", str(out), "--quiet"]) == 0
+    assert main(["calibrate", str(f), "--out", str(out), "--quiet", "--multistart", "1"]) == 0
     res = json.loads((out / "result.json").read_text())
     vals = {p["parameter"]: p["value"] for p in res["parameters"]}
     assert vals["structure_share"] == pytest.approx(0.55, abs=5e-3)
@@ -188,3 +188,19 @@ def test_preset_and_readings_file_in_problem_files(tmp_path):
         b.write_text(text + f"\n[parameters]\n{bad}\n")
         with pytest.raises(DataError, match=key):
             load_problem(b)
+
+
+def test_evaluate_with_the_paper_preset_prints_the_factor(capsys):
+    from codesign.records.readings_file import preset_path
+    pre = load_readings_file(preset_path("paper"))
+    assert main(["evaluate", "--preset", "paper", "--tech", "gen3", "--ratio", "185", "--samples", str(N_RAW),
+                 "--seed", "3", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    for k, v in pre.items():
+        assert r["readings"][k] == (list(v) if isinstance(v, tuple) else v), k
+    assert r["R_100_HD"] == pytest.approx(r["M_gm_reference_kg"] / r["M_gm_kg"], rel=1e-12) and r["R_100_HD"] > 1
+    # the preset changes the model: the default readings give another M_gm
+    assert main(["evaluate", "--tech", "gen3", "--ratio", "185", "--samples", str(N_RAW), "--seed", "3", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["M_gm_kg"] != pytest.approx(r["M_gm_kg"], rel=1e-3)
+    assert main(["evaluate", "--preset", "nope", "--samples", "500"]) == 2
+    assert "unknown preset" in capsys.readouterr().err

@@ -91,10 +91,11 @@ class CalibrationProblem:
     targets: tuple                 # Target
     sample: SampleSpec
     solver: SolverSettings
+    declared: tuple = ()           # every declared FreeParameter (free: those fitted)
 
     def select(self, names) -> "CalibrationProblem":
-        """The same problem with only the named free parameters (others keep the fixed readings)."""
-        known = {f.name: f for f in self.free}
+        """The same problem fitting only the named declared parameters (others keep the fixed readings)."""
+        known = {f.name: f for f in (self.declared or self.free)}
         bad = [n for n in names if n not in known]
         if bad or not names:
             raise InputError(f"--free: expected names among the declared parameters ({', '.join(known)}), got {list(names)}")
@@ -250,7 +251,7 @@ def load_calibration_problem(path) -> CalibrationProblem:
                             vf.number("acceptable_tol", 1e-3, positive=True),
                             vf.number("smoothing", 0.02, nonnegative=True))
     vf.reject_unknown()
-    free = _free(root.sub("calibration"), p, n)
+    free = declared = _free(root.sub("calibration"), p, n)
     if root.has("free"):                      # the declared parameters fitted by default
         names = root.raw("free")
         known = [f.name for f in free]
@@ -261,4 +262,4 @@ def load_calibration_problem(path) -> CalibrationProblem:
     if not targets:
         raise DataError(p, "targets", "at least one [[targets]] table")
     return CalibrationProblem(str(p), hashlib.sha256(data).hexdigest(), name, description, arm, readings, free,
-                              targets, sample, solver)
+                              targets, sample, solver, declared)
