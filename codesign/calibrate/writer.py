@@ -36,7 +36,7 @@ def parameter_rows(problem, fit) -> pd.DataFrame:
     rows = []
     for k, f in enumerate(problem.free):
         th = float(fit.theta[k])
-        tol = 1e-6 * (f.upper - f.lower)
+        tol = 1e-3 * (f.upper - f.lower)          # IPOPT stays inside the bounds by ~mu
         rows.append({"parameter": f.name, "value": th, "std": float(sd[k]), "lower": f.lower, "upper": f.upper,
                      "at_bound": bool(th <= f.lower + tol or th >= f.upper - tol), "start": f.start,
                      "prior_mean": f.prior_mean, "prior_sd": f.prior_sd})
