@@ -2,12 +2,23 @@
 from __future__ import annotations
 
 import argparse
+import errno
 import json
 import math
+import os
 import sys
 
 from codesign import __version__
 from codesign.errors import CodesignError
+
+# Exit codes (docs/reliability.md)
+EXIT_OK = 0
+EXIT_BUG = 1             # an internal error: a bug to report (rerun with --debug)
+EXIT_INPUT = 2           # a user mistake: bad option, problem or data file, unwritable output
+EXIT_NOT_CONVERGED = 3   # solve: no start converged (the result says why)
+EXIT_SYSTEM = 4          # the system refused: out of memory, disk full, no permission
+EXIT_SIGINT = 130        # interrupted by SIGINT (Ctrl-C)
+EXIT_SIGTERM = 143       # stopped by SIGTERM
 
 
 def _positive_float(text):
@@ -20,6 +31,42 @@ def _positive_float(text):
     return v
 
 
+def _ranged(name):
+    """argparse type: a number in the range where the model is finite (codesign.model.ranges)."""
+    def parse(text):
+        from codesign.model import ranges
+        v = _positive_float(text)
+        if not ranges.in_range(name, v):
+            raise argparse.ArgumentTypeError(f"expected {ranges.describe(name)}, got {text!r}")
+        return v
+    parse.__name__ = name
+    return parse
+
+
+def _int_in(lo, hi):
+    """argparse type: an integer in [lo, hi] (no silent coercion of 0 or negatives)."""
+    def parse(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"expected an integer in [{lo}, {hi}], got {text!r}")
+        return v
+    parse.__name__ = "integer"
+    return parse
+
+
+def _strict_json(obj) -> str:
+    """JSON text; a non-finite number is an error, never NaN or Infinity in the output."""
+    try:
+        return json.dumps(obj, indent=2, allow_nan=False)
+    except ValueError:
+        bad = [k for k, v in obj.items() if isinstance(v, float) and not math.isfinite(v)]
+        raise CodesignError(f"the result is not finite ({', '.join(bad) or 'nested values'}): the inputs are "
+                            f"outside the range where the model holds") from None
+
+
 def cmd_actuator(args):
     from codesign.model import actuator_laws as act
     from codesign.records.catalogue import default_catalogue
@@ -29,11 +76,14 @@ def cmd_actuator(args):
     readings = Readings()
     mass = float(act.actuator_mass(tech, args.ratio, args.torque, readings))
     inertia = float(act.output_inertia(tech, args.ratio, args.torque, readings))
+    if not (math.isfinite(mass) and math.isfinite(inertia) and mass > 0 and inertia > 0):
+        raise CodesignError(f"{tech.name} at ratio {args.ratio:g}, torque {args.torque:g} N m: mass {mass:g} kg, "
+                            f"inertia {inertia:g} kg m^2 are not finite and positive (outside the model's range)")
     out = {"technology": tech.name, "kind": tech.kind, "ratio": args.ratio, "torque_N_m": args.torque,
            "mass_kg": mass, "output_inertia_kg_m2": inertia,
            "torque_to_mass_N_m_per_kg": args.torque / mass, "torque_to_inertia_N_m_per_kg_m2": args.torque / inertia}
     if args.json:
-        print(json.dumps(out, indent=2))
+        print(_strict_json(out))
     else:
         print(f"{tech.name} ({tech.description})")
         print(f"  gearing ratio i        {args.ratio:g}")
@@ -47,7 +97,7 @@ def cmd_actuator(args):
 
 def _ratios(text):
     parts = text.split(",")
-    return [_positive_float(x) for x in parts]
+    return [_ranged("ratio")(x) for x in parts]
 
 
 def _reading_pairs(items):
@@ -69,19 +119,19 @@ def add_design_options(p):
     p.add_argument("--arm", default=None, help="arm data file or packaged name (default: ur5e)")
     p.add_argument("--tech", default="hd", help="technology of every joint, or six comma-separated names")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--ratio", type=_positive_float, help="one gearing ratio for all joints (-)")
+    g.add_argument("--ratio", type=_ranged("ratio"), help="one gearing ratio for all joints (-)")
     g.add_argument("--ratios", type=_ratios, help="six comma-separated gearing ratios (-)")
-    p.add_argument("--reach", type=_positive_float, help="reach (m); lengths scale from the arm's own reach")
+    p.add_argument("--reach", type=_ranged("reach"), help="reach (m); lengths scale from the arm's own reach")
     p.add_argument("--wrist-at-elbow", action="store_true", help="delocalise the wrist actuators to the elbow")
     p.add_argument("--set", action="append", metavar="READING=VALUE",
                    help="override a model reading (see docs/model.md), e.g. collision_model=paper_eq1")
 
 
 def add_sample_options(p):
-    from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED
-    p.add_argument("--samples", type=int, default=DEFAULT_N_RAW,
+    from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED, MAX_N_RAW
+    p.add_argument("--samples", type=_int_in(1, MAX_N_RAW), default=DEFAULT_N_RAW,
                    help=f"Latin-hypercube size before the |det J| filter (default {DEFAULT_N_RAW})")
-    p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="sampling seed")
+    p.add_argument("--seed", type=_int_in(0, 2**32 - 1), default=DEFAULT_SEED, help="sampling seed")
 
 
 def _techs(text):
@@ -100,7 +150,7 @@ def cmd_evaluate(args):
                    wrist_at_elbow=args.wrist_at_elbow, region=args.region,
                    spec=SampleSpec(n_raw=args.samples, seed=args.seed), readings=readings, arm=args.arm)
     if args.json:
-        print(json.dumps(res, indent=2))
+        print(_strict_json(res))
         return 0
     d = res["design"]
     print(f"{res['arm']}  technologies {','.join(res['technologies'])}  reach {d['reach_m']:.4g} m"
@@ -166,7 +216,7 @@ def cmd_solve(args):
         return 0
     print(f"NOT CONVERGED: {res.status} ({res.message}; see {out}/result.json and solve.log)",
           file=sys.stderr)
-    return 3
+    return EXIT_NOT_CONVERGED
 
 
 def _floats(text, option):
@@ -222,8 +272,8 @@ def build_parser():
     sub = ap.add_subparsers(dest="command", required=True)
     a = sub.add_parser("actuator", help="mass and output inertia of one actuator")
     a.add_argument("tech", help="technology name (see codesign/data/actuators.toml)")
-    a.add_argument("--ratio", type=_positive_float, required=True, help="gearing ratio i (-)")
-    a.add_argument("--torque", type=_positive_float, required=True, help="indicated torque T_a,ind (N m)")
+    a.add_argument("--ratio", type=_ranged("ratio"), required=True, help="gearing ratio i (-)")
+    a.add_argument("--torque", type=_ranged("torque"), required=True, help="indicated torque T_a,ind (N m)")
     a.add_argument("--json", action="store_true", help="print a JSON object")
     a.set_defaults(func=cmd_actuator)
     from codesign.metric.workspace import DEFAULT_REGION
@@ -241,9 +291,10 @@ def build_parser():
     s = sub.add_parser("solve", help="solve a declared design problem (TOML) with IPOPT")
     s.add_argument("problem", help="problem file, e.g. problems/default.toml")
     s.add_argument("--out", help="output directory (default results/<problem name>)")
-    s.add_argument("--samples", type=int, help="override the problem's Latin-hypercube size")
-    s.add_argument("--seed", type=int, help="override the problem's sampling seed")
-    s.add_argument("--multistart", type=int, help="override the number of starts")
+    from codesign.metric.sampling import MAX_N_RAW
+    s.add_argument("--samples", type=_int_in(1, MAX_N_RAW), help="override the problem's Latin-hypercube size")
+    s.add_argument("--seed", type=_int_in(0, 2**32 - 1), help="override the problem's sampling seed")
+    s.add_argument("--multistart", type=_int_in(1, 10_000), help="override the number of starts")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
     s.set_defaults(func=cmd_solve)
     w = sub.add_parser("sweep", help="evaluate a design grid (checkpointed, resumable; local pool or Dask)")
@@ -257,7 +308,7 @@ def build_parser():
     add_sample_options(w)
     w.add_argument("--out", required=True, help="sweep directory (checkpoints, sweep.csv); rerun to resume")
     w.add_argument("--scheduler", help="Dask scheduler address (default: local process pool)")
-    w.add_argument("--workers", type=int, help="local worker processes (default: CPU count)")
+    w.add_argument("--workers", type=_int_in(1, 1024), help="local worker processes (default: CPU count)")
     w.add_argument("--quiet", action="store_true")
     w.set_defaults(func=cmd_sweep)
     r = sub.add_parser("report", help="regenerate every analysis: figures, tables and the results page")
@@ -265,20 +316,69 @@ def build_parser():
     add_sample_options(r)
     r.add_argument("--docs", help="also write the page here (e.g. docs/results.md), PNGs to its figures/ folder")
     r.add_argument("--scheduler", help="Dask scheduler address (default: local process pool)")
-    r.add_argument("--workers", type=int, help="local worker processes (default: CPU count)")
+    r.add_argument("--workers", type=_int_in(1, 1024), help="local worker processes (default: CPU count)")
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.set_defaults(func=cmd_report)
     return ap
 
 
+def _add_debug(ap):
+    ap.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                    help="show the Python traceback of an error (also CODESIGN_DEBUG=1)")
+    for action in ap._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sp in action.choices.values():
+                sp.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                                help="show the Python traceback of an error (also CODESIGN_DEBUG=1)")
+
+
+def _os_error(exc: OSError) -> tuple[str, int]:
+    where = f"{exc.filename}: " if exc.filename else ""
+    what = exc.strerror or str(exc)
+    code = EXIT_SYSTEM if exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.ENOMEM, errno.EIO) else EXIT_INPUT
+    if exc.errno == errno.ENOSPC:
+        what += " (the disk is full: free space or choose another --out or CODESIGN_CACHE)"
+    return f"{where}{what}", code
+
+
 def main(argv=None):
+    from codesign.infra import interrupt
     ap = build_parser()
+    _add_debug(ap)
     args = ap.parse_args(argv)
-    try:
-        return args.func(args)
-    except CodesignError as exc:
-        print(f"codesign: error: {exc}", file=sys.stderr)
-        return 2
+    debug = getattr(args, "debug", False) or os.environ.get("CODESIGN_DEBUG", "") not in ("", "0")
+    with interrupt.handling():
+        try:
+            return args.func(args)
+        except KeyboardInterrupt as exc:
+            code = exc.exit_code if isinstance(exc, interrupt.Interrupted) else EXIT_SIGINT
+            print(f"codesign: {exc or 'interrupted by SIGINT'}; nothing was written that claims a result "
+                  f"(earlier results are as they were)", file=sys.stderr)
+            if debug:
+                raise
+            return code
+        except CodesignError as exc:
+            if debug:
+                raise
+            print(f"codesign: error: {exc}", file=sys.stderr)
+            return EXIT_INPUT
+        except MemoryError:
+            if debug:
+                raise
+            print("codesign: error: out of memory (use a smaller --samples or fewer --workers)", file=sys.stderr)
+            return EXIT_SYSTEM
+        except OSError as exc:
+            if debug:
+                raise
+            msg, code = _os_error(exc)
+            print(f"codesign: error: {msg}", file=sys.stderr)
+            return code
+        except Exception as exc:
+            if debug:
+                raise
+            print(f"codesign: internal error: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''} "
+                  f"(a bug: rerun with --debug or CODESIGN_DEBUG=1 and report the traceback)", file=sys.stderr)
+            return EXIT_BUG
 
 
 if __name__ == "__main__":

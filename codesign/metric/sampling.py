@@ -19,6 +19,7 @@ from codesign.errors import InputError
 DEG = np.pi / 180
 DEFAULT_N_RAW = 164_000          # keeps ~115,000 poses on the UR5e after the filter (30% removed)
 DEFAULT_SEED = 0
+MAX_N_RAW = 20_000_000           # ~1 GB of poses; beyond, the evaluator's buffers exhaust a workstation
 
 
 @dataclass(frozen=True)
@@ -34,6 +35,8 @@ class SampleSpec:
     def __post_init__(self):
         if not isinstance(self.n_raw, (int, np.integer)) or self.n_raw < 1:
             raise InputError(f"samples: expected a positive integer, got {self.n_raw!r}")
+        if self.n_raw > MAX_N_RAW:
+            raise InputError(f"samples: expected at most {MAX_N_RAW} (memory), got {self.n_raw!r}")
         if not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
             raise InputError(f"seed: expected a non-negative integer, got {self.seed!r}")
         if len(self.ranges) != 4:

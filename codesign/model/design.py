@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from codesign.errors import InputError
+from codesign.model import ranges
 
 # Problem-file variable names -> the block of p they set.
 VARIABLE_BLOCKS = {"gear_ratio": "ratios", "gear_ratios": "ratios", "torques": "torques",
@@ -98,6 +99,7 @@ class DesignLayout:
         if reach is not None:
             if not _finite_positive(reach):
                 raise InputError(f"reach: expected a finite number > 0 (m), got {reach!r}")
+            ranges.check("reach", reach)
             reach_scale = self.scale_of(float(reach))
         reach_scale = 1.0 if reach_scale is None else reach_scale
         if ratios is None:
@@ -111,8 +113,10 @@ class DesignLayout:
             for x in v:
                 if not _finite_positive(x):
                     raise InputError(f"{key}: expected finite numbers > 0, got {x!r}")
+                ranges.check(key, x)
         if not _finite_positive(reach_scale):
             raise InputError(f"reach_scale: expected a finite number > 0, got {reach_scale!r}")
+        ranges.check("reach_scale", reach_scale)
         if not (isinstance(wrist_position, (int, float, np.floating)) and 0.0 <= wrist_position <= 1.0):
             raise InputError(f"wrist_position: expected a number in [0, 1], got {wrist_position!r}")
         return np.array(list(ratios) + torques + [reach_scale, wrist_position], dtype=float)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
+import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +29,7 @@ from codesign.records.readings import DEFAULT_READINGS, Readings
 from codesign.metric.registry import OBJECTIVE_KINDS
 from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED, SampleSpec
 from codesign.records.regions import DEFAULT_REGION
+from codesign.model import ranges
 
 VARIABLE_UNITS = {"gear_ratio": "-", "gear_ratios": "-", "reach": "m", "wrist_position": "-", "torques": "N m"}
 
@@ -42,6 +44,7 @@ PARAMETER_KEYS = ("gear_ratio", "gear_ratios", "torques", "reach", "wrist_positi
 QUANTITY = {"gear_ratio": "gear_ratios", "gear_ratios": "gear_ratios", "torques": "torques",
             "reach": "reach", "wrist_position": "wrist_position"}
 PER_JOINT = ("gear_ratios", "torques")
+SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 
 
 @dataclass(frozen=True)
@@ -122,6 +125,9 @@ def _domain(name):
     """(check, text) of the admissible values of a design quantity."""
     if name == "wrist_position":
         return (lambda x: 0.0 <= x <= 1.0), "in [0, 1]"
+    if ranges.range_of(name) is not None:        # where the model is finite (codesign.model.ranges)
+        lo, hi, unit = ranges.range_of(name)
+        return (lambda x: lo <= x <= hi), f"in [{lo:g}, {hi:g}]"
     return (lambda x: x > 0), "> 0"
 
 
@@ -187,6 +193,10 @@ def _problem_section(root: Fields, path: Path):
     name = pf.string("name")
     if not name.strip():
         raise DataError(path, "problem.name", "a non-empty string", name)
+    if not SAFE_NAME.fullmatch(name):
+        # the name is the default output folder results/<name>: never a path
+        raise DataError(path, "problem.name", "a name of letters, digits, '_', '-' and '.' (1 to 64 characters, "
+                        "starting with a letter or digit; it names the folder results/<name>)", name)
     description = _optional_string(pf, "description", "")
     arm_given = _optional_string(pf, "arm", DEFAULT_ARM)
     arm = arm_given
@@ -425,6 +435,8 @@ def _solver_section(root: Fields, path: Path) -> SolverSettings:
     else:
         sf.used.add("ipopt")
     sf.reject_unknown()
+    from codesign.problem.ipopt_options import validate
+    ipopt = validate(ipopt, path)        # against IPOPT itself, before any work
     return SolverSettings(multistart, seed, ipopt, print_level)
 
 

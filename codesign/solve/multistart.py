@@ -13,10 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
+from codesign.infra import interrupt
 from codesign.infra.provenance import versions
+from codesign.infra.transaction import check_writable, output_transaction
 from codesign.problem import Problem
 from codesign.solve.nlp import DesignNLP
-from codesign.solve.outputs import write_result
+from codesign.solve.outputs import OUTPUT_FILES, write_result
 from codesign.solve.result import SolveResult
 
 
@@ -25,18 +27,40 @@ def solve(problem: Problem, out_dir=None, progress=print, sample=None) -> SolveR
 
     out_dir: if given, the result's files are also written there (codesign.solve.outputs);
     progress: called with one line of text per event; sample: a PoseSample to use instead
-    of drawing the problem's own."""
-    t0 = time.perf_counter()
-    nlp = DesignNLP(problem, sample)
-    t_setup = time.perf_counter() - t0
-    log_dir = Path(tempfile.mkdtemp(prefix="codesign-ipopt-"))
-    try:
-        result = _solve(problem, nlp, log_dir / "ipopt.log", progress, t0, t_setup)
-    finally:
-        shutil.rmtree(log_dir, ignore_errors=True)
+    of drawing the problem's own.
+
+    out_dir is a transaction (codesign.infra.transaction): checked writable before any work,
+    written in a fresh folder beside it and swapped in whole when the solve has ended, so a
+    SIGINT, SIGTERM or crash leaves the earlier result as it was. SIGINT and SIGTERM raise
+    codesign.infra.interrupt.Interrupted (a KeyboardInterrupt) and stop the multistart."""
     if out_dir is not None:
-        write_result(result, out_dir, nlp)
+        check_writable(out_dir, owned=OUTPUT_FILES)
+    with interrupt.handling():
+        interrupt.reset()
+        t0 = time.perf_counter()
+        nlp = DesignNLP(problem, sample)
+        t_setup = time.perf_counter() - t0
+        log_dir = Path(tempfile.mkdtemp(prefix="codesign-ipopt-"))
+        try:
+            result = _solve(problem, nlp, log_dir / "ipopt.log", progress, t0, t_setup)
+        finally:
+            shutil.rmtree(log_dir, ignore_errors=True)
+        if out_dir is not None:
+            with output_transaction(out_dir, owned=OUTPUT_FILES) as stage:
+                write_result(result, stage, nlp)
     return result
+
+
+def _solve_start(nlp, k, z0):
+    """One start; a signal that IPOPT swallowed (it turns an exception raised in a callback
+    into a failed start or a CasADi error) is raised here instead."""
+    try:
+        st = nlp.solve_from(k, z0)
+    except Exception:
+        interrupt.check()
+        raise
+    interrupt.check()
+    return st
 
 
 def _solve(problem, nlp, ipopt_log, progress, t0, t_setup) -> SolveResult:
@@ -48,7 +72,7 @@ def _solve(problem, nlp, ipopt_log, progress, t0, t_setup) -> SolveResult:
     log_lines = []
     for k, z0 in enumerate(zs):
         offset = ipopt_log.stat().st_size if ipopt_log.exists() else 0
-        st = nlp.solve_from(k, z0)
+        st = _solve_start(nlp, k, z0)
         starts.append(st)
         if ipopt_log.exists():                # IPOPT appends: keep only this start's part
             with open(ipopt_log) as fh:
