@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import argparse
 import errno
-import json
 import math
 import os
 import sys
@@ -58,13 +57,13 @@ def _int_in(lo, hi):
 
 
 def _strict_json(obj) -> str:
-    """JSON text; a non-finite number is an error, never NaN or Infinity in the output."""
-    try:
-        return json.dumps(obj, indent=2, allow_nan=False)
-    except ValueError:
-        bad = [k for k, v in obj.items() if isinstance(v, float) and not math.isfinite(v)]
-        raise CodesignError(f"the result is not finite ({', '.join(bad) or 'nested values'}): the inputs are "
-                            f"outside the range where the model holds") from None
+    """Strict JSON text: a non-finite value is written null, and named on stderr."""
+    from codesign.infra.jsonio import dumps
+    nulled = []
+    text = dumps(obj, nulled, indent=2)
+    if nulled:
+        print(f"codesign: warning: not finite, written as null: {', '.join(nulled)}", file=sys.stderr)
+    return text
 
 
 def cmd_actuator(args):
@@ -172,15 +171,26 @@ def cmd_evaluate(args):
     return 0
 
 
+def _codegen_file(name: str) -> bool:
+    """Is `name` a file `codesign codegen` writes (so a rerun may replace the folder)?"""
+    return name in ("manifest.json", "model.json", "codesign_driver.h") or name.startswith(
+        ("codesign_model", "libcodesign_model"))
+
+
 def cmd_codegen(args):
+    from pathlib import Path
     from codesign.codegen.export import export
+    from codesign.infra.transaction import check_writable, output_transaction
     from codesign.model.arm_model import ArmModel
+    check_writable(args.out, owned=_codegen_file)        # before any work
     readings = _reading_pairs(args.set)
     model = ArmModel(args.arm, _techs(args.tech), readings, args.wrist_at_elbow)
     if args.ratios is not None and len(args.ratios) != model.n:
         raise CodesignError(f"--ratios: expected {model.n} comma-separated ratios, got {len(args.ratios)}")
     design = model.layout.pack(ratio=args.ratio, ratios=args.ratios, reach=args.reach)
-    lib = export(model, model.catalogue.region(args.region), args.out, design)
+    with output_transaction(args.out, owned=_codegen_file) as stage:
+        lib = export(model, model.catalogue.region(args.region), stage, design)
+    lib = Path(args.out) / lib.name
     print(f"wrote C source, header and {lib} (see {args.out}/model.json)")
     return 0
 

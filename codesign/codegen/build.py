@@ -14,12 +14,14 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 from pathlib import Path
 
 import casadi as ca
 
 from codesign.errors import CodesignError
+from codesign.infra.atomic import atomic_write
 from codesign.infra.cache import cache_root
 
 DEFAULT_FLAGS = ("-O3", "-fPIC", "-shared", "-fopenmp", "-fno-math-errno")
@@ -39,9 +41,95 @@ def find_compiler() -> str:
 
 def compiler_identity(cc: str) -> str:
     try:
-        return subprocess.run([cc, "--version"], capture_output=True, text=True, check=True).stdout.splitlines()[0]
-    except (OSError, subprocess.CalledProcessError) as exc:
-        raise CompilerError(f"C compiler '{cc}' does not run: {exc}") from None
+        out = subprocess.run([cc, "--version"], capture_output=True, text=True, check=True, timeout=60).stdout
+    except (OSError, subprocess.SubprocessError) as exc:
+        raise CompilerError(f"C compiler '{cc}' does not run: {exc} (set CC to a C compiler such as gcc)") from None
+    if not out.strip():
+        raise CompilerError(f"'{cc}' is not a C compiler: '{cc} --version' printed nothing "
+                            f"(set CC to a C compiler such as gcc)")
+    return out.splitlines()[0]
+
+
+class CacheError(CodesignError):
+    """The compile cache ($CODESIGN_CACHE) cannot be used."""
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def loads_in_subprocess(lib: Path) -> str | None:
+    """None if the shared library loads (dlopen in a child process, so a truncated file that
+    would SIGBUS cannot take this process down), else the loader's complaint (one line)."""
+    code = "import ctypes, sys; ctypes.CDLL(sys.argv[1])"
+    try:
+        res = subprocess.run([sys.executable, "-c", code, str(lib)], capture_output=True, text=True, timeout=120)
+    except (OSError, subprocess.SubprocessError) as exc:
+        return str(exc)
+    if res.returncode == 0:
+        return None
+    lines = [ln for ln in res.stderr.strip().splitlines() if ln.strip()]
+    return lines[-1] if lines else f"the loader exited with code {res.returncode}"
+
+
+def _entry_state(entry: Path, key: str, lib: Path):
+    """'ok' (manifest key and library hash agree), 'absent', 'unverified' (an entry of an
+    older codesign without a recorded hash) or a phrase saying what is wrong."""
+    manifest = entry / "manifest.json"
+    if not entry.exists():
+        return "absent"
+    try:
+        data = json.loads(manifest.read_text())
+    except FileNotFoundError:
+        return "has no manifest"
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        return f"has an unreadable manifest ({exc.__class__.__name__})"
+    if not isinstance(data, dict) or data.get("key") != key:
+        return "has a manifest of another key"
+    if not lib.is_file():
+        return "has no library"
+    if "sha256" not in data:
+        return "unverified"
+    try:
+        return "ok" if _sha256(lib) == data["sha256"] else "its library does not match its recorded hash"
+    except OSError as exc:
+        return f"its library cannot be read ({exc.strerror})"
+
+
+def _discard(entry: Path):
+    """Move a bad cache entry out of the way (rename first: atomic for concurrent readers)."""
+    try:
+        aside = Path(tempfile.mkdtemp(prefix=f".{entry.name}.corrupt-", dir=entry.parent))
+        os.rename(entry, aside / "entry")
+        shutil.rmtree(aside, ignore_errors=True)
+    except OSError:
+        shutil.rmtree(entry, ignore_errors=True)
+
+
+def _usable_entry(entry: Path, key: str, lib: Path) -> bool:
+    """True if the cache entry can be used as is; a corrupt one is discarded with a warning.
+    An older entry without a recorded hash is load-tested once and its hash recorded."""
+    state = _entry_state(entry, key, lib)
+    if state == "ok":
+        return True
+    if state == "unverified":
+        problem = loads_in_subprocess(lib)
+        if problem is None:
+            try:
+                data = json.loads((entry / "manifest.json").read_text())
+                atomic_write(entry / "manifest.json", json.dumps(dict(data, sha256=_sha256(lib))))
+            except OSError:
+                pass                    # read-only cache: verified for this run only
+            return True
+        state = f"its library does not load ({problem})"
+    if state != "absent":
+        print(f"codesign: warning: cache entry {entry}: {state}; rebuilding it", file=sys.stderr)
+        _discard(entry)
+    return False
 
 
 def generate_source(functions, name: str) -> tuple[str, str]:
@@ -73,10 +161,13 @@ def build_library(functions, name: str, driver: str = "", flags=DEFAULT_FLAGS, o
     key = hashlib.sha256("\0".join([src, hdr, driver, ident, " ".join(flags)]).encode()).hexdigest()[:24]
     entry = cache_root() / f"{name}-{key}"
     lib = entry / f"lib{name}.so"
-    manifest = entry / "manifest.json"
-    if not (lib.exists() and _manifest_key(manifest) == key):
-        entry.parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f"{name}-", dir=entry.parent))
+    if not _usable_entry(entry, key, lib):
+        try:
+            entry.parent.mkdir(parents=True, exist_ok=True)
+            tmp = Path(tempfile.mkdtemp(prefix=f"{name}-", dir=entry.parent))
+        except OSError as exc:
+            raise CacheError(f"compile cache {entry.parent} cannot be written ({exc.strerror}): set CODESIGN_CACHE "
+                             f"to a writable folder") from None
         try:
             (tmp / f"{name}.c").write_text(src)
             (tmp / f"{name}.h").write_text(hdr)
@@ -88,8 +179,15 @@ def build_library(functions, name: str, driver: str = "", flags=DEFAULT_FLAGS, o
             res = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True)
             if res.returncode != 0:
                 raise CompilerError(f"compiling {name} failed ({' '.join(cmd)}):\n{res.stderr[-2000:]}")
+            built = tmp / f"lib{name}.so"
+            if not built.is_file():
+                raise CompilerError(f"'{cc}' produced no library for {name} ({' '.join(cmd)}): is it a C compiler?")
+            problem = loads_in_subprocess(built)
+            if problem is not None:
+                raise CompilerError(f"'{cc}' produced a library for {name} that does not load: {problem}")
             (tmp / "manifest.json").write_text(json.dumps({"key": key, "compiler": ident, "flags": list(flags),
-                                                           "functions": [f.name() for f in functions]}))
+                                                           "functions": [f.name() for f in functions],
+                                                           "sha256": _sha256(built)}))
             try:
                 os.rename(tmp, entry)       # atomic publish: a half-built entry is never visible
             except OSError:
@@ -109,6 +207,10 @@ def build_library(functions, name: str, driver: str = "", flags=DEFAULT_FLAGS, o
         out.mkdir(parents=True, exist_ok=True)
         for f in entry.iterdir():
             shutil.copy2(f, out / f.name)
+        # never hand out a library that does not load (the copy is checked, not the cache's)
+        problem = loads_in_subprocess(out / lib.name)
+        if problem is not None:
+            raise CompilerError(f"the library copied to {out / lib.name} does not load: {problem}")
     return lib, entry
 
 

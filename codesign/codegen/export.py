@@ -118,7 +118,7 @@ def export(model, region, out_dir, design=None, flags=codegen.DEFAULT_FLAGS):
             "design": [float(x) for x in (design if design is not None else model.design())], "technologies": list(model.technologies),
             "wrist_delocalised": model.wrist_delocalised, "region": region.name, "readings": model.readings.as_dict(),
             "units": {"q": "rad", "m_max": "kg", "v_safe": "m/s", "p": "SI, see design_vector"}}
-    (out / "model.json").write_text(json.dumps(info, indent=2))
+    (out / "model.json").write_text(json.dumps(info, indent=2, allow_nan=False))
     (out / "codesign_driver.h").write_text(
         "/* Sample metric of the generated model (see model.json for the design vector). */\n"
         "#ifndef CODESIGN_DRIVER_H\n#define CODESIGN_DRIVER_H\n"

@@ -25,14 +25,15 @@ class OutputError(CodesignError):
 def check_writable(out, option="--out", owned=None) -> Path:
     """Raise OutputError unless `out` is (or can become) a folder this process can write,
     by creating and deleting a file beside it. owned: if given, the names a result folder
-    may hold; an existing `out` holding anything else is refused (a swap would delete it).
+    may hold (a collection, or a predicate of a name); an existing `out` holding anything else is refused (a swap would delete it).
     Returns out as an absolute Path."""
     out = Path(out).absolute()
     if out.exists() and not out.is_dir():
         raise OutputError(f"{option} {out}: exists and is not a folder")
     if owned is not None and out.is_dir():
         try:
-            foreign = sorted(p.name for p in out.iterdir() if p.name not in owned)
+            ours = owned if callable(owned) else (lambda n: n in owned)
+            foreign = sorted(p.name for p in out.iterdir() if not ours(p.name))
         except OSError as exc:
             raise OutputError(f"{option} {out}: cannot list the folder ({exc.strerror})") from None
         if foreign:

@@ -157,7 +157,9 @@ class DesignNLP:
         dt = time.perf_counter() - t
         rs = st.get("return_status", "unknown")
         status = "converged" if rs == "Solve_Succeeded" else ("infeasible" if rs == "Infeasible_Problem_Detected" else rs)
-        z = np.array(sol["x"]).ravel()
+        # IPOPT may end a hair outside the bounds (bound_relax_factor): report the design
+        # inside them; the metrics are evaluated at this reported point (DesignNLP.metrics)
+        z = np.clip(np.array(sol["x"]).ravel(), 0.0, 1.0)
         x = self.x_of_z(z)
         viol = 0.0
         if self.lbg:

@@ -3,12 +3,12 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 from pathlib import Path
 
 import numpy as np
 
 from codesign.infra.atomic import atomic_write
+from codesign.infra.jsonio import dumps
 from codesign.solve.result import SolveResult
 
 OUTPUT_FILES = ("result.json", "design.csv", "starts.csv", "solve.log", "distribution.png")
@@ -28,7 +28,7 @@ def write_result(result: SolveResult, out_dir, nlp=None):
     out.mkdir(parents=True, exist_ok=True)
     for name in OUTPUT_FILES:
         (out / name).unlink(missing_ok=True)
-    atomic_write(out / "result.json", json.dumps(result.as_dict(), indent=2, default=float))
+    atomic_write(out / "result.json", dumps(result.as_dict(), indent=2, default=float))
     units = {v.name: v.unit for v in nlp.problem.variables} if nlp is not None else {}
     rows = [["variable", "value", "unit"]]
     for name, val in (result.design or {}).items():

@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from codesign.infra.atomic import atomic_write
+from codesign.infra.jsonio import dumps
 from codesign.infra.provenance import code_fingerprint as fingerprint
 from codesign.errors import CodesignError
 from codesign.metric.sampling import SampleSpec
@@ -127,7 +128,7 @@ def run_task(points, points_dir: str):
     done = []
     for pt in points:
         res = evaluate_point(pt)
-        atomic_write(d / f"{pt.key()}.json", json.dumps({"point": pt.record(), "result": res}))
+        atomic_write(d / f"{pt.key()}.json", dumps({"point": pt.record(), "result": res}))
         done.append(pt.key())
     return done
 
@@ -143,16 +144,64 @@ def _executor(scheduler, workers):
     return client.get_executor(), (None if isinstance(scheduler, Client) else client)
 
 
+def _checkpoint_problem(f: Path):
+    """None if f is a well-formed checkpoint, else what is wrong with it (one phrase)."""
+    try:
+        data = json.loads(f.read_text())
+    except OSError as exc:
+        return f"unreadable ({exc.strerror})"
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        return f"not JSON ({exc.__class__.__name__})"
+    if not (isinstance(data, dict) and isinstance(data.get("point"), dict) and isinstance(data.get("result"), dict)):
+        return "not a checkpoint (expected an object with 'point' and 'result' objects)"
+    res = data["result"]
+    missing = [k for k in ("M_gm_kg", "n_poses") if k not in res]
+    if missing:
+        return f"result lacks {', '.join(missing)}"
+    if not isinstance(res.get("M_gm_kg"), (int, float)) or isinstance(res.get("M_gm_kg"), bool):
+        return "result's M_gm_kg is not a number"
+    return None
+
+
+def _stop(ex, futs):
+    """Cancel every task and, for the local pool, terminate its worker processes."""
+    for f in futs:
+        f.cancel()
+    if isinstance(ex, cf.ProcessPoolExecutor):
+        procs = list((getattr(ex, "_processes", None) or {}).values())   # no public API before 3.14
+        for p in procs:
+            if p.is_alive():
+                p.terminate()
+        for p in procs:
+            p.join(timeout=5)
+            if p.is_alive():
+                p.kill()
+        ex.shutdown(wait=False, cancel_futures=True)
+
+
 def load_points(out_dir) -> dict:
-    """Finished points on disk: key -> {"point": ..., "result": ...}."""
+    """Finished points on disk: key -> {"point": ..., "result": ...}.
+
+    A checkpoint that cannot be read or is malformed (a foreign file, a disk fault) is moved
+    aside to points/corrupt/ with a one-line warning, and its point is recomputed."""
+    import sys
     d = Path(out_dir) / "points"
     out = {}
     if d.exists():
-        for f in d.glob("*.json"):
-            try:
+        for f in sorted(d.glob("*.json")):
+            problem = _checkpoint_problem(f)
+            if problem is None:
                 out[f.stem] = json.loads(f.read_text())
-            except json.JSONDecodeError:
-                continue            # never happens with atomic writes; ignore foreign files
+                continue
+            aside = d / "corrupt"
+            try:
+                aside.mkdir(exist_ok=True)
+                os.replace(f, aside / f.name)
+                where = f"moved to {aside / f.name}"
+            except OSError as exc:
+                where = f"could not be moved aside ({exc.strerror}); ignored"
+            print(f"codesign: warning: checkpoint {f} is {problem}: {where}; the point will be recomputed",
+                  file=sys.stderr)
     return out
 
 
@@ -179,6 +228,7 @@ def run_sweep(points, out_dir, scheduler=None, workers=None, progress=True, chun
     if tasks:
         from tqdm import tqdm
         ex, own_client = _executor(scheduler, workers)
+        futs = []
         try:
             bar = tqdm(total=len(todo), desc="sweep", unit="pt", disable=not progress,
                        initial=0, postfix={"resumed": len(points) - len(todo)})
@@ -186,6 +236,11 @@ def run_sweep(points, out_dir, scheduler=None, workers=None, progress=True, chun
             for f in cf.as_completed(futs):
                 bar.update(len(f.result()))
             bar.close()
+        except BaseException:
+            # SIGINT, SIGTERM or a failed task: stop the workers now (finished points are
+            # checkpointed; a rerun resumes from them), leave no process behind
+            _stop(ex, futs)
+            raise
         finally:
             ex.shutdown(wait=True)
             if own_client is not None:
