@@ -166,8 +166,9 @@ def cmd_evaluate(args):
           f"median achievable {res['median_achievable_safe_speed_m_s']:.4f} m/s")
     if res["torque_margin_min"] < 0:
         print(f"  WARNING: the torque ratings do not hold the arm still at full reach (holding torques "
-              f"{', '.join(format(t, '.1f') for t in res['holding_torques_N_m'])} N m); give --torques or "
-              f"see docs/solving.md", file=sys.stderr)
+              f"{', '.join(format(t, '.1f') for t in res['holding_torques_N_m'])} N m); evaluate uses the arm's "
+              f"rated torques: size them with a solve that has a payload constraint (see docs/solving.md)",
+              file=sys.stderr)
     return 0
 
 

@@ -110,4 +110,28 @@ def draw(model, spec: SampleSpec = SampleSpec()) -> PoseSample:
     if not keep.any():
         raise InputError(f"pose sample is empty after the filter |det J| >= {spec.det_threshold}: "
                          f"all {spec.n_raw} poses removed; lower det_threshold or widen the joint ranges")
+    n = int(keep.sum())
+    if n < SMALL_SAMPLE:
+        _warn_small(n, spec)
     return PoseSample(q[keep], spec, int(spec.n_raw), det[keep])
+
+
+SMALL_SAMPLE = 1000              # below this many kept poses a metric's sampling error is several %
+_warned: set = set()
+
+
+def median_rank_error(n: int) -> float:
+    """95 % half-width, in quantile (0..1), of the rank of a sample median of n poses:
+    the median's rank is Binomial(n, 1/2), sd sqrt(n)/2, so 1.96 sqrt(n)/2 ranks = 0.98/sqrt(n)."""
+    return 0.98 / np.sqrt(n)
+
+
+def _warn_small(n, spec):
+    import sys
+    if spec.key() in _warned:
+        return
+    _warned.add(spec.key())
+    print(f"codesign: warning: only {n} poses kept of {spec.n_raw} sampled: a median over them is uncertain by "
+          f"about +-{100 * median_rank_error(n):.1f} percentile points (95 %); use --samples "
+          f"{int(np.ceil(SMALL_SAMPLE * spec.n_raw / max(n, 1) / 1000) * 1000)} or more for under "
+          f"+-{100 * median_rank_error(SMALL_SAMPLE):.1f}", file=sys.stderr)

@@ -51,6 +51,11 @@ def design_metrics(ev: WorkspaceEvaluator, p, M_ref: float, payload_kg: float = 
     """The reported metrics of design p (exact medians and fractions over ev's sample)."""
     model = ev.model
     m, mrm = ev.masses_and_mrm(p)
+    bad = int(np.count_nonzero(~np.isfinite(m)))
+    if bad:     # kept in: the medians then say null in JSON rather than a number that hides them
+        import sys
+        print(f"codesign: warning: the maximal reflected mass is not finite at {bad} of {m.size} poses of this "
+              f"design; the metrics over the sample are then not finite (written null)", file=sys.stderr)
     M_gm = float(np.median(m))
     hold = model.holding_torques(p, payload_kg)
     torques = np.asarray(p[model.layout.torques], dtype=float)
@@ -68,6 +73,7 @@ def design_metrics(ev: WorkspaceEvaluator, p, M_ref: float, payload_kg: float = 
         "holding_torques_N_m": hold.tolist(),
         "payload_kg": payload_kg,
         "torque_margin_min": float(np.min((torques - hold) / torques)),
+        "nonfinite_poses": bad,
     }
     if ev.region is not None:
         sp = ev.speeds(p)

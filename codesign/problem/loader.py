@@ -223,8 +223,9 @@ def _problem_section(root: Fields, path: Path):
     else:
         raise DataError(path, "problem.technology", f"a technology name or a list of {n} names", tech)
     for t in techs:
-        if not isinstance(t, str) or t not in known:
+        if not isinstance(t, str) or t.lower() not in {k.lower() for k in known}:
             raise DataError(path, "problem.technology", f"a known technology ({', '.join(known)})", t)
+    techs = [default_catalogue().technology(t).name for t in techs]     # canonical spelling (Gen2 -> gen2)
     wrist = pf.boolean("wrist_delocalised", False)
     if wrist and arm_data.wrist is None:
         raise DataError(path, "problem.wrist_delocalised",
@@ -275,7 +276,7 @@ def _variables_section(root: Fields, path: Path, n: int, wrist: bool):
             where = f" (joint {j + 1})" if per_joint else ""
             raise DataError(path, f"{key}.initial", f"a value in [lower, upper] = [{lower[j]:g}, {upper[j]:g}]{where}",
                             float(initial[j]))
-        f.reject_unknown()
+        f.reject_unknown(f.used | {"initial"})     # initial is known even where it was not given
         out.append(Variable(name, n if per_joint else 1, _frozen(lower), _frozen(upper), _frozen(initial), unit))
     names = [v.name for v in out]
     if "gear_ratio" in names and "gear_ratios" in names:
@@ -356,8 +357,9 @@ def _objective_section(root: Fields, path: Path):
         raise DataError(path, "objective.kind", f"one of {', '.join(OBJECTIVE_KINDS)}", kind)
     regs = list(default_catalogue().regions)
     region = of.raw("region", DEFAULT_REGION)
-    if not isinstance(region, str) or region not in regs:
+    if not isinstance(region, str) or region.lower() not in {r.lower() for r in regs}:
         raise DataError(path, "objective.region", f"an ISO/TS 15066 body region ({', '.join(regs)})", region)
+    region = default_catalogue().region(region).name                    # canonical spelling
     smoothing = of.number("smoothing", DEFAULT_SMOOTHING, positive=True)
     of.reject_unknown()
     return Objective(kind, region, float(smoothing))

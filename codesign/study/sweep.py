@@ -134,13 +134,22 @@ def run_task(points, points_dir: str):
 
 
 # ---- driver side ----------------------------------------------------------------------
+SCHEDULER_TIMEOUT_S = 10.0       # an unreachable --scheduler is an error after this, not a hang
 def _executor(scheduler, workers):
     if scheduler is None:
         # spawn, not fork: a forked child of a process that has run OpenMP hangs in libgomp
         ctx = multiprocessing.get_context("spawn")
         return cf.ProcessPoolExecutor(max_workers=workers or os.cpu_count(), mp_context=ctx), None
     from distributed import Client
-    client = scheduler if isinstance(scheduler, Client) else Client(scheduler)
+    if isinstance(scheduler, Client):
+        client = scheduler
+    else:
+        try:
+            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
+            raise CodesignError(f"--scheduler {scheduler}: cannot connect to a Dask scheduler there within "
+                                f"{SCHEDULER_TIMEOUT_S:g} s ({exc.__class__.__name__}: {str(exc).splitlines()[0] if str(exc) else ''}); "
+                                f"expected an address such as tcp://HOST:8786") from None
     return client.get_executor(), (None if isinstance(scheduler, Client) else client)
 
 
