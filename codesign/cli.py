@@ -257,9 +257,17 @@ def cmd_sweep(args):
     wrists = None
     if args.wrist is not None:
         wrists = [None if w.strip() == "none" else _floats(w, "--wrist")[0] for w in args.wrist.split(",")]
-    pts = grid(args.tech.split(","), _floats(args.ratios, "--ratios"),
-               [None] if args.reach is None else _floats(args.reach, "--reach"), wrists or [None],
-               args.region.split(","), readings, args.arm or "ur5e", spec)
+    from codesign.model import ranges
+    from codesign.records.catalogue import default_catalogue
+    ratios = [ranges.check("ratio", r, "--ratios") for r in _floats(args.ratios, "--ratios")]
+    reaches = [None] if args.reach is None else [ranges.check("reach", r, "--reach") for r in _floats(args.reach, "--reach")]
+    for w in wrists or []:
+        if w is not None and not 0.0 <= w <= 1.0:
+            raise CodesignError(f"--wrist: expected positions in [0, 1] or 'none', got {w!r}")
+    cat = default_catalogue()
+    techs = [cat.technology(t.strip()).name for t in args.tech.split(",")]          # canonical spelling
+    regions = [cat.region(r.strip()).name for r in args.region.split(",")]
+    pts = grid(techs, ratios, reaches, wrists or [None], regions, readings, args.arm or "ur5e", spec)
     df = run_sweep(pts, args.out, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet)
     print(f"{len(df)} points; table written to {args.out}/sweep.csv")
     return 0
@@ -354,11 +362,15 @@ def _os_error(exc: OSError) -> tuple[str, int]:
 
 def main(argv=None):
     from codesign.infra import interrupt
-    ap = build_parser()
-    _add_debug(ap)
-    args = ap.parse_args(argv)
-    debug = getattr(args, "debug", False) or os.environ.get("CODESIGN_DEBUG", "") not in ("", "0")
     with interrupt.handling():
+        try:
+            ap = build_parser()         # imports the model: a signal during it is handled too
+            _add_debug(ap)
+        except KeyboardInterrupt as exc:
+            print(f"codesign: {exc or 'interrupted by SIGINT'}", file=sys.stderr)
+            return exc.exit_code if isinstance(exc, interrupt.Interrupted) else EXIT_SIGINT
+        args = ap.parse_args(argv)
+        debug = getattr(args, "debug", False) or os.environ.get("CODESIGN_DEBUG", "") not in ("", "0")
         try:
             return args.func(args)
         except KeyboardInterrupt as exc:

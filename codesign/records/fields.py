@@ -29,6 +29,12 @@ def load_toml(path) -> dict:
         raise DataError(path, "<file>", "an existing TOML file", "no such file") from None
     except tomllib.TOMLDecodeError as exc:
         raise DataError(path, "<file>", "valid TOML", str(exc)) from None
+    except IsADirectoryError:
+        raise DataError(path, "<file>", "a TOML file", "a directory") from None
+    except UnicodeDecodeError:
+        raise DataError(path, "<file>", "a UTF-8 TOML text file", "binary data") from None
+    except OSError as exc:
+        raise DataError(path, "<file>", "a readable TOML file", exc.strerror) from None
 
 
 class Fields:

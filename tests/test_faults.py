@@ -1,0 +1,499 @@
+"""Fault injection, for real, in subprocesses: signals at several moments of a solve and a
+sweep, corrupt cache entries and checkpoints, unwritable and full output locations,
+extreme numbers, traversal in problem names, bad solver options, broken tools.
+
+Each test checks that nothing earlier was lost, nothing half-written remains, no process
+of the run is left behind, and that the message names the problem (docs/reliability.md).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+SAMPLES = "2000"
+GLOBAL = """[problem]
+name = "{name}"
+technology = "gen2"
+[variables.gear_ratio]
+unit = "-"
+lower = {lo}
+upper = {hi}
+initial = {x0}
+[objective]
+kind = "M_gm_smooth"
+smoothing = 0.03
+[sample]
+n_raw = 3000
+seed = 3
+[solver]
+multistart = {k}
+"""
+
+
+# ---- helpers --------------------------------------------------------------------------------
+def _env(tmp, **extra):
+    env = dict(os.environ, PYTHONUNBUFFERED="1", TMPDIR=str(tmp))
+    env.pop("CODESIGN_DEBUG", None)
+    env.update({k: str(v) for k, v in extra.items()})
+    return env
+
+
+def cli(args, tmp, timeout=300, **env):
+    """Run `codesign ARGS` to the end; (returncode, stdout, stderr)."""
+    r = subprocess.run([sys.executable, "-m", "codesign.cli", *args], capture_output=True, text=True,
+                       timeout=timeout, env=_env(tmp, **env))
+    return r.returncode, r.stdout, r.stderr
+
+
+def start(args, tmp, **env):
+    """Start `codesign ARGS` in its own process group (its workers join the group)."""
+    return subprocess.Popen([sys.executable, "-m", "codesign.cli", *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=_env(tmp, **env), start_new_session=True)
+
+
+def group_members(pgid: int) -> list[int]:
+    """Live processes of process group pgid (orphaned workers keep their group)."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+        except OSError:
+            continue
+        fields = stat[stat.rindex(")") + 2:].split()
+        if fields[0] != "Z" and int(fields[2]) == pgid:
+            out.append(int(d.name))
+    return out
+
+
+def assert_no_process_left(pgid: int, wait_s=5.0):
+    t = time.monotonic()
+    while group_members(pgid) and time.monotonic() - t < wait_s:
+        time.sleep(0.1)
+    left = group_members(pgid)
+    if left:
+        os.killpg(pgid, signal.SIGKILL)
+    assert not left, f"processes left behind: {left}"
+
+
+def wait_for_line(proc, text, timeout=120):
+    """Read the child's stdout until a line contains text; the lines read."""
+    lines, t = [], time.monotonic()
+    while time.monotonic() - t < timeout:
+        line = proc.stdout.readline()
+        if not line:
+            break
+        lines.append(line)
+        if text in line:
+            return lines
+    raise AssertionError(f"never printed {text!r}: {lines}")
+
+
+def snapshot(folder: Path) -> dict:
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(folder.iterdir())} \
+        if folder.exists() else {}
+
+
+def strays(parent: Path) -> list[str]:
+    """Half-written leftovers of a transaction beside an output folder."""
+    return [p.name for p in parent.iterdir() if ".new-" in p.name or ".old-" in p.name or ".probe-" in p.name]
+
+
+def one_line_error(err: str, *words):
+    assert "Traceback" not in err, err
+    lines = [ln for ln in err.strip().splitlines() if "error:" in ln]
+    assert lines, err
+    for w in words:
+        assert w in lines[-1], (w, err)
+
+
+@pytest.fixture(scope="module")
+def problem(tmp_path_factory):
+    d = tmp_path_factory.mktemp("problems")
+    quick = d / "quick.toml"
+    quick.write_text(GLOBAL.format(name="quick", lo=5.0, hi=200.0, x0=30.0, k=1))
+    slow = d / "slow.toml"                  # many starts: a signal lands in the middle of the multistart
+    slow.write_text(GLOBAL.format(name="slow", lo=5.0, hi=200.0, x0=30.0, k=40))
+    return {"quick": quick, "slow": slow}
+
+
+@pytest.fixture(scope="module")
+def earlier(problem, tmp_path_factory):
+    """A complete earlier solve result, made once; tests copy it."""
+    tmp = tmp_path_factory.mktemp("earlier")
+    rc, out, err = cli(["solve", str(problem["quick"]), "--out", str(tmp / "res"), "--quiet"], tmp)
+    assert rc == 0, err
+    return tmp / "res"
+
+
+# ---- 1. signals -------------------------------------------------------------------------------
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+@pytest.mark.parametrize("moment", ["setup", "multistart"])
+def test_signal_stops_a_solve_and_keeps_the_earlier_result(sig, moment, problem, earlier, tmp_path):
+    out = tmp_path / "res"
+    shutil.copytree(earlier, out)
+    before = snapshot(out)
+    tmpdir = tmp_path / "tmp"
+    tmpdir.mkdir()
+    p = start(["solve", str(problem["slow"]), "--out", str(out)], tmpdir)
+    if moment == "setup":
+        time.sleep(1.0)                                 # importing, sampling, compiling
+    else:
+        wait_for_line(p, "start 2/")                    # IPOPT is inside the multistart
+    t = time.monotonic()
+    os.kill(p.pid, sig)
+    _, err = p.communicate(timeout=30)
+    took = time.monotonic() - t
+    assert p.returncode == {signal.SIGINT: 130, signal.SIGTERM: 143}[sig], err
+    assert took < 10, took
+    assert signal.Signals(sig).name in err or moment == "setup" and "Interrupt" in err, err
+    assert snapshot(out) == before                      # the earlier result is exactly as it was
+    assert json.loads((out / "result.json").read_text())["problem"] == "quick"
+    assert strays(tmp_path) == []                       # no half-written folder beside it
+    assert not list(tmpdir.glob("codesign-ipopt-*"))    # IPOPT's temporary log folder is gone
+    assert_no_process_left(p.pid)
+
+
+def _sweep_args(out, n=8):
+    ratios = ",".join(str(10 + 10 * i) for i in range(n))
+    return ["sweep", "--tech", "gen2,gen3", "--ratios", ratios, "--samples", SAMPLES, "--out", str(out),
+            "--workers", "2", "--quiet"]
+
+
+@pytest.mark.parametrize("how", ["SIGTERM-early", "SIGTERM-late", "SIGINT-group"])
+def test_signal_stops_a_sweep_without_orphans_and_it_resumes(how, tmp_path):
+    out = tmp_path / "sw"
+    p = start(_sweep_args(out), tmp_path)
+    if how == "SIGTERM-early":
+        time.sleep(2.0)
+    else:
+        t = time.monotonic()
+        while not list((out / "points").glob("*.json")) and time.monotonic() - t < 120:
+            time.sleep(0.2)
+    if how == "SIGINT-group":
+        os.killpg(p.pid, signal.SIGINT)                 # Ctrl-C in a terminal reaches the whole group
+    else:
+        os.kill(p.pid, signal.SIGTERM)                  # a batch system signals the parent only
+    _, err = p.communicate(timeout=30)
+    assert p.returncode == (130 if how.startswith("SIGINT") else 143), err
+    assert_no_process_left(p.pid)                       # no worker keeps computing
+    done = {f.name: f.stat().st_mtime_ns for f in (out / "points").glob("*.json")} if (out / "points").exists() else {}
+    for f in (out / "points").glob("*.json") if done else []:
+        json.loads(f.read_text())                       # every checkpoint is whole
+    rc, stdout, err = cli(_sweep_args(out), tmp_path)
+    assert rc == 0, err
+    assert "16 points" in stdout
+    for name, mtime in done.items():                    # nothing checkpointed was recomputed
+        assert (out / "points" / name).stat().st_mtime_ns == mtime
+
+
+# ---- 2-3. cache -------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def private_cache(tmp_path_factory):
+    """A compile cache filled by one evaluate; tests corrupt copies of it."""
+    tmp = tmp_path_factory.mktemp("cache")
+    cache = tmp / "cache"
+    rc, out, err = cli(["evaluate", "--tech", "gen2", "--samples", SAMPLES, "--json"], tmp, CODESIGN_CACHE=cache)
+    assert rc == 0, err
+    return cache, json.loads(out)["M_gm_kg"]
+
+
+@pytest.mark.parametrize("damage", ["truncated", "empty", "garbage"])
+def test_corrupt_cached_library_is_rebuilt(damage, private_cache, tmp_path):
+    src, M_gm = private_cache
+    cache = tmp_path / "cache"
+    shutil.copytree(src, cache)
+    entries = sorted(cache.glob("cs_det-*")) if damage != "truncated" else sorted(cache.glob("cs_*-*"))
+    for e in entries:
+        lib = next(e.glob("*.so"))
+        size = lib.stat().st_size
+        if damage == "truncated":
+            os.truncate(lib, size // 3)
+        elif damage == "empty":
+            lib.write_bytes(b"")
+        else:
+            lib.write_bytes(os.urandom(size))
+    rc, out, err = cli(["evaluate", "--tech", "gen2", "--samples", SAMPLES, "--json"], tmp_path, CODESIGN_CACHE=cache)
+    assert rc == 0, err                                  # no SIGBUS (-7), no OSError
+    assert json.loads(out)["M_gm_kg"] == M_gm            # the same numbers from the rebuilt library
+    for e in entries:
+        assert f"cache entry {e}" in err and "rebuilding" in err, err
+        man = json.loads((e / "manifest.json").read_text())
+        assert hashlib.sha256(next(e.glob("*.so")).read_bytes()).hexdigest() == man["sha256"]
+    rc, _, err = cli(["evaluate", "--tech", "gen2", "--samples", SAMPLES], tmp_path, CODESIGN_CACHE=cache)
+    assert rc == 0 and "rebuilding" not in err           # repaired for good
+
+
+def test_garbage_cache_manifest_is_rebuilt(private_cache, tmp_path):
+    src, M_gm = private_cache
+    cache = tmp_path / "cache"
+    shutil.copytree(src, cache)
+    entry = next(cache.glob("cs_det-*"))
+    (entry / "manifest.json").write_text("{not json")
+    rc, out, err = cli(["evaluate", "--tech", "gen2", "--samples", SAMPLES, "--json"], tmp_path, CODESIGN_CACHE=cache)
+    assert rc == 0 and json.loads(out)["M_gm_kg"] == M_gm, err
+    assert f"cache entry {entry}: has an unreadable manifest" in err
+
+
+def test_unusable_cache_location_is_a_named_error(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    rc, _, err = cli(["evaluate", "--samples", SAMPLES], tmp_path, CODESIGN_CACHE=blocker / "cache")
+    assert rc == 2
+    one_line_error(err, "compile cache", "CODESIGN_CACHE")
+
+
+@pytest.mark.parametrize("cc", ["/bin/true", "/bin/false", "no-such-compiler"])
+def test_a_compiler_that_is_not_a_compiler(cc, tmp_path):
+    rc, _, err = cli(["evaluate", "--samples", SAMPLES], tmp_path, CODESIGN_CACHE=tmp_path / "c", CC=cc)
+    assert rc == 2
+    one_line_error(err, cc.split("/")[-1])
+    assert "CC" in err or "C compiler" in err
+
+
+# ---- 5. checkpoints --------------------------------------------------------------------------
+def test_bad_checkpoints_are_named_moved_aside_and_recomputed(tmp_path):
+    out = tmp_path / "sw"
+    args = ["sweep", "--tech", "gen2", "--ratios", "20,40,60", "--samples", SAMPLES, "--out", str(out),
+            "--workers", "1", "--quiet"]
+    rc, _, err = cli(args, tmp_path)
+    assert rc == 0, err
+    table = (out / "sweep.csv").read_text()
+    files = sorted((out / "points").glob("*.json"))
+    files[0].write_bytes(os.urandom(64))                             # garbage
+    files[1].write_text(json.dumps({"point": {}, "result": [1, 2]}))  # valid JSON, wrong structure
+    rc, _, err = cli(args, tmp_path)
+    assert rc == 0, err
+    for f in files[:2]:
+        assert str(f) in err and "recomputed" in err
+        assert (out / "points" / "corrupt" / f.name).exists()        # moved aside, not deleted
+        assert json.loads(f.read_text())["result"]["M_gm_kg"] > 0    # recomputed
+    assert (out / "sweep.csv").read_text() == table                  # the same numbers again
+
+
+# ---- 2. output locations -----------------------------------------------------------------------
+def _mount_tmpfs(where: Path, opts: str) -> bool:
+    where.mkdir()
+    if os.geteuid() != 0 or shutil.which("mount") is None:
+        return False
+    return subprocess.run(["mount", "-t", "tmpfs", "-o", opts, "tmpfs", str(where)],
+                          capture_output=True).returncode == 0
+
+
+def _umount(where: Path):
+    subprocess.run(["umount", "-l", str(where)], capture_output=True)
+
+
+def test_unwritable_output_is_reported_before_any_work(problem, tmp_path):
+    ro = tmp_path / "ro"
+    if not _mount_tmpfs(ro, "ro,size=64k"):
+        pytest.skip("cannot mount a read-only tmpfs here (needs root)")
+    try:
+        t = time.monotonic()
+        rc, stdout, err = cli(["solve", str(problem["quick"]), "--out", str(ro / "res")], tmp_path)
+        assert rc == 2
+        one_line_error(err, str(ro), "--out")
+        assert "poses" not in stdout and time.monotonic() - t < 20      # failed before sampling/solving
+        rc, _, err = cli(["codegen", "--out", str(ro / "cg")], tmp_path)
+        assert rc == 2
+        one_line_error(err, "--out")
+    finally:
+        _umount(ro)
+
+
+def test_full_disk_keeps_the_earlier_result(problem, earlier, tmp_path):
+    size_kb = sum(f.stat().st_size for f in earlier.iterdir()) // 1024
+    full = tmp_path / "full"
+    # room for one result (plus tmpfs block rounding) but not for a second one beside it
+    if not _mount_tmpfs(full, f"size={int(size_kb * 1.5) + 16}k"):
+        pytest.skip("cannot mount a small tmpfs here (needs root)")
+    try:
+        shutil.copytree(earlier, full / "res")
+        before = snapshot(full / "res")
+        rc, _, err = cli(["solve", str(problem["quick"]), "--out", str(full / "res"), "--quiet"], tmp_path)
+        assert rc == 4, err
+        one_line_error(err, "No space left on device")
+        assert snapshot(full / "res") == before
+        assert strays(full) == []
+    finally:
+        _umount(full)
+
+
+def test_out_that_is_a_file_or_holds_foreign_files(problem, tmp_path):
+    f = tmp_path / "afile"
+    f.write_text("keep me")
+    rc, _, err = cli(["solve", str(problem["quick"]), "--out", str(f)], tmp_path)
+    assert rc == 2 and f.read_text() == "keep me"
+    one_line_error(err, "not a folder")
+    d = tmp_path / "mine"
+    d.mkdir()
+    (d / "notes.txt").write_text("mine")
+    rc, _, err = cli(["solve", str(problem["quick"]), "--out", str(d)], tmp_path)
+    assert rc == 2 and (d / "notes.txt").read_text() == "mine"
+    one_line_error(err, "notes.txt")
+
+
+# ---- 4, 8. numbers and options -------------------------------------------------------------
+EXTREME = [
+    (["actuator", "hd", "--ratio", "1e308", "--torque", "10"], "--ratio"),
+    (["actuator", "hd", "--ratio", "1e-300", "--torque", "10"], "--ratio"),
+    (["actuator", "hd", "--ratio", "10", "--torque", "1e308"], "--torque"),
+    (["actuator", "hd", "--ratio", "10", "--torque", "1e-300"], "--torque"),
+    (["actuator", "hd", "--ratio", "inf", "--torque", "10"], "--ratio"),
+    (["actuator", "hd", "--ratio", "nan", "--torque", "10"], "--ratio"),
+    (["evaluate", "--reach", "1e-300"], "--reach"),
+    (["evaluate", "--reach", "1e308"], "--reach"),
+    (["evaluate", "--ratio", "1e308"], "--ratio"),
+    (["evaluate", "--ratios", "1e308,1,1,1,1,1"], "--ratios"),
+    (["evaluate", "--samples", "0"], "--samples"),
+    (["evaluate", "--samples", "-5"], "--samples"),
+    (["evaluate", "--samples", "1e12"], "--samples"),
+    (["evaluate", "--samples", "1000000000000"], "--samples"),
+    (["evaluate", "--seed", "-1"], "--seed"),
+    (["codegen", "--reach", "1e-300", "--out", "x"], "--reach"),
+    (["solve", "problems/default.toml", "--multistart", "0"], "--multistart"),
+    (["solve", "problems/default.toml", "--samples", "0"], "--samples"),
+    (["sweep", "--ratios", "10", "--out", "x", "--workers", "0"], "--workers"),
+    (["sweep", "--ratios", "10", "--out", "x", "--workers", "-2"], "--workers"),
+    (["sweep", "--ratios", "1e308", "--out", "x"], "--ratios"),
+    (["sweep", "--ratios", "10", "--reach", "1e-300", "--out", "x"], "--reach"),
+    (["sweep", "--ratios", "10", "--wrist", "7", "--out", "x"], "--wrist"),
+    (["report", "--out", "x", "--workers", "0"], "--workers"),
+]
+
+
+@pytest.mark.parametrize("args,option", EXTREME, ids=[" ".join(a[:1] + a[-2:]) for a, _ in EXTREME])
+def test_extreme_numbers_are_rejected_with_the_option_named(args, option, tmp_path):
+    rc, out, err = cli(args, tmp_path, timeout=120)
+    assert rc == 2, (out, err)
+    one_line_error(err, option)
+    assert not (tmp_path / "x").exists()
+
+
+def test_json_is_strict_at_the_corners_of_the_ranges(tmp_path):
+    def strict(text):
+        return json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in JSON output"))
+    for ratio in ("0.1", "10000"):
+        for torque in ("0.01", "100000"):
+            rc, out, err = cli(["actuator", "gen3", "--ratio", ratio, "--torque", torque, "--json"], tmp_path)
+            assert rc == 0, err
+            d = strict(out)
+            assert d["mass_kg"] > 0 and d["output_inertia_kg_m2"] > 0
+    rc, out, err = cli(["evaluate", "--tech", "gen2", "--ratio", "10000", "--reach", "100", "--samples", SAMPLES,
+                        "--json"], tmp_path)
+    assert rc == 0, err
+    assert strict(out)["M_gm_kg"] > 0
+
+
+def test_problem_file_bounds_outside_the_model_range(tmp_path):
+    f = tmp_path / "p.toml"
+    f.write_text(GLOBAL.format(name="p", lo=5.0, hi=1e308, x0=30.0, k=1))
+    rc, _, err = cli(["solve", str(f)], tmp_path)
+    assert rc == 2
+    one_line_error(err, str(f), "variables.gear_ratio.upper")
+
+
+# ---- 6. solver options ------------------------------------------------------------------------
+@pytest.mark.parametrize("line,words", [("max_itr = 5", ["solver.ipopt.max_itr", "max_iter"]),
+                                        ('mu_strategy = "fast"', ["solver.ipopt.mu_strategy", "adaptive"]),
+                                        ("tol = -1.0", ["solver.ipopt.tol", "0 <"])])
+def test_bad_ipopt_options_fail_before_any_work(line, words, earlier, tmp_path):
+    f = tmp_path / "p.toml"
+    f.write_text(GLOBAL.format(name="p", lo=5.0, hi=200.0, x0=30.0, k=1) + f"[solver.ipopt]\n{line}\n")
+    out = tmp_path / "res"
+    shutil.copytree(earlier, out)
+    before = snapshot(out)
+    rc, stdout, err = cli(["solve", str(f), "--out", str(out)], tmp_path)
+    assert rc == 2
+    one_line_error(err, str(f), *words)
+    assert "poses" not in stdout                         # nothing was sampled or solved
+    assert snapshot(out) == before
+
+
+# ---- 7. names ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", ["../escape", "/tmp/abs", "a/b", ".hidden", "x" * 65, "sp ace"])
+def test_problem_names_are_not_paths(name, tmp_path):
+    work = tmp_path / "work"
+    work.mkdir()
+    f = work / "p.toml"
+    f.write_text(GLOBAL.format(name=name, lo=5.0, hi=200.0, x0=30.0, k=1))
+    r = subprocess.run([sys.executable, "-m", "codesign.cli", "solve", str(f)], capture_output=True, text=True,
+                       cwd=work, env=_env(tmp_path), timeout=120)
+    assert r.returncode == 2
+    one_line_error(r.stderr, "problem.name")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["work"] and sorted(os.listdir(work)) == ["p.toml"]
+
+
+# ---- 8. one-line errors, --debug ----------------------------------------------------------------
+@pytest.mark.parametrize("arm,words", [("/", ["a directory"]), (sys.executable, ["binary"]),
+                                       ("/no/such/arm.toml", ["no such file"])])
+def test_arm_path_that_is_not_an_arm_file(arm, words, tmp_path):
+    rc, _, err = cli(["evaluate", "--arm", arm, "--samples", SAMPLES], tmp_path)
+    assert rc == 2
+    one_line_error(err, arm, *words)
+
+
+def test_debug_shows_the_traceback(tmp_path):
+    args = ["evaluate", "--arm", "/", "--samples", SAMPLES]
+    for extra, env in (([], {"CODESIGN_DEBUG": "1"}), (["--debug"], {})):
+        rc, _, err = cli(args + extra, tmp_path, **env)
+        assert rc != 0 and "Traceback" in err and "DataError" in err
+
+
+def test_unreachable_scheduler_is_a_named_error(tmp_path):
+    t = time.monotonic()
+    rc, _, err = cli(["sweep", "--ratios", "10", "--samples", SAMPLES, "--out", str(tmp_path / "s"),
+                      "--scheduler", "tcp://127.0.0.1:9", "--quiet"], tmp_path)
+    assert rc == 2 and time.monotonic() - t < 60
+    one_line_error(err, "--scheduler", "tcp://127.0.0.1:9")
+
+
+def test_out_of_memory_is_one_line(tmp_path):
+    import resource
+    limit = 1 << 31                                    # 2 GiB of address space: 20 million poses do not fit
+
+    def cap():
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+    r = subprocess.run([sys.executable, "-m", "codesign.cli", "evaluate", "--samples", "20000000"],
+                       capture_output=True, text=True, env=_env(tmp_path), preexec_fn=cap, timeout=300)
+    if r.returncode == 0:
+        pytest.skip("20 million poses fit in 2 GiB here")
+    assert r.returncode in (2, 4), r.stderr
+    one_line_error(r.stderr, "memory")
+
+
+# ---- 9-10. spelling and honest designs ----------------------------------------------------------
+def test_paper_spelling_of_technologies_and_regions(tmp_path):
+    rc, out, err = cli(["actuator", "Gen2", "--ratio", "50", "--torque", "28", "--json"], tmp_path)
+    assert rc == 0 and json.loads(out)["technology"] == "gen2", err
+    rc, out, err = cli(["evaluate", "--tech", "HD", "--region", "Hands_And_Fingers", "--samples", SAMPLES,
+                        "--json"], tmp_path)
+    assert rc == 0, err
+    d = json.loads(out)
+    assert d["technologies"] == ["hd"] * 6 and d["region"] == "hands_and_fingers"
+
+
+def test_reported_design_lies_inside_its_bounds(tmp_path):
+    f = tmp_path / "p.toml"                      # the optimum of Gen2 is above 100: the bound is active
+    f.write_text(GLOBAL.format(name="p", lo=5.0, hi=100.0, x0=30.0, k=1))
+    rc, _, err = cli(["solve", str(f), "--out", str(tmp_path / "r"), "--quiet"], tmp_path)
+    assert rc == 0, err
+    res = json.loads((tmp_path / "r" / "result.json").read_text())
+    assert 5.0 <= res["design"]["gear_ratio"] <= 100.0
+    assert res["design"]["gear_ratio"] > 99.0    # at the bound, as the dense sweep of test_solve says
+
+
+def test_tiny_sample_is_warned_with_its_sampling_error(tmp_path):
+    rc, _, err = cli(["evaluate", "--samples", "300"], tmp_path)
+    assert rc == 0
+    assert "warning: only" in err and "percentile points" in err
