@@ -134,7 +134,9 @@ def add_sample_options(p):
 
 
 def _techs(text):
-    parts = text.split(",")
+    from codesign.records.catalogue import default_catalogue
+    cat = default_catalogue()
+    parts = [cat.technology(t.strip()).name for t in text.split(",")]     # canonical spelling (HD -> hd)
     return parts[0] if len(parts) == 1 else tuple(parts)
 
 

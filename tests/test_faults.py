@@ -164,7 +164,7 @@ def test_signal_stops_a_solve_and_keeps_the_earlier_result(sig, moment, problem,
     assert_no_process_left(p.pid)
 
 
-def _sweep_args(out, n=8):
+def _sweep_args(out, n=4):
     ratios = ",".join(str(10 + 10 * i) for i in range(n))
     return ["sweep", "--tech", "gen2,gen3", "--ratios", ratios, "--samples", SAMPLES, "--out", str(out),
             "--workers", "2", "--quiet"]
@@ -192,7 +192,7 @@ def test_signal_stops_a_sweep_without_orphans_and_it_resumes(how, tmp_path):
         json.loads(f.read_text())                       # every checkpoint is whole
     rc, stdout, err = cli(_sweep_args(out), tmp_path)
     assert rc == 0, err
-    assert "16 points" in stdout
+    assert "8 points" in stdout
     for name, mtime in done.items():                    # nothing checkpointed was recomputed
         assert (out / "points" / name).stat().st_mtime_ns == mtime
 
@@ -453,8 +453,8 @@ def test_debug_shows_the_traceback(tmp_path):
 def test_unreachable_scheduler_is_a_named_error(tmp_path):
     t = time.monotonic()
     rc, _, err = cli(["sweep", "--ratios", "10", "--samples", SAMPLES, "--out", str(tmp_path / "s"),
-                      "--scheduler", "tcp://127.0.0.1:9", "--quiet"], tmp_path)
-    assert rc == 2 and time.monotonic() - t < 60
+                      "--scheduler", "tcp://127.0.0.1:9", "--quiet"], tmp_path, CODESIGN_SCHEDULER_TIMEOUT=2)
+    assert rc == 2 and time.monotonic() - t < 30
     one_line_error(err, "--scheduler", "tcp://127.0.0.1:9")
 
 

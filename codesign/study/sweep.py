@@ -134,7 +134,8 @@ def run_task(points, points_dir: str):
 
 
 # ---- driver side ----------------------------------------------------------------------
-SCHEDULER_TIMEOUT_S = 10.0       # an unreachable --scheduler is an error after this, not a hang
+# an unreachable --scheduler is an error after this many seconds, not a hang
+SCHEDULER_TIMEOUT_S = float(os.environ.get("CODESIGN_SCHEDULER_TIMEOUT", 10.0))
 def _executor(scheduler, workers):
     if scheduler is None:
         # spawn, not fork: a forked child of a process that has run OpenMP hangs in libgomp
