@@ -213,6 +213,9 @@ def cmd_solve(args):
         import dataclasses
         problem = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, multistart=args.multistart))
     out = Path(args.out) if args.out else Path("results") / problem.name
+    from codesign.infra.transaction import check_writable
+    from codesign.solve.outputs import OUTPUT_FILES
+    check_writable(out, owned=OUTPUT_FILES)     # before any work; a folder of other files is not replaced
     if not args.out:
         print(f"writing results to {out}/")
     res = solve(problem, out, progress=(lambda *a: None) if args.quiet else print)

@@ -395,12 +395,16 @@ def test_json_is_strict_at_the_corners_of_the_ranges(tmp_path):
     assert strict(out)["M_gm_kg"] > 0
 
 
-def test_problem_file_bounds_outside_the_model_range(tmp_path):
+@pytest.mark.parametrize("extra,field", [("", "variables.gear_ratio.upper"),
+                                         ("[constraints]\npayload_kg = 1e308\n", "constraints.payload_kg"),
+                                         ("[constraints]\ntorque_safety_factor = 1e300\n",
+                                          "constraints.torque_safety_factor")])
+def test_problem_file_numbers_outside_the_model_range(extra, field, tmp_path):
     f = tmp_path / "p.toml"
-    f.write_text(GLOBAL.format(name="p", lo=5.0, hi=1e308, x0=30.0, k=1))
+    f.write_text(GLOBAL.format(name="p", lo=5.0, hi=1e308 if not extra else 200.0, x0=30.0, k=1) + extra)
     rc, _, err = cli(["solve", str(f)], tmp_path)
     assert rc == 2
-    one_line_error(err, str(f), "variables.gear_ratio.upper")
+    one_line_error(err, str(f), field)
 
 
 # ---- 6. solver options ------------------------------------------------------------------------

@@ -16,7 +16,10 @@ RANGES = {
     "ratio": (0.1, 1.0e4, "-"),            # gearing ratio i
     "torque": (1.0e-2, 1.0e5, "N m"),      # indicated actuator torque T_a,ind
     "reach": (1.0e-2, 1.0e2, "m"),         # arm reach
-    "reach_scale": (1.0e-4, 1.0e4, "-"),   # reach / the arm's own reach (arms of 1 cm to 100 m reach)
+    "reach_scale": (1.0e-4, 1.0e4, "-"),
+    "payload_kg": (0.0, 1.0e4, "kg"),          # payload of a torque requirement
+    "torque_safety_factor": (1.0e-3, 1.0e3, "-"),
+    "max_M_gm_kg": (1.0e-6, 1.0e6, "kg"),   # reach / the arm's own reach (arms of 1 cm to 100 m reach)
 }
 ALIASES = {"ratios": "ratio", "gear_ratio": "ratio", "gear_ratios": "ratio", "torques": "torque"}
 

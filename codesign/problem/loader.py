@@ -374,6 +374,9 @@ def _constraints_section(root: Fields, path: Path, objective: Objective):
     payload = cf.number("payload_kg", None, nonnegative=True)
     factor = cf.number("torque_safety_factor", 1.0, positive=True)
     max_mgm = cf.number("max_M_gm_kg", None, positive=True)
+    for key, v in (("payload_kg", payload), ("torque_safety_factor", factor), ("max_M_gm_kg", max_mgm)):
+        if v is not None and not ranges.in_range(key, v):      # where the model stays finite
+            raise DataError(path, f"constraints.{key}", ranges.describe(key), v)
     cf.reject_unknown()
     if not speed:
         if objective.kind == "achievable_safe_speed":

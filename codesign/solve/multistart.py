@@ -18,7 +18,7 @@ from codesign.infra.provenance import versions
 from codesign.infra.transaction import check_writable, output_transaction
 from codesign.problem import Problem
 from codesign.solve.nlp import DesignNLP
-from codesign.solve.outputs import OUTPUT_FILES, write_result
+from codesign.solve.outputs import write_result
 from codesign.solve.result import SolveResult
 
 
@@ -31,10 +31,11 @@ def solve(problem: Problem, out_dir=None, progress=print, sample=None) -> SolveR
 
     out_dir is a transaction (codesign.infra.transaction): checked writable before any work,
     written in a fresh folder beside it and swapped in whole when the solve has ended, so a
-    SIGINT, SIGTERM or crash leaves the earlier result as it was. SIGINT and SIGTERM raise
+    SIGINT, SIGTERM or crash leaves the earlier result as it was (the whole folder is
+    replaced: other files in it go; the CLI refuses a --out that holds any). SIGINT and SIGTERM raise
     codesign.infra.interrupt.Interrupted (a KeyboardInterrupt) and stop the multistart."""
     if out_dir is not None:
-        check_writable(out_dir, owned=OUTPUT_FILES)
+        check_writable(out_dir)
     with interrupt.handling():
         interrupt.reset()
         t0 = time.perf_counter()
@@ -46,7 +47,7 @@ def solve(problem: Problem, out_dir=None, progress=print, sample=None) -> SolveR
         finally:
             shutil.rmtree(log_dir, ignore_errors=True)
         if out_dir is not None:
-            with output_transaction(out_dir, owned=OUTPUT_FILES) as stage:
+            with output_transaction(out_dir) as stage:
                 write_result(result, stage, nlp)
     return result
 

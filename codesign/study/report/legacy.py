@@ -440,7 +440,13 @@ def _at_bound(tech, ratio, rel=5e-3):
 
 def _cached_json(path: Path, key, compute):
     """compute() once per key; the result is kept in a JSON file for reruns."""
-    data = json.loads(path.read_text()) if path.exists() else {}
+    try:
+        data = json.loads(path.read_text()) if path.exists() else {}
+    except (OSError, UnicodeDecodeError, ValueError) as exc:     # a damaged cache: set aside, recompute
+        print(f"codesign: warning: {path} is unreadable ({exc.__class__.__name__}): moved to {path}.corrupt; "
+              f"recomputing", file=sys.stderr)
+        os.replace(path, path.with_name(path.name + ".corrupt"))
+        data = {}
     k = json.dumps(key, sort_keys=True, default=str)
     if k not in data:
         data[k] = compute()
