@@ -373,9 +373,16 @@ EXTREME = [
 
 
 @pytest.mark.parametrize("args,option", EXTREME, ids=[" ".join(a[:1] + a[-2:]) for a, _ in EXTREME])
-def test_extreme_numbers_are_rejected_with_the_option_named(args, option, tmp_path):
-    rc, out, err = cli(args, tmp_path, timeout=120)
-    assert rc == 2, (out, err)
+def test_extreme_numbers_are_rejected_with_the_option_named(args, option, tmp_path, monkeypatch, capsys):
+    # in-process (no fault to inject here, only parsing): main() as the console script runs it
+    from codesign.cli import main
+    monkeypatch.chdir(tmp_path)
+    try:
+        rc = main(args)
+    except SystemExit as exc:             # argparse's own usage errors
+        rc = exc.code
+    err = capsys.readouterr().err
+    assert rc == 2, err
     one_line_error(err, option)
     assert not (tmp_path / "x").exists()
 
@@ -501,3 +508,22 @@ def test_tiny_sample_is_warned_with_its_sampling_error(tmp_path):
     rc, _, err = cli(["evaluate", "--samples", "300"], tmp_path)
     assert rc == 0
     assert "warning: only" in err and "percentile points" in err
+
+
+def test_interrupted_codegen_keeps_the_earlier_output(tmp_path):
+    out = tmp_path / "cg"
+    rc, _, err = cli(["codegen", "--tech", "gen2", "--out", str(out)], tmp_path)
+    assert rc == 0, err
+    before = snapshot(out)
+    p = start(["codegen", "--tech", "gen3", "--out", str(out)], tmp_path)
+    time.sleep(1.5)
+    os.kill(p.pid, signal.SIGTERM)
+    _, err = p.communicate(timeout=30)
+    if p.returncode == 0:
+        pytest.skip("codegen finished before the signal")
+    assert p.returncode == 143, err
+    assert snapshot(out) == before and strays(tmp_path) == []
+    assert_no_process_left(p.pid)
+    rc, _, err = cli(["codegen", "--tech", "gen3", "--out", str(out)], tmp_path)   # a completed rerun replaces it
+    assert rc == 0, err
+    assert json.loads((out / "model.json").read_text())["technologies"] == ["gen3"] * 6
