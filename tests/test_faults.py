@@ -360,6 +360,8 @@ EXTREME = [
     (["evaluate", "--samples", "1e12"], "--samples"),
     (["evaluate", "--samples", "1000000000000"], "--samples"),
     (["evaluate", "--seed", "-1"], "--seed"),
+    (["evaluate", "--set", "clutch_mass_exponent=1e308"], "clutch_mass_exponent"),
+    (["evaluate", "--set", "mechanical_efficiency=inf"], "mechanical_efficiency"),
     (["codegen", "--reach", "1e-300", "--out", "x"], "--reach"),
     (["solve", "problems/default.toml", "--multistart", "0"], "--multistart"),
     (["solve", "problems/default.toml", "--samples", "0"], "--samples"),

@@ -62,8 +62,9 @@ class Readings:
                 raise InputError(f"reading '{name}': expected one of {list(choices)}, got {getattr(self, name)!r}")
         for name in ("clutch_mass_exponent", "structure_mass_exponent"):
             v = getattr(self, name)
-            if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise InputError(f"reading '{name}': expected a finite number >= 0, got {v!r}")
+            # a mass law's exponent beyond 10 overflows (torque ratios to the power 1e308)
+            if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 or v > 10:
+                raise InputError(f"reading '{name}': expected a number in [0, 10], got {v!r}")
         e = self.mechanical_efficiency
         if not isinstance(e, (int, float)) or not 0 < e <= 1:
             raise InputError(f"reading 'mechanical_efficiency': expected a number in (0, 1], got {e!r}")
