@@ -86,6 +86,22 @@ def assert_no_process_left(pgid: int, wait_s=5.0):
     assert not left, f"processes left behind: {left}"
 
 
+def wait_for_handlers(pid, timeout=60):
+    """Wait until the child catches SIGTERM (its handlers are installed once Python has
+    started and imported codesign.cli; before that a signal simply kills it, writing nothing)."""
+    t = time.monotonic()
+    while time.monotonic() - t < timeout:
+        try:
+            caught = int(next(ln for ln in Path(f"/proc/{pid}/status").read_text().splitlines()
+                              if ln.startswith("SigCgt:")).split()[1], 16)
+        except (OSError, StopIteration):
+            return
+        if caught & (1 << (signal.SIGTERM - 1)):
+            return
+        time.sleep(0.05)
+    raise AssertionError("the child never installed its signal handlers")
+
+
 def wait_for_line(proc, text, timeout=120):
     """Read the child's stdout until a line contains text; the lines read."""
     lines, t = [], time.monotonic()
@@ -147,7 +163,8 @@ def test_signal_stops_a_solve_and_keeps_the_earlier_result(sig, moment, problem,
     tmpdir.mkdir()
     p = start(["solve", str(problem["slow"]), "--out", str(out)], tmpdir)
     if moment == "setup":
-        time.sleep(1.0)                                 # importing, sampling, compiling
+        wait_for_handlers(p.pid)
+        time.sleep(0.5)                                 # importing, sampling, compiling
     else:
         wait_for_line(p, "start 2/")                    # IPOPT is inside the multistart
     t = time.monotonic()
@@ -175,7 +192,8 @@ def test_signal_stops_a_sweep_without_orphans_and_it_resumes(how, tmp_path):
     out = tmp_path / "sw"
     p = start(_sweep_args(out), tmp_path)
     if how == "SIGTERM-early":
-        time.sleep(2.0)
+        wait_for_handlers(p.pid)
+        time.sleep(1.0)
     else:
         t = time.monotonic()
         while not list((out / "points").glob("*.json")) and time.monotonic() - t < 120:
@@ -518,7 +536,8 @@ def test_interrupted_codegen_keeps_the_earlier_output(tmp_path):
     assert rc == 0, err
     before = snapshot(out)
     p = start(["codegen", "--tech", "gen3", "--out", str(out)], tmp_path)
-    time.sleep(1.5)
+    wait_for_handlers(p.pid)
+    time.sleep(0.5)
     os.kill(p.pid, signal.SIGTERM)
     _, err = p.communicate(timeout=30)
     if p.returncode == 0:
