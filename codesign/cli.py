@@ -2,12 +2,22 @@
 from __future__ import annotations
 
 import argparse
-import json
+import errno
 import math
+import os
 import sys
 
 from codesign import __version__
 from codesign.errors import CodesignError
+
+# Exit codes (docs/reliability.md)
+EXIT_OK = 0
+EXIT_BUG = 1             # an internal error: a bug to report (rerun with --debug)
+EXIT_INPUT = 2           # a user mistake: bad option, problem or data file, unwritable output
+EXIT_NOT_CONVERGED = 3   # solve: no start converged (the result says why)
+EXIT_SYSTEM = 4          # the system refused: out of memory, disk full, no permission
+EXIT_SIGINT = 130        # interrupted by SIGINT (Ctrl-C)
+EXIT_SIGTERM = 143       # stopped by SIGTERM
 
 
 def _positive_float(text):
@@ -32,6 +42,42 @@ def add_catalogue_option(p):
                         "(repeatable; later files win; see docs/data-files.md)")
 
 
+def _ranged(name):
+    """argparse type: a number in the range where the model is finite (codesign.model.ranges)."""
+    def parse(text):
+        from codesign.model import ranges
+        v = _positive_float(text)
+        if not ranges.in_range(name, v):
+            raise argparse.ArgumentTypeError(f"expected {ranges.describe(name)}, got {text!r}")
+        return v
+    parse.__name__ = name
+    return parse
+
+
+def _int_in(lo, hi):
+    """argparse type: an integer in [lo, hi] (no silent coercion of 0 or negatives)."""
+    def parse(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"expected an integer in [{lo}, {hi}], got {text!r}")
+        return v
+    parse.__name__ = "integer"
+    return parse
+
+
+def _strict_json(obj) -> str:
+    """Strict JSON text: a non-finite value is written null, and named on stderr."""
+    from codesign.infra.jsonio import dumps
+    nulled = []
+    text = dumps(obj, nulled, indent=2)
+    if nulled:
+        print(f"codesign: warning: not finite, written as null: {', '.join(nulled)}", file=sys.stderr)
+    return text
+
+
 def cmd_actuator(args):
     from codesign.model import actuator_laws as act
     from codesign.records.readings import Readings
@@ -40,11 +86,14 @@ def cmd_actuator(args):
     readings = Readings()
     mass = float(act.actuator_mass(tech, args.ratio, args.torque, readings, cat.laws))
     inertia = float(act.output_inertia(tech, args.ratio, args.torque, readings, cat.laws))
+    if not (math.isfinite(mass) and math.isfinite(inertia) and mass > 0 and inertia > 0):
+        raise CodesignError(f"{tech.name} at ratio {args.ratio:g}, torque {args.torque:g} N m: mass {mass:g} kg, "
+                            f"inertia {inertia:g} kg m^2 are not finite and positive (outside the model's range)")
     out = {"technology": tech.name, "kind": tech.kind, "ratio": args.ratio, "torque_N_m": args.torque,
            "mass_kg": mass, "output_inertia_kg_m2": inertia,
            "torque_to_mass_N_m_per_kg": args.torque / mass, "torque_to_inertia_N_m_per_kg_m2": args.torque / inertia}
     if args.json:
-        print(json.dumps(out, indent=2))
+        print(_strict_json(out))
     else:
         print(f"{tech.name} ({tech.description})")
         print(f"  gearing ratio i        {args.ratio:g}")
@@ -68,7 +117,7 @@ def _unit_interval(text):
 
 def _ratios(text):
     parts = text.split(",")
-    return [_positive_float(x) for x in parts]
+    return [_ranged("ratio")(x) for x in parts]
 
 
 def _reading_pairs(items):
@@ -116,9 +165,9 @@ def add_design_options(p):
     p.add_argument("--arm", default=None, help="arm data file or packaged name (default: ur5e)")
     p.add_argument("--tech", default="hd", help="technology of every joint, or one comma-separated name per joint")
     g = p.add_mutually_exclusive_group()
-    g.add_argument("--ratio", type=_positive_float, help="one gearing ratio for all joints (-)")
+    g.add_argument("--ratio", type=_ranged("ratio"), help="one gearing ratio for all joints (-)")
     g.add_argument("--ratios", type=_ratios, help="one comma-separated gearing ratio per joint (-)")
-    p.add_argument("--reach", type=_positive_float, help="reach (m); lengths scale from the arm's own reach")
+    p.add_argument("--reach", type=_ranged("reach"), help="reach (m); lengths scale from the arm's own reach")
     w = p.add_mutually_exclusive_group()
     w.add_argument("--wrist-position", type=_unit_interval, metavar="X",
                    help="wrist delocalisation: move the wrist actuators towards the elbow, 0 = at the wrist, "
@@ -132,14 +181,16 @@ def add_design_options(p):
 
 
 def add_sample_options(p):
-    from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED
-    p.add_argument("--samples", type=int, default=DEFAULT_N_RAW,
+    from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED, MAX_N_RAW
+    p.add_argument("--samples", type=_int_in(1, MAX_N_RAW), default=DEFAULT_N_RAW,
                    help=f"Latin-hypercube size before the |det J| filter (default {DEFAULT_N_RAW})")
-    p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="sampling seed")
+    p.add_argument("--seed", type=_int_in(0, 2**32 - 1), default=DEFAULT_SEED, help="sampling seed")
 
 
 def _techs(text):
-    parts = text.split(",")
+    from codesign.records.catalogue import default_catalogue
+    cat = default_catalogue()
+    parts = [cat.technology(t.strip()).name for t in text.split(",")]     # canonical spelling (HD -> hd)
     return parts[0] if len(parts) == 1 else tuple(parts)
 
 
@@ -157,7 +208,7 @@ def cmd_evaluate(args):
                    spec=SampleSpec(n_raw=args.samples, seed=args.seed), readings=readings, arm=args.arm,
                    catalogue=_catalogue(args))
     if args.json:
-        print(json.dumps(res, indent=2))
+        print(_strict_json(res))
         return 0
     d = res["design"]
     print(f"{res['arm']}  technologies {','.join(res['technologies'])}  reach {d['reach_m']:.4g} m"
@@ -175,14 +226,24 @@ def cmd_evaluate(args):
           f"median achievable {res['median_achievable_safe_speed_m_s']:.4f} m/s")
     if res["torque_margin_min"] < 0:
         print(f"  WARNING: the torque ratings do not hold the arm still at full reach (holding torques "
-              f"{', '.join(format(t, '.1f') for t in res['holding_torques_N_m'])} N m); give --torques or "
-              f"see docs/solving.md", file=sys.stderr)
+              f"{', '.join(format(t, '.1f') for t in res['holding_torques_N_m'])} N m); evaluate uses the arm's "
+              f"rated torques: size them with a solve that has a payload constraint (see docs/solving.md)",
+              file=sys.stderr)
     return 0
 
 
+def _codegen_file(name: str) -> bool:
+    """Is `name` a file `codesign codegen` writes (so a rerun may replace the folder)?"""
+    return name in ("manifest.json", "model.json", "codesign_driver.h") or name.startswith(
+        ("codesign_model", "libcodesign_model"))
+
+
 def cmd_codegen(args):
+    from pathlib import Path
     from codesign.codegen.export import export
+    from codesign.infra.transaction import check_writable, output_transaction
     from codesign.model.arm_model import ArmModel
+    check_writable(args.out, owned=_codegen_file)        # before any work
     readings = _readings_of(args)
     model = ArmModel(args.arm, _techs(args.tech), readings, args.wrist_position is not None,
                      catalogue=_catalogue(args))
@@ -190,7 +251,9 @@ def cmd_codegen(args):
         raise CodesignError(f"--ratios: expected {model.n} comma-separated ratios, got {len(args.ratios)}")
     design = model.layout.pack(ratio=args.ratio, ratios=args.ratios, reach=args.reach,
                                wrist_position=args.wrist_position)
-    lib = export(model, model.catalogue.region(args.region), args.out, design)
+    with output_transaction(args.out, owned=_codegen_file) as stage:
+        lib = export(model, model.catalogue.region(args.region), stage, design)
+    lib = Path(args.out) / lib.name
     print(f"wrote C source, header and {lib} (see {args.out}/model.json)")
     return 0
 
@@ -215,6 +278,9 @@ def cmd_solve(args):
         problem = dataclasses.replace(problem, readings=problem.readings.replace(
             **base_overrides(args.preset, args.readings_file)))
     out = Path(args.out) if args.out else Path("results") / problem.name
+    from codesign.infra.transaction import check_writable
+    from codesign.solve.outputs import OUTPUT_FILES
+    check_writable(out, owned=OUTPUT_FILES)     # before any work; a folder of other files is not replaced
     if not args.out:
         print(f"writing results to {out}/")
     res = solve(problem, out, progress=(lambda *a: None) if args.quiet else print)
@@ -232,7 +298,7 @@ def cmd_solve(args):
         return 0
     print(f"NOT CONVERGED: {res.status} ({res.message}; see {out}/result.json and solve.log)",
           file=sys.stderr)
-    return 3
+    return EXIT_NOT_CONVERGED
 
 
 def cmd_pareto(args):
@@ -302,9 +368,16 @@ def cmd_sweep(args):
     if args.wrist_position is not None:
         wrists = [None if w.strip() == "none" else _floats(w, "--wrist-position")[0]
                   for w in args.wrist_position.split(",")]
-    pts = grid(args.tech.split(","), _floats(args.ratios, "--ratios"),
-               [None] if args.reach is None else _floats(args.reach, "--reach"), wrists or [None],
-               args.region.split(","), readings, args.arm or "ur5e", spec,
+    from codesign.model import ranges
+    ratios = [ranges.check("ratio", r, "--ratios") for r in _floats(args.ratios, "--ratios")]
+    reaches = [None] if args.reach is None else [ranges.check("reach", r, "--reach") for r in _floats(args.reach, "--reach")]
+    for w in wrists or []:
+        if w is not None and not 0.0 <= w <= 1.0:
+            raise CodesignError(f"--wrist-position: expected positions in [0, 1] or 'none', got {w!r}")
+    cat = _catalogue(args)
+    techs = [cat.technology(t.strip()).name for t in args.tech.split(",")]          # canonical spelling
+    regions = [cat.region(r.strip()).name for r in args.region.split(",")]
+    pts = grid(techs, ratios, reaches, wrists or [None], regions, readings, args.arm or "ur5e", spec,
                catalogue=tuple(str(Path(c).resolve()) for c in args.catalogue or ()))
     df = run_sweep(pts, args.out, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet)
     print(f"{len(df)} points; table written to {args.out}/sweep.csv")
@@ -382,8 +455,8 @@ def build_parser():
     sub = ap.add_subparsers(dest="command", required=True)
     a = sub.add_parser("actuator", help="mass and output inertia of one actuator")
     a.add_argument("tech", help="technology name (see codesign/data/actuators.toml)")
-    a.add_argument("--ratio", type=_positive_float, required=True, help="gearing ratio i (-)")
-    a.add_argument("--torque", type=_positive_float, required=True, help="indicated torque T_a,ind (N m)")
+    a.add_argument("--ratio", type=_ranged("ratio"), required=True, help="gearing ratio i (-)")
+    a.add_argument("--torque", type=_ranged("torque"), required=True, help="indicated torque T_a,ind (N m)")
     a.add_argument("--json", action="store_true", help="print a JSON object")
     add_catalogue_option(a)
     a.set_defaults(func=cmd_actuator)
@@ -402,9 +475,10 @@ def build_parser():
     s = sub.add_parser("solve", help="solve a declared design problem (TOML) with IPOPT")
     s.add_argument("problem", help="problem file, e.g. problems/default.toml")
     s.add_argument("--out", help="output directory (default results/<problem name>)")
-    s.add_argument("--samples", type=int, help="override the problem's Latin-hypercube size")
-    s.add_argument("--seed", type=int, help="override the problem's sampling seed")
-    s.add_argument("--multistart", type=int, help="override the number of starts")
+    from codesign.metric.sampling import MAX_N_RAW
+    s.add_argument("--samples", type=_int_in(1, MAX_N_RAW), help="override the problem's Latin-hypercube size")
+    s.add_argument("--seed", type=_int_in(0, 2**32 - 1), help="override the problem's sampling seed")
+    s.add_argument("--multistart", type=_int_in(1, 10_000), help="override the number of starts")
     s.add_argument("--quiet", action="store_true", help="no progress lines")
     add_catalogue_option(s)
     add_readings_file_options(s)
@@ -433,7 +507,7 @@ def build_parser():
     add_sample_options(w)
     w.add_argument("--out", required=True, help="sweep directory (checkpoints, sweep.csv); rerun to resume")
     w.add_argument("--scheduler", help="Dask scheduler address (default: local process pool)")
-    w.add_argument("--workers", type=int, help="local worker processes (default: CPU count)")
+    w.add_argument("--workers", type=_int_in(1, 1024), help="local worker processes (default: CPU count)")
     w.add_argument("--quiet", action="store_true")
     w.set_defaults(func=cmd_sweep)
     fa = sub.add_parser("fit-actuator", help="fit scaling-law parameters of a technology to datasheet points")
@@ -450,7 +524,7 @@ def build_parser():
     add_sample_options(r)
     r.add_argument("--docs", help="also write the page here (e.g. docs/results.md), PNGs to its figures/ folder")
     r.add_argument("--scheduler", help="Dask scheduler address (default: local process pool)")
-    r.add_argument("--workers", type=int, help="local worker processes (default: CPU count)")
+    r.add_argument("--workers", type=_int_in(1, 1024), help="local worker processes (default: CPU count)")
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.set_defaults(func=cmd_report)
     k = sub.add_parser("calibrate", help="fit free readings to published targets (weighted least squares, IPOPT)")
@@ -503,14 +577,67 @@ def cmd_calibrate(args):
     return 0
 
 
+def _add_debug(ap):
+    ap.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                    help="show the Python traceback of an error (also CODESIGN_DEBUG=1)")
+    for action in ap._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sp in action.choices.values():
+                sp.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                                help="show the Python traceback of an error (also CODESIGN_DEBUG=1)")
+
+
+def _os_error(exc: OSError) -> tuple[str, int]:
+    where = f"{exc.filename}: " if exc.filename else ""
+    what = exc.strerror or str(exc)
+    code = EXIT_SYSTEM if exc.errno in (errno.ENOSPC, errno.EDQUOT, errno.ENOMEM, errno.EIO) else EXIT_INPUT
+    if exc.errno == errno.ENOSPC:
+        what += " (the disk is full: free space or choose another --out or CODESIGN_CACHE)"
+    return f"{where}{what}", code
+
+
 def main(argv=None):
-    ap = build_parser()
-    args = ap.parse_args(argv)
-    try:
-        return args.func(args)
-    except CodesignError as exc:
-        print(f"codesign: error: {exc}", file=sys.stderr)
-        return 2
+    from codesign.infra import interrupt
+    with interrupt.handling():
+        try:
+            ap = build_parser()         # imports the model: a signal during it is handled too
+            _add_debug(ap)
+        except KeyboardInterrupt as exc:
+            print(f"codesign: {exc or 'interrupted by SIGINT'}", file=sys.stderr)
+            return exc.exit_code if isinstance(exc, interrupt.Interrupted) else EXIT_SIGINT
+        args = ap.parse_args(argv)
+        debug = getattr(args, "debug", False) or os.environ.get("CODESIGN_DEBUG", "") not in ("", "0")
+        try:
+            return args.func(args)
+        except KeyboardInterrupt as exc:
+            code = exc.exit_code if isinstance(exc, interrupt.Interrupted) else EXIT_SIGINT
+            print(f"codesign: {exc or 'interrupted by SIGINT'}; nothing was written that claims a result "
+                  f"(earlier results are as they were)", file=sys.stderr)
+            if debug:
+                raise
+            return code
+        except CodesignError as exc:
+            if debug:
+                raise
+            print(f"codesign: error: {exc}", file=sys.stderr)
+            return EXIT_INPUT
+        except MemoryError:
+            if debug:
+                raise
+            print("codesign: error: out of memory (use a smaller --samples or fewer --workers)", file=sys.stderr)
+            return EXIT_SYSTEM
+        except OSError as exc:
+            if debug:
+                raise
+            msg, code = _os_error(exc)
+            print(f"codesign: error: {msg}", file=sys.stderr)
+            return code
+        except Exception as exc:
+            if debug:
+                raise
+            print(f"codesign: internal error: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''} "
+                  f"(a bug: rerun with --debug or CODESIGN_DEBUG=1 and report the traceback)", file=sys.stderr)
+            return EXIT_BUG
 
 
 if __name__ == "__main__":

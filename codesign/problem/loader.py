@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import math
+import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,6 +29,7 @@ from codesign.records.readings import DEFAULT_READINGS, Readings
 from codesign.metric.registry import OBJECTIVE_KINDS
 from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED, SampleSpec
 from codesign.records.regions import DEFAULT_REGION
+from codesign.model import ranges
 
 VARIABLE_UNITS = {"gear_ratio": "-", "gear_ratios": "-", "reach": "m", "wrist_position": "-", "torques": "N m"}
 
@@ -44,6 +46,7 @@ PARAMETER_KEYS = ("gear_ratio", "gear_ratios", "torques", "reach", "wrist_positi
 QUANTITY = {"gear_ratio": "gear_ratios", "gear_ratios": "gear_ratios", "torques": "torques",
             "reach": "reach", "wrist_position": "wrist_position"}
 PER_JOINT = ("gear_ratios", "torques")
+SAFE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 
 
 @dataclass(frozen=True)
@@ -128,6 +131,9 @@ def _domain(name):
     """(check, text) of the admissible values of a design quantity."""
     if name == "wrist_position":
         return (lambda x: 0.0 <= x <= 1.0), "in [0, 1]"
+    if ranges.range_of(name) is not None:        # where the model is finite (codesign.model.ranges)
+        lo, hi, unit = ranges.range_of(name)
+        return (lambda x: lo <= x <= hi), f"in [{lo:g}, {hi:g}]"
     return (lambda x: x > 0), "> 0"
 
 
@@ -205,6 +211,10 @@ def _problem_section(root: Fields, path: Path, extra_catalogues=()):
     name = pf.string("name")
     if not name.strip():
         raise DataError(path, "problem.name", "a non-empty string", name)
+    if not SAFE_NAME.fullmatch(name):
+        # the name is the default output folder results/<name>: never a path
+        raise DataError(path, "problem.name", "a name of letters, digits, '_', '-' and '.' (1 to 64 characters, "
+                        "starting with a letter or digit; it names the folder results/<name>)", name)
     description = _optional_string(pf, "description", "")
     arm_given = _optional_string(pf, "arm", DEFAULT_ARM)
     arm = arm_given
@@ -221,7 +231,6 @@ def _problem_section(root: Fields, path: Path, extra_catalogues=()):
     n = arm_data.n
     catalogue = _catalogue_files(pf, path, extra_catalogues)
     known = catalogue.names
-    low = {k.lower(): k for k in known}
     tech = pf.raw("technology", DEFAULT_TECHNOLOGY)
     if isinstance(tech, str):
         techs = [tech] * n
@@ -233,8 +242,9 @@ def _problem_section(root: Fields, path: Path, extra_catalogues=()):
     else:
         raise DataError(path, "problem.technology", f"a technology name or a list of {n} names", tech)
     for t in techs:
-        if not isinstance(t, str) or (t not in known and (catalogue is default_catalogue() or t.lower() not in low)):
+        if not isinstance(t, str) or (t.lower() not in {k.lower() for k in known}):
             raise DataError(path, "problem.technology", f"a known technology ({', '.join(known)})", t)
+    techs = [catalogue.technology(t).name for t in techs]     # canonical spelling (Gen2 -> gen2)
     wrist = pf.boolean("wrist_delocalised", False)
     if wrist and arm_data.wrist is None:
         raise DataError(path, "problem.wrist_delocalised",
@@ -285,7 +295,7 @@ def _variables_section(root: Fields, path: Path, n: int, wrist: bool):
             where = f" (joint {j + 1})" if per_joint else ""
             raise DataError(path, f"{key}.initial", f"a value in [lower, upper] = [{lower[j]:g}, {upper[j]:g}]{where}",
                             float(initial[j]))
-        f.reject_unknown()
+        f.reject_unknown(f.used | {"initial"})     # initial is known even where it was not given
         out.append(Variable(name, n if per_joint else 1, _frozen(lower), _frozen(upper), _frozen(initial), unit))
     names = [v.name for v in out]
     if "gear_ratio" in names and "gear_ratios" in names:
@@ -396,8 +406,9 @@ def _objective_section(root: Fields, path: Path, catalogue=None):
         raise DataError(path, "objective.kind", f"one of {', '.join(OBJECTIVE_KINDS)}", kind)
     regs = list((catalogue or default_catalogue()).regions)
     region = of.raw("region", DEFAULT_REGION)
-    if not isinstance(region, str) or region not in regs:
+    if not isinstance(region, str) or region.lower() not in {r.lower() for r in regs}:
         raise DataError(path, "objective.region", f"an ISO/TS 15066 body region ({', '.join(regs)})", region)
+    region = (catalogue or default_catalogue()).region(region).name                    # canonical spelling
     smoothing = of.number("smoothing", DEFAULT_SMOOTHING, positive=True)
     of.reject_unknown()
     return Objective(kind, region, float(smoothing))
@@ -412,6 +423,9 @@ def _constraints_section(root: Fields, path: Path, objective: Objective):
     payload = cf.number("payload_kg", None, nonnegative=True)
     factor = cf.number("torque_safety_factor", 1.0, positive=True)
     max_mgm = cf.number("max_M_gm_kg", None, positive=True)
+    for key, v in (("payload_kg", payload), ("torque_safety_factor", factor), ("max_M_gm_kg", max_mgm)):
+        if v is not None and not ranges.in_range(key, v):      # where the model stays finite
+            raise DataError(path, f"constraints.{key}", ranges.describe(key), v)
     max_total = cf.number("max_total_mass_kg", None, positive=True)
     cf.reject_unknown()
     if not speed:
@@ -477,6 +491,8 @@ def _solver_section(root: Fields, path: Path) -> SolverSettings:
     else:
         sf.used.add("ipopt")
     sf.reject_unknown()
+    from codesign.problem.ipopt_options import validate
+    ipopt = validate(ipopt, path)        # against IPOPT itself, before any work
     return SolverSettings(multistart, seed, ipopt, print_level, presolve)
 
 

@@ -13,7 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
+from codesign.infra import interrupt
 from codesign.infra.provenance import versions
+from codesign.infra.transaction import check_writable, output_transaction
 from codesign.problem import Problem
 from codesign.solve.nlp import DesignNLP
 from codesign.solve.outputs import append_start, write_result
@@ -32,23 +34,33 @@ def solve(problem: Problem, out_dir=None, progress=print, sample=None) -> SolveR
     violation every PROGRESS_EVERY_S while a start runs); sample: a PoseSample to use
     instead of drawing the problem's own. With `[solver] presolve_poses` below the sample
     size, the starts run on a sub-sample and the best is refined on the full sample
-    (codesign.solve.staged)."""
-    t0 = time.perf_counter()
-    nlp = DesignNLP(problem, sample)
-    t_setup = time.perf_counter() - t0
-    log_dir = Path(tempfile.mkdtemp(prefix="codesign-ipopt-"))
-    on_start = None
+    (codesign.solve.staged).
+
+    out_dir is a transaction (codesign.infra.transaction): checked writable before any work,
+    written in a fresh folder beside it (where starts.csv and solve.log grow as each start
+    ends) and swapped in whole when the solve has ended, so a SIGINT, SIGTERM or crash leaves
+    the earlier result as it was (the whole folder is replaced: other files in it go; the CLI
+    refuses a --out that holds any). SIGINT and SIGTERM raise
+    codesign.infra.interrupt.Interrupted (a KeyboardInterrupt) and stop the multistart."""
     if out_dir is not None:
-        Path(out_dir).mkdir(parents=True, exist_ok=True)
-        for name in ("starts.csv", "solve.log"):
-            (Path(out_dir) / name).unlink(missing_ok=True)
-        on_start = lambda st, log: append_start(out_dir, st, nlp.names, log)  # noqa: E731
-    try:
-        result = _solve(problem, nlp, log_dir / "ipopt.log", progress, t0, t_setup, on_start)
-    finally:
-        shutil.rmtree(log_dir, ignore_errors=True)
-    if out_dir is not None:
-        write_result(result, out_dir, nlp)
+        check_writable(out_dir)
+    with interrupt.handling():
+        interrupt.reset()
+        t0 = time.perf_counter()
+        nlp = DesignNLP(problem, sample)
+        t_setup = time.perf_counter() - t0
+        log_dir = Path(tempfile.mkdtemp(prefix="codesign-ipopt-"))
+        try:
+            if out_dir is None:
+                result = _solve(problem, nlp, log_dir / "ipopt.log", progress, t0, t_setup)
+            else:
+                with output_transaction(out_dir) as stage:
+                    progress(f"  starts.csv and solve.log grow in {stage} while the solve runs")
+                    on_start = lambda st, log: append_start(stage, st, nlp.names, log)  # noqa: E731
+                    result = _solve(problem, nlp, log_dir / "ipopt.log", progress, t0, t_setup, on_start)
+                    write_result(result, stage, nlp)
+        finally:
+            shutil.rmtree(log_dir, ignore_errors=True)
     return result
 
 
@@ -69,7 +81,12 @@ def iteration_reporter(progress, label, every_s=None):
 def run_start(nlp, k, z0, ipopt_log, label, progress, on_start, **warm) -> tuple:
     """One start: solve, cut its part out of IPOPT's log, report; returns (Start, log text)."""
     offset = ipopt_log.stat().st_size if ipopt_log.exists() else 0
-    st = nlp.solve_from(k, z0, **warm)
+    try:
+        st = nlp.solve_from(k, z0, **warm)
+    except Exception:
+        interrupt.check()                 # IPOPT turns a signal raised in a callback into an error
+        raise
+    interrupt.check()                     # ... or into a failed start: stop the multistart here
     st.solution = nlp.last_solution       # not a dataclass field: kept for explain(), not recorded
     text = ""
     if ipopt_log.exists():                # IPOPT appends: keep only this start's part

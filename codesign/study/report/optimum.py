@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import json
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -60,7 +62,13 @@ def refine_optimum(ev, r, M, wrist=False, xatol=1e-4):
 
 def cached_json(path: Path, key, compute):
     """compute() once per key; the result is kept in a JSON file for reruns."""
-    data = json.loads(path.read_text()) if path.exists() else {}
+    try:
+        data = json.loads(path.read_text()) if path.exists() else {}
+    except (OSError, UnicodeDecodeError, ValueError) as exc:     # a damaged cache: set aside, recompute
+        print(f"codesign: warning: {path} is unreadable ({exc.__class__.__name__}): moved to {path}.corrupt; "
+              f"recomputing", file=sys.stderr)
+        os.replace(path, path.with_name(path.name + ".corrupt"))
+        data = {}
     k = json.dumps(key, sort_keys=True, default=str)
     if k not in data:
         data[k] = compute()
