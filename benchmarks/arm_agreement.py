@@ -22,7 +22,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--designs", type=int, default=5, help="random designs per arm and technology")
     args = ap.parse_args()
-    print(f"| arm | DOF | poses | A(q) vs pin.crba | J_v vs pin | J vs pin |\n|---|---|---|---|---|---|")
+    print("| arm | DOF | poses | A(q) vs pin.crba | J_v vs pin | J vs pin |\n|---|---|---|---|---|---|")
     for arm in base.PACKAGED_ARMS:
         rng = np.random.default_rng(0)
         worst, n = np.zeros(3), 0

@@ -122,7 +122,7 @@ def main():
     seeds = list(M_seed)
     print("M_gm (kg): median over the sample of the maximal reflected mass")
     print(f"  rel diff = M_gm(default)/M_gm(big) - 1;  seed spread = (max - min)/mean over seeds {seeds};")
-    print(f"  max |seed - big| = max over seeds of |M_gm(seed)/M_gm(big) - 1|")
+    print("  max |seed - big| = max over seeds of |M_gm(seed)/M_gm(big) - 1|")
     head = (f"  {'design':<12} {'M_gm default':>12} {'M_gm big':>10} {'rel diff':>9} "
             f"{'seed min':>9} {'seed max':>9} {'seed spread':>11} {'max|seed-big|':>13}")
     print(head)

@@ -121,18 +121,9 @@ def _ratios(text):
 
 
 def _reading_pairs(items):
+    """--set NAME=VALUE pairs as Readings (the defaults with those replaced)."""
     from codesign.records.readings import Readings
-    kw = {}
-    for item in items or []:
-        if "=" not in item:
-            raise CodesignError(f"--set: expected NAME=VALUE, got {item!r}")
-        k, v = item.split("=", 1)
-        try:
-            v = float(v)
-        except ValueError:
-            pass
-        kw[k] = v
-    return Readings().replace(**kw)
+    return Readings().replace(**_reading_dict(items))
 
 
 def _reading_dict(items):
@@ -397,7 +388,7 @@ def cmd_fit_actuator(args):
     if args.json:
         out = {k: v for k, v in res.items() if k != "technology"}
         out["technology_toml"] = snippet
-        print(json.dumps(out, indent=2))
+        print(_strict_json(out))
         return 0
     print(f"{spec.name}: {len(spec.fit)} parameters of {spec.base.name} fitted to {len(res['points'])} datasheet values")
     for k, v in res["parameters"].items():
@@ -424,7 +415,7 @@ def cmd_arms(args):
     rows = [{"name": _stem(a.path), "label": a.name, "reach_m": a.reach, "dof": a.n,
              "published_tensors": all(l.inertia is not None for l in a.links), "source": a.source} for a in arms]
     if args.json:
-        print(json.dumps(rows, indent=2))
+        print(_strict_json(rows))
         return 0
     print(f"{'arm':<8s} {'reach':>7s} {'DOF':>4s} {'tensors':>8s}  source")
     for r in rows:

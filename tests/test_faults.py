@@ -231,6 +231,8 @@ def test_corrupt_cached_library_is_rebuilt(damage, private_cache, tmp_path):
     src, M_gm = private_cache
     cache = tmp_path / "cache"
     shutil.copytree(src, cache)
+    for kept in ("samples", "reference_M_gm"):          # so the run loads every library (cs_det too)
+        shutil.rmtree(cache / kept, ignore_errors=True)
     entries = sorted(cache.glob("cs_det-*")) if damage != "truncated" else sorted(cache.glob("cs_*-*"))
     for e in entries:
         lib = next(e.glob("*.so"))
@@ -256,6 +258,8 @@ def test_garbage_cache_manifest_is_rebuilt(private_cache, tmp_path):
     src, M_gm = private_cache
     cache = tmp_path / "cache"
     shutil.copytree(src, cache)
+    for kept in ("samples", "reference_M_gm"):          # so the run loads every library (cs_det too)
+        shutil.rmtree(cache / kept, ignore_errors=True)
     entry = next(cache.glob("cs_det-*"))
     (entry / "manifest.json").write_text("{not json")
     rc, out, err = cli(["evaluate", "--tech", "gen2", "--samples", SAMPLES, "--json"], tmp_path, CODESIGN_CACHE=cache)

@@ -1,7 +1,6 @@
 """codesign fit-actuator: least-squares fit of scaling-law parameters to datasheet points."""
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import numpy as np

@@ -9,7 +9,6 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from codesign.model import ArmModel
 
 TECHS = ("hd", "gen1", "gen2", "gen3")
 RTOL = 1e-9

@@ -9,10 +9,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from codesign.model import actuator_laws as act
-from codesign.records import technologies as tech_records
-from codesign.records.catalogue import default_catalogue
 from codesign.records.fields import package_data_path
-from codesign.model import ArmModel
 
 TECHS = ("hd", "gen1", "gen2", "gen3")
 PROFILE = settings(derandomize=True, database=None, max_examples=40, deadline=None,

@@ -2,11 +2,8 @@
 import numpy as np
 import pytest
 
-from codesign.model import actuator_laws as act
-from codesign.records import technologies as tech_records
 from codesign.records.catalogue import default_catalogue
 from codesign.model.safety import safe_speed
-from codesign.records.catalogue import default_catalogue
 
 region = default_catalogue().region
 from codesign.metric.evaluator import WorkspaceEvaluator

@@ -71,9 +71,10 @@ def test_starts_are_written_as_each_start_ends(problem, tmp_path, monkeypatch):
     real = multistart.run_start
 
     def spy(nlp, k, *a, **kw):
-        # before start k runs, starts.csv already has the k starts before it
-        path = tmp_path / "o" / "starts.csv"
-        n = sum(1 for _ in open(path)) - 1 if path.exists() else 0
+        # before start k runs, starts.csv already has the k starts before it; while the solve
+        # runs it grows in the output transaction's fresh folder beside --out
+        paths = list(tmp_path.glob(".o.new-*/starts.csv"))
+        n = sum(1 for _ in open(paths[0])) - 1 if paths else 0
         seen.append(n)
         return real(nlp, k, *a, **kw)
     monkeypatch.setattr(multistart, "run_start", spy)

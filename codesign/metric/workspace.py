@@ -6,16 +6,13 @@ runner and the solver all use it. Units: kg, m/s, m, N m.
 """
 from __future__ import annotations
 
-import platform
 from functools import lru_cache
 
-import casadi as ca
 import numpy as np
 
 from codesign.infra.provenance import versions
 from codesign.model.safety import safe_speed
 from codesign.records.catalogue import default_catalogue
-from codesign.errors import InputError
 from codesign.metric.evaluator import WorkspaceEvaluator
 from codesign.model.arm_model import ArmModel
 from codesign.records.readings import DEFAULT_READINGS, Readings

@@ -8,7 +8,6 @@ The design vector's layout is codesign.model.design.DesignLayout (model.layout).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import cached_property
 
 import casadi as ca

@@ -10,7 +10,6 @@ actuators at the wrist, 1 = at the elbow), masses (kg). The only non-SI input is
 """
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import math
 import re
@@ -24,7 +23,6 @@ from codesign.records.catalogue import Catalogue, default_catalogue, load_catalo
 from codesign.records.arm import load_arm
 from codesign.records.fields import Fields, package_data_path
 from codesign.errors import DataError, InputError
-from codesign.records.readings import CHOICES as READING_CHOICES
 from codesign.records.readings import DEFAULT_READINGS, Readings
 from codesign.metric.registry import OBJECTIVE_KINDS
 from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED, SampleSpec
@@ -308,33 +306,9 @@ def _readings(pf: Fields, path: Path) -> Readings:
     if not pf.has("readings"):
         pf.used.add("readings")
         return DEFAULT_READINGS
+    from codesign.records.readings_file import check_reading
     rf = pf.sub("readings")
-    fields = {f.name: f for f in dataclasses.fields(Readings)}
-    values = {}
-    for key, val in rf.table.items():
-        dotted = f"parameters.readings.{key}"
-        if key not in fields:
-            raise DataError(path, dotted, f"a known reading ({', '.join(fields)})", "unknown key")
-        default = getattr(DEFAULT_READINGS, key)
-        if key in READING_CHOICES:
-            if not isinstance(val, str) or val not in READING_CHOICES[key]:
-                raise DataError(path, dotted, f"one of {list(READING_CHOICES[key])}", val)
-        elif isinstance(default, bool):
-            if not isinstance(val, bool):
-                raise DataError(path, dotted, "true or false", val)
-        elif key == "structure_share" and isinstance(val, list):
-            val = tuple(val)                       # one share per link
-        elif isinstance(default, (int, float)):
-            if not _is_number(val):
-                raise DataError(path, dotted, "a number", val)
-            val = float(val) if isinstance(default, float) else val
-        elif isinstance(default, str) and not isinstance(val, str):
-            raise DataError(path, dotted, "a string", val)
-        try:
-            DEFAULT_READINGS.replace(**{key: val})
-        except InputError as exc:
-            raise DataError(path, dotted, f"a value accepted by Readings ({exc})", val) from None
-        values[key] = val
+    values = {key: check_reading(key, val, path, f"parameters.readings.{key}") for key, val in rf.table.items()}
     try:
         return DEFAULT_READINGS.replace(**values)
     except InputError as exc:

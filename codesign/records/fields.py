@@ -6,8 +6,6 @@ DataError naming the file and the dotted path of the field.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 import tomllib
 from importlib import resources
 from pathlib import Path

@@ -35,7 +35,8 @@ def preset_path(name: str) -> Path:
 
 
 def check_reading(key, val, path, dotted):
-    """The value of one reading, type-checked against Readings (DataError names path and key)."""
+    """The value of one reading, type-checked against Readings (DataError names path and key).
+    Used by readings files, presets and problem files' [parameters.readings] alike."""
     fields = {f.name: f for f in dataclasses.fields(Readings)}
     if key not in fields:
         raise DataError(path, dotted, f"a known reading ({', '.join(fields)})", "unknown key")
@@ -43,12 +44,17 @@ def check_reading(key, val, path, dotted):
     if key in CHOICES:
         if not isinstance(val, str) or val not in CHOICES[key]:
             raise DataError(path, dotted, f"one of {list(CHOICES[key])}", val)
+    elif isinstance(default, bool):
+        if not isinstance(val, bool):
+            raise DataError(path, dotted, "true or false", val)
     elif isinstance(val, list) and key == "structure_share":
-        val = tuple(val)
+        val = tuple(val)                       # one share per link
     elif isinstance(default, (int, float)):
         if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
             raise DataError(path, dotted, "a finite number", val)
-        val = float(val)
+        val = float(val) if isinstance(default, float) else val
+    elif isinstance(default, str) and not isinstance(val, str):
+        raise DataError(path, dotted, "a string", val)
     try:
         DEFAULT_READINGS.replace(**{key: val})
     except InputError as exc:

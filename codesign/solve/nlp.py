@@ -232,10 +232,13 @@ class DesignNLP:
         status = "converged" if rs == "Solve_Succeeded" else ("infeasible" if rs == "Infeasible_Problem_Detected" else rs)
         # IPOPT may end a hair outside the bounds (bound_relax_factor): report the design
         # inside them; the metrics are evaluated at this reported point (DesignNLP.metrics)
-        z = np.clip(np.array(sol["x"]).ravel(), 0.0, 1.0)
+        z_ipopt = np.array(sol["x"]).ravel()
+        z = np.clip(z_ipopt, 0.0, 1.0)
         x = self.x_of_z(z)
         viol = _violation(np.array(sol["g"]).ravel(), self.lbg, self.ubg)
         obj = self.sign * float(sol["f"]) / self.f_scale
+        if not np.array_equal(z, z_ipopt):   # the objective of the reported (clipped) design, not IPOPT's
+            obj = float(self.metric_value(x)[0])
         return Start(index, self.x_of_z(z0).tolist(), status, rs, obj, x.tolist(), int(st.get("iter_count", -1)), dt,
                      viol)
 

@@ -48,7 +48,7 @@ class TaskRequirement:
     def __init__(self, model, task):
         self.model, self.task = model, task
         dyn = Dynamics(model)
-        m, n = model, model.n
+        m = model
         I_pl = ca.DM(np.diag(task.payload_inertia_kg_m2))
         A = ca.substitute(dyn.A_total, ca.vertcat(dyn.m_pl, ca.vec(dyn.I_pl)),
                           ca.vertcat(task.payload_kg, ca.vec(I_pl)))
