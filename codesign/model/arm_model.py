@@ -21,7 +21,7 @@ from codesign.model.design import DesignLayout
 from codesign.model.bodies import Body, cylinder_inertia, link_parameters, spatial_inertia_world
 from codesign.model.published_bodies import scaled_inertia
 from codesign.errors import InputError
-from codesign.model.kinematics import frames, link_jacobian
+from codesign.model.kinematics import frames, link_jacobian, tool_point
 from codesign.model.linalg import inv3_sym, spd_inverse_quadratic, sym3_eig_max
 from codesign.records.catalogue import default_catalogue
 from codesign.records.readings import DEFAULT_READINGS, Readings
@@ -104,7 +104,8 @@ class ArmModel:
         _, _, s, lam = self.split(p)
         e = self.readings.structure_mass_exponent
         out = []
-        published = self.published_structure if self.readings.structure_model == "published_tensors" else None
+        published = (self.published_structure if self.readings.structure_model == "published_tensors"
+                     or self.arm.structure_tensors else None)
         for l, link in enumerate(arm.links, start=1):
             cyl = link.structure
             if published is not None:                  # model/published_bodies.py
@@ -142,17 +143,19 @@ class ArmModel:
     def _build(self):
         q, p, n = self.q, self.p, self.n
         _, _, s, _ = self.split(p)
-        T = frames(self.arm.joints, q, s)
+        joints = self.arm.joints
+        T = frames(joints, q, s)
         bodies = self.bodies(p)
         As = ca.SX.zeros(n, n)
         for l in range(1, n + 1):
             m, h, I_o = link_parameters(bodies, l)
-            J = link_jacobian(T, l)
+            J = link_jacobian(T, l, joints)
             As = As + J.T @ spatial_inertia_world(m, h, I_o, T[l][:3, :3]) @ J
         self.A_s = (As + As.T) / 2
         self.A_a = ca.diag(ca.vertcat(*self.actuator_inertias(p)))
         self.A = self.A_s + self.A_a
-        J6 = link_jacobian(T, n)
+        self.tool_position = tool_point(T, self.arm.tool, s)   # the flange, or the arm's tool point
+        J6 = link_jacobian(T, n, joints, self.tool_position)
         self.J = J6                                    # 6 x n geometric Jacobian of the flange
         self.Jv = J6[:3, :]                            # translational, end effector on joint n's axis
         self.frames = T
@@ -189,15 +192,20 @@ class ArmModel:
         for b in self._bodies_sym:
             pos = T[b.link] @ ca.vertcat(b.com, 1)
             V = V + g * b.mass * pos[2]
-        V = V + g * payload_kg * T[self.n][2, 3]
+        V = V + g * payload_kg * self.tool_position[2]
         tau = ca.jacobian(V, self.q).T
         return ca.substitute(tau, self.q, ca.DM(q_ref))
 
     @cached_property
     def _f_holding(self):
         pay = ca.SX.sym("payload")
-        taus = [self.gravity_torque(q, pay) for q in TORQUE_POSES]
+        taus = [self.gravity_torque(q, pay) for q in self.torque_poses]
         return ca.Function("holding", [self.p, pay], [ca.horzcat(*taus)])
+
+    @property
+    def torque_poses(self):
+        """Gravity-torque reference poses (rad): the arm's own (URDF arms) or TORQUE_POSES."""
+        return TORQUE_POSES if self.arm.torque_poses is None else tuple(np.array(q) for q in self.arm.torque_poses)
 
     def holding_torques(self, p, payload_kg=0.0) -> np.ndarray:
         """Per joint, the largest |gravity torque| (N m) over TORQUE_POSES with a payload (kg)."""

@@ -24,13 +24,13 @@ import numpy as np
 
 from codesign.records.arm import AXES
 from codesign.model.bodies import Body, link_parameters, spatial_inertia_world
-from codesign.model.kinematics import frames, link_jacobian
+from codesign.model.kinematics import frames, link_jacobian, tool_point
 from codesign.model.linalg import inv3_sym, mean_reflected_mass, sym3_eig_max
 from codesign.model.arm_model import operational_inverse
 
 
-def _contribution(T, body):
-    J = link_jacobian(T, body.link)
+def _contribution(T, body, joints=None):
+    J = link_jacobian(T, body.link, joints)
     m, h, I_o = link_parameters([body], body.link)
     return J.T @ spatial_inertia_world(m, h, I_o, T[body.link][:3, :3]) @ J
 
@@ -43,7 +43,8 @@ class FactoredModel:
         n = model.n
         q, p = model.q, model.p
         _, _, s, lam = model.layout.split(p)
-        T1 = frames(model.arm.joints, q, 1.0)
+        joints = model.arm.joints
+        T1 = frames(joints, q, 1.0)
         lam_sym = ca.SX.sym("lam")
         regs, coefs = {}, {}
 
@@ -57,7 +58,7 @@ class FactoredModel:
             c0, c1 = np.array(b.com0), np.array(b.com1)
             zero = ca.SX.zeros(3, 3)
             unit = Body("unit", b.link, 1.0, ca.SX(c0) + lam_sym * ca.SX(c1), zero)
-            C = _contribution(T1, unit)
+            C = _contribution(T1, unit, joints)
             C0 = ca.substitute(C, lam_sym, 0)
             add(("pm", b.link, tuple(c0), tuple(c1), 0), C0, s ** 2 * b.mass)
             if np.any(c1 != 0):
@@ -69,18 +70,18 @@ class FactoredModel:
                 for i, j in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)):
                     E = np.zeros((3, 3))
                     E[i, j] = E[j, i] = 1.0
-                    add(("tensor", b.link, i, j), _contribution(T1, Body("E", b.link, 0.0, ca.SX.zeros(3), ca.SX(E))),
+                    add(("tensor", b.link, i, j), _contribution(T1, Body("E", b.link, 0.0, ca.SX.zeros(3), ca.SX(E)), joints),
                         b.inertia[i, j])
                 continue
             k = AXES.index(b.axis)
             t = (k + 1) % 3
             I_ax, I_tr = b.inertia[k, k], b.inertia[t, t]
             iso = Body("iso", b.link, 0.0, ca.SX.zeros(3), ca.SX.eye(3))
-            add(("iso", b.link), _contribution(T1, iso), I_tr)
+            add(("iso", b.link), _contribution(T1, iso, joints), I_tr)
             e = np.zeros(3)
             e[k] = 1.0
             ax = Body("axis", b.link, 0.0, ca.SX.zeros(3), ca.SX(np.outer(e, e)))
-            add(("axis", b.link, b.axis), _contribution(T1, ax), I_ax - I_tr)
+            add(("axis", b.link, b.axis), _contribution(T1, ax, joints), I_ax - I_tr)
 
         self.keys = list(regs)
         # Keep the structurally non-zero upper-triangle entries of each regressor.
@@ -91,7 +92,7 @@ class FactoredModel:
             idx = [(i, j) for i in range(n) for j in range(i, n) if not ca.SX(Y[i, j]).is_zero()]
             self.entries.append(idx)
             ys.extend(Y[i, j] for i, j in idx)
-        Jv1 = link_jacobian(T1, n)[:3, :]
+        Jv1 = link_jacobian(T1, n, joints, tool_point(T1, model.arm.tool))[:3, :]
         ys.extend(Jv1[i, j] for j in range(n) for i in range(3))
         self.n_y = len(ys)
         self.f_pose_data = ca.Function("pose_data", [q], [ca.cse(ca.densify(ca.vertcat(*ys)))], ["q"], ["y"])

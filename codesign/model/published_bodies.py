@@ -63,6 +63,10 @@ def structure_bodies(arm: ArmData, reference_actuator_masses) -> tuple:
         if link.inertia is None:
             raise InputError(f"{where}: the arm file gives no published inertia for this link "
                              f"(inertia or ros_inertial); use structure_model = \"cylinders\"")
+        if link.mass is None:                  # the link's inertial is the structure itself (URDF add_actuators)
+            out.append(StructureBody(float(link.structure_mass), tuple(link.structure_com),
+                                     np.array(link.inertia, dtype=float)))
+            continue
         m, h = link.mass, link.mass * np.array(link.com)
         I_o = _about_origin(link.mass, link.com, np.array(link.inertia))
         for j, mount in enumerate(arm.actuators):

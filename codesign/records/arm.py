@@ -34,6 +34,31 @@ class Joint:
 
 
 @dataclass(frozen=True)
+class ChainJoint:
+    """A revolute joint given by its URDF origin and axis (records.urdf): the joint frame is
+    origin(xyz, rotation) in the previous joint's frame (fixed joints between folded in) and
+    turns about `axis` (unit, joint frame)."""
+    name: str
+    xyz: tuple            # m
+    rotation: tuple       # 3x3 rows, joint frame axes in the previous joint frame (URDF rpy)
+    axis: tuple           # unit vector, joint frame
+    rated_torque: float   # N m
+    max_speed: float      # rad/s
+    lower: float          # rad, joint limit
+    upper: float          # rad, joint limit
+
+
+@dataclass(frozen=True)
+class ArmSampling:
+    """Pose-sampler data of an arm that is not UR-shaped: sampled joints (0-based) with their
+    ranges (rad) and the fixed joints (0-based) with their values (rad)."""
+    joints: tuple
+    ranges: tuple
+    fixed: tuple
+    fixed_values: tuple
+
+
+@dataclass(frozen=True)
 class Link:
     mass: float | None            # published mass, kg (None: structure given explicitly)
     com: tuple | None             # published COM in the link's DH frame, m
@@ -71,6 +96,12 @@ class ArmData:
     calibration_technology: str
     calibration_ratio: float
     path: str
+    # URDF arms (records.urdf); the DH arm files keep the defaults.
+    tool: tuple | None = None          # tool point (m, last joint's frame); None = frame n's origin
+    sampling: ArmSampling | None = None
+    torque_poses: tuple | None = None  # gravity-torque reference poses (rad); None = the UR ones
+    files: tuple = ()                  # every file the arm is read from (cache keys)
+    structure_tensors: bool = False    # the structure always from the link tensors (URDF arms)
 
     @property
     def n(self) -> int:
@@ -118,7 +149,8 @@ def _link_inertia(lf: Fields, path, joint: Joint, mass, com):
 
 
 def load_arm(path: str | Path | None = None) -> ArmData:
-    """Read and validate an arm file. `path` None or a bare name ('ur5e') picks a packaged arm."""
+    """Read and validate an arm file. `path` None or a bare name ('ur5e') picks a packaged arm;
+    a URDF arm is a placement file (records.urdf), or 'robot.urdf::placement.toml'."""
     if path is None:
         path = "ur5e"
     p = Path(path)

@@ -17,7 +17,7 @@ from codesign.metric import registry
 from codesign.metric.evaluator import WorkspaceEvaluator
 from codesign.metric.sampling import draw
 from codesign.metric.workspace import design_metrics, reference_M_gm
-from codesign.model.arm_model import TORQUE_POSES, ArmModel
+from codesign.model.arm_model import TORQUE_POSES, ArmModel  # noqa: F401
 from codesign.problem import Problem
 from codesign.solve.callbacks import MetricCallback
 from codesign.solve.result import Start
@@ -96,7 +96,7 @@ class DesignNLP:
             m = self.model
             T = m.layout.split(m.p)[1]
             rows = []
-            for q_ref in TORQUE_POSES:
+            for q_ref in m.torque_poses:
                 tau = m.gravity_torque(q_ref, con.payload_kg)
                 for j in range(m.n):
                     need = con.torque_safety_factor * tau[j]
