@@ -87,7 +87,9 @@ def _reading_pairs(items):
 
 
 def add_design_options(p):
-    p.add_argument("--arm", default=None, help="arm data file or packaged name (default: ur5e)")
+    p.add_argument("--arm", default=None, help="arm data file or packaged name (default: ur5e), a URDF "
+                   "(with --placement) or a URDF placement file")
+    add_placement_option(p)
     p.add_argument("--tech", default="hd", help="technology of every joint, or one comma-separated name per joint")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--ratio", type=_positive_float, help="one gearing ratio for all joints (-)")
@@ -102,6 +104,20 @@ def add_design_options(p):
     p.add_argument("--set", action="append", metavar="READING=VALUE",
                    help="override a model reading (see docs/model.md), e.g. collision_model=paper_eq1")
     add_catalogue_option(p)
+
+
+def add_placement_option(p):
+    p.add_argument("--placement", help="placement file of a URDF arm given by --arm robot.urdf (docs/data-files.md)")
+
+
+def _urdf_arm(args):
+    """--arm robot.urdf --placement p.toml -> the one arm identifier the package passes around."""
+    if getattr(args, "placement", None):
+        from codesign.records.urdf import arm_id
+        if not args.arm:
+            raise CodesignError("--placement: give the URDF with --arm robot.urdf")
+        args.arm = arm_id(args.arm, args.placement)
+    return args
 
 
 def add_sample_options(p):
@@ -348,6 +364,7 @@ def build_parser():
     w.add_argument("--region", default=DEFAULT_REGION, help="comma-separated ISO/TS 15066 body regions")
     w.add_argument("--readings", action="append", help="one reading set per option, 'name=value;name=value' or 'default'")
     w.add_argument("--arm", default=None, help="arm data file or packaged name")
+    add_placement_option(w)
     add_catalogue_option(w)
     add_sample_options(w)
     w.add_argument("--out", required=True, help="sweep directory (checkpoints, sweep.csv); rerun to resume")
@@ -379,6 +396,7 @@ def main(argv=None):
     ap = build_parser()
     args = ap.parse_args(argv)
     try:
+        _urdf_arm(args)
         return args.func(args)
     except CodesignError as exc:
         print(f"codesign: error: {exc}", file=sys.stderr)

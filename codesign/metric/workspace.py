@@ -28,6 +28,10 @@ from codesign.metric.sampling import PoseSample, SampleSpec, applied_threshold, 
 def _arm_key(arm_path) -> str:
     from pathlib import Path
     from codesign.infra.provenance import code_fingerprint
+    from codesign.records.urdf import is_urdf_arm
+    if is_urdf_arm(arm_path):                 # a URDF arm: the URDF and the placement file
+        from codesign.records.arm import load_arm
+        return digest(*(Path(f).read_bytes() for f in load_arm(arm_path).files), code_fingerprint())
     return digest(Path(arm_path).read_bytes() if Path(arm_path).is_file() else str(arm_path), code_fingerprint())
 
 

@@ -207,6 +207,11 @@ def _problem_section(root: Fields, path: Path, extra_catalogues=()):
         candidate = path.parent / arm_given
         if candidate.is_file():
             arm = str(candidate)
+    placement = _optional_string(pf, "placement", None)      # a URDF arm's placement file (records.urdf)
+    if placement is not None:
+        from codesign.records.urdf import arm_id
+        pl = Path(placement) if Path(placement).is_absolute() else path.parent / placement
+        arm = arm_id(arm, pl)
     try:
         arm_data = load_arm(arm)
     except (InputError, DataError) as exc:

@@ -153,6 +153,9 @@ def load_arm(path: str | Path | None = None) -> ArmData:
     a URDF arm is a placement file (records.urdf), or 'robot.urdf::placement.toml'."""
     if path is None:
         path = "ur5e"
+    from codesign.records import urdf
+    if urdf.is_urdf_arm(path):
+        return urdf.load_urdf_arm(path)
     p = Path(path)
     if not p.suffix and not p.exists():
         p = package_data_path("arms", f"{path}.toml")
