@@ -43,6 +43,18 @@ class _Program:
         self.batch.restype = self.wsum.restype = ctypes.c_longlong
 
 
+def translation_rates(J):
+    """Joint rates (rad/m, (poses, n, 3)) per unit end-effector velocity along x, y, z with the
+    orientation held, for 6 x n Jacobians J (poses, 6, n). n > 6: the minimum-norm rates
+    J^T (J J^T)^-1 [I3; 0] (Moore-Penrose); n < 6 cannot hold the orientation in general."""
+    npose, _, nj = J.shape
+    if nj < 6:
+        raise InputError(f"speed metrics with motion = translation need at least 6 joints, got {nj}; "
+                         f"use the reading motion = min_norm")
+    rhs = np.broadcast_to(np.eye(6)[:, :3], (npose, 6, 3))
+    return np.swapaxes(J, 1, 2) @ np.linalg.solve(J @ np.swapaxes(J, 1, 2), rhs)
+
+
 class WorkspaceEvaluator:
     """Metrics of designs of one ArmModel on one PoseSample, through compiled C.
 
@@ -57,7 +69,7 @@ class WorkspaceEvaluator:
         y, c, m_max, mrm = F.pose_expressions
         progs = {"mass": [m_max], "mrm": [m_max, mrm]}
         if region is not None:
-            G = ca.SX.sym("G", 6, 3)
+            G = ca.SX.sym("G", model.n, 3)
             w = ca.SX.sym("w", model.n)
             ys = ca.vertcat(y, ca.vec(G))
             cs = ca.vertcat(c, w)
@@ -100,7 +112,8 @@ class WorkspaceEvaluator:
         self._memo = {}
         n, ny = sample.n, self.factored.n_y
         q = np.ascontiguousarray(sample.q, dtype=float)
-        width = ny + (18 if self.region is not None else 0)
+        nj = self.model.n
+        width = ny + (3 * nj if self.region is not None else 0)
         self.Y = np.empty((n, width))
         if self.region is None:
             self.lib.cs_pose_data_map(_ptr(q), ctypes.c_longlong(n), _ptr(self.Y))
@@ -109,15 +122,17 @@ class WorkspaceEvaluator:
             self.lib.cs_pose_data_map(_ptr(q), ctypes.c_longlong(n), _ptr(Yd))
             self.Y[:, :ny] = Yd
             del Yd
-            J = np.empty((n, 36))
+            J = np.empty((n, 6 * nj))
             self.lib.cs_pose_jac6_map(_ptr(q), ctypes.c_longlong(n), _ptr(J))
-            J = J.reshape(n, 6, 6).transpose(0, 2, 1)         # column-major -> (n, 6, 6)
-            if self.model.readings.motion == "translation":
+            J = J.reshape(n, nj, 6).transpose(0, 2, 1)        # column-major -> (n, 6, nj)
+            if self.model.readings.motion == "translation" and nj == 6:
                 G = np.linalg.solve(J, np.broadcast_to(np.eye(6)[:, :3], (n, 6, 3)))
+            elif self.model.readings.motion == "translation":
+                G = translation_rates(J)
             else:
                 Jv = J[:, :3, :]
                 G = np.swapaxes(Jv, 1, 2) @ np.linalg.inv(Jv @ np.swapaxes(Jv, 1, 2))
-            self.Y[:, ny:] = G.transpose(0, 2, 1).reshape(n, 18)   # column-major 6x3 per pose
+            self.Y[:, ny:] = G.transpose(0, 2, 1).reshape(n, 3 * nj)   # column-major nj x 3 per pose
 
     def for_sample(self, sample: PoseSample) -> "WorkspaceEvaluator":
         """An evaluator of the same compiled model on another sample (no recompilation)."""

@@ -57,7 +57,7 @@ class SampleSpec:
 
 @dataclass
 class PoseSample:
-    q: np.ndarray              # (n_kept, 6) joint angles, rad
+    q: np.ndarray              # (n_kept, n) joint angles, rad
     spec: SampleSpec
     n_raw: int
     det: np.ndarray = field(repr=False)   # |det J| of the kept poses
@@ -72,9 +72,13 @@ class PoseSample:
 
 
 def det_function(model) -> ca.Function:
-    """|det J(q)| (m^3) of the 6x6 geometric Jacobian at reach_scale 1."""
+    """|det J(q)| (m^3) of the 6x6 geometric Jacobian at reach_scale 1; for an arm of n != 6
+    joints sqrt(det(J J^T)) (m^3 too, the product of J's singular values, = |det J| when
+    n = 6), the manipulability measure of a redundant arm."""
     p1 = ca.DM(model.design())
     J = ca.substitute(model.J, model.p, p1)
+    if model.n != 6:
+        return ca.Function("detJ", [model.q], [ca.sqrt(ca.fmax(ca.det(J @ J.T), 0))])
     return ca.Function("detJ", [model.q], [ca.fabs(ca.det(J))])
 
 
@@ -101,8 +105,24 @@ def applied_threshold(spec: SampleSpec, reach: float) -> float:
     return spec.det_threshold * (reach / REFERENCE_REACH) ** 3
 
 
+def draw_arm_sampling(model, spec: SampleSpec) -> np.ndarray:
+    """The seeded Latin hypercube of an arm that gives its own sampler data (ArmData.sampling:
+    URDF arms): its sampled joints over their ranges, the others fixed (rad)."""
+    from scipy.stats import qmc
+    sm = model.arm.sampling
+    lhs = qmc.LatinHypercube(d=len(sm.joints), seed=np.random.default_rng(spec.seed)).random(int(spec.n_raw))
+    q = np.zeros((int(spec.n_raw), model.n))
+    q[:, list(sm.joints)] = qmc.scale(lhs, [r[0] for r in sm.ranges], [r[1] for r in sm.ranges])
+    for j, v in zip(sm.fixed, sm.fixed_values):
+        q[:, j] = v
+    return q
+
+
 def draw(model, spec: SampleSpec = SampleSpec()) -> PoseSample:
     """Draw the seeded Latin hypercube and apply the determinant filter."""
+    if model.arm.sampling is not None:
+        q = draw_arm_sampling(model, spec)
+        return _filter(model, spec, q)
     if model.n != 6:
         raise InputError(f"pose sampling: expected a 6-joint arm, got {model.n} joints")
     from scipy.stats import qmc          # here, not at import: scipy.stats costs ~0.7 s
@@ -113,6 +133,10 @@ def draw(model, spec: SampleSpec = SampleSpec()) -> PoseSample:
     q[:, 0] = spec.fixed[0]
     q[:, 1:5] = qmc.scale(lhs, lo, hi)
     q[:, 5] = spec.fixed[1]
+    return _filter(model, spec, q)
+
+
+def _filter(model, spec: SampleSpec, q) -> PoseSample:
     det = compiled_det(model)(q)
     threshold = applied_threshold(spec, model.arm.reach)
     keep = det >= threshold

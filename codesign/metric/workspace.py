@@ -137,7 +137,9 @@ def evaluate(technologies="hd", ratio=None, ratios=None, reach=None, wrist_at_el
         "n_poses": ev.n,
         "n_raw": ev.sample.n_raw,
         "filtered_fraction": ev.sample.filtered_fraction,
-        "sample": {"n_raw": spec.n_raw, "seed": spec.seed, "ranges_rad": [list(r) for r in spec.ranges],
+        "sample": {"n_raw": spec.n_raw, "seed": spec.seed,
+                   "ranges_rad": [list(r) for r in (spec.ranges if model.arm.sampling is None
+                                                    else model.arm.sampling.ranges)],
                    "det_threshold": spec.det_threshold,
                    "det_threshold_applied_m3": applied_threshold(spec, model.arm.reach)},
         "readings": readings.as_dict(),

@@ -135,7 +135,7 @@ class FactoredModel:
     def speed_expressions(self, region, G_sym, w_sym, smoothing):
         """Per-pose safety and speed quantities (SX) for the design-side inputs.
 
-        G_sym: 6x3 joint rates per unit end-effector speed at unit reach (rad/m); w_sym: joint
+        G_sym: n x 3 joint rates per unit end-effector speed at unit reach (rad/m); w_sym: joint
         speed limits (rad/s). Returns (m_max kg, v_safe m/s, v_reach m/s, v_reach smooth,
         achievable m/s, achievable smooth, d = log(v_reach_smooth / v_safe)). The smooth
         minima are p-norm minima with P = 1/smoothing (they under-estimate, by at most a
