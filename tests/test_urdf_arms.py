@@ -1,0 +1,251 @@
+"""URDF arms (records/urdf.py): the Franka Emika Panda (7 joints) and the UR5 (CB series)
+from the example-robot-data package, against Pinocchio loading the same URDF files.
+
+Pinocchio builds its kinematic tree from the URDF itself (pin.buildModelFromUrdf); only the
+body list (ArmModel.numeric_bodies: the link inertials and the actuator housings) and the
+actuator output inertias (armature) are taken from codesign.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+pin = pytest.importorskip("pinocchio")
+pytest.importorskip("yourdfpy")
+
+from codesign.errors import DataError, InputError  # noqa: E402
+from codesign.model import ArmModel  # noqa: E402
+from codesign.records.arm import Joint, load_arm  # noqa: E402
+from codesign.records.urdf import arm_id, locate_distribution_file  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+PANDA = str(ROOT / "examples" / "panda.placement.toml")
+RTOL = 1e-9
+
+try:
+    PANDA_URDF = locate_distribution_file("example-robot-data", "panda_description/urdf/panda.urdf")
+    UR5_URDF = locate_distribution_file("example-robot-data", "ur_description/urdf/ur5_robot.urdf")
+except InputError:                                   # pragma: no cover - test extra not installed
+    pytest.skip("example-robot-data is not installed", allow_module_level=True)
+
+UR5_PLACEMENT = """
+name = "UR5 (URDF)"
+reach = 0.85
+base_link = "base_link"
+tool_link = "tool0"
+structure = "add_actuators"
+[calibration]
+technology = "hd"
+ratio = 100.0
+""" + "".join(f"""
+[[actuators]]
+joint = "{j}"
+link = "{l}"
+position = {pos}
+axis = "{ax}"
+radius = {r}
+length = {L}
+""" for j, l, pos, ax, r, L in [
+    ("shoulder_pan_joint", "base_link", [0.0, 0.0, 0.0892], "z", 0.05, 0.1),
+    ("shoulder_lift_joint", "shoulder_link", [0.0, 0.1358, 0.0], "y", 0.05, 0.1),
+    ("elbow_joint", "upper_arm_link", [0.0, -0.1197, 0.425], "y", 0.05, 0.1),
+    ("wrist_1_joint", "forearm_link", [0.0, 0.0, 0.3922], "y", 0.0375, 0.08),
+    ("wrist_2_joint", "wrist_1_link", [0.0, 0.093, 0.0], "z", 0.0375, 0.08),
+    ("wrist_3_joint", "wrist_2_link", [0.0, 0.0, 0.0946], "y", 0.0375, 0.08)])
+
+
+@pytest.fixture(scope="module")
+def ur5_arm(tmp_path_factory):
+    pl = tmp_path_factory.mktemp("ur5") / "ur5.placement.toml"
+    pl.write_text(UR5_PLACEMENT)
+    return arm_id(UR5_URDF, pl)
+
+
+def urdf_model(urdf: Path, joints):
+    """Pinocchio's model of the URDF, with the joints off the arm's chain (grippers) locked."""
+    pm = pin.buildModelFromUrdf(str(urdf))
+    extra = [i for i in range(1, pm.njoints) if pm.names[i] not in joints]
+    if extra:
+        pm = pin.buildReducedModel(pm, extra, pin.neutral(pm))
+    assert list(pm.names)[1:] == list(joints)
+    return pm
+
+
+def pinocchio_of(model: ArmModel, urdf: Path, tool_frame: str, p):
+    """Pinocchio model from the URDF, with codesign's bodies and armature, lengths scaled."""
+    pm = urdf_model(urdf, [j.name for j in model.arm.joints])
+    assert pm.nq == model.n
+    s = float(p[model.layout.reach_index])
+    for i in range(1, pm.njoints):
+        pm.jointPlacements[i].translation = s * pm.jointPlacements[i].translation
+    fid = pm.getFrameId(tool_frame)
+    fr = pm.frames[fid]
+    fr.placement.translation = s * fr.placement.translation
+    pm.frames[fid] = fr
+    bodies = {l: pin.Inertia.Zero() for l in range(1, model.n + 1)}
+    for label, link, mass, com, inertia in model.numeric_bodies(p):
+        bodies[link] += pin.Inertia(mass, np.asarray(com, dtype=float), np.asarray(inertia, dtype=float))
+    for l in range(1, model.n + 1):
+        pm.inertias[l] = bodies[l]
+    pm.armature = np.array([float(x) for x in model.actuator_inertias(p)])
+    return pm, fid
+
+
+def worst_errors(model, urdf, tool_frame, p, rng, n_poses=20):
+    pm, fid = pinocchio_of(model, urdf, tool_frame, p)
+    data = pm.createData()
+    worst = np.zeros(2)
+    for _ in range(n_poses):
+        q = rng.uniform(pm.lowerPositionLimit, pm.upperPositionLimit)
+        M = pin.crba(pm, data, q)
+        M = np.triu(M) + np.triu(M, 1).T
+        Jp = pin.computeFrameJacobian(pm, data, q, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        A, J = np.array(model.f_A(q, p)), np.array(model.f_J(q, p))
+        np.testing.assert_allclose(A, M, rtol=RTOL, atol=RTOL * np.abs(M).max())
+        np.testing.assert_allclose(J, Jp, rtol=RTOL, atol=RTOL * np.abs(Jp).max())
+        worst = np.maximum(worst, [np.linalg.norm(A - M) / np.linalg.norm(M),
+                                   np.linalg.norm(J - Jp) / np.linalg.norm(Jp)])
+    assert worst.max() < RTOL
+    return worst
+
+
+def random_design(model, rng, reach_scale=1.0):
+    return model.design(ratios=rng.uniform(5.0, 200.0, model.n),
+                        torques=np.array(model.arm.rated_torques) * rng.uniform(0.5, 2.0, model.n),
+                        reach_scale=reach_scale)
+
+
+@pytest.mark.parametrize("tech", ["hd", "gen2"])
+@pytest.mark.parametrize("scale", [1.0, 1.3])
+def test_panda_against_pinocchio(tech, scale):
+    model = ArmModel(PANDA, tech)
+    assert model.n == 7
+    rng = np.random.default_rng(11 + int(10 * scale))
+    worst_errors(model, PANDA_URDF, "panda_link8", model.design(ratio=100.0, reach_scale=scale), rng)
+    worst_errors(model, PANDA_URDF, "panda_link8", random_design(model, rng, scale), rng)
+
+
+def test_ur5_urdf_against_pinocchio(ur5_arm):
+    model = ArmModel(ur5_arm, "hd")
+    rng = np.random.default_rng(5)
+    worst_errors(model, UR5_URDF, "tool0", random_design(model, rng), rng)
+
+
+def test_panda_inertials_are_the_urdf_ones():
+    """Links 1-6 of the Panda have nothing fixed to them: their structure (add_actuators) must be
+    Pinocchio's own URDF inertia (mass, lever, rotational inertia about the joint frame)."""
+    model = ArmModel(PANDA, "hd")
+    pm = urdf_model(PANDA_URDF, [j.name for j in model.arm.joints])
+    structure = {link: (m, c, I) for label, link, m, c, I in model.numeric_bodies(model.design())
+                 if label.startswith("structure")}
+    for l in range(1, 7):
+        m, c, I = structure[l]
+        ref = pm.inertias[l]
+        assert m == pytest.approx(ref.mass, rel=1e-12)
+        np.testing.assert_allclose(c, ref.lever, atol=1e-12)
+        np.testing.assert_allclose(I, ref.inertia, atol=1e-12)
+
+
+def test_ur5_urdf_kinematics_equal_dh(ur5_arm):
+    """The UR5 URDF's joint origins give the published UR5 (CB) DH arm: the same tool point and
+    translational Jacobian, up to the URDF base frame being turned by pi about z."""
+    from codesign.model.kinematics import frames, link_jacobian, tool_point
+    arm = load_arm(ur5_arm)
+    dh = [Joint(a, d, al, 1.0, 1.0) for a, d, al in [(0.0, 0.089159, math.pi / 2), (-0.425, 0.0, 0.0),
+                                                      (-0.39225, 0.0, 0.0), (0.0, 0.10915, math.pi / 2),
+                                                      (0.0, 0.09465, -math.pi / 2), (0.0, 0.0823, 0.0)]]
+    q = ca.SX.sym("q", 6)
+    Tc, Td = frames(arm.joints, q), frames(dh, q)
+    pc = tool_point(Tc, arm.tool)
+    f = ca.Function("f", [q], [pc, link_jacobian(Tc, 6, arm.joints, pc)[:3, :], Td[-1][:3, 3],
+                               link_jacobian(Td, 6)[:3, :]])
+    Rz = np.diag([-1.0, -1.0, 1.0])
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        a, Ja, b, Jb = (np.array(x) for x in f(rng.uniform(-np.pi, np.pi, 6)))
+        np.testing.assert_allclose(a.ravel(), Rz @ b.ravel(), atol=1e-12)
+        np.testing.assert_allclose(Ja, Rz @ Jb, atol=1e-12)
+
+
+def test_sampler_data_from_the_urdf():
+    arm = load_arm(PANDA)
+    # joint 1 turns about the base vertical, joint 7 about the tool axis: both fixed
+    assert arm.sampling.fixed == (0, 6)
+    assert arm.sampling.joints == (1, 2, 3, 4, 5)
+    assert arm.sampling.ranges[2] == (-3.0718, -0.0698)          # panda_joint4's URDF limits
+    assert arm.tool == pytest.approx((0.0, 0.0, 0.107))
+    assert arm.rated_torques == (87.0,) * 4 + (12.0,) * 3        # URDF <limit effort>
+
+
+def test_subtracting_calibration_actuators_from_panda_is_unphysical(tmp_path):
+    """The reason the Panda placement reads the URDF inertials as the structure."""
+    text = Path(PANDA).read_text().replace('structure = "add_actuators"', 'structure = "subtract_actuators"')
+    text = text.replace('urdf = "pkg:', 'urdf = "pkg:')
+    pl = tmp_path / "p.toml"
+    pl.write_text(text)
+    with pytest.raises(InputError, match="links"):
+        ArmModel(str(pl), "hd")
+
+
+def test_bad_placement_names_the_field(tmp_path):
+    text = Path(PANDA).read_text().replace('joint = "panda_joint3"', 'joint = "panda_joint33"')
+    pl = tmp_path / "p.toml"
+    pl.write_text(text)
+    with pytest.raises(DataError, match="actuators.joint"):
+        load_arm(str(pl))
+    with pytest.raises(InputError, match="placement"):
+        load_arm(str(PANDA_URDF))
+
+
+def test_panda_evaluate_json(capsys):
+    from codesign.cli import main
+    rc = main(["evaluate", "--arm", str(PANDA_URDF), "--placement", PANDA, "--tech", "hd", "--ratio", "100",
+               "--samples", "3000", "--json"])
+    assert rc == 0
+    res = json.loads(capsys.readouterr().out)
+    assert len(res["design"]["gear_ratios"]) == 7
+    for k in ("M_gm_kg", "MRM_kg", "safe_speed_m_s", "median_achievable_safe_speed_m_s", "reachable_fraction"):
+        assert math.isfinite(res[k]), k
+    assert res["M_gm_kg"] > 0 and 0 < res["filtered_fraction"] < 1
+    assert res["R_100_HD"] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_redundant_speed_uses_minimum_norm_rates():
+    """v_reach of the 7-joint arm from the compiled speed program against numpy: Khatib's
+    Lambda_v^-1 = J_v A^-1 J_v^T from the model's A and J, its principal direction u, and the
+    minimum-norm joint rates J^+ [u; 0] (orientation held)."""
+    from codesign.metric.evaluator import WorkspaceEvaluator, translation_rates
+    from codesign.metric.sampling import SampleSpec, draw
+    model = ArmModel(PANDA, "gen2")
+    sample = draw(model, SampleSpec(n_raw=300, seed=3))
+    ev = WorkspaceEvaluator(model, sample, model.catalogue.region("hands_and_fingers"))
+    p = model.design(ratios=np.linspace(20.0, 150.0, 7))
+    sp = ev.speeds(p)
+    w = np.asarray(ev._speed_limits(p)[0]).ravel()
+    for i in range(0, sample.n, 37):
+        q = sample.q[i]
+        A, J = np.array(model.f_A(q, p)), np.array(model.f_J(q, p))
+        Lam = np.linalg.inv(J[:3] @ np.linalg.solve(A, J[:3].T))
+        lam, vec = np.linalg.eigh(Lam)
+        assert sp["m_max"][i] == pytest.approx(lam[-1], rel=1e-8)
+        rates = np.linalg.pinv(J) @ np.concatenate([vec[:, -1], np.zeros(3)])
+        assert sp["v_reach"][i] == pytest.approx(1.0 / np.max(np.abs(rates) / w), rel=1e-6)
+    G = translation_rates(np.array(model.f_J(sample.q[0], p))[None])[0]
+    np.testing.assert_allclose(np.array(model.f_J(sample.q[0], p)) @ G, np.eye(6)[:, :3], atol=1e-10)
+
+
+def test_panda_solve(tmp_path):
+    from codesign.cli import main
+    rc = main(["solve", str(ROOT / "examples" / "panda_per_joint_gen2.toml"), "--samples", "2000",
+               "--multistart", "1", "--quiet", "--out", str(tmp_path)])
+    assert rc == 0
+    res = json.loads((tmp_path / "result.json").read_text())
+    assert res["problem"] == "panda_per_joint_gen2" and res["success"]
+    assert math.isfinite(res["metrics"]["M_gm_kg"])
+    ratios = res["design"]["gear_ratios"]
+    assert len(ratios) == 7 and all(5.0 * (1 - 1e-6) <= r <= 200.0 * (1 + 1e-6) for r in ratios)   # IPOPT relaxes bounds by ~1e-8
