@@ -99,7 +99,7 @@ def pinocchio_of(model: ArmModel, urdf: Path, tool_frame: str, p):
 def worst_errors(model, urdf, tool_frame, p, rng, n_poses=20):
     pm, fid = pinocchio_of(model, urdf, tool_frame, p)
     data = pm.createData()
-    worst = np.zeros(2)
+    worst = np.zeros(3)                       # relative errors of A, J_v, J
     for _ in range(n_poses):
         q = rng.uniform(pm.lowerPositionLimit, pm.upperPositionLimit)
         M = pin.crba(pm, data, q)
@@ -109,6 +109,7 @@ def worst_errors(model, urdf, tool_frame, p, rng, n_poses=20):
         np.testing.assert_allclose(A, M, rtol=RTOL, atol=RTOL * np.abs(M).max())
         np.testing.assert_allclose(J, Jp, rtol=RTOL, atol=RTOL * np.abs(Jp).max())
         worst = np.maximum(worst, [np.linalg.norm(A - M) / np.linalg.norm(M),
+                                   np.linalg.norm(J[:3] - Jp[:3]) / np.linalg.norm(Jp[:3]),
                                    np.linalg.norm(J - Jp) / np.linalg.norm(Jp)])
     assert worst.max() < RTOL
     return worst
