@@ -378,6 +378,11 @@ def build_parser():
     fa.add_argument("--json", action="store_true", help="print a JSON object")
     add_catalogue_option(fa)
     fa.set_defaults(func=cmd_fit_actuator)
+    up = sub.add_parser("urdf-placement", help="print a placement-file skeleton for a URDF arm (docs/data-files.md)")
+    up.add_argument("urdf", help="the URDF file")
+    up.add_argument("--base-link", required=True, help="URDF link of the fixed base")
+    up.add_argument("--tool-link", required=True, help="URDF link of the tool point (the flange)")
+    up.set_defaults(func=cmd_urdf_placement)
     ar = sub.add_parser("arms", help="list the packaged arms: reach, degrees of freedom, source")
     ar.add_argument("--json", action="store_true", help="print a JSON list")
     ar.set_defaults(func=cmd_arms)
@@ -390,6 +395,12 @@ def build_parser():
     r.add_argument("--quiet", action="store_true", help="no progress output")
     r.set_defaults(func=cmd_report)
     return ap
+
+
+def cmd_urdf_placement(args):
+    from codesign.records.urdf import placement_skeleton
+    print(placement_skeleton(args.urdf, args.base_link, args.tool_link), end="")
+    return 0
 
 
 def main(argv=None):

@@ -250,3 +250,21 @@ def test_panda_solve(tmp_path):
     assert math.isfinite(res["metrics"]["M_gm_kg"])
     ratios = res["design"]["gear_ratios"]
     assert len(ratios) == 7 and all(5.0 * (1 - 1e-6) <= r <= 200.0 * (1 + 1e-6) for r in ratios)   # IPOPT relaxes bounds by ~1e-8
+
+
+def test_placement_skeleton_puts_housings_on_the_joint_axes(tmp_path):
+    """codesign urdf-placement: every housing at its joint's origin in the parent link frame and
+    coaxial with the joint axis, as Pinocchio's URDF joint placements say; the skeleton loads."""
+    from codesign.records.urdf import placement_skeleton
+    text = placement_skeleton(PANDA_URDF, "panda_link0", "panda_link8").replace("reach = 1.0", "reach = 0.855")
+    pl = tmp_path / "panda.toml"
+    pl.write_text(text.replace('structure = "subtract_actuators"', 'structure = "add_actuators"'))
+    arm = load_arm(str(pl))
+    pm = urdf_model(PANDA_URDF, [j.name for j in arm.joints])
+    for j, mount in enumerate(arm.actuators, start=1):
+        placement = pm.jointPlacements[j]
+        np.testing.assert_allclose(mount.position, placement.translation, atol=1e-9)
+        axis = placement.rotation @ np.array([0.0, 0.0, 1.0])            # Panda joints turn about z
+        assert abs(axis["xyz".index(mount.shape.axis)]) == pytest.approx(1.0, abs=1e-9)
+        assert mount.link == j - 1
+    assert ArmModel(str(pl), "hd").n == 7

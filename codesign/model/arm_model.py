@@ -204,8 +204,11 @@ class ArmModel:
 
     @property
     def torque_poses(self):
-        """Gravity-torque reference poses (rad): the arm's own (URDF arms) or TORQUE_POSES."""
-        return TORQUE_POSES if self.arm.torque_poses is None else tuple(np.array(q) for q in self.arm.torque_poses)
+        """Gravity-torque reference poses (rad): the arm's own (URDF arms' torque_poses), TORQUE_POSES
+        for a 6-joint arm, else the zero pose."""
+        if self.arm.torque_poses is not None:
+            return tuple(np.array(q) for q in self.arm.torque_poses)
+        return TORQUE_POSES if self.n == 6 else (np.zeros(self.n),)
 
     def holding_torques(self, p, payload_kg=0.0) -> np.ndarray:
         """Per joint, the largest |gravity torque| (N m) over TORQUE_POSES with a payload (kg)."""

@@ -349,6 +349,43 @@ def _sampling(root: Fields, joints, tool, where) -> ArmSampling:
     return ArmSampling(tuple(sampled), tuple(rr), tuple(fx), tuple(float(fixed[i]) for i in fx))
 
 
+# Housing classes of the skeleton (m): the packaged UR arms' estimates by joint size.
+HOUSINGS = ((50.0, 0.05, 0.1), (0.0, 0.0375, 0.08))     # (torque at least N m, radius, length)
+
+
+def placement_skeleton(urdf_path, base_link: str, tool_link: str) -> str:
+    """A placement file to edit (TOML text): one actuator per revolute joint of the chain, carried
+    by the joint's parent chain link, centred on the joint origin, coaxial with its axis."""
+    urdf_path = Path(urdf_path)
+    robot = _parse(urdf_path)
+    chain = _chain(robot, base_link, tool_link, "--base-link/--tool-link")
+    lines = [f'# Placement skeleton for {urdf_path.name} (codesign urdf-placement): check every value.',
+             f'name = "{robot.name or urdf_path.stem}"', f'urdf = "{urdf_path.resolve()}"',
+             'reach = 1.0                        # m: SET the published reach',
+             f'base_link = "{base_link}"', f'tool_link = "{tool_link}"', 'structure = "subtract_actuators"',
+             '', '[calibration]', 'technology = "hd"', 'ratio = 100.0']
+    carrier, acc = base_link, np.eye(4)
+    for j in chain:
+        if j.type == "fixed":
+            acc = acc @ _origin(j)
+            continue
+        O = acc @ _origin(j)
+        axis = O[:3, :3] @ np.asarray(j.axis if j.axis is not None else (1.0, 0.0, 0.0), dtype=float)
+        k = int(np.argmax(np.abs(axis)))
+        tau = None if j.limit is None or not j.limit.effort else float(j.limit.effort)
+        r, L = next((r, L) for t, r, L in HOUSINGS if (tau or 0.0) >= t)
+        note = "" if abs(abs(axis[k]) - 1) < 1e-9 else f"   # joint axis {np.round(axis, 4).tolist()} is not along a frame axis"
+        lines += ['', '[[actuators]]', f'joint = "{j.name}"', f'link = "{carrier}"',
+                  f'position = {[round(float(x), 9) for x in O[:3, 3]]}', f'axis = "{AXES[k]}"{note}',
+                  f'radius = {r}', f'length = {L}']
+        if tau is None:
+            lines.append('rated_torque = 1.0                 # N m: SET (the URDF gives no effort limit)')
+        if j.limit is None or not j.limit.velocity:
+            lines.append('max_speed = 1.0                    # rad/s: SET (the URDF gives no velocity limit)')
+        carrier, acc = j.child, np.eye(4)
+    return "\n".join(lines) + "\n"
+
+
 if __name__ == "__main__":         # python -m codesign.records.urdf DIST PATH: print an installed URDF's path
     import sys
     if len(sys.argv) != 3:
