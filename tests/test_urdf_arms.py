@@ -268,3 +268,29 @@ def test_placement_skeleton_puts_housings_on_the_joint_axes(tmp_path):
         assert abs(axis["xyz".index(mount.shape.axis)]) == pytest.approx(1.0, abs=1e-9)
         assert mount.link == j - 1
     assert ArmModel(str(pl), "hd").n == 7
+
+
+def test_problem_file_with_urdf_and_placement(tmp_path):
+    from codesign.problem.loader import load_problem
+    pf = tmp_path / "p.toml"
+    pf.write_text(f'''[problem]
+name = "panda_urdf"
+arm = "{PANDA_URDF}"
+placement = "{PANDA}"
+technology = "gen2"
+[variables.gear_ratio]
+lower = 5.0
+upper = 200.0
+initial = 50.0
+unit = "-"
+[objective]
+kind = "M_gm_smooth"
+region = "hands_and_fingers"
+''')
+    prob = load_problem(pf)
+    assert len(prob.technologies) == 7
+    assert load_arm(prob.arm).name == "Panda"
+    bad = tmp_path / "bad.toml"
+    bad.write_text(pf.read_text().replace(f'placement = "{PANDA}"\n', ""))
+    with pytest.raises(DataError, match="problem.arm"):
+        load_problem(bad)
