@@ -83,10 +83,20 @@ class SweepPoint:
              "reach": self.reach, "wrist_position": self.wrist_position, "region": self.region, "arm": self.arm,
              "readings": ";".join(f"{k}={v}" for k, v in self.readings) or "default",
              "n_raw": self.sample.n_raw, "seed": self.sample.seed, "det_threshold": self.sample.det_threshold,
-             "joint_ranges": repr(self.sample.ranges)}
+             "joint_ranges": repr(_arm_ranges(self.arm) or self.sample.ranges)}
         if self.catalogue:
             d["catalogue"] = ";".join(self.catalogue)
         return d
+
+
+@lru_cache(maxsize=8)
+def _arm_ranges(arm):
+    """The sampled joint ranges (rad) of an arm with its own sampler data (URDF arms), else None."""
+    from codesign.records.urdf import is_urdf_arm
+    if arm is None or not is_urdf_arm(arm):
+        return None
+    from codesign.records.arm import load_arm
+    return load_arm(arm).sampling.ranges
 
 
 @lru_cache(maxsize=8)
