@@ -175,9 +175,10 @@ def test_ur5_urdf_kinematics_equal_dh(ur5_arm):
 
 def test_sampler_data_from_the_urdf():
     arm = load_arm(PANDA)
-    # joint 1 turns about the base vertical, joint 7 about the tool axis: both fixed
-    assert arm.sampling.fixed == (0, 6)
-    assert arm.sampling.joints == (1, 2, 3, 4, 5)
+    # joint 1 turns about the base vertical: fixed; joint 7 turns about the tool axis, but link 7's
+    # COM is off that axis, so it changes the reflected mass and is sampled
+    assert arm.sampling.fixed == (0,)
+    assert arm.sampling.joints == (1, 2, 3, 4, 5, 6)
     assert arm.sampling.ranges[2] == (-3.0718, -0.0698)          # panda_joint4's URDF limits
     assert arm.tool == pytest.approx((0.0, 0.0, 0.107))
     assert arm.rated_torques == (87.0,) * 4 + (12.0,) * 3        # URDF <limit effort>
@@ -294,3 +295,39 @@ region = "hands_and_fingers"
     bad.write_text(pf.read_text().replace(f'placement = "{PANDA}"\n', ""))
     with pytest.raises(DataError, match="problem.arm"):
         load_problem(bad)
+
+
+def _m_max_spread(model, q, joint, values):
+    p = model.design(ratio=100.0)
+    m = [float(model.f_m_max(np.r_[q[:joint], v, q[joint + 1:]], p)) for v in values]
+    return (max(m) - min(m)) / min(m)
+
+
+def test_fixed_joints_cannot_change_the_reflected_mass(tmp_path, ur5_arm):
+    """The sampler fixes a joint only where m_max does not depend on it; where the data break the
+    symmetry (Panda link 7, the UR5 URDF's wrist-3 tensor symmetric about z, not its y axis) the
+    joint is sampled, and a URDF with a symmetric last link gets it fixed."""
+    rng = np.random.default_rng(4)
+    urdf = UR5_URDF.read_text().replace(
+        'ixx="0.0171364731454" ixy="0.0" ixz="0.0" iyy="0.0171364731454" iyz="0.0" izz="0.033822"',
+        'ixx="0.0171364731454" ixy="0.0" ixz="0.0" iyy="0.033822" iyz="0.0" izz="0.0171364731454"')
+    assert urdf != UR5_URDF.read_text()
+    sym = tmp_path / "ur5_sym.urdf"
+    sym.write_text(urdf)
+    sym_arm = arm_id(sym, ur5_arm.split("::")[1])
+    assert load_arm(ur5_arm).sampling.fixed == (0,)
+    assert load_arm(sym_arm).sampling.fixed == (0, 5)
+    turns = np.linspace(-2.8, 2.8, 5)
+    for arm, free in ((PANDA, 6), (ur5_arm, 5), (sym_arm, None)):
+        model = ArmModel(arm, "hd")
+        sm = model.arm.sampling
+        moved = 0.0
+        for _ in range(20):
+            q = np.zeros(model.n)
+            q[list(sm.joints)] = [rng.uniform(lo, hi) for lo, hi in sm.ranges]
+            for j in sm.fixed:
+                assert _m_max_spread(model, q, j, turns) < 1e-12, (arm, j)
+            if free is not None:
+                moved = max(moved, _m_max_spread(model, q, free, turns))
+        if free is not None:
+            assert moved > 1e-4, arm

@@ -274,7 +274,8 @@ def load_urdf_arm(path) -> ArmData:
         else:
             links.append(Link(None, None, cyl, m, com, inertia))
 
-    sampling = _sampling(root, joints, tool, placement)
+    sampling = _sampling(root, joints, tool, placement, _turns_freely(links[-1], [a for a in acts if a.link == n],
+                                                                         joints[-1].axis))
     torque_poses = None
     if root.has("torque_poses"):
         tp = root.raw("torque_poses")
@@ -302,10 +303,29 @@ def _descendants(robot, link) -> set:
     return out
 
 
-def _sampling(root: Fields, joints, tool, where) -> ArmSampling:
-    """Sampled joints and ranges from the URDF limits; joint 1 is fixed when it turns about the
-    base's vertical and the last joint when the tool point lies on its axis (neither changes
-    the reflected mass's eigenvalues), unless the placement's [sampling] table says otherwise."""
+def _turns_freely(link: Link, mounts, axis) -> bool:
+    """True if turning the last link about its joint axis leaves its mass distribution unchanged:
+    COM on the axis and inertia commuting with rotations about it (the link inertial and any
+    housing it carries)."""
+    a = np.asarray(axis, dtype=float)
+    K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    m = link.mass if link.mass is not None else link.structure_mass
+    c = np.asarray(link.com if link.com is not None else link.structure_com)
+    I = np.asarray(link.inertia)
+    scale = max(np.abs(I).max(), 1e-12)
+    ok = np.linalg.norm(np.cross(a, c)) * m < AXIS_TOLERANCE and np.abs(K @ I - I @ K).max() < AXIS_TOLERANCE * scale
+    for mount in mounts:
+        e = np.zeros(3)
+        e[AXES.index(mount.shape.axis)] = 1.0
+        ok = ok and np.linalg.norm(np.cross(a, mount.position)) < AXIS_TOLERANCE and abs(abs(e @ a) - 1) < AXIS_TOLERANCE
+    return bool(ok)
+
+
+def _sampling(root: Fields, joints, tool, where, last_turns_freely=True) -> ArmSampling:
+    """Sampled joints and ranges from the URDF limits. Joint 1 is fixed when it turns about the
+    base's vertical (the whole arm turns: Lambda_v rotates, its eigenvalues stay); the last joint
+    when the tool point lies on its axis and the last link is symmetric about that axis (nothing
+    then changes). The placement's [sampling] table can say otherwise."""
     n = len(joints)
     names = [j.name for j in joints]
     fixed = {}
@@ -313,7 +333,7 @@ def _sampling(root: Fields, joints, tool, where) -> ArmSampling:
     if abs(abs(a1[2]) - 1.0) < AXIS_TOLERANCE:
         fixed[0] = 0.0
     t = np.asarray(tool)
-    if np.linalg.norm(np.cross(np.asarray(joints[-1].axis), t)) < AXIS_TOLERANCE and n > 1:
+    if np.linalg.norm(np.cross(np.asarray(joints[-1].axis), t)) < AXIS_TOLERANCE and n > 1 and last_turns_freely:
         fixed[n - 1] = 0.0
     ranges = {i: (j.lower, j.upper) for i, j in enumerate(joints)}
     if root.has("sampling"):
