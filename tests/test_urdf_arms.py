@@ -202,6 +202,9 @@ def test_bad_placement_names_the_field(tmp_path):
         load_arm(str(pl))
     with pytest.raises(InputError, match="placement"):
         load_arm(str(PANDA_URDF))
+    pl.write_text(Path(PANDA).read_text().replace("pkg:example-robot-data/", "pkg:no-such-distribution-xyz/"))
+    with pytest.raises(InputError, match="not installed"):
+        load_arm(str(pl))
 
 
 def test_panda_evaluate_json(capsys):
@@ -331,3 +334,14 @@ def test_fixed_joints_cannot_change_the_reflected_mass(tmp_path, ur5_arm):
                 moved = max(moved, _m_max_spread(model, q, free, turns))
         if free is not None:
             assert moved > 1e-4, arm
+
+
+def test_placement_names_its_urdf_relative_to_itself(tmp_path):
+    (tmp_path / "robot.urdf").write_text(UR5_URDF.read_text())
+    pl = tmp_path / "ur5.placement.toml"
+    pl.write_text('urdf = "robot.urdf"\n' + UR5_PLACEMENT)
+    arm = load_arm(str(pl))
+    assert arm.n == 6 and Path(arm.files[0]) == (tmp_path / "robot.urdf").resolve()
+    pl.write_text('urdf = "missing.urdf"\n' + UR5_PLACEMENT)
+    with pytest.raises(InputError, match="missing.urdf"):
+        load_arm(str(pl))
