@@ -153,7 +153,9 @@ def add_readings_file_options(p):
 
 
 def add_design_options(p):
-    p.add_argument("--arm", default=None, help="arm data file or packaged name (default: ur5e)")
+    p.add_argument("--arm", default=None, help="arm data file or packaged name (default: ur5e), a URDF "
+                   "(with --placement) or a URDF placement file")
+    add_placement_option(p)
     p.add_argument("--tech", default="hd", help="technology of every joint, or one comma-separated name per joint")
     g = p.add_mutually_exclusive_group()
     g.add_argument("--ratio", type=_ranged("ratio"), help="one gearing ratio for all joints (-)")
@@ -169,6 +171,20 @@ def add_design_options(p):
                    help="override a model reading (see docs/model.md), e.g. collision_model=paper_eq1")
     add_catalogue_option(p)
     add_readings_file_options(p)
+
+
+def add_placement_option(p):
+    p.add_argument("--placement", help="placement file of a URDF arm given by --arm robot.urdf (docs/data-files.md)")
+
+
+def _urdf_arm(args):
+    """--arm robot.urdf --placement p.toml -> the one arm identifier the package passes around."""
+    if getattr(args, "placement", None):
+        from codesign.records.urdf import arm_id
+        if not args.arm:
+            raise CodesignError("--placement: give the URDF with --arm robot.urdf")
+        args.arm = arm_id(args.arm, args.placement)
+    return args
 
 
 def add_sample_options(p):
@@ -493,6 +509,7 @@ def build_parser():
     w.add_argument("--region", default=DEFAULT_REGION, help="comma-separated ISO/TS 15066 body regions")
     w.add_argument("--readings", action="append", help="one reading set per option, 'name=value;name=value' or 'default'")
     w.add_argument("--arm", default=None, help="arm data file or packaged name")
+    add_placement_option(w)
     add_catalogue_option(w)
     add_readings_file_options(w)
     add_sample_options(w)
@@ -507,6 +524,11 @@ def build_parser():
     fa.add_argument("--json", action="store_true", help="print a JSON object")
     add_catalogue_option(fa)
     fa.set_defaults(func=cmd_fit_actuator)
+    up = sub.add_parser("urdf-placement", help="print a placement-file skeleton for a URDF arm (docs/data-files.md)")
+    up.add_argument("urdf", help="the URDF file")
+    up.add_argument("--base-link", required=True, help="URDF link of the fixed base")
+    up.add_argument("--tool-link", required=True, help="URDF link of the tool point (the flange)")
+    up.set_defaults(func=cmd_urdf_placement)
     ar = sub.add_parser("arms", help="list the packaged arms: reach, degrees of freedom, source")
     ar.add_argument("--json", action="store_true", help="print a JSON list")
     ar.set_defaults(func=cmd_arms)
@@ -568,6 +590,12 @@ def cmd_calibrate(args):
     return 0
 
 
+def cmd_urdf_placement(args):
+    from codesign.records.urdf import placement_skeleton
+    print(placement_skeleton(args.urdf, args.base_link, args.tool_link), end="")
+    return 0
+
+
 def _add_debug(ap):
     ap.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                     help="show the Python traceback of an error (also CODESIGN_DEBUG=1)")
@@ -599,6 +627,7 @@ def main(argv=None):
         args = ap.parse_args(argv)
         debug = getattr(args, "debug", False) or os.environ.get("CODESIGN_DEBUG", "") not in ("", "0")
         try:
+            _urdf_arm(args)
             return args.func(args)
         except KeyboardInterrupt as exc:
             code = exc.exit_code if isinstance(exc, interrupt.Interrupted) else EXIT_SIGINT

@@ -25,6 +25,10 @@ from codesign.metric.sampling import PoseSample, SampleSpec, applied_threshold, 
 def _arm_key(arm_path) -> str:
     from pathlib import Path
     from codesign.infra.provenance import code_fingerprint
+    from codesign.records.urdf import is_urdf_arm
+    if is_urdf_arm(arm_path):                 # a URDF arm: the URDF and the placement file
+        from codesign.records.arm import load_arm
+        return digest(*(Path(f).read_bytes() for f in load_arm(arm_path).files), code_fingerprint())
     return digest(Path(arm_path).read_bytes() if Path(arm_path).is_file() else str(arm_path), code_fingerprint())
 
 
@@ -139,7 +143,9 @@ def evaluate(technologies="hd", ratio=None, ratios=None, reach=None, wrist_at_el
         "n_poses": ev.n,
         "n_raw": ev.sample.n_raw,
         "filtered_fraction": ev.sample.filtered_fraction,
-        "sample": {"n_raw": spec.n_raw, "seed": spec.seed, "ranges_rad": [list(r) for r in spec.ranges],
+        "sample": {"n_raw": spec.n_raw, "seed": spec.seed,
+                   "ranges_rad": [list(r) for r in (spec.ranges if model.arm.sampling is None
+                                                    else model.arm.sampling.ranges)],
                    "det_threshold": spec.det_threshold,
                    "det_threshold_applied_m3": applied_threshold(spec, model.arm.reach)},
         "readings": readings.as_dict(),
