@@ -217,7 +217,7 @@ def test_panda_evaluate_json(capsys):
     for k in ("M_gm_kg", "MRM_kg", "safe_speed_m_s", "median_achievable_safe_speed_m_s", "reachable_fraction"):
         assert math.isfinite(res[k]), k
     assert res["M_gm_kg"] > 0 and 0 < res["filtered_fraction"] < 1
-    assert res["R_100_HD"] == pytest.approx(0.0, abs=1e-12)
+    assert res["R_100_HD"] == pytest.approx(1.0, abs=1e-12)   # its own reference: Eq 54 factor 1
 
 
 def test_redundant_speed_uses_minimum_norm_rates():
