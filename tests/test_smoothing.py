@@ -36,3 +36,32 @@ def test_exact_median_gradient_weights_middle_values():
     v, g = median_with_gradient(m)
     assert v == 3.5
     assert g.tolist() == [0.0, 0.0, 0.5, 0.5]
+
+
+@pytest.mark.parametrize("n,share", [(32, 0.05), (32, 0.5), (200, 0.1), (7, 0.3)])
+def test_smooth_quantile_brackets_the_count_and_has_exact_gradient(n, share):
+    from codesign.metric.smoothing import K, smooth_quantile
+    rng = np.random.default_rng(n)
+    y = rng.normal(size=n) * np.exp(rng.normal(size=n))       # any sign, heavy tails
+    h = 0.05
+    t, g = smooth_quantile(y, share, h)
+    # the defining equation, and the count bound the task rows rely on
+    assert np.sum(K((t - y) / h)) == pytest.approx(share * n, abs=1e-9)
+    assert np.count_nonzero(y < t - h) <= share * n <= np.count_nonzero(y < t + h)
+    assert g.sum() == pytest.approx(1.0) and np.all(g >= 0)
+    for i in np.flatnonzero(g):
+        d = 1e-7
+        yp, ym = y.copy(), y.copy()
+        yp[i] += d
+        ym[i] -= d
+        fd = (smooth_quantile(yp, share, h)[0] - smooth_quantile(ym, share, h)[0]) / (2 * d)
+        assert fd == pytest.approx(g[i], rel=1e-5, abs=1e-9)
+
+
+def test_smooth_quantile_ignores_one_outlier():
+    from codesign.metric.smoothing import smooth_quantile
+    y = np.linspace(1.0, 2.0, 32)
+    t0, _ = smooth_quantile(y, 0.05, 0.02)
+    y[0] = -1e6                       # one pose far off (a near-singular pose's margin)
+    t1, g = smooth_quantile(y, 0.05, 0.02)
+    assert t1 == pytest.approx(t0, abs=0.05) and g[0] == 0.0

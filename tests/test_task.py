@@ -171,3 +171,50 @@ def test_task_solve_meets_torque_at_speed(tmp_path):
         need = np.array(tr.f(q, p)[0]).ravel()
         # IPOPT holds each row to ~1e-8 of its torque reference (N m): 1e-5 N m absolute slack
         assert np.all(T * np.array(tr.f_envelope(q, p)).ravel() >= need * (1 - 1e-6) - 1e-5)
+
+
+def test_task_poses_do_not_depend_on_the_sample_size(tmp_path):
+    from codesign.metric.sampling import compiled_det
+    small = _load(tmp_path, TASK, "small")
+    big = _load(tmp_path, TASK.replace("n_poses = 12", "n_poses = 12\n") .replace("[task]", "[task]"), "big")
+    big = __import__("dataclasses").replace(big, sample=__import__("dataclasses").replace(big.sample, n_raw=9000))
+    a, b = DesignNLP(small), DesignNLP(big)
+    assert a.sample.n != b.sample.n
+    assert a.task_poses.shape == (12, 6) and np.array_equal(a.task_poses, b.task_poses)
+    # they pass the sample's |det J| filter (reference arm), and are not the sample's first poses
+    det = compiled_det(a.model)(a.task_poses)
+    assert np.all(det >= small.sample.det_threshold)
+    assert not np.array_equal(a.task_poses, a.sample.q[:12])
+
+
+def test_share_lets_a_near_singular_pose_fail(tmp_path):
+    """12 declared poses, one 0.3 deg from the elbow singularity (joint 3 = 0): at share 1 no
+    design within the torque bounds carries 4 m/s^2 there; at share 0.9 (at most 1.2 poses
+    may fail) the solve converges and every joint meets its requirements at >= 90 % of them."""
+    rng = np.random.default_rng(5)
+    poses = [[0.0, float(rng.uniform(10, 80)), float(rng.uniform(-150, -30)), float(rng.uniform(-150, 150)),
+              float(rng.uniform(40, 140)), 0.0] for _ in range(11)] + [[0.0, 45.0, -0.3, 30.0, 90.0, 0.0]]
+    decl = "poses_deg = [" + ", ".join("[" + ", ".join(f"{x:.6f}" for x in q) + "]" for q in poses) + "]\n"
+    text = TASK.replace("n_poses = 12\n", decl)
+    strict = _load(tmp_path, text, "strict")
+    nlp = DesignNLP(strict)
+    tr = nlp.task_requirement
+    need = np.array([np.array(tr.f(q, nlp.p_of_x(nlp.hi))[0]).ravel() for q in nlp.task_poses])
+    assert np.max(need[-1] / need[:-1].max(axis=0)) > 3          # the singular pose dominates some joint
+    assert np.any(need[-1] > np.array([400.0, 400.0, 400.0, 100.0, 100.0, 100.0]))   # beyond the bounds
+    loose = _load(tmp_path, text.replace("[task]", "[task]\nshare = 0.9"), "loose")
+    res = solve(loose, progress=lambda *a: None)
+    assert res.success
+    met = np.array(res.metrics["task"]["share_of_task_poses_met"])
+    assert np.all(met >= 0.9) and res.metrics["task"]["share"] == 0.9
+    # independently: count the poses where each joint's rows hold, from the per-pose functions
+    nl = DesignNLP(loose)
+    p = nl.p_of_x(res.x)
+    T, w = (np.array(v).ravel() for v in nl.task_requirement.f_design(p))
+    ok = []
+    for q in nl.task_poses:
+        peak, cont, rate = (np.array(v).ravel() for v in nl.task_requirement.f(q, p))
+        frac = np.array(nl.task_requirement.f_envelope(q, p)).ravel()
+        ok.append((T >= peak - 1e-5) & (T / nl.task_requirement.OL >= cont - 1e-5)
+                  & (w >= 0.8 * rate * (1 - 1e-6)) & (T * frac >= peak - 1e-5))
+    assert np.all(np.mean(ok, axis=0) >= 0.9)

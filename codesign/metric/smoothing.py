@@ -82,3 +82,59 @@ def median_with_gradient(m):
     grad[i] += 0.5
     grad[j] += 0.5
     return 0.5 * (m[i] + m[j]), grad
+
+
+def smooth_quantile(y, share, h):
+    """(t, dt/dy): smooth lower `share`-quantile of real values y, absolute bandwidth h (y's unit).
+
+    t solves sum_i K((t - y_i) / h) = share * n, with K the quintic smoothstep CDF above:
+    a smooth count of the values below t. Since 1[y_i < t - h] <= K((t - y_i)/h) <= 1[y_i < t + h],
+    t lies within h of the exact share-quantile (the value with share * n of the y_i below
+    it). By the implicit function theorem dt/dy_i = w_i / sum_j w_j, w_i = K'((t - y_i)/h),
+    a weighted average of the values inside the band. When share * n is not an integer,
+    some value is strictly inside the band, so the weights never all vanish; at an integer
+    the root may be an interval (values h apart on both sides), and t is then its middle
+    with the gradient shared by the values at its two ends. Bound used by the task rows:
+    at most share * n of the y_i lie below t - h.
+    """
+    y = np.asarray(y, dtype=float).ravel()
+    if not h > 0:
+        raise InputError(f"smooth quantile bandwidth: expected > 0, got {h}")
+    if not 0 < share < 1:
+        raise InputError(f"smooth quantile share: expected in (0, 1), got {share}")
+    if not np.all(np.isfinite(y)):
+        raise InputError("smooth quantile: expected finite values")
+    n = y.size
+    target = share * n
+
+    def F(t):
+        return K((t - y) / h).sum() - target
+    lo, hi = float(y.min()) - h, float(y.max()) + h       # F(lo) = -target < 0 < F(hi) = n - target
+    t = float(np.quantile(y, share))
+    if not lo < t < hi:
+        t = 0.5 * (lo + hi)
+    for _ in range(200):
+        f = F(t)
+        if abs(f) < 1e-13 * n:
+            break
+        if f > 0:
+            hi = t
+        else:
+            lo = t
+        d = dK((t - y) / h).sum() / h
+        step = t - f / d if d > 0 else 0.5 * (lo + hi)
+        t = step if lo < step < hi else 0.5 * (lo + hi)
+        if hi - lo < 1e-15 * max(1.0, abs(t)):
+            break
+    w = dK((t - y) / h)
+    grad = np.zeros(n)
+    if w.sum() > 0:
+        grad = w / w.sum()
+        return t, grad
+    # root interval [a, b] (no value inside the band): its middle, the gradient on its ends
+    below = y[y <= t - h]
+    above = y[y >= t + h]
+    a, b = below.max() + h, above.min() - h
+    grad[np.flatnonzero(y == below.max())[0]] += 0.5
+    grad[np.flatnonzero(y == above.min())[0]] += 0.5
+    return 0.5 * (a + b), grad

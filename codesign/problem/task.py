@@ -4,8 +4,9 @@ Fields (SI; schema in docs/problems.md): the payload (kg, and optionally its pri
 inertia, kg m^2, about its centre at the flange origin, flange axes), the reach the arm
 must keep (m), the end-effector acceleration (m/s^2) and speed (m/s) the actuators must
 deliver in every direction with the payload, and the task poses where they must (joint
-angles in deg, or the first `n_poses` poses of the problem's pose sample). The NLP rows
-built from it are codesign.solve.task_constraints.
+angles in deg, or `n_poses` poses of their own seeded draw over the problem's sample
+ranges, independent of the sample size), and the share of the task poses where each
+requirement must hold. The NLP rows built from it are codesign.solve.task_constraints.
 """
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from dataclasses import dataclass
 from codesign.errors import DataError
 
 DEFAULT_TASK_POSES = 32
+DEFAULT_SHARE = 0.95
 
 
 @dataclass(frozen=True)
@@ -24,8 +26,9 @@ class Task:
     reach_m: float | None              # the reach variable's lower bound (a fixed reach must be at least this)
     acceleration_m_s2: float           # in every direction, at every task pose (0: gravity only)
     speed_m_s: float | None            # in every direction, at every task pose, under the joint speed limits
-    poses_rad: tuple | None            # declared task poses (rad), or None: the sample's first n_poses
+    poses_rad: tuple | None            # declared task poses (rad), or None: n_poses of their own draw
     n_poses: int
+    share: float = DEFAULT_SHARE       # share of the task poses where each joint's requirement holds (0, 1]
 
 
 def _number(v):
@@ -49,6 +52,9 @@ def parse_task(root, path, n: int) -> Task | None:
     n_poses = tf.number("n_poses", DEFAULT_TASK_POSES, integer=True)
     if n_poses < 1:
         raise DataError(path, "task.n_poses", "an integer >= 1", n_poses)
+    share = tf.number("share", DEFAULT_SHARE)
+    if not 0 < share <= 1:
+        raise DataError(path, "task.share", "a number in (0, 1] (share of the task poses)", share)
     poses = None
     if tf.has("poses_deg"):
         val = tf.raw("poses_deg")
@@ -61,4 +67,5 @@ def parse_task(root, path, n: int) -> Task | None:
             poses.append(tuple(math.radians(x) for x in q))
         poses = tuple(poses)
     tf.reject_unknown()
-    return Task(float(payload), tuple(float(x) for x in inertia), reach, float(acc), speed, poses, int(n_poses))
+    return Task(float(payload), tuple(float(x) for x in inertia), reach, float(acc), speed, poses, int(n_poses),
+                float(share))

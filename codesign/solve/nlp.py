@@ -81,7 +81,7 @@ class DesignNLP:
         if problem.task is not None:
             from codesign.solve.task_constraints import TaskRequirement, task_poses
             self.task_requirement = TaskRequirement(m, problem.task)
-            self.task_poses = task_poses(problem.task, self.sample)
+            self.task_poses = task_poses(problem.task, self.sample, m)
             if problem.task.reach_m is not None and "reach" in names:   # the reach the task keeps
                 k = names.index("reach")
                 self.lo[k] = max(self.lo[k], problem.task.reach_m)

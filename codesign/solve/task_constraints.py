@@ -15,15 +15,28 @@ At every task pose q_k and joint j (codesign.model.dynamics for the torque):
   torque-speed envelope (codesign.model.motor_envelope) at the motor speed of joint rate
   v |G_j|: the acceleration is delivered while the tool already moves at v.
 
-Every row is written as a margin divided by a reference (the arm's rated torque, or the
-joint speed limit at the initial design), >= 0. Rows, not an aggregate: the requirement
-holds at every task pose (the exact maximum over poses).
+Every margin is divided by a reference (the arm's rated torque, or the joint speed limit
+at the initial design). With `share = 1` there is one row per task pose, >= 0: the
+requirement holds at every task pose (the exact maximum over poses). With `share < 1`
+each requirement and joint gets one row, t - h >= 0, where t is the smooth lower
+(1 - share)-quantile of its K normalised margins over the task poses
+(codesign.metric.smoothing.smooth_quantile, bandwidth h = SHARE_BANDWIDTH, exact
+gradient): since at most (1 - share) K margins lie below t - h, the requirement holds
+exactly at no fewer than share K task poses, so a few near-singular poses (where the
+worst-direction torque grows without bound) cannot make a design infeasible. The
+continuous torque at the stretched reference poses always holds exactly.
+
+Task poses (task_poses): the declared ones, else n_poses poses of their own seeded
+Latin-hypercube draw over the problem's sample ranges and |det J| filter
+(TASK_DRAW_FACTOR n_poses raw poses, the first n_poses kept), so they do not change with
+the sample size (`--samples`).
 """
 from __future__ import annotations
 
 import casadi as ca
 import numpy as np
 
+from codesign.metric.smoothing import smooth_quantile
 from codesign.model.arm_model import TORQUE_POSES
 from codesign.model.dynamics import Dynamics
 from codesign.model.motor_envelope import motor_speed, torque_fraction
@@ -35,11 +48,44 @@ def overload_factors(model) -> np.ndarray:
     return np.array([max(t.mass["OL_m"], t.mass["OL_g"]) for t in model.technology_records])
 
 
-def task_poses(task, sample) -> np.ndarray:
-    """(K, n) task poses (rad): the declared ones, or the sample's first n_poses."""
+SHARE_BANDWIDTH = 0.02     # h of the share rows, in units of the row's reference (2 % of a rated torque)
+TASK_DRAW_FACTOR = 4       # raw poses per task pose of the task's own draw (about 70 % pass the filter)
+
+
+def task_poses(task, sample, model=None) -> np.ndarray:
+    """(K, n) task poses (rad): the declared ones, or task.n_poses poses of their own seeded
+    draw with sample.spec's seed, ranges and |det J| filter on `model`'s arm (independent of
+    sample.spec.n_raw). Without a model, the sample's first n_poses (the former default)."""
     if task.poses_rad is not None:
         return np.array(task.poses_rad, dtype=float)
-    return np.array(sample.q[:task.n_poses], dtype=float)
+    if model is None:
+        return np.array(sample.q[:task.n_poses], dtype=float)
+    import dataclasses
+    from codesign.errors import InputError
+    from codesign.metric.sampling import draw
+    n_raw = TASK_DRAW_FACTOR * task.n_poses
+    for _ in range(8):               # a narrow workspace keeps fewer poses: draw more
+        try:
+            q = draw(model, dataclasses.replace(sample.spec, n_raw=n_raw)).q
+        except InputError:
+            q = np.empty((0, model.n))
+        if q.shape[0] >= task.n_poses:
+            return np.array(q[:task.n_poses], dtype=float)
+        n_raw *= 4
+    raise InputError(f"[task]: only {q.shape[0]} of {n_raw} raw task poses pass the |det J| filter, "
+                     f"{task.n_poses} needed; declare task.poses_deg or lower sample.det_threshold")
+
+
+def quantile_row(name, margins, share, h=SHARE_BANDWIDTH):
+    """(row MX, callback): smooth lower (1 - share)-quantile of the K margins (MX, K x 1) minus h."""
+    from codesign.solve.callbacks import MetricCallback
+    K = margins.shape[0]
+
+    def fun(y):
+        t, g = smooth_quantile(y, 1.0 - share, h)
+        return t - h, g
+    cb = MetricCallback(name, fun, K)
+    return cb(margins), cb
 
 
 class TaskRequirement:
@@ -69,9 +115,12 @@ class TaskRequirement:
                                            m.catalogue) for j, t in enumerate(m.technology_records)])
         self.f_design = ca.Function("task_design", [m.p], [torques, w], ["p"], ["T", "w"])
         self.OL = overload_factors(model)
+        self._callbacks = []                       # the share rows' callbacks, kept alive with the NLP
 
     def rows(self, p, poses, p_init):
-        """Margins >= 0 (MX in p) and their labels (kind, joint 1..n, pose index)."""
+        """Margins >= 0 (MX in p) and their labels (kind, joint 1..n, pose index, or "share")."""
+        if self.task.share < 1:
+            return self._share_rows(p, poses, p_init)
         T, w = self.f_design(p)
         n = self.model.n
         T_ref = np.maximum(np.array(self.model.arm.rated_torques, dtype=float), 1.0)
@@ -93,6 +142,37 @@ class TaskRequirement:
                 labels += [("peak_torque_at_speed", j + 1, k) for j in range(n)]
         return ca.vertcat(*out), labels
 
+    def margins(self, p, poses, p_init) -> dict:
+        """{kind: (n, K) normalised margins (MX or DM in p)} at the K task poses."""
+        K, n = len(poses), self.model.n
+        T, w = self.f_design(p)
+        T_ref = ca.DM(np.maximum(np.array(self.model.arm.rated_torques, dtype=float), 1.0))
+        w_ref = ca.DM(np.maximum(np.array(self.f_design(p_init)[1]).ravel(), 1e-9))
+        Q = ca.DM(np.asarray(poses, dtype=float).T)
+        peak, cont, rate = self.f.map(K)(Q, p)
+        rep = lambda v: ca.repmat(v, 1, K)          # noqa: E731
+        out = {"peak_torque": (rep(T) - peak) / rep(T_ref),
+               "continuous_torque": (rep(T / self.OL) - cont) / rep(T_ref)}
+        if self.task.speed_m_s is not None:
+            out["speed"] = (rep(w) - self.task.speed_m_s * rate) / rep(w_ref)
+            out["peak_torque_at_speed"] = (rep(T) * self.f_envelope.map(K)(Q, p) - peak) / rep(T_ref)
+        return out
+
+    def _share_rows(self, p, poses, p_init):
+        out, labels = [], []
+        for kind, M in self.margins(p, poses, p_init).items():
+            for j in range(self.model.n):
+                row, cb = quantile_row(f"task_{kind}_{j + 1}", M[j, :].T, self.task.share)
+                self._callbacks.append(cb)
+                out.append(row)
+                labels.append((kind, j + 1, "share"))
+        T, _ = self.f_design(p)
+        T_ref = np.maximum(np.array(self.model.arm.rated_torques, dtype=float), 1.0)
+        for k, qr in enumerate(TORQUE_POSES):            # holding the payload stretched out: exact rows
+            out.append((T / self.OL - self.f(ca.DM(np.asarray(qr)), p)[1]) / T_ref)
+            labels += [("continuous_torque", j + 1, f"stretched{k}") for j in range(self.model.n)]
+        return ca.vertcat(*out), labels
+
     def row_info(self, labels, p_init):
         """(name, unit, scale) of each row of rows(): margin in its unit = row value * scale."""
         T_ref = np.maximum(np.array(self.model.arm.rated_torques, dtype=float), 1.0)
@@ -100,7 +180,9 @@ class TaskRequirement:
         out = []
         for kind, j, k in labels:
             unit, scale = ("rad/s", w_ref[j - 1]) if kind == "speed" else ("N m", T_ref[j - 1])
-            out.append((f"task {kind} joint {j} at task pose {k}", unit, scale))
+            where = (f"in {100 * self.task.share:.3g} % of the task poses (smooth quantile minus its "
+                     f"bandwidth)" if k == "share" else f"at task pose {k}")
+            out.append((f"task {kind} joint {j} {where}", unit, scale))
         return out
 
     def report(self, p, poses) -> dict:
@@ -119,4 +201,8 @@ class TaskRequirement:
             out["joint_speed_limit_rad_s"] = w.tolist()
             out["torque_fraction_at_speed_min"] = np.min(
                 [np.array(self.f_envelope(q, p)).ravel() for q in poses], axis=0).tolist()
+        # share of the task poses where every requirement of the joint holds (to 1e-6 of its reference)
+        ok = np.all([np.array(M) >= -1e-6 for M in self.margins(ca.DM(p), poses, p).values()], axis=0)
+        out["share"] = self.task.share
+        out["share_of_task_poses_met"] = np.mean(ok, axis=1).tolist()
         return out
