@@ -91,3 +91,35 @@ def test_high_gearing_loses_reachability(small_sample):
     frac = lambda o: np.mean(o["v_reach"] >= o["v_safe"])
     assert frac(high) < frac(low)
     assert np.median(high["v_reach"]) < np.median(low["v_reach"])
+
+
+@pytest.mark.parametrize("techs", ["gen2", ("gen3", "gen2", "hd", "gen1", "gen3", "hd")])
+def test_reachable_speed_on_the_motor_envelope_against_numpy(techs, small_sample):
+    """Reading speed_envelope = "continuous_torque": each joint's limit is the motor speed up to
+    which the torque-speed envelope (full torque to base_speed, then the line to zero at
+    max_speed) still gives the continuous share 1/OL of the rated torque, over r_p i."""
+    from codesign.model.motor_envelope import motor_speed, torque_fraction
+    cat = default_catalogue()
+    model = ArmModel(technologies=techs, readings=Readings(speed_envelope="continuous_torque"))
+    ev = WorkspaceEvaluator(model, small_sample, region=region("chest"))
+    rng = np.random.default_rng(7)
+    p = model.design(ratios=rng.uniform(10, 120, 6))
+    limits = []
+    for j, t in enumerate(model.technology_records):
+        mot = cat.motor_of(t)
+        OL = max(t.mass["OL_m"], t.mass["OL_g"])
+        w_motor = mot.base_speed + (mot.max_speed - mot.base_speed) * (1.0 - 1.0 / OL)   # line at torque 1/OL
+        w = w_motor / ((t.mass["r_p"] if t.is_mr else 1.0) * p[j])
+        if not t.is_mr:
+            w = min(w, model.arm.joints[j].max_speed)                                  # speed_cap "conventional"
+        limits.append(w)
+        # at that joint speed the envelope gives the continuous share (when the arm cap does not bind)
+        if t.is_mr or w < model.arm.joints[j].max_speed:
+            assert float(torque_fraction(mot, motor_speed(t, p[j], w), softness=0)) == pytest.approx(1.0 / OL)
+    limits = np.array(limits)
+    no_load = WorkspaceEvaluator(ArmModel(technologies=techs), small_sample, region=region("chest")).speeds(p)
+    out = ev.speeds(p)
+    for i in rng.choice(small_sample.n, 15, replace=False):
+        _, v = _numpy_reach(model, small_sample.q[i], p, limits)
+        assert out["v_reach"][i] == pytest.approx(v, rel=1e-8)
+        assert out["v_reach"][i] <= no_load["v_reach"][i] * (1 + 1e-12)     # never above the no-load speed

@@ -87,7 +87,7 @@ class WorkspaceEvaluator:
         if region is not None:
             ratios = model.layout.split(model.p)[0]
             wl = [joint_speed_limit(t, ratios[j], model.arm.joints[j].max_speed, model.readings.speed_cap,
-                                    model.catalogue)
+                                    model.catalogue, model.readings.speed_envelope)
                   for j, t in enumerate(model.technology_records)]
             wl = ca.vertcat(*wl)
             self._speed_limits = ca.Function("w", [model.p], [wl, ca.densify(ca.jacobian(wl, model.p))])

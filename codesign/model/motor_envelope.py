@@ -29,3 +29,10 @@ def motor_speed(tech, ratio, joint_rate):
     """Motor speed (rad/s) of a joint of technology tech at gearing ratio i and joint rate (rad/s)."""
     r_p = tech.mass["r_p"] if tech.is_mr else 1.0
     return r_p * ratio * joint_rate
+
+
+def speed_at_fraction(motor, fraction):
+    """Motor speed (rad/s) up to which the envelope still gives `fraction` (in [0, 1], float or
+    SX) of the rated torque: the exact inverse of the voltage-limited line, w_max - f (w_max - w_base).
+    fraction 0 gives the no-load speed max_speed; 1 the base speed."""
+    return motor.max_speed - fraction * (motor.max_speed - motor.base_speed)

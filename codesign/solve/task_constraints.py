@@ -112,7 +112,7 @@ class TaskRequirement:
                             for j, t in enumerate(m.technology_records)])
         self.f_envelope = ca.Function("task_envelope", [m.q, m.p], [frac], ["q", "p"], ["fraction"])
         w = ca.vertcat(*[joint_speed_limit(t, ratios[j], m.arm.joints[j].max_speed, m.readings.speed_cap,
-                                           m.catalogue) for j, t in enumerate(m.technology_records)])
+                                           m.catalogue, m.readings.speed_envelope) for j, t in enumerate(m.technology_records)])
         self.f_design = ca.Function("task_design", [m.p], [torques, w], ["p"], ["T", "w"])
         self.OL = overload_factors(model)
         self._callbacks = []                       # the share rows' callbacks, kept alive with the NLP
