@@ -123,3 +123,20 @@ def test_cli_report_options():
                                    "--scheduler", "tcp://h:1", "--workers", "2"])
     assert (a.out, a.samples, a.seed, a.docs, a.scheduler, a.workers) == ("x", 3000, 2, "d.md", "tcp://h:1", 2)
     assert a.func.__name__ == "cmd_report"
+
+
+def test_task_section_has_designs_prices_and_the_front(run):
+    out, _, T, _ = run
+    d = T["task_designs"]
+    assert list(d.technology) == ["gen2", "gen3", "hd"] and (d.status == "converged").all()
+    assert (d.reach_m >= 0.85 - 1e-6).all()                      # the task keeps its reach
+    c = T["task_constraints"]
+    assert set(c.technology) == {"gen2", "gen3", "hd"} and c.price_per_unit.notna().all()
+    assert c.what.str.startswith("task ").any()                 # a task requirement is active somewhere
+    f = T["pareto_payload"]
+    assert (f.status == "converged").all() and len(f) >= 3
+    # more payload, bigger actuators: the arm gets heavier and the best achievable safe speed no higher
+    assert f.actuator_mass_kg.iloc[-1] > f.actuator_mass_kg.iloc[0]
+    assert f.objective.iloc[-1] <= f.objective.iloc[0] * (1 + 1e-9)
+    page = (out / "results.md").read_text()
+    assert "## 10 Task problems" in page and "(figures/pareto_payload_gen2.png)" in page

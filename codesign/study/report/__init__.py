@@ -16,6 +16,8 @@ table as a DataFrame. One module per analysis, each a function of the run contex
   distribution   the maximal reflected mass over the workspace (histogram, map over q3 x q5)
   sensitivity    headline results under each reading and uncertain modelling choice
   comparison     the paper's qualitative statements checked against the numbers
+  task           the task problems (designs, active constraints with prices, warnings) and a
+                 Pareto front of the achievable safe speed against the payload
 
 Shared: grids (constants, ReportGrid, sweep points), optimum (grid refinement, Brent),
 context (run context, sweeps), parallel (OpenMP, partitions), style (plots), markdown and

@@ -18,6 +18,7 @@ from codesign.study.report.reach import reach_map, reach_points
 from codesign.study.report.reachable import reachable
 from codesign.study.report.safety import safe_speeds
 from codesign.study.report.sensitivity import SENS, sensitivity, sensitivity_points
+from codesign.study.report.task import solve_tasks, task_results
 from codesign.study.report.wrist import wrist_at_elbow, wrist_points
 
 
@@ -59,6 +60,8 @@ def build_report(out_dir, sample: SampleSpec = SampleSpec(), docs_page=None, sch
                     ctx.evaluator(t, wrist=True)
             with ctx.timed("per-joint IPOPT solves (Table 3)"):
                 solves = solve_per_joint(ctx)
+            with ctx.timed("task problems (IPOPT solves and the payload front)"):
+                task_solves = solve_tasks(ctx)
             bg.result()
         gr = global_ratio(ctx)
         wr = wrist_at_elbow(ctx, gr)
@@ -69,6 +72,7 @@ def build_report(out_dir, sample: SampleSpec = SampleSpec(), docs_page=None, sch
             pj = per_joint(ctx, gr, solves)
             ss = safe_speeds(ctx, gr)
             rf = reachable(ctx, gr)
+            tk = task_results(ctx, task_solves)
             dist = distribution(ctx, gr)
             with ctx.timed("figures (PNG + PDF)"):
                 ctx.draw_deferred()
@@ -90,7 +94,7 @@ def build_report(out_dir, sample: SampleSpec = SampleSpec(), docs_page=None, sch
     t_page = time.perf_counter()
     write_page(ctx, command, global_ratio=gr, reach=rm, wrist=wr, per_joint=pj, safe_speeds=ss, reachable=rf,
                distribution=dist, sensitivity=sens, comparison=pc, timing=tm, compiled=compiled,
-               docs_page=docs_page)
+               docs_page=docs_page, task=tk)
     t_page = time.perf_counter() - t_page
     if progress:
         print("\ntiming breakdown (wall s; background sweeps overlap the rows after them):")

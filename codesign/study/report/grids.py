@@ -19,11 +19,11 @@ GRIDS = "grids"                    # one sweep folder for every grid, so coincid
 
 FIGURES = ("fig8_global_ratio", "fig9_R_global_ratio", "fig10_reach_map", "fig11_wrist_at_elbow",
            "safe_speed_regions", "reachable_fraction", "distribution_histogram", "distribution_map",
-           "sensitivity")
+           "sensitivity", "pareto_payload_gen2")
 TABLES = ("global_ratio_sweep", "global_ratio_optima", "wrist_sweep", "wrist_optima", "reach_map",
           "reach_optima", "table3_per_joint_ratios", "table4_R_one_vs_six", "safe_speed_regions",
           "reachable_fraction", "distribution_summary", "sensitivity", "sensitivity_summary",
-          "paper_comparison", "timing")
+          "paper_comparison", "task_designs", "task_constraints", "pareto_payload", "timing")
 
 
 @dataclass(frozen=True)

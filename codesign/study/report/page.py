@@ -16,7 +16,7 @@ from codesign.study.report.markdown import PCT, PCT1, md_table
 
 
 def write_page(ctx, command, *, global_ratio, reach, wrist, per_joint, safe_speeds, reachable, distribution,
-               sensitivity, comparison, timing: pd.DataFrame, compiled: int, docs_page=None) -> str:
+               sensitivity, comparison, timing: pd.DataFrame, compiled: int, docs_page=None, task=None) -> str:
     """OUT/results.md and, if docs_page, that file with its PNGs in docs_page's folder/figures.
     Figure captions are those the context recorded when it wrote each figure."""
     L = []
@@ -32,6 +32,8 @@ def write_page(ctx, command, *, global_ratio, reach, wrist, per_joint, safe_spee
     _distribution(a, distribution, fig)
     _sensitivity(a, sensitivity, fig)
     _comparison(a, comparison)
+    if task is not None:
+        _task(a, ctx.grid, task, fig)
     _timing(a, timing, compiled)
     text = "\n".join(L) + "\n"
     atomic_write(ctx.out / "results.md", text)
@@ -88,7 +90,7 @@ def _header(a, ctx, command, global_ratio):
       "(#4-per-joint-ratios-tables-3-and-4) · [5 Safe speed per body region](#5-safe-speed-per-body-region) · "
       "[6 Reachable safe speed](#6-reachable-safe-speed) · [7 Distribution](#7-distribution-of-the-maximal-reflected-mass) · "
       "[8 Sensitivity](#8-sensitivity) · [9 Comparison with the paper](#9-comparison-with-the-papers-qualitative-statements) · "
-      "[10 Timing](#10-timing)")
+      "[10 Task problems](#10-task-problems) · [11 Timing](#11-timing)")
     a("")
 
 
@@ -313,8 +315,57 @@ def _comparison(a, comparison):
     a("")
 
 
+def _task(a, g, task, fig):
+    from codesign.study.report.task import FRONT_PAYLOADS, FRONT_TECH
+    a("## 10 Task problems")
+    a("")
+    a(f"`problems/ur5e_task_{{gen2,gen3,hd}}.toml` (docs/problems.md): a UR5e-class task, 5 kg payload, 0.85 m reach "
+      f"kept, 4 m/s^2 in every direction (and, MR only, 1 m/s) at >= 95 % of 32 task poses; gearing ratios, reach, "
+      f"wrist position and the six torques free; the median achievable safe speed (hands and fingers) maximised. "
+      f"Solved with `codesign.solve.solve` ({g.multistart} starts, staged) on this sample. Table `task_designs`:")
+    a("")
+    d = task.designs
+    cols = ["technology", "status", "converged_starts", "achievable_safe_speed_m_s", "M_gm_kg", "safe_speed_m_s",
+            "reachable_fraction", "reach_m", "wrist_position"] + [f"ratio_j{j}" for j in range(1, 7)] \
+        + [f"torque_j{j}_N_m" for j in range(1, 7)] + ["total_arm_mass_kg", "actuator_mass_kg", "solve_time_s"]
+    a(md_table(d, [c for c in cols if c in d],
+               {"achievable_safe_speed_m_s": ".4f", "M_gm_kg": ".4f", "safe_speed_m_s": ".4f",
+                "reachable_fraction": PCT1, "reach_m": ".4g", "wrist_position": ".3g",
+                **{f"ratio_j{j}": ".4g" for j in range(1, 7)}, **{f"torque_j{j}_N_m": ".4g" for j in range(1, 7)},
+                "total_arm_mass_kg": ".3f", "actuator_mass_kg": ".3f", "solve_time_s": ".1f"},
+               {"achievable_safe_speed_m_s": "achievable safe speed (m/s)", "M_gm_kg": "M_gm (kg)",
+                "safe_speed_m_s": "safe speed (m/s)", "reachable_fraction": "reachable (%)", "reach_m": "reach (m)",
+                "wrist_position": "wrist (0 wrist, 1 elbow)", "total_arm_mass_kg": "arm mass (kg)",
+                "actuator_mass_kg": "actuators (kg)", "solve_time_s": "solve (s)"}))
+    a("")
+    a("Variables on a bound and active constraints, with their prices: the change of the objective (m/s) per unit "
+      "the bound or requirement is tightened (negative: tightening costs speed). Table `task_constraints`:")
+    a("")
+    a(md_table(task.constraints, ["technology", "what", "price_per_unit", "price_unit"],
+               {"price_per_unit": ".3g"}, {"what": "bound or constraint", "price_per_unit": "price"}))
+    a("")
+    for t, ws in task.warnings.items():
+        for w in ws:
+            a(f"* **Warning ({t}):** {w}")
+    if any(task.warnings.values()):
+        a("")
+    a(f"Pareto front of `ur5e_task_{FRONT_TECH}.toml` against the payload ({', '.join(f'{x:g}' for x in FRONT_PAYLOADS)} "
+      f"kg; `codesign pareto`, warm starts along the front). Table `pareto_payload`:")
+    a("")
+    f = task.front
+    a(md_table(f, [c for c in ["payload_kg", "status", "objective", "M_gm_kg", "safe_speed_m_s", "reachable_fraction",
+                               "total_arm_mass_kg", "actuator_mass_kg"] if c in f],
+               {"objective": ".4f", "M_gm_kg": ".4f", "safe_speed_m_s": ".4f", "reachable_fraction": PCT1,
+                "total_arm_mass_kg": ".3f", "actuator_mass_kg": ".3f"},
+               {"payload_kg": "payload (kg)", "objective": "achievable safe speed (m/s)", "M_gm_kg": "M_gm (kg)",
+                "safe_speed_m_s": "safe speed (m/s)", "reachable_fraction": "reachable (%)",
+                "total_arm_mass_kg": "arm mass (kg)", "actuator_mass_kg": "actuators (kg)"}))
+    a("")
+    fig(f"pareto_payload_{FRONT_TECH}")
+
+
 def _timing(a, timing, compiled):
-    a("## 10 Timing")
+    a("## 11 Timing")
     a("")
     a(f"Wall time of this run, per step (sweep points computed in this run / resumed from checkpoints). The two "
       f"background sweeps run in worker processes while this process does the steps listed after them, so their "

@@ -1,0 +1,115 @@
+"""Task problems: problems/ur5e_task_{gen2,gen3,hd}.toml solved on the report's sample (designs,
+active constraints with their prices, warnings), and a Pareto front of the achievable safe speed
+against the payload (codesign.study.pareto) for Gen2."""
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import pandas as pd
+
+from codesign.records.fields import package_data_path
+from codesign.study.report.grids import LABEL
+from codesign.study.report.per_joint import _cached, _solve
+from codesign.study.report.style import plt, styled
+
+TASK_TECHS = ("gen2", "gen3", "hd")
+FRONT_TECH = "gen2"
+FRONT_PAYLOADS = (0.0, 2.5, 5.0, 7.5)     # kg, the payloads of the Pareto front
+
+
+@dataclass(frozen=True, eq=False)
+class TaskResults:
+    designs: pd.DataFrame          # table task_designs
+    constraints: pd.DataFrame      # table task_constraints: variables on bounds and active rows, with prices
+    front: pd.DataFrame            # table pareto_payload
+    warnings: dict                 # technology -> list of warning sentences
+
+
+def problem_path(tech):
+    """The packaged task problem of one technology."""
+    return package_data_path("problems", f"ur5e_task_{tech}.toml")
+
+
+def _problem(ctx, tech):
+    from codesign.problem.loader import load_problem
+    prob = load_problem(problem_path(tech))
+    return dataclasses.replace(prob, sample=ctx.spec,
+                               solver=dataclasses.replace(prob.solver, multistart=ctx.grid.multistart))
+
+
+def solve_tasks(ctx) -> dict:
+    """Solve each task problem (multistart reduced to the grid's) on the report's sample; results
+    in OUT/solves/<problem>/, reused on a rerun with the same problem, sample, starts and code."""
+    from codesign.infra.provenance import code_fingerprint
+    from codesign.solve.multistart import solve
+    from codesign.study.sweep import code_fingerprint as model_fingerprint
+    solves = {}
+    for t in TASK_TECHS:
+        prob = _problem(ctx, t)
+        out = ctx.out / "solves" / prob.name
+        marker = {"sha256": prob.sha256, "sample": ctx.spec.key(), "multistart": ctx.grid.multistart,
+                  "model_code": model_fingerprint(), "solver_code": code_fingerprint(("solve", "problem"))}
+        res = _cached(out, marker) or _solve(ctx, solve, prob, out, marker)
+        solves[t] = res if isinstance(res, dict) else res.as_dict()
+    return solves
+
+
+def _front(ctx) -> pd.DataFrame:
+    from codesign.study.pareto import trace
+    prob = _problem(ctx, FRONT_TECH)
+    log = ctx.log if ctx.progress else (lambda *a: None)
+    rows = trace(prob, "payload_kg", FRONT_PAYLOADS, ctx.out / "solves" / f"pareto_payload_{FRONT_TECH}", progress=log)
+    return pd.DataFrame([{k: v for k, v in r.items() if k != "design"} for r in rows])
+
+
+def task_results(ctx, solves: dict | None = None) -> TaskResults:
+    with ctx.timed("task problems and the payload front"):
+        solves = solves if solves is not None else solve_tasks(ctx)
+        rows, cons, warns = [], [], {}
+        for t in TASK_TECHS:
+            r = solves[t]
+            row = {"technology": t, "status": r["status"],
+                   "converged_starts": f"{r['solver']['n_converged']}/{r['solver']['multistart']}",
+                   "solve_time_s": r["solver"].get("total_time_s")}
+            if r["status"] == "converged":
+                m, d, e = r["metrics"], r["design"], r.get("explanation") or {}
+                row.update({"achievable_safe_speed_m_s": r["objective"], "M_gm_kg": m["M_gm_kg"],
+                            "safe_speed_m_s": m.get("safe_speed_m_s"), "reachable_fraction": m.get("reachable_fraction"),
+                            "reach_m": d.get("reach"), "wrist_position": d.get("wrist_position"),
+                            "total_arm_mass_kg": e.get("total_arm_mass_kg"), "actuator_mass_kg": e.get("actuator_mass_kg")})
+                row.update({f"ratio_j{j + 1}": x for j, x in enumerate(d["gear_ratios"])})
+                row.update({f"torque_j{j + 1}_N_m": x for j, x in enumerate(d["torques"])})
+                for b in e.get("variables_on_bounds", []):
+                    cons.append({"technology": t, "what": f"{b['variable']} on its {b['bound']} bound "
+                                 f"({b['value']:.4g} {b['unit']})".replace(" -)", ")"),
+                                 "price_per_unit": b["price_per_unit"], "price_unit": b["price_unit"]})
+                for c in e.get("active_constraints", []):
+                    cons.append({"technology": t, "what": c["constraint"], "price_per_unit": c["price_per_unit"],
+                                 "price_unit": c["price_unit"]})
+            rows.append(row)
+            warns[t] = list(r.get("warnings") or [])
+        designs = ctx.table("task_designs", pd.DataFrame(rows))
+        constraints = ctx.table("task_constraints", pd.DataFrame(
+            cons, columns=["technology", "what", "price_per_unit", "price_unit"]))
+        front = ctx.table("pareto_payload", _front(ctx))
+        ctx.draw(_fig_front, front)
+    return TaskResults(designs, constraints, front, warns)
+
+
+@styled
+def _fig_front(ctx, front):
+    ok = front[front.status == "converged"]
+    fig, ax = plt().subplots(1, 1, figsize=(5.5, 3.6))
+    ax.plot(ok.payload_kg, ok.objective, "o-", label="median achievable safe speed")
+    if "safe_speed_m_s" in ok:
+        ax.plot(ok.payload_kg, ok.safe_speed_m_s, "s:", ms=4, label="ISO safe speed at $M_{gm}$")
+    ax.set_xlabel("payload (kg)")
+    ax.set_ylabel("speed (m/s), hands and fingers")
+    ax.legend(fontsize=7)
+    ax.set_title(f"ur5e_task_{FRONT_TECH}: safety against payload ({LABEL[FRONT_TECH]})", fontsize=9)
+    ctx.figure(f"pareto_payload_{FRONT_TECH}", fig,
+               f"Pareto front of problems/ur5e_task_{FRONT_TECH}.toml: the best median achievable safe speed "
+               f"(hands and fingers) against the task's payload, by an epsilon-constraint sweep "
+               f"(codesign.study.pareto, warm starts along the front).")
+
