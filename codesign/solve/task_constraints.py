@@ -72,7 +72,7 @@ def task_poses(task, sample, model=None) -> np.ndarray:
         if q.shape[0] >= task.n_poses:
             return np.array(q[:task.n_poses], dtype=float)
         n_raw *= 4
-    raise InputError(f"[task]: only {q.shape[0]} of {n_raw} raw task poses pass the |det J| filter, "
+    raise InputError(f"[task]: only {q.shape[0]} of {n_raw // 4} raw task poses pass the |det J| filter, "
                      f"{task.n_poses} needed; declare task.poses_deg or lower sample.det_threshold")
 
 
