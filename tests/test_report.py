@@ -54,7 +54,16 @@ def test_tables_have_the_expected_rows_and_columns(run):
         lo, hi = BOUNDS[t]
         assert np.all((r >= lo * (1 - 1e-6)) & (r <= hi * (1 + 1e-6)))
     t4 = T["table4_R_one_vs_six"]
-    assert {"R_global", "R_six_ratios", "gain_pp"} <= set(t4.columns)
+    assert {"R_global", "R_six_ratios", "gain_factor"} <= set(t4.columns)
+    # Eq 54 factors, recomputed from the M_gm columns and the HD 100:1 reference of the sweep
+    M_ref = T["global_ratio_sweep"].M_gm_reference_kg.iloc[0]
+    assert np.allclose(t4.R_global, M_ref / t4.M_gm_global_kg)
+    assert np.allclose(t4.gain_factor, t4.M_gm_global_kg / t4.M_gm_six_ratios_kg)
+    ro = T["reach_optima"]
+    hd100 = T["reach_map"].query("technology == 'hd' and ratio == 100").set_index("reach").M_gm_kg
+    assert np.allclose(ro.R_100_HD_opt, M_ref / ro.M_gm_opt_kg)
+    assert np.allclose(ro.factor_vs_hd100_same_reach, ro.reach_m.map(hd100).values / ro.M_gm_opt_kg)
+    assert np.allclose(ro.benefit_vs_hd100_same_reach, 1 - ro.M_gm_opt_kg / ro.reach_m.map(hd100).values)
     ss = T["safe_speed_regions"]
     assert len(ss) == 12 * (len(TECHS) + 1)
     assert (ss.safe_speed_iso_reduced_mass_m_s > 0).all() and (ss.safe_speed_paper_eq1_m_s > 0).all()
@@ -63,6 +72,10 @@ def test_tables_have_the_expected_rows_and_columns(run):
     assert list(dict.fromkeys(sd.row)) == [r.name for r in rows]
     assert len(sd) == len(rows) * len(TECHS)
     assert sd[["ratio_opt", "M_gm_opt_kg", "R_100_HD_opt", "safe_speed_hands_m_s"]].notna().all().all()
+    assert np.allclose(sd.R_100_HD_opt, sd.M_gm_reference_kg / sd.M_gm_opt_kg)       # Eq 54 factor
+    base = sd[sd.row == "default"].set_index("technology").R_100_HD_opt
+    dflt = sd[sd.baseline.fillna("").isin(["", "default"])]
+    assert np.allclose(dflt.delta_R_100_HD_opt_pct, 100 * (dflt.R_100_HD_opt / dflt.technology.map(base).values - 1))
     # readings that only change speeds leave M_gm unchanged, and change the safe speed
     d = sd.set_index(["row", "technology"])
     for t in TECHS:

@@ -58,15 +58,16 @@ def _mr_high_ratios(gr):
     for t in TECHS[1:]:
         d = g[(g.technology == t) & g.in_bounds].sort_values("ratio")
         hi = d[d.ratio >= 100]
-        pos = d[d.R_100_HD > 0]
-        ok &= bool(len(hi)) and bool((hi.R_100_HD > 0).all())
-        ev.append(f"{LABEL[t]}: R > 0 for ratios {pos.ratio.min():.3g}-{pos.ratio.max():.3g}:1 "
-                  f"(R at >= 100:1 between {100 * hi.R_100_HD.min():.1f} and {100 * hi.R_100_HD.max():.1f} %); "
-                  f"optimum {opt.loc[t].ratio_opt:.3g}:1, R {100 * opt.loc[t].R_100_HD_opt:.1f} %"
-                  if len(pos) else f"{LABEL[t]}: R <= 0 everywhere")
+        pos = d[d.R_100_HD > 1]           # Eq 54 factor: R > 1 is a lower M_gm than HD 100:1
+        ok &= bool(len(hi)) and bool((hi.R_100_HD > 1).all())
+        ev.append(f"{LABEL[t]}: R > 1 for ratios {pos.ratio.min():.3g}-{pos.ratio.max():.3g}:1 "
+                  f"(R at >= 100:1 between {hi.R_100_HD.min():.2f}× and {hi.R_100_HD.max():.2f}×); "
+                  f"optimum {opt.loc[t].ratio_opt:.3g}:1, R {opt.loc[t].R_100_HD_opt:.2f}×"
+                  if len(pos) else f"{LABEL[t]}: R <= 1 everywhere")
     return {"statement": "(ii) MR actuators allow high gearing ratios while keeping a lower reflected mass "
             "than the UR5e's HD 100:1", "verdict": "agrees" if ok else "differs",
-            "criterion": f"every MR technology has M_gm < M_gm(HD 100:1) = {M_ref:.3f} kg at every swept ratio >= 100:1",
+            "criterion": f"every MR technology has R_100:1,HD > 1, i.e. M_gm < M_gm(HD 100:1) = {M_ref:.3f} kg, "
+                         f"at every swept ratio >= 100:1",
             "evidence": "; ".join(ev)}
 
 
@@ -81,11 +82,11 @@ def _reach(reach, reaches):
         okB &= a.benefit_vs_hd100_same_reach > b.benefit_vs_hd100_same_reach
         okC &= a.benefit_vs_hd_opt_same_reach > b.benefit_vs_hd_opt_same_reach
         ev.append(f"{LABEL[t]} at its optimal ratio ({a.ratio_opt:.3g}:1 at {r_lo:g} m, {b.ratio_opt:.3g}:1 at {r_hi:g} m): "
-                  f"M_gm {a.M_gm_opt_kg:.3g} vs {b.M_gm_opt_kg:.3g} kg; reduction against HD 100:1 of the same reach "
-                  f"{100 * a.benefit_vs_hd100_same_reach:.1f} % vs {100 * b.benefit_vs_hd100_same_reach:.1f} %, against HD "
-                  f"at its own optimum of the same reach {100 * a.benefit_vs_hd_opt_same_reach:.1f} % vs "
-                  f"{100 * b.benefit_vs_hd_opt_same_reach:.1f} %; R_100:1,HD {100 * a.R_100_HD_opt:.1f} vs "
-                  f"{100 * b.R_100_HD_opt:.1f} %")
+                  f"M_gm {a.M_gm_opt_kg:.3g} vs {b.M_gm_opt_kg:.3g} kg; factor against HD 100:1 of the same reach "
+                  f"{a.factor_vs_hd100_same_reach:.2f}× vs {b.factor_vs_hd100_same_reach:.2f}×, against HD "
+                  f"at its own optimum of the same reach {a.factor_vs_hd_opt_same_reach:.2f}× vs "
+                  f"{b.factor_vs_hd_opt_same_reach:.2f}×; R_100:1,HD {a.R_100_HD_opt:.2f}× vs "
+                  f"{b.R_100_HD_opt:.2f}×")
     h_lo = ro[(ro.technology == "hd") & np.isclose(ro.reach_m, r_lo)].iloc[0]
     h_hi = ro[(ro.technology == "hd") & np.isclose(ro.reach_m, r_hi)].iloc[0]
     ev.append(f"HD at its optimum: M_gm {h_lo.M_gm_opt_kg:.3g} kg at {r_lo:g} m vs {h_hi.M_gm_opt_kg:.3g} kg at {r_hi:g} m")
@@ -110,11 +111,11 @@ def _wrist(gr, wrist):
                   f"{w.loc[t].M_gm_structure_opt_kg:.3g} kg")
     okB = all(w.loc[t].benefit_vs_hd100_same_arm > w.loc[t].baseline_benefit_vs_hd100 for t in TECHS[1:])
     okC = all(w.loc[t].benefit_vs_hd_opt_same_arm > w.loc[t].baseline_benefit_vs_hd_opt for t in TECHS[1:])
-    ev.append("MR reduction against HD 100:1 of the same arm, baseline -> wrist at elbow: " + ", ".join(
-        f"{LABEL[t]} {100 * w.loc[t].baseline_benefit_vs_hd100:.1f} -> {100 * w.loc[t].benefit_vs_hd100_same_arm:.1f} %"
+    ev.append("MR factor M_gm(HD 100:1)/M_gm on the same arm, baseline -> wrist at elbow: " + ", ".join(
+        f"{LABEL[t]} {w.loc[t].baseline_factor_vs_hd100:.2f}× -> {w.loc[t].factor_vs_hd100_same_arm:.2f}×"
         for t in TECHS[1:]))
     ev.append("against HD at its own optimum of the same arm: " + ", ".join(
-        f"{LABEL[t]} {100 * w.loc[t].baseline_benefit_vs_hd_opt:.1f} -> {100 * w.loc[t].benefit_vs_hd_opt_same_arm:.1f} %"
+        f"{LABEL[t]} {w.loc[t].baseline_factor_vs_hd_opt:.2f}× -> {w.loc[t].factor_vs_hd_opt_same_arm:.2f}×"
         for t in TECHS[1:]))
     return {"statement": "(iv) delocalising the wrist actuators to the elbow has a similar impact (it lowers "
             "the structural reflected mass, so MR actuators benefit proportionally more)",

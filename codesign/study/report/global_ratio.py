@@ -114,19 +114,19 @@ def _fig9(ctx, df, opt):
     fig, ax = plt().subplots(figsize=(6.2, 3.8))
     for t in TECHS:
         x, y = curve(df, t, "R_100_HD")
-        ax.plot(x, 100 * y, color=COLOR[t], label=LABEL[t])
+        ax.plot(x, y, color=COLOR[t], label=LABEL[t])
         xb, yb = curve(df, t, "R_100_HD", False)
-        ax.plot(xb, 100 * yb, "o", mfc="none", ms=3.5, color=COLOR[t])
+        ax.plot(xb, yb, "o", mfc="none", ms=3.5, color=COLOR[t])
         o = opt[opt.technology == t].iloc[0]
-        ax.plot(o.ratio_opt, 100 * o.R_100_HD_opt, "*", ms=10, color=COLOR[t], mec="k", mew=0.5)
+        ax.plot(o.ratio_opt, o.R_100_HD_opt, "*", ms=10, color=COLOR[t], mec="k", mew=0.5)
         off, ha = {"gen2": ((-8, -13), "right"), "gen3": ((-8, 6), "right")}.get(t, ((4, 5), "left"))
-        ax.annotate(f"{100 * o.R_100_HD_opt:.1f} % at {o.ratio_opt:.3g}:1", (o.ratio_opt, 100 * o.R_100_HD_opt),
+        ax.annotate(f"{o.R_100_HD_opt:.2f}× at {o.ratio_opt:.3g}:1", (o.ratio_opt, o.R_100_HD_opt),
                     textcoords="offset points", xytext=off, ha=ha, fontsize=7, color=COLOR[t])
-    ax.axhline(0, color="k", lw=0.8)
+    ax.axhline(1, color="k", lw=0.8)             # R = 1: no change against HD 100:1
     log_ratio_axis(ax)
-    ax.set_ylabel("$R_{100:1,HD}$ (%)")
+    ax.set_ylabel("$R_{100:1,HD}$ (factor, ×)")
     ax.plot([], [], "*", color="0.5", mec="k", mew=0.5, ms=9, label="optimum")
-    ax.legend(loc="lower left")
-    ax.set_title("Figure 9: reflected-mass reduction against UR HD 100:1")
-    ctx.figure("fig9_R_global_ratio", fig, "R_100:1,HD = 1 - M_gm/M_gm(HD 100:1, unit reach) against the global "
-               "ratio; stars: optima of M_gm.")
+    ax.legend(loc="upper left")
+    ax.set_title("Figure 9: reflected-mass reduction factor against UR HD 100:1")
+    ctx.figure("fig9_R_global_ratio", fig, "R_100:1,HD = M_gm(HD 100:1, unit reach) / M_gm (paper Eq 54, a "
+               "factor: 2× halves the reflected mass) against the global ratio; stars: optima of M_gm.")

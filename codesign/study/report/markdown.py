@@ -7,6 +7,8 @@ from codesign.study.report.grids import LABEL
 
 PCT = lambda v: f"{100 * v:.2f}"            # noqa: E731
 PCT1 = lambda v: f"{100 * v:.1f}"           # noqa: E731
+# R_100:1,HD and the other improvement factors M_gm,ref / M_gm (paper Eq 54: "~2X")
+FACTOR = lambda v: f"{v:.2f}×"            # noqa: E731
 
 
 def _fmt(v, f):

@@ -12,7 +12,7 @@ import pandas as pd
 from codesign.infra.atomic import atomic_write, atomic_write_bytes
 from codesign.infra.provenance import versions
 from codesign.study.report.grids import LABEL, REGION, TECHS
-from codesign.study.report.markdown import PCT, PCT1, md_table
+from codesign.study.report.markdown import FACTOR, PCT, PCT1, md_table
 
 
 def write_page(ctx, command, *, global_ratio, reach, wrist, per_joint, safe_speeds, reachable, distribution,
@@ -95,6 +95,10 @@ def _header(a, ctx, command, global_ratio):
 def _global(a, global_ratio, fig):
     a("## 1 Global gearing ratio (Figures 8 and 9)")
     a("")
+    a("R_100:1,HD is the paper's Eq 54, the improvement factor M_gm(HD 100:1) / M_gm (2× halves the reflected "
+      "mass; 1 is no change); the fractional reduction 1 - M_gm/M_gm(HD 100:1) is `M_gm_reduction` in the sweep "
+      "tables.")
+    a("")
     a("One ratio on all six joints of the UR5e; the optimum is the sweep's grid minimum refined by bounded Brent "
       "on the exact median (`refine_source`: which one won). Table `global_ratio_optima`:")
     a("")
@@ -103,11 +107,11 @@ def _global(a, global_ratio, fig):
                                      "reachable_fraction_opt", "at_bound", "refine_source", "ratio_grid_min",
                                      "M_gm_grid_min_kg", "ratio_within_0.5pct_lo", "ratio_within_0.5pct_hi"],
                {"ratio_opt": ".4g", "M_gm_opt_kg": ".4f", "M_gm_structure_opt_kg": ".4f", "M_gm_actuator_opt_kg": ".4g",
-                "R_100_HD_opt": PCT, "safe_speed_opt_m_s": ".4f", "reachable_fraction_opt": PCT1,
+                "R_100_HD_opt": FACTOR, "safe_speed_opt_m_s": ".4f", "reachable_fraction_opt": PCT1,
                 "ratio_grid_min": ".4g", "M_gm_grid_min_kg": ".4f", "ratio_within_0.5pct_lo": ".3g",
                 "ratio_within_0.5pct_hi": ".3g"},
                {"ratio_opt": "optimal ratio", "M_gm_opt_kg": "M_gm (kg)", "M_gm_structure_opt_kg": "structure only (kg)",
-                "M_gm_actuator_opt_kg": "actuators only (kg)", "R_100_HD_opt": "R_100:1,HD (%)",
+                "M_gm_actuator_opt_kg": "actuators only (kg)", "R_100_HD_opt": "R_100:1,HD (factor)",
                 "safe_speed_opt_m_s": "safe speed (m/s)", "reachable_fraction_opt": "reachable (%)",
                 "ratio_grid_min": "grid min ratio", "M_gm_grid_min_kg": "grid min M_gm (kg)",
                 "ratio_within_0.5pct_lo": "M_gm within 0.5 %: from", "ratio_within_0.5pct_hi": "to"}))
@@ -124,25 +128,26 @@ def _reach(a, reach, fig):
     a("## 2 Reach (Figure 10)")
     a("")
     ro = reach.optima
-    a("Optimal global ratio at each reach (grid minimum + parabola in log ratio) and R_100:1,HD there (reference: "
-      "HD 100:1 at 0.85 m, so R includes the effect of the reach itself); the last columns give the reduction against "
-      "HD 100:1, and against HD at its own optimal ratio, at the *same* reach. Table `reach_optima`:")
+    a("Optimal global ratio at each reach (grid minimum + parabola in log ratio) and R_100:1,HD there (Eq 54 "
+      "factor M_gm(HD 100:1, 0.85 m) / M_gm, so R includes the effect of the reach itself); the last columns give "
+      "the same factor against HD 100:1, and against HD at its own optimal ratio, at the *same* reach. "
+      "Table `reach_optima`:")
     a("")
 
     def wide(col, techs):
         return ro.pivot(index="reach_m", columns="technology", values=col)[list(techs)]
     ratio, R = wide("ratio_opt", TECHS), wide("R_100_HD_opt", TECHS)
-    vs100, vsopt = wide("benefit_vs_hd100_same_reach", TECHS[1:]), wide("benefit_vs_hd_opt_same_reach", TECHS[1:])
+    vs100, vsopt = wide("factor_vs_hd100_same_reach", TECHS[1:]), wide("factor_vs_hd_opt_same_reach", TECHS[1:])
     tab = pd.DataFrame({"reach (m)": ratio.index})
     for t in TECHS:
         tab[f"{LABEL[t]} ratio"] = ratio[t].values
     for t in TECHS:
-        tab[f"{LABEL[t]} R (%)"] = R[t].values
+        tab[f"{LABEL[t]} R"] = R[t].values
     for t in TECHS[1:]:
-        tab[f"{LABEL[t]} vs HD 100:1 same reach (%)"] = vs100[t].values
+        tab[f"{LABEL[t]} vs HD 100:1 same reach"] = vs100[t].values
     for t in TECHS[1:]:
-        tab[f"{LABEL[t]} vs HD opt. same reach (%)"] = vsopt[t].values
-    fm = {c: (".3g" if "ratio" in c else PCT1) for c in tab.columns if c != "reach (m)"}
+        tab[f"{LABEL[t]} vs HD opt. same reach"] = vsopt[t].values
+    fm = {c: (".3g" if "ratio" in c else FACTOR) for c in tab.columns if c != "reach (m)"}
     fm["reach (m)"] = ".2f"
     a(md_table(tab, formats=fm))
     a("")
@@ -153,25 +158,27 @@ def _wrist(a, wrist, fig):
     a("## 3 Wrist actuators at the elbow (Figure 11)")
     a("")
     a("Wrist actuators at the elbow (`wrist_position` = 1, docs/model.md section 2), optimum by grid + Brent as in "
-      "section 1; `baseline` is the UR5e of section 1. The `vs HD` columns are 1 - M_gm/M_gm(HD) on the same arm "
-      "(HD at 100:1, or HD at its own optimum). Table `wrist_optima`:")
+      "section 1; `baseline` is the UR5e of section 1. The `vs HD` columns compare with HD on the same arm "
+      "(HD at 100:1, or HD at its own optimum) as Eq 54 factors M_gm(HD)/M_gm; `M_gm reduction` is "
+      "1 - M_gm/M_gm(baseline). Table `wrist_optima`:")
     a("")
     a(md_table(wrist.optima, ["technology", "ratio_opt", "M_gm_opt_kg", "M_gm_structure_opt_kg", "M_gm_actuator_opt_kg",
                               "R_100_HD_opt", "baseline_ratio_opt", "baseline_M_gm_opt_kg", "M_gm_reduction_vs_baseline",
-                              "benefit_vs_hd100_same_arm", "baseline_benefit_vs_hd100", "benefit_vs_hd_opt_same_arm",
-                              "baseline_benefit_vs_hd_opt", "at_bound"],
+                              "factor_vs_hd100_same_arm", "baseline_factor_vs_hd100", "factor_vs_hd_opt_same_arm",
+                              "baseline_factor_vs_hd_opt", "at_bound"],
                {"ratio_opt": ".4g", "M_gm_opt_kg": ".4f", "M_gm_structure_opt_kg": ".4f", "M_gm_actuator_opt_kg": ".4g",
-                "R_100_HD_opt": PCT, "baseline_ratio_opt": ".4g", "baseline_M_gm_opt_kg": ".4f",
-                "M_gm_reduction_vs_baseline": PCT, "benefit_vs_hd100_same_arm": PCT, "baseline_benefit_vs_hd100": PCT,
-                "benefit_vs_hd_opt_same_arm": PCT, "baseline_benefit_vs_hd_opt": PCT},
+                "R_100_HD_opt": FACTOR, "baseline_ratio_opt": ".4g", "baseline_M_gm_opt_kg": ".4f",
+                "M_gm_reduction_vs_baseline": PCT, "factor_vs_hd100_same_arm": FACTOR,
+                "baseline_factor_vs_hd100": FACTOR, "factor_vs_hd_opt_same_arm": FACTOR,
+                "baseline_factor_vs_hd_opt": FACTOR},
                {"ratio_opt": "optimal ratio", "M_gm_opt_kg": "M_gm (kg)", "M_gm_structure_opt_kg": "structure only (kg)",
-                "M_gm_actuator_opt_kg": "actuators only (kg)", "R_100_HD_opt": "R_100:1,HD (%)",
+                "M_gm_actuator_opt_kg": "actuators only (kg)", "R_100_HD_opt": "R_100:1,HD (factor)",
                 "baseline_ratio_opt": "baseline ratio", "baseline_M_gm_opt_kg": "baseline M_gm (kg)",
                 "M_gm_reduction_vs_baseline": "M_gm reduction (%)",
-                "benefit_vs_hd100_same_arm": "vs HD 100:1, wrist at elbow (%)",
-                "baseline_benefit_vs_hd100": "vs HD 100:1, baseline (%)",
-                "benefit_vs_hd_opt_same_arm": "vs HD opt., wrist at elbow (%)",
-                "baseline_benefit_vs_hd_opt": "vs HD opt., baseline (%)"}))
+                "factor_vs_hd100_same_arm": "vs HD 100:1, wrist at elbow",
+                "baseline_factor_vs_hd100": "vs HD 100:1, baseline",
+                "factor_vs_hd_opt_same_arm": "vs HD opt., wrist at elbow",
+                "baseline_factor_vs_hd_opt": "vs HD opt., baseline"}))
     a("")
     fig("fig11_wrist_at_elbow")
 
@@ -186,14 +193,15 @@ def _per_joint(a, g, per_joint):
     t3 = per_joint.table3
     a(md_table(t3, [c for c in ["technology", "ratio_j1", "ratio_j2", "ratio_j3", "ratio_j4", "ratio_j5", "ratio_j6",
                                 "M_gm_kg", "R_100_HD", "joints_at_bound", "status", "converged_starts"] if c in t3],
-               {**{f"ratio_j{j}": ".4g" for j in range(1, 7)}, "M_gm_kg": ".4f", "R_100_HD": PCT},
-               {"R_100_HD": "R_100:1,HD (%)", "M_gm_kg": "M_gm (kg)"}))
+               {**{f"ratio_j{j}": ".4g" for j in range(1, 7)}, "M_gm_kg": ".4f", "R_100_HD": FACTOR},
+               {"R_100_HD": "R_100:1,HD (factor)", "M_gm_kg": "M_gm (kg)"}))
     a("")
-    a("Table 4 (`table4_R_one_vs_six`): R_100:1,HD with the optimal global ratio against the six per-joint ratios.")
+    a("Table 4 (`table4_R_one_vs_six`): R_100:1,HD (Eq 54 factor) with the optimal global ratio against the six "
+      "per-joint ratios; `gain` is the ratio of the two factors, R six / R one = M_gm(one ratio) / M_gm(six ratios).")
     a("")
-    a(md_table(per_joint.table4, formats={"ratio_global_opt": ".4g", "M_gm_global_kg": ".4f", "R_global": PCT,
-                                          "M_gm_six_ratios_kg": ".4f", "R_six_ratios": PCT, "gain_pp": ".2f"},
-               headers={"R_global": "R one ratio (%)", "R_six_ratios": "R six ratios (%)", "gain_pp": "gain (pp)"}))
+    a(md_table(per_joint.table4, formats={"ratio_global_opt": ".4g", "M_gm_global_kg": ".4f", "R_global": FACTOR,
+                                          "M_gm_six_ratios_kg": ".4f", "R_six_ratios": FACTOR, "gain_factor": ".3f"},
+               headers={"R_global": "R one ratio", "R_six_ratios": "R six ratios", "gain_factor": "gain (R six / R one)"}))
     a("")
 
 
@@ -264,7 +272,7 @@ def _sensitivity(a, sensitivity, fig):
     a("## 8 Sensitivity")
     a("")
     a("Headline results per technology under each reading (docs/model.md section 2) and uncertain modelling choice. "
-      "Deltas are against the `default` row (the reach exponent-3 row against the exponent-1 row at the same reach). "
+      "R is the Eq 54 factor and ΔR its relative change. Deltas are against the `default` row (the reach exponent-3 row against the exponent-1 row at the same reach). "
       "`method` says how each value was obtained. The safe speed is hands and fingers at M_gm, with the row's "
       "collision model and contact type. Not varied: reading (d) `lambda_form` (its as-printed form J A^-1 A J^T = "
       "J J^T contains no inertia, so the metric is no longer a mass), and `speed_cap`/`motion`, which change only "
@@ -272,27 +280,28 @@ def _sensitivity(a, sensitivity, fig):
     a("")
     a(md_table(sensitivity.table, ["row", "technology", "ratio_opt", "M_gm_opt_kg", "R_100_HD_opt",
                                    "safe_speed_hands_m_s", "delta_ratio_opt_pct", "delta_M_gm_opt_kg_pct",
-                                   "delta_R_100_HD_opt_pp", "delta_safe_speed_hands_m_s_pct", "at_bound", "n_poses",
+                                   "delta_R_100_HD_opt_pct", "delta_safe_speed_hands_m_s_pct", "at_bound", "n_poses",
                                    "method"],
-               {"ratio_opt": ".4g", "M_gm_opt_kg": ".4f", "R_100_HD_opt": PCT, "safe_speed_hands_m_s": ".4f",
-                "delta_ratio_opt_pct": "+.1f", "delta_M_gm_opt_kg_pct": "+.2f", "delta_R_100_HD_opt_pp": "+.2f",
+               {"ratio_opt": ".4g", "M_gm_opt_kg": ".4f", "R_100_HD_opt": FACTOR, "safe_speed_hands_m_s": ".4f",
+                "delta_ratio_opt_pct": "+.1f", "delta_M_gm_opt_kg_pct": "+.2f", "delta_R_100_HD_opt_pct": "+.2f",
                 "delta_safe_speed_hands_m_s_pct": "+.2f", "technology": lambda t: LABEL[t]},
-               {"ratio_opt": "optimal ratio", "M_gm_opt_kg": "M_gm (kg)", "R_100_HD_opt": "R (%)",
+               {"ratio_opt": "optimal ratio", "M_gm_opt_kg": "M_gm (kg)", "R_100_HD_opt": "R (factor)",
                 "safe_speed_hands_m_s": "safe speed (m/s)", "delta_ratio_opt_pct": "Δratio (%)",
-                "delta_M_gm_opt_kg_pct": "ΔM_gm (%)", "delta_R_100_HD_opt_pp": "ΔR (pp)",
+                "delta_M_gm_opt_kg_pct": "ΔM_gm (%)", "delta_R_100_HD_opt_pct": "ΔR (%)",
                 "delta_safe_speed_hands_m_s_pct": "Δspeed (%)"}))
     a("")
     a("Which assumptions move the conclusions (`sensitivity_summary`): `moves` lists a change of the ranking of "
-      "the technologies by M_gm at their optima, an optimal ratio moving by more than 20 %, an R moving by more "
-      "than 5 percentage points, an MR technology's R changing sign, or an optimum reaching or leaving a bound.")
+      "the technologies by M_gm at their optima, an optimal ratio moving by more than 20 %, an R factor moving by "
+      "more than 10 % (relative), an MR technology's R crossing 1 (no longer below/above HD 100:1), or an "
+      "optimum reaching or leaving a bound.")
     a("")
     a(md_table(sensitivity.summary, ["row", "assumption", "ranking_by_M_gm", "max_abs_delta_ratio_opt_pct",
-                                     "max_abs_delta_M_gm_opt_pct", "max_abs_delta_R_pp",
+                                     "max_abs_delta_M_gm_opt_pct", "max_abs_delta_R_pct",
                                      "max_abs_delta_safe_speed_pct", "moves"],
-               {"max_abs_delta_ratio_opt_pct": ".1f", "max_abs_delta_M_gm_opt_pct": ".2f", "max_abs_delta_R_pp": ".2f",
+               {"max_abs_delta_ratio_opt_pct": ".1f", "max_abs_delta_M_gm_opt_pct": ".2f", "max_abs_delta_R_pct": ".2f",
                 "max_abs_delta_safe_speed_pct": ".2f"},
                {"ranking_by_M_gm": "M_gm at the optima, ascending", "max_abs_delta_ratio_opt_pct": "max |Δratio| (%)",
-                "max_abs_delta_M_gm_opt_pct": "max |ΔM_gm| (%)", "max_abs_delta_R_pp": "max |ΔR| (pp)",
+                "max_abs_delta_M_gm_opt_pct": "max |ΔM_gm| (%)", "max_abs_delta_R_pct": "max |ΔR| (%)",
                 "max_abs_delta_safe_speed_pct": "max |Δspeed| (%)"}))
     a("")
     fig("sensitivity")

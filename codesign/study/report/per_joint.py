@@ -86,7 +86,8 @@ def per_joint(ctx, global_ratio: GlobalRatio, solves: dict | None = None) -> Per
             t4.append({"technology": t, "ratio_global_opt": o.ratio_opt, "M_gm_global_kg": o.M_gm_opt_kg,
                        "R_global": o.R_100_HD_opt, "M_gm_six_ratios_kg": row.get("M_gm_kg", np.nan),
                        "R_six_ratios": row.get("R_100_HD", np.nan),
-                       "gain_pp": 100 * (row.get("R_100_HD", np.nan) - o.R_100_HD_opt)})
+                       # ratio of the Eq 54 factors = M_gm(one ratio) / M_gm(six ratios)
+                       "gain_factor": row.get("R_100_HD", np.nan) / o.R_100_HD_opt})
         table3 = ctx.table("table3_per_joint_ratios", pd.DataFrame(rows))
         table4 = ctx.table("table4_R_one_vs_six", pd.DataFrame(t4))
     return PerJoint(table3, table4)

@@ -25,6 +25,7 @@ from codesign.study.report.sensitivity_rows import model_signature, sensitivity_
 from codesign.study.report.style import COLOR, log_ratio_axis, plain_log_axis, plt, styled
 
 SENS = GRIDS               # same folder: windows reuse grid points where they coincide
+R_MOVE_PCT = 10.0          # an R factor changing by more than this (relative, %) "moves" a conclusion
 
 
 @dataclass(frozen=True, eq=False)
@@ -164,7 +165,7 @@ def _rows(plan, results, reg):
                 method = "model and sample unchanged: default curve, reference of this row"
             out.append({"row": row.name, "assumption": row.assumption, "technology": t,
                         "ratio_opt": res["ratio_opt"], "M_gm_opt_kg": res["M_gm_opt_kg"],
-                        "R_100_HD_opt": 1 - res["M_gm_opt_kg"] / M_ref, "M_gm_reference_kg": M_ref,
+                        "R_100_HD_opt": M_ref / res["M_gm_opt_kg"],   # Eq 54 "M_gm_reference_kg": M_ref,
                         "safe_speed_hands_m_s": float(safe_speed(res["M_gm_opt_kg"], reg, R)),
                         "at_bound": at_bound(t, res["ratio_opt"]), "n_poses": res["n_poses"],
                         "baseline": "" if row.name == "default" else row.baseline, "method": method})
@@ -172,15 +173,15 @@ def _rows(plan, results, reg):
 
 
 def _deltas(sdf):
-    """delta_* columns: each row against its baseline row (relative in %, or in pp for R)."""
+    """delta_*_pct columns: each row against its baseline row, relative in % (R is the Eq 54
+    factor, so its delta is the relative change of the factor)."""
     base = sdf.set_index(["row", "technology"])
-    for c, how in (("ratio_opt", "rel"), ("M_gm_opt_kg", "rel"), ("R_100_HD_opt", "pp"),
-                   ("safe_speed_hands_m_s", "rel")):
+    for c in ("ratio_opt", "M_gm_opt_kg", "R_100_HD_opt", "safe_speed_hands_m_s"):
         vals = []
         for _, r in sdf.iterrows():
             b = base.loc[(r.baseline or "default", r.technology), c]
-            vals.append(100 * (r[c] / b - 1) if how == "rel" else 100 * (r[c] - b))
-        sdf[f"delta_{c}_{'pct' if how == 'rel' else 'pp'}"] = vals
+            vals.append(100 * (r[c] / b - 1))
+        sdf[f"delta_{c}_pct"] = vals
     return sdf
 
 
@@ -197,22 +198,23 @@ def _summary(sdf, rows_def):
         if rank(d) != rank(b):
             moved.append("ranking")
         big_r = [LABEL[t] for t in TECHS if abs(d.delta_ratio_opt_pct[t]) > 20]
-        big_R = [LABEL[t] for t in TECHS if abs(d.delta_R_100_HD_opt_pp[t]) > 5]
-        sign = [LABEL[t] for t in TECHS[1:] if (d.R_100_HD_opt[t] > 0) != (b.R_100_HD_opt[t] > 0)]
+        big_R = [LABEL[t] for t in TECHS if abs(d.delta_R_100_HD_opt_pct[t]) > R_MOVE_PCT]
+        # R > 1: lower M_gm than HD 100:1 (Eq 54 factor)
+        sign = [LABEL[t] for t in TECHS[1:] if (d.R_100_HD_opt[t] > 1) != (b.R_100_HD_opt[t] > 1)]
         bnd = [LABEL[t] for t in TECHS if d.at_bound[t] != b.at_bound[t]]
         if big_r:
             moved.append("optimal ratio >20 %: " + ",".join(big_r))
         if big_R:
-            moved.append("R >5 pp: " + ",".join(big_R))
+            moved.append(f"R >{R_MOVE_PCT:g} %: " + ",".join(big_R))
         if sign:
-            moved.append("sign of R: " + ",".join(sign))
+            moved.append("R crosses 1: " + ",".join(sign))
         if bnd:
             moved.append("bound status: " + ",".join(bnd))
         out.append({"row": row.name, "assumption": row.assumption, "compared_with": row.baseline,
                     "ranking_by_M_gm": rank(d), "baseline_ranking": rank(b),
                     "max_abs_delta_ratio_opt_pct": float(d.delta_ratio_opt_pct.abs().max()),
                     "max_abs_delta_M_gm_opt_pct": float(d.delta_M_gm_opt_kg_pct.abs().max()),
-                    "max_abs_delta_R_pp": float(d.delta_R_100_HD_opt_pp.abs().max()),
+                    "max_abs_delta_R_pct": float(d.delta_R_100_HD_opt_pct.abs().max()),
                     "max_abs_delta_safe_speed_pct": float(d.delta_safe_speed_hands_m_s_pct.abs().max()),
                     "moves": "; ".join(moved) if moved else "nothing"})
     return pd.DataFrame(out)
@@ -228,13 +230,14 @@ def _fig_sensitivity(ctx, sdf, rows_def):
         d = sdf[sdf.technology == t].set_index("row").loc[names]
         axs[0].plot(d.ratio_opt, y + off[t], "o", color=COLOR[t], ms=4, label=LABEL[t])
         axs[1].plot(d.M_gm_opt_kg, y + off[t], "o", color=COLOR[t], ms=4)
-        axs[2].plot(100 * d.R_100_HD_opt, y + off[t], "o", color=COLOR[t], ms=4)
+        axs[2].plot(d.R_100_HD_opt, y + off[t], "o", color=COLOR[t], ms=4)
     log_ratio_axis(axs[0])
     axs[0].set_xlabel("optimal global ratio (-)")
     axs[1].set_xscale("log")
     plain_log_axis(axs[1].xaxis, [2, 5, 10, 20, 50, 100, 1000])
     axs[1].set_xlabel("$M_{gm}$ at the optimum (kg), log scale")
-    axs[2].set_xlabel("$R_{100:1,HD}$ at the optimum (%)")
+    axs[2].axvline(1, color="k", lw=0.8)
+    axs[2].set_xlabel("$R_{100:1,HD}$ at the optimum (factor, ×)")
     axs[0].set_yticks(y)
     axs[0].set_yticklabels(names)
     axs[0].invert_yaxis()
@@ -242,5 +245,5 @@ def _fig_sensitivity(ctx, sdf, rows_def):
     for ax in axs:
         ax.axhspan(-0.5, 0.5, color="0.85", zorder=0)
     fig.suptitle("Sensitivity of the headline results (grey band: default)", fontsize=9)
-    ctx.figure("sensitivity", fig, "Optimal global ratio, M_gm and R_100:1,HD at it, per technology, under each "
+    ctx.figure("sensitivity", fig, "Optimal global ratio, M_gm and R_100:1,HD (Eq 54 factor) at it, per technology, under each "
                "reading and modelling choice of the sensitivity table.")

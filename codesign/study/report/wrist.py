@@ -49,11 +49,16 @@ def wrist_at_elbow(ctx, global_ratio: GlobalRatio) -> Wrist:
                         "M_gm_reduction_vs_baseline": 1 - o["M_gm_kg"] / b.M_gm_opt_kg,
                         "M_gm_hd100_wrist_kg": hd100w.M_gm_kg,
                         "benefit_vs_hd100_same_arm": 1 - o["M_gm_kg"] / hd100w.M_gm_kg,
-                        "baseline_benefit_vs_hd100": 1 - b.M_gm_opt_kg / global_ratio.reference.M_gm_kg})
+                        "baseline_benefit_vs_hd100": 1 - b.M_gm_opt_kg / global_ratio.reference.M_gm_kg,
+                        # the same comparisons as Eq 54 factors
+                        "factor_vs_hd100_same_arm": hd100w.M_gm_kg / o["M_gm_kg"],
+                        "baseline_factor_vs_hd100": global_ratio.reference.M_gm_kg / b.M_gm_opt_kg})
         opt = pd.DataFrame(out)
         hw, hb = opt.set_index("technology").M_gm_opt_kg["hd"], base.loc["hd"].M_gm_opt_kg
         opt["benefit_vs_hd_opt_same_arm"] = 1 - opt.M_gm_opt_kg / hw
         opt["baseline_benefit_vs_hd_opt"] = 1 - opt.baseline_M_gm_opt_kg / hb
+        opt["factor_vs_hd_opt_same_arm"] = hw / opt.M_gm_opt_kg
+        opt["baseline_factor_vs_hd_opt"] = hb / opt.baseline_M_gm_opt_kg
         ctx.table("wrist_sweep", df)
         ctx.table("wrist_optima", opt)
         ctx.draw(_fig11, df, opt, global_ratio.sweep)
@@ -65,9 +70,9 @@ def _fig11(ctx, df, opt, base):
     fig, axs = plt().subplots(1, 4, figsize=(13, 3.5))
     cols = [("M_gm_kg", "M_gm_opt_kg", "$M_{gm}$ (kg)", False), ("M_gm_structure_kg", "M_gm_structure_opt_kg",
             "structure only, $M_{gm}$ (kg)", False), ("M_gm_actuator_kg", "M_gm_actuator_opt_kg",
-            "actuators only, $M_{gm}$ (kg)", True), ("R_100_HD", "R_100_HD_opt", "$R_{100:1,HD}$ (%)", False)]
+            "actuators only, $M_{gm}$ (kg)", True), ("R_100_HD", "R_100_HD_opt", "$R_{100:1,HD}$ (factor, ×)", False)]
     for ax, (c, co, lab, logy) in zip(axs, cols):
-        s = 100 if c == "R_100_HD" else 1
+        s = 1
         for t in TECHS:
             d = df[df.technology == t]
             ax.plot(d.ratio, s * d[c], color=COLOR[t], label=f"{LABEL[t]}, wrist at elbow")
@@ -79,11 +84,11 @@ def _fig11(ctx, df, opt, base):
         ax.set_ylabel(lab)
         if logy:
             ax.set_yscale("log")
-    axs[3].axhline(0, color="k", lw=0.8)
+    axs[3].axhline(1, color="k", lw=0.8)         # R = 1: no change against HD 100:1
     axs[0].plot([], [], "--", color="0.4", lw=0.8, label="wrist actuators at the wrist (baseline)")
     axs[0].legend(loc="upper right", fontsize=6.5)
     fig.suptitle("Figure 11: UR5e with the three wrist actuators at the elbow (wrist_position = 1); "
                  "stars: optima", fontsize=9)
     ctx.figure("fig11_wrist_at_elbow", fig, "M_gm, its structure-only and actuator-only variants and R_100:1,HD "
-               "against the global ratio with the wrist actuators delocalised to the elbow (solid), against the "
+               "(Eq 54 factor M_gm(HD 100:1)/M_gm) against the global ratio with the wrist actuators delocalised to the elbow (solid), against the "
                "baseline arm (dashed); stars: optima with the wrist at the elbow.")
