@@ -371,9 +371,37 @@ def cmd_report(args):
     cmd += f" --samples {args.samples}" if args.samples != DEFAULT_N_RAW else ""
     cmd += f" --seed {args.seed}" if args.seed != DEFAULT_SEED else ""
     cmd += f" --docs {args.docs}" if args.docs else ""
-    build_report(args.out, SampleSpec(n_raw=args.samples, seed=args.seed), docs_page=args.docs,
-                 scheduler=args.scheduler, workers=args.workers, progress=not args.quiet, command=cmd)
+    cmd += f" --preset {args.preset}" if args.preset else ""
+    cmd += f" --readings-file {args.readings_file}" if args.readings_file else ""
+    cmd += f" --fidelity {args.fidelity}" if args.fidelity else ""
+    from codesign.records.readings_file import base_overrides
+    readings = base_overrides(args.preset, args.readings_file)
+    spec = SampleSpec(n_raw=args.samples, seed=args.seed)
+    tables = build_report(args.out, spec, docs_page=args.docs, scheduler=args.scheduler, workers=args.workers,
+                          progress=not args.quiet, command=cmd, readings=readings)
+    if args.fidelity:
+        _report_fidelity(args, spec, cmd, readings, tables)
     return 0
+
+
+def _report_fidelity(args, spec, cmd, readings, tables):
+    """--fidelity FILE: the same report under the paper preset (OUT/preset_paper/), then the
+    side-by-side page (codesign.study.report.fidelity)."""
+    from pathlib import Path
+    from codesign.errors import InputError
+    from codesign.records.readings_file import base_overrides
+    from codesign.study.report import build_report
+    from codesign.study.report.fidelity import write_fidelity
+    if readings:
+        raise InputError("--fidelity compares the default model with the paper preset: give it without "
+                         "--preset/--readings-file")
+    preset = base_overrides("paper")
+    out2 = Path(args.out) / "preset_paper"
+    t2 = build_report(out2, spec, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet,
+                      command=cmd + "   (second run: --preset paper, into OUT/preset_paper)", readings=preset)
+    write_fidelity(args.fidelity, tables, t2, preset, cmd, Path(args.out) / "fidelity.md")
+    if not args.quiet:
+        print(f"wrote {args.fidelity}")
 
 
 def build_parser():
@@ -452,6 +480,9 @@ def build_parser():
     r.add_argument("--scheduler", help="Dask scheduler address (default: local process pool)")
     r.add_argument("--workers", type=int, help="local worker processes (default: CPU count)")
     r.add_argument("--quiet", action="store_true", help="no progress output")
+    add_readings_file_options(r)
+    r.add_argument("--fidelity", help="also run the report under the paper preset (into OUT/preset_paper) and "
+                   "write the default-vs-preset comparison page here (e.g. docs/fidelity.md)")
     r.set_defaults(func=cmd_report)
     k = sub.add_parser("calibrate", help="fit free readings to published targets (weighted least squares, IPOPT)")
     k.add_argument("problem", help="calibration-problem file, e.g. problems/calibrate_paper_table4.toml")

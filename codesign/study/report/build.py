@@ -28,13 +28,14 @@ def _cache_entries():
 
 
 def build_report(out_dir, sample: SampleSpec = SampleSpec(), docs_page=None, scheduler=None, workers=None,
-                 progress=True, grid: ReportGrid = ReportGrid(), command=None) -> dict:
+                 progress=True, grid: ReportGrid = ReportGrid(), command=None, readings=None) -> dict:
     """Run every analysis, write figures, tables and the results page; return the tables.
 
     out_dir: output folder (figures/, tables/, sweeps/, solves/, results.md); sample: the pose
     sample of every analysis; docs_page: also write the page there (PNGs to its figures/ folder);
     scheduler/workers: as codesign.study.sweep.run_sweep; grid: grid sizes; command: the command
-    line recorded on the page.
+    line recorded on the page; readings: overrides (name -> value, e.g.
+    codesign.records.readings_file.base_overrides("paper")) applied to every analysis.
 
     Order: the grids of the global-ratio, wrist and reach analyses run as one background sweep
     while this process builds its evaluators and solves the per-joint problems; the
@@ -43,7 +44,7 @@ def build_report(out_dir, sample: SampleSpec = SampleSpec(), docs_page=None, sch
     """
     t0 = time.perf_counter()
     before = _cache_entries()
-    ctx = ReportContext(out_dir, sample, grid, scheduler, workers, progress)
+    ctx = ReportContext(out_dir, sample, grid, scheduler, workers, progress, readings)
     ctx.defer_figures = True
     with one_thread_per_worker(scheduler is None):
         with ctx.timed("setup: pose sample"):

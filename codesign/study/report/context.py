@@ -27,8 +27,11 @@ class ReportContext:
     """State of one report run shared by the analyses (see the module docstring)."""
 
     def __init__(self, out_dir, sample: SampleSpec = SampleSpec(), grid: ReportGrid = ReportGrid(),
-                 scheduler=None, workers=None, progress=True):
+                 scheduler=None, workers=None, progress=True, readings=None):
         self.out = Path(out_dir)
+        # readings overrides of the whole run (a preset or readings file: name -> value); every
+        # sweep point, evaluator and solve of the report uses them, under any row-specific ones
+        self.readings = tuple(sorted(dict(readings or {}).items()))
         for d in ("figures", "tables", "sweeps", "solves"):
             (self.out / d).mkdir(parents=True, exist_ok=True)
         self.spec, self.grid = sample, grid
@@ -86,6 +89,16 @@ class ReportContext:
         plt.close(fig)
         self.figures[name] = caption
 
+    # -- readings of the run
+    def merged_readings(self, extra=()) -> tuple:
+        """The run's readings overrides with `extra` (name, value) pairs on top, sorted."""
+        return tuple(sorted({**dict(self.readings), **dict(extra)}.items()))
+
+    def readings_obj(self, extra=()):
+        """codesign.records.readings.Readings of the run (with `extra` on top)."""
+        from codesign.records.readings import Readings
+        return Readings().replace(**dict(self.merged_readings(extra)))
+
     # -- sample and evaluators (this process)
     def sample(self, spec=None):
         from codesign.metric.workspace import sample
@@ -96,7 +109,8 @@ class ReportContext:
         """Compiled evaluator of one configuration in this process (the report's region), the
         same model and sample as the sweep points of that configuration."""
         spec = spec or self.spec
-        key = (tech, bool(wrist), tuple(readings), spec)
+        readings = self.merged_readings(readings)
+        key = (tech, bool(wrist), readings, spec)
         if key not in self._evs:
             from codesign.metric.evaluator import WorkspaceEvaluator
             from codesign.model.arm_model import ArmModel

@@ -31,8 +31,8 @@ def global_points(ctx):
         lo, hi = BOUNDS[t]
         rs = list(ratio_grid(t, g.n_global)) + [lo * f for f in g.beyond_factors if f < 1] + \
             [hi * f for f in g.beyond_factors if f > 1]
-        pts += [point(t, r, ctx.spec) for r in rs]
-    return pts + [point("hd", REFERENCE_RATIO, ctx.spec)]
+        pts += [point(t, r, ctx.spec, readings=ctx.readings) for r in rs]
+    return pts + [point("hd", REFERENCE_RATIO, ctx.spec, readings=ctx.readings)]
 
 
 def global_ratio(ctx) -> GlobalRatio:

@@ -36,11 +36,12 @@ def solve_per_joint(ctx) -> dict:
     solves = {}
     for t in TECHS:
         prob = load_problem(problem_path(t))
-        prob = dataclasses.replace(prob, sample=ctx.spec,
+        prob = dataclasses.replace(prob, sample=ctx.spec, readings=prob.readings.replace(**dict(ctx.readings)),
                                    solver=dataclasses.replace(prob.solver, multistart=ctx.grid.multistart))
         out = ctx.out / "solves" / prob.name
         # a cached result is reused only for the same problem, sample, starts, model and solver code
         marker = {"sha256": prob.sha256, "sample": ctx.spec.key(), "multistart": ctx.grid.multistart,
+                  "readings": prob.readings.as_dict(),
                   "model_code": model_fingerprint(), "solver_code": code_fingerprint(("solve", "problem"))}
         solves[t] = _cached(out, marker) or _solve(ctx, solve, prob, out, marker)
     return solves

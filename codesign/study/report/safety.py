@@ -23,7 +23,6 @@ def safe_speeds(ctx, global_ratio: GlobalRatio) -> SafeSpeeds:
     """Transient contact; v_safe(M_gm) is the function (model.safety.safe_speed) the sweep applies."""
     from codesign.model.safety import safe_speed
     from codesign.records.catalogue import default_catalogue
-    from codesign.records.readings import Readings
     opt = global_ratio.by_tech
     with ctx.timed("safe speed per body region"):
         designs = [("HD 100:1 (reference)", "hd", REFERENCE_RATIO, float(global_ratio.reference.M_gm_kg))] + \
@@ -37,7 +36,7 @@ def safe_speeds(ctx, global_ratio: GlobalRatio) -> SafeSpeeds:
                        "F_limit_transient_N": reg.force_limit("transient"),
                        "transient_limit_given": reg.F_transient is not None}
                 for cm in COLLISION_MODELS:
-                    row[f"safe_speed_{cm}_m_s"] = float(safe_speed(M, reg, Readings(collision_model=cm)))
+                    row[f"safe_speed_{cm}_m_s"] = float(safe_speed(M, reg, ctx.readings_obj({"collision_model": cm}.items())))
                 rows.append(row)
         df = ctx.table("safe_speed_regions", pd.DataFrame(rows))
         ctx.draw(_fig_safe, df, [d[0] for d in designs])

@@ -16,7 +16,6 @@ import pandas as pd
 
 from codesign.model.safety import safe_speed
 from codesign.records.catalogue import default_catalogue
-from codesign.records.readings import Readings
 from codesign.study.report.global_ratio import GlobalRatio
 from codesign.study.report.grids import BOUNDS, GRIDS, LABEL, REGION, TECHS, at_bound, point
 from codesign.study.report.optimum import parabolic_min
@@ -72,12 +71,12 @@ def _plan(ctx, global_ratio: GlobalRatio, reach: Reach) -> _Plan:
                 extra = list(np.geomspace(base[0], base[-1], g.window_points)[1:-1]) \
                     if g.window_points > len(base) else []
                 span[row.name, t] = sorted(set(base + extra))
-    base_sig = {t: model_signature(t, {}) for t in TECHS}
+    base_sig = {t: model_signature(t, dict(ctx.readings)) for t in TECHS}
     sweep, windows = {}, {}
     for row in rows:
         for t in TECHS:
             same = (row.sample is None and row.reach is None and row.name != "default"
-                    and model_signature(t, dict(row.readings)) == base_sig[t])
+                    and model_signature(t, dict(ctx.merged_readings(row.readings))) == base_sig[t])
             sweep[row.name, t] = not same
             if not same:
                 windows[row.name, t] = list(span[row.name, t])
@@ -86,7 +85,7 @@ def _plan(ctx, global_ratio: GlobalRatio, reach: Reach) -> _Plan:
 
 def _points(ctx, plan: _Plan):
     rows = plan.by_name
-    return [point(t, r, plan.spec(n, ctx.spec), reach=rows[n].reach, readings=rows[n].readings)
+    return [point(t, r, plan.spec(n, ctx.spec), reach=rows[n].reach, readings=ctx.merged_readings(rows[n].readings))
             for (n, t), rs in plan.windows.items() for r in rs]
 
 
@@ -95,10 +94,11 @@ def sensitivity_points(ctx, global_ratio: GlobalRatio, reach: Reach):
     return _points(ctx, _plan(ctx, global_ratio, reach))
 
 
-def _window_df(df, t, spec, row):
+def _window_df(df, t, spec, row, readings):
+    """The swept points of one (row, technology) window; readings: the row's merged overrides."""
     d = df[(df.technology == t) & (df.n_raw == spec.n_raw) & (df.seed == spec.seed)
            & np.isclose(df.det_threshold, spec.det_threshold) & (df.joint_ranges == repr(spec.ranges))
-           & (df.readings == (";".join(f"{k}={v}" for k, v in row.readings) or "default"))]
+           & (df.readings == (";".join(f"{k}={v}" for k, v in readings) or "default"))]
     d = d[d.reach.isna()] if row.reach is None else d[np.isclose(d.reach, row.reach)]
     return d.sort_values("ratio").drop_duplicates("ratio")
 
@@ -107,7 +107,8 @@ def _extend_windows(ctx, plan, df):
     """Grow the windows whose minimum is on an edge inside the bounds; True if any grew."""
     grow = False
     for (n, t), rs in plan.windows.items():
-        d = _window_df(df, t, plan.spec(n, ctx.spec), plan.by_name[n])
+        d = _window_df(df, t, plan.spec(n, ctx.spec), plan.by_name[n],
+                           ctx.merged_readings(plan.by_name[n].readings))
         rr, M = d.ratio.values, d.M_gm_kg.values
         k = int(np.argmin(M))
         lo, hi = BOUNDS[t]
@@ -134,24 +135,25 @@ def sensitivity(ctx, global_ratio: GlobalRatio, reach: Reach) -> Sensitivity:
             df = ctx.sweep(SENS, _points(ctx, plan), chunk=2 * g.window_points)
         results = {}
         for (n, t) in plan.windows:
-            d = _window_df(df, t, plan.spec(n, ctx.spec), plan.by_name[n])
+            d = _window_df(df, t, plan.spec(n, ctx.spec), plan.by_name[n],
+                           ctx.merged_readings(plan.by_name[n].readings))
             r, M, where = parabolic_min(d.ratio.values, d.M_gm_kg.values)
             results[n, t] = {"ratio_opt": r, "M_gm_opt_kg": M, "where": where, "n_points": len(d),
                              "M_ref": float(d.M_gm_reference_kg.iloc[0]), "n_poses": int(d.n_poses.iloc[0])}
-        sdf = _deltas(pd.DataFrame(_rows(plan, results, reg)))
+        sdf = _deltas(pd.DataFrame(_rows(ctx, plan, results, reg)))
         ctx.table("sensitivity", sdf)
         summary = ctx.table("sensitivity_summary", _summary(sdf, plan.rows))
         ctx.draw(_fig_sensitivity, sdf, plan.rows)
     return Sensitivity(sdf, summary)
 
 
-def _rows(plan, results, reg):
+def _rows(ctx, plan, results, reg):
     out = []
     for row in plan.rows:
         # M_ref of a row: from its swept points, else (none swept) the default reference
         refs = [results[row.name, t]["M_ref"] for t in TECHS if (row.name, t) in results]
         M_ref = refs[0] if refs else results["default", "hd"]["M_ref"]
-        R = Readings().replace(**dict(row.readings))
+        R = ctx.readings_obj(row.readings)
         for t in TECHS:
             if plan.sweep[row.name, t]:
                 res = results[row.name, t]

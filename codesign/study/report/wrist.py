@@ -24,8 +24,9 @@ class Wrist:
 
 
 def wrist_points(ctx):
-    return [point(t, r, ctx.spec, wrist_position=1.0) for t in TECHS for r in ratio_grid(t, ctx.grid.n_wrist)] + \
-        [point("hd", REFERENCE_RATIO, ctx.spec, wrist_position=1.0)]
+    return [point(t, r, ctx.spec, wrist_position=1.0, readings=ctx.readings)
+            for t in TECHS for r in ratio_grid(t, ctx.grid.n_wrist)] + \
+        [point("hd", REFERENCE_RATIO, ctx.spec, wrist_position=1.0, readings=ctx.readings)]
 
 
 def wrist_at_elbow(ctx, global_ratio: GlobalRatio) -> Wrist:
