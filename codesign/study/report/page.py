@@ -276,7 +276,11 @@ def _sensitivity(a, sensitivity, fig):
       "`method` says how each value was obtained. The safe speed is hands and fingers at M_gm, with the row's "
       "collision model and contact type. Not varied: reading (d) `lambda_form` (its as-printed form J A^-1 A J^T = "
       "J J^T contains no inertia, so the metric is no longer a mass), and `speed_cap`/`motion`, which change only "
-      "the reachable speed of section 6, not M_gm, R or the safe speed. Table `sensitivity`:")
+      "the reachable speed of section 6, not M_gm, R or the safe speed; reading `structure_model = "
+      "published_tensors`, whose structure bodies are the published UR link tensors minus the HD actuators: on the "
+      "UR5e that difference is not a physical body (docs/calibration.md), so it is not a usable row. The "
+      "`structure_share`, `calibration_actuator_mass` and `reflected_mass` rows are the unknowns of the calibration "
+      "against the paper's Table 4 (docs/calibration.md). Table `sensitivity`:")
     a("")
     a(md_table(sensitivity.table, ["row", "technology", "ratio_opt", "M_gm_opt_kg", "R_100_HD_opt",
                                    "safe_speed_hands_m_s", "delta_ratio_opt_pct", "delta_M_gm_opt_kg_pct",

@@ -38,6 +38,20 @@ def sensitivity_rows(spec: SampleSpec, reach: float = 0.6):
         SensitivityRow("torque_brake", "(f) rated torque is the brake torque, T_a,ind = T/0.85 "
                        "(mass moves from structure to actuators in the calibration)",
                        (("torque_basis", "brake"),)),
+        # the unknowns of the calibration (docs/calibration.md): how much of each published link mass
+        # is structure, how heavy the HD 100:1 calibration actuators are, and which operational-space
+        # mass the paper's "eigenvector of Lambda(x)" means
+        SensitivityRow("structure_share_0.3", "structure is 30 % of each link's published mass beyond its HD "
+                       "actuators (the paper preset's fitted share is about 0.3)", (("structure_share", 0.3),)),
+        SensitivityRow("structure_share_0.7", "structure is 70 % of each link's published mass beyond its HD "
+                       "actuators", (("structure_share", 0.7),)),
+        SensitivityRow("calibration_actuator_mass_0.8", "HD 100:1 calibration actuators 0.8 x their law's mass "
+                       "(more of the published mass is structure)", (("calibration_actuator_mass_scale", 0.8),)),
+        SensitivityRow("calibration_actuator_mass_1.2", "HD 100:1 calibration actuators 1.2 x their law's mass",
+                       (("calibration_actuator_mass_scale", 1.2),)),
+        SensitivityRow("reflected_mass_orientation_held", "(g) reflected mass from the translational block of the "
+                       "6x6 Lambda(x) (orientation held) instead of Eq 13's Lambda_v",
+                       (("reflected_mass", "orientation_held"),)),
         SensitivityRow("collision_paper_eq1", "(e) collision model: the paper's Eq 1", (("collision_model", "paper_eq1"),)),
         SensitivityRow("contact_quasi_static", "ISO/TS 15066 quasi-static contact limits", (("contact", "quasi_static"),)),
         SensitivityRow("det_threshold_0.001", "pose filter |det J| >= 0.001 m^3", sample=replace(spec, det_threshold=0.001)),
@@ -55,7 +69,7 @@ def sensitivity_rows(spec: SampleSpec, reach: float = 0.6):
 def model_signature(tech, readings: dict, reach=None):
     """Numbers that determine the reflected-mass model of one technology under some readings:
     the structure calibration (HD 100:1 housings), the actuator mass and output inertia laws
-    at rated torques over ratios 1-400, the Lambda form and, off the arm's reach, the
+    at rated torques over ratios 1-400, the Lambda form, the reflected-mass reading and, off the arm's reach, the
     structure-mass exponent. Equal signatures give the same m_max at every pose."""
     from codesign.model import actuator_laws as act
     from codesign.model.arm_model import calibrate
@@ -66,7 +80,7 @@ def model_signature(tech, readings: dict, reach=None):
     arm = load_arm(ARM)
     cat = default_catalogue()
     cal = calibrate(arm, R, cat)
-    sig = [cal.masses, cal.coms, cal.reference_actuator_masses, R.lambda_form,
+    sig = [cal.masses, cal.coms, cal.reference_actuator_masses, R.lambda_form, R.reflected_mass,
            R.structure_mass_exponent if reach is not None else None]
     tt = cat.get(tech)
     for T in sorted(set(arm.rated_torques)):
