@@ -16,12 +16,17 @@ table as a DataFrame. One module per analysis, each a function of the run contex
   distribution   the maximal reflected mass over the workspace (histogram, map over q3 x q5)
   sensitivity    headline results under each reading and uncertain modelling choice
   comparison     the paper's qualitative statements checked against the numbers
+  fidelity       two runs' tables (default readings, paper preset) side by side against the
+                 paper (docs/fidelity.md; `codesign report --fidelity`)
 
 Shared: grids (constants, ReportGrid, sweep points), optimum (grid refinement, Brent),
 context (run context, sweeps), parallel (OpenMP, partitions), style (plots), markdown and
 page (the results page), build (build_report). Every grid goes through
 codesign.study.sweep.run_sweep (checkpoints in OUT/sweeps/<name>/, so a rerun resumes).
-Units: kg, m, m/s; ratios dimensionless; R in percent only where a column says `_pct`.
+Units: kg, m, m/s; ratios dimensionless. R_100:1,HD is the paper's Eq 54 factor
+M_gm(HD 100:1) / M_gm (as are the `factor_vs_*` columns); `benefit_*`/`*_reduction*` columns are
+fractions 1 - M_gm/M_gm,ref; `_pct` columns are relative changes in percent. `build_report(...,
+readings=...)` applies readings overrides (a preset) to every analysis.
 """
 from codesign.study.report.build import build_report
 from codesign.study.report.grids import BOUNDS, FIGURES, TABLES, TECHS, ReportGrid
