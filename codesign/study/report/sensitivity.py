@@ -167,7 +167,8 @@ def _rows(ctx, plan, results, reg):
                 method = "model and sample unchanged: default curve, reference of this row"
             out.append({"row": row.name, "assumption": row.assumption, "technology": t,
                         "ratio_opt": res["ratio_opt"], "M_gm_opt_kg": res["M_gm_opt_kg"],
-                        "R_100_HD_opt": M_ref / res["M_gm_opt_kg"],   # Eq 54 "M_gm_reference_kg": M_ref,
+                        "R_100_HD_opt": M_ref / res["M_gm_opt_kg"],           # Eq 54
+                        "M_gm_reference_kg": M_ref,
                         "safe_speed_hands_m_s": float(safe_speed(res["M_gm_opt_kg"], reg, R)),
                         "at_bound": at_bound(t, res["ratio_opt"]), "n_poses": res["n_poses"],
                         "baseline": "" if row.name == "default" else row.baseline, "method": method})
