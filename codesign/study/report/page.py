@@ -69,7 +69,9 @@ def _header(a, ctx, command, global_ratio):
     a(f"**Sample.** Latin hypercube n_raw = {s.n_raw:,}, seed {s.spec.seed}, |det J| >= {s.spec.det_threshold} m^3: "
       f"**{s.n:,} poses** kept ({100 * s.filtered_fraction:.2f} % filtered); joint ranges (deg) "
       + ", ".join(f"q{j + 2} [{np.degrees(lo):.0f}, {np.degrees(hi):.0f}]" for j, (lo, hi) in enumerate(s.spec.ranges))
-      + f". Default readings of docs/model.md; safe speeds for `{REGION}` unless a table says otherwise; "
+      + (". Readings of docs/model.md with the overrides " + ", ".join(f"`{k} = {v}`" for k, v in ctx.readings)
+         + " (preset / readings file) in every analysis" if ctx.readings else ". Default readings of docs/model.md")
+      + f"; safe speeds for `{REGION}` unless a table says otherwise; "
       f"reference M_gm(HD 100:1, 0.85 m) = {global_ratio.reference.M_gm_kg:.4f} kg.")
     a("")
     a("**Versions.** " + ", ".join(f"{k} {x}" for k, x in v.items()) + f"; {platform.machine()}, "
