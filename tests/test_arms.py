@@ -210,7 +210,7 @@ def test_evaluate_other_arms_is_finite(name, capsys):
     assert res["arm"] == load_arm(name).name
     for k in ("M_gm_kg", "MRM_kg", "safe_speed_m_s", "R_100_HD", "median_achievable_safe_speed_m_s"):
         assert math.isfinite(res[k]), k
-    assert res["M_gm_kg"] > 0 and res["R_100_HD"] == pytest.approx(0.0, abs=1e-12)   # HD 100:1 is the reference
+    assert res["M_gm_kg"] > 0 and res["R_100_HD"] == pytest.approx(1.0, abs=1e-12)   # HD 100:1 is the reference (Eq 54)
     assert 0.2 < res["filtered_fraction"] < 0.45
 
 
