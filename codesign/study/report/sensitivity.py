@@ -16,7 +16,6 @@ import pandas as pd
 
 from codesign.model.safety import safe_speed
 from codesign.records.catalogue import default_catalogue
-from codesign.records.readings import Readings
 from codesign.study.report.global_ratio import GlobalRatio
 from codesign.study.report.grids import BOUNDS, GRIDS, LABEL, REGION, TECHS, at_bound, point
 from codesign.study.report.optimum import parabolic_min
@@ -25,6 +24,7 @@ from codesign.study.report.sensitivity_rows import model_signature, sensitivity_
 from codesign.study.report.style import COLOR, log_ratio_axis, plain_log_axis, plt, styled
 
 SENS = GRIDS               # same folder: windows reuse grid points where they coincide
+R_MOVE_PCT = 10.0          # an R factor changing by more than this (relative, %) "moves" a conclusion
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,12 +71,12 @@ def _plan(ctx, global_ratio: GlobalRatio, reach: Reach) -> _Plan:
                 extra = list(np.geomspace(base[0], base[-1], g.window_points)[1:-1]) \
                     if g.window_points > len(base) else []
                 span[row.name, t] = sorted(set(base + extra))
-    base_sig = {t: model_signature(t, {}) for t in TECHS}
+    base_sig = {t: model_signature(t, dict(ctx.readings)) for t in TECHS}
     sweep, windows = {}, {}
     for row in rows:
         for t in TECHS:
             same = (row.sample is None and row.reach is None and row.name != "default"
-                    and model_signature(t, dict(row.readings)) == base_sig[t])
+                    and model_signature(t, dict(ctx.merged_readings(row.readings))) == base_sig[t])
             sweep[row.name, t] = not same
             if not same:
                 windows[row.name, t] = list(span[row.name, t])
@@ -85,7 +85,7 @@ def _plan(ctx, global_ratio: GlobalRatio, reach: Reach) -> _Plan:
 
 def _points(ctx, plan: _Plan):
     rows = plan.by_name
-    return [point(t, r, plan.spec(n, ctx.spec), reach=rows[n].reach, readings=rows[n].readings)
+    return [point(t, r, plan.spec(n, ctx.spec), reach=rows[n].reach, readings=ctx.merged_readings(rows[n].readings))
             for (n, t), rs in plan.windows.items() for r in rs]
 
 
@@ -94,10 +94,11 @@ def sensitivity_points(ctx, global_ratio: GlobalRatio, reach: Reach):
     return _points(ctx, _plan(ctx, global_ratio, reach))
 
 
-def _window_df(df, t, spec, row):
+def _window_df(df, t, spec, row, readings):
+    """The swept points of one (row, technology) window; readings: the row's merged overrides."""
     d = df[(df.technology == t) & (df.n_raw == spec.n_raw) & (df.seed == spec.seed)
            & np.isclose(df.det_threshold, spec.det_threshold) & (df.joint_ranges == repr(spec.ranges))
-           & (df.readings == (";".join(f"{k}={v}" for k, v in row.readings) or "default"))]
+           & (df.readings == (";".join(f"{k}={v}" for k, v in readings) or "default"))]
     d = d[d.reach.isna()] if row.reach is None else d[np.isclose(d.reach, row.reach)]
     return d.sort_values("ratio").drop_duplicates("ratio")
 
@@ -106,7 +107,8 @@ def _extend_windows(ctx, plan, df):
     """Grow the windows whose minimum is on an edge inside the bounds; True if any grew."""
     grow = False
     for (n, t), rs in plan.windows.items():
-        d = _window_df(df, t, plan.spec(n, ctx.spec), plan.by_name[n])
+        d = _window_df(df, t, plan.spec(n, ctx.spec), plan.by_name[n],
+                           ctx.merged_readings(plan.by_name[n].readings))
         rr, M = d.ratio.values, d.M_gm_kg.values
         k = int(np.argmin(M))
         lo, hi = BOUNDS[t]
@@ -133,24 +135,25 @@ def sensitivity(ctx, global_ratio: GlobalRatio, reach: Reach) -> Sensitivity:
             df = ctx.sweep(SENS, _points(ctx, plan), chunk=2 * g.window_points)
         results = {}
         for (n, t) in plan.windows:
-            d = _window_df(df, t, plan.spec(n, ctx.spec), plan.by_name[n])
+            d = _window_df(df, t, plan.spec(n, ctx.spec), plan.by_name[n],
+                           ctx.merged_readings(plan.by_name[n].readings))
             r, M, where = parabolic_min(d.ratio.values, d.M_gm_kg.values)
             results[n, t] = {"ratio_opt": r, "M_gm_opt_kg": M, "where": where, "n_points": len(d),
                              "M_ref": float(d.M_gm_reference_kg.iloc[0]), "n_poses": int(d.n_poses.iloc[0])}
-        sdf = _deltas(pd.DataFrame(_rows(plan, results, reg)))
+        sdf = _deltas(pd.DataFrame(_rows(ctx, plan, results, reg)))
         ctx.table("sensitivity", sdf)
         summary = ctx.table("sensitivity_summary", _summary(sdf, plan.rows))
         ctx.draw(_fig_sensitivity, sdf, plan.rows)
     return Sensitivity(sdf, summary)
 
 
-def _rows(plan, results, reg):
+def _rows(ctx, plan, results, reg):
     out = []
     for row in plan.rows:
         # M_ref of a row: from its swept points, else (none swept) the default reference
         refs = [results[row.name, t]["M_ref"] for t in TECHS if (row.name, t) in results]
         M_ref = refs[0] if refs else results["default", "hd"]["M_ref"]
-        R = Readings().replace(**dict(row.readings))
+        R = ctx.readings_obj(row.readings)
         for t in TECHS:
             if plan.sweep[row.name, t]:
                 res = results[row.name, t]
@@ -164,7 +167,8 @@ def _rows(plan, results, reg):
                 method = "model and sample unchanged: default curve, reference of this row"
             out.append({"row": row.name, "assumption": row.assumption, "technology": t,
                         "ratio_opt": res["ratio_opt"], "M_gm_opt_kg": res["M_gm_opt_kg"],
-                        "R_100_HD_opt": 1 - res["M_gm_opt_kg"] / M_ref, "M_gm_reference_kg": M_ref,
+                        "R_100_HD_opt": M_ref / res["M_gm_opt_kg"],           # Eq 54
+                        "M_gm_reference_kg": M_ref,
                         "safe_speed_hands_m_s": float(safe_speed(res["M_gm_opt_kg"], reg, R)),
                         "at_bound": at_bound(t, res["ratio_opt"]), "n_poses": res["n_poses"],
                         "baseline": "" if row.name == "default" else row.baseline, "method": method})
@@ -172,15 +176,15 @@ def _rows(plan, results, reg):
 
 
 def _deltas(sdf):
-    """delta_* columns: each row against its baseline row (relative in %, or in pp for R)."""
+    """delta_*_pct columns: each row against its baseline row, relative in % (R is the Eq 54
+    factor, so its delta is the relative change of the factor)."""
     base = sdf.set_index(["row", "technology"])
-    for c, how in (("ratio_opt", "rel"), ("M_gm_opt_kg", "rel"), ("R_100_HD_opt", "pp"),
-                   ("safe_speed_hands_m_s", "rel")):
+    for c in ("ratio_opt", "M_gm_opt_kg", "R_100_HD_opt", "safe_speed_hands_m_s"):
         vals = []
         for _, r in sdf.iterrows():
             b = base.loc[(r.baseline or "default", r.technology), c]
-            vals.append(100 * (r[c] / b - 1) if how == "rel" else 100 * (r[c] - b))
-        sdf[f"delta_{c}_{'pct' if how == 'rel' else 'pp'}"] = vals
+            vals.append(100 * (r[c] / b - 1))
+        sdf[f"delta_{c}_pct"] = vals
     return sdf
 
 
@@ -197,22 +201,23 @@ def _summary(sdf, rows_def):
         if rank(d) != rank(b):
             moved.append("ranking")
         big_r = [LABEL[t] for t in TECHS if abs(d.delta_ratio_opt_pct[t]) > 20]
-        big_R = [LABEL[t] for t in TECHS if abs(d.delta_R_100_HD_opt_pp[t]) > 5]
-        sign = [LABEL[t] for t in TECHS[1:] if (d.R_100_HD_opt[t] > 0) != (b.R_100_HD_opt[t] > 0)]
+        big_R = [LABEL[t] for t in TECHS if abs(d.delta_R_100_HD_opt_pct[t]) > R_MOVE_PCT]
+        # R > 1: lower M_gm than HD 100:1 (Eq 54 factor)
+        sign = [LABEL[t] for t in TECHS[1:] if (d.R_100_HD_opt[t] > 1) != (b.R_100_HD_opt[t] > 1)]
         bnd = [LABEL[t] for t in TECHS if d.at_bound[t] != b.at_bound[t]]
         if big_r:
             moved.append("optimal ratio >20 %: " + ",".join(big_r))
         if big_R:
-            moved.append("R >5 pp: " + ",".join(big_R))
+            moved.append(f"R >{R_MOVE_PCT:g} %: " + ",".join(big_R))
         if sign:
-            moved.append("sign of R: " + ",".join(sign))
+            moved.append("R crosses 1: " + ",".join(sign))
         if bnd:
             moved.append("bound status: " + ",".join(bnd))
         out.append({"row": row.name, "assumption": row.assumption, "compared_with": row.baseline,
                     "ranking_by_M_gm": rank(d), "baseline_ranking": rank(b),
                     "max_abs_delta_ratio_opt_pct": float(d.delta_ratio_opt_pct.abs().max()),
                     "max_abs_delta_M_gm_opt_pct": float(d.delta_M_gm_opt_kg_pct.abs().max()),
-                    "max_abs_delta_R_pp": float(d.delta_R_100_HD_opt_pp.abs().max()),
+                    "max_abs_delta_R_pct": float(d.delta_R_100_HD_opt_pct.abs().max()),
                     "max_abs_delta_safe_speed_pct": float(d.delta_safe_speed_hands_m_s_pct.abs().max()),
                     "moves": "; ".join(moved) if moved else "nothing"})
     return pd.DataFrame(out)
@@ -228,13 +233,14 @@ def _fig_sensitivity(ctx, sdf, rows_def):
         d = sdf[sdf.technology == t].set_index("row").loc[names]
         axs[0].plot(d.ratio_opt, y + off[t], "o", color=COLOR[t], ms=4, label=LABEL[t])
         axs[1].plot(d.M_gm_opt_kg, y + off[t], "o", color=COLOR[t], ms=4)
-        axs[2].plot(100 * d.R_100_HD_opt, y + off[t], "o", color=COLOR[t], ms=4)
+        axs[2].plot(d.R_100_HD_opt, y + off[t], "o", color=COLOR[t], ms=4)
     log_ratio_axis(axs[0])
     axs[0].set_xlabel("optimal global ratio (-)")
     axs[1].set_xscale("log")
     plain_log_axis(axs[1].xaxis, [2, 5, 10, 20, 50, 100, 1000])
     axs[1].set_xlabel("$M_{gm}$ at the optimum (kg), log scale")
-    axs[2].set_xlabel("$R_{100:1,HD}$ at the optimum (%)")
+    axs[2].axvline(1, color="k", lw=0.8)
+    axs[2].set_xlabel("$R_{100:1,HD}$ at the optimum (factor, ×)")
     axs[0].set_yticks(y)
     axs[0].set_yticklabels(names)
     axs[0].invert_yaxis()
@@ -242,5 +248,5 @@ def _fig_sensitivity(ctx, sdf, rows_def):
     for ax in axs:
         ax.axhspan(-0.5, 0.5, color="0.85", zorder=0)
     fig.suptitle("Sensitivity of the headline results (grey band: default)", fontsize=9)
-    ctx.figure("sensitivity", fig, "Optimal global ratio, M_gm and R_100:1,HD at it, per technology, under each "
+    ctx.figure("sensitivity", fig, "Optimal global ratio, M_gm and R_100:1,HD (Eq 54 factor) at it, per technology, under each "
                "reading and modelling choice of the sensitivity table.")
