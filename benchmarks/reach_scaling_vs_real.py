@@ -3,8 +3,8 @@
 The paper's Figure 10 scales the UR5e between the UR3e's and the UR10e's reach. This script
 compares the scaled UR5e at 0.5 m and 1.3 m (for several structure-mass exponents e, reading
 structure_mass_exponent) with the real UR3e and UR10e arm files: M_gm with HD at 100:1, and
-per technology the global gearing ratio that minimises M_gm and its R = 1 - M_gm(tech, i*) /
-M_gm(HD 100:1) against the same arm at the same reach. The scaled UR5e is evaluated with the
+per technology the global gearing ratio that minimises M_gm and its R = M_gm(HD 100:1) /
+M_gm(tech, i*) (the paper's Eq 54 factor) against the same arm at the same reach. The scaled UR5e is evaluated with the
 UR5e's rated torques (the paper scales lengths and structure, not the actuators) and with the
 real arm's rated torques (to separate the structure scaling from the actuator sizes).
 Prints a Markdown table and, per e, the RMS of log(M_gm scaled / M_gm real) over the two arms.
@@ -47,7 +47,7 @@ def row(arm, reach, readings, spec, torques=None):
     out = {"M_gm_hd100": ref}
     for t in TECHS:
         i, m = optimum(evs[t], t, reach, torques)
-        out[t] = (i, 1.0 - m / ref)
+        out[t] = (i, ref / m)              # Eq 54: a factor
     return out
 
 
@@ -70,11 +70,11 @@ def main():
     print(head)
     print("|" + "---|" * (3 + len(TECHS)))
     for name, e, reach, r in rows:
-        cells = [f"{r[t][0]:.1f}, {100 * r[t][1]:.1f} %" for t in TECHS]
+        cells = [f"{r[t][0]:.1f}, {r[t][1]:.2f}×" for t in TECHS]
         print(f"| {name} | {'—' if e is None else format(e[1], 'g')} | {r['M_gm_hd100']:.3f} | " + " | ".join(cells) + " |")
     print()
     real = {reach: r for name, e, reach, r in rows if e is None}
-    print("| torques of the scaled UR5e | e | RMS log(M_gm scaled / real), HD 100:1 | RMS of R difference over gen1-3 (points) | RMS log(i* scaled / real) over gen1-3 |")
+    print("| torques of the scaled UR5e | e | RMS log(M_gm scaled / real), HD 100:1 | RMS log(R scaled / real) over gen1-3 | RMS log(i* scaled / real) over gen1-3 |")
     print("|---|---|---|---|---|")
     for key in [(m, e) for m in (True, False) for e in exps]:
         d_m, d_r, d_i = [], [], []
@@ -84,10 +84,10 @@ def main():
             rr = real[reach]
             d_m.append(math.log(r["M_gm_hd100"] / rr["M_gm_hd100"]))
             for t in TECHS[1:]:
-                d_r.append(100 * (r[t][1] - rr[t][1]))
+                d_r.append(math.log(r[t][1] / rr[t][1]))
                 d_i.append(math.log(r[t][0] / rr[t][0]))
         rms = lambda v: math.sqrt(sum(x * x for x in v) / len(v))
-        print(f"| {'UR5e' if key[0] else 'real arm'} | {key[1]:g} | {rms(d_m):.3f} | {rms(d_r):.2f} | {rms(d_i):.3f} |")
+        print(f"| {'UR5e' if key[0] else 'real arm'} | {key[1]:g} | {rms(d_m):.3f} | {rms(d_r):.3f} | {rms(d_i):.3f} |")
     print(f"\n(samples n_raw = {args.samples}, seed {spec.seed})")
 
 
