@@ -27,6 +27,27 @@ def dK(x):
     return np.where(inside, 15.0 / 16.0 * (1.0 - x * x) ** 2, 0.0)
 
 
+def kernel_count_root(x, h, target, lo, hi, t, tol):
+    """The t in (lo, hi) where the smooth count sum_i K((t - x_i) / h) equals target, by Newton
+    steps kept inside a shrinking bracket (bisection where Newton would leave it); the count
+    is monotone in t, with count(lo) < target < count(hi). tol: on |count - target|."""
+    for _ in range(200):
+        u = (t - x) / h
+        f = K(u).sum() - target
+        if abs(f) < tol:
+            break
+        if f > 0:
+            hi = t
+        else:
+            lo = t
+        d = dK(u).sum() / h
+        step = t - f / d if d > 0 else 0.5 * (lo + hi)
+        t = step if lo < step < hi else 0.5 * (lo + hi)
+        if hi - lo < 1e-15 * max(1.0, abs(t)):
+            break
+    return t
+
+
 def smooth_median(m, eps):
     """(t, dt/dm): surrogate median of positive values m (kg) and its gradient (per value)."""
     m = np.asarray(m, dtype=float)
@@ -45,22 +66,7 @@ def smooth_median(m, eps):
     zb = z[band]
     below = np.count_nonzero(z <= z_med - 2 * eps)
     target = n / 2.0 - below
-    lo, hi = z_med - eps, z_med + eps
-    tau = z_med
-    for _ in range(200):
-        x = (tau - zb) / eps
-        F = K(x).sum() - target
-        if abs(F) < 1e-12 * n:
-            break
-        if F > 0:
-            hi = tau
-        else:
-            lo = tau
-        dF = dK(x).sum() / eps
-        step = tau - F / dF if dF > 0 else 0.5 * (lo + hi)
-        tau = step if lo < step < hi else 0.5 * (lo + hi)
-        if hi - lo < 1e-15 * max(1.0, abs(tau)):
-            break
+    tau = kernel_count_root(zb, eps, target, z_med - eps, z_med + eps, z_med, 1e-12 * n)
     w = dK((tau - zb) / eps)
     if not w.sum() > 0:
         # eps below the gap between the middle order statistics: the surrogate is the median.
@@ -106,26 +112,9 @@ def smooth_quantile(y, share, h):
         raise InputError("smooth quantile: expected finite values")
     n = y.size
     target = share * n
-
-    def F(t):
-        return K((t - y) / h).sum() - target
-    lo, hi = float(y.min()) - h, float(y.max()) + h       # F(lo) = -target < 0 < F(hi) = n - target
+    lo, hi = float(y.min()) - h, float(y.max()) + h       # count(lo) - target < 0 < count(hi) - target
     t = float(np.quantile(y, share))
-    if not lo < t < hi:
-        t = 0.5 * (lo + hi)
-    for _ in range(200):
-        f = F(t)
-        if abs(f) < 1e-13 * n:
-            break
-        if f > 0:
-            hi = t
-        else:
-            lo = t
-        d = dK((t - y) / h).sum() / h
-        step = t - f / d if d > 0 else 0.5 * (lo + hi)
-        t = step if lo < step < hi else 0.5 * (lo + hi)
-        if hi - lo < 1e-15 * max(1.0, abs(t)):
-            break
+    t = kernel_count_root(y, h, target, lo, hi, t if lo < t < hi else 0.5 * (lo + hi), 1e-13 * n)
     w = dK((t - y) / h)
     grad = np.zeros(n)
     if w.sum() > 0:
