@@ -15,6 +15,7 @@ from codesign.model.safety import safe_speed
 from codesign.records.catalogue import default_catalogue
 from codesign.metric.evaluator import WorkspaceEvaluator
 from codesign.model.arm_model import ArmModel
+from codesign.records.arm import load_arm
 from codesign.records.readings import DEFAULT_READINGS, Readings
 from codesign.records.regions import DEFAULT_REGION  # noqa: F401  (public here too)
 from codesign.infra.cache import cached_arrays, cached_value, digest
@@ -27,7 +28,6 @@ def _arm_key(arm_path) -> str:
     from codesign.infra.provenance import code_fingerprint
     from codesign.records.urdf import is_urdf_arm
     if is_urdf_arm(arm_path):                 # a URDF arm: the URDF and the placement file
-        from codesign.records.arm import load_arm
         return digest(*(Path(f).read_bytes() for f in load_arm(arm_path).files), code_fingerprint())
     return digest(Path(arm_path).read_bytes() if Path(arm_path).is_file() else str(arm_path), code_fingerprint())
 
@@ -36,12 +36,12 @@ def _arm_key(arm_path) -> str:
 def sample(arm_path, spec: SampleSpec):
     """The pose sample of an arm (it depends only on the kinematics at unit reach); kept in
     the cache, keyed by the arm file, the sample settings and the package's code."""
-    model = ArmModel(arm_path)
+    arm = load_arm(arm_path)
 
-    def compute():
-        s = draw(model, spec)
+    def compute():                    # the symbolic model only when the sample is not kept
+        s = draw(ArmModel(arm), spec)
         return {"q": s.q, "det": s.det}
-    a = cached_arrays("samples", digest(_arm_key(model.arm.path), spec.key()), compute)
+    a = cached_arrays("samples", digest(_arm_key(arm.path), spec.key()), compute)
     return PoseSample(a["q"], spec, int(spec.n_raw), a["det"])
 
 
@@ -61,7 +61,7 @@ def reference_M_gm(arm_path, readings: Readings, spec: SampleSpec, catalogue=Non
     """M_gm (kg) of the reference arm: the calibration technology at its ratio, unit reach
     (Eq 54's M_gm,100:1,HD for the UR5e). Kept in the cache like the sample."""
     cat = catalogue or default_catalogue()
-    arm = ArmModel(arm_path, catalogue=cat).arm
+    arm = load_arm(arm_path)
 
     def compute():
         ev = evaluator(arm_path, (arm.calibration_technology,) * arm.n, readings, False, spec, None, catalogue)
@@ -125,9 +125,9 @@ def evaluate(technologies="hd", ratio=None, ratios=None, reach=None, wrist_at_el
     """
     wrist_at_elbow = bool(wrist_at_elbow or wrist_position is not None)
     cat = catalogue or default_catalogue()
-    base = ArmModel(arm, "hd", readings, catalogue=cat)
-    arm_path = base.arm.path
-    techs = (technologies,) * base.n if isinstance(technologies, str) else tuple(technologies)
+    arm_data = load_arm(arm)
+    arm_path = arm_data.path
+    techs = (technologies,) * arm_data.n if isinstance(technologies, str) else tuple(technologies)
     techs = tuple(cat.canonical(t) for t in techs)        # outputs use one spelling
     reg = cat.region(region)
     ev = evaluator(arm_path, techs, readings, bool(wrist_at_elbow), spec, reg.name, cat)

@@ -77,7 +77,6 @@ def link_jacobian(T, link, joints=None, point=None):
     """6 x n geometric Jacobian [v; w] (world-aligned) of the origin of frame `link`, or of
     `point` (3, world coordinates) on that link. joints: the arm's joints, needed for a
     joint-origin chain (default: DH)."""
-    n = len(T) - 1
     o = T[link][:3, 3] if point is None else point
     cols = []
     for i, (p_i, z) in enumerate(joint_axes(T, joints), start=1):

@@ -144,7 +144,7 @@ class TaskRequirement:
 
     def margins(self, p, poses, p_init) -> dict:
         """{kind: (n, K) normalised margins (MX or DM in p)} at the K task poses."""
-        K, n = len(poses), self.model.n
+        K = len(poses)
         T, w = self.f_design(p)
         T_ref = ca.DM(np.maximum(np.array(self.model.arm.rated_torques, dtype=float), 1.0))
         w_ref = ca.DM(np.maximum(np.array(self.f_design(p_init)[1]).ravel(), 1e-9))

@@ -136,10 +136,11 @@ def evaluate_point(pt: SweepPoint) -> dict:
     """All sweep metrics of one point (runs in a worker; evaluators are cached per process)."""
     from codesign.records.readings import Readings
     from codesign.metric.workspace import design_metrics, evaluator, reference_M_gm
-    from codesign.model.arm_model import ArmModel
-    arm_path = ArmModel(pt.arm).arm.path
+    from codesign.records.arm import load_arm
+    arm = load_arm(pt.arm)
+    arm_path = arm.path
     readings = Readings().replace(**dict(pt.readings))
-    n = ArmModel(pt.arm).n
+    n = arm.n
     cat = point_catalogue(pt.catalogue) if pt.catalogue else None
     ev = evaluator(arm_path, (pt.technology,) * n, readings, pt.wrist_position is not None, pt.sample, pt.region, cat)
     model = ev.model

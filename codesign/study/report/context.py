@@ -102,8 +102,8 @@ class ReportContext:
     # -- sample and evaluators (this process)
     def sample(self, spec=None):
         from codesign.metric.workspace import sample
-        from codesign.model.arm_model import ArmModel
-        return sample(ArmModel(ARM).arm.path, spec or self.spec)
+        from codesign.records.arm import load_arm
+        return sample(load_arm(ARM).path, spec or self.spec)
 
     def evaluator(self, tech, wrist=False, readings=(), spec=None):
         """Compiled evaluator of one configuration in this process (the report's region), the
