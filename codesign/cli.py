@@ -369,8 +369,6 @@ def cmd_sweep(args):
                 pass
         _reading_pairs([f"{k}={v}" for k, v in rd.items()])      # validate before any work
         readings[i] = {**base, **rd}
-    if args.catalogue:
-        _catalogue(args)                                         # validate (and note replacements) before any work
     wrists = None
     if args.wrist_position is not None:
         wrists = [None if w.strip() == "none" else _floats(w, "--wrist-position")[0]
@@ -381,7 +379,7 @@ def cmd_sweep(args):
     for w in wrists or []:
         if w is not None and not 0.0 <= w <= 1.0:
             raise CodesignError(f"--wrist-position: expected positions in [0, 1] or 'none', got {w!r}")
-    cat = _catalogue(args)
+    cat = _catalogue(args)                  # read once, before any work (notes replacements)
     techs = [cat.technology(t.strip()).name for t in args.tech.split(",")]          # canonical spelling
     regions = [cat.region(r.strip()).name for r in args.region.split(",")]
     pts = grid(techs, ratios, reaches, wrists or [None], regions, readings, args.arm or "ur5e", spec,
