@@ -195,22 +195,31 @@ class ArmModel:
         """m_max for a given (symbolic) mass matrix, e.g. A_s alone or A_a alone."""
         return sym3_eig_max(inv3_sym(self.operational_inverse(A)))
 
-    def gravity_torque(self, q_ref=None, payload_kg=0.0, g=9.81):
-        """Joint torques (N m, SX in p) that hold the arm and a payload (kg, float or SX; at the flange)
-        still against gravity (m/s^2, along -z of the base) at pose q_ref (rad; default all
-        zeros: for a UR arm the fully stretched horizontal pose, full reach)."""
+    def gravity_torque(self, q_ref=None, payload_kg=0.0, g=9.81, payload_com=None):
+        """Joint torques (N m, SX in p) that hold the arm and a payload (kg, float or SX; centre at
+        payload_com, see payload_centre) still against gravity (m/s^2, along -z of the base) at pose
+        q_ref (rad; default all zeros: for a UR arm the fully stretched horizontal pose, full reach)."""
         q_ref = np.zeros(self.n) if q_ref is None else np.asarray(q_ref, dtype=float)
-        return ca.substitute(self.gravity_vector(payload_kg, g), self.q, ca.DM(q_ref))
+        return ca.substitute(self.gravity_vector(payload_kg, g, payload_com), self.q, ca.DM(q_ref))
 
-    def gravity_vector(self, payload_kg=0.0, g=9.81):
-        """g(q) (N m, SX in q and p): joint torques that hold the arm and a point payload (kg, float
-        or SX; at the flange origin) still against gravity (m/s^2, along -z of the base), dV/dq."""
+    def payload_centre(self, payload_com=None):
+        """World position (m, SX in q and p) of a payload centre at payload_com (m, 3 numbers or
+        SX, flange axes, from the tool point; not scaled with the reach; None: the tool point)."""
+        if payload_com is None:
+            return self.tool_position
+        c = payload_com if isinstance(payload_com, (ca.SX, ca.MX)) else ca.DM(np.asarray(payload_com, dtype=float))
+        return self.tool_position + self.frames[self.n][:3, :3] @ c
+
+    def gravity_vector(self, payload_kg=0.0, g=9.81, payload_com=None):
+        """g(q) (N m, SX in q and p): joint torques that hold the arm and a payload (kg, float or SX;
+        centre at payload_com, m, flange axes, default the tool point) still against gravity
+        (m/s^2, along -z of the base), dV/dq."""
         T = self.frames
         V = 0
         for b in self._bodies_sym:
             pos = T[b.link] @ ca.vertcat(b.com, 1)
             V = V + g * b.mass * pos[2]
-        V = V + g * payload_kg * self.tool_position[2]
+        V = V + g * payload_kg * self.payload_centre(payload_com)[2]
         return ca.jacobian(V, self.q).T
 
     @cached_property
