@@ -14,73 +14,129 @@ from test_pinocchio_baseline import build_pinocchio, random_design  # noqa: E402
 N_POSES = 12
 
 
-def _with_payload(pm, fid, mass, inertia):
-    """Append the payload (centre at the flange origin, inertia in flange axes) to the last joint."""
+def _with_payload(pm, fid, mass, inertia, com=np.zeros(3)):
+    """Append the payload (centre at com in flange axes, inertia about it) to the last joint."""
     frame = pm.frames[fid]
-    pm.appendBodyToJoint(frame.parentJoint, pin.Inertia(mass, np.zeros(3), inertia), frame.placement)
+    pm.appendBodyToJoint(frame.parentJoint, pin.Inertia(mass, np.asarray(com, float), inertia), frame.placement)
     return pm
 
 
-def _rnea(pm, data, q, qdd):
-    # Pinocchio's RNEA at rest: M qdd + g; the actuators' output inertias (armature) added explicitly
-    # if this Pinocchio version's RNEA leaves them out, checked against CRBA.
-    tau = pin.rnea(pm, data, q, np.zeros(pm.nv), qdd)
+def _rnea(pm, data, q, qdd, qd=None):
+    # Pinocchio's RNEA: M qdd + c(q, qd) + g; the actuators' output inertias (armature) added
+    # explicitly if this Pinocchio version's RNEA leaves them out, checked against CRBA.
+    qd = np.zeros(pm.nv) if qd is None else qd
+    tau = pin.rnea(pm, data, q, qd, qdd)
     M = pin.crba(pm, data, q)
     M = np.triu(M) + np.triu(M, 1).T
-    g = pin.computeGeneralizedGravity(pm, data, q)
-    if not np.allclose(tau, M @ qdd + g, rtol=1e-9, atol=1e-9):
+    nle = pin.nonLinearEffects(pm, data, q, qd)
+    if not np.allclose(tau, M @ qdd + nle, rtol=1e-9, atol=1e-9):
         tau = tau + pm.armature * qdd
     return tau
 
 
-@pytest.mark.parametrize("tech,wrist", [("gen2", None), ("hd", None), ("gen3", 0.6)])
-def test_task_torque_matches_rnea(tech, wrist):
-    rng = np.random.default_rng(7)
+def _setup(tech, wrist, seed, com):
+    rng = np.random.default_rng(seed)
     model = ArmModel(None, tech, wrist_delocalised=wrist is not None)
     dyn = Dynamics(model)
     p = random_design(model, rng, reach_scale=rng.uniform(0.7, 1.2), wrist_position=wrist)
-    m_pl = 4.0
     L = rng.normal(size=(3, 3))
-    I_pl = 0.01 * (L @ L.T + np.eye(3))
+    payload = (4.0, 0.01 * (L @ L.T + np.eye(3)), np.asarray(com, float))
     pm, fid = build_pinocchio(model, p)
-    pm = _with_payload(pm, fid, m_pl, I_pl)
-    data = pm.createData()
-    a = 3.0
-    checked = 0
-    while checked < N_POSES:
-        q = rng.uniform(-np.pi, np.pi, model.n)
+    pm = _with_payload(pm, fid, *payload)
+    return rng, model, dyn, p, payload, pm, fid, pm.createData()
+
+
+def _poses(rng, pm, data, fid, n, count):
+    """Random poses away from singularities, with Pinocchio's flange Jacobian and its time variation."""
+    while count:
+        q = rng.uniform(-np.pi, np.pi, n)
         pin.computeJointJacobians(pm, data, q)
         pin.updateFramePlacements(pm, data)
         J = pin.getFrameJacobian(pm, data, fid, pin.LOCAL_WORLD_ALIGNED)
         if abs(np.linalg.det(J)) < 1e-3:
             continue
-        checked += 1
-        # inverse dynamics at a random joint acceleration
-        qdd = rng.normal(size=model.n)
-        tau_c = np.array(dyn.f_inverse_dynamics(q, p, qdd, m_pl, I_pl)).ravel()
-        tau_p = _rnea(pm, data, q, qdd)
+        count -= 1
+        yield q, J
+
+
+def _pin_drift(pm, data, fid, q, qd):
+    """Jdot qd of the flange from Pinocchio: its classical acceleration at qdd = 0 (world axes)."""
+    pin.forwardKinematics(pm, data, q, qd, np.zeros(pm.nv))
+    pin.updateFramePlacements(pm, data)
+    acc = pin.getFrameClassicalAcceleration(pm, data, fid, pin.LOCAL_WORLD_ALIGNED)
+    return np.concatenate([acc.linear, acc.angular])
+
+
+@pytest.mark.parametrize("tech,wrist,com", [("gen2", None, (0.0, 0.0, 0.0)), ("hd", None, (0.03, -0.02, 0.08)),
+                                            ("gen3", 0.6, (0.05, 0.04, 0.1))])
+def test_inverse_dynamics_with_velocity_matches_rnea(tech, wrist, com):
+    """tau = A_t qdd + c(q, qd) + g against Pinocchio's RNEA at random (q, qd, qdd), the payload off
+    the flange; and Jdot qd against Pinocchio's classical acceleration and a finite difference of J."""
+    rng, model, dyn, p, (m_pl, I_pl, c_pl), pm, fid, data = _setup(tech, wrist, 3, com)
+    f_J = model.f_J
+    for q, J in _poses(rng, pm, data, fid, model.n, N_POSES):
+        qd, qdd = rng.normal(size=model.n), rng.normal(size=model.n)
+        tau_c = np.array(dyn.f_inverse_dynamics(q, p, qd, qdd, m_pl, I_pl, c_pl)).ravel()
+        tau_p = _rnea(pm, data, q, qdd, qd)
         assert np.allclose(tau_c, tau_p, rtol=1e-8, atol=1e-8 * np.abs(tau_p).max())
-        # task torque: the worst direction's RNEA torque equals it; random directions never exceed it
-        req, grav, _ = (np.array(v) for v in dyn.f_task_torque(q, p, a, m_pl, I_pl))
+        drift = np.array(dyn.f_jacobian_drift(q, p, qd)).ravel()
+        assert np.allclose(drift, _pin_drift(pm, data, fid, q, qd), rtol=1e-8, atol=1e-9)
+        h = 1e-6
+        fd = (np.array(f_J(q + h * qd, p)) - np.array(f_J(q - h * qd, p))) / (2 * h) @ qd
+        assert np.allclose(drift, fd, rtol=1e-5, atol=1e-6)
+
+
+def _pin_forms(pm, data, fid, q, J):
+    """Pinocchio's own torque map of the held-orientation task: tau(u_a, u_v) =
+    a r . u_a + v^2 u_v^T Q u_v + g, with r (n x 3) and Q (n x 3 x 3) found by RNEA calls."""
+    n = pm.nv
+    Jinv = np.linalg.inv(J)
+    G = Jinv[:, :3]
+    g = pin.computeGeneralizedGravity(pm, data, q)
+    r = np.stack([_rnea(pm, data, q, G[:, k]) - g for k in range(3)], axis=1)
+
+    def h(x):                                    # velocity part at qd = G x, orientation held
+        qd = G @ x
+        return _rnea(pm, data, q, -Jinv @ _pin_drift(pm, data, fid, q, qd), qd) - g
+    E = np.eye(3)
+    Q = np.zeros((n, 3, 3))
+    for k in range(3):
+        Q[:, k, k] = h(E[k])
+    for k, l in ((0, 1), (0, 2), (1, 2)):
+        Q[:, k, l] = Q[:, l, k] = (h(E[k] + E[l]) - Q[:, k, k] - Q[:, l, l]) / 2
+    return G, g, r, Q
+
+
+@pytest.mark.parametrize("tech,wrist,com", [("gen2", None, (0.0, 0.0, 0.0)), ("hd", None, (0.04, 0.03, 0.06)),
+                                            ("gen3", 0.6, (0.0, -0.05, 0.12))])
+@pytest.mark.parametrize("v", [0.0, 1.5])
+def test_task_torque_matches_rnea(tech, wrist, com, v):
+    """The worst-direction task torque equals Pinocchio's RNEA torque at its own worst pair of
+    directions (from Pinocchio's torque map), and no random pair of directions exceeds it."""
+    rng, model, dyn, p, (m_pl, I_pl, c_pl), pm, fid, data = _setup(tech, wrist, 7, com)
+    a = 3.0
+    for q, J in _poses(rng, pm, data, fid, model.n, N_POSES // 2):
+        req, grav, r_c, Q_c = (np.array(o) for o in dyn.f_task_torque(q, p, a, v, m_pl, I_pl, c_pl))
         req, grav = req.ravel(), grav.ravel()
-        g = pin.computeGeneralizedGravity(pm, data, q)
+        G, g, r, Q = _pin_forms(pm, data, fid, q, J)
         assert np.allclose(grav, np.abs(g), atol=1e-5)
-        G = np.linalg.solve(J, np.eye(6)[:, :3])
+        assert np.allclose(r_c, r, rtol=1e-7, atol=1e-7 * np.abs(r).max())
+        assert np.allclose(Q_c.reshape(-1, 3, 3), Q, rtol=1e-6, atol=1e-7 * np.abs(Q).max())
+        Jinv = np.linalg.inv(J)
+
+        def tau_pin(u_a, u_v):
+            qd = v * G @ u_v
+            qdd = a * G @ u_a - Jinv @ _pin_drift(pm, data, fid, q, qd)
+            return _rnea(pm, data, q, qdd, qd)
         for j in range(model.n):
-            Mq = pin.crba(pm, data, q)
-            Mq = np.triu(Mq) + np.triu(Mq, 1).T + np.diag(0 * pm.armature)
-            u = _worst_direction(pm, data, q, G, j, g[j])
-            tau_worst = _rnea(pm, data, q, G @ (a * u))
-            assert abs(tau_worst[j]) == pytest.approx(req[j], rel=1e-7, abs=1e-5)
-        U = rng.normal(size=(200, 3))
-        U /= np.linalg.norm(U, axis=1, keepdims=True)
-        taus = np.array([_rnea(pm, data, q, G @ (a * u)) for u in U])
+            lam, vec = np.linalg.eigh(Q[j])
+            # worst pair: u_a along r_j, u_v along the eigenvector that pushes g_j + v^2 l furthest
+            cands = [(abs(g[j] + v * v * lam[i]), vec[:, i]) for i in (0, 2)]
+            _, u_v = max(cands, key=lambda c: c[0])
+            t0 = tau_pin(np.zeros(3), u_v)[j]
+            u_a = np.sign(t0 if t0 != 0 else 1.0) * r[j] / np.linalg.norm(r[j])
+            assert abs(tau_pin(u_a, u_v)[j]) == pytest.approx(req[j], rel=1e-6, abs=1e-5)
+        U = rng.normal(size=(100, 2, 3))
+        U /= np.linalg.norm(U, axis=2, keepdims=True)
+        taus = np.array([tau_pin(ua, uv) for ua, uv in U])
         assert np.all(np.abs(taus) <= req + 1e-6)
-
-
-def _worst_direction(pm, data, q, G, j, g_j):
-    """The direction that loads joint j most, from Pinocchio's own torque map: tau_j(u) = c . u + g_j
-    is affine in u, c found from three RNEA calls."""
-    base = _rnea(pm, data, q, np.zeros(pm.nv))[j]
-    c = np.array([_rnea(pm, data, q, G[:, k])[j] - base for k in range(3)])
-    return np.sign(g_j if g_j != 0 else 1.0) * c / np.linalg.norm(c)

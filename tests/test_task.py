@@ -40,7 +40,7 @@ payload_kg = 5.0
 payload_inertia_kg_m2 = [0.01, 0.01, 0.02]
 reach_m = 0.85
 acceleration_m_s2 = 4.0
-speed_m_s = 0.8
+speed_m_s = 0.5
 n_poses = 12
 """
 
@@ -58,6 +58,8 @@ def _load(tmp_path, task, name="t"):
     ("[task]\nposes_deg = [[0, 1, 2]]\n", "task.poses_deg[0]"),
     ("[task]\nn_poses = 0\n", "task.n_poses"),
     ("[task]\nacceleration = 3.0\n", "task.acceleration"),
+    ("[task]\npayload_com_m = [0.0, 0.1]\n", "task.payload_com_m"),
+    ("[task]\npayload_com_m = [0.0, 0.1, nan]\n", "task.payload_com_m"),
 ])
 def test_bad_task_names_the_field(tmp_path, task, key):
     with pytest.raises(DataError) as exc:
@@ -167,10 +169,14 @@ def test_task_solve_meets_torque_at_speed(tmp_path):
     p = nlp.p_of_x(res.x)
     tr = nlp.task_requirement
     T = np.array(tr.f_design(p)[0]).ravel()
+    moving_costs = False
     for q in nlp.task_poses:
-        need = np.array(tr.f(q, p)[0]).ravel()
+        out = [np.array(v).ravel() for v in tr.f(q, p)]
+        at_rest, need = out[0], out[3]
         # IPOPT holds each row to ~1e-8 of its torque reference (N m): 1e-5 N m absolute slack
         assert np.all(T * np.array(tr.f_envelope(q, p)).ravel() >= need * (1 - 1e-6) - 1e-5)
+        moving_costs |= bool(np.any(need > at_rest + 1.0))
+    assert moving_costs              # the velocity terms at 0.5 m/s add over 1 N m somewhere
 
 
 def test_task_poses_do_not_depend_on_the_sample_size(tmp_path):
@@ -213,8 +219,30 @@ def test_share_lets_a_near_singular_pose_fail(tmp_path):
     T, w = (np.array(v).ravel() for v in nl.task_requirement.f_design(p))
     ok = []
     for q in nl.task_poses:
-        peak, cont, rate = (np.array(v).ravel() for v in nl.task_requirement.f(q, p))
+        peak, cont, rate, peak_v, _ = (np.array(v).ravel() for v in nl.task_requirement.f(q, p))
         frac = np.array(nl.task_requirement.f_envelope(q, p)).ravel()
         ok.append((T >= peak - 1e-5) & (T / nl.task_requirement.OL >= cont - 1e-5)
-                  & (w >= 0.8 * rate * (1 - 1e-6)) & (T * frac >= peak - 1e-5))
+                  & (w >= 0.5 * rate * (1 - 1e-6)) & (T * frac >= peak_v - 1e-5))
     assert np.all(np.mean(ok, axis=0) >= 0.9)
+
+
+def test_payload_offset_loads_joint_6(tmp_path):
+    """A payload centre off the tool axis: joint 6's continuous requirement grows by the payload's
+    gravity moment about the flange z axis, z6 . ((R c) x (0, 0, -m g)), from the flange pose alone."""
+    com = (0.06, -0.03, 0.1)
+    on = _load(tmp_path, TASK, "on")
+    off = _load(tmp_path, TASK.replace("[task]", f"[task]\npayload_com_m = {list(com)}"), "off")
+    assert off.task.payload_com_m == com
+    nlp = DesignNLP(on)
+    p = nlp.p_of_x(nlp.x_init)
+    a, b = TaskRequirement(nlp.model, on.task), TaskRequirement(nlp.model, off.task)
+    import casadi as ca
+    flange = ca.Function("T6", [nlp.model.q, nlp.model.p], [nlp.model.frames[nlp.model.n]])
+    for q in nlp.task_poses[:6]:
+        T6 = np.array(flange(q, p))
+        z6, R = T6[:3, 2], T6[:3, :3]
+        moment = np.cross(R @ np.array(com), [0.0, 0.0, -on.task.payload_kg * 9.81])
+        g_on = np.array(nlp.model.function("g", nlp.model.gravity_vector(on.task.payload_kg))(q, p)).ravel()
+        g_off = g_on[5] - z6 @ moment          # joint 6's torque holds the payload: minus its moment
+        assert np.array(b.f(q, p)[1]).ravel()[5] == pytest.approx(abs(g_off), rel=1e-6, abs=1e-5)
+        assert np.array(a.f(q, p)[1]).ravel()[5] == pytest.approx(abs(g_on[5]), rel=1e-6, abs=1e-5)

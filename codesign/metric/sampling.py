@@ -121,11 +121,13 @@ def draw_arm_sampling(model, spec: SampleSpec) -> np.ndarray:
     return q
 
 
-def draw(model, spec: SampleSpec = SampleSpec()) -> PoseSample:
-    """Draw the seeded Latin hypercube and apply the determinant filter."""
+def draw(model, spec: SampleSpec = SampleSpec(), for_median: bool = True) -> PoseSample:
+    """Draw the seeded Latin hypercube and apply the determinant filter. for_median: warn when
+    too few poses are kept for a median (False for poses that are not reduced to one, such as a
+    task's poses)."""
     if model.arm.sampling is not None:
         q = draw_arm_sampling(model, spec)
-        return _filter(model, spec, q)
+        return _filter(model, spec, q, for_median)
     if model.n != 6:
         raise InputError(f"pose sampling: expected a 6-joint arm, got {model.n} joints")
     from scipy.stats import qmc          # here, not at import: scipy.stats costs ~0.7 s
@@ -136,10 +138,10 @@ def draw(model, spec: SampleSpec = SampleSpec()) -> PoseSample:
     q[:, 0] = spec.fixed[0]
     q[:, 1:5] = qmc.scale(lhs, lo, hi)
     q[:, 5] = spec.fixed[1]
-    return _filter(model, spec, q)
+    return _filter(model, spec, q, for_median)
 
 
-def _filter(model, spec: SampleSpec, q) -> PoseSample:
+def _filter(model, spec: SampleSpec, q, for_median=True) -> PoseSample:
     det = compiled_det(model)(q)
     threshold = applied_threshold(spec, model.arm.reach)
     keep = det >= threshold
@@ -147,7 +149,7 @@ def _filter(model, spec: SampleSpec, q) -> PoseSample:
         raise InputError(f"pose sample is empty after the filter |det J| >= {threshold:.6g} m^3: "
                          f"all {spec.n_raw} poses removed; lower det_threshold or widen the joint ranges")
     n = int(keep.sum())
-    if n < SMALL_SAMPLE:
+    if n < SMALL_SAMPLE and for_median:
         _warn_small(n, spec)
     return PoseSample(q[keep], spec, int(spec.n_raw), det[keep])
 

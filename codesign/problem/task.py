@@ -1,7 +1,8 @@
 """The `[task]` section of a problem file: what the arm must do, instead of bounds on its design.
 
 Fields (SI; schema in docs/problems.md): the payload (kg, and optionally its principal
-inertia, kg m^2, about its centre at the flange origin, flange axes), the reach the arm
+inertia, kg m^2, about its centre, flange axes, and its centre's offset from the tool point,
+m, flange axes), the reach the arm
 must keep (m), the end-effector acceleration (m/s^2) and speed (m/s) the actuators must
 deliver in every direction with the payload, and the task poses where they must (joint
 angles in deg, or `n_poses` poses of their own seeded draw over the problem's sample
@@ -23,6 +24,7 @@ DEFAULT_SHARE = 0.95
 class Task:
     payload_kg: float
     payload_inertia_kg_m2: tuple       # principal moments (Ixx, Iyy, Izz) about the payload centre, flange axes
+    payload_com_m: tuple               # payload centre from the tool point (m, flange axes)
     reach_m: float | None              # the reach variable's lower bound (a fixed reach must be at least this)
     acceleration_m_s2: float           # in every direction, at every task pose (0: gravity only)
     speed_m_s: float | None            # in every direction, at every task pose, under the joint speed limits
@@ -46,6 +48,10 @@ def parse_task(root, path, n: int) -> Task | None:
     if not (isinstance(inertia, list) and len(inertia) == 3 and all(_number(x) and x >= 0 for x in inertia)):
         raise DataError(path, "task.payload_inertia_kg_m2", "3 principal moments >= 0 (kg m^2, flange axes)",
                         inertia)
+    com = tf.raw("payload_com_m", [0.0, 0.0, 0.0])
+    if not (isinstance(com, list) and len(com) == 3 and all(_number(x) and abs(x) <= 10 for x in com)):
+        raise DataError(path, "task.payload_com_m", "3 finite numbers (m, flange axes, |x| <= 10): the payload "
+                        "centre's offset from the tool point", com)
     reach = tf.number("reach_m", None, positive=True)
     acc = tf.number("acceleration_m_s2", 0.0, nonnegative=True)
     speed = tf.number("speed_m_s", None, positive=True)
@@ -67,5 +73,5 @@ def parse_task(root, path, n: int) -> Task | None:
             poses.append(tuple(math.radians(x) for x in q))
         poses = tuple(poses)
     tf.reject_unknown()
-    return Task(float(payload), tuple(float(x) for x in inertia), reach, float(acc), speed, poses, int(n_poses),
+    return Task(float(payload), tuple(float(x) for x in inertia), tuple(float(x) for x in com), reach, float(acc), speed, poses, int(n_poses),
                 float(share))

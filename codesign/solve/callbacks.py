@@ -62,6 +62,44 @@ class MetricCallback(ca.Callback):
         return [self.cached(arg[0])[0]]
 
 
+class _VectorJacobian(ca.Callback):
+    def __init__(self, name, cached, nx, ny, opts={}):
+        ca.Callback.__init__(self)
+        self.cached, self.nx, self.ny = cached, nx, ny
+        self.construct(name, opts)
+
+    def get_n_in(self): return 2
+    def get_n_out(self): return 1
+    def get_sparsity_in(self, i): return ca.Sparsity.dense(self.nx, 1) if i == 0 else ca.Sparsity.dense(self.ny, 1)
+    def get_sparsity_out(self, i): return ca.Sparsity.dense(self.ny, self.nx)
+
+    def eval(self, arg):
+        return [ca.DM(self.cached(arg[0])[1])]
+
+
+class VectorCallback(ca.Callback):
+    """A vector function of x (ny values) with its exact Jacobian (ny x nx), for IPOPT:
+    fun(x) -> (values, jacobian), computed once per x."""
+
+    def __init__(self, name, fun, nx, ny, opts={}):
+        ca.Callback.__init__(self)
+        self.cached, self.nx, self.ny = Cached(fun), nx, ny
+        self.construct(name, opts)
+
+    def get_n_in(self): return 1
+    def get_n_out(self): return 1
+    def get_sparsity_in(self, i): return ca.Sparsity.dense(self.nx, 1)
+    def get_sparsity_out(self, i): return ca.Sparsity.dense(self.ny, 1)
+    def has_jacobian(self): return True
+
+    def get_jacobian(self, name, inames, onames, opts):
+        self._jac = _VectorJacobian(name, self.cached, self.nx, self.ny, opts)
+        return self._jac
+
+    def eval(self, arg):
+        return [ca.DM(self.cached(arg[0])[0])]
+
+
 class IterationProgress(ca.Callback):
     """IPOPT's iteration callback (CasADi option `iteration_callback`): calls
     report(iteration, f, g) with the iterate's scaled objective f and constraints g."""

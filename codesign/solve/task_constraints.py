@@ -11,9 +11,15 @@ At every task pose q_k and joint j (codesign.model.dynamics for the torque):
 * speed (with speed_m_s): w_j(p) >= v |G_j(q_k)|, where w_j is the joint speed limit from the
   motor (codesign.model.speed_limits) and G = J^-1[:, 0:3] (joint rates per unit
   end-effector velocity): every direction of end-effector speed v is reachable;
-* peak torque at speed (with speed_m_s): T_j f(w_m,j) >= a |r_j| + |g_j|, with f the motor's
-  torque-speed envelope (codesign.model.motor_envelope) at the motor speed of joint rate
-  v |G_j|: the acceleration is delivered while the tool already moves at v.
+* peak torque at speed (with speed_m_s): T_j f(w_m,j) >= a |r_j| + |g_j + v^2 mid_j| + v^2 half_j,
+  the worst-direction torque of the acceleration a while the tool already moves at v in any
+  direction, velocity (Coriolis, centripetal) terms included (codesign.model.dynamics), with f
+  the motor's torque-speed envelope (codesign.model.motor_envelope) at the motor speed of
+  joint rate v |G_j|. The directions of acceleration, of velocity and of the fastest joint
+  rate are each the worst one, independently: a bound that holds for every motion.
+
+The payload (mass, inertia about its centre, centre offset from the tool point in flange
+axes) enters the mass matrix, the velocity terms and gravity.
 
 Every margin is divided by a reference (the arm's rated torque, or the joint speed limit
 at the initial design). With `share = 1` there is one row per task pose, >= 0: the
@@ -37,8 +43,9 @@ import casadi as ca
 import numpy as np
 
 from codesign.metric.smoothing import smooth_quantile
+from codesign.solve.callbacks import VectorCallback
 from codesign.model.arm_model import TORQUE_POSES
-from codesign.model.dynamics import Dynamics
+from codesign.model.dynamics import Dynamics, smooth_abs
 from codesign.model.motor_envelope import motor_speed, torque_fraction
 from codesign.model.speed_limits import joint_speed_limit
 
@@ -66,7 +73,7 @@ def task_poses(task, sample, model=None) -> np.ndarray:
     n_raw = TASK_DRAW_FACTOR * task.n_poses
     for _ in range(8):               # a narrow workspace keeps fewer poses: draw more
         try:
-            q = draw(model, dataclasses.replace(sample.spec, n_raw=n_raw)).q
+            q = draw(model, dataclasses.replace(sample.spec, n_raw=n_raw), for_median=False).q
         except InputError:
             q = np.empty((0, model.n))
         if q.shape[0] >= task.n_poses:
@@ -95,17 +102,20 @@ class TaskRequirement:
         self.model, self.task = model, task
         dyn = Dynamics(model)
         m = model
-        I_pl = ca.DM(np.diag(task.payload_inertia_kg_m2))
-        A = ca.substitute(dyn.A_total, ca.vertcat(dyn.m_pl, ca.vec(dyn.I_pl)),
-                          ca.vertcat(task.payload_kg, ca.vec(I_pl)))
-        g = ca.substitute(dyn.g, dyn.m_pl, task.payload_kg)
+        payload = (task.payload_kg, np.diag(task.payload_inertia_kg_m2), task.payload_com_m)
+        r, g, Q = dyn.task_terms(payload)
+        a, v = task.acceleration_m_s2, task.speed_m_s
+        peak, _, _ = Dynamics.requirement(a, None, r, g, Q)
+        cont = smooth_abs(g)
         G = ca.solve(m.J, ca.SX.eye(6)[:, :3])
-        r = A @ G
-        d2 = 1e-12
-        peak = task.acceleration_m_s2 * ca.sqrt(ca.sum2(r * r) + d2) + ca.sqrt(g * g + d2)
-        cont = ca.sqrt(g * g + d2)
-        rate = ca.sqrt(ca.sum2(G * G) + d2)          # rad/s per m/s of end-effector speed, worst direction
-        self.f = ca.Function("task_need", [m.q, m.p], [peak, cont, rate], ["q", "p"], ["peak", "cont", "rate"])
+        rate = ca.sqrt(ca.sum2(G * G) + 1e-12)      # rad/s per m/s of end-effector speed, worst direction
+        outs, names = [peak, cont, rate], ["peak", "cont", "rate"]
+        if v is not None:                           # the acceleration delivered while moving at v
+            peak_v, mid, half = Dynamics.requirement(a, v, r, g, Q)
+            outs += [peak_v, ca.fabs(mid) + half]
+            names += ["peak_at_speed", "velocity"]
+        self.f = ca.Function("task_need", [m.q, m.p], outs, ["q", "p"], names)
+        self.f_gravity = ca.Function("task_gravity", [m.q, m.p], [cont], ["q", "p"], ["cont"])
         ratios, torques, _, _ = model.layout.split(m.p)
         v = task.speed_m_s or 0.0
         frac = ca.vertcat(*[torque_fraction(m.catalogue.motor_of(t), motor_speed(t, ratios[j], v * rate[j]))
@@ -115,7 +125,30 @@ class TaskRequirement:
                                            m.catalogue, m.readings.speed_envelope) for j, t in enumerate(m.technology_records)])
         self.f_design = ca.Function("task_design", [m.p], [torques, w], ["p"], ["T", "w"])
         self.OL = overload_factors(model)
-        self._callbacks = []                       # the share rows' callbacks, kept alive with the NLP
+        self._callbacks = []                       # the rows' callbacks, kept alive with the NLP
+        # every per-pose quantity the rows read, stacked, and its explicit Jacobian in p: the NLP
+        # evaluates both once per design over all task poses (VectorCallback, two threads)
+        stack = ca.vertcat(*outs, frac)
+        self.n_stack = len(outs) + 1
+        self._f_stack_jac = ca.Function("task_stack_jac", [m.q, m.p], [stack, ca.jacobian(stack, m.p)])
+
+    def stacked(self, p, poses):
+        """[peak, cont, rate, (peak_at_speed, velocity,) fraction]: each an (n, K) MX in p at the K
+        task poses, from one callback with an exact Jacobian."""
+        n, npar, K, ns = self.model.n, self.model.n_design, len(poses), self.n_stack
+        fmap = self._f_stack_jac.map(K, "thread", 2)
+        Q = ca.DM(np.asarray(poses, dtype=float).T)
+
+        def fun(pv):
+            o, J = fmap(Q, pv)                        # (ns n, K), (ns n, npar K)
+            o, J = np.asarray(o), np.asarray(J)
+            vals = o.T.ravel()                        # pose-major: pose k, then stacked entry
+            jac = J.reshape(ns * n, K, npar).transpose(1, 0, 2).reshape(K * ns * n, npar)
+            return vals, jac
+        cb = VectorCallback("task_stack", fun, npar, K * ns * n)
+        self._callbacks.append(cb)
+        block = ca.reshape(cb(p), ns * n, K)
+        return [block[i * n:(i + 1) * n, :] for i in range(ns)]
 
     def rows(self, p, poses, p_init):
         """Margins >= 0 (MX in p) and their labels (kind, joint 1..n, pose index, or "share")."""
@@ -126,20 +159,28 @@ class TaskRequirement:
         T_ref = np.maximum(np.array(self.model.arm.rated_torques, dtype=float), 1.0)
         w_ref = np.maximum(np.array(self.f_design(p_init)[1]).ravel(), 1e-9)
         out, labels = [], []
-        for k, q in enumerate(list(poses) + [np.asarray(qr) for qr in TORQUE_POSES]):
-            peak, cont, rate = self.f(ca.DM(q), p)
-            static_only = k >= len(poses)              # the stretched poses are singular: gravity only
-            if not static_only:
-                out.append((T - peak) / T_ref)
-                labels += [("peak_torque", j + 1, k) for j in range(n)]
-            out.append((T / self.OL - cont) / T_ref)
-            labels += [("continuous_torque", j + 1, k if not static_only else f"stretched{k - len(poses)}")
-                       for j in range(n)]
-            if self.task.speed_m_s is not None and not static_only:
-                out.append((w - self.task.speed_m_s * rate) / w_ref)
+        S = self.stacked(p, poses)
+        for k in range(len(poses)):
+            out.append((T - S[0][:, k]) / T_ref)
+            labels += [("peak_torque", j + 1, k) for j in range(n)]
+            out.append((T / self.OL - S[1][:, k]) / T_ref)
+            labels += [("continuous_torque", j + 1, k) for j in range(n)]
+            if self.task.speed_m_s is not None:
+                out.append((w - self.task.speed_m_s * S[2][:, k]) / w_ref)
                 labels += [("speed", j + 1, k) for j in range(n)]
-                out.append((T * self.f_envelope(ca.DM(q), p) - peak) / T_ref)
+                out.append((T * S[-1][:, k] - S[3][:, k]) / T_ref)
                 labels += [("peak_torque_at_speed", j + 1, k) for j in range(n)]
+        out_st, labels_st = self._stretched_rows(p)
+        return ca.vertcat(*out, out_st), labels + labels_st
+
+    def _stretched_rows(self, p):
+        """Holding the payload stretched out (TORQUE_POSES, singular: gravity only), exact rows."""
+        T, _ = self.f_design(p)
+        T_ref = np.maximum(np.array(self.model.arm.rated_torques, dtype=float), 1.0)
+        out, labels = [], []
+        for k, qr in enumerate(TORQUE_POSES):
+            out.append((T / self.OL - self.f_gravity(ca.DM(np.asarray(qr)), p)) / T_ref)
+            labels += [("continuous_torque", j + 1, f"stretched{k}") for j in range(self.model.n)]
         return ca.vertcat(*out), labels
 
     def margins(self, p, poses, p_init) -> dict:
@@ -149,13 +190,16 @@ class TaskRequirement:
         T_ref = ca.DM(np.maximum(np.array(self.model.arm.rated_torques, dtype=float), 1.0))
         w_ref = ca.DM(np.maximum(np.array(self.f_design(p_init)[1]).ravel(), 1e-9))
         Q = ca.DM(np.asarray(poses, dtype=float).T)
-        peak, cont, rate = self.f.map(K)(Q, p)
+        if isinstance(p, ca.MX):
+            S = self.stacked(p, poses)
+        else:                                       # numeric p: the functions themselves
+            S = list(self.f.map(K)(Q, p)) + [self.f_envelope.map(K)(Q, p)]
         rep = lambda v: ca.repmat(v, 1, K)          # noqa: E731
-        out = {"peak_torque": (rep(T) - peak) / rep(T_ref),
-               "continuous_torque": (rep(T / self.OL) - cont) / rep(T_ref)}
+        out = {"peak_torque": (rep(T) - S[0]) / rep(T_ref),
+               "continuous_torque": (rep(T / self.OL) - S[1]) / rep(T_ref)}
         if self.task.speed_m_s is not None:
-            out["speed"] = (rep(w) - self.task.speed_m_s * rate) / rep(w_ref)
-            out["peak_torque_at_speed"] = (rep(T) * self.f_envelope.map(K)(Q, p) - peak) / rep(T_ref)
+            out["speed"] = (rep(w) - self.task.speed_m_s * S[2]) / rep(w_ref)
+            out["peak_torque_at_speed"] = (rep(T) * S[-1] - S[3]) / rep(T_ref)
         return out
 
     def _share_rows(self, p, poses, p_init):
@@ -166,12 +210,8 @@ class TaskRequirement:
                 self._callbacks.append(cb)
                 out.append(row)
                 labels.append((kind, j + 1, "share"))
-        T, _ = self.f_design(p)
-        T_ref = np.maximum(np.array(self.model.arm.rated_torques, dtype=float), 1.0)
-        for k, qr in enumerate(TORQUE_POSES):            # holding the payload stretched out: exact rows
-            out.append((T / self.OL - self.f(ca.DM(np.asarray(qr)), p)[1]) / T_ref)
-            labels += [("continuous_torque", j + 1, f"stretched{k}") for j in range(self.model.n)]
-        return ca.vertcat(*out), labels
+        out_st, labels_st = self._stretched_rows(p)
+        return ca.vertcat(*out, out_st), labels + labels_st
 
     def row_info(self, labels, p_init):
         """(name, unit, scale) of each row of rows(): margin in its unit = row value * scale."""
@@ -188,8 +228,9 @@ class TaskRequirement:
     def report(self, p, poses) -> dict:
         """The requirement and the design's capacity (N m, rad/s), worst over the task poses."""
         P = [np.array(v) for v in zip(*[[np.array(a).ravel() for a in self.f(q, p)] for q in poses])]
-        peak, cont, rate = (np.max(np.stack(a), axis=0) for a in P)
-        cont_st = np.max([np.abs(np.array(self.f(q, p)[1]).ravel()) for q in TORQUE_POSES], axis=0)
+        worst = [np.max(np.stack(a), axis=0) for a in P]
+        peak, cont, rate = worst[:3]
+        cont_st = np.max([np.array(self.f_gravity(q, p)).ravel() for q in TORQUE_POSES], axis=0)
         T, w = (np.array(v).ravel() for v in self.f_design(p))
         out = {"payload_kg": self.task.payload_kg, "acceleration_m_s2": self.task.acceleration_m_s2,
                "speed_m_s": self.task.speed_m_s, "n_task_poses": int(len(poses)),
@@ -197,6 +238,8 @@ class TaskRequirement:
                "continuous_torque_required_N_m": np.maximum(cont, cont_st).tolist(),
                "continuous_torque_N_m": (T / self.OL).tolist(), "overload_factor": self.OL.tolist()}
         if self.task.speed_m_s is not None:
+            out["peak_torque_at_speed_required_N_m"] = worst[3].tolist()
+            out["velocity_torque_N_m"] = worst[4].tolist()
             out["joint_speed_required_rad_s"] = (self.task.speed_m_s * rate).tolist()
             out["joint_speed_limit_rad_s"] = w.tolist()
             out["torque_fraction_at_speed_min"] = np.min(

@@ -334,8 +334,13 @@ def _task(a, g, task, fig):
     from codesign.study.report.task import FRONT_PAYLOADS, FRONT_TECH
     a("## 10 Task problems")
     a("")
-    a(f"`problems/ur5e_task_{{gen2,gen3,hd}}.toml` (docs/problems.md): a UR5e-class task, 5 kg payload, 0.85 m reach "
-      f"kept, 4 m/s^2 in every direction (and, MR only, 1 m/s) at >= 95 % of 32 task poses; gearing ratios, reach, "
+    from codesign.problem.loader import load_problem
+    from codesign.study.report.task import problem_path
+    tk = load_problem(problem_path(FRONT_TECH)).task          # the files share their task but for the speed
+    a(f"`problems/ur5e_task_{{gen2,gen3,hd}}.toml` (docs/problems.md): a UR5e-class task, {tk.payload_kg:g} kg "
+      f"payload, {tk.reach_m:g} m reach kept, {tk.acceleration_m_s2:g} m/s^2 in every direction (and, MR only, while "
+      f"moving at {tk.speed_m_s:g} m/s in every direction, velocity terms included) at >= {100 * tk.share:g} % of "
+      f"{tk.n_poses} task poses; gearing ratios, reach, "
       f"wrist position and the six torques free; the median achievable safe speed (hands and fingers) maximised. "
       f"Solved with `codesign.solve.solve` ({g.multistart} starts, staged) on this sample. Table `task_designs`:")
     a("")
