@@ -90,7 +90,7 @@ def _pin_forms(pm, data, fid, q, J):
     """Pinocchio's own torque map of the held-orientation task: tau(u_a, u_v) =
     a r . u_a + v^2 u_v^T Q u_v + g, with r (n x 3) and Q (n x 3 x 3) found by RNEA calls."""
     n = pm.nv
-    Jinv = np.linalg.inv(J)
+    Jinv = np.linalg.pinv(J)                      # J^-1, or the minimum-norm motion of a redundant arm
     G = Jinv[:, :3]
     g = pin.computeGeneralizedGravity(pm, data, q)
     r = np.stack([_rnea(pm, data, q, G[:, k]) - g for k in range(3)], axis=1)
@@ -116,27 +116,32 @@ def test_task_torque_matches_rnea(tech, wrist, com, v):
     rng, model, dyn, p, (m_pl, I_pl, c_pl), pm, fid, data = _setup(tech, wrist, 7, com)
     a = 3.0
     for q, J in _poses(rng, pm, data, fid, model.n, N_POSES // 2):
-        req, grav, r_c, Q_c = (np.array(o) for o in dyn.f_task_torque(q, p, a, v, m_pl, I_pl, c_pl))
-        req, grav = req.ravel(), grav.ravel()
-        G, g, r, Q = _pin_forms(pm, data, fid, q, J)
-        assert np.allclose(grav, np.abs(g), atol=1e-5)
-        assert np.allclose(r_c, r, rtol=1e-7, atol=1e-7 * np.abs(r).max())
-        assert np.allclose(Q_c.reshape(-1, 3, 3), Q, rtol=1e-6, atol=1e-7 * np.abs(Q).max())
-        Jinv = np.linalg.inv(J)
+        check_task_torque(dyn, pm, data, fid, q, J, p, a, v, (m_pl, I_pl, c_pl), rng)
 
-        def tau_pin(u_a, u_v):
-            qd = v * G @ u_v
-            qdd = a * G @ u_a - Jinv @ _pin_drift(pm, data, fid, q, qd)
-            return _rnea(pm, data, q, qdd, qd)
-        for j in range(model.n):
-            lam, vec = np.linalg.eigh(Q[j])
-            # worst pair: u_a along r_j, u_v along the eigenvector that pushes g_j + v^2 l furthest
-            cands = [(abs(g[j] + v * v * lam[i]), vec[:, i]) for i in (0, 2)]
-            _, u_v = max(cands, key=lambda c: c[0])
-            t0 = tau_pin(np.zeros(3), u_v)[j]
-            u_a = np.sign(t0 if t0 != 0 else 1.0) * r[j] / np.linalg.norm(r[j])
-            assert abs(tau_pin(u_a, u_v)[j]) == pytest.approx(req[j], rel=1e-6, abs=1e-5)
-        U = rng.normal(size=(100, 2, 3))
-        U /= np.linalg.norm(U, axis=2, keepdims=True)
-        taus = np.array([tau_pin(ua, uv) for ua, uv in U])
-        assert np.all(np.abs(taus) <= req + 1e-6)
+
+def check_task_torque(dyn, pm, data, fid, q, J, p, a, v, payload, rng):
+    """At pose q: codesign's worst-pair task torque against Pinocchio's torque map (r, Q, g)."""
+    req, grav, r_c, Q_c = (np.array(o) for o in dyn.f_task_torque(q, p, a, v, *payload))
+    req, grav = req.ravel(), grav.ravel()
+    G, g, r, Q = _pin_forms(pm, data, fid, q, J)
+    assert np.allclose(grav, np.abs(g), atol=1e-5)
+    assert np.allclose(r_c, r, rtol=1e-7, atol=1e-7 * np.abs(r).max())
+    assert np.allclose(Q_c.reshape(-1, 3, 3), Q, rtol=1e-6, atol=1e-7 * np.abs(Q).max())
+    Jinv = np.linalg.pinv(J)
+
+    def tau_pin(u_a, u_v):
+        qd = v * G @ u_v
+        qdd = a * G @ u_a - Jinv @ _pin_drift(pm, data, fid, q, qd)
+        return _rnea(pm, data, q, qdd, qd)
+    for j in range(pm.nv):
+        lam, vec = np.linalg.eigh(Q[j])
+        # worst pair: u_a along r_j, u_v along the eigenvector that pushes g_j + v^2 l furthest
+        cands = [(abs(g[j] + v * v * lam[i]), vec[:, i]) for i in (0, 2)]
+        _, u_v = max(cands, key=lambda c: c[0])
+        t0 = tau_pin(np.zeros(3), u_v)[j]
+        u_a = np.sign(t0 if t0 != 0 else 1.0) * r[j] / np.linalg.norm(r[j])
+        assert abs(tau_pin(u_a, u_v)[j]) == pytest.approx(req[j], rel=1e-6, abs=1e-5)
+    U = rng.normal(size=(100, 2, 3))
+    U /= np.linalg.norm(U, axis=2, keepdims=True)
+    taus = np.array([tau_pin(ua, uv) for ua, uv in U])
+    assert np.all(np.abs(taus) <= req + 1e-6)

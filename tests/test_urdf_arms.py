@@ -131,6 +131,33 @@ def test_panda_against_pinocchio(tech, scale):
     worst_errors(model, PANDA_URDF, "panda_link8", random_design(model, rng, scale), rng)
 
 
+@pytest.mark.parametrize("v", [0.0, 1.0])
+def test_panda_task_torque_against_pinocchio(v):
+    """A 7-DOF task torque (minimum-norm motion, payload off the flange) against Pinocchio's RNEA
+    on the URDF's own kinematic tree, at its worst pair of directions."""
+    from codesign.model.dynamics import Dynamics
+    from test_dynamics import _with_payload, check_task_torque
+    model = ArmModel(PANDA, "gen2")
+    rng = np.random.default_rng(23)
+    p = random_design(model, rng, 1.1)
+    L = rng.normal(size=(3, 3))
+    payload = (2.0, 0.01 * (L @ L.T + np.eye(3)), np.array([0.03, -0.02, 0.07]))
+    pm, fid = pinocchio_of(model, PANDA_URDF, "panda_link8", p)
+    frame = pm.frames[fid]
+    assert np.allclose(frame.placement.rotation, np.eye(3))       # flange axes = the last joint's axes
+    pm = _with_payload(pm, fid, *payload)
+    data = pm.createData()
+    dyn = Dynamics(model)
+    checked = 0
+    while checked < 4:
+        q = rng.uniform(pm.lowerPositionLimit, pm.upperPositionLimit)
+        J = pin.computeFrameJacobian(pm, data, q, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        if np.linalg.svd(J, compute_uv=False).min() < 0.05:
+            continue
+        checked += 1
+        check_task_torque(dyn, pm, data, fid, q, J, p, 3.0, v, payload, rng)
+
+
 def test_ur5_urdf_against_pinocchio(ur5_arm):
     model = ArmModel(ur5_arm, "hd")
     rng = np.random.default_rng(5)

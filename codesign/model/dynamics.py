@@ -14,7 +14,8 @@ Task torque. The tool point must move at speed v along any direction u_v and acc
 along any direction u_a (|u| = 1), without rotating: J qd = [v u_v; 0] and
 J qdd + Jdot qd = [a u_a; 0]. So qd = v G u_v and qdd = G a u_a - J^-1 Jdot qd, with
 G = J^-1[:, 0:3] (the 6 x 6 flange Jacobian; for a non-redundant arm the same as the
-operational-space relation tau = J^T Lambda a). The torque of joint j is
+operational-space relation tau = J^T Lambda a; a redundant arm, n > 6, takes the minimum-norm
+motion, J^-1 -> J^T (J J^T)^-1). The torque of joint j is
 
     tau_j = a r_j . u_a + v^2 u_v^T Q_j u_v + g_j,
 
@@ -37,6 +38,17 @@ import casadi as ca
 from codesign.model.linalg import sym3_extreme_eigs
 
 SMOOTH_N_M = 1e-6       # delta of the smooth norms (N m)
+
+
+def right_inverse(J):
+    """J^-1 for a 6 x 6 Jacobian; J^T (J J^T)^-1 (Moore-Penrose: the minimum-norm joint motion,
+    no null-space motion) for a redundant arm, n > 6 (SX). n < 6 cannot hold the tool's
+    orientation while it translates in every direction: refused."""
+    n = J.shape[1]
+    if n < 6:
+        from codesign.errors import InputError
+        raise InputError(f"a task needs at least 6 joints (the tool translates without rotating), got {n}")
+    return ca.solve(J, ca.SX.eye(6)) if n == 6 else J.T @ ca.solve(J @ J.T, ca.SX.eye(6))
 
 
 def smooth_abs(x, delta=SMOOTH_N_M):
@@ -141,7 +153,7 @@ class Dynamics:
             val = ca.vertcat(m_pl, ca.vec(ca.DM(I_pl)), ca.DM(c_pl))
             A_t, g = ca.substitute(A_t, sym, val), ca.substitute(g, sym, val)
             D = [ca.substitute(Dk, sym, val) for Dk in D]
-        Jinv = ca.solve(m.J, ca.SX.eye(6))
+        Jinv = right_inverse(m.J)
         G = Jinv[:, :3]                                # qdd (or qd) per unit end-effector acceleration
         r = A_t @ G
         cols = [G[:, k] for k in range(3)]

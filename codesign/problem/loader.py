@@ -507,6 +507,9 @@ def load_problem(path, extra_catalogues=()) -> Problem:
     solver = _solver_section(root, p)
     from codesign.problem.task import parse_task
     task = parse_task(root, p, n)
+    if task is not None and n < 6:
+        raise DataError(p, "task", "an arm of at least 6 joints (the tool translates without rotating in every "
+                        "direction)", f"{n} joints")
     if task is not None and task.reach_m is not None:
         v = next((v for v in variables if v.name == "reach"), None)
         if v is not None and task.reach_m > v.upper[0]:

@@ -45,7 +45,7 @@ import numpy as np
 from codesign.metric.smoothing import smooth_quantile
 from codesign.solve.callbacks import VectorCallback
 from codesign.model.arm_model import TORQUE_POSES
-from codesign.model.dynamics import Dynamics, smooth_abs
+from codesign.model.dynamics import Dynamics, right_inverse, smooth_abs
 from codesign.model.motor_envelope import motor_speed, torque_fraction
 from codesign.model.speed_limits import joint_speed_limit
 
@@ -107,7 +107,7 @@ class TaskRequirement:
         a, v = task.acceleration_m_s2, task.speed_m_s
         peak, _, _ = Dynamics.requirement(a, None, r, g, Q)
         cont = smooth_abs(g)
-        G = ca.solve(m.J, ca.SX.eye(6)[:, :3])
+        G = right_inverse(m.J)[:, :3]
         rate = ca.sqrt(ca.sum2(G * G) + 1e-12)      # rad/s per m/s of end-effector speed, worst direction
         outs, names = [peak, cont, rate], ["peak", "cont", "rate"]
         if v is not None:                           # the acceleration delivered while moving at v
