@@ -8,6 +8,12 @@ A "program" is a per-pose CasADi function (y, c) -> o (a few scalars) and its
 vector-Jacobian product (y, c, w) -> w . do/dc (reverse mode), compiled with a batched, OpenMP-parallel driver: one pass
 gives o for every pose, and another the weighted sum of the gradients over chosen
 poses (all poses for a mean; the poses inside the smoothing band for a median).
+
+The speed program's inputs are ys = [y; vec(G)] per pose and cs = [c; w] per design, w the
+joint speed limits (rad/s). Under the reading speed_envelope = "pose_torque" the limits
+depend on the pose (codesign.model.speed_limits): the program then takes ys = [y; vec(G); q]
+and cs = [c; p] and computes the gravity torques g(q, p), the rated torques and the ratios
+from the model's own symbols, so the reverse-mode pass gives the exact gradient wrt p.
 """
 from __future__ import annotations
 
@@ -21,7 +27,7 @@ from codesign.codegen import build as codegen
 from codesign.codegen import drivers
 from codesign.errors import InputError
 from codesign.model.factored import FactoredModel
-from codesign.model.speed_limits import joint_speed_limit
+from codesign.model.speed_limits import joint_speed_limit, pose_torque_fraction
 from codesign.metric.sampling import PoseSample
 from codesign.metric import registry
 from codesign.metric.smoothing import K, dK, median_with_gradient, smooth_median
@@ -55,24 +61,63 @@ def translation_rates(J):
     return np.swapaxes(J, 1, 2) @ np.linalg.solve(J @ np.swapaxes(J, 1, 2), rhs)
 
 
+def _payload(payload_kg, payload_com):
+    """(kg, m or None) after checks: the payload of the pose_torque speed limits."""
+    import math
+    if isinstance(payload_kg, bool) or not isinstance(payload_kg, (int, float, np.floating)) \
+            or not math.isfinite(payload_kg) or payload_kg < 0:
+        raise InputError(f"payload_kg: expected a finite number >= 0 (kg), got {payload_kg!r}")
+    if payload_com is None:
+        return float(payload_kg), None
+    com = np.asarray(payload_com, dtype=float) if np.size(payload_com) == 3 else None
+    if com is None or not np.all(np.isfinite(com)):
+        raise InputError(f"payload_com: expected 3 finite numbers (m, flange axes) or None, got {payload_com!r}")
+    return float(payload_kg), tuple(float(x) for x in com.ravel())
+
+
+def pose_speed_limits(model, payload_kg=0.0, payload_com=None):
+    """Joint speed limits (rad/s, SX in model.q and model.p) of the reading speed_envelope =
+    "pose_torque": joint j's motor speed is where the envelope still gives the share
+    min(1, |g_j(q, p)| / T_j) of its rated torque T_j (N m), g the gravity torques (N m) of the
+    arm and a payload (kg, centre at payload_com, m, flange axes from the tool point; None: the
+    tool point). Static: no velocity or acceleration torques."""
+    g = model.gravity_vector(payload_kg, payload_com=payload_com)
+    ratios, torques, _, _ = model.layout.split(model.p)
+    return ca.vertcat(*[joint_speed_limit(t, ratios[j], model.arm.joints[j].max_speed, model.readings.speed_cap,
+                                          model.catalogue, "pose_torque", pose_torque_fraction(g[j], torques[j]))
+                        for j, t in enumerate(model.technology_records)])
+
+
 class WorkspaceEvaluator:
     """Metrics of designs of one ArmModel on one PoseSample, through compiled C.
 
     region/smoothing: when a body region is given, the speed program (ISO safe speed,
     reachable speed under the motor speed limits, achievable safe speed) is compiled too.
+    payload_kg (kg, >= 0) / payload_com (m, 3 numbers in flange axes from the tool point, or
+    None: the tool point): the payload whose gravity torque the reading speed_envelope =
+    "pose_torque" counts in each pose's joint speed limits (the task's payload); unused by the
+    other readings. The compiled library is keyed by its generated source, which holds them.
     """
 
-    def __init__(self, model, sample: PoseSample, region=None, smoothing=0.02, flags=codegen.DEFAULT_FLAGS):
+    def __init__(self, model, sample: PoseSample, region=None, smoothing=0.02, flags=codegen.DEFAULT_FLAGS,
+                 payload_kg=0.0, payload_com=None):
         self.model = model
         self.factored = F = FactoredModel(model)
         self.region, self.smoothing = region, smoothing
+        self.payload_kg, self.payload_com = _payload(payload_kg, payload_com)
+        self.pose_torque = region is not None and model.readings.speed_envelope == "pose_torque"
         y, c, m_max, mrm = F.pose_expressions
         progs = {"mass": [m_max], "mrm": [m_max, mrm]}
         if region is not None:
             G = ca.SX.sym("G", model.n, 3)
-            w = ca.SX.sym("w", model.n)
-            ys = ca.vertcat(y, ca.vec(G))
-            cs = ca.vertcat(c, w)
+            if self.pose_torque:     # limits of q and p: the pose's angles and the design ride along
+                w = pose_speed_limits(model, self.payload_kg, self.payload_com)
+                ys = ca.vertcat(y, ca.vec(G), model.q)
+                cs = ca.vertcat(c, model.p)
+            else:
+                w = ca.SX.sym("w", model.n)
+                ys = ca.vertcat(y, ca.vec(G))
+                cs = ca.vertcat(c, w)
             _, _, outs = F.speed_expressions(region, G, w, smoothing)
             progs["speed"] = outs
         funcs = []
@@ -96,7 +141,7 @@ class WorkspaceEvaluator:
             getattr(lib, fn).restype = ctypes.c_longlong
         self.lib = lib
         self._coef_jac = F.f_coef_jac
-        if region is not None:
+        if region is not None and not self.pose_torque:
             ratios = model.layout.split(model.p)[0]
             wl = [joint_speed_limit(t, ratios[j], model.arm.joints[j].max_speed, model.readings.speed_cap,
                                     model.catalogue, model.readings.speed_envelope)
@@ -113,7 +158,7 @@ class WorkspaceEvaluator:
         n, ny = sample.n, self.factored.n_y
         q = np.ascontiguousarray(sample.q, dtype=float)
         nj = self.model.n
-        width = ny + (3 * nj if self.region is not None else 0)
+        width = ny + (3 * nj if self.region is not None else 0) + (nj if self.pose_torque else 0)
         self.Y = np.empty((n, width))
         if self.region is None:
             self.lib.cs_pose_data_map(_ptr(q), ctypes.c_longlong(n), _ptr(self.Y))
@@ -132,7 +177,9 @@ class WorkspaceEvaluator:
             else:
                 Jv = J[:, :3, :]
                 G = np.swapaxes(Jv, 1, 2) @ np.linalg.inv(Jv @ np.swapaxes(Jv, 1, 2))
-            self.Y[:, ny:] = G.transpose(0, 2, 1).reshape(n, 3 * nj)   # column-major nj x 3 per pose
+            self.Y[:, ny:ny + 3 * nj] = G.transpose(0, 2, 1).reshape(n, 3 * nj)   # column-major nj x 3 per pose
+            if self.pose_torque:
+                self.Y[:, ny + 3 * nj:] = q
 
     def for_sample(self, sample: PoseSample) -> "WorkspaceEvaluator":
         """An evaluator of the same compiled model on another sample (no recompilation)."""
@@ -147,9 +194,15 @@ class WorkspaceEvaluator:
 
     # ---- design-side --------------------------------------------------------------
     def coefficients(self, p, speed=False):
+        """Design-side program input and its Jacobian wrt p: c (and, speed=True, the joint speed
+        limits w in rad/s, or p itself under pose_torque, with the identity as Jacobian)."""
         c, dc = self._coef_jac(np.asarray(p, dtype=float))
         c, dc = np.asarray(c, dtype=float).ravel(), np.asarray(dc, dtype=float)
-        if speed:
+        if speed and self.pose_torque:
+            p = np.asarray(p, dtype=float).ravel()
+            c = np.concatenate([c, p])
+            dc = np.vstack([dc, np.eye(p.size)])
+        elif speed:
             w, dw = self._speed_limits(np.asarray(p, dtype=float))
             c = np.concatenate([c, np.asarray(w).ravel()])
             dc = np.vstack([dc, np.asarray(dw)])

@@ -1,40 +1,73 @@
 """Joint speed limits (rad/s) from the motors.
 
-Joint speed limit of an MR actuator: motor maximum speed / (pre-clutch ratio r_p x i);
-of a conventional actuator: motor maximum speed / i. A conventional (HD) joint is further
+Joint speed limit of an MR actuator: motor speed / (pre-clutch ratio r_p x i);
+of a conventional actuator: motor speed / i. A conventional (HD) joint is further
 capped by the arm's own joint speed limit (UR5e: 180 deg/s), reading `speed_cap`.
 
 The motor speed used is read on the motor's torque-speed envelope (codesign.model.motor_envelope),
 reading `speed_envelope`: "no_load" (default) takes the no-load speed max_speed, where the
 envelope's torque is zero; "continuous_torque" takes the speed up to which the envelope still
 gives the actuator's continuous share 1/OL_j of its rated torque (OL_j = max(OL_m, OL_g), the
-torque that holds a payload still), i.e. the joint keeps its continuous torque at that speed.
-Neither reads the torque a pose actually needs (it varies over poses and with the design):
-that is the task's peak-torque-at-speed requirement (codesign.solve.task_constraints).
+torque that holds a payload still), i.e. the joint keeps its continuous torque at that speed;
+"pose_torque" takes, per pose, the speed up to which the envelope still gives the share of the
+rated torque T_j that holds the arm (and the task payload) against gravity at that pose,
+f_j(q, p) = min(1, |g_j(q, p)| / T_j) (`pose_torque_fraction`). The per-pose share comes from
+the caller (the workspace evaluator's speed program), as the `fraction` argument.
+
+pose_torque is clamped at f = 1: a pose whose gravity torque exceeds the rated torque is
+counted at the base speed (the envelope cannot give more than the rated torque; that the
+joint can hold the pose at all is the task's continuous-torque rows' job,
+codesign.solve.task_constraints). Velocity-dependent torques (Coriolis, centrifugal) and the
+acceleration torque are not included: the share is the static holding torque only.
+Except under pose_torque none reads the torque a pose actually needs (it varies over poses and
+with the design): that is the task's peak-torque-at-speed requirement.
 """
 from __future__ import annotations
 
 from ..records.catalogue import default_catalogue
 
 
-def joint_speed_limit(tech, ratio, arm_cap, speed_cap="conventional", catalogue=None, speed_envelope="no_load"):
+# Smoothing of |g| in the pose_torque share (N m): sqrt(g^2 + delta^2) is differentiable at g = 0.
+GRAVITY_DELTA = 1e-6
+
+
+def pose_torque_fraction(gravity, torque):
+    """Share (-) of the rated torque torque (N m, > 0) that holds a gravity torque gravity (N m;
+    float or SX): min(1, sqrt(gravity^2 + delta^2) / torque), delta = GRAVITY_DELTA. Clamped at
+    1 (a pose the joint cannot hold is counted at the base speed)."""
+    import casadi as ca
+    share = ca.sqrt(gravity * gravity + GRAVITY_DELTA ** 2) / torque
+    return ca.fmin(1.0, share) if isinstance(share, (ca.SX, ca.MX)) else min(1.0, float(share))
+
+
+def joint_speed_limit(tech, ratio, arm_cap, speed_cap="conventional", catalogue=None, speed_envelope="no_load",
+                      fraction=None):
     """Largest joint speed (rad/s) at gearing ratio i (float or CasADi symbol).
 
     speed_cap: "conventional" caps conventional actuators at the arm's joint limit
     arm_cap (rad/s), "all" caps every joint, "none" caps none. speed_envelope: "no_load"
-    (motor max_speed) or "continuous_torque" (envelope speed at the continuous torque share).
+    (motor max_speed), "continuous_torque" (envelope speed at the continuous torque share) or
+    "pose_torque" (envelope speed at the share `fraction`, in [0, 1], float or SX: the pose's
+    pose_torque_fraction; required for pose_torque, ignored otherwise).
     """
     import casadi as ca
     from .motor_envelope import speed_at_fraction
+    from ..errors import InputError
     motor = (catalogue or default_catalogue()).motor_of(tech)
     r_p = tech.mass["r_p"] if tech.is_mr else 1.0
     if speed_envelope == "no_load":
         w_motor = motor.max_speed
     elif speed_envelope == "continuous_torque":
         w_motor = speed_at_fraction(motor, 1.0 / max(tech.mass["OL_m"], tech.mass["OL_g"]))
+    elif speed_envelope == "pose_torque":
+        if fraction is None:
+            raise InputError("speed_envelope 'pose_torque': the joint speed limit depends on the pose; it needs the "
+                             "pose's torque share (fraction), which only the workspace speed program computes "
+                             "(codesign.metric.evaluator); use 'no_load' or 'continuous_torque' here")
+        w_motor = speed_at_fraction(motor, fraction)
     else:
-        from ..errors import InputError
-        raise InputError(f"speed_envelope: expected 'no_load' or 'continuous_torque', got {speed_envelope!r}")
+        raise InputError(f"speed_envelope: expected 'no_load', 'continuous_torque' or 'pose_torque', "
+                         f"got {speed_envelope!r}")
     w = w_motor / (r_p * ratio)
     if speed_cap == "all" or (speed_cap == "conventional" and not tech.is_mr):
         w = ca.fmin(w, arm_cap) if isinstance(w, (ca.SX, ca.MX)) else min(w, arm_cap)

@@ -20,7 +20,7 @@ CHOICES = {
     "torque_basis": ("indicated", "brake"),
     "contact": ("transient", "quasi_static"),
     "speed_cap": ("conventional", "all", "none"),
-    "speed_envelope": ("no_load", "continuous_torque"),
+    "speed_envelope": ("no_load", "continuous_torque", "pose_torque"),
     "motion": ("translation", "min_norm"),
     "structure_model": ("cylinders", "published_tensors"),
     "reflected_mass": ("orientation_free", "orientation_held"),
@@ -53,8 +53,10 @@ class Readings:
     # Which joints the arm's own joint speed limit (UR5e 180 deg/s) caps, on top of the motor limit.
     speed_cap: str = "conventional"
     # Motor speed behind the joint speed limit, on the motor's torque-speed envelope
-    # (codesign.model.speed_limits): "no_load" (max_speed) or "continuous_torque" (the speed
-    # up to which the motor still gives the continuous torque share 1/OL).
+    # (codesign.model.speed_limits): "no_load" (max_speed), "continuous_torque" (the speed
+    # up to which the motor still gives the continuous torque share 1/OL) or "pose_torque" (per
+    # pose, the speed up to which it still gives the torque holding the arm and the task payload
+    # against gravity at that pose, share min(1, |g_j(q)| / T_j)).
     speed_envelope: str = "no_load"
     # End-effector motion used for the reachable speed along the worst collision direction:
     # "translation" (pure translation, orientation held: qdot = J^-1 [u; 0] v) or
