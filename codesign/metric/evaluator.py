@@ -266,6 +266,22 @@ class WorkspaceEvaluator:
         O = self._run("speed", c)
         return {k: O[:, j] for j, k in enumerate(SPEED_OUTPUTS)}
 
+    def joint_speed_limits(self, p) -> np.ndarray:
+        """Joint speed limits (rad/s, poses x n) of design p on this sample: the same limits at
+        every pose, except under the reading speed_envelope = "pose_torque" (from the speed
+        program's own symbolic limits, evaluated pose by pose)."""
+        self._need_speed()
+        p = np.asarray(p, dtype=float)
+        if not self.pose_torque:
+            w = np.asarray(self._speed_limits(p)[0], dtype=float).ravel()
+            return np.broadcast_to(w, (self.n, w.size)).copy()
+        f = self.__dict__.get("_f_pose_limits")
+        if f is None:
+            m = self.model
+            f = ca.Function("w_pose", [m.q, m.p], [pose_speed_limits(m, self.payload_kg, self.payload_com)])
+            self._f_pose_limits = f
+        return np.asarray(f.map(self.n)(self.sample.q.T, p), dtype=float).T
+
     def _need_speed(self):
         if self.region is None:
             raise InputError("speed metrics need an evaluator built with a body region")
