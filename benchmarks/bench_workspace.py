@@ -5,7 +5,10 @@ Jacobians, A = sum J^T M J + diag(I_a), Lambda_v^-1 = J_v A^-1 J_v^T, eigvalsh, 
 vectorised over poses. Both run on the same poses and design; the script checks they
 agree, then prints times and ratios.
 
-    python benchmarks/bench_workspace.py [--samples 164000] [--repeat 5]
+    python benchmarks/bench_workspace.py [--samples 164000] [--repeat 5] [--speed]
+
+--speed also times value + gradient of the achievable safe speed (hands) under the readings
+speed_envelope = no_load and pose_torque (per-pose limits from the gravity torques).
 """
 from __future__ import annotations
 
@@ -86,6 +89,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--samples", type=int, default=SampleSpec().n_raw)
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--speed", action="store_true", help="also time the speed program per speed_envelope reading")
     args = ap.parse_args()
     spec = SampleSpec(n_raw=args.samples)
     model = ArmModel(technologies=("gen2", "gen2", "gen2", "gen3", "gen3", "gen3"), wrist_delocalised=True)
@@ -147,6 +151,25 @@ def main():
           f"ratio {t_np_grad / t_val:6.1f}x")
     print(f"memory: pose regressors {ev.Y.shape[1]} doubles/pose = {y_mb:.1f} MiB; "
           f"process peak RSS {rss_mb:.0f} MiB (includes the numpy baseline)")
+    if args.speed:
+        speed_timings(model, ev.sample, p2, args.repeat)
+
+
+def speed_timings(model, sample, p, repeat):
+    """Value + gradient of the achievable safe speed, per speed_envelope reading, same poses."""
+    from codesign.records.catalogue import default_catalogue
+    reg = default_catalogue().region("hands_and_fingers")
+    rng = np.random.default_rng(2)
+    for env in ("no_load", "pose_torque"):
+        m = ArmModel(technologies=model.technologies, readings=model.readings.replace(speed_envelope=env),
+                     wrist_delocalised=model.wrist_delocalised)
+        t = time.perf_counter()
+        sev = WorkspaceEvaluator(m, sample, reg)
+        t_build = time.perf_counter() - t
+        fresh = iter([p * rng.uniform(0.98, 1.02, p.size) for _ in range(2 * repeat)])
+        t_vg, (val, _) = best(lambda: sev.objective(next(fresh), "achievable_safe_speed"), repeat)
+        print(f"speed_envelope {env:12s}: value + gradient (achievable safe speed) {1e3 * t_vg:8.1f} ms; "
+              f"median {val:.4f} m/s; build/load {t_build:.2f} s; {sev.Y.shape[1]} doubles/pose")
 
 
 if __name__ == "__main__":
