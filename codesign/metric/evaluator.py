@@ -27,7 +27,7 @@ from codesign.codegen import build as codegen
 from codesign.codegen import drivers
 from codesign.errors import InputError
 from codesign.model.factored import FactoredModel
-from codesign.model.speed_limits import joint_speed_limit, pose_torque_fraction
+from codesign.model.speed_limits import joint_speed_limit, pose_speed_limits
 from codesign.metric.sampling import PoseSample
 from codesign.metric import registry
 from codesign.metric.smoothing import K, dK, median_with_gradient, smooth_median
@@ -73,19 +73,6 @@ def _payload(payload_kg, payload_com):
     if com is None or not np.all(np.isfinite(com)):
         raise InputError(f"payload_com: expected 3 finite numbers (m, flange axes) or None, got {payload_com!r}")
     return float(payload_kg), tuple(float(x) for x in com.ravel())
-
-
-def pose_speed_limits(model, payload_kg=0.0, payload_com=None):
-    """Joint speed limits (rad/s, SX in model.q and model.p) of the reading speed_envelope =
-    "pose_torque": joint j's motor speed is where the envelope still gives the share
-    min(1, |g_j(q, p)| / T_j) of its rated torque T_j (N m), g the gravity torques (N m) of the
-    arm and a payload (kg, centre at payload_com, m, flange axes from the tool point; None: the
-    tool point). Static: no velocity or acceleration torques."""
-    g = model.gravity_vector(payload_kg, payload_com=payload_com)
-    ratios, torques, _, _ = model.layout.split(model.p)
-    return ca.vertcat(*[joint_speed_limit(t, ratios[j], model.arm.joints[j].max_speed, model.readings.speed_cap,
-                                          model.catalogue, "pose_torque", pose_torque_fraction(g[j], torques[j]))
-                        for j, t in enumerate(model.technology_records)])
 
 
 class WorkspaceEvaluator:

@@ -72,3 +72,17 @@ def joint_speed_limit(tech, ratio, arm_cap, speed_cap="conventional", catalogue=
     if speed_cap == "all" or (speed_cap == "conventional" and not tech.is_mr):
         w = ca.fmin(w, arm_cap) if isinstance(w, (ca.SX, ca.MX)) else min(w, arm_cap)
     return w
+
+
+def pose_speed_limits(model, payload_kg=0.0, payload_com=None):
+    """Joint speed limits (rad/s, SX in model.q and model.p) of the reading speed_envelope =
+    "pose_torque": joint j's motor speed is where the envelope still gives the share
+    min(1, |g_j(q, p)| / T_j) of its rated torque T_j (N m), g the gravity torques (N m) of the
+    arm and a payload (kg, centre at payload_com, m, flange axes from the tool point; None: the
+    tool point). Static: no velocity or acceleration torques."""
+    import casadi as ca
+    g = model.gravity_vector(payload_kg, payload_com=payload_com)
+    ratios, torques, _, _ = model.layout.split(model.p)
+    return ca.vertcat(*[joint_speed_limit(t, ratios[j], model.arm.joints[j].max_speed, model.readings.speed_cap,
+                                          model.catalogue, "pose_torque", pose_torque_fraction(g[j], torques[j]))
+                        for j, t in enumerate(model.technology_records)])
