@@ -6,6 +6,7 @@ reachable speed in numpy here, and central finite differences for the gradient.
 """
 import casadi as ca
 import numpy as np
+from pathlib import Path
 import pytest
 
 from codesign.errors import InputError
@@ -192,14 +193,43 @@ def test_pose_torque_needs_the_pose_share_and_checks_the_payload(small_sample):
         WorkspaceEvaluator(model, small_sample, region("chest"), payload_kg=1.0, payload_com=(0.0, 0.1))
 
 
-def test_pose_torque_with_a_task_is_refused():
+def test_pose_torque_task_speed_rows_use_each_poses_limit(tmp_path):
+    """With a [task], the reading pose_torque gives each task pose its own joint speed limit: the
+    envelope speed at the share of T_j that holds the arm and the task's payload (off-axis centre)
+    there, checked against the direct model's gravity and numpy envelope arithmetic; a solve
+    meets the speed at those limits."""
     import dataclasses
-    from pathlib import Path
-    import codesign
+    import sys
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_task import HEAD, TASK
     from codesign.problem.loader import load_problem
+    from codesign.solve import solve
     from codesign.solve.nlp import DesignNLP
-    path = Path(codesign.__file__).parent / "data" / "problems" / "ur5e_task_gen2.toml"
-    prob = load_problem(str(path))
+    path = tmp_path / "pt.toml"
+    path.write_text(HEAD + TASK.replace("[task]", "[task]\npayload_com_m = [0.03, 0.0, 0.05]"))
+    prob = load_problem(path)
     prob = dataclasses.replace(prob, readings=prob.readings.replace(speed_envelope="pose_torque"))
-    with pytest.raises(InputError, match="pose_torque"):
-        DesignNLP(prob)
+    nlp = DesignNLP(prob)
+    tr, m = nlp.task_requirement, nlp.model
+    p = nlp.p_of_x(nlp.x_init)
+    grav = ca.Function("g", [m.q, m.p], [m.gravity_vector(prob.task.payload_kg, payload_com=prob.task.payload_com_m)])
+    ratios, torques = np.asarray(p[:m.n]), np.asarray(p[m.n:2 * m.n])
+    S = tr.stacked(ca.DM(p), nlp.task_poses)
+    for k, q in enumerate(nlp.task_poses):
+        g = np.array(grav(q, p)).ravel()
+        frac = np.minimum(1.0, np.sqrt(g ** 2 + 1e-12) / torques)
+        w = []
+        for j, t in enumerate(m.technology_records):
+            mot = m.catalogue.motor_of(t)
+            w.append((mot.max_speed - frac[j] * (mot.max_speed - mot.base_speed)) / (t.mass["r_p"] * ratios[j]))
+        assert np.allclose(np.array(S[tr._w_index][:, k]).ravel(), w, rtol=1e-12)
+    res = solve(prob, progress=lambda *a: None)
+    assert res.success
+    t = res.metrics["task"]
+    pr = nlp.p_of_x(res.x)
+    S = tr.stacked(ca.DM(pr), nlp.task_poses)
+    margin = np.array(S[tr._w_index]) - prob.task.speed_m_s * np.array(S[2])     # per joint and pose, rad/s
+    assert np.all(margin >= -1e-6 * np.abs(np.array(S[tr._w_index])))          # every task pose (12 < 20)
+    assert np.allclose(t["joint_speed_margin_min_rad_s"], margin.min(axis=1))
+    # the pose limits bind somewhere below the no-load limit: the reading changed the design's rows
+    assert np.any(np.array(S[tr._w_index]) < np.array(tr.f_design(pr)[1]) * (1 - 1e-3))

@@ -246,3 +246,32 @@ def test_payload_offset_loads_joint_6(tmp_path):
         g_off = g_on[5] - z6 @ moment          # joint 6's torque holds the payload: minus its moment
         assert np.array(b.f(q, p)[1]).ravel()[5] == pytest.approx(abs(g_off), rel=1e-6, abs=1e-5)
         assert np.array(a.f(q, p)[1]).ravel()[5] == pytest.approx(abs(g_on[5]), rel=1e-6, abs=1e-5)
+
+
+def test_task_rows_jacobian_matches_finite_differences(tmp_path):
+    """The rows' Jacobian (one callback over the task poses, explicit SX Jacobian per pose) against
+    central finite differences of the numeric margins, at an interior design."""
+    import casadi as ca
+    prob = _load(tmp_path, TASK.replace("[task]", "[task]\npayload_com_m = [0.02, 0.01, 0.05]"), "jac")
+    nlp = DesignNLP(prob)
+    tr, m = nlp.task_requirement, nlp.model
+    poses = nlp.task_poses[:5]
+    p_sym = ca.MX.sym("p", m.n_design)
+    M = tr.margins(p_sym, poses, nlp.p_of_x(nlp.x_init))
+    kinds = list(M)
+    F = ca.Function("m", [p_sym], [ca.vertcat(*[ca.vec(M[k]) for k in kinds])])
+    Jf = ca.Function("J", [p_sym], [ca.jacobian(F(p_sym), p_sym)])
+    p = np.asarray(nlp.p_of_x(nlp.x_init), dtype=float) * (1 + 0.03 * np.random.default_rng(1).normal(size=m.n_design))
+    p[-1] = 0.4                                         # wrist position inside (0, 1)
+
+    def numeric(pv):
+        Mn = tr.margins(ca.DM(pv), poses, nlp.p_of_x(nlp.x_init))
+        return np.concatenate([np.array(ca.vec(Mn[k])).ravel() for k in kinds])
+    assert np.allclose(np.array(F(p)).ravel(), numeric(p), rtol=1e-12, atol=1e-12)
+    J = np.array(Jf(p))
+    for i in range(m.n_design):
+        h = 1e-6 * max(1.0, abs(p[i]))
+        e = np.zeros_like(p)
+        e[i] = h
+        fd = (numeric(p + e) - numeric(p - e)) / (2 * h)
+        assert np.allclose(J[:, i], fd, rtol=1e-5, atol=1e-6), m.design_names[i]

@@ -47,11 +47,6 @@ class DesignNLP:
         """sample: a PoseSample instead of the problem's own; evaluator: a WorkspaceEvaluator of
         this problem's model (e.g. another NLP's, `for_sample` of a sub-sample) to reuse."""
         self.problem = problem
-        if problem.task is not None and problem.readings.speed_envelope == "pose_torque":
-            # the task's speed rows (task_constraints) take one joint speed limit per design
-            raise InputError("problem: the reading speed_envelope = 'pose_torque' cannot be combined with a [task] "
-                             "section yet (the task's speed rows need one joint speed limit per design); use "
-                             "'no_load' or 'continuous_torque', or drop the [task]")
         if evaluator is not None:
             self.model, self.sample, self.ev = evaluator.model, evaluator.sample, evaluator
         else:
@@ -63,10 +58,13 @@ class DesignNLP:
         if evaluator is None:
             # the task's payload (kg; centre m, flange axes) enters the speed limits of the
             # reading speed_envelope = "pose_torque" only
+            # reading speed_envelope = "pose_torque" only: the task's payload, else the payload of the
+            # holding-torque constraint (at the tool point)
             task = problem.task
+            payload = task.payload_kg if task is not None else (problem.constraints.payload_kg or 0.0)
             self.ev = WorkspaceEvaluator(m, self.sample, self.region, problem.objective.smoothing,
-                                         payload_kg=float(task.payload_kg or 0.0) if task is not None else 0.0,
-                                         payload_com=getattr(task, "payload_com_m", None))
+                                         payload_kg=float(payload),
+                                         payload_com=task.payload_com_m if task is not None else None)
         self.eps = problem.objective.smoothing
         # design vector p = p0 + M x (x in SI units of the variables)
         fixed = problem.fixed

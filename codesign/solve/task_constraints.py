@@ -47,7 +47,7 @@ from codesign.solve.callbacks import VectorCallback
 from codesign.model.arm_model import TORQUE_POSES
 from codesign.model.dynamics import Dynamics, right_inverse, smooth_abs
 from codesign.model.motor_envelope import motor_speed, torque_fraction
-from codesign.model.speed_limits import joint_speed_limit
+from codesign.model.speed_limits import joint_speed_limit, pose_torque_fraction
 
 
 def overload_factors(model) -> np.ndarray:
@@ -121,23 +121,43 @@ class TaskRequirement:
         frac = ca.vertcat(*[torque_fraction(m.catalogue.motor_of(t), motor_speed(t, ratios[j], v * rate[j]))
                             for j, t in enumerate(m.technology_records)])
         self.f_envelope = ca.Function("task_envelope", [m.q, m.p], [frac], ["q", "p"], ["fraction"])
+        # reading speed_envelope = "pose_torque": each task pose has its own joint speed limit, at the
+        # envelope speed of the share of T_j that holds the arm and the payload there (g above)
+        self.pose_limits = m.readings.speed_envelope == "pose_torque"
+        envelope = "no_load" if self.pose_limits else m.readings.speed_envelope   # no_load: the reference
         w = ca.vertcat(*[joint_speed_limit(t, ratios[j], m.arm.joints[j].max_speed, m.readings.speed_cap,
-                                           m.catalogue, m.readings.speed_envelope) for j, t in enumerate(m.technology_records)])
+                                           m.catalogue, envelope) for j, t in enumerate(m.technology_records)])
         self.f_design = ca.Function("task_design", [m.p], [torques, w], ["p"], ["T", "w"])
         self.OL = overload_factors(model)
         self._callbacks = []                       # the rows' callbacks, kept alive with the NLP
-        # every per-pose quantity the rows read, stacked, and its explicit Jacobian in p: the NLP
-        # evaluates both once per design over all task poses (VectorCallback, two threads)
-        stack = ca.vertcat(*outs, frac)
-        self.n_stack = len(outs) + 1
+        # every per-pose quantity the rows read, stacked: [peak, cont, rate, (peak_at_speed, velocity,)
+        # (pose speed limit,) fraction]; the NLP evaluates it and its explicit Jacobian in p once
+        # per design over all task poses (VectorCallback, two threads)
+        parts = list(outs)
+        self._w_index = None
+        if self.pose_limits:
+            self._w_index = len(parts)
+            parts.append(ca.vertcat(*[joint_speed_limit(
+                t, ratios[j], m.arm.joints[j].max_speed, m.readings.speed_cap, m.catalogue, "pose_torque",
+                pose_torque_fraction(g[j], torques[j])) for j, t in enumerate(m.technology_records)]))
+        parts.append(frac)
+        stack = ca.vertcat(*parts)
+        self.n_stack = len(parts)
+        self._f_stack = ca.Function("task_stack", [m.q, m.p], [stack])
         self._f_stack_jac = ca.Function("task_stack_jac", [m.q, m.p], [stack, ca.jacobian(stack, m.p)])
 
+    def _split(self, block):
+        n = self.model.n
+        return [block[i * n:(i + 1) * n, :] for i in range(self.n_stack)]
+
     def stacked(self, p, poses):
-        """[peak, cont, rate, (peak_at_speed, velocity,) fraction]: each an (n, K) MX in p at the K
-        task poses, from one callback with an exact Jacobian."""
+        """The stacked per-pose quantities, each an (n, K) matrix at the K task poses: MX in p from
+        one callback with an exact Jacobian, or numbers for a numeric p."""
         n, npar, K, ns = self.model.n, self.model.n_design, len(poses), self.n_stack
-        fmap = self._f_stack_jac.map(K, "thread", 2)
         Q = ca.DM(np.asarray(poses, dtype=float).T)
+        if not isinstance(p, ca.MX):
+            return self._split(self._f_stack.map(K)(Q, p))
+        fmap = self._f_stack_jac.map(K, "thread", 2)
 
         def fun(pv):
             o, J = fmap(Q, pv)                        # (ns n, K), (ns n, npar K)
@@ -147,8 +167,13 @@ class TaskRequirement:
             return vals, jac
         cb = VectorCallback("task_stack", fun, npar, K * ns * n)
         self._callbacks.append(cb)
-        block = ca.reshape(cb(p), ns * n, K)
-        return [block[i * n:(i + 1) * n, :] for i in range(ns)]
+        return self._split(ca.reshape(cb(p), ns * n, K))
+
+    def _speed_limit(self, S, w, k=None):
+        """Joint speed limits (rad/s) at task pose k (all poses: k None) under the reading."""
+        if self.pose_limits:
+            return S[self._w_index] if k is None else S[self._w_index][:, k]
+        return w
 
     def rows(self, p, poses, p_init):
         """Margins >= 0 (MX in p) and their labels (kind, joint 1..n, pose index, or "share")."""
@@ -166,7 +191,7 @@ class TaskRequirement:
             out.append((T / self.OL - S[1][:, k]) / T_ref)
             labels += [("continuous_torque", j + 1, k) for j in range(n)]
             if self.task.speed_m_s is not None:
-                out.append((w - self.task.speed_m_s * S[2][:, k]) / w_ref)
+                out.append((self._speed_limit(S, w, k) - self.task.speed_m_s * S[2][:, k]) / w_ref)
                 labels += [("speed", j + 1, k) for j in range(n)]
                 out.append((T * S[-1][:, k] - S[3][:, k]) / T_ref)
                 labels += [("peak_torque_at_speed", j + 1, k) for j in range(n)]
@@ -189,16 +214,13 @@ class TaskRequirement:
         T, w = self.f_design(p)
         T_ref = ca.DM(np.maximum(np.array(self.model.arm.rated_torques, dtype=float), 1.0))
         w_ref = ca.DM(np.maximum(np.array(self.f_design(p_init)[1]).ravel(), 1e-9))
-        Q = ca.DM(np.asarray(poses, dtype=float).T)
-        if isinstance(p, ca.MX):
-            S = self.stacked(p, poses)
-        else:                                       # numeric p: the functions themselves
-            S = list(self.f.map(K)(Q, p)) + [self.f_envelope.map(K)(Q, p)]
+        S = self.stacked(p, poses)
         rep = lambda v: ca.repmat(v, 1, K)          # noqa: E731
         out = {"peak_torque": (rep(T) - S[0]) / rep(T_ref),
                "continuous_torque": (rep(T / self.OL) - S[1]) / rep(T_ref)}
         if self.task.speed_m_s is not None:
-            out["speed"] = (rep(w) - self.task.speed_m_s * S[2]) / rep(w_ref)
+            w_all = S[self._w_index] if self.pose_limits else rep(w)
+            out["speed"] = (w_all - self.task.speed_m_s * S[2]) / rep(w_ref)
             out["peak_torque_at_speed"] = (rep(T) * S[-1] - S[3]) / rep(T_ref)
         return out
 
@@ -241,7 +263,11 @@ class TaskRequirement:
             out["peak_torque_at_speed_required_N_m"] = worst[3].tolist()
             out["velocity_torque_N_m"] = worst[4].tolist()
             out["joint_speed_required_rad_s"] = (self.task.speed_m_s * rate).tolist()
-            out["joint_speed_limit_rad_s"] = w.tolist()
+            S = self.stacked(ca.DM(p), poses)
+            w_k = np.array(S[self._w_index]) if self.pose_limits else w[:, None]
+            # the smallest limit minus requirement over the task poses (pose by pose under pose_torque)
+            out["joint_speed_margin_min_rad_s"] = np.min(w_k - self.task.speed_m_s * np.array(S[2]), axis=1).tolist()
+            out["joint_speed_limit_rad_s"] = np.min(w_k, axis=1).tolist()   # pose_torque: the slowest pose's
             out["torque_fraction_at_speed_min"] = np.min(
                 [np.array(self.f_envelope(q, p)).ravel() for q in poses], axis=0).tolist()
         # share of the task poses where every requirement of the joint holds (to 1e-6 of its reference)
