@@ -213,6 +213,10 @@ def test_share_lets_a_near_singular_pose_fail(tmp_path):
     assert res.success
     met = np.array(res.metrics["task"]["share_of_task_poses_met"])
     assert np.all(met >= 0.9) and res.metrics["task"]["share"] == 0.9
+    # the design says so: the joints that fail a task pose are named, with the count
+    failing = [j + 1 for j, s in enumerate(met) if s < 1]
+    assert failing and any("not met at every task pose" in w and f"joint {failing[0]} at 1 " in w
+                           for w in res.warnings)
     # independently: count the poses where each joint's rows hold, from the per-pose functions
     nl = DesignNLP(loose)
     p = nl.p_of_x(res.x)

@@ -99,6 +99,12 @@ def warnings(nlp, metrics, bounds) -> list:
         out.append(f"the rated torques do not hold the arm and {metrics.get('payload_kg', 0):g} kg still at full "
                    f"reach (smallest margin {100 * metrics['torque_margin_min']:.3g} %)")
     task = nlp.problem.task
+    met = (metrics.get("task") or {}).get("share_of_task_poses_met")
+    if met is not None and min(met) < 1:
+        n_poses = metrics["task"]["n_task_poses"]
+        short = [f"joint {j + 1} at {round((1 - s) * n_poses)}" for j, s in enumerate(met) if s < 1]
+        out.append(f"the task is not met at every task pose ([task] share = {task.share:g}): " + ", ".join(short)
+                   + f" of the {n_poses} task poses, where the design cannot give the torque or speed asked")
     for b in bounds:
         base = b["variable"].split("[")[0]
         if base == "torques" and b["bound"] == "lower":
