@@ -215,8 +215,9 @@ def test_share_lets_a_near_singular_pose_fail(tmp_path):
     assert np.all(met >= 0.9) and res.metrics["task"]["share"] == 0.9
     # the design says so: the joints that fail a task pose are named, with the count
     failing = [j + 1 for j, s in enumerate(met) if s < 1]
-    assert failing and any("not met at every task pose" in w and f"joint {failing[0]} at 1 " in w
-                           for w in res.warnings)
+    text = [w for w in res.warnings if "not met at every task pose" in w]
+    assert failing and len(text) == 1
+    assert all(f"joint {j} at 1" in text[0] for j in failing) and "of the 12 task poses" in text[0]
     # independently: count the poses where each joint's rows hold, from the per-pose functions
     nl = DesignNLP(loose)
     p = nl.p_of_x(res.x)
