@@ -131,11 +131,11 @@ def test_second_run_resumes_without_new_sweep_points(run):
 
 
 def test_cli_report_options():
-    from codesign.cli import build_parser
+    from codesign.cli import build_parser, report
     a = build_parser().parse_args(["report", "--out", "x", "--samples", "3000", "--seed", "2", "--docs", "d.md",
                                    "--scheduler", "tcp://h:1", "--workers", "2"])
     assert (a.out, a.samples, a.seed, a.docs, a.scheduler, a.workers) == ("x", 3000, 2, "d.md", "tcp://h:1", 2)
-    assert a.func.__name__ == "cmd_report"
+    assert a.func is report.run
 
 
 def test_task_section_has_designs_prices_and_the_front(run):

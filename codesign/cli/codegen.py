@@ -1,0 +1,40 @@
+"""`codesign codegen`: generate and compile C evaluators of the model."""
+from __future__ import annotations
+
+from codesign.cli.options import _catalogue, _readings_of, _techs, add_design_options
+from codesign.errors import CodesignError
+
+
+def add_parser(sub):
+    from codesign.metric.workspace import DEFAULT_REGION
+    p = sub.add_parser("codegen", help="generate and compile C evaluators of the model")
+    add_design_options(p)
+    p.add_argument("--region", default=DEFAULT_REGION, help="ISO/TS 15066 body region of v_safe")
+    p.add_argument("--out", required=True, help="output directory")
+    p.set_defaults(func=run)
+
+
+def run(args):
+    from pathlib import Path
+    from codesign.codegen.export import export
+    from codesign.infra.transaction import check_writable, output_transaction
+    from codesign.model.arm_model import ArmModel
+    check_writable(args.out, owned=_codegen_file)        # before any work
+    readings = _readings_of(args)
+    model = ArmModel(args.arm, _techs(args.tech), readings, args.wrist_position is not None,
+                     catalogue=_catalogue(args))
+    if args.ratios is not None and len(args.ratios) != model.n:
+        raise CodesignError(f"--ratios: expected {model.n} comma-separated ratios, got {len(args.ratios)}")
+    design = model.layout.pack(ratio=args.ratio, ratios=args.ratios, reach=args.reach,
+                               wrist_position=args.wrist_position)
+    with output_transaction(args.out, owned=_codegen_file) as stage:
+        lib = export(model, model.catalogue.region(args.region), stage, design)
+    lib = Path(args.out) / lib.name
+    print(f"wrote C source, header and {lib} (see {args.out}/model.json)")
+    return 0
+
+
+def _codegen_file(name: str) -> bool:
+    """Is `name` a file `codesign codegen` writes (so a rerun may replace the folder)?"""
+    return name in ("manifest.json", "model.json", "codesign_driver.h") or name.startswith(
+        ("codesign_model", "libcodesign_model"))

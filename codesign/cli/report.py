@@ -1,0 +1,59 @@
+"""`codesign report`: regenerate every analysis (figures, tables, the results page); with --fidelity,
+also the comparison with the paper preset."""
+from __future__ import annotations
+
+from codesign.cli.options import _int_in, add_readings_file_options, add_sample_options
+
+
+def add_parser(sub):
+    p = sub.add_parser("report", help="regenerate every analysis: figures, tables and the results page")
+    p.add_argument("--out", required=True, help="output directory (figures/, tables/, sweeps/, results.md); rerun resumes")
+    add_sample_options(p)
+    p.add_argument("--docs", help="also write the page here (e.g. docs/results.md), PNGs to its figures/ folder")
+    p.add_argument("--scheduler", help="Dask scheduler address (default: local process pool)")
+    p.add_argument("--workers", type=_int_in(1, 1024), help="local worker processes (default: CPU count)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+    add_readings_file_options(p)
+    p.add_argument("--fidelity", help="also run the report under the paper preset (into OUT/preset_paper) and "
+                   "write the default-vs-preset comparison page here (e.g. docs/fidelity.md)")
+    p.set_defaults(func=run)
+
+
+def run(args):
+    from codesign.study.report import build_report
+    from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED, SampleSpec
+    cmd = f"codesign report --out {args.out}"
+    cmd += f" --samples {args.samples}" if args.samples != DEFAULT_N_RAW else ""
+    cmd += f" --seed {args.seed}" if args.seed != DEFAULT_SEED else ""
+    cmd += f" --docs {args.docs}" if args.docs else ""
+    cmd += f" --preset {args.preset}" if args.preset else ""
+    cmd += f" --readings-file {args.readings_file}" if args.readings_file else ""
+    cmd += f" --fidelity {args.fidelity}" if args.fidelity else ""
+    from codesign.records.readings_file import base_overrides
+    readings = base_overrides(args.preset, args.readings_file)
+    spec = SampleSpec(n_raw=args.samples, seed=args.seed)
+    tables = build_report(args.out, spec, docs_page=args.docs, scheduler=args.scheduler, workers=args.workers,
+                          progress=not args.quiet, command=cmd, readings=readings)
+    if args.fidelity:
+        _report_fidelity(args, spec, cmd, readings, tables)
+    return 0
+
+
+def _report_fidelity(args, spec, cmd, readings, tables):
+    """--fidelity FILE: the same report under the paper preset (OUT/preset_paper/), then the
+    side-by-side page (codesign.study.report.fidelity)."""
+    from pathlib import Path
+    from codesign.errors import InputError
+    from codesign.records.readings_file import base_overrides
+    from codesign.study.report import build_report
+    from codesign.study.report.fidelity import write_fidelity
+    if readings:
+        raise InputError("--fidelity compares the default model with the paper preset: give it without "
+                         "--preset/--readings-file")
+    preset = base_overrides("paper")
+    out2 = Path(args.out) / "preset_paper"
+    t2 = build_report(out2, spec, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet,
+                      command=cmd + "   (second run: --preset paper, into OUT/preset_paper)", readings=preset)
+    write_fidelity(args.fidelity, tables, t2, preset, cmd, Path(args.out) / "fidelity.md")
+    if not args.quiet:
+        print(f"wrote {args.fidelity}")

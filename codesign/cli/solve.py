@@ -1,0 +1,80 @@
+"""`codesign solve`: solve a declared design problem, and print the explanation of its result."""
+from __future__ import annotations
+
+import sys
+
+from codesign.cli import EXIT_NOT_CONVERGED
+from codesign.cli.options import _int_in, add_catalogue_option, add_readings_file_options
+
+
+def add_parser(sub):
+    from codesign.metric.sampling import MAX_N_RAW
+    p = sub.add_parser("solve", help="solve a declared design problem (TOML) with IPOPT")
+    p.add_argument("problem", help="problem file, e.g. problems/default.toml")
+    p.add_argument("--out", help="output directory (default results/<problem name>)")
+    p.add_argument("--samples", type=_int_in(1, MAX_N_RAW), help="override the problem's Latin-hypercube size")
+    p.add_argument("--seed", type=_int_in(0, 2**32 - 1), help="override the problem's sampling seed")
+    p.add_argument("--multistart", type=_int_in(1, 10_000), help="override the number of starts")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_catalogue_option(p)
+    add_readings_file_options(p)
+    p.set_defaults(func=run)
+
+
+def run(args):
+    from pathlib import Path
+    from codesign.problem.loader import load_problem
+    from codesign.solve import solve
+    problem = load_problem(args.problem, extra_catalogues=args.catalogue or ())
+    if args.samples is not None or args.seed is not None:
+        import dataclasses
+        spec = problem.sample
+        spec = dataclasses.replace(spec, **{k: v for k, v in (("n_raw", args.samples), ("seed", args.seed))
+                                            if v is not None})
+        problem = dataclasses.replace(problem, sample=spec)
+    if args.multistart is not None:
+        import dataclasses
+        problem = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, multistart=args.multistart))
+    if args.preset or args.readings_file:
+        import dataclasses
+        from codesign.records.readings_file import base_overrides
+        problem = dataclasses.replace(problem, readings=problem.readings.replace(
+            **base_overrides(args.preset, args.readings_file)))
+    out = Path(args.out) if args.out else Path("results") / problem.name
+    from codesign.infra.transaction import check_writable
+    from codesign.solve.outputs import OUTPUT_FILES
+    check_writable(out, owned=OUTPUT_FILES)     # before any work; a folder of other files is not replaced
+    if not args.out:
+        print(f"writing results to {out}/")
+    res = solve(problem, out, progress=(lambda *a: None) if args.quiet else print)
+    if res.success:
+        m = res.metrics
+        print(f"{res.status}: {res.objective_kind} = {res.fun:.6g} {res.objective_unit} "
+              f"({res.solver['n_converged']}/{res.solver['multistart']} starts converged)")
+        for k, v in res.design.items():
+            print(f"  {k:<16s} {v if not isinstance(v, list) else ', '.join(format(a, '.5g') for a in v)}")
+        print(f"  M_gm {m['M_gm_kg']:.4f} kg, R_100:1,HD {m['R_100_HD']:.4f} x, safe speed "
+              f"{m['safe_speed_m_s']:.4f} m/s ({m['region']}), reachable in {100 * m['reachable_fraction']:.1f} % "
+              f"of poses, median achievable {m['median_achievable_safe_speed_m_s']:.4f} m/s")
+        _print_explanation(res)
+        print(f"  wrote {out}/result.json, design.csv, starts.csv, solve.log, distribution.png")
+        return 0
+    print(f"NOT CONVERGED: {res.status} ({res.message}; see {out}/result.json and solve.log)",
+          file=sys.stderr)
+    return EXIT_NOT_CONVERGED
+
+
+def _print_explanation(res):
+    """Masses, active bounds and constraints with their prices, and warnings (codesign.solve.explain)."""
+    e = res.explanation
+    if e:
+        base = f", {e['actuator_mass_on_base_kg']:.3g} kg of it on the base" if e["actuators_on_base"] else ""
+        print(f"  arm mass {e['total_arm_mass_kg']:.3f} kg (structure {e['structure_mass_kg']:.3f} kg, actuators "
+              f"{e['actuator_mass_kg']:.3f} kg{base})")
+        for b in e["variables_on_bounds"]:
+            print(f"  on {b['bound']} bound: {b['variable']} = {b['value']:.4g} {b['unit']}  "
+                  f"(price {b['price_per_unit']:+.3g} {b['price_unit']})")
+        for c in e["active_constraints"]:
+            print(f"  active: {c['constraint']}  (price {c['price_per_unit']:+.3g} {c['price_unit']})")
+    for w in res.warnings:
+        print(f"  WARNING: {w}")
