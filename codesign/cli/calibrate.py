@@ -1,6 +1,7 @@
 """`codesign calibrate`: fit free readings to published targets."""
 from __future__ import annotations
 
+from codesign.cli import EXIT_NOT_CONVERGED
 import sys
 
 from codesign.cli.options import _reading_dict
@@ -43,7 +44,7 @@ def run(args):
     out = write(prob, res, args.out, cmd)
     if res.status != "converged":
         print(f"FAILED: no start converged (see {args.out}/result.json)", file=sys.stderr)
-        return 3
+        return EXIT_NOT_CONVERGED
     print(f"converged: chi^2 {res.chi2:.4g} ({len(prob.targets)} targets, {len(prob.free)} parameters)")
     for t in out["targets"]:
         extra = f" at {t['ratio_opt']:.4g}:1" if t["ratio_opt"] == t["ratio_opt"] and t["ratio_opt"] is not None else ""

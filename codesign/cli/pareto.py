@@ -1,6 +1,7 @@
 """`codesign pareto`: objective against one [task] requirement, warm-started along the front."""
 from __future__ import annotations
 
+from codesign.cli import EXIT_NOT_CONVERGED
 from codesign.cli.options import _floats
 
 
@@ -29,4 +30,4 @@ def run(args):
         obj = "-" if r["objective"] is None else f"{r['objective']:.5g} {r['objective_unit']}"
         print(f"  {args.quantity} = {r[args.quantity]:g}: {r['status']}, {r['objective_kind']} {obj}")
     print(f"  wrote {args.out}/pareto.csv, pareto.json, pareto.png")
-    return 0 if all(r["status"] == "converged" for r in rows) else 3
+    return 0 if all(r["status"] == "converged" for r in rows) else EXIT_NOT_CONVERGED
