@@ -1,9 +1,9 @@
 """`codesign calibrate`: fit free readings to published targets."""
 from __future__ import annotations
 
-from codesign.cli import EXIT_NOT_CONVERGED
 import sys
 
+from codesign.cli import EXIT_NOT_CONVERGED
 from codesign.cli.options import _reading_dict
 
 
