@@ -68,3 +68,25 @@ def test_evaluate_bad_input(capsys, args, needle):
     rc = main(["evaluate", "--samples", "500", *args])
     assert rc != 0
     assert needle in capsys.readouterr().err
+
+
+def test_evaluate_payload_enters_pose_torque_speed_limits(capsys):
+    """--payload-kg/--payload-com: under speed_envelope=pose_torque a heavier payload leaves less
+    envelope speed (the reachable fraction cannot rise); under the default reading the speeds do
+    not depend on it, only the holding-torque margin does."""
+    out = {}
+    for reading in ("no_load", "pose_torque"):
+        for kg in ("0", "8"):
+            rc, o = _run(capsys, "--tech", "gen2", "--ratio", "100", "--set", f"speed_envelope={reading}",
+                         "--payload-kg", kg, "--payload-com", "0.02,0,0.05")
+            assert rc == 0
+            out[reading, kg] = json.loads(o.out)
+    assert out["pose_torque", "8"]["payload_kg"] == 8.0 and out["pose_torque", "8"]["payload_com_m"] == [0.02, 0, 0.05]
+    assert out["pose_torque", "8"]["reachable_fraction"] <= out["pose_torque", "0"]["reachable_fraction"]
+    assert (out["pose_torque", "8"]["median_achievable_safe_speed_m_s"]
+            < out["pose_torque", "0"]["median_achievable_safe_speed_m_s"])
+    assert out["no_load", "8"]["reachable_fraction"] == out["no_load", "0"]["reachable_fraction"]
+    assert out["no_load", "8"]["torque_margin_min"] < out["no_load", "0"]["torque_margin_min"]
+    with pytest.raises(SystemExit) as exc:           # argparse names the option
+        main(["evaluate", "--payload-com", "0,0"])
+    assert exc.value.code == 2 and "--payload-com" in capsys.readouterr().err

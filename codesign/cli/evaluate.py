@@ -3,7 +3,8 @@ from __future__ import annotations
 
 import sys
 
-from codesign.cli.options import _catalogue, _readings_of, _strict_json, _techs, add_design_options, add_sample_options
+from codesign.cli.options import (_catalogue, _payload_kg, _readings_of, _strict_json, _techs, _vector3, add_design_options,
+                                  add_sample_options)
 from codesign.errors import CodesignError
 
 
@@ -13,6 +14,11 @@ def add_parser(sub):
     add_design_options(p)
     p.add_argument("--region", default=DEFAULT_REGION, help=f"ISO/TS 15066 body region (default {DEFAULT_REGION})")
     add_sample_options(p)
+    p.add_argument("--payload-kg", type=_payload_kg, default=0.0,
+                   help="payload held still (kg): in the holding-torque margin and, under the reading "
+                        "speed_envelope=pose_torque, in each pose's joint speed limits (default 0)")
+    p.add_argument("--payload-com", type=_vector3, default=None, metavar="X,Y,Z",
+                   help="payload centre from the tool point (m, flange axes; default 0,0,0)")
     p.add_argument("--json", action="store_true", help="print a JSON object")
     p.set_defaults(func=run)
 
@@ -29,7 +35,7 @@ def run(args):
     res = evaluate(_techs(args.tech), ratio=args.ratio, ratios=args.ratios, reach=args.reach,
                    wrist_position=args.wrist_position, region=args.region,
                    spec=SampleSpec(n_raw=args.samples, seed=args.seed), readings=readings, arm=args.arm,
-                   catalogue=_catalogue(args))
+                   catalogue=_catalogue(args), payload_kg=args.payload_kg, payload_com=args.payload_com)
     if args.json:
         print(_strict_json(res))
         return 0

@@ -31,6 +31,28 @@ def _ranged(name):
     return parse
 
 
+def _payload_kg(text):
+    """argparse type: a payload mass in [0, 1e4] kg."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number (kg), got {text!r}") from None
+    if not (math.isfinite(v) and 0 <= v <= 1e4):
+        raise argparse.ArgumentTypeError(f"expected a payload in [0, 10000] kg, got {text!r}")
+    return v
+
+
+def _vector3(text):
+    """argparse type: three finite numbers, comma-separated (a position in m)."""
+    try:
+        v = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected three comma-separated numbers (m), got {text!r}") from None
+    if len(v) != 3 or not all(math.isfinite(x) and abs(x) <= 10 for x in v):
+        raise argparse.ArgumentTypeError(f"expected three finite numbers with |x| <= 10 (m), got {text!r}")
+    return v
+
+
 def _int_in(lo, hi):
     """argparse type: an integer in [lo, hi] (no silent coercion of 0 or negatives)."""
     def parse(text):

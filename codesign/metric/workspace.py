@@ -47,13 +47,16 @@ def sample(arm_path, spec: SampleSpec):
 
 @lru_cache(maxsize=4)
 def evaluator(arm_path, technologies: tuple, readings: Readings, wrist_delocalised: bool, spec: SampleSpec,
-              region_name: str | None = None, catalogue=None):
+              region_name: str | None = None, catalogue=None, payload_kg: float = 0.0, payload_com=None):
     """Compiled evaluator of one model configuration on one sample (cached in-process; each
     holds the sample's pose regressors, ~200 MiB at the default size, hence the small cache).
-    catalogue: a records.catalogue.Catalogue (default: the packaged one); it is hashed by content."""
+    catalogue: a records.catalogue.Catalogue (default: the packaged one); it is hashed by content.
+    payload_kg (kg), payload_com (m, 3-tuple, flange axes from the tool point): the payload held
+    against gravity in the joint speed limits of the reading speed_envelope = "pose_torque"."""
     cat = catalogue or default_catalogue()
     model = ArmModel(arm_path, technologies, readings, wrist_delocalised, catalogue=cat)
-    return WorkspaceEvaluator(model, sample(arm_path, spec), None if region_name is None else cat.region(region_name))
+    return WorkspaceEvaluator(model, sample(arm_path, spec), None if region_name is None else cat.region(region_name),
+                              payload_kg=payload_kg, payload_com=payload_com)
 
 
 @lru_cache(maxsize=16)
@@ -114,15 +117,19 @@ def design_metrics(ev: WorkspaceEvaluator, p, M_ref: float, payload_kg: float = 
 
 def evaluate(technologies="hd", ratio=None, ratios=None, reach=None, wrist_at_elbow=False, wrist_position=None,
              torques=None, region=DEFAULT_REGION, spec: SampleSpec = SampleSpec(),
-             readings: Readings = DEFAULT_READINGS, arm=None, catalogue=None) -> dict:
+             readings: Readings = DEFAULT_READINGS, arm=None, catalogue=None, payload_kg: float = 0.0,
+             payload_com=None) -> dict:
     """Metrics of one fixed design on the pose sample.
 
     technologies: one name or one per joint; ratio / ratios: gearing (-); reach: m
     (default: the arm's own); wrist_at_elbow: delocalise the wrist actuators, placed at
     wrist_position (default 1 = elbow); torques: N m per joint; region: ISO/TS 15066 body
     region for the safe speed; catalogue: a Catalogue (records.catalogue.load_catalogue),
-    default the packaged one.
+    default the packaged one; payload_kg (kg) and payload_com (m, flange axes, from the tool
+    point): a payload held still in the holding-torque margin and, under the reading
+    speed_envelope = "pose_torque", in the per-pose joint speed limits.
     """
+    payload_com = None if payload_com is None else tuple(float(x) for x in payload_com)
     wrist_at_elbow = bool(wrist_at_elbow or wrist_position is not None)
     cat = catalogue or default_catalogue()
     arm_data = load_arm(arm)
@@ -130,7 +137,7 @@ def evaluate(technologies="hd", ratio=None, ratios=None, reach=None, wrist_at_el
     techs = (technologies,) * arm_data.n if isinstance(technologies, str) else tuple(technologies)
     techs = tuple(cat.canonical(t) for t in techs)        # outputs use one spelling
     reg = cat.region(region)
-    ev = evaluator(arm_path, techs, readings, bool(wrist_at_elbow), spec, reg.name, cat)
+    ev = evaluator(arm_path, techs, readings, bool(wrist_at_elbow), spec, reg.name, cat, float(payload_kg), payload_com)
     model = ev.model
     p = model.layout.pack(ratio=ratio, ratios=ratios, torques=torques, reach=reach, wrist_position=wrist_position)
     res = {
@@ -138,7 +145,8 @@ def evaluate(technologies="hd", ratio=None, ratios=None, reach=None, wrist_at_el
         "technologies": list(techs),
         "design": model.layout.describe(p),
     }
-    res.update(design_metrics(ev, p, reference_M_gm(arm_path, readings, spec, cat)))
+    res.update(design_metrics(ev, p, reference_M_gm(arm_path, readings, spec, cat), float(payload_kg)))
+    res["payload_com_m"] = list(payload_com) if payload_com is not None else [0.0, 0.0, 0.0]
     res.update({
         "n_poses": ev.n,
         "n_raw": ev.sample.n_raw,
