@@ -46,6 +46,7 @@ def trace(problem, quantity, values, out_dir, progress=print) -> list:
     """Solve `problem` at each value of the task requirement `quantity`; returns the front's rows."""
     from codesign.metric.sampling import draw
     from codesign.model.arm_model import ArmModel
+    from codesign.infra.provenance import code_fingerprint
     from codesign.solve.multistart import solve
     if problem.task is None:
         raise InputError(f"{problem.path}: pareto needs a [task] section (the swept requirement lives there)")
@@ -58,8 +59,11 @@ def trace(problem, quantity, values, out_dir, progress=print) -> list:
     for k, value in enumerate(values):
         prob = _with_value(problem, quantity, value, x_prev, None if x_prev is None else 1)
         pdir = out / f"point_{k:02d}"
+        # a point is reused only for the same problem, requirement, sample, readings and code
         key = {"problem_sha256": problem.sha256, "quantity": quantity, "value": float(value),
-               "sample": problem.sample.key(), "warm": x_prev is not None}
+               "sample": problem.sample.key(), "warm": x_prev is not None,
+               "readings": problem.readings.as_dict(),
+               "code": code_fingerprint(("records", "model", "metric", "data", "solve", "problem"))}
         res = None
         if (pdir / "pareto_key.json").exists() and (pdir / "result.json").exists():
             try:

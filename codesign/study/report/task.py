@@ -34,7 +34,8 @@ def problem_path(tech):
 def _problem(ctx, tech):
     from codesign.problem.loader import load_problem
     prob = load_problem(problem_path(tech))
-    return dataclasses.replace(prob, sample=ctx.spec,
+    # the report's readings (a preset or readings file) over the problem's own, as for the per-joint solves
+    return dataclasses.replace(prob, sample=ctx.spec, readings=prob.readings.replace(**dict(ctx.readings)),
                                solver=dataclasses.replace(prob.solver, multistart=ctx.grid.multistart))
 
 
@@ -49,7 +50,7 @@ def solve_tasks(ctx) -> dict:
         prob = _problem(ctx, t)
         out = ctx.out / "solves" / prob.name
         marker = {"sha256": prob.sha256, "sample": ctx.spec.key(), "multistart": ctx.grid.multistart,
-                  "model_code": model_fingerprint(), "solver_code": code_fingerprint(("solve", "problem"))}
+                  "readings": prob.readings.as_dict(), "model_code": model_fingerprint(), "solver_code": code_fingerprint(("solve", "problem"))}
         res = _cached(out, marker) or _solve(ctx, solve, prob, out, marker)
         solves[t] = res if isinstance(res, dict) else res.as_dict()
     return solves
