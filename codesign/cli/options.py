@@ -31,15 +31,21 @@ def _ranged(name):
     return parse
 
 
-def _payload_kg(text):
-    """argparse type: a payload mass in [0, 1e4] kg."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number (kg), got {text!r}") from None
-    if not (math.isfinite(v) and 0 <= v <= 1e4):
-        raise argparse.ArgumentTypeError(f"expected a payload in [0, 10000] kg, got {text!r}")
-    return v
+def _float_in(lo, hi, expected, name="number"):
+    """argparse type: a finite number in [lo, hi]; `expected` says what, in the error."""
+    def parse(text):
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}") from None
+        if not (math.isfinite(v) and lo <= v <= hi):
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+        return v
+    parse.__name__ = name
+    return parse
+
+
+_payload_kg = _float_in(0.0, 1e4, "a payload in [0, 10000] kg", "payload_kg")
 
 
 def _vector3(text):
@@ -67,14 +73,7 @@ def _int_in(lo, hi):
     return parse
 
 
-def _unit_interval(text):
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}") from None
-    if not 0.0 <= v <= 1.0:
-        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text!r}")
-    return v
+_unit_interval = _float_in(0.0, 1.0, "a number in [0, 1]")
 
 
 def _ratios(text):
