@@ -172,8 +172,10 @@ def test_bad_targets_name_file_and_key(tmp_path, truth, old, new, key):
 def test_preset_and_readings_file_in_problem_files(tmp_path):
     from codesign.problem.loader import load_problem
     (tmp_path / "r.toml").write_text('[readings]\nstructure_share = 0.4\nreflected_mass = "orientation_held"\n')
-    text = open("problems/default.toml").read()
-    assert "[parameters" not in text
+    import re
+    # the default problem without its own readings table, so the ones appended here are the only ones
+    text = re.sub(r"\[parameters\.readings\]\n(?:[^\[\n][^\n]*\n)*\n?", "", open("problems/default.toml").read())
+    assert "[parameters" not in text and "[task]" in text
     f = tmp_path / "p.toml"
     f.write_text(text + '\n[parameters]\nreadings_file = "r.toml"\n[parameters.readings]\nstructure_share = 0.7\n')
     p = load_problem(f)
