@@ -280,3 +280,18 @@ def test_task_rows_jacobian_matches_finite_differences(tmp_path):
         e[i] = h
         fd = (numeric(p + e) - numeric(p - e)) / (2 * h)
         assert np.allclose(J[:, i], fd, rtol=1e-5, atol=1e-6), m.design_names[i]
+
+
+@pytest.mark.parametrize("field,old,new", [("payload_kg", "5.0", "5.2"), ("acceleration_m_s2", "4.0", "4.2"),
+                                           ("speed_m_s", "0.5", "0.52")])
+def test_requirement_price_predicts_a_resolve(tmp_path, field, old, new):
+    """What a requirement costs (envelope theorem on the task rows) against re-solving with the
+    requirement raised: the objective (M_gm, kg) moves by price x change, within 5 %."""
+    a = solve(_load(tmp_path, TASK, "a"), progress=lambda *a: None)
+    b = solve(_load(tmp_path, TASK.replace(f"{field} = {old}", f"{field} = {new}"), "b"), progress=lambda *a: None)
+    assert a.success and b.success
+    price = {r["requirement"]: r for r in a.explanation["requirement_prices"]}[f"task.{field}"]
+    assert price["price_unit"] == f"kg per {price['unit']}" and price["value"] == float(old)
+    predicted = price["price_per_unit"] * (float(new) - float(old))
+    assert predicted > 0                                   # a harder task never makes M_gm smaller here
+    assert b.fun - a.fun == pytest.approx(predicted, rel=0.05)

@@ -76,5 +76,8 @@ def _print_explanation(res):
                   f"(price {b['price_per_unit']:+.3g} {b['price_unit']})")
         for c in e["active_constraints"]:
             print(f"  active: {c['constraint']}  (price {c['price_per_unit']:+.3g} {c['price_unit']})")
+        for r in e.get("requirement_prices", []):
+            print(f"  requirement {r['requirement']} = {r['value']:g} {r['unit']}: one {r['unit']} more changes the "
+                  f"objective by {r['price_per_unit']:+.3g} {r['price_unit'].split(' per ')[0]}")
     for w in res.warnings:
         print(f"  WARNING: {w}")

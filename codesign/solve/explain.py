@@ -55,8 +55,46 @@ def explain(nlp, best, metrics) -> tuple[dict, list]:
                            "price_per_unit": float(d_obj), "price_unit": f"{prob_unit(nlp)} per {unit}"})
     masses = total_masses(nlp, nlp.p_of_x(np.asarray(best.x)))
     expl = {"price_convention": "change of the objective per unit the bound or requirement is tightened",
-            "variables_on_bounds": bounds, "active_constraints": active, **masses}
+            "variables_on_bounds": bounds, "active_constraints": active,
+            "requirement_prices": requirement_prices(nlp, sol, best) if sol is not None else [], **masses}
     return expl, warnings(nlp, metrics, bounds)
+
+
+REQUIREMENTS = (("acceleration_m_s2", "m/s^2"), ("speed_m_s", "m/s"), ("payload_kg", "kg"))
+
+
+def requirement_prices(nlp, sol, best) -> list:
+    """What each [task] requirement costs at the optimum: d(optimal objective)/d(requirement), by
+    the envelope theorem, sum_i lambda_i dg_i/dtheta over the task rows (central differences of
+    the rows in the requirement, at the optimal design, the multipliers held). Valid while the
+    active set does not change. The payload's price is left out when the objective itself
+    depends on the payload (a speed metric under speed_envelope = "pose_torque"): trace it with
+    `codesign pareto` instead."""
+    import dataclasses
+    from codesign.solve.task_constraints import TaskRequirement
+    task, rows = nlp.problem.task, getattr(nlp, "task_rows", None)
+    if task is None or rows is None:
+        return []
+    lam = np.asarray(sol["lam_g"], dtype=float)[rows]
+    p = nlp.p_of_x(np.asarray(best.x))
+    p_init = nlp.p_of_x(nlp.x_init)
+    speed_objective = nlp.objective_metric.needs_region and nlp.model.readings.speed_envelope == "pose_torque"
+    out = []
+    for name, unit in REQUIREMENTS:
+        value = getattr(task, name)
+        if value is None or (name == "payload_kg" and speed_objective):
+            continue
+        h = 1e-4 * max(1.0, abs(value))
+        lo, hi = max(value - h, 0.0), value + h
+        if name == "speed_m_s":
+            lo = max(lo, 1e-9)
+        g = [TaskRequirement(nlp.model, dataclasses.replace(task, **{name: v})).row_values(p, nlp.task_poses, p_init)
+             for v in (lo, hi)]
+        dg = (g[1] - g[0]) / (hi - lo)
+        price = float(lam @ dg) / (nlp.sign * nlp.f_scale)
+        out.append({"requirement": f"task.{name}", "value": float(value), "unit": unit,
+                    "price_per_unit": price, "price_unit": f"{prob_unit(nlp)} per {unit}"})
+    return out
 
 
 def prob_unit(nlp):

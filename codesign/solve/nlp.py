@@ -157,6 +157,7 @@ class DesignNLP:
             ubg += [math.inf] * len(rows)
         if prob.task is not None:               # [task]: codesign.solve.task_constraints
             rows, self.task_labels = self.task_requirement.rows(p_mx, self.task_poses, self.p_of_x(self.x_init))
+            self.task_rows = slice(len(lbg), len(lbg) + rows.shape[0])   # where they sit in g (explain)
             g_list.append(rows)
             lbg += [0.0] * rows.shape[0]
             self.row_info += self.task_requirement.row_info(self.task_labels, self.p_of_x(self.x_init))

@@ -235,6 +235,15 @@ class TaskRequirement:
         out_st, labels_st = self._stretched_rows(p)
         return ca.vertcat(*out, out_st), labels + labels_st
 
+    def row_values(self, p, poses, p_init) -> np.ndarray:
+        """The rows of rows() at a numeric design p (their NLP values, callbacks included)."""
+        kept = len(self._callbacks)
+        p_sym = ca.MX.sym("p", self.model.n_design)
+        rows, _ = self.rows(p_sym, poses, p_init)
+        out = np.array(ca.Function("task_rows", [p_sym], [rows])(ca.DM(np.asarray(p, dtype=float)))).ravel()
+        del self._callbacks[kept:]       # this function is gone: its callbacks may go too
+        return out
+
     def row_info(self, labels, p_init):
         """(name, unit, scale) of each row of rows(): margin in its unit = row value * scale."""
         T_ref = np.maximum(np.array(self.model.arm.rated_torques, dtype=float), 1.0)
