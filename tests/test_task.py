@@ -119,6 +119,9 @@ def test_pareto_front_is_monotone_and_resumable(tmp_path):
     assert [r["status"] for r in rows] == ["converged"] * 3
     obj = [r["objective"] for r in rows]
     assert obj[0] < obj[1] < obj[2]          # M_gm (minimised) grows with the payload the actuators carry
+    # the price of a kilogram along the front: one-sided at the ends, central inside
+    assert [r["objective_per_unit"] for r in rows] == pytest.approx(
+        [(obj[1] - obj[0]) / 4, (obj[2] - obj[0]) / 8, (obj[2] - obj[1]) / 4])
     assert rows[0]["actuator_mass_kg"] < rows[2]["actuator_mass_kg"]
     for name in ("pareto.csv", "pareto.json", "pareto.png"):
         assert (tmp_path / "front" / name).exists()

@@ -87,12 +87,31 @@ def trace(problem, quantity, values, out_dir, progress=print) -> list:
                         "actuator_mass_kg": e.get("actuator_mass_kg"), "design": res["design"]})
             x_prev = np.concatenate([np.atleast_1d(np.asarray(v, dtype=float)) for v in res["design"].values()])
         rows.append(row)
+        _marginal_prices(rows, quantity)
         _write(out, quantity, rows, problem)
     return rows
 
 
+def _marginal_prices(rows, quantity):
+    """The objective's change per unit of the requirement along the front (its unit per the
+    requirement's): central differences between converged neighbours, one-sided at the ends.
+    A designer's "1 kg more payload costs ..."; None where a neighbour did not converge."""
+    for k, r in enumerate(rows):
+        r["objective_per_unit"] = None
+        if r["status"] != "converged":
+            continue
+        nb = [i for i in (k - 1, k + 1) if 0 <= i < len(rows) and rows[i]["status"] == "converged"]
+        if not nb:
+            continue
+        a, b = (nb[0], nb[-1]) if len(nb) == 2 else ((nb[0], k) if nb[0] < k else (k, nb[0]))
+        dx = rows[b][quantity] - rows[a][quantity]
+        if dx != 0:
+            r["objective_per_unit"] = (rows[b]["objective"] - rows[a]["objective"]) / dx
+
+
 def _write(out, quantity, rows, problem):
-    cols = [quantity, "status", "objective", "objective_unit", "M_gm_kg", "safe_speed_m_s", "reachable_fraction",
+    cols = [quantity, "status", "objective", "objective_unit", "objective_per_unit", "M_gm_kg", "safe_speed_m_s",
+            "reachable_fraction",
             "median_achievable_safe_speed_m_s", "total_arm_mass_kg", "actuator_mass_kg"]
     buf = io.StringIO()
     w = csv.writer(buf)

@@ -373,11 +373,12 @@ def _task(a, g, task, fig):
       f"kg; `codesign pareto`, warm starts along the front). Table `pareto_payload`:")
     a("")
     f = task.front
-    a(md_table(f, [c for c in ["payload_kg", "status", "objective", "M_gm_kg", "safe_speed_m_s", "reachable_fraction",
-                               "total_arm_mass_kg", "actuator_mass_kg"] if c in f],
-               {"objective": ".4f", "M_gm_kg": ".4f", "safe_speed_m_s": ".4f", "reachable_fraction": PCT1,
-                "total_arm_mass_kg": ".3f", "actuator_mass_kg": ".3f"},
-               {"payload_kg": "payload (kg)", "objective": "achievable safe speed (m/s)", "M_gm_kg": "M_gm (kg)",
+    a(md_table(f, [c for c in ["payload_kg", "status", "objective", "objective_per_unit", "M_gm_kg", "safe_speed_m_s",
+                               "reachable_fraction", "total_arm_mass_kg", "actuator_mass_kg"] if c in f],
+               {"objective": ".4f", "objective_per_unit": ".2e", "M_gm_kg": ".4f", "safe_speed_m_s": ".4f",
+                "reachable_fraction": PCT1, "total_arm_mass_kg": ".3f", "actuator_mass_kg": ".3f"},
+               {"payload_kg": "payload (kg)", "objective": "achievable safe speed (m/s)",
+                "objective_per_unit": "per kg more payload (m/s)", "M_gm_kg": "M_gm (kg)",
                 "safe_speed_m_s": "safe speed (m/s)", "reachable_fraction": "reachable (%)",
                 "total_arm_mass_kg": "arm mass (kg)", "actuator_mass_kg": "actuators (kg)"}))
     a("")
