@@ -141,21 +141,24 @@ class Dynamics:
         return ca.Function("jacobian_drift", [m.q, m.p, self.qd], [self.jacobian_drift],
                            ["q", "p", "qd"], ["Jdot_qd"])
 
-    def task_terms(self, payload=None):
+    def task_terms(self, payload=None, velocity=True):
         """SX per joint, in q and p: (r n x 3 in N m per m/s^2, g n in N m, Q list of n symmetric
-        3 x 3 in N m per (m/s)^2). payload: (m_pl kg, I_pl 3 x 3 kg m^2, c_pl m) substituted
-        for the payload symbols (default: kept symbolic)."""
+        3 x 3 in N m per (m/s)^2, or None with velocity=False: a task without a speed). payload:
+        (m_pl kg, I_pl 3 x 3 kg m^2, c_pl m) substituted for the payload symbols (default: kept
+        symbolic)."""
         m = self.model
-        A_t, g, D = self.A_total, self.g, self._dA
+        A_t, g = self.A_total, self.g
         if payload is not None:
             m_pl, I_pl, c_pl = payload
             sym = ca.vertcat(self.m_pl, ca.vec(self.I_pl), self.c_pl)
             val = ca.vertcat(m_pl, ca.vec(ca.DM(I_pl)), ca.DM(c_pl))
             A_t, g = ca.substitute(A_t, sym, val), ca.substitute(g, sym, val)
-            D = [ca.substitute(Dk, sym, val) for Dk in D]
         Jinv = right_inverse(m.J)
         G = Jinv[:, :3]                                # qdd (or qd) per unit end-effector acceleration
         r = A_t @ G
+        if not velocity:
+            return r, g, None
+        D = self._dA if payload is None else [ca.substitute(Dk, sym, val) for Dk in self._dA]
         cols = [G[:, k] for k in range(3)]
         # Q_j[k, l] = h_j(G_k, G_l), h(x, y) = B(x, y) - A_t J^-1 D(x, y): the held-orientation velocity terms
         forms = {}

@@ -103,8 +103,8 @@ class TaskRequirement:
         dyn = Dynamics(model)
         m = model
         payload = (task.payload_kg, np.diag(task.payload_inertia_kg_m2), task.payload_com_m)
-        r, g, Q = dyn.task_terms(payload)
         a, v = task.acceleration_m_s2, task.speed_m_s
+        r, g, Q = dyn.task_terms(payload, velocity=v is not None)
         peak, _, _ = Dynamics.requirement(a, None, r, g, Q)
         cont = smooth_abs(g)
         G = right_inverse(m.J)[:, :3]
