@@ -145,3 +145,31 @@ def check_task_torque(dyn, pm, data, fid, q, J, p, a, v, payload, rng):
     U /= np.linalg.norm(U, axis=2, keepdims=True)
     taus = np.array([tau_pin(ua, uv) for ua, uv in U])
     assert np.all(np.abs(taus) <= req + 1e-6)
+
+
+def test_extreme_eigenvalues_against_numpy_and_finite_at_degenerate_matrices():
+    """sym3_extreme_eigs: the largest and smallest eigenvalue against numpy's eigvalsh, and a
+    finite gradient at the matrices where the plain trigonometric formula's derivative is not
+    (zero, isotropic, rank one, two equal eigenvalues)."""
+    import casadi as ca
+    from codesign.model.linalg import sym3_extreme_eigs
+    M = ca.SX.sym("M", 3, 3)
+    S = (M + M.T) / 2
+    hi, lo = sym3_extreme_eigs(S)
+    f = ca.Function("e", [M], [hi, lo, ca.jacobian(ca.vertcat(hi, lo), ca.vec(M))])
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        A = rng.normal(size=(3, 3)) * 10 ** rng.uniform(-3, 3)
+        A = (A + A.T) / 2
+        h, l, _ = f(A)
+        w = np.linalg.eigvalsh(A)
+        scale = np.abs(w).max()
+        assert float(h) == pytest.approx(w[-1], abs=1e-9 * scale + 4e-9)
+        assert float(l) == pytest.approx(w[0], abs=1e-9 * scale + 4e-9)
+    v = np.array([1.0, 2.0, -0.5])
+    for A in (np.zeros((3, 3)), 2.5 * np.eye(3), np.outer(v, v), np.diag([1.0, 1.0, 3.0])):
+        h, l, J = f(A)
+        w = np.linalg.eigvalsh(A)
+        tol = 1e-6 * max(1.0, np.abs(w).max())          # the arccos clamp's cost at repeated eigenvalues
+        assert float(h) == pytest.approx(w[-1], abs=tol) and float(l) == pytest.approx(w[0], abs=tol)
+        assert np.all(np.isfinite(np.array(J)))

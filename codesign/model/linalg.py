@@ -73,12 +73,13 @@ def sym3_extreme_eigs(M, floor=1e-9):
     """(largest, smallest) eigenvalue of a symmetric 3x3 matrix, closed form, kept differentiable
     everywhere: the spread p is floored smoothly, sqrt(p^2 + floor^2) (so a zero or isotropic M has
     a finite derivative; each eigenvalue moves by at most 2 floor, in M's unit), and the
-    arccos argument is kept inside [-1 + 1e-12, 1 - 1e-12] (repeated eigenvalues: finite slope)."""
+    arccos argument is kept inside [-1 + 1e-14, 1 - 1e-14] (repeated eigenvalues: finite slope;
+    the eigenvalues then move by up to about 1e-7 of the spread p)."""
     p1 = M[0, 1] ** 2 + M[0, 2] ** 2 + M[1, 2] ** 2
     q = (M[0, 0] + M[1, 1] + M[2, 2]) / 3
     p2 = (M[0, 0] - q) ** 2 + (M[1, 1] - q) ** 2 + (M[2, 2] - q) ** 2 + 2 * p1
     p = ca.sqrt(p2 / 6 + floor * floor)
-    r = ca.fmin(ca.fmax(ca.det((M - q * ca.SX.eye(3)) / p) / 2, -1 + 1e-12), 1 - 1e-12)
+    r = ca.fmin(ca.fmax(ca.det((M - q * ca.SX.eye(3)) / p) / 2, -1 + 1e-14), 1 - 1e-14)
     phi = ca.acos(r) / 3
     return q + 2 * p * ca.cos(phi), q + 2 * p * ca.cos(phi + 2 * ca.pi / 3)
 
