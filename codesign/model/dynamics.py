@@ -66,11 +66,6 @@ class Dynamics:
         self.c_pl = ca.SX.sym("c_payload", 3)         # m, payload centre from the tool point, flange axes
         self.qd = ca.SX.sym("qd", model.n)            # rad/s
 
-    @property
-    def payload_symbols(self):
-        """(m_pl, I_pl, c_pl): the payload's symbols, for substitution."""
-        return self.m_pl, self.I_pl, self.c_pl
-
     @cached_property
     def A_payload(self):
         m = self.model

@@ -47,7 +47,7 @@ from codesign.solve.callbacks import VectorCallback
 from codesign.model.arm_model import TORQUE_POSES
 from codesign.model.dynamics import Dynamics, right_inverse, smooth_abs
 from codesign.model.motor_envelope import motor_speed, torque_fraction
-from codesign.model.speed_limits import joint_speed_limit, pose_torque_fraction
+from codesign.model.speed_limits import joint_speed_limit, pose_speed_limits
 
 
 def overload_factors(model) -> np.ndarray:
@@ -122,7 +122,7 @@ class TaskRequirement:
                             for j, t in enumerate(m.technology_records)])
         self.f_envelope = ca.Function("task_envelope", [m.q, m.p], [frac], ["q", "p"], ["fraction"])
         # reading speed_envelope = "pose_torque": each task pose has its own joint speed limit, at the
-        # envelope speed of the share of T_j that holds the arm and the payload there (g above)
+        # envelope speed of the share of T_j that holds the arm and the task's payload there
         self.pose_limits = m.readings.speed_envelope == "pose_torque"
         envelope = "no_load" if self.pose_limits else m.readings.speed_envelope   # no_load: the reference
         w = ca.vertcat(*[joint_speed_limit(t, ratios[j], m.arm.joints[j].max_speed, m.readings.speed_cap,
@@ -137,9 +137,7 @@ class TaskRequirement:
         self._w_index = None
         if self.pose_limits:
             self._w_index = len(parts)
-            parts.append(ca.vertcat(*[joint_speed_limit(
-                t, ratios[j], m.arm.joints[j].max_speed, m.readings.speed_cap, m.catalogue, "pose_torque",
-                pose_torque_fraction(g[j], torques[j])) for j, t in enumerate(m.technology_records)]))
+            parts.append(pose_speed_limits(m, task.payload_kg, task.payload_com_m))
         parts.append(frac)
         stack = ca.vertcat(*parts)
         self.n_stack = len(parts)
