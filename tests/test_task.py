@@ -298,3 +298,26 @@ def test_requirement_price_predicts_a_resolve(tmp_path, field, old, new):
     predicted = price["price_per_unit"] * (float(new) - float(old))
     assert predicted > 0                                   # a harder task never makes M_gm smaller here
     assert b.fun - a.fun == pytest.approx(predicted, rel=0.05)
+
+
+def test_pareto_point_falls_back_to_cold_starts(tmp_path, monkeypatch):
+    """A warm-started front point that does not converge is solved again from the problem's own
+    starts, and the front records that result."""
+    import codesign.solve.multistart as ms
+    from codesign.study.pareto import trace
+    real, calls = ms.solve, []
+
+    def flaky(prob, out, **kw):
+        res = real(prob, out, **kw)
+        calls.append(prob.solver.multistart)
+        if len(calls) == 2:                                  # the first warm start: report it stalled
+            import dataclasses
+            res = dataclasses.replace(res, status="Maximum_Iterations_Exceeded", success=False)
+        return res
+    monkeypatch.setattr(ms, "solve", flaky)
+    prob = _load(tmp_path, TASK, "fallback")
+    lines = []
+    rows = trace(prob, "payload_kg", [4.0, 5.0], tmp_path / "front", progress=lines.append)
+    assert calls == [prob.solver.multistart, 1, prob.solver.multistart]
+    assert [r["status"] for r in rows] == ["converged", "converged"]
+    assert any("cold starts" in ln for ln in lines)

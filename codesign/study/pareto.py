@@ -4,7 +4,8 @@ An epsilon-constraint sweep: the requirement (a `[task]` field: payload_kg,
 acceleration_m_s2, speed_m_s or reach_m) is fixed at each value in turn, which makes it a
 constraint of the solve, and the problem is solved for the best objective. The first
 point uses the problem's multistart; every later point starts from the previous optimum
-(one start, warm along the front). Each point's result goes to OUT/point_KK/ (the solve's
+(one start, warm along the front), and falls back to the problem's own starts if that
+start does not converge. Each point's result goes to OUT/point_KK/ (the solve's
 usual files) and the front to OUT/pareto.csv, pareto.json and pareto.png after every
 point; a rerun with the same problem, quantity, values and sample reuses the points it
 finds (resumable, like sweeps).
@@ -75,6 +76,11 @@ def trace(problem, quantity, values, out_dir, progress=print) -> list:
         if res is None:
             progress(f"{quantity} = {value:g} {QUANTITIES[quantity]}")
             res = solve(prob, pdir, progress=progress, sample=sample).as_dict()
+            if x_prev is not None and res["status"] != "converged":
+                # a warm start can stall where the active set changes: the problem's own starts instead
+                progress(f"{quantity} = {value:g}: the warm start ended {res['status']}; "
+                         f"{problem.solver.multistart} cold starts")
+                res = solve(_with_value(problem, quantity, value), pdir, progress=progress, sample=sample).as_dict()
             atomic_write(pdir / "pareto_key.json", json.dumps(key))
         row = {quantity: float(value), "status": res["status"], "objective": res["objective"],
                "objective_kind": res["objective_kind"], "objective_unit": res["objective_unit"]}
