@@ -27,7 +27,7 @@ from codesign.codegen import build as codegen
 from codesign.codegen import drivers
 from codesign.errors import InputError
 from codesign.model.factored import FactoredModel
-from codesign.model.speed_limits import joint_speed_limit, pose_speed_limits
+from codesign.model.speed_limits import joint_speed_limits, pose_speed_limits
 from codesign.metric.sampling import PoseSample
 from codesign.metric import registry
 from codesign.metric.smoothing import K, dK, median_with_gradient, smooth_median
@@ -129,11 +129,7 @@ class WorkspaceEvaluator:
         self.lib = lib
         self._coef_jac = F.f_coef_jac
         if region is not None and not self.pose_torque:
-            ratios = model.layout.split(model.p)[0]
-            wl = [joint_speed_limit(t, ratios[j], model.arm.joints[j].max_speed, model.readings.speed_cap,
-                                    model.catalogue, model.readings.speed_envelope)
-                  for j, t in enumerate(model.technology_records)]
-            wl = ca.vertcat(*wl)
+            wl = joint_speed_limits(model)
             self._speed_limits = ca.Function("w", [model.p], [wl, ca.densify(ca.jacobian(wl, model.p))])
         self._set_sample(sample)
 

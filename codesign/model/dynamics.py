@@ -35,6 +35,7 @@ from functools import cached_property
 
 import casadi as ca
 
+from codesign.model import linalg
 from codesign.model.linalg import sym3_extreme_eigs
 
 SMOOTH_N_M = 1e-6       # delta of the smooth norms (N m)
@@ -52,8 +53,8 @@ def right_inverse(J):
 
 
 def smooth_abs(x, delta=SMOOTH_N_M):
-    """sqrt(x^2 + delta^2): |x| to within delta, differentiable at 0 (elementwise, SX)."""
-    return ca.sqrt(x * x + delta * delta)
+    """|x| (N m) to within delta = SMOOTH_N_M, differentiable at 0 (linalg.smooth_abs)."""
+    return linalg.smooth_abs(x, delta)
 
 
 class Dynamics:

@@ -8,6 +8,11 @@ from __future__ import annotations
 import casadi as ca
 
 
+def smooth_abs(x, delta):
+    """sqrt(x^2 + delta^2): |x| to within delta, differentiable at 0 (elementwise; SX or float)."""
+    return ca.sqrt(x * x + delta * delta)
+
+
 def spd_inverse_quadratic(A, B):
     """B A^-1 B^T for symmetric positive definite A (n x n) and B (m x n), via Cholesky."""
     R = ca.chol(A)                 # A = R^T R, R upper triangular

@@ -36,7 +36,8 @@ def pose_torque_fraction(gravity, torque):
     float or SX): min(1, sqrt(gravity^2 + delta^2) / torque), delta = GRAVITY_DELTA. Clamped at
     1 (a pose the joint cannot hold is counted at the base speed)."""
     import casadi as ca
-    share = ca.sqrt(gravity * gravity + GRAVITY_DELTA ** 2) / torque
+    from .linalg import smooth_abs
+    share = smooth_abs(gravity, GRAVITY_DELTA) / torque
     return ca.fmin(1.0, share) if isinstance(share, (ca.SX, ca.MX)) else min(1.0, float(share))
 
 
@@ -62,8 +63,8 @@ def joint_speed_limit(tech, ratio, arm_cap, speed_cap="conventional", catalogue=
     elif speed_envelope == "pose_torque":
         if fraction is None:
             raise InputError("speed_envelope 'pose_torque': the joint speed limit depends on the pose; it needs the "
-                             "pose's torque share (fraction), which only the workspace speed program computes "
-                             "(codesign.metric.evaluator); use 'no_load' or 'continuous_torque' here")
+                             "pose's torque share (fraction): use pose_speed_limits, or 'no_load' or "
+                             "'continuous_torque' here")
         w_motor = speed_at_fraction(motor, fraction)
     else:
         raise InputError(f"speed_envelope: expected 'no_load', 'continuous_torque' or 'pose_torque', "
@@ -74,15 +75,24 @@ def joint_speed_limit(tech, ratio, arm_cap, speed_cap="conventional", catalogue=
     return w
 
 
+def joint_speed_limits(model, speed_envelope=None, fractions=None):
+    """Joint speed limits (rad/s, SX in model.p) of every joint of an ArmModel, joint_speed_limit
+    with the model's technologies, ratios, arm caps, catalogue and readings; speed_envelope
+    overrides the reading; fractions (one per joint) are pose_torque's torque shares."""
+    import casadi as ca
+    ratios = model.layout.split(model.p)[0]
+    env = speed_envelope or model.readings.speed_envelope
+    return ca.vertcat(*[joint_speed_limit(t, ratios[j], model.arm.joints[j].max_speed, model.readings.speed_cap,
+                                          model.catalogue, env, None if fractions is None else fractions[j])
+                        for j, t in enumerate(model.technology_records)])
+
+
 def pose_speed_limits(model, payload_kg=0.0, payload_com=None):
     """Joint speed limits (rad/s, SX in model.q and model.p) of the reading speed_envelope =
     "pose_torque": joint j's motor speed is where the envelope still gives the share
     min(1, |g_j(q, p)| / T_j) of its rated torque T_j (N m), g the gravity torques (N m) of the
     arm and a payload (kg, centre at payload_com, m, flange axes from the tool point; None: the
     tool point). Static: no velocity or acceleration torques."""
-    import casadi as ca
     g = model.gravity_vector(payload_kg, payload_com=payload_com)
-    ratios, torques, _, _ = model.layout.split(model.p)
-    return ca.vertcat(*[joint_speed_limit(t, ratios[j], model.arm.joints[j].max_speed, model.readings.speed_cap,
-                                          model.catalogue, "pose_torque", pose_torque_fraction(g[j], torques[j]))
-                        for j, t in enumerate(model.technology_records)])
+    torques = model.layout.split(model.p)[1]
+    return joint_speed_limits(model, "pose_torque", [pose_torque_fraction(g[j], torques[j]) for j in range(model.n)])

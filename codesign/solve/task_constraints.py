@@ -47,7 +47,7 @@ from codesign.solve.callbacks import VectorCallback
 from codesign.model.arm_model import TORQUE_POSES
 from codesign.model.dynamics import Dynamics, right_inverse, smooth_abs
 from codesign.model.motor_envelope import motor_speed, torque_fraction
-from codesign.model.speed_limits import joint_speed_limit, pose_speed_limits
+from codesign.model.speed_limits import joint_speed_limits, pose_speed_limits
 
 
 def overload_factors(model) -> np.ndarray:
@@ -125,8 +125,7 @@ class TaskRequirement:
         # envelope speed of the share of T_j that holds the arm and the task's payload there
         self.pose_limits = m.readings.speed_envelope == "pose_torque"
         envelope = "no_load" if self.pose_limits else m.readings.speed_envelope   # no_load: the reference
-        w = ca.vertcat(*[joint_speed_limit(t, ratios[j], m.arm.joints[j].max_speed, m.readings.speed_cap,
-                                           m.catalogue, envelope) for j, t in enumerate(m.technology_records)])
+        w = joint_speed_limits(m, envelope)
         self.f_design = ca.Function("task_design", [m.p], [torques, w], ["p"], ["T", "w"])
         self.OL = overload_factors(model)
         self._callbacks = []                       # the rows' callbacks, kept alive with the NLP
