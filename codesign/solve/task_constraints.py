@@ -167,10 +167,11 @@ class TaskRequirement:
         return self._split(ca.reshape(cb(p), ns * n, K))
 
     def _speed_limit(self, S, w, k=None):
-        """Joint speed limits (rad/s) at task pose k (all poses: k None) under the reading."""
-        if self.pose_limits:
-            return S[self._w_index] if k is None else S[self._w_index][:, k]
-        return w
+        """Joint speed limits (rad/s) under the reading: at task pose k (all poses: k None) from
+        the stacked quantities S under pose_torque, else the design's limits w as given."""
+        if not self.pose_limits:
+            return w
+        return S[self._w_index] if k is None else S[self._w_index][:, k]
 
     def rows(self, p, poses, p_init):
         """Margins >= 0 (MX in p) and their labels (kind, joint 1..n, pose index, or "share")."""
@@ -205,19 +206,19 @@ class TaskRequirement:
             labels += [("continuous_torque", j + 1, f"stretched{k}") for j in range(self.model.n)]
         return ca.vertcat(*out), labels
 
-    def margins(self, p, poses, p_init) -> dict:
-        """{kind: (n, K) normalised margins (MX or DM in p)} at the K task poses."""
+    def margins(self, p, poses, p_init, stacked=None) -> dict:
+        """{kind: (n, K) normalised margins (MX or DM in p)} at the K task poses; stacked: the
+        stacked quantities at p when the caller has them."""
         K = len(poses)
         T, w = self.f_design(p)
         T_ref = ca.DM(np.maximum(np.array(self.model.arm.rated_torques, dtype=float), 1.0))
         w_ref = ca.DM(np.maximum(np.array(self.f_design(p_init)[1]).ravel(), 1e-9))
-        S = self.stacked(p, poses)
+        S = self.stacked(p, poses) if stacked is None else stacked
         rep = lambda v: ca.repmat(v, 1, K)          # noqa: E731
         out = {"peak_torque": (rep(T) - S[0]) / rep(T_ref),
                "continuous_torque": (rep(T / self.OL) - S[1]) / rep(T_ref)}
         if self.task.speed_m_s is not None:
-            w_all = S[self._w_index] if self.pose_limits else rep(w)
-            out["speed"] = (w_all - self.task.speed_m_s * S[2]) / rep(w_ref)
+            out["speed"] = (self._speed_limit(S, rep(w)) - self.task.speed_m_s * S[2]) / rep(w_ref)
             out["peak_torque_at_speed"] = (rep(T) * S[-1] - S[3]) / rep(T_ref)
         return out
 
@@ -255,9 +256,9 @@ class TaskRequirement:
 
     def report(self, p, poses) -> dict:
         """The requirement and the design's capacity (N m, rad/s), worst over the task poses."""
-        P = [np.array(v) for v in zip(*[[np.array(a).ravel() for a in self.f(q, p)] for q in poses])]
-        worst = [np.max(np.stack(a), axis=0) for a in P]
-        peak, cont, rate = worst[:3]
+        stacked = self.stacked(ca.DM(p), poses)
+        S = [np.array(b) for b in stacked]                               # (n, K) each
+        peak, cont, rate = (S[i].max(axis=1) for i in range(3))
         cont_st = np.max([np.array(self.f_gravity(q, p)).ravel() for q in TORQUE_POSES], axis=0)
         T, w = (np.array(v).ravel() for v in self.f_design(p))
         out = {"payload_kg": self.task.payload_kg, "acceleration_m_s2": self.task.acceleration_m_s2,
@@ -266,18 +267,16 @@ class TaskRequirement:
                "continuous_torque_required_N_m": np.maximum(cont, cont_st).tolist(),
                "continuous_torque_N_m": (T / self.OL).tolist(), "overload_factor": self.OL.tolist()}
         if self.task.speed_m_s is not None:
-            out["peak_torque_at_speed_required_N_m"] = worst[3].tolist()
-            out["velocity_torque_N_m"] = worst[4].tolist()
+            out["peak_torque_at_speed_required_N_m"] = S[3].max(axis=1).tolist()
+            out["velocity_torque_N_m"] = S[4].max(axis=1).tolist()
             out["joint_speed_required_rad_s"] = (self.task.speed_m_s * rate).tolist()
-            S = self.stacked(ca.DM(p), poses)
-            w_k = np.array(S[self._w_index]) if self.pose_limits else w[:, None]
+            w_k = self._speed_limit(S, w[:, None])
             # the smallest limit minus requirement over the task poses (pose by pose under pose_torque)
-            out["joint_speed_margin_min_rad_s"] = np.min(w_k - self.task.speed_m_s * np.array(S[2]), axis=1).tolist()
+            out["joint_speed_margin_min_rad_s"] = np.min(w_k - self.task.speed_m_s * S[2], axis=1).tolist()
             out["joint_speed_limit_rad_s"] = np.min(w_k, axis=1).tolist()   # pose_torque: the slowest pose's
-            out["torque_fraction_at_speed_min"] = np.min(
-                [np.array(self.f_envelope(q, p)).ravel() for q in poses], axis=0).tolist()
+            out["torque_fraction_at_speed_min"] = S[-1].min(axis=1).tolist()
         # share of the task poses where every requirement of the joint holds (to 1e-6 of its reference)
-        ok = np.all([np.array(M) >= -1e-6 for M in self.margins(ca.DM(p), poses, p).values()], axis=0)
+        ok = np.all([np.array(M) >= -1e-6 for M in self.margins(ca.DM(p), poses, p, stacked).values()], axis=0)
         out["share"] = self.task.share
         out["share_of_task_poses_met"] = np.mean(ok, axis=1).tolist()
         return out
