@@ -93,8 +93,11 @@ def test_harder_task_needs_more_torque(tmp_path):
     p = nlp.p_of_x(nlp.x_init)
     poses = task_poses(base.task, nlp.sample)
     need = {k: np.array([np.array(TaskRequirement(nlp.model, pr.task).f(q, p)[0]).ravel() for q in poses])
-            for k, pr in (("easy", easy), ("base", base), ("hard", hard))}
+            for k, pr in (("easy", easy), ("base", base), ("hard", hard), ("still", still))}
     assert np.all(need["easy"][:, :5] < need["base"][:, :5]) and np.all(need["base"][:, :5] < need["hard"][:, :5])
+    tr = TaskRequirement(nlp.model, still.task)
+    gravity = np.array([np.array(tr.f_gravity(q, p)).ravel() for q in poses])
+    assert np.allclose(need["still"], gravity, rtol=1e-12, atol=1e-12)
 
 
 def test_price_of_an_active_bound_predicts_a_resolve(tmp_path):

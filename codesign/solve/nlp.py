@@ -13,7 +13,6 @@ import time
 import casadi as ca
 import numpy as np
 
-from codesign.errors import InputError
 from codesign.metric import registry
 from codesign.metric.evaluator import WorkspaceEvaluator
 from codesign.metric.sampling import draw
@@ -56,10 +55,8 @@ class DesignNLP:
         m = self.model
         self.region = self.model.catalogue.region(problem.objective.region)
         if evaluator is None:
-            # the task's payload (kg; centre m, flange axes) enters the speed limits of the
-            # reading speed_envelope = "pose_torque" only
-            # reading speed_envelope = "pose_torque" only: the task's payload, else the payload of the
-            # holding-torque constraint (at the tool point)
+            # the payload in the speed limits of the reading speed_envelope = "pose_torque" only: the
+            # task's (kg; centre m, flange axes), else the holding-torque constraint's (at the tool point)
             task = problem.task
             payload = task.payload_kg if task is not None else (problem.constraints.payload_kg or 0.0)
             self.ev = WorkspaceEvaluator(m, self.sample, self.region, problem.objective.smoothing,
