@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 
 from codesign.study.report.global_ratio import GlobalRatio
-from codesign.study.report.grids import LABEL, REFERENCE_RATIO, TECHS
+from codesign.study.report.grids import LABEL, TECHS
 from codesign.study.report.style import COLOR, plain_log_axis, plt, styled
 
 QUANTILES = [0.01, 0.05, 0.25, 0.5, 0.75, 0.95, 0.99]
@@ -22,8 +22,8 @@ class Distribution:
 def distribution(ctx, global_ratio: GlobalRatio) -> Distribution:
     opt = global_ratio.by_tech
     with ctx.timed("distribution of the maximal reflected mass"):
-        designs = [("HD 100:1 (reference)", "hd", REFERENCE_RATIO)] + \
-            [(f"{LABEL[t]} at {opt.loc[t].ratio_opt:.3g}:1", t, float(opt.loc[t].ratio_opt)) for t in TECHS]
+        designs = [("HD 100:1 (reference)" if ref else f"{LABEL[t]} at {r:.3g}:1", t, r)
+                   for t, r, _, ref in global_ratio.designs()]
         data, rows = {}, []
         for label, t, r in designs:
             ev = ctx.evaluator(t)

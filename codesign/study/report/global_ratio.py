@@ -23,6 +23,13 @@ class GlobalRatio:
         """optima indexed by technology."""
         return self.optima.set_index("technology")
 
+    def designs(self) -> list:
+        """[(technology, ratio, M_gm kg, is_reference)]: the HD 100:1 reference, then each
+        technology's optimal global ratio (the designs the later analyses compare)."""
+        opt = self.by_tech
+        return [("hd", REFERENCE_RATIO, float(self.reference.M_gm_kg), True)] + \
+            [(t, float(opt.loc[t].ratio_opt), float(opt.loc[t].M_gm_opt_kg), False) for t in TECHS]
+
 
 def global_points(ctx):
     g = ctx.grid

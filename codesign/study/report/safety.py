@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 
 from codesign.study.report.global_ratio import GlobalRatio
-from codesign.study.report.grids import LABEL, REFERENCE_RATIO, TECHS
+from codesign.study.report.grids import LABEL, TECHS
 from codesign.study.report.style import COLOR, plain_log_axis, plt, styled
 
 COLLISION_MODELS = ("iso_reduced_mass", "paper_eq1")
@@ -23,11 +23,9 @@ def safe_speeds(ctx, global_ratio: GlobalRatio) -> SafeSpeeds:
     """Transient contact; v_safe(M_gm) is the function (model.safety.safe_speed) the sweep applies."""
     from codesign.model.safety import safe_speed
     from codesign.records.catalogue import default_catalogue
-    opt = global_ratio.by_tech
     with ctx.timed("safe speed per body region"):
-        designs = [("HD 100:1 (reference)", "hd", REFERENCE_RATIO, float(global_ratio.reference.M_gm_kg))] + \
-            [(f"{LABEL[t]} at optimum", t, float(opt.loc[t].ratio_opt), float(opt.loc[t].M_gm_opt_kg))
-             for t in TECHS]
+        designs = [("HD 100:1 (reference)" if ref else f"{LABEL[t]} at optimum", t, r, M)
+                   for t, r, M, ref in global_ratio.designs()]
         rows = []
         for name, reg in default_catalogue().regions.items():
             for label, t, r, M in designs:
