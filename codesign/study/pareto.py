@@ -109,7 +109,7 @@ def _marginal_prices(rows, quantity):
         nb = [i for i in (k - 1, k + 1) if 0 <= i < len(rows) and rows[i]["status"] == "converged"]
         if not nb:
             continue
-        a, b = (nb[0], nb[-1]) if len(nb) == 2 else ((nb[0], k) if nb[0] < k else (k, nb[0]))
+        a, b = min(nb + [k]), max(nb + [k])
         dx = rows[b][quantity] - rows[a][quantity]
         if dx != 0:
             r["objective_per_unit"] = (rows[b]["objective"] - rows[a]["objective"]) / dx
