@@ -73,5 +73,5 @@ def parse_task(root, path, n: int) -> Task | None:
             poses.append(tuple(math.radians(x) for x in q))
         poses = tuple(poses)
     tf.reject_unknown()
-    return Task(float(payload), tuple(float(x) for x in inertia), tuple(float(x) for x in com), reach, float(acc), speed, poses, int(n_poses),
-                float(share))
+    return Task(float(payload), tuple(float(x) for x in inertia), tuple(float(x) for x in com), reach, float(acc),
+                speed, poses, int(n_poses), float(share))

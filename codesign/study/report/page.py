@@ -334,9 +334,7 @@ def _task(a, g, task, fig):
     from codesign.study.report.task import FRONT_PAYLOADS, FRONT_TECH
     a("## 10 Task problems")
     a("")
-    from codesign.problem.loader import load_problem
-    from codesign.study.report.task import problem_path
-    tk = load_problem(problem_path(FRONT_TECH)).task          # the files share their task but for the speed
+    tk = task.task                       # the front's problem's; the three files share it but for the speed
     a(f"`problems/ur5e_task_{{gen2,gen3,hd}}.toml` (docs/problems.md): a UR5e-class task, {tk.payload_kg:g} kg "
       f"payload, {tk.reach_m:g} m reach kept, {tk.acceleration_m_s2:g} m/s^2 in every direction (and, MR only, while "
       f"moving at {tk.speed_m_s:g} m/s in every direction, velocity terms included) at >= {100 * tk.share:g} % of "

@@ -24,6 +24,7 @@ class TaskResults:
     constraints: pd.DataFrame      # table task_constraints: variables on bounds and active rows, with prices
     front: pd.DataFrame            # table pareto_payload
     warnings: dict                 # technology -> list of warning sentences
+    task: object                   # the front's problem's [task] (codesign.problem.task.Task), for the page
 
 
 def problem_path(tech):
@@ -56,9 +57,8 @@ def solve_tasks(ctx) -> dict:
     return solves
 
 
-def _front(ctx) -> pd.DataFrame:
+def _front(ctx, prob) -> pd.DataFrame:
     from codesign.study.pareto import trace
-    prob = _problem(ctx, FRONT_TECH)
     log = ctx.log if ctx.progress else (lambda *a: None)
     rows = trace(prob, "payload_kg", FRONT_PAYLOADS, ctx.out / "solves" / f"pareto_payload_{FRONT_TECH}", progress=log)
     return pd.DataFrame([{k: v for k, v in r.items() if k != "design"} for r in rows])
@@ -93,9 +93,10 @@ def task_results(ctx, solves: dict | None = None) -> TaskResults:
         designs = ctx.table("task_designs", pd.DataFrame(rows))
         constraints = ctx.table("task_constraints", pd.DataFrame(
             cons, columns=["technology", "what", "price_per_unit", "price_unit"]))
-        front = ctx.table("pareto_payload", _front(ctx))
+        front_problem = _problem(ctx, FRONT_TECH)
+        front = ctx.table("pareto_payload", _front(ctx, front_problem))
         ctx.draw(_fig_front, front)
-    return TaskResults(designs, constraints, front, warns)
+    return TaskResults(designs, constraints, front, warns, front_problem.task)
 
 
 @styled
