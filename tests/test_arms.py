@@ -35,6 +35,7 @@ def test_mapped_ros_coms_equal_the_dh_article_coms(name):
         assert np.allclose(I, I.T) and np.all(np.linalg.eigvalsh(I) > 0)
 
 
+@pytest.mark.pinocchio
 @pytest.mark.parametrize("name", UR)
 def test_ros_chain_and_dh_chain_place_the_same_bodies(name):
     """Independent of ros_frames' derivation: the URDF chain (joint i at T_x(a_{i-1})
@@ -146,6 +147,7 @@ def test_exact_subtraction_recovers_the_structure():
     assert np.linalg.norm(A_pub - A_cyl) > 1e-4 * np.linalg.norm(A_cyl)     # the option does something
 
 
+@pytest.mark.pinocchio
 def test_published_tensors_match_pinocchio():
     pytest.importorskip("pinocchio")
     from test_pinocchio_baseline import compare, random_design

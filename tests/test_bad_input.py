@@ -145,6 +145,7 @@ def test_cli_json_matches_api(tech, capsys):
         assert data["ratio"] == ratio and data["torque_N_m"] == torque
 
 
+@pytest.mark.subprocess
 def test_cli_subprocess():
     """The installed entry point behaves the same from a real process."""
     base = [sys.executable, "-m", "codesign.cli", "actuator"]

@@ -59,6 +59,7 @@ def test_origin_chain_equals_dh():
             np.testing.assert_allclose(Jl[3:], Jd_l[3:], atol=1e-12)   # rotation part: same axes
 
 
+@pytest.mark.pinocchio
 def test_origin_chain_against_pinocchio():
     pin = pytest.importorskip("pinocchio")
     rng = np.random.default_rng(7)

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 pin = pytest.importorskip("pinocchio")
+pytestmark = pytest.mark.pinocchio
 
 from codesign.model import ArmModel  # noqa: E402
 from codesign.model.dynamics import Dynamics  # noqa: E402

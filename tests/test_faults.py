@@ -19,6 +19,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.subprocess
+
 SAMPLES = "2000"
 GLOBAL = """[problem]
 name = "{name}"

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 pin = pytest.importorskip("pinocchio")
+pytestmark = pytest.mark.pinocchio
 
 from codesign.model import TORQUE_POSES, ArmModel  # noqa: E402
 from test_pinocchio_baseline import build_pinocchio  # noqa: E402

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 pin = pytest.importorskip("pinocchio")
+pytestmark = pytest.mark.pinocchio
 
 from codesign.model import ArmModel  # noqa: E402
 

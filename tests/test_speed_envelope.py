@@ -75,6 +75,7 @@ def test_pose_limits_and_reach_against_direct_model(techs, payload, com, small_s
     assert np.any((shares[:, 1:] > 0.05) & (shares[:, 1:] < 0.95))
 
 
+@pytest.mark.pinocchio
 @pytest.mark.parametrize("tech,wrist", [("gen2", None), ("gen3", 0.6)])
 def test_gravity_matches_pinocchio_with_payload(tech, wrist):
     """The gravity torque the reading uses (ArmModel.gravity_vector with a payload off the tool

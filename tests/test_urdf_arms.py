@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 pin = pytest.importorskip("pinocchio")
+pytestmark = pytest.mark.pinocchio
 pytest.importorskip("yourdfpy")
 
 from codesign.errors import DataError, InputError  # noqa: E402
