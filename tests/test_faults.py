@@ -552,3 +552,97 @@ def test_interrupted_codegen_keeps_the_earlier_output(tmp_path):
     rc, _, err = cli(["codegen", "--tech", "gen3", "--out", str(out)], tmp_path)   # a completed rerun replaces it
     assert rc == 0, err
     assert json.loads((out / "model.json").read_text())["technologies"] == ["gen3"] * 6
+
+
+# ---- 11. calibrate: signals, --out first, one unit (issue 20, items 2-3) ------------------------
+CALIBRATION = """name = "{name}"
+[sample]
+n_raw = 800
+seed = 3
+[solver]
+multistart = {k}
+seed = 1
+max_iter = {it}
+tol = 1e-12
+[calibration.structure_share]
+lower = 0.2
+upper = 1.0
+start = 0.9
+[[targets]]
+quantity = "M_gm_kg"
+technology = "gen2"
+ratio = 57
+value = {value}
+sigma = 0.01
+"""
+
+
+@pytest.fixture(scope="module")
+def calibration(tmp_path_factory):
+    """Calibration problems (a quick one that converges, a slow one of many starts, one that fails)
+    and a complete earlier calibration made once; tests copy it."""
+    d = tmp_path_factory.mktemp("calibration")
+    files = {}
+    for name, k, it, value in (("quick", 1, 50, 0.9), ("slow", 40, 200, 0.9), ("fails", 1, 1, 0.9)):
+        files[name] = d / f"{name}.toml"
+        files[name].write_text(CALIBRATION.format(name=name, k=k, it=it, value=value))
+    rc, _, err = cli(["calibrate", str(files["quick"]), "--out", str(d / "earlier"), "--quiet"], d)
+    assert rc == 0, err
+    assert sorted(os.listdir(d / "earlier")) == ["parameters.csv", "readings.toml", "result.json", "targets.csv"]
+    files["earlier"] = d / "earlier"
+    return files
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_signal_stops_a_calibration_and_keeps_the_earlier_one(sig, calibration, tmp_path):
+    out = tmp_path / "cal"
+    shutil.copytree(calibration["earlier"], out)
+    before = snapshot(out)
+    p = start(["calibrate", str(calibration["slow"]), "--out", str(out)], tmp_path)
+    wait_for_line(p, "evaluation 3:")                     # inside IPOPT's callbacks
+    t = time.monotonic()
+    os.kill(p.pid, sig)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == {signal.SIGINT: 130, signal.SIGTERM: 143}[sig], err
+    assert time.monotonic() - t < 20
+    assert signal.Signals(sig).name in err, err
+    assert snapshot(out) == before                        # result.json, readings.toml: the earlier fit's
+    assert strays(tmp_path) == []
+    assert_no_process_left(p.pid)
+
+
+def test_calibrate_out_is_checked_before_any_work(calibration, tmp_path):
+    f = tmp_path / "afile"
+    f.write_text("keep me")
+    t = time.monotonic()
+    rc, stdout, err = cli(["calibrate", str(calibration["slow"]), "--out", str(f)], tmp_path)
+    assert rc == 2 and f.read_text() == "keep me"
+    one_line_error(err, "--out", "not a folder")
+    assert "calibrating" not in stdout and time.monotonic() - t < 20    # refused before the fit
+    d = tmp_path / "mine"
+    d.mkdir()
+    (d / "notes.txt").write_text("mine")
+    rc, _, err = cli(["calibrate", str(calibration["slow"]), "--out", str(d)], tmp_path)
+    assert rc == 2 and (d / "notes.txt").read_text() == "mine"
+    one_line_error(err, "--out", "notes.txt")
+
+
+def test_failed_calibration_replaces_the_earlier_files_whole(calibration, tmp_path):
+    out = tmp_path / "cal"
+    shutil.copytree(calibration["earlier"], out)
+    rc, _, err = cli(["calibrate", str(calibration["fails"]), "--out", str(out), "--quiet"], tmp_path)
+    assert rc == 3, err
+    assert sorted(os.listdir(out)) == ["result.json"]     # no readings.toml of another run beside it
+    res = json.loads((out / "result.json").read_text())
+    assert res["status"] == "failed" and res["name"] == "fails"
+    assert strays(tmp_path) == []
+
+
+@pytest.mark.parametrize("option,value", [("--multistart", "0"), ("--multistart", "-1"), ("--samples", "0"),
+                                          ("--seed", "-1")])
+def test_calibrate_counts_are_range_checked(option, value, calibration, tmp_path):
+    rc, _, err = cli(["calibrate", str(calibration["quick"]), "--out", str(tmp_path / "c"), option, value],
+                     tmp_path)
+    assert rc == 2
+    one_line_error(err, option)
+    assert not (tmp_path / "c").exists()

@@ -27,6 +27,7 @@ import numpy as np
 
 from codesign.calibrate.targets import TargetModel
 from codesign.errors import CodesignError
+from codesign.infra import interrupt
 from codesign.records.readings import Readings
 
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
@@ -93,6 +94,7 @@ class _Residuals:
         return self.lo + self.span * np.clip(np.asarray(z, dtype=float), 0.0, 1.0)
 
     def __call__(self, z):
+        interrupt.check()        # IPOPT swallows a signal raised in a callback: every later evaluation stops too
         z = np.clip(np.asarray(z, dtype=float).ravel(), 0.0, 1.0)
         key = z.tobytes()
         if key not in self._memo:
@@ -216,7 +218,16 @@ class _Cost(ca.Callback):
 
 
 def fit(problem, progress=print) -> FitResult:
-    """Fit the free parameters of a CalibrationProblem (see the module docstring)."""
+    """Fit the free parameters of a CalibrationProblem (see the module docstring).
+
+    SIGINT and SIGTERM raise codesign.infra.interrupt.Interrupted (a KeyboardInterrupt) and
+    stop the multistart, as in `solve`: a signal is never turned into a failed start."""
+    with interrupt.handling():
+        interrupt.reset()
+        return _fit(problem, progress)
+
+
+def _fit(problem, progress) -> FitResult:
     t0 = time.perf_counter()
     res = _Residuals(problem, progress)
     n = len(problem.free)
@@ -243,8 +254,10 @@ def fit(problem, progress=print) -> FitResult:
             stats = solver.stats()
             status = stats["return_status"]
         except RuntimeError as exc:                    # an evaluation failed inside IPOPT
+            interrupt.check()                          # ... or a signal was raised inside it
             runs.append(Start(i, z0.tolist(), f"error: {exc}", seconds=time.perf_counter() - ts))
             continue
+        interrupt.check()                              # IPOPT reports a swallowed signal as a failed start
         zs = np.clip(np.array(sol["x"]).ravel(), 0, 1)
         c = float(sol["f"]) * res.scale
         run = Start(i, z0.tolist(), status, res.theta(zs).tolist(), c, int(stats.get("iter_count", 0)),

@@ -1,7 +1,10 @@
 """Outputs of `codesign calibrate`: result.json, targets.csv, parameters.csv, readings.toml.
 
-All written atomically. A failed fit writes result.json (status "failed", every start) and
-nothing else: no readings file that could be mistaken for a calibration.
+Written as one unit (codesign.infra.transaction, as `solve`): the files go to a fresh folder
+beside the output folder, swapped in whole once all are written, so a signal, a crash or a
+full disk leaves the earlier calibration exactly as it was, and a new result never sits
+beside files of another run. A failed fit writes result.json (status "failed", every start)
+and nothing else: no readings file that could be mistaken for a calibration.
 """
 from __future__ import annotations
 
@@ -13,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from codesign.infra.atomic import atomic_write
+from codesign.infra.transaction import output_transaction
 from codesign.infra.provenance import versions
 from codesign.records.readings import DEFAULT_READINGS
 from codesign.records.readings_file import readings_toml
@@ -49,9 +53,17 @@ def fitted_overrides(fit) -> dict:
     return {k: v for k, v in d.items() if v != base[k]}
 
 
-def write(problem, fit, out_dir, command: str = "") -> dict:
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+OUTPUT_FILES = ("result.json", "targets.csv", "parameters.csv", "readings.toml")
+
+
+def write(problem, fit, out_dir, command: str = "", option: str = "--out") -> dict:
+    """Write the calibration's files into out_dir, replacing it whole (see the module doc);
+    a folder holding other files than OUTPUT_FILES is refused (OutputError naming `option`)."""
+    with output_transaction(out_dir, option, owned=OUTPUT_FILES) as stage:
+        return _write(problem, fit, stage, command)
+
+
+def _write(problem, fit, out: Path, command: str) -> dict:
     res = {"status": fit.status, "name": problem.name, "problem": problem.path, "problem_sha256": problem.sha256,
            "command": command,
            "settings": {"arm": problem.arm, "sample": {"n_raw": problem.sample.n_raw, "seed": problem.sample.seed,

@@ -4,18 +4,19 @@ from __future__ import annotations
 import sys
 
 from codesign.cli import EXIT_NOT_CONVERGED
-from codesign.cli.options import _reading_dict
+from codesign.cli.options import _int_in, _reading_dict
 
 
 def add_parser(sub):
+    from codesign.metric.sampling import MAX_N_RAW
     p = sub.add_parser("calibrate", help="fit free readings to published targets (weighted least squares, IPOPT)")
     p.add_argument("problem", help="calibration-problem file, e.g. problems/calibrate_paper_table4.toml")
     p.add_argument("--out", required=True, help="output directory (result.json, targets.csv, parameters.csv, readings.toml)")
     p.add_argument("--free", help="comma-separated subset of the declared parameters to fit")
     p.add_argument("--set", action="append", metavar="READING=VALUE", help="fix a reading, e.g. reflected_mass=orientation_held")
-    p.add_argument("--samples", type=int, help="override the problem's Latin-hypercube size")
-    p.add_argument("--seed", type=int, help="override the problem's sampling seed")
-    p.add_argument("--multistart", type=int, help="override the number of starts")
+    p.add_argument("--samples", type=_int_in(1, MAX_N_RAW), help="override the problem's Latin-hypercube size")
+    p.add_argument("--seed", type=_int_in(0, 2**32 - 1), help="override the problem's sampling seed")
+    p.add_argument("--multistart", type=_int_in(1, 10_000), help="override the number of starts")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=run)
 
@@ -24,8 +25,10 @@ def run(args):
     import dataclasses
     from codesign.calibrate.fit import fit
     from codesign.calibrate.problem import load_calibration_problem
-    from codesign.calibrate.writer import write
+    from codesign.calibrate.writer import OUTPUT_FILES, write
+    from codesign.infra.transaction import check_writable
     prob = load_calibration_problem(args.problem)
+    check_writable(args.out, owned=OUTPUT_FILES)     # before any work; a folder of other files is not replaced
     if args.set:
         prob = prob.with_readings(**_reading_dict(args.set))
     if args.free:
