@@ -646,3 +646,64 @@ def test_calibrate_counts_are_range_checked(option, value, calibration, tmp_path
     assert rc == 2
     one_line_error(err, option)
     assert not (tmp_path / "c").exists()
+
+
+# ---- 12. one validation path for quantities: [task], pareto --values, CLI (issue 20, items 1, 10) -----
+TASK = GLOBAL.format(name="task", lo=5.0, hi=200.0, x0=30.0, k=1) + "[task]\n{line}\n"
+
+
+@pytest.mark.parametrize("quantity,values,words", [
+    ("reach_m", "0.5,2000", ["--values", "[0.01, 100]", "2000"]),
+    ("reach_m", "0.5,2", ["--values", "fixed reach 0.85"]),          # the UR5e's reach is fixed here
+    ("reach_m", "nan,0.5", ["--values", "nan"]),
+    ("payload_kg", "1,inf", ["--values", "inf"]),
+    ("payload_kg", "1,2,1", ["--values", "distinct", "1 twice"]),
+    ("payload_kg", "-1", ["--values", "[0, 10000]"]),
+    ("payload_kg", "20000", ["--values", "[0, 10000]"]),
+    ("speed_m_s", "0", ["--values", "(0, 100]"]),
+])
+def test_pareto_values_are_checked_as_the_task_is(quantity, values, words, tmp_path):
+    f = tmp_path / "p.toml"
+    f.write_text(TASK.format(line="payload_kg = 1.0"))
+    t = time.monotonic()
+    rc, stdout, err = cli(["pareto", str(f), "--quantity", quantity, "--values", values,
+                           "--out", str(tmp_path / "front")], tmp_path)
+    assert rc == 2, err
+    one_line_error(err, *words)
+    assert "poses" not in stdout and time.monotonic() - t < 30       # refused before sampling or solving
+    assert not (tmp_path / "front").exists()
+
+
+@pytest.mark.parametrize("line,words", [
+    ("reach_m = 2000.0", ["task.reach_m", "[0.01, 100]"]),
+    ("reach_m = 2.0", ["task.reach_m", "fixed reach 0.85"]),
+    ("payload_kg = 20000.0", ["task.payload_kg", "[0, 10000]"]),     # the CLI's --payload-kg cap
+    ("payload_kg = nan", ["task.payload_kg", "nan"]),
+    ("acceleration_m_s2 = inf", ["task.acceleration_m_s2", "inf"]),
+    ("speed_m_s = -1.0", ["task.speed_m_s", "(0, 100]"]),
+])
+def test_task_requirements_share_the_ranges_of_the_command_line(line, words, tmp_path):
+    f = tmp_path / "p.toml"
+    f.write_text(TASK.format(line=line))
+    for cmd in (["solve", str(f), "--out", str(tmp_path / "r")],
+                ["pareto", str(f), "--values", "1", "--out", str(tmp_path / "front")]):
+        rc, _, err = cli(cmd, tmp_path)
+        assert rc == 2, err
+        one_line_error(err, str(f), *words)
+    rc, _, err = cli(["evaluate", "--payload-kg", "20000"], tmp_path)      # the same cap on the command line
+    assert rc == 2
+    one_line_error(err, "--payload-kg", "[0, 10000]")
+
+
+def test_pareto_out_is_checked_before_any_work(tmp_path):
+    f = tmp_path / "p.toml"
+    f.write_text(TASK.format(line="payload_kg = 1.0"))
+    d = tmp_path / "mine"
+    d.mkdir()
+    (d / "notes.txt").write_text("mine")
+    rc, stdout, err = cli(["pareto", str(f), "--values", "1,2", "--out", str(d)], tmp_path)
+    assert rc == 2 and (d / "notes.txt").read_text() == "mine" and "poses" not in stdout
+    one_line_error(err, "--out", "notes.txt")
+    rc, _, err = cli(["pareto", str(f), "--values", "1", "--out", str(f)], tmp_path)
+    assert rc == 2
+    one_line_error(err, "--out", "not a folder")

@@ -45,7 +45,21 @@ def _float_in(lo, hi, expected, name="number"):
     return parse
 
 
-_payload_kg = _float_in(0.0, 1e4, "a payload in [0, 10000] kg", "payload_kg")
+def _quantity(name):
+    """argparse type: a value of the quantity `name`, checked by codesign.records.quantities (the
+    code that checks the same quantity in a problem file's [task] and in `pareto --values`)."""
+    def parse(text):
+        from codesign.errors import InputError
+        from codesign.records import quantities
+        try:
+            return quantities.check(name, text)
+        except InputError:
+            raise argparse.ArgumentTypeError(f"expected {quantities.describe(name)}, got {text!r}") from None
+    parse.__name__ = name
+    return parse
+
+
+_payload_kg = _quantity("payload_kg")
 
 
 def _vector3(text):

@@ -2,17 +2,18 @@
 from __future__ import annotations
 
 from codesign.cli import EXIT_NOT_CONVERGED
-from codesign.cli.options import _floats
+from codesign.cli.options import _floats, _int_in
 
 
 def add_parser(sub):
+    from codesign.metric.sampling import MAX_N_RAW
     p = sub.add_parser("pareto", help="objective against one [task] requirement, warm-started along the front")
     p.add_argument("problem", help="problem file with a [task] section, e.g. problems/ur5e_task_gen2.toml")
     p.add_argument("--quantity", default="payload_kg",
                    help="task requirement swept: payload_kg, acceleration_m_s2, speed_m_s or reach_m")
     p.add_argument("--values", required=True, help="comma-separated values of the requirement (SI)")
     p.add_argument("--out", required=True, help="front directory (point_KK/, pareto.csv/json/png); rerun resumes")
-    p.add_argument("--samples", type=int, help="override the problem's Latin-hypercube size")
+    p.add_argument("--samples", type=_int_in(1, MAX_N_RAW), help="override the problem's Latin-hypercube size")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=run)
 

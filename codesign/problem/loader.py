@@ -511,12 +511,7 @@ def load_problem(path, extra_catalogues=()) -> Problem:
         raise DataError(p, "task", "an arm of at least 6 joints (the tool translates without rotating in every "
                         "direction)", f"{n} joints")
     if task is not None and task.reach_m is not None:
-        v = next((v for v in variables if v.name == "reach"), None)
-        if v is not None and task.reach_m > v.upper[0]:
-            raise DataError(p, "task.reach_m", f"at most variables.reach.upper = {v.upper[0]:g} m", task.reach_m)
-        reach = fixed.get("reach", None if v is not None else load_arm(arm).reach)
-        if reach is not None and reach < task.reach_m:
-            raise DataError(p, "task.reach_m", f"at most the fixed reach {reach:g} m (or make reach a variable)",
-                            task.reach_m)
+        from codesign.problem.task import check_requirement      # the check `pareto --values` uses too
+        check_requirement("reach_m", task.reach_m, variables, fixed, arm, source=p)
     return Problem(str(p), sha, name, description, arm, techs, wrist, variables, fixed, readings,
                    objective, constraints, sample, solver, catalogue, task)

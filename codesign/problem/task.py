@@ -15,6 +15,7 @@ import math
 from dataclasses import dataclass
 
 from codesign.errors import DataError
+from codesign.records import quantities
 
 DEFAULT_TASK_POSES = 32
 DEFAULT_SHARE = 0.95
@@ -43,7 +44,7 @@ def parse_task(root, path, n: int) -> Task | None:
         root.used.add("task")
         return None
     tf = root.sub("task")
-    payload = tf.number("payload_kg", 0.0, nonnegative=True)
+    payload = _requirement(tf, path, "payload_kg", 0.0)
     inertia = tf.raw("payload_inertia_kg_m2", [0.0, 0.0, 0.0])
     if not (isinstance(inertia, list) and len(inertia) == 3 and all(_number(x) and x >= 0 for x in inertia)):
         raise DataError(path, "task.payload_inertia_kg_m2", "3 principal moments >= 0 (kg m^2, flange axes)",
@@ -52,9 +53,9 @@ def parse_task(root, path, n: int) -> Task | None:
     if not (isinstance(com, list) and len(com) == 3 and all(_number(x) and abs(x) <= 10 for x in com)):
         raise DataError(path, "task.payload_com_m", "3 finite numbers (m, flange axes, |x| <= 10): the payload "
                         "centre's offset from the tool point", com)
-    reach = tf.number("reach_m", None, positive=True)
-    acc = tf.number("acceleration_m_s2", 0.0, nonnegative=True)
-    speed = tf.number("speed_m_s", None, positive=True)
+    reach = _requirement(tf, path, "reach_m", None)
+    acc = _requirement(tf, path, "acceleration_m_s2", 0.0)
+    speed = _requirement(tf, path, "speed_m_s", None)
     n_poses = tf.number("n_poses", DEFAULT_TASK_POSES, integer=True)
     if n_poses < 1:
         raise DataError(path, "task.n_poses", "an integer >= 1", n_poses)
@@ -75,3 +76,32 @@ def parse_task(root, path, n: int) -> Task | None:
     tf.reject_unknown()
     return Task(float(payload), tuple(float(x) for x in inertia), tuple(float(x) for x in com), reach, float(acc),
                 speed, poses, int(n_poses), float(share))
+
+
+REQUIREMENTS = ("payload_kg", "acceleration_m_s2", "speed_m_s", "reach_m")   # the scalar requirements
+
+
+def _requirement(tf, path, name, default):
+    """A scalar requirement of [task], checked by codesign.records.quantities (as on the command line)."""
+    if not tf.has(name):
+        return default
+    return quantities.check(name, tf.raw(name), source=path, field=f"task.{name}")
+
+
+def check_requirement(name, value, variables, fixed, arm, option=None, source=None) -> float:
+    """One value of the [task] requirement `name`, for this problem's design: its range
+    (codesign.records.quantities) and, for reach_m, at most the reach the design can have
+    (variables.reach.upper, or the fixed reach of the arm). The error names `option` (a
+    command line value) or the file `source` and field task.NAME. Returns the value (SI)."""
+    where = dict(option=option, source=source, field=f"task.{name}")
+    x = quantities.check(name, value, **where)
+    if name == "reach_m":
+        v = next((v for v in variables if v.name == "reach"), None)
+        if v is not None and x > v.upper[0]:
+            quantities.fail(f"at most variables.reach.upper = {v.upper[0]:g} m", value, **where)
+        if v is None:
+            from codesign.records.arm import load_arm
+            reach = fixed.get("reach", None) or load_arm(arm).reach
+            if reach < x:
+                quantities.fail(f"at most the fixed reach {reach:g} m (or make reach a variable)", value, **where)
+    return x

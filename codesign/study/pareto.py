@@ -16,12 +16,14 @@ import csv
 import dataclasses
 import io
 import json
+import re
 from pathlib import Path
 
 import numpy as np
 
 from codesign.errors import InputError
 from codesign.infra.atomic import atomic_write
+from codesign.infra.transaction import check_writable
 
 QUANTITIES = {"payload_kg": "kg", "acceleration_m_s2": "m/s^2", "speed_m_s": "m/s", "reach_m": "m"}
 
@@ -43,8 +45,26 @@ def _with_value(problem, quantity, value, initial=None, multistart=None):
     return dataclasses.replace(problem, task=task, variables=variables, solver=solver)
 
 
+def check_values(problem, quantity, values, option="--values") -> list:
+    """The front's values as floats, each checked as the problem's own [task] requirement is
+    (codesign.problem.task.check_requirement: finite, in range, a reach the design can
+    have), none twice; an InputError names `option`."""
+    from codesign.problem.task import check_requirement
+    from codesign.records.quantities import check_values as distinct
+    vals = distinct(quantity, values, option)
+    return [check_requirement(quantity, v, problem.variables, problem.fixed, problem.arm, option=option)
+            for v in vals]
+
+
+def owned(name: str) -> bool:
+    """The names a front folder holds (anything else in --out is refused, not overwritten)."""
+    return (name in ("pareto.csv", "pareto.json", "pareto.png", "pareto.tmp.png")
+            or re.fullmatch(r"\.?point_\d\d(\..*)?", name) is not None)
+
+
 def trace(problem, quantity, values, out_dir, progress=print) -> list:
-    """Solve `problem` at each value of the task requirement `quantity`; returns the front's rows."""
+    """Solve `problem` at each value of the task requirement `quantity`; returns the front's rows.
+    values: checked by check_values; out_dir: checked writable (and free of foreign files) first."""
     from codesign.metric.sampling import draw
     from codesign.model.arm_model import ArmModel
     from codesign.infra.provenance import code_fingerprint
@@ -53,7 +73,8 @@ def trace(problem, quantity, values, out_dir, progress=print) -> list:
         raise InputError(f"{problem.path}: pareto needs a [task] section (the swept requirement lives there)")
     if quantity not in QUANTITIES:
         raise InputError(f"--quantity: expected one of {', '.join(QUANTITIES)}, got {quantity!r}")
-    out = Path(out_dir)
+    values = check_values(problem, quantity, values)
+    out = check_writable(out_dir, owned=owned)           # before any work (nothing sampled or solved)
     out.mkdir(parents=True, exist_ok=True)
     sample = draw(ArmModel(problem.arm), problem.sample)
     rows, x_prev = [], None
