@@ -707,3 +707,70 @@ def test_pareto_out_is_checked_before_any_work(tmp_path):
     rc, _, err = cli(["pareto", str(f), "--values", "1", "--out", str(f)], tmp_path)
     assert rc == 2
     one_line_error(err, "--out", "not a folder")
+
+
+# ---- 13. URDF import: tree, XML, masses, inertia tensors (issue 20, items 4, 6, 9) ---------------
+FOREARM_INERTIA = 'ixx="0.049443313556" ixy="0.0" ixz="0.0" iyy="0.049443313556" iyz="0.0" izz="0.004095"'
+URDF_DAMAGE = {   # name -> (edit of the UR5 URDF text, words of the one-line error)
+    "cycle": (lambda t: t.replace('<parent link="base_link"/>\n    <child link="shoulder_link"/>',
+                                  '<parent link="wrist_3_link"/>\n    <child link="shoulder_link"/>'),
+              ["cycle of joints", "shoulder_pan_joint"]),
+    "missing-link": (lambda t: t.replace('<child link="forearm_link"/>', '<child link="no_such_link"/>'),
+                     ["joint elbow_joint", "no_such_link"]),
+    "duplicated-link": (lambda t: t.replace('<link name="forearm_link">', '<link name="upper_arm_link">'),
+                        ["link upper_arm_link", "defined twice"]),
+    "truncated": (lambda t: t[:len(t) // 2], ["not well-formed XML", "truncated"]),
+    "negative-mass": (lambda t: t.replace('<mass value="2.275"/>', '<mass value="-2.275"/>'),
+                      ["link forearm_link", "mass", "-2.275"]),
+    "nan-mass": (lambda t: t.replace('<mass value="2.275"/>', '<mass value="nan"/>'),
+                 ["link forearm_link", "mass", "nan"]),
+    "not-positive-definite": (lambda t: t.replace(FOREARM_INERTIA, FOREARM_INERTIA.replace(
+        'izz="0.004095"', 'izz="-0.004095"')), ["link forearm_link", "positive definite"]),
+    "triangle-inequality": (lambda t: t.replace(FOREARM_INERTIA, FOREARM_INERTIA.replace(
+        'izz="0.004095"', 'izz="0.2"')), ["link forearm_link", "triangle inequality"]),
+}
+
+
+@pytest.fixture(scope="module")
+def ur5_urdf(tmp_path_factory):
+    """The UR5 URDF of example-robot-data and a placement file made by `codesign urdf-placement`
+    (add_actuators: the URDF inertials are the structure, used as given)."""
+    try:
+        from codesign.records.urdf import locate_distribution_file
+        urdf = locate_distribution_file("example-robot-data", "ur_description/urdf/ur5_robot.urdf")
+    except Exception:                                  # pragma: no cover - test extra not installed
+        pytest.skip("example-robot-data is not installed")
+    d = tmp_path_factory.mktemp("urdf")
+    rc, text, err = cli(["urdf-placement", str(urdf), "--base-link", "base_link", "--tool-link", "tool0"], d)
+    assert rc == 0, err
+    placement = d / "ur5.placement.toml"
+    placement.write_text(text.replace('structure = "subtract_actuators"', 'structure = "add_actuators"')
+                         .replace("reach = 1.0 ", "reach = 0.85 "))
+    return urdf, placement
+
+
+@pytest.mark.parametrize("damage", list(URDF_DAMAGE))
+def test_damaged_urdf_is_refused_naming_the_element(damage, ur5_urdf, tmp_path):
+    urdf, placement = ur5_urdf
+    edit, words = URDF_DAMAGE[damage]
+    bad = tmp_path / "robot.urdf"
+    text = edit(urdf.read_text())
+    assert text != urdf.read_text()
+    bad.write_text(text)
+    commands = [["evaluate", "--arm", str(bad), "--placement", str(placement), "--samples", SAMPLES]]
+    if damage in ("cycle", "missing-link", "duplicated-link", "truncated"):
+        commands.append(["urdf-placement", str(bad), "--base-link", "base_link", "--tool-link", "tool0"])
+    for cmd in commands:
+        t = time.monotonic()
+        rc, _, err = cli(cmd, tmp_path, timeout=120)        # a cycle used to run without end
+        assert rc == 2, (cmd, err)
+        assert time.monotonic() - t < 60
+        one_line_error(err, str(bad), *words)
+
+
+def test_the_undamaged_urdf_passes_the_same_checks(ur5_urdf, tmp_path):
+    urdf, placement = ur5_urdf
+    rc, out, err = cli(["evaluate", "--arm", str(urdf), "--placement", str(placement), "--samples", SAMPLES,
+                        "--json"], tmp_path)
+    assert rc == 0, err
+    assert json.loads(out)["M_gm_kg"] > 0

@@ -207,14 +207,12 @@ def _target(tf: Fields, i, n, path) -> Target:
 
 def load_calibration_problem(path) -> CalibrationProblem:
     """Read and validate a calibration-problem TOML file (schema: docs/calibration.md)."""
+    from codesign.infra.files import decode_text, read_input
     p = Path(path)
+    data = read_input(p, "calibration-problem file")      # size-limited, named errors
     try:
-        data = p.read_bytes()
-    except (FileNotFoundError, IsADirectoryError):
-        raise DataError(p, "<file>", "an existing calibration-problem file", "no such file") from None
-    try:
-        doc = tomllib.loads(data.decode("utf-8"))
-    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        doc = tomllib.loads(decode_text(data, p, "calibration-problem file"))
+    except tomllib.TOMLDecodeError as exc:
         raise DataError(p, "<file>", "valid UTF-8 TOML", str(exc)) from None
     root = Fields(doc, p)
     root.reject_unknown(TOP_LEVEL)

@@ -482,18 +482,12 @@ def load_problem(path, extra_catalogues=()) -> Problem:
 
     extra_catalogues: catalogue files merged after the problem's own problem.catalogue
     (the command line's --catalogue)."""
+    from codesign.infra.files import decode_text, read_input
     p = Path(path)
-    try:
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise DataError(p, "<file>", "an existing problem file", "no such file") from None
-    except IsADirectoryError:
-        raise DataError(p, "<file>", "a problem file", "a directory") from None
+    data = read_input(p, "problem file")          # size-limited, named errors
     sha = hashlib.sha256(data).hexdigest()
     try:
-        doc = tomllib.loads(data.decode("utf-8"))
-    except UnicodeDecodeError as exc:
-        raise DataError(p, "<file>", "UTF-8 text", str(exc)) from None
+        doc = tomllib.loads(decode_text(data, p, "problem file"))
     except tomllib.TOMLDecodeError as exc:
         raise DataError(p, "<file>", "valid TOML", str(exc)) from None
     root = Fields(doc, p)

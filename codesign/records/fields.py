@@ -18,21 +18,16 @@ def package_data_path(*parts: str) -> Path:
     return Path(str(resources.files("codesign").joinpath("data", *parts)))
 
 
-def load_toml(path) -> dict:
+def load_toml(path, what: str = "TOML file") -> dict:
+    """The TOML document of a file, read with a size limit (codesign.infra.files; a UTF-8 BOM
+    is accepted); DataError naming the file otherwise."""
+    from codesign.infra.files import read_input_text
     path = Path(path)
+    text = read_input_text(path, what)
     try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise DataError(path, "<file>", "an existing TOML file", "no such file") from None
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise DataError(path, "<file>", "valid TOML", str(exc)) from None
-    except IsADirectoryError:
-        raise DataError(path, "<file>", "a TOML file", "a directory") from None
-    except UnicodeDecodeError:
-        raise DataError(path, "<file>", "a UTF-8 TOML text file", "binary data") from None
-    except OSError as exc:
-        raise DataError(path, "<file>", "a readable TOML file", exc.strerror) from None
 
 
 class Fields:

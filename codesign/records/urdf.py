@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from codesign.errors import DataError, InputError
+from codesign.infra.files import read_input
 from codesign.records.arm import AXES, ActuatorMount, ArmData, ArmSampling, ChainJoint, Cylinder, Link
 from codesign.records.fields import Fields, load_toml
 
@@ -89,24 +90,116 @@ def arm_id(urdf, placement) -> str:
 
 
 def _parse(urdf_path: Path):
+    """The URDF's robot (yourdfpy), after a strict XML parse (yourdfpy alone recovers a truncated
+    file silently) and the checks of the link tree (_check_tree)."""
+    import io
+
     import yourdfpy                    # here: it imports trimesh (~1 s)
-    if not urdf_path.is_file():
+    from lxml import etree
+    urdf_path = Path(urdf_path)
+    if not urdf_path.exists():
         raise InputError(f"URDF {urdf_path}: no such file")
+    data = read_input(urdf_path, "URDF file")          # size-limited, named errors
+    _strict_xml(data, urdf_path)
     try:
-        return yourdfpy.URDF.load(str(urdf_path), load_meshes=False, build_scene_graph=False,
-                                  load_collision_meshes=False).robot
+        robot = yourdfpy.URDF.load(io.BytesIO(data), mesh_dir=str(urdf_path.parent), load_meshes=False,
+                                   build_scene_graph=False, load_collision_meshes=False).robot
     except Exception as e:             # the parser's own message names the XML problem
         raise InputError(f"URDF {urdf_path}: cannot be parsed ({e})") from None
+    _check_tree(robot, urdf_path)
+    return robot
 
 
-def _inertial(link):
-    """(mass kg, COM m, inertia about the COM in link axes kg m^2) of a URDF link (zeros if none)."""
+def _strict_xml(data: bytes, where):
+    """Refuse XML that is not well-formed, naming the element open where it breaks off (fed line
+    by line so that the open elements are known when libxml2 stops)."""
+    from lxml import etree
+    parser, open_elements = etree.XMLPullParser(events=("start", "end")), []
+    try:
+        for line in data.splitlines(keepends=True):
+            parser.feed(line)
+            for event, el in parser.read_events():
+                if event == "start":
+                    open_elements.append(f"<{el.tag} name={el.get('name')!r}>" if el.get("name") else f"<{el.tag}>")
+                else:
+                    open_elements.pop()
+        parser.close()
+    except etree.XMLSyntaxError as e:
+        inside = f" inside {' '.join(open_elements[-3:])}" if open_elements else ""
+        raise InputError(f"URDF {where}: not well-formed XML{inside} ({e}); a truncated or damaged file?") from None
+
+
+def _check_tree(robot, where):
+    """Links and joints form a tree: every name once, every joint between links that exist, every
+    link the child of at most one joint, no cycle (a cycle would make every walk to the base endless)."""
+    for kind, items in (("link", robot.links), ("joint", robot.joints)):
+        seen = set()
+        for x in items:
+            if x.name in seen:
+                raise DataError(where, f"{kind} {x.name}", f"one <{kind}> of each name", "defined twice")
+            seen.add(x.name)
+    links = {l.name for l in robot.links}
+    parent_of = {}
+    for j in robot.joints:
+        for end in ("parent", "child"):
+            if getattr(j, end) not in links:
+                raise DataError(where, f"joint {j.name}", f"a {end} link defined by a <link> element",
+                                getattr(j, end))
+        if j.child in parent_of:
+            raise DataError(where, f"joint {j.name}", f"a child link that no other joint has as its child "
+                            f"(link {j.child!r} is already the child of joint {parent_of[j.child].name!r})", j.child)
+        parent_of[j.child] = j
+    for start in links:
+        path, link = [start], start
+        while link in parent_of:
+            link = parent_of[link].parent
+            if link == start:
+                names = [parent_of[x].name for x in path]
+                raise DataError(where, f"joint {names[0]}", "joints that form a tree", "a cycle of joints " +
+                                " -> ".join(names))
+            if len(path) > len(links):
+                break                  # a cycle above start: found when its own links are the start
+            path.append(link)
+
+
+def _inertial(link, where=None):
+    """(mass kg, COM m, inertia about the COM in link axes kg m^2) of a URDF link (zeros if none),
+    checked (_check_inertial) when `where` names the URDF."""
     if link.inertial is None or link.inertial.mass is None:
         return 0.0, np.zeros(3), np.zeros((3, 3))
     o = np.eye(4) if link.inertial.origin is None else np.asarray(link.inertial.origin, dtype=float)
     I = np.zeros((3, 3)) if link.inertial.inertia is None else np.asarray(link.inertial.inertia, dtype=float)
+    m = float(link.inertial.mass)
+    if where is not None:
+        _check_inertial(link.name, m, I, where)
     R = o[:3, :3]
-    return float(link.inertial.mass), o[:3, 3].copy(), R @ I @ R.T
+    return m, o[:3, 3].copy(), R @ I @ R.T
+
+
+TRIANGLE_TOLERANCE = 1e-6      # relative: URDF exports round the moments
+
+
+def _check_inertial(name, m, I, where):
+    """A physically possible rigid body: mass finite and >= 0; with mass, an inertia tensor that is
+    finite, symmetric, positive definite and whose principal moments obey the triangle inequality
+    (each at most the sum of the other two: I_xx + I_yy >= I_zz for a real mass distribution)."""
+    field = f"link {name}"
+    if not (math.isfinite(m) and m >= 0):
+        raise DataError(where, f"{field}.inertial.mass", "a finite mass >= 0 (kg)", m)
+    if m == 0:
+        return
+    if not np.all(np.isfinite(I)):
+        raise DataError(where, f"{field}.inertial.inertia", "finite moments (kg m^2)", I.tolist())
+    if np.abs(I - I.T).max() > 1e-9 * max(np.abs(I).max(), 1e-300):
+        raise DataError(where, f"{field}.inertial.inertia", "a symmetric tensor", I.tolist())
+    e = np.linalg.eigvalsh((I + I.T) / 2)
+    if not e[0] > 0:
+        raise DataError(where, f"{field}.inertial.inertia", "a positive definite tensor (principal moments > 0 "
+                        "kg m^2)", f"principal moments {', '.join(format(x, '.4g') for x in e)}")
+    if e[2] > (e[0] + e[1]) * (1 + TRIANGLE_TOLERANCE):
+        raise DataError(where, f"{field}.inertial.inertia", "principal moments obeying the triangle inequality "
+                        "(the largest at most the sum of the other two)",
+                        f"{e[2]:.4g} > {e[0]:.4g} + {e[1]:.4g}")
 
 
 def _merge(bodies):
@@ -131,7 +224,7 @@ def _chain(robot, base_link: str, tool_link: str, where):
             raise DataError(where, key, f"a link of the URDF ({', '.join(sorted(names))})", name)
     out, link = [], tool_link
     while link != base_link:
-        if link not in by_child:
+        if link not in by_child or len(out) > len(by_child):     # (cycles are refused by _check_tree)
             raise DataError(where, "tool_link", f"a link below base_link {base_link!r} in the URDF tree", tool_link)
         j = by_child[link]
         out.append(j)
@@ -158,9 +251,7 @@ def _equivalent_cylinder(m, c, I) -> Cylinder:
 def load_urdf_arm(path) -> ArmData:
     """Read a URDF arm (identifier: a placement file, or 'robot.urdf::placement.toml')."""
     urdf_path, placement = _split_id(path)
-    if not placement.is_file():
-        raise InputError(f"placement file {placement}: no such file")
-    root = Fields(load_toml(placement), placement)
+    root = Fields(load_toml(placement, "placement file"), placement)
     if urdf_path is None:
         urdf_path = resolve_urdf(root.string("urdf"), placement)
     elif root.has("urdf"):
@@ -219,7 +310,7 @@ def load_urdf_arm(path) -> ArmData:
                 todo.append(j.child)
     per_link = [[] for _ in range(n + 1)]
     for lname, (k, T) in frames_of.items():
-        m, c, I = _inertial(links_by_name[lname])
+        m, c, I = _inertial(links_by_name[lname], urdf_path)
         if m > 0:
             R = T[:3, :3]
             per_link[k].append((m, R @ c + T[:3, 3], R @ I @ R.T))
