@@ -344,7 +344,7 @@ def test_full_disk_keeps_the_earlier_result(problem, earlier, tmp_path):
         before = snapshot(full / "res")
         rc, _, err = cli(["solve", str(problem["quick"]), "--out", str(full / "res"), "--quiet"], tmp_path)
         assert rc == 4, err
-        one_line_error(err, "No space left on device")
+        one_line_error(err, "No space left on device", str(full))     # the file is named
         assert snapshot(full / "res") == before
         assert strays(full) == []
     finally:
@@ -774,3 +774,62 @@ def test_the_undamaged_urdf_passes_the_same_checks(ur5_urdf, tmp_path):
                         "--json"], tmp_path)
     assert rc == 0, err
     assert json.loads(out)["M_gm_kg"] > 0
+
+
+# ---- 14. single-file outputs: fit-actuator --out, urdf-placement --out, a full disk (issue 20, item 9) ---
+FIT_FILE = """[actuator]
+name = "fitted"
+base = "hd"
+fit = ["mass.tau_g_r_c"]
+[[points]]
+ratio = 50
+torque = 20
+mass = 1.2
+[[points]]
+ratio = 100
+torque = 60
+mass = 2.1
+"""
+
+
+def test_fit_actuator_out_is_named_not_its_temporary_file(tmp_path):
+    f = tmp_path / "fit.toml"
+    f.write_text(FIT_FILE)
+    folder = tmp_path / "a_folder"
+    folder.mkdir()
+    rc, _, err = cli(["fit-actuator", str(f), "--out", str(folder)], tmp_path)
+    assert rc == 2
+    one_line_error(err, "--out", str(folder), "is a folder")
+    assert ".a_folder." not in err and os.listdir(folder) == [] and strays(tmp_path) == []
+    rc, _, err = cli(["fit-actuator", str(f), "--out", str(tmp_path / "no" / "such" / "cat.toml")], tmp_path)
+    assert rc == 0, err                                  # a missing folder is made, as for solve --out
+
+
+def test_urdf_placement_out_is_checked_first_and_written_whole(ur5_urdf, tmp_path):
+    urdf, _ = ur5_urdf
+    args = ["urdf-placement", str(urdf), "--base-link", "base_link", "--tool-link", "tool0"]
+    rc, _, err = cli(args + ["--out", str(tmp_path)], tmp_path)
+    assert rc == 2
+    one_line_error(err, "--out", "is a folder")
+    out = tmp_path / "p.toml"
+    rc, printed, err = cli(args, tmp_path)
+    assert rc == 0, err
+    rc, _, err = cli(args + ["--out", str(out)], tmp_path)
+    assert rc == 0, err
+    assert out.read_text() == printed and strays(tmp_path) == []
+
+
+def test_full_disk_names_the_file_of_a_single_file_output(ur5_urdf, tmp_path):
+    urdf, _ = ur5_urdf
+    full = tmp_path / "full"
+    if not _mount_tmpfs(full, "size=4k"):
+        pytest.skip("cannot mount a small tmpfs here (needs root)")
+    try:
+        (full / "filler").write_bytes(b"x" * 4096)      # the disk is now full
+        rc, _, err = cli(["urdf-placement", str(urdf), "--base-link", "base_link", "--tool-link", "tool0",
+                          "--out", str(full / "p.toml")], tmp_path)
+        assert rc == 4, err
+        one_line_error(err, str(full / "p.toml"), "No space left on device")
+        assert os.listdir(full) == ["filler"]            # no temporary file left
+    finally:
+        _umount(full)

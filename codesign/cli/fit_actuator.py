@@ -17,7 +17,10 @@ def add_parser(sub):
 
 def run(args):
     from codesign.infra.atomic import atomic_write
+    from codesign.infra.transaction import check_writable_file
     from codesign.study.fit_actuator import fit, load_fit_file, technology_toml
+    if args.out:
+        check_writable_file(args.out)       # before any work: a folder or an unwritable place is named as --out
     cat = _catalogue(args)
     spec = load_fit_file(args.file, cat)
     res = fit(spec, cat.laws)

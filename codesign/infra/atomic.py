@@ -8,15 +8,19 @@ from pathlib import Path
 
 def _atomic(path, data, mode: int, binary: bool):
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    tmp = None
     try:
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
         with os.fdopen(fd, "wb" if binary else "w") as fh:
             fh.write(data)
         os.chmod(tmp, mode)
         os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
+    except BaseException as exc:
+        if tmp is not None and os.path.exists(tmp):
             os.unlink(tmp)
+        if isinstance(exc, OSError) and exc.errno is not None:
+            # a full disk's write error names no file, a failed rename the temporary one: name the file meant
+            raise OSError(exc.errno, exc.strerror, str(path)) from None
         raise
 
 

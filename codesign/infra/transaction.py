@@ -40,6 +40,14 @@ def check_writable(out, option="--out", owned=None) -> Path:
             raise OutputError(f"{option} {out}: holds files that are not part of a codesign result "
                               f"({', '.join(foreign[:3])}{', ...' if len(foreign) > 3 else ''}); "
                               f"give a new or empty folder")
+    _probe_parent(out, option)
+    if out.exists() and not os.access(out, os.W_OK | os.X_OK):
+        raise OutputError(f"{option} {out}: folder is not writable")
+    return out
+
+
+def _probe_parent(out: Path, option):
+    """OutputError unless a file can be created (and deleted) in out's parent folder (made if missing)."""
     parent = out.parent
     try:
         parent.mkdir(parents=True, exist_ok=True)
@@ -53,9 +61,19 @@ def check_writable(out, option="--out", owned=None) -> Path:
         os.unlink(probe)
     except OSError as exc:
         raise OutputError(f"{option} {out}: cannot write in {parent} ({exc.strerror})") from None
-    if out.exists() and not os.access(out, os.W_OK | os.X_OK):
-        raise OutputError(f"{option} {out}: folder is not writable")
-    return out
+
+
+def check_writable_file(path, option="--out") -> Path:
+    """Raise OutputError unless `path` can be written as one file (codesign.infra.atomic: a
+    temporary file beside it, renamed over it): not a folder, in a folder this process can
+    write. Called before any work. Returns path as an absolute Path."""
+    path = Path(path).absolute()
+    if path.is_dir():
+        raise OutputError(f"{option} {path}: is a folder (expected the name of a file to write)")
+    if path.exists() and not path.is_file():
+        raise OutputError(f"{option} {path}: exists and is not a regular file")
+    _probe_parent(path, option)
+    return path
 
 
 @contextlib.contextmanager
