@@ -833,3 +833,44 @@ def test_full_disk_names_the_file_of_a_single_file_output(ur5_urdf, tmp_path):
         assert os.listdir(full) == ["filler"]            # no temporary file left
     finally:
         _umount(full)
+
+
+# ---- 15. a signal during compilation (issue 20, item 7) -------------------------------------------
+def _compilers_in(folder: Path) -> list[int]:
+    """Live processes (cc, cc1, as, ...) whose working directory is inside folder."""
+    out = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            cwd = os.readlink(d / "cwd")
+            state = (d / "stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if state != "Z" and cwd.startswith(str(folder)):
+            out.append(int(d.name))
+    return out
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_signal_during_compilation_ends_the_compiler_and_removes_its_files(sig, tmp_path):
+    cache, tmpdir = tmp_path / "cache", tmp_path / "tmp"
+    tmpdir.mkdir()
+    p = start(["evaluate", "--tech", "gen2", "--samples", SAMPLES], tmpdir, CODESIGN_CACHE=cache)
+    t = time.monotonic()
+    while not _compilers_in(cache) and time.monotonic() - t < 120 and p.poll() is None:
+        time.sleep(0.02)
+    if not _compilers_in(cache):
+        p.kill()
+        pytest.skip("no compiler was seen running")
+    time.sleep(0.3)                                      # cc1 is compiling
+    os.kill(p.pid, sig)                                  # the parent only: the compiler is ended with it
+    _, err = p.communicate(timeout=30)
+    assert p.returncode == {signal.SIGINT: 130, signal.SIGTERM: 143}[sig], err
+    t = time.monotonic()
+    while _compilers_in(cache) and time.monotonic() - t < 1.0:
+        time.sleep(0.02)
+    assert _compilers_in(cache) == []                    # no cc1 outlives codesign
+    assert list(tmpdir.iterdir()) == []                  # no temporary .s file left
+    assert [e.name for e in cache.glob("*-*") if not (e / "manifest.json").exists()] == []   # no half-built entry
+    assert_no_process_left(p.pid)

@@ -13,9 +13,11 @@ import hashlib
 import json
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import casadi as ca
@@ -150,6 +152,46 @@ def _manifest_key(manifest: Path):
         return None
 
 
+def run_compiler(cmd, cwd: Path) -> tuple[int, str]:
+    """Run the compiler in its own process group, its temporary files (cc1's .s, as's .o) in cwd
+    (TMPDIR), which the caller deletes. If this process is stopped meanwhile (a signal, any
+    exception) the whole group is ended, not only the driver: cc1 and as would outlive it.
+    Returns (exit status, stderr)."""
+    proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ, TMPDIR=str(cwd)), start_new_session=True)
+    try:
+        _, err = proc.communicate()
+    except BaseException:
+        end_process_group(proc)
+        raise
+    return proc.returncode, err
+
+
+def end_process_group(proc, grace_s: float = 2.0):
+    """SIGTERM to the process group of `proc` (a group leader), SIGKILL to what is left after grace_s."""
+    try:
+        os.killpg(proc.pid, signal.SIGTERM)
+    except ProcessLookupError:
+        pass
+    deadline = time.monotonic() + grace_s
+    while time.monotonic() < deadline:
+        proc.poll()                    # reap the driver so that only live members keep the group
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.02)
+    else:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    try:
+        proc.wait(timeout=grace_s)
+    except subprocess.TimeoutExpired:
+        pass
+
+
 def build_library(functions, name: str, driver: str = "", flags=DEFAULT_FLAGS, out_dir: str | Path | None = None):
     """Generate, compile (or reuse from the cache) and return (library path, source dir).
 
@@ -176,9 +218,9 @@ def build_library(functions, name: str, driver: str = "", flags=DEFAULT_FLAGS, o
                 (tmp / f"{name}_driver.c").write_text(driver)
                 sources.append(f"{name}_driver.c")
             cmd = [cc, *flags, *sources, "-o", f"lib{name}.so", "-lm"]
-            res = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True)
-            if res.returncode != 0:
-                raise CompilerError(f"compiling {name} failed ({' '.join(cmd)}):\n{res.stderr[-2000:]}")
+            returncode, stderr = run_compiler(cmd, tmp)
+            if returncode != 0:
+                raise CompilerError(f"compiling {name} failed ({' '.join(cmd)}):\n{stderr[-2000:]}")
             built = tmp / f"lib{name}.so"
             if not built.is_file():
                 raise CompilerError(f"'{cc}' produced no library for {name} ({' '.join(cmd)}): is it a C compiler?")
