@@ -874,3 +874,42 @@ def test_signal_during_compilation_ends_the_compiler_and_removes_its_files(sig, 
     assert list(tmpdir.iterdir()) == []                  # no temporary .s file left
     assert [e.name for e in cache.glob("*-*") if not (e / "manifest.json").exists()] == []   # no half-built entry
     assert_no_process_left(p.pid)
+
+
+# ---- 16. input files: size limit, empty, BOM (issue 20, items 5, 9) --------------------------------
+@pytest.mark.parametrize("args", [
+    ["evaluate", "--catalogue", "{f}", "--samples", SAMPLES],
+    ["evaluate", "--arm", "{f}", "--samples", SAMPLES],
+    ["evaluate", "--readings-file", "{f}", "--samples", SAMPLES],
+    ["solve", "{f}", "--out", "{tmp}/r"],
+    ["calibrate", "{f}", "--out", "{tmp}/c"],
+    ["fit-actuator", "{f}"],
+    ["urdf-placement", "{f}", "--base-link", "a", "--tool-link", "b"],
+], ids=lambda a: a[0] + " " + next(x for x in a if x.startswith("--") or x == "{f}"))
+@pytest.mark.parametrize("device", ["/dev/zero", "/dev/null"])
+def test_endless_and_empty_input_files_are_named(device, args, tmp_path):
+    import resource
+    limit = 3 << 30                                      # 3 GiB of address space: reading /dev/zero whole fails
+
+    def cap():
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+    argv = [a.format(f=device, tmp=tmp_path) for a in args]
+    r = subprocess.run([sys.executable, "-m", "codesign.cli", *argv], capture_output=True, text=True,
+                       env=_env(tmp_path), preexec_fn=cap, timeout=120)
+    assert r.returncode == 2, r.stderr
+    one_line_error(r.stderr, device)
+    assert "no such file" not in r.stderr and "memory" not in r.stderr and "--samples" not in r.stderr
+    if device == "/dev/zero":
+        assert "MiB" in r.stderr
+
+
+def test_a_utf8_byte_order_mark_is_accepted(problem, tmp_path):
+    f = tmp_path / "bom.toml"
+    f.write_bytes(b"\xef\xbb\xbf" + problem["quick"].read_bytes())
+    rc, _, err = cli(["solve", str(f), "--out", str(tmp_path / "r"), "--quiet"], tmp_path)
+    assert rc == 0, err
+    rd = tmp_path / "readings.toml"
+    rd.write_bytes(b"\xef\xbb\xbf[readings]\nstructure_share = 0.7\n")
+    rc, out, err = cli(["evaluate", "--readings-file", str(rd), "--samples", SAMPLES, "--json"], tmp_path)
+    assert rc == 0, err
+    assert json.loads(out)["readings"]["structure_share"] == 0.7
