@@ -913,3 +913,53 @@ def test_a_utf8_byte_order_mark_is_accepted(problem, tmp_path):
     rc, out, err = cli(["evaluate", "--readings-file", str(rd), "--samples", SAMPLES, "--json"], tmp_path)
     assert rc == 0, err
     assert json.loads(out)["readings"]["structure_share"] == 0.7
+
+
+# ---- 17. checkpoints and value caches validated on read (issue 20, item 8) -------------------------
+def test_checkpoints_out_of_range_or_not_strict_json_are_recomputed(tmp_path):
+    out = tmp_path / "sw"
+    args = ["sweep", "--tech", "gen2", "--ratios", "20,40,60", "--samples", SAMPLES, "--out", str(out),
+            "--workers", "1", "--quiet"]
+    rc, _, err = cli(args, tmp_path)
+    assert rc == 0, err
+    table = (out / "sweep.csv").read_text()
+    files = sorted((out / "points").glob("*.json"))
+    for f, (key, value) in zip(files, [("M_gm_kg", "NaN"), ("M_gm_kg", "-3.0"), ("n_poses", "0")]):
+        d = json.loads(f.read_text())
+        d["result"][key] = "@"
+        f.write_text(json.dumps(d).replace('"@"', value))  # NaN is not JSON; -3 kg is not a mass
+    rc, _, err = cli(args, tmp_path)
+    assert rc == 0, err
+    for f in files:
+        assert str(f) in err and (out / "points" / "corrupt" / f.name).exists()
+        assert json.loads(f.read_text())["result"]["M_gm_kg"] > 0
+    assert "not strict JSON" in err and "not a mass > 0" in err and "n_poses" in err
+    assert (out / "sweep.csv").read_text() == table                  # the same numbers again
+
+
+def test_value_caches_carry_a_content_hash(private_cache, tmp_path):
+    src, M_gm = private_cache
+    cache = tmp_path / "cache"
+    shutil.copytree(src, cache)
+    args = ["evaluate", "--tech", "gen2", "--samples", SAMPLES, "--json"]
+    rc, out, err = cli(args, tmp_path, CODESIGN_CACHE=cache)
+    assert rc == 0 and "warning" not in err, err
+    R = json.loads(out)["R_100_HD"]
+    [ref] = list((cache / "reference_M_gm").glob("*.json"))
+    ref.write_text(json.dumps({"value": 7.0}))                       # valid JSON, a plausible number, wrong
+    [smp] = list((cache / "samples").glob("*.npz"))
+    import numpy as np
+    with np.load(smp) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["q"] = arrays["q"][::-1].copy()                           # a loadable archive with other poses
+    np.savez(smp, **arrays)
+    rc, out, err = cli(args, tmp_path, CODESIGN_CACHE=cache)
+    assert rc == 0, err
+    d = json.loads(out)
+    assert d["M_gm_kg"] == M_gm and d["R_100_HD"] == R              # the numbers of a clean cache
+    for entry in (ref, smp):
+        assert f"cache entry {entry}" in err and "recomputing" in err
+        assert (entry.parent / "corrupt" / entry.name).exists()
+    assert err.count("warning") == 2                                  # one warning each
+    rc, _, err = cli(args, tmp_path, CODESIGN_CACHE=cache)
+    assert rc == 0 and "warning" not in err                           # stored again, whole

@@ -41,7 +41,8 @@ def sample(arm_path, spec: SampleSpec):
     def compute():                    # the symbolic model only when the sample is not kept
         s = draw(ArmModel(arm), spec)
         return {"q": s.q, "det": s.det}
-    a = cached_arrays("samples", digest(_arm_key(arm.path), spec.key()), compute)
+    a = cached_arrays("samples", digest(_arm_key(arm.path), spec.key()), compute,
+                      valid=lambda a: all(np.isfinite(a[k]).all() for k in ("q", "det")))
     return PoseSample(a["q"], spec, int(spec.n_raw), a["det"])
 
 
@@ -69,7 +70,8 @@ def reference_M_gm(arm_path, readings: Readings, spec: SampleSpec, catalogue=Non
     def compute():
         ev = evaluator(arm_path, (arm.calibration_technology,) * arm.n, readings, False, spec, None, catalogue)
         return float(np.median(ev.masses(ev.model.design())))
-    return cached_value("reference_M_gm", digest(_arm_key(arm.path), repr(readings), spec.key(), cat.key), compute)
+    return cached_value("reference_M_gm", digest(_arm_key(arm.path), repr(readings), spec.key(), cat.key), compute,
+                        valid=lambda m: m > 0)          # a mass (kg)
 
 
 def design_metrics(ev: WorkspaceEvaluator, p, M_ref: float, payload_kg: float = 0.0) -> dict:

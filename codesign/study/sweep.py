@@ -183,22 +183,37 @@ def _executor(scheduler, workers):
     return client.get_executor(), (None if isinstance(scheduler, Client) else client)
 
 
+def _reject_constant(name):
+    raise ValueError(f"{name} is not JSON")
+
+
 def _checkpoint_problem(f: Path):
-    """None if f is a well-formed checkpoint, else what is wrong with it (one phrase)."""
+    """None if f is a well-formed checkpoint, else what is wrong with it (one phrase): strict
+    JSON (no NaN or Infinity), a `point` and a `result` object, a result with a finite
+    M_gm_kg > 0 (kg), an integer n_poses >= 1 and every other number finite."""
     try:
-        data = json.loads(f.read_text())
+        data = json.loads(f.read_text(), parse_constant=_reject_constant)
     except OSError as exc:
         return f"unreadable ({exc.strerror})"
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        return f"not JSON ({exc.__class__.__name__})"
+    except (UnicodeDecodeError, ValueError) as exc:   # JSONDecodeError, and NaN / Infinity
+        return f"not strict JSON ({exc.__class__.__name__}: {str(exc).splitlines()[0][:80]})"
     if not (isinstance(data, dict) and isinstance(data.get("point"), dict) and isinstance(data.get("result"), dict)):
         return "not a checkpoint (expected an object with 'point' and 'result' objects)"
     res = data["result"]
     missing = [k for k in ("M_gm_kg", "n_poses") if k not in res]
     if missing:
         return f"result lacks {', '.join(missing)}"
-    if not isinstance(res.get("M_gm_kg"), (int, float)) or isinstance(res.get("M_gm_kg"), bool):
+    m = res.get("M_gm_kg")
+    if not isinstance(m, (int, float)) or isinstance(m, bool):
         return "result's M_gm_kg is not a number"
+    if not m > 0:
+        return f"result's M_gm_kg = {m!r} is not a mass > 0 (kg)"
+    n = res.get("n_poses")
+    if not (isinstance(n, int) and not isinstance(n, bool) and n >= 1):
+        return f"result's n_poses = {n!r} is not an integer >= 1"
+    ff = res.get("filtered_fraction", 0.0)
+    if not (isinstance(ff, (int, float)) and 0.0 <= ff <= 1.0):
+        return f"result's filtered_fraction = {ff!r} is not in [0, 1]"
     return None
 
 
