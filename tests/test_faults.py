@@ -963,3 +963,22 @@ def test_value_caches_carry_a_content_hash(private_cache, tmp_path):
     assert err.count("warning") == 2                                  # one warning each
     rc, _, err = cli(args, tmp_path, CODESIGN_CACHE=cache)
     assert rc == 0 and "warning" not in err                           # stored again, whole
+
+
+# ---- 18. sweep --out (issue 20, items 9-10) -----------------------------------------------------------
+def test_sweep_out_is_named_and_a_folder_of_foreign_files_refused(tmp_path):
+    f = tmp_path / "afile"
+    f.write_text("keep me")
+    args = ["sweep", "--tech", "gen2", "--ratios", "20", "--samples", SAMPLES, "--workers", "1", "--quiet"]
+    rc, _, err = cli(args + ["--out", str(f)], tmp_path)
+    assert rc == 2 and f.read_text() == "keep me"
+    one_line_error(err, "--out", str(f), "not a folder")
+    d = tmp_path / "mine"
+    d.mkdir()
+    (d / "notes.txt").write_text("mine")
+    rc, _, err = cli(args + ["--out", str(d)], tmp_path)
+    assert rc == 2 and sorted(os.listdir(d)) == ["notes.txt"]
+    one_line_error(err, "--out", "notes.txt")
+    rc, _, err = cli(args + ["--out", str(f / "sub")], tmp_path)
+    assert rc == 2
+    one_line_error(err, "--out")

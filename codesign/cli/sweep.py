@@ -32,7 +32,8 @@ def add_parser(sub):
 def run(args):
     from pathlib import Path
     from codesign.metric.sampling import SampleSpec
-    from codesign.study.sweep import grid, run_sweep
+    from codesign.study.sweep import check_out, grid, run_sweep
+    check_out(args.out)                     # before any work: a file, an unwritable place or foreign files
     spec = SampleSpec(n_raw=args.samples, seed=args.seed)
     readings = []
     for group in args.readings or ["default"]:

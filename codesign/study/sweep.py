@@ -259,6 +259,18 @@ def load_points(out_dir) -> dict:
     return out
 
 
+def owned(name: str) -> bool:
+    """The names a sweep folder holds: points/ (checkpoints), sweep.csv and its temporary files."""
+    return name in ("points", "sweep.csv") or name.startswith(".sweep.csv.")
+
+
+def check_out(out_dir, option="--out") -> Path:
+    """The sweep folder, checked before any work: a folder (or none yet) that can be written and
+    holds nothing but a sweep's files (codesign.infra.transaction.check_writable)."""
+    from codesign.infra.transaction import check_writable
+    return check_writable(out_dir, option, owned=owned)
+
+
 def run_sweep(points, out_dir, scheduler=None, workers=None, progress=True, chunk=None) -> pd.DataFrame:
     """Run (or resume) a sweep and return the tidy table (one row per point, in order).
 
@@ -267,7 +279,8 @@ def run_sweep(points, out_dir, scheduler=None, workers=None, progress=True, chun
     into as many tasks as workers).
     """
     points = list(dict.fromkeys(points))            # de-duplicate, keep order
-    out = Path(out_dir)
+    from codesign.infra.transaction import check_writable
+    out = check_writable(out_dir, "out_dir")        # the CLI also refuses foreign files (check_out)
     (out / "points").mkdir(parents=True, exist_ok=True)
     done = load_points(out)
     todo = [pt for pt in points if pt.key() not in done]
