@@ -982,3 +982,48 @@ def test_sweep_out_is_named_and_a_folder_of_foreign_files_refused(tmp_path):
     rc, _, err = cli(args + ["--out", str(f / "sub")], tmp_path)
     assert rc == 2
     one_line_error(err, "--out")
+
+
+# ---- 19. catalogue plausibility (issue 20, item 10) --------------------------------------------------
+PLANETARY = """[technologies.planetary]
+kind = "conventional"
+motor = "kollmorgen_kbm"
+[technologies.planetary.mass]
+tau_m_c_ref = 0.91
+T_m_c_ref = 2.70
+tau_c_ref = inf
+T_c_ref = 1.0
+tau_g_p_c = inf
+tau_g_m_c = inf
+tau_g_r_c = 60.0
+tau_f_c = {tau_f_c}
+OL_m = 0.93
+OL_g = 2.0
+r_p = 1.0
+r_r = 50.0
+N = 1
+[technologies.planetary.inertia]
+zeta_ref = 28977.0
+T_ref = 2.70
+k = 5e-6
+tau_g = 60.0
+OL_g = 2.0
+r_r = 1.0
+N = 1
+"""
+
+
+def test_implausible_catalogue_values_are_warned_with_the_range(tmp_path):
+    cat = tmp_path / "cat.toml"
+    args = ["actuator", "planetary", "--ratio", "50", "--torque", "100", "--json", "--catalogue", str(cat)]
+    cat.write_text(PLANETARY.format(tau_f_c="365.0"))
+    rc, out, err = cli(args, tmp_path)
+    assert rc == 0 and "warning" not in err, err
+    sane = json.loads(out)["mass_kg"]
+    cat.write_text(PLANETARY.format(tau_f_c="1e-38"))                  # a frame of 1e40 kg
+    rc, out, err = cli(args, tmp_path)
+    assert rc == 0, err                                               # a warning, not an error
+    assert json.loads(out)["mass_kg"] > 1e30 * sane                   # the value is used as given
+    [line] = [ln for ln in err.splitlines() if "warning" in ln]
+    assert str(cat) in line and "technologies.planetary.mass.tau_f_c = 1e-38" in line
+    assert "0.01 to 10000 N m/kg" in line

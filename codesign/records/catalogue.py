@@ -102,6 +102,51 @@ def catalogue_from(technologies=None, motors=None, regions=None) -> Catalogue:
 
 USER_TABLES = ("laws", "technologies", "motors", "regions", "source")
 
+# Plausible values (SI) of a real actuator's records: a factor of about 100 around the packaged
+# records (Tables 1-2, the paper's motors) on each side. A user value outside is warned about,
+# not refused (a new technology may be unusual); inf (an absent stage) is not checked.
+# field pattern -> (lowest, highest, unit)
+PLAUSIBLE = {
+    "mass.tau_": (1.0e-2, 1.0e4, "N m/kg"),          # torque-to-mass of a motor, clutch, gearing, frame
+    "mass.T_": (1.0e-3, 1.0e4, "N m"),               # reference torques
+    "mass.OL_": (0.1, 10.0, "-"),
+    "mass.r_": (0.1, 1.0e4, "-"),
+    "mass.N": (1.0, 100.0, "-"),
+    "inertia.zeta_ref": (1.0, 1.0e9, "N m/(kg m^2)"),
+    "inertia.T_ref": (1.0e-3, 1.0e4, "N m"),
+    "inertia.k": (1.0e-10, 1.0e-3, "-"),
+    "inertia.tau_g": (1.0e-2, 1.0e4, "N m/kg"),
+    "inertia.OL_g": (0.1, 10.0, "-"),
+    "inertia.r_r": (0.1, 1.0e4, "-"),
+    "inertia.N": (1.0, 100.0, "-"),
+    "max_speed": (1.0, 1.0e4, "rad/s"),
+    "base_speed": (0.1, 1.0e4, "rad/s"),
+    "max_power": (0.1, 1.0e5, "W"),
+}
+
+
+def implausible(what: str, name: str, entry) -> list:
+    """Phrases naming each value of a technology or motor record far outside PLAUSIBLE, with the range."""
+    import math
+    if what == "technologies":
+        values = {f"{tab}.{k}": v for tab in ("mass", "inertia") for k, v in getattr(entry, tab).items()}
+    elif what == "motors":
+        values = {k: getattr(entry, k) for k in ("max_speed", "base_speed", "max_power")}
+    else:
+        return []
+    out = []
+    for key, v in values.items():
+        rng = next((r for pat, r in PLAUSIBLE.items() if key == pat or (pat.endswith("_") and key.startswith(pat))),
+                   None)
+        if rng is None or not isinstance(v, (int, float)) or math.isinf(v):
+            continue
+        lo, hi, unit = rng
+        if not lo <= v <= hi:
+            u = "" if unit == "-" else f" {unit}"
+            out.append(f"{what}.{name}.{key} = {v:g}{u} is far outside the range of real actuators "
+                       f"({lo:g} to {hi:g}{u}); check the value and its unit")
+    return out
+
 
 def _merge(table: dict, name: str, entry, path, what: str, replaced: list):
     """Put `entry` under `name`, removing any entry of the same name case-insensitively."""
@@ -149,7 +194,10 @@ def load_catalogue(*paths, base: Catalogue | None = None, notes=None) -> Catalog
             tf = root.sub(what)
             for name in tf.table:
                 replaced = []
-                _merge(table, name, parse(name, tf.sub(name)), path, what, replaced)
+                entry = parse(name, tf.sub(name))
+                for msg in implausible(what, name, entry):     # a warning, not an error
+                    print(f"codesign: warning: {path}: {msg}", file=sys.stderr)
+                _merge(table, name, entry, path, what, replaced)
                 for _, old in replaced:
                     prev = owner.get((what, old.lower()), "the packaged catalogue")
                     notes(f"{path}: {what}.{name} replaces {what}.{old} of {prev}")
