@@ -1027,3 +1027,18 @@ def test_implausible_catalogue_values_are_warned_with_the_range(tmp_path):
     [line] = [ln for ln in err.splitlines() if "warning" in ln]
     assert str(cat) in line and "technologies.planetary.mass.tau_f_c = 1e-38" in line
     assert "0.01 to 10000 N m/kg" in line
+
+
+# ---- 20. docs/reliability.md covers every command ------------------------------------------------
+def test_reliability_table_lists_every_command():
+    """Generated from the argparse parser: a command added to the CLI without a row in the
+    table "Every command" of docs/reliability.md fails here (and a row of a removed one)."""
+    import argparse
+    import re
+    from codesign.cli import build_parser
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    text = (Path(__file__).resolve().parents[1] / "docs" / "reliability.md").read_text()
+    section = text.split("## Every command", 1)[1].split("\n## ", 1)[0]
+    rows = re.findall(r"^\| `([a-z-]+)` \|", section, flags=re.M)
+    assert len(rows) == len(set(rows)), rows
+    assert sorted(rows) == sorted(sub.choices), (sorted(set(sub.choices) - set(rows)), sorted(set(rows) - set(sub.choices)))
