@@ -60,20 +60,25 @@ def start(args, tmp, **env):
                             stderr=subprocess.PIPE, text=True, env=_env(tmp, **env), start_new_session=True)
 
 
-def group_members(pgid: int) -> list[int]:
-    """Live processes of process group pgid (orphaned workers keep their group)."""
+def live_processes(match) -> list[int]:
+    """Pids of live (not zombie) processes for which match(proc_dir, stat_fields) holds."""
     out = []
     for d in Path("/proc").iterdir():
         if not d.name.isdigit():
             continue
         try:
             stat = (d / "stat").read_text()
+            fields = stat[stat.rindex(")") + 2:].split()
+            if fields[0] != "Z" and match(d, fields):
+                out.append(int(d.name))
         except OSError:
             continue
-        fields = stat[stat.rindex(")") + 2:].split()
-        if fields[0] != "Z" and int(fields[2]) == pgid:
-            out.append(int(d.name))
     return out
+
+
+def group_members(pgid: int) -> list[int]:
+    """Live processes of process group pgid (orphaned workers keep their group)."""
+    return live_processes(lambda d, fields: int(fields[2]) == pgid)
 
 
 def assert_no_process_left(pgid: int, wait_s=5.0):
@@ -284,14 +289,18 @@ def test_a_compiler_that_is_not_a_compiler(cc, tmp_path):
 
 
 # ---- 5. checkpoints --------------------------------------------------------------------------
-def test_bad_checkpoints_are_named_moved_aside_and_recomputed(tmp_path):
+def _checkpointed_sweep(tmp_path):
+    """A finished sweep of three points: (its arguments, out folder, sweep.csv text, checkpoints)."""
     out = tmp_path / "sw"
     args = ["sweep", "--tech", "gen2", "--ratios", "20,40,60", "--samples", SAMPLES, "--out", str(out),
             "--workers", "1", "--quiet"]
     rc, _, err = cli(args, tmp_path)
     assert rc == 0, err
-    table = (out / "sweep.csv").read_text()
-    files = sorted((out / "points").glob("*.json"))
+    return args, out, (out / "sweep.csv").read_text(), sorted((out / "points").glob("*.json"))
+
+
+def test_bad_checkpoints_are_named_moved_aside_and_recomputed(tmp_path):
+    args, out, table, files = _checkpointed_sweep(tmp_path)
     files[0].write_bytes(os.urandom(64))                             # garbage
     files[1].write_text(json.dumps({"point": {}, "result": [1, 2]}))  # valid JSON, wrong structure
     rc, _, err = cli(args, tmp_path)
@@ -838,18 +847,7 @@ def test_full_disk_names_the_file_of_a_single_file_output(ur5_urdf, tmp_path):
 # ---- 15. a signal during compilation (issue 20, item 7) -------------------------------------------
 def _compilers_in(folder: Path) -> list[int]:
     """Live processes (cc, cc1, as, ...) whose working directory is inside folder."""
-    out = []
-    for d in Path("/proc").iterdir():
-        if not d.name.isdigit():
-            continue
-        try:
-            cwd = os.readlink(d / "cwd")
-            state = (d / "stat").read_text().rsplit(")", 1)[1].split()[0]
-        except OSError:
-            continue
-        if state != "Z" and cwd.startswith(str(folder)):
-            out.append(int(d.name))
-    return out
+    return live_processes(lambda d, fields: os.readlink(d / "cwd").startswith(str(folder)))
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
@@ -917,13 +915,7 @@ def test_a_utf8_byte_order_mark_is_accepted(problem, tmp_path):
 
 # ---- 17. checkpoints and value caches validated on read (issue 20, item 8) -------------------------
 def test_checkpoints_out_of_range_or_not_strict_json_are_recomputed(tmp_path):
-    out = tmp_path / "sw"
-    args = ["sweep", "--tech", "gen2", "--ratios", "20,40,60", "--samples", SAMPLES, "--out", str(out),
-            "--workers", "1", "--quiet"]
-    rc, _, err = cli(args, tmp_path)
-    assert rc == 0, err
-    table = (out / "sweep.csv").read_text()
-    files = sorted((out / "points").glob("*.json"))
+    args, out, table, files = _checkpointed_sweep(tmp_path)
     for f, (key, value) in zip(files, [("M_gm_kg", "NaN"), ("M_gm_kg", "-3.0"), ("n_poses", "0")]):
         d = json.loads(f.read_text())
         d["result"][key] = "@"
@@ -985,42 +977,16 @@ def test_sweep_out_is_named_and_a_folder_of_foreign_files_refused(tmp_path):
 
 
 # ---- 19. catalogue plausibility (issue 20, item 10) --------------------------------------------------
-PLANETARY = """[technologies.planetary]
-kind = "conventional"
-motor = "kollmorgen_kbm"
-[technologies.planetary.mass]
-tau_m_c_ref = 0.91
-T_m_c_ref = 2.70
-tau_c_ref = inf
-T_c_ref = 1.0
-tau_g_p_c = inf
-tau_g_m_c = inf
-tau_g_r_c = 60.0
-tau_f_c = {tau_f_c}
-OL_m = 0.93
-OL_g = 2.0
-r_p = 1.0
-r_r = 50.0
-N = 1
-[technologies.planetary.inertia]
-zeta_ref = 28977.0
-T_ref = 2.70
-k = 5e-6
-tau_g = 60.0
-OL_g = 2.0
-r_r = 1.0
-N = 1
-"""
-
-
 def test_implausible_catalogue_values_are_warned_with_the_range(tmp_path):
+    from test_catalogue import PLANETARY        # the worked example of docs/data-files.md
     cat = tmp_path / "cat.toml"
     args = ["actuator", "planetary", "--ratio", "50", "--torque", "100", "--json", "--catalogue", str(cat)]
-    cat.write_text(PLANETARY.format(tau_f_c="365.0"))
+    assert "tau_f_c = 365.0\n" in PLANETARY
+    cat.write_text(PLANETARY)
     rc, out, err = cli(args, tmp_path)
     assert rc == 0 and "warning" not in err, err
     sane = json.loads(out)["mass_kg"]
-    cat.write_text(PLANETARY.format(tau_f_c="1e-38"))                  # a frame of 1e40 kg
+    cat.write_text(PLANETARY.replace("tau_f_c = 365.0\n", "tau_f_c = 1e-38\n"))   # a frame of 1e40 kg
     rc, out, err = cli(args, tmp_path)
     assert rc == 0, err                                               # a warning, not an error
     assert json.loads(out)["mass_kg"] > 1e30 * sane                   # the value is used as given
