@@ -362,3 +362,61 @@ def test_link_lighter_than_its_calibration_actuator(tmp_path):
 def test_unknown_arm_name():
     with pytest.raises(InputError, match="ur99"):
         load_arm("ur99")
+
+
+# ---- one validation path for quantities (codesign.records.quantities) ------------------------------
+@pytest.mark.parametrize("name,good,bad", [
+    ("payload_kg", [0, 0.0, 1e4, "12.5"], [-1e-9, 1e4 * (1 + 1e-12), math.nan, math.inf, True, "x", None]),
+    ("speed_m_s", [1e-9, 100.0], [0.0, -1.0, 100.0 + 1e-9, -math.inf]),
+    ("acceleration_m_s2", [0.0, 1e3], [-0.1, 1e3 + 1e-9, math.nan]),
+    ("reach_m", [0.01, 100.0], [0.0099, 100.01, math.inf]),
+])
+def test_quantities_accept_their_range_and_refuse_the_rest(name, good, bad):
+    from codesign.records import quantities
+    for v in good:
+        assert quantities.check(name, v, option="--x") == float(v)
+    for v in bad:
+        with pytest.raises(InputError, match=r"^--x: expected a number in"):
+            quantities.check(name, v, option="--x")
+        with pytest.raises(DataError) as e:
+            quantities.check(name, v, source="p.toml", field=f"task.{name}")
+        assert str(e.value).startswith(f"p.toml: field 'task.{name}': expected a number in")
+
+
+def test_quantity_lists_refuse_duplicates_and_emptiness():
+    from codesign.records.quantities import check_values
+    assert check_values("payload_kg", [3, 1, 2], option="--values") == [3.0, 1.0, 2.0]
+    with pytest.raises(InputError, match="distinct.*2 twice"):
+        check_values("payload_kg", [1, 2, 2.0], option="--values")
+    with pytest.raises(InputError, match="at least one value"):
+        check_values("payload_kg", [], option="--values")
+
+
+# ---- physically possible URDF inertials (records.urdf._check_inertial) -------------------------------
+def _rotated(moments, seed=0):
+    """R diag(moments) R^T for a random rotation R (numpy QR), the tensor in rotated link axes."""
+    q, _ = np.linalg.qr(np.random.default_rng(seed).normal(size=(3, 3)))
+    return q @ np.diag(moments) @ q.T
+
+
+@pytest.mark.parametrize("moments,ok", [((1.0, 2.0, 3.0), True),       # the edge of the triangle: a thin plate
+                                        ((1.0, 1.0, 1.0), True),
+                                        ((0.1, 0.2, 3.0), False),     # 3 > 0.1 + 0.2: no mass distribution has it
+                                        ((1.0, 2.0, 0.0), False),     # not positive definite
+                                        ((-1.0, 2.0, 2.0), False)])
+def test_urdf_inertia_must_be_a_possible_rigid_body(moments, ok):
+    from codesign.records.urdf import _check_inertial
+    I = _rotated(moments)
+    if ok:
+        _check_inertial("l", 2.0, I, "r.urdf")
+    else:
+        with pytest.raises(DataError, match=r"r.urdf: field 'link l.inertial.inertia'"):
+            _check_inertial("l", 2.0, I, "r.urdf")
+
+
+@pytest.mark.parametrize("mass", [-2.5, math.nan, math.inf])
+def test_urdf_mass_message_gives_the_value(mass):
+    from codesign.records.urdf import _check_inertial
+    with pytest.raises(DataError) as e:
+        _check_inertial("forearm", mass, np.eye(3), "r.urdf")
+    assert "link forearm.inertial.mass" in str(e.value) and repr(mass) in str(e.value)
