@@ -1008,3 +1008,28 @@ def test_reliability_table_lists_every_command():
     rows = re.findall(r"^\| `([a-z-]+)` \|", section, flags=re.M)
     assert len(rows) == len(set(rows)), rows
     assert sorted(rows) == sorted(sub.choices), (sorted(set(sub.choices) - set(rows)), sorted(set(rows) - set(sub.choices)))
+
+
+# ---- 21. pareto: a signal keeps the earlier front (issue 20, deliverable 2) -------------------------
+def _tree(folder: Path) -> dict:
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_signal_stops_a_pareto_front_and_keeps_the_earlier_one(tmp_path):
+    quick, slow = tmp_path / "quick.toml", tmp_path / "slow.toml"
+    quick.write_text(GLOBAL.format(name="front", lo=5.0, hi=200.0, x0=30.0, k=1) + "[task]\npayload_kg = 1.0\n")
+    slow.write_text(GLOBAL.format(name="front", lo=5.0, hi=200.0, x0=30.0, k=40) + "[task]\npayload_kg = 1.0\n")
+    out = tmp_path / "front"
+    rc, _, err = cli(["pareto", str(quick), "--values", "1", "--out", str(out), "--quiet"], tmp_path)
+    assert rc == 0, err
+    before = _tree(out)
+    assert "point_00/result.json" in before and "pareto.csv" in before
+    p = start(["pareto", str(slow), "--values", "1,2", "--out", str(out)], tmp_path)
+    wait_for_line(p, "start 2/")                          # point 0 is being solved again (another problem)
+    os.kill(p.pid, signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 143, err
+    assert _tree(out) == before                           # the earlier point and front files as they were
+    assert strays(out) == [] and strays(tmp_path) == []
+    assert_no_process_left(p.pid)
