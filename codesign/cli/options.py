@@ -9,26 +9,10 @@ import sys
 from codesign.errors import CodesignError
 
 
-def _positive_float(text):
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(v) or v <= 0:
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
-    return v
-
-
 def _ranged(name):
-    """argparse type: a number in the range where the model is finite (codesign.model.ranges)."""
-    def parse(text):
-        from codesign.model import ranges
-        v = _positive_float(text)
-        if not ranges.in_range(name, v):
-            raise argparse.ArgumentTypeError(f"expected {ranges.describe(name)}, got {text!r}")
-        return v
-    parse.__name__ = name
-    return parse
+    """argparse type: a number in the range where the model is finite (codesign.model.ranges,
+    checked by codesign.records.quantities as everywhere else)."""
+    return _quantity(name)
 
 
 def _float_in(lo, hi, expected, name="number"):

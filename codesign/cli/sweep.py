@@ -56,9 +56,9 @@ def run(args):
     if args.wrist_position is not None:
         wrists = [None if w.strip() == "none" else _floats(w, "--wrist-position")[0]
                   for w in args.wrist_position.split(",")]
-    from codesign.model import ranges
-    ratios = [ranges.check("ratio", r, "--ratios") for r in _floats(args.ratios, "--ratios")]
-    reaches = [None] if args.reach is None else [ranges.check("reach", r, "--reach") for r in _floats(args.reach, "--reach")]
+    from codesign.records.quantities import check
+    ratios = [check("ratio", r, "--ratios") for r in _floats(args.ratios, "--ratios")]
+    reaches = [None] if args.reach is None else [check("reach", r, "--reach") for r in _floats(args.reach, "--reach")]
     for w in wrists or []:
         if w is not None and not 0.0 <= w <= 1.0:
             raise CodesignError(f"--wrist-position: expected positions in [0, 1] or 'none', got {w!r}")
