@@ -62,20 +62,25 @@ def start(args, tmp, **env):
                             stderr=subprocess.PIPE, text=True, env=_env(tmp, **env), start_new_session=True)
 
 
-def group_members(pgid: int) -> list[int]:
-    """Live processes of process group pgid (orphaned workers keep their group)."""
+def live_processes(match) -> list[int]:
+    """Pids of live (not zombie) processes for which match(proc_dir, stat_fields) holds."""
     out = []
     for d in Path("/proc").iterdir():
         if not d.name.isdigit():
             continue
         try:
             stat = (d / "stat").read_text()
+            fields = stat[stat.rindex(")") + 2:].split()
+            if fields[0] != "Z" and match(d, fields):
+                out.append(int(d.name))
         except OSError:
             continue
-        fields = stat[stat.rindex(")") + 2:].split()
-        if fields[0] != "Z" and int(fields[2]) == pgid:
-            out.append(int(d.name))
     return out
+
+
+def group_members(pgid: int) -> list[int]:
+    """Live processes of process group pgid (orphaned workers keep their group)."""
+    return live_processes(lambda d, fields: int(fields[2]) == pgid)
 
 
 def assert_no_process_left(pgid: int, wait_s=5.0):
@@ -286,14 +291,18 @@ def test_a_compiler_that_is_not_a_compiler(cc, tmp_path):
 
 
 # ---- 5. checkpoints --------------------------------------------------------------------------
-def test_bad_checkpoints_are_named_moved_aside_and_recomputed(tmp_path):
+def _checkpointed_sweep(tmp_path):
+    """A finished sweep of three points: (its arguments, out folder, sweep.csv text, checkpoints)."""
     out = tmp_path / "sw"
     args = ["sweep", "--tech", "gen2", "--ratios", "20,40,60", "--samples", SAMPLES, "--out", str(out),
             "--workers", "1", "--quiet"]
     rc, _, err = cli(args, tmp_path)
     assert rc == 0, err
-    table = (out / "sweep.csv").read_text()
-    files = sorted((out / "points").glob("*.json"))
+    return args, out, (out / "sweep.csv").read_text(), sorted((out / "points").glob("*.json"))
+
+
+def test_bad_checkpoints_are_named_moved_aside_and_recomputed(tmp_path):
+    args, out, table, files = _checkpointed_sweep(tmp_path)
     files[0].write_bytes(os.urandom(64))                             # garbage
     files[1].write_text(json.dumps({"point": {}, "result": [1, 2]}))  # valid JSON, wrong structure
     rc, _, err = cli(args, tmp_path)
@@ -346,7 +355,7 @@ def test_full_disk_keeps_the_earlier_result(problem, earlier, tmp_path):
         before = snapshot(full / "res")
         rc, _, err = cli(["solve", str(problem["quick"]), "--out", str(full / "res"), "--quiet"], tmp_path)
         assert rc == 4, err
-        one_line_error(err, "No space left on device")
+        one_line_error(err, "No space left on device", str(full))     # the file is named
         assert snapshot(full / "res") == before
         assert strays(full) == []
     finally:
@@ -554,3 +563,475 @@ def test_interrupted_codegen_keeps_the_earlier_output(tmp_path):
     rc, _, err = cli(["codegen", "--tech", "gen3", "--out", str(out)], tmp_path)   # a completed rerun replaces it
     assert rc == 0, err
     assert json.loads((out / "model.json").read_text())["technologies"] == ["gen3"] * 6
+
+
+# ---- 11. calibrate: signals, --out first, one unit (issue 20, items 2-3) ------------------------
+CALIBRATION = """name = "{name}"
+[sample]
+n_raw = 800
+seed = 3
+[solver]
+multistart = {k}
+seed = 1
+max_iter = {it}
+tol = 1e-12
+[calibration.structure_share]
+lower = 0.2
+upper = 1.0
+start = 0.9
+[[targets]]
+quantity = "M_gm_kg"
+technology = "gen2"
+ratio = 57
+value = {value}
+sigma = 0.01
+"""
+
+
+@pytest.fixture(scope="module")
+def calibration(tmp_path_factory):
+    """Calibration problems (a quick one that converges, a slow one of many starts, one that fails)
+    and a complete earlier calibration made once; tests copy it."""
+    d = tmp_path_factory.mktemp("calibration")
+    files = {}
+    for name, k, it, value in (("quick", 1, 50, 0.9), ("slow", 40, 200, 0.9), ("fails", 1, 1, 0.9)):
+        files[name] = d / f"{name}.toml"
+        files[name].write_text(CALIBRATION.format(name=name, k=k, it=it, value=value))
+    rc, _, err = cli(["calibrate", str(files["quick"]), "--out", str(d / "earlier"), "--quiet"], d)
+    assert rc == 0, err
+    assert sorted(os.listdir(d / "earlier")) == ["parameters.csv", "readings.toml", "result.json", "targets.csv"]
+    files["earlier"] = d / "earlier"
+    return files
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_signal_stops_a_calibration_and_keeps_the_earlier_one(sig, calibration, tmp_path):
+    out = tmp_path / "cal"
+    shutil.copytree(calibration["earlier"], out)
+    before = snapshot(out)
+    p = start(["calibrate", str(calibration["slow"]), "--out", str(out)], tmp_path)
+    wait_for_line(p, "evaluation 3:")                     # inside IPOPT's callbacks
+    t = time.monotonic()
+    os.kill(p.pid, sig)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == {signal.SIGINT: 130, signal.SIGTERM: 143}[sig], err
+    assert time.monotonic() - t < 20
+    assert signal.Signals(sig).name in err, err
+    assert snapshot(out) == before                        # result.json, readings.toml: the earlier fit's
+    assert strays(tmp_path) == []
+    assert_no_process_left(p.pid)
+
+
+def test_calibrate_out_is_checked_before_any_work(calibration, tmp_path):
+    f = tmp_path / "afile"
+    f.write_text("keep me")
+    t = time.monotonic()
+    rc, stdout, err = cli(["calibrate", str(calibration["slow"]), "--out", str(f)], tmp_path)
+    assert rc == 2 and f.read_text() == "keep me"
+    one_line_error(err, "--out", "not a folder")
+    assert "calibrating" not in stdout and time.monotonic() - t < 20    # refused before the fit
+    d = tmp_path / "mine"
+    d.mkdir()
+    (d / "notes.txt").write_text("mine")
+    rc, _, err = cli(["calibrate", str(calibration["slow"]), "--out", str(d)], tmp_path)
+    assert rc == 2 and (d / "notes.txt").read_text() == "mine"
+    one_line_error(err, "--out", "notes.txt")
+
+
+def test_failed_calibration_replaces_the_earlier_files_whole(calibration, tmp_path):
+    out = tmp_path / "cal"
+    shutil.copytree(calibration["earlier"], out)
+    rc, _, err = cli(["calibrate", str(calibration["fails"]), "--out", str(out), "--quiet"], tmp_path)
+    assert rc == 3, err
+    assert sorted(os.listdir(out)) == ["result.json"]     # no readings.toml of another run beside it
+    res = json.loads((out / "result.json").read_text())
+    assert res["status"] == "failed" and res["name"] == "fails"
+    assert strays(tmp_path) == []
+
+
+@pytest.mark.parametrize("option,value", [("--multistart", "0"), ("--multistart", "-1"), ("--samples", "0"),
+                                          ("--seed", "-1")])
+def test_calibrate_counts_are_range_checked(option, value, calibration, tmp_path):
+    rc, _, err = cli(["calibrate", str(calibration["quick"]), "--out", str(tmp_path / "c"), option, value],
+                     tmp_path)
+    assert rc == 2
+    one_line_error(err, option)
+    assert not (tmp_path / "c").exists()
+
+
+# ---- 12. one validation path for quantities: [task], pareto --values, CLI (issue 20, items 1, 10) -----
+TASK = GLOBAL.format(name="task", lo=5.0, hi=200.0, x0=30.0, k=1) + "[task]\n{line}\n"
+
+
+@pytest.mark.parametrize("quantity,values,words", [
+    ("reach_m", "0.5,2000", ["--values", "[0.01, 100]", "2000"]),
+    ("reach_m", "0.5,2", ["--values", "fixed reach 0.85"]),          # the UR5e's reach is fixed here
+    ("reach_m", "nan,0.5", ["--values", "nan"]),
+    ("payload_kg", "1,inf", ["--values", "inf"]),
+    ("payload_kg", "1,2,1", ["--values", "distinct", "1 twice"]),
+    ("payload_kg", "-1", ["--values", "[0, 10000]"]),
+    ("payload_kg", "20000", ["--values", "[0, 10000]"]),
+    ("speed_m_s", "0", ["--values", "(0, 100]"]),
+])
+def test_pareto_values_are_checked_as_the_task_is(quantity, values, words, tmp_path):
+    f = tmp_path / "p.toml"
+    f.write_text(TASK.format(line="payload_kg = 1.0"))
+    t = time.monotonic()
+    rc, stdout, err = cli(["pareto", str(f), "--quantity", quantity, "--values", values,
+                           "--out", str(tmp_path / "front")], tmp_path)
+    assert rc == 2, err
+    one_line_error(err, *words)
+    assert "poses" not in stdout and time.monotonic() - t < 30       # refused before sampling or solving
+    assert not (tmp_path / "front").exists()
+
+
+@pytest.mark.parametrize("line,words", [
+    ("reach_m = 2000.0", ["task.reach_m", "[0.01, 100]"]),
+    ("reach_m = 2.0", ["task.reach_m", "fixed reach 0.85"]),
+    ("payload_kg = 20000.0", ["task.payload_kg", "[0, 10000]"]),     # the CLI's --payload-kg cap
+    ("payload_kg = nan", ["task.payload_kg", "nan"]),
+    ("acceleration_m_s2 = inf", ["task.acceleration_m_s2", "inf"]),
+    ("speed_m_s = -1.0", ["task.speed_m_s", "(0, 100]"]),
+])
+def test_task_requirements_share_the_ranges_of_the_command_line(line, words, tmp_path):
+    f = tmp_path / "p.toml"
+    f.write_text(TASK.format(line=line))
+    for cmd in (["solve", str(f), "--out", str(tmp_path / "r")],
+                ["pareto", str(f), "--values", "1", "--out", str(tmp_path / "front")]):
+        rc, _, err = cli(cmd, tmp_path)
+        assert rc == 2, err
+        one_line_error(err, str(f), *words)
+    rc, _, err = cli(["evaluate", "--payload-kg", "20000"], tmp_path)      # the same cap on the command line
+    assert rc == 2
+    one_line_error(err, "--payload-kg", "[0, 10000]")
+
+
+def test_pareto_out_is_checked_before_any_work(tmp_path):
+    f = tmp_path / "p.toml"
+    f.write_text(TASK.format(line="payload_kg = 1.0"))
+    d = tmp_path / "mine"
+    d.mkdir()
+    (d / "notes.txt").write_text("mine")
+    rc, stdout, err = cli(["pareto", str(f), "--values", "1,2", "--out", str(d)], tmp_path)
+    assert rc == 2 and (d / "notes.txt").read_text() == "mine" and "poses" not in stdout
+    one_line_error(err, "--out", "notes.txt")
+    rc, _, err = cli(["pareto", str(f), "--values", "1", "--out", str(f)], tmp_path)
+    assert rc == 2
+    one_line_error(err, "--out", "not a folder")
+
+
+# ---- 13. URDF import: tree, XML, masses, inertia tensors (issue 20, items 4, 6, 9) ---------------
+FOREARM_INERTIA = 'ixx="0.049443313556" ixy="0.0" ixz="0.0" iyy="0.049443313556" iyz="0.0" izz="0.004095"'
+URDF_DAMAGE = {   # name -> (edit of the UR5 URDF text, words of the one-line error)
+    "cycle": (lambda t: t.replace('<parent link="base_link"/>\n    <child link="shoulder_link"/>',
+                                  '<parent link="wrist_3_link"/>\n    <child link="shoulder_link"/>'),
+              ["cycle of joints", "shoulder_pan_joint"]),
+    "missing-link": (lambda t: t.replace('<child link="forearm_link"/>', '<child link="no_such_link"/>'),
+                     ["joint elbow_joint", "no_such_link"]),
+    "duplicated-link": (lambda t: t.replace('<link name="forearm_link">', '<link name="upper_arm_link">'),
+                        ["link upper_arm_link", "defined twice"]),
+    "truncated": (lambda t: t[:len(t) // 2], ["not well-formed XML", "truncated"]),
+    "negative-mass": (lambda t: t.replace('<mass value="2.275"/>', '<mass value="-2.275"/>'),
+                      ["link forearm_link", "mass", "-2.275"]),
+    "nan-mass": (lambda t: t.replace('<mass value="2.275"/>', '<mass value="nan"/>'),
+                 ["link forearm_link", "mass", "nan"]),
+    "not-positive-definite": (lambda t: t.replace(FOREARM_INERTIA, FOREARM_INERTIA.replace(
+        'izz="0.004095"', 'izz="-0.004095"')), ["link forearm_link", "positive definite"]),
+    "triangle-inequality": (lambda t: t.replace(FOREARM_INERTIA, FOREARM_INERTIA.replace(
+        'izz="0.004095"', 'izz="0.2"')), ["link forearm_link", "triangle inequality"]),
+}
+
+
+@pytest.fixture(scope="module")
+def ur5_urdf(tmp_path_factory):
+    """The UR5 URDF of example-robot-data and a placement file made by `codesign urdf-placement`
+    (add_actuators: the URDF inertials are the structure, used as given)."""
+    try:
+        from codesign.records.urdf import locate_distribution_file
+        urdf = locate_distribution_file("example-robot-data", "ur_description/urdf/ur5_robot.urdf")
+    except Exception:                                  # pragma: no cover - test extra not installed
+        pytest.skip("example-robot-data is not installed")
+    d = tmp_path_factory.mktemp("urdf")
+    rc, text, err = cli(["urdf-placement", str(urdf), "--base-link", "base_link", "--tool-link", "tool0"], d)
+    assert rc == 0, err
+    placement = d / "ur5.placement.toml"
+    placement.write_text(text.replace('structure = "subtract_actuators"', 'structure = "add_actuators"')
+                         .replace("reach = 1.0 ", "reach = 0.85 "))
+    return urdf, placement
+
+
+@pytest.mark.parametrize("damage", list(URDF_DAMAGE))
+def test_damaged_urdf_is_refused_naming_the_element(damage, ur5_urdf, tmp_path):
+    urdf, placement = ur5_urdf
+    edit, words = URDF_DAMAGE[damage]
+    bad = tmp_path / "robot.urdf"
+    text = edit(urdf.read_text())
+    assert text != urdf.read_text()
+    bad.write_text(text)
+    commands = [["evaluate", "--arm", str(bad), "--placement", str(placement), "--samples", SAMPLES]]
+    if damage in ("cycle", "missing-link", "duplicated-link", "truncated"):
+        commands.append(["urdf-placement", str(bad), "--base-link", "base_link", "--tool-link", "tool0"])
+    for cmd in commands:
+        t = time.monotonic()
+        rc, _, err = cli(cmd, tmp_path, timeout=120)        # a cycle used to run without end
+        assert rc == 2, (cmd, err)
+        assert time.monotonic() - t < 60
+        one_line_error(err, str(bad), *words)
+
+
+def test_the_undamaged_urdf_passes_the_same_checks(ur5_urdf, tmp_path):
+    urdf, placement = ur5_urdf
+    rc, out, err = cli(["evaluate", "--arm", str(urdf), "--placement", str(placement), "--samples", SAMPLES,
+                        "--json"], tmp_path)
+    assert rc == 0, err
+    assert json.loads(out)["M_gm_kg"] > 0
+
+
+# ---- 14. single-file outputs: fit-actuator --out, urdf-placement --out, a full disk (issue 20, item 9) ---
+FIT_FILE = """[actuator]
+name = "fitted"
+base = "hd"
+fit = ["mass.tau_g_r_c"]
+[[points]]
+ratio = 50
+torque = 20
+mass = 1.2
+[[points]]
+ratio = 100
+torque = 60
+mass = 2.1
+"""
+
+
+def test_fit_actuator_out_is_named_not_its_temporary_file(tmp_path):
+    f = tmp_path / "fit.toml"
+    f.write_text(FIT_FILE)
+    folder = tmp_path / "a_folder"
+    folder.mkdir()
+    rc, _, err = cli(["fit-actuator", str(f), "--out", str(folder)], tmp_path)
+    assert rc == 2
+    one_line_error(err, "--out", str(folder), "is a folder")
+    assert ".a_folder." not in err and os.listdir(folder) == [] and strays(tmp_path) == []
+    rc, _, err = cli(["fit-actuator", str(f), "--out", str(tmp_path / "no" / "such" / "cat.toml")], tmp_path)
+    assert rc == 0, err                                  # a missing folder is made, as for solve --out
+
+
+def test_urdf_placement_out_is_checked_first_and_written_whole(ur5_urdf, tmp_path):
+    urdf, _ = ur5_urdf
+    args = ["urdf-placement", str(urdf), "--base-link", "base_link", "--tool-link", "tool0"]
+    rc, _, err = cli(args + ["--out", str(tmp_path)], tmp_path)
+    assert rc == 2
+    one_line_error(err, "--out", "is a folder")
+    out = tmp_path / "p.toml"
+    rc, printed, err = cli(args, tmp_path)
+    assert rc == 0, err
+    rc, _, err = cli(args + ["--out", str(out)], tmp_path)
+    assert rc == 0, err
+    assert out.read_text() == printed and strays(tmp_path) == []
+
+
+def test_full_disk_names_the_file_of_a_single_file_output(ur5_urdf, tmp_path):
+    urdf, _ = ur5_urdf
+    full = tmp_path / "full"
+    if not _mount_tmpfs(full, "size=4k"):
+        pytest.skip("cannot mount a small tmpfs here (needs root)")
+    try:
+        (full / "filler").write_bytes(b"x" * 4096)      # the disk is now full
+        rc, _, err = cli(["urdf-placement", str(urdf), "--base-link", "base_link", "--tool-link", "tool0",
+                          "--out", str(full / "p.toml")], tmp_path)
+        assert rc == 4, err
+        one_line_error(err, str(full / "p.toml"), "No space left on device")
+        assert os.listdir(full) == ["filler"]            # no temporary file left
+    finally:
+        _umount(full)
+
+
+# ---- 15. a signal during compilation (issue 20, item 7) -------------------------------------------
+def _compilers_in(folder: Path) -> list[int]:
+    """Live processes (cc, cc1, as, ...) whose working directory is inside folder."""
+    return live_processes(lambda d, fields: os.readlink(d / "cwd").startswith(str(folder)))
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_signal_during_compilation_ends_the_compiler_and_removes_its_files(sig, tmp_path):
+    cache, tmpdir = tmp_path / "cache", tmp_path / "tmp"
+    tmpdir.mkdir()
+    p = start(["evaluate", "--tech", "gen2", "--samples", SAMPLES], tmpdir, CODESIGN_CACHE=cache)
+    t = time.monotonic()
+    while not _compilers_in(cache) and time.monotonic() - t < 120 and p.poll() is None:
+        time.sleep(0.02)
+    if not _compilers_in(cache):
+        p.kill()
+        pytest.skip("no compiler was seen running")
+    time.sleep(0.3)                                      # cc1 is compiling
+    os.kill(p.pid, sig)                                  # the parent only: the compiler is ended with it
+    _, err = p.communicate(timeout=30)
+    assert p.returncode == {signal.SIGINT: 130, signal.SIGTERM: 143}[sig], err
+    t = time.monotonic()
+    while _compilers_in(cache) and time.monotonic() - t < 1.0:
+        time.sleep(0.02)
+    assert _compilers_in(cache) == []                    # no cc1 outlives codesign
+    assert list(tmpdir.iterdir()) == []                  # no temporary .s file left
+    assert [e.name for e in cache.glob("*-*") if not (e / "manifest.json").exists()] == []   # no half-built entry
+    assert_no_process_left(p.pid)
+
+
+# ---- 16. input files: size limit, empty, BOM (issue 20, items 5, 9) --------------------------------
+@pytest.mark.parametrize("args", [
+    ["evaluate", "--catalogue", "{f}", "--samples", SAMPLES],
+    ["evaluate", "--arm", "{f}", "--samples", SAMPLES],
+    ["evaluate", "--readings-file", "{f}", "--samples", SAMPLES],
+    ["solve", "{f}", "--out", "{tmp}/r"],
+    ["calibrate", "{f}", "--out", "{tmp}/c"],
+    ["fit-actuator", "{f}"],
+    ["urdf-placement", "{f}", "--base-link", "a", "--tool-link", "b"],
+], ids=lambda a: a[0] + " " + next(x for x in a if x.startswith("--") or x == "{f}"))
+@pytest.mark.parametrize("device", ["/dev/zero", "/dev/null"])
+def test_endless_and_empty_input_files_are_named(device, args, tmp_path):
+    import resource
+    limit = 3 << 30                                      # 3 GiB of address space: reading /dev/zero whole fails
+
+    def cap():
+        resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+    argv = [a.format(f=device, tmp=tmp_path) for a in args]
+    r = subprocess.run([sys.executable, "-m", "codesign.cli", *argv], capture_output=True, text=True,
+                       env=_env(tmp_path), preexec_fn=cap, timeout=120)
+    assert r.returncode == 2, r.stderr
+    one_line_error(r.stderr, device)
+    assert "no such file" not in r.stderr and "memory" not in r.stderr and "--samples" not in r.stderr
+    if device == "/dev/zero":
+        assert "MiB" in r.stderr
+
+
+def test_a_utf8_byte_order_mark_is_accepted(problem, tmp_path):
+    f = tmp_path / "bom.toml"
+    f.write_bytes(b"\xef\xbb\xbf" + problem["quick"].read_bytes())
+    rc, _, err = cli(["solve", str(f), "--out", str(tmp_path / "r"), "--quiet"], tmp_path)
+    assert rc == 0, err
+    rd = tmp_path / "readings.toml"
+    rd.write_bytes(b"\xef\xbb\xbf[readings]\nstructure_share = 0.7\n")
+    rc, out, err = cli(["evaluate", "--readings-file", str(rd), "--samples", SAMPLES, "--json"], tmp_path)
+    assert rc == 0, err
+    assert json.loads(out)["readings"]["structure_share"] == 0.7
+
+
+# ---- 17. checkpoints and value caches validated on read (issue 20, item 8) -------------------------
+def test_checkpoints_out_of_range_or_not_strict_json_are_recomputed(tmp_path):
+    args, out, table, files = _checkpointed_sweep(tmp_path)
+    for f, (key, value) in zip(files, [("M_gm_kg", "NaN"), ("M_gm_kg", "-3.0"), ("n_poses", "0")]):
+        d = json.loads(f.read_text())
+        d["result"][key] = "@"
+        f.write_text(json.dumps(d).replace('"@"', value))  # NaN is not JSON; -3 kg is not a mass
+    rc, _, err = cli(args, tmp_path)
+    assert rc == 0, err
+    for f in files:
+        assert str(f) in err and (out / "points" / "corrupt" / f.name).exists()
+        assert json.loads(f.read_text())["result"]["M_gm_kg"] > 0
+    assert "not strict JSON" in err and "not a mass > 0" in err and "n_poses" in err
+    assert (out / "sweep.csv").read_text() == table                  # the same numbers again
+
+
+def test_value_caches_carry_a_content_hash(private_cache, tmp_path):
+    src, M_gm = private_cache
+    cache = tmp_path / "cache"
+    shutil.copytree(src, cache)
+    args = ["evaluate", "--tech", "gen2", "--samples", SAMPLES, "--json"]
+    rc, out, err = cli(args, tmp_path, CODESIGN_CACHE=cache)
+    assert rc == 0 and "warning" not in err, err
+    R = json.loads(out)["R_100_HD"]
+    [ref] = list((cache / "reference_M_gm").glob("*.json"))
+    ref.write_text(json.dumps({"value": 7.0}))                       # valid JSON, a plausible number, wrong
+    [smp] = list((cache / "samples").glob("*.npz"))
+    import numpy as np
+    with np.load(smp) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["q"] = arrays["q"][::-1].copy()                           # a loadable archive with other poses
+    np.savez(smp, **arrays)
+    rc, out, err = cli(args, tmp_path, CODESIGN_CACHE=cache)
+    assert rc == 0, err
+    d = json.loads(out)
+    assert d["M_gm_kg"] == M_gm and d["R_100_HD"] == R              # the numbers of a clean cache
+    for entry in (ref, smp):
+        assert f"cache entry {entry}" in err and "recomputing" in err
+        assert (entry.parent / "corrupt" / entry.name).exists()
+    assert err.count("warning") == 2                                  # one warning each
+    rc, _, err = cli(args, tmp_path, CODESIGN_CACHE=cache)
+    assert rc == 0 and "warning" not in err                           # stored again, whole
+
+
+# ---- 18. sweep --out (issue 20, items 9-10) -----------------------------------------------------------
+def test_sweep_out_is_named_and_a_folder_of_foreign_files_refused(tmp_path):
+    f = tmp_path / "afile"
+    f.write_text("keep me")
+    args = ["sweep", "--tech", "gen2", "--ratios", "20", "--samples", SAMPLES, "--workers", "1", "--quiet"]
+    rc, _, err = cli(args + ["--out", str(f)], tmp_path)
+    assert rc == 2 and f.read_text() == "keep me"
+    one_line_error(err, "--out", str(f), "not a folder")
+    d = tmp_path / "mine"
+    d.mkdir()
+    (d / "notes.txt").write_text("mine")
+    rc, _, err = cli(args + ["--out", str(d)], tmp_path)
+    assert rc == 2 and sorted(os.listdir(d)) == ["notes.txt"]
+    one_line_error(err, "--out", "notes.txt")
+    rc, _, err = cli(args + ["--out", str(f / "sub")], tmp_path)
+    assert rc == 2
+    one_line_error(err, "--out")
+
+
+# ---- 19. catalogue plausibility (issue 20, item 10) --------------------------------------------------
+def test_implausible_catalogue_values_are_warned_with_the_range(tmp_path):
+    from test_catalogue import PLANETARY        # the worked example of docs/data-files.md
+    cat = tmp_path / "cat.toml"
+    args = ["actuator", "planetary", "--ratio", "50", "--torque", "100", "--json", "--catalogue", str(cat)]
+    assert "tau_f_c = 365.0\n" in PLANETARY
+    cat.write_text(PLANETARY)
+    rc, out, err = cli(args, tmp_path)
+    assert rc == 0 and "warning" not in err, err
+    sane = json.loads(out)["mass_kg"]
+    cat.write_text(PLANETARY.replace("tau_f_c = 365.0\n", "tau_f_c = 1e-38\n"))   # a frame of 1e40 kg
+    rc, out, err = cli(args, tmp_path)
+    assert rc == 0, err                                               # a warning, not an error
+    assert json.loads(out)["mass_kg"] > 1e30 * sane                   # the value is used as given
+    [line] = [ln for ln in err.splitlines() if "warning" in ln]
+    assert str(cat) in line and "technologies.planetary.mass.tau_f_c = 1e-38" in line
+    assert "0.01 to 10000 N m/kg" in line
+
+
+# ---- 20. docs/reliability.md covers every command ------------------------------------------------
+def test_reliability_table_lists_every_command():
+    """Generated from the argparse parser: a command added to the CLI without a row in the
+    table "Every command" of docs/reliability.md fails here (and a row of a removed one)."""
+    import argparse
+    import re
+    from codesign.cli import build_parser
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    text = (Path(__file__).resolve().parents[1] / "docs" / "reliability.md").read_text()
+    section = text.split("## Every command", 1)[1].split("\n## ", 1)[0]
+    rows = re.findall(r"^\| `([a-z-]+)` \|", section, flags=re.M)
+    assert len(rows) == len(set(rows)), rows
+    assert sorted(rows) == sorted(sub.choices), (sorted(set(sub.choices) - set(rows)), sorted(set(rows) - set(sub.choices)))
+
+
+# ---- 21. pareto: a signal keeps the earlier front (issue 20, deliverable 2) -------------------------
+def _tree(folder: Path) -> dict:
+    return {str(p.relative_to(folder)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_signal_stops_a_pareto_front_and_keeps_the_earlier_one(tmp_path):
+    quick, slow = tmp_path / "quick.toml", tmp_path / "slow.toml"
+    quick.write_text(GLOBAL.format(name="front", lo=5.0, hi=200.0, x0=30.0, k=1) + "[task]\npayload_kg = 1.0\n")
+    slow.write_text(GLOBAL.format(name="front", lo=5.0, hi=200.0, x0=30.0, k=40) + "[task]\npayload_kg = 1.0\n")
+    out = tmp_path / "front"
+    rc, _, err = cli(["pareto", str(quick), "--values", "1", "--out", str(out), "--quiet"], tmp_path)
+    assert rc == 0, err
+    before = _tree(out)
+    assert "point_00/result.json" in before and "pareto.csv" in before
+    p = start(["pareto", str(slow), "--values", "1,2", "--out", str(out)], tmp_path)
+    wait_for_line(p, "start 2/")                          # point 0 is being solved again (another problem)
+    os.kill(p.pid, signal.SIGTERM)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 143, err
+    assert _tree(out) == before                           # the earlier point and front files as they were
+    assert strays(out) == [] and strays(tmp_path) == []
+    assert_no_process_left(p.pid)

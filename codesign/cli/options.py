@@ -9,26 +9,10 @@ import sys
 from codesign.errors import CodesignError
 
 
-def _positive_float(text):
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(v) or v <= 0:
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
-    return v
-
-
 def _ranged(name):
-    """argparse type: a number in the range where the model is finite (codesign.model.ranges)."""
-    def parse(text):
-        from codesign.model import ranges
-        v = _positive_float(text)
-        if not ranges.in_range(name, v):
-            raise argparse.ArgumentTypeError(f"expected {ranges.describe(name)}, got {text!r}")
-        return v
-    parse.__name__ = name
-    return parse
+    """argparse type: a number in the range where the model is finite (codesign.model.ranges,
+    checked by codesign.records.quantities as everywhere else)."""
+    return _quantity(name)
 
 
 def _float_in(lo, hi, expected, name="number"):
@@ -45,7 +29,21 @@ def _float_in(lo, hi, expected, name="number"):
     return parse
 
 
-_payload_kg = _float_in(0.0, 1e4, "a payload in [0, 10000] kg", "payload_kg")
+def _quantity(name):
+    """argparse type: a value of the quantity `name`, checked by codesign.records.quantities (the
+    code that checks the same quantity in a problem file's [task] and in `pareto --values`)."""
+    def parse(text):
+        from codesign.errors import InputError
+        from codesign.records import quantities
+        try:
+            return quantities.check(name, text)
+        except InputError:
+            raise argparse.ArgumentTypeError(f"expected {quantities.describe(name)}, got {text!r}") from None
+    parse.__name__ = name
+    return parse
+
+
+_payload_kg = _quantity("payload_kg")
 
 
 def _vector3(text):

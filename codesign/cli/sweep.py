@@ -32,7 +32,8 @@ def add_parser(sub):
 def run(args):
     from pathlib import Path
     from codesign.metric.sampling import SampleSpec
-    from codesign.study.sweep import grid, run_sweep
+    from codesign.study.sweep import check_out, grid, run_sweep
+    check_out(args.out)                     # before any work: a file, an unwritable place or foreign files
     spec = SampleSpec(n_raw=args.samples, seed=args.seed)
     readings = []
     for group in args.readings or ["default"]:
@@ -55,9 +56,9 @@ def run(args):
     if args.wrist_position is not None:
         wrists = [None if w.strip() == "none" else _floats(w, "--wrist-position")[0]
                   for w in args.wrist_position.split(",")]
-    from codesign.model import ranges
-    ratios = [ranges.check("ratio", r, "--ratios") for r in _floats(args.ratios, "--ratios")]
-    reaches = [None] if args.reach is None else [ranges.check("reach", r, "--reach") for r in _floats(args.reach, "--reach")]
+    from codesign.records.quantities import check
+    ratios = [check("ratio", r, "--ratios") for r in _floats(args.ratios, "--ratios")]
+    reaches = [None] if args.reach is None else [check("reach", r, "--reach") for r in _floats(args.reach, "--reach")]
     for w in wrists or []:
         if w is not None and not 0.0 <= w <= 1.0:
             raise CodesignError(f"--wrist-position: expected positions in [0, 1] or 'none', got {w!r}")

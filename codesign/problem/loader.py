@@ -482,18 +482,12 @@ def load_problem(path, extra_catalogues=()) -> Problem:
 
     extra_catalogues: catalogue files merged after the problem's own problem.catalogue
     (the command line's --catalogue)."""
+    from codesign.infra.files import decode_text, read_input
     p = Path(path)
-    try:
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise DataError(p, "<file>", "an existing problem file", "no such file") from None
-    except IsADirectoryError:
-        raise DataError(p, "<file>", "a problem file", "a directory") from None
+    data = read_input(p, "problem file")          # size-limited, named errors
     sha = hashlib.sha256(data).hexdigest()
     try:
-        doc = tomllib.loads(data.decode("utf-8"))
-    except UnicodeDecodeError as exc:
-        raise DataError(p, "<file>", "UTF-8 text", str(exc)) from None
+        doc = tomllib.loads(decode_text(data, p, "problem file"))
     except tomllib.TOMLDecodeError as exc:
         raise DataError(p, "<file>", "valid TOML", str(exc)) from None
     root = Fields(doc, p)
@@ -511,12 +505,7 @@ def load_problem(path, extra_catalogues=()) -> Problem:
         raise DataError(p, "task", "an arm of at least 6 joints (the tool translates without rotating in every "
                         "direction)", f"{n} joints")
     if task is not None and task.reach_m is not None:
-        v = next((v for v in variables if v.name == "reach"), None)
-        if v is not None and task.reach_m > v.upper[0]:
-            raise DataError(p, "task.reach_m", f"at most variables.reach.upper = {v.upper[0]:g} m", task.reach_m)
-        reach = fixed.get("reach", None if v is not None else load_arm(arm).reach)
-        if reach is not None and reach < task.reach_m:
-            raise DataError(p, "task.reach_m", f"at most the fixed reach {reach:g} m (or make reach a variable)",
-                            task.reach_m)
+        from codesign.problem.task import check_requirement      # the check `pareto --values` uses too
+        check_requirement("reach_m", task.reach_m, variables, fixed, arm, source=p)
     return Problem(str(p), sha, name, description, arm, techs, wrist, variables, fixed, readings,
                    objective, constraints, sample, solver, catalogue, task)
