@@ -21,8 +21,9 @@ def run(args):
     from codesign.model.arm_model import ArmModel
     check_writable(args.out, owned=_codegen_file)        # before any work
     readings = _readings_of(args)
-    model = ArmModel(args.arm, _techs(args.tech), readings, args.wrist_position is not None,
-                     catalogue=_catalogue(args))
+    catalogue = _catalogue(args)
+    model = ArmModel(args.arm, _techs(args.tech, catalogue), readings, args.wrist_position is not None,
+                     catalogue=catalogue)
     if args.ratios is not None and len(args.ratios) != model.n:
         raise CodesignError(f"--ratios: expected {model.n} comma-separated ratios, got {len(args.ratios)}")
     design = model.layout.pack(ratio=args.ratio, ratios=args.ratios, reach=args.reach,

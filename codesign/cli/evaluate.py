@@ -32,10 +32,11 @@ def run(args):
         n = load_arm(args.arm).n
         if len(args.ratios) != n:
             raise CodesignError(f"--ratios: expected {n} comma-separated ratios (one per joint), got {len(args.ratios)}")
-    res = evaluate(_techs(args.tech), ratio=args.ratio, ratios=args.ratios, reach=args.reach,
+    catalogue = _catalogue(args)
+    res = evaluate(_techs(args.tech, catalogue), ratio=args.ratio, ratios=args.ratios, reach=args.reach,
                    wrist_position=args.wrist_position, region=args.region,
                    spec=SampleSpec(n_raw=args.samples, seed=args.seed), readings=readings, arm=args.arm,
-                   catalogue=_catalogue(args), payload_kg=args.payload_kg, payload_com=args.payload_com)
+                   catalogue=catalogue, payload_kg=args.payload_kg, payload_com=args.payload_com)
     if args.json:
         print(_strict_json(res))
         return 0

@@ -184,8 +184,10 @@ def add_sample_options(p):
     p.add_argument("--seed", type=_int_in(0, 2**32 - 1), default=DEFAULT_SEED, help="sampling seed")
 
 
-def _techs(text):
+def _techs(text, catalogue=None):
+    """--tech names in their canonical spelling (HD -> hd), checked against `catalogue` (the packaged
+    one merged with --catalogue files; the packaged one alone when None)."""
     from codesign.records.catalogue import default_catalogue
-    cat = default_catalogue()
+    cat = catalogue if catalogue is not None else default_catalogue()
     parts = [cat.technology(t.strip()).name for t in text.split(",")]     # canonical spelling (HD -> hd)
     return parts[0] if len(parts) == 1 else tuple(parts)
