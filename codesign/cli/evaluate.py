@@ -19,6 +19,9 @@ def add_parser(sub):
                         "speed_envelope=pose_torque, in each pose's joint speed limits (default 0)")
     p.add_argument("--payload-com", type=_vector3, default=None, metavar="X,Y,Z",
                    help="payload centre from the tool point (m, flange axes; default 0,0,0)")
+    p.add_argument("--no-baseline", action="store_true",
+                   help="skip the arm's reference design (HD 100:1 for the UR arms) on the same sample "
+                        "(the 'baseline' and 'region_effect' of the output)")
     p.add_argument("--json", action="store_true", help="print a JSON object")
     p.set_defaults(func=run)
 
@@ -37,13 +40,39 @@ def run(args):
                    wrist_position=args.wrist_position, region=args.region,
                    spec=SampleSpec(n_raw=args.samples, seed=args.seed), readings=readings, arm=args.arm,
                    catalogue=catalogue, payload_kg=args.payload_kg, payload_com=args.payload_com)
+    if not args.no_baseline:
+        _add_baseline(res, args, catalogue, readings)
     if args.json:
         print(_strict_json(res))
         return 0
+    _print(res)
+    return 0
+
+
+def _add_baseline(res, args, catalogue, readings):
+    """res['baseline'] (the arm's reference design on the same sample, region, readings and payload,
+    compared metric by metric) and res['region_effect'] (codesign.metric.baseline)."""
+    from codesign.metric.baseline import comparison, reference_metrics, region_effect
+    from codesign.metric.sampling import SampleSpec
+    from codesign.metric.workspace import sample
+    from codesign.records.arm import load_arm
+    arm = load_arm(args.arm)
+    spec = SampleSpec(n_raw=args.samples, seed=args.seed)
+    region = catalogue.region(args.region)
+    ref = reference_metrics(arm.path, readings, sample(arm.path, spec), region, catalogue, args.payload_kg,
+                            args.payload_com)
+    res["baseline"] = comparison(res, ref)
+    res["region_effect"] = region_effect(res["M_gm_kg"], region, catalogue, readings)
+
+
+def _print(res):
+    from codesign.infra.display import fmt, fmt_list
+    from codesign.metric.baseline import baseline_lines
+    from codesign.solve.explain import MARGIN_TOL
     d = res["design"]
-    print(f"{res['arm']}  technologies {','.join(res['technologies'])}  reach {d['reach_m']:.4g} m"
-          f"{'  wrist actuators at ' + format(d['wrist_position'], 'g') + ' (0 wrist, 1 elbow)' if d['wrist_at_elbow'] else ''}")
-    print(f"  gear ratios            {', '.join(format(x, 'g') for x in d['gear_ratios'])}")
+    wrist = (f"  wrist actuators at {fmt(d['wrist_position'])} (0 wrist, 1 elbow)" if d["wrist_at_elbow"] else "")
+    print(f"{res['arm']}  technologies {','.join(res['technologies'])}  reach {fmt(d['reach_m'])} m{wrist}")
+    print(f"  gear ratios            {fmt_list(d['gear_ratios'])}  (joints 1-{len(d['gear_ratios'])})")
     print(f"  poses                  {res['n_poses']} kept of {res['n_raw']} ({100 * res['filtered_fraction']:.1f}% filtered)")
     print(f"  M_gm                   {res['M_gm_kg']:.4f} kg  (structure only {res['M_gm_structure_kg']:.4f}, "
           f"actuators only {res['M_gm_actuator_kg']:.4f})")
@@ -54,9 +83,12 @@ def run(args):
           f"{res['readings']['collision_model']}, {res['readings']['contact']})")
     print(f"  under motor limits     safe speed reachable in {100 * res['reachable_fraction']:.1f} % of poses; "
           f"median achievable {res['median_achievable_safe_speed_m_s']:.4f} m/s")
-    if res["torque_margin_min"] < 0:
+    print(f"  payload                {fmt(res['payload_kg'])} kg: {res['payload_effect']}")
+    if "baseline" in res:
+        print("\n".join(baseline_lines(res["baseline"], res.get("region_effect"))))
+    if res["torque_margin_min"] < -MARGIN_TOL:
         print(f"  WARNING: the torque ratings do not hold the arm still at full reach (holding torques "
-              f"{', '.join(format(t, '.1f') for t in res['holding_torques_N_m'])} N m); evaluate uses the arm's "
-              f"rated torques: size them with a solve that has a payload constraint (see docs/solving.md)",
-              file=sys.stderr)
+              f"{fmt_list(res['holding_torques_N_m'], 3)} N m, joints 1-{len(res['holding_torques_N_m'])}); "
+              f"evaluate uses the arm's rated torques: size them with a solve that has a payload constraint "
+              f"(see docs/solving.md)", file=sys.stderr)
     return 0

@@ -82,8 +82,9 @@ class WorkspaceEvaluator:
     reachable speed under the motor speed limits, achievable safe speed) is compiled too.
     payload_kg (kg, >= 0) / payload_com (m, 3 numbers in flange axes from the tool point, or
     None: the tool point): the payload whose gravity torque the reading speed_envelope =
-    "pose_torque" counts in each pose's joint speed limits (the task's payload); unused by the
-    other readings. The compiled library is keyed by its generated source, which holds them.
+    "pose_torque" counts in each pose's joint speed limits (the task's payload), and that the reading
+    payload_in_effective_mass adds to the reflected mass of the safe speed; unused by the other
+    readings. The compiled library is keyed by its generated source, which holds them.
     """
 
     def __init__(self, model, sample: PoseSample, region=None, smoothing=0.02, flags=codegen.DEFAULT_FLAGS,
@@ -105,7 +106,7 @@ class WorkspaceEvaluator:
                 w = ca.SX.sym("w", model.n)
                 ys = ca.vertcat(y, ca.vec(G))
                 cs = ca.vertcat(c, w)
-            _, _, outs = F.speed_expressions(region, G, w, smoothing)
+            _, _, outs = F.speed_expressions(region, G, w, smoothing, self.payload_kg)
             progs["speed"] = outs
         funcs = []
         for name, outs in progs.items():

@@ -39,6 +39,16 @@ class Metric:
     description: str
 
     @property
+    def label(self) -> str:
+        """What a designer calls the quantity, for sentences and price units ('m/s of safe speed')."""
+        return LABELS.get(self.name, self.name)
+
+    @property
+    def unit_words(self) -> str:
+        """The unit of a price's numerator: '% of reachable poses' for a share, else the unit."""
+        return "% of reachable poses" if self.unit == "-" else f"{self.unit} of {self.label}"
+
+    @property
     def column(self) -> int:
         return PROGRAM_OUTPUTS[self.program].index(self.output)
 
@@ -69,6 +79,11 @@ METRICS = {m.name: m for m in (
     Metric("reachable_fraction", "speed", "log_margin", "smooth_fraction", "maximise", "-", "reachable_fraction",
            False, "share of poses where the motors reach the safe speed along the worst direction"),
 )}
+
+# Designer words for each metric (price units, messages).
+LABELS = {"M_gm": "M_gm", "M_gm_smooth": "M_gm", "MRM": "MRM", "mean_max_reflected_mass": "mean maximal reflected mass",
+          "safe_speed": "safe speed", "achievable_safe_speed": "median achievable safe speed",
+          "reachable_fraction": "reachable poses"}
 
 # The evaluator's historical metric names, kept as accepted aliases.
 ALIASES = {"median": "M_gm", "median_smooth": "M_gm_smooth", "mrm": "MRM", "mean": "mean_max_reflected_mass"}

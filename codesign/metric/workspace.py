@@ -102,17 +102,32 @@ def design_metrics(ev: WorkspaceEvaluator, p, M_ref: float, payload_kg: float = 
         "payload_kg": payload_kg,
         "torque_margin_min": float(np.min((torques - hold) / torques)),
         "nonfinite_poses": bad,
+        **payload_record(ev.payload_kg, model.readings),
     }
     if ev.region is not None:
         sp = ev.speeds(p)
         out.update({
             "region": ev.region.name,
-            "safe_speed_m_s": float(safe_speed(M_gm, ev.region, model.readings)),
+            "safe_speed_m_s": float(safe_speed(M_gm, ev.region, model.readings, ev.payload_kg)),
             "reachable_fraction": float(np.mean(sp["v_reach"] >= sp["v_safe"])),
             "median_reachable_speed_m_s": float(np.median(sp["v_reach"])),
             "median_achievable_safe_speed_m_s": float(np.median(sp["achievable"])),
         })
     return out
+
+
+def payload_record(payload_kg: float, readings: Readings) -> dict:
+    """The run's payload (kg: [task] payload_kg, else [constraints] payload_kg, or evaluate's
+    --payload-kg) and whether it enters the effective mass of the safe speed (the reading
+    payload_in_effective_mass, ISO/TS 15066 Annex A Eq A.4), in keys and in words."""
+    inside = bool(readings.payload_in_effective_mass)
+    if inside:
+        words = (f"in the effective mass of the safe speed (reading payload_in_effective_mass = true: "
+                 f"m_R = M_gm + {payload_kg:g} kg, ISO/TS 15066 Annex A)")
+    else:
+        words = ("not in the effective mass of the safe speed (the arm's reflected mass alone, as the paper; "
+                 "--set payload_in_effective_mass=true adds it, ISO/TS 15066 Annex A)")
+    return {"task_payload_kg": float(payload_kg), "payload_in_effective_mass": inside, "payload_effect": words}
 
 
 def evaluate(technologies="hd", ratio=None, ratios=None, reach=None, wrist_at_elbow=False, wrist_position=None,

@@ -149,14 +149,15 @@ class FactoredModel:
         y, c, Lam = self._pose_core
         return y, c, sym3_eig_max(Lam), mean_reflected_mass(Lam)
 
-    def speed_expressions(self, region, G_sym, w_sym, smoothing):
+    def speed_expressions(self, region, G_sym, w_sym, smoothing, payload_kg=0.0):
         """Per-pose safety and speed quantities (SX) for the design-side inputs.
 
         G_sym: n x 3 joint rates per unit end-effector speed at unit reach (rad/m); w_sym: joint
         speed limits (rad/s). Returns (m_max kg, v_safe m/s, v_reach m/s, v_reach smooth,
         achievable m/s, achievable smooth, d = log(v_reach_smooth / v_safe)). The smooth
         minima are p-norm minima with P = 1/smoothing (they under-estimate, by at most a
-        factor (number of terms)^smoothing).
+        factor (number of terms)^smoothing). payload_kg: in v_safe under the reading
+        payload_in_effective_mass only.
         """
         from codesign.model.safety import safe_speed
         from codesign.model.linalg import principal_eigvec3
@@ -168,7 +169,7 @@ class FactoredModel:
         ratio = ca.fabs(rates) / w_sym              # 1/(m/s): inverse reachable speed per joint
         v_reach = 1 / ca.mmax(ratio)
         P = 1.0 / smoothing
-        v_safe = safe_speed(m_max, region, self.model.readings)
+        v_safe = safe_speed(m_max, region, self.model.readings, payload_kg)
         ach = ca.fmin(v_safe, v_reach)
 
         def pnorm(x):

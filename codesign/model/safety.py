@@ -17,11 +17,19 @@ def effective_mass(m_R, m_H, readings: Readings = DEFAULT_READINGS):
     return m_R * m_H / (m_R + m_H)
 
 
-def collision_force(m_R, speed, reg: BodyRegion, readings: Readings = DEFAULT_READINGS):
+def robot_mass(m_R, payload_kg=0.0, readings: Readings = DEFAULT_READINGS):
+    """The robot-side mass (kg) of the collision: the reflected mass m_R, plus the payload (kg) under
+    the reading payload_in_effective_mass (ISO/TS 15066 Annex A, Eq A.4: m_R = M/2 + m_L)."""
+    return m_R + payload_kg if readings.payload_in_effective_mass and payload_kg else m_R
+
+
+def collision_force(m_R, speed, reg: BodyRegion, readings: Readings = DEFAULT_READINGS, payload_kg=0.0):
     """Peak force (N) of a collision at relative speed `speed` (m/s): F = v sqrt(k m_eff)."""
-    return speed * (reg.k * effective_mass(m_R, reg.m_H, readings)) ** 0.5
+    return speed * (reg.k * effective_mass(robot_mass(m_R, payload_kg, readings), reg.m_H, readings)) ** 0.5
 
 
-def safe_speed(m_R, reg: BodyRegion, readings: Readings = DEFAULT_READINGS):
-    """Largest relative speed (m/s) whose collision force stays within the region's limit."""
-    return reg.force_limit(readings.contact) / (reg.k * effective_mass(m_R, reg.m_H, readings)) ** 0.5
+def safe_speed(m_R, reg: BodyRegion, readings: Readings = DEFAULT_READINGS, payload_kg=0.0):
+    """Largest relative speed (m/s) whose collision force stays within the region's limit; the payload
+    (kg) counts only under the reading payload_in_effective_mass."""
+    m = robot_mass(m_R, payload_kg, readings)
+    return reg.force_limit(readings.contact) / (reg.k * effective_mass(m, reg.m_H, readings)) ** 0.5

@@ -477,11 +477,17 @@ def _solver_section(root: Fields, path: Path) -> SolverSettings:
 
 # ---- entry point ----------------------------------------------------------------------
 
-def load_problem(path, extra_catalogues=()) -> Problem:
+# Command-line options that may replace a problem file's field (codesign solve --arm / --tech).
+OVERRIDABLE = {"arm": ("problem", "arm"), "technology": ("problem", "technology")}
+
+
+def load_problem(path, extra_catalogues=(), overrides=None) -> Problem:
     """Read and validate a design-problem TOML file (schema: docs/problems.md).
 
     extra_catalogues: catalogue files merged after the problem's own problem.catalogue
-    (the command line's --catalogue)."""
+    (the command line's --catalogue); overrides: {"arm": name or file, "technology": name or
+    list} replacing [problem] arm / technology before validation (a bad value is reported under
+    the option's name, --arm / --tech)."""
     p = Path(path)
     try:
         data = p.read_bytes()
@@ -496,9 +502,21 @@ def load_problem(path, extra_catalogues=()) -> Problem:
         raise DataError(p, "<file>", "UTF-8 text", str(exc)) from None
     except tomllib.TOMLDecodeError as exc:
         raise DataError(p, "<file>", "valid TOML", str(exc)) from None
+    for key, value in (overrides or {}).items():
+        section, field = OVERRIDABLE[key]
+        doc.setdefault(section, {})[field] = value
+        if key == "arm":
+            doc[section].pop("placement", None)        # the file's placement belongs to the file's arm
     root = Fields(doc, p)
     root.reject_unknown(TOP_LEVEL)
-    name, description, arm, techs, wrist, n, catalogue = _problem_section(root, p, extra_catalogues)
+    try:
+        name, description, arm, techs, wrist, n, catalogue = _problem_section(root, p, extra_catalogues)
+    except DataError as exc:
+        option = {"problem.arm": "arm", "problem.technology": "technology"}.get(exc.field)
+        if option in (overrides or {}):
+            flag = "--arm" if option == "arm" else "--tech"
+            raise InputError(f"{flag}: expected {exc.expected}, got {exc.got!r}") from None
+        raise
     variables = _variables_section(root, p, n, wrist)
     fixed, readings = _parameters_section(root, p, n, wrist, variables)
     objective = _objective_section(root, p, catalogue)

@@ -82,8 +82,19 @@ class Readings:
     # ratio), in (0, 10]: the published link masses stay exact at the calibration design, the
     # structure is what the scaled actuators leave (structure = published - scale x law).
     calibration_actuator_mass_scale: float = 1.0
+    # The payload in the effective mass of the safe speed. ISO/TS 15066 Annex A (Eq A.4) takes the
+    # robot's effective mass as m_R = M/2 + m_L, the payload m_L included; the paper's m_R is the
+    # arm's reflected mass alone. False (default, the paper): m_R = m_max; True: m_R = m_max + m_L,
+    # m_L the payload of the run ([task] payload_kg, else [constraints] payload_kg, or evaluate's
+    # --payload-kg), exact for a point mass at the tool point (it adds m_L I to Lambda_v).
+    payload_in_effective_mass: bool = False
 
     def __post_init__(self):
+        flag = _flag(self.payload_in_effective_mass)
+        if flag is None:
+            raise InputError(f"reading 'payload_in_effective_mass': expected true or false, "
+                             f"got {self.payload_in_effective_mass!r}")
+        object.__setattr__(self, "payload_in_effective_mass", flag)
         for name, choices in CHOICES.items():
             if getattr(self, name) not in choices:
                 raise InputError(f"reading '{name}': expected one of {list(choices)}, got {getattr(self, name)!r}")
@@ -129,6 +140,17 @@ class Readings:
         if len(s) != n:
             raise InputError(f"reading 'structure_share': expected 1 or {n} values (one per link), got {len(s)}")
         return tuple(float(x) for x in s)
+
+
+def _flag(v):
+    """A yes/no reading from TOML (true/false) or the command line (--set NAME=true): bool or None."""
+    if isinstance(v, bool):
+        return v
+    if isinstance(v, str) and v.lower() in ("true", "yes", "on", "false", "no", "off"):
+        return v.lower() in ("true", "yes", "on")
+    if isinstance(v, (int, float)) and v in (0, 1):
+        return bool(v)
+    return None
 
 
 DEFAULT_READINGS = Readings()

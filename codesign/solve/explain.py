@@ -15,6 +15,7 @@ import numpy as np
 ACTIVE_Z = 1e-6          # normalised distance to a variable bound counted as "on the bound"
 ACTIVE_G = 1e-6          # row distance to its bound counted as active
 LOW_REACHABLE = 0.5      # warn when the safe speed is reachable in fewer poses than this share
+MARGIN_TOL = 1e-4        # a relative torque margin above -0.01 % is solver tolerance, not a shortfall
 
 
 def explain(nlp, best, metrics) -> tuple[dict, list]:
@@ -36,9 +37,10 @@ def explain(nlp, best, metrics) -> tuple[dict, list]:
             tighten = 1.0 if side == "lower" else -1.0
             d_obj = tighten * (-lam_x[k]) / (sign * fs) / span[k] if span[k] > 0 else 0.0
             base = name.split("[")[0]
+            factor, per = _per_words(units.get(base, ""), name)
             bounds.append({"variable": name, "bound": side, "value": float(nlp.x_of_z(z)[k]),
-                           "unit": units.get(base, ""), "price_per_unit": float(d_obj),
-                           "price_unit": f"{prob_unit(nlp)} per {units.get(base, '')}"})
+                           "unit": units.get(base, ""), "price_per_unit": float(d_obj) * factor * _num(nlp),
+                           "price_unit": f"{_num_words(nlp)} per {per}"})
         g, lam_g = sol["g"], sol["lam_g"]
         lbg, ubg = sol["lbg"], sol["ubg"]
         for i, (name, unit, scale) in enumerate(getattr(nlp, "row_info", [])):
@@ -51,8 +53,10 @@ def explain(nlp, best, metrics) -> tuple[dict, list]:
             # tightening a row = raising its requirement: for a lower bound lbg by +1/scale
             tighten = 1.0 if low else -1.0
             d_obj = tighten * (-lam_g[i]) / (sign * fs) / scale
+            factor, per = _row_words(nlp, i, name, unit, best)
             active.append({"constraint": name, "bound": "lower" if low else "upper",
-                           "price_per_unit": float(d_obj), "price_unit": f"{prob_unit(nlp)} per {unit}"})
+                           "price_per_unit": float(d_obj) * factor * _num(nlp),
+                           "price_unit": f"{_num_words(nlp)} per {per}"})
     masses = total_masses(nlp, nlp.p_of_x(np.asarray(best.x)))
     expl = {"price_convention": "change of the objective per unit the bound or requirement is tightened",
             "variables_on_bounds": bounds, "active_constraints": active,
@@ -60,7 +64,21 @@ def explain(nlp, best, metrics) -> tuple[dict, list]:
     return expl, warnings(nlp, metrics, bounds)
 
 
+def baseline_of(nlp, metrics) -> tuple:
+    """(baseline, region_effect) of a solved design (codesign.metric.baseline): the arm's reference
+    design on the solve's own sample, readings, objective region and payload."""
+    from codesign.metric.baseline import comparison, reference_metrics, region_effect
+    prob, ev = nlp.problem, nlp.ev
+    ref = reference_metrics(nlp.model.arm.path, prob.readings, nlp.sample, nlp.region, nlp.model.catalogue,
+                            ev.payload_kg, ev.payload_com)
+    for k in ("reachable_fraction", "median_reachable_speed_m_s", "median_achievable_safe_speed_m_s"):
+        if k not in metrics:            # not asked for in the design's metrics: not compared either
+            ref.pop(k, None)
+    return comparison(metrics, ref), region_effect(metrics["M_gm_kg"], nlp.region, nlp.model.catalogue, prob.readings)
+
+
 REQUIREMENTS = (("acceleration_m_s2", "m/s^2"), ("speed_m_s", "m/s"), ("payload_kg", "kg"))
+REQUIREMENT_WORDS = {"acceleration_m_s2": "tool acceleration", "speed_m_s": "tool speed", "payload_kg": "payload"}
 
 
 def requirement_prices(nlp, sol, best) -> list:
@@ -93,12 +111,47 @@ def requirement_prices(nlp, sol, best) -> list:
         dg = (g[1] - g[0]) / (hi - lo)
         price = float(lam @ dg) / (nlp.sign * nlp.f_scale)
         out.append({"requirement": f"task.{name}", "value": float(value), "unit": unit,
-                    "price_per_unit": price, "price_unit": f"{prob_unit(nlp)} per {unit}"})
+                    "price_per_unit": price * _num(nlp),
+                    "price_unit": f"{_num_words(nlp)} per {unit} of {REQUIREMENT_WORDS[name]}"})
     return out
 
 
 def prob_unit(nlp):
     return nlp.objective_metric.unit
+
+
+def _num(nlp) -> float:
+    """Factor from the objective's SI unit to the price's numerator (a share: to %)."""
+    return 100.0 if nlp.objective_metric.unit == "-" else 1.0
+
+
+def _num_words(nlp) -> str:
+    """The price's numerator in words: 'm/s of safe speed', 'kg of M_gm', '% of reachable poses'."""
+    return nlp.objective_metric.unit_words
+
+
+def _per_words(unit: str, what: str) -> tuple:
+    """(factor, words) of a price's denominator: a price per SI unit times factor is the price per
+    the words ('N m of torques[3]', '1 % of reachable poses', '+1 of gear_ratio')."""
+    if unit in ("-", ""):
+        if "fraction" in what or "share" in what:
+            return 0.01, "1 % of reachable poses" if "reachable" in what else f"1 % of {what}"
+        return 1.0, f"+1 of {what}"
+    return 1.0, f"{unit} of {what}"
+
+
+def _row_words(nlp, i, name, unit, best) -> tuple:
+    """(factor, words) of a constraint row's price denominator. The holding-torque rows are margins
+    in (N m)^2 (T_j^2 - need^2): at an active row T_j = need, so one N m more need is 2 T_j (N m)^2."""
+    if unit == "(N m)^2":
+        j = nlp.torque_rows[i][0]
+        T = float(nlp.model.layout.split(nlp.p_of_x(np.asarray(best.x)))[1][j - 1])
+        return 2.0 * T, f"N m of holding torque at joint {j}"
+    if name.startswith("task "):          # the row's name says which joint and where
+        return 1.0, f"{unit} of " + ("required joint speed" if " speed joint" in name else "required torque")
+    what = {"max_total_mass_kg": "total arm mass", "max_M_gm_kg": "M_gm",
+            "min_reachable_fraction": "reachable_fraction"}.get(name, name)
+    return _per_words(unit, what)
 
 
 def mass_expressions(model):
@@ -133,7 +186,7 @@ def warnings(nlp, metrics, bounds) -> list:
         out.append(f"the motors reach the design's own safe speed ({metrics['safe_speed_m_s']:.3g} m/s) in only "
                    f"{100 * frac:.2g} % of poses; the median achievable safe speed is "
                    f"{metrics['median_achievable_safe_speed_m_s']:.3g} m/s")
-    if metrics.get("torque_margin_min", 0.0) < 0:
+    if metrics.get("torque_margin_min", 0.0) < -MARGIN_TOL:     # beyond the solver's tolerance
         out.append(f"the rated torques do not hold the arm and {metrics.get('payload_kg', 0):g} kg still at full "
                    f"reach (smallest margin {100 * metrics['torque_margin_min']:.3g} %)")
     task = nlp.problem.task

@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from codesign.infra import interrupt
+from codesign.infra.display import duration
 from codesign.infra.provenance import versions
 from codesign.infra.transaction import check_writable, output_transaction
 from codesign.problem import Problem
@@ -25,14 +26,15 @@ from codesign.solve.result import SolveResult
 PROGRESS_EVERY_S = 2.0     # an iteration line at most this often while a start runs
 
 
-def solve(problem: Problem, out_dir=None, progress=print, sample=None) -> SolveResult:
+def solve(problem: Problem, out_dir=None, progress=print, sample=None, overrides=None) -> SolveResult:
     """Solve a declared problem by IPOPT multistart and return a SolveResult.
 
     out_dir: if given, the result's files are also written there (codesign.solve.outputs),
     and starts.csv / solve.log are appended as each start ends; progress: called with one
     line of text per event (each start, and IPOPT's iteration, objective and constraint
     violation every PROGRESS_EVERY_S while a start runs); sample: a PoseSample to use
-    instead of drawing the problem's own. With `[solver] presolve_poses` below the sample
+    instead of drawing the problem's own; overrides: what the command line changed over the
+    problem file (recorded as result.json `overrides`). With `[solver] presolve_poses` below the sample
     size, the starts run on a sub-sample and the best is refined on the full sample
     (codesign.solve.staged).
 
@@ -53,11 +55,13 @@ def solve(problem: Problem, out_dir=None, progress=print, sample=None) -> SolveR
         try:
             if out_dir is None:
                 result = _solve(problem, nlp, log_dir / "ipopt.log", progress, t0, t_setup)
+                result.overrides = dict(overrides or {})
             else:
                 with output_transaction(out_dir) as stage:
                     progress(f"  starts.csv and solve.log grow in {stage} while the solve runs")
                     on_start = lambda st, log: append_start(stage, st, nlp.names, log)  # noqa: E731
                     result = _solve(problem, nlp, log_dir / "ipopt.log", progress, t0, t_setup, on_start)
+                    result.overrides = dict(overrides or {})
                     write_result(result, stage, nlp)
         finally:
             shutil.rmtree(log_dir, ignore_errors=True)
@@ -69,17 +73,28 @@ def iteration_reporter(progress, label, every_s=None):
     every every_s seconds (default PROGRESS_EVERY_S)."""
     every_s = PROGRESS_EVERY_S if every_s is None else every_s
     last = [time.perf_counter()]
+    t_start = last[0]
 
     def report(it, f, viol):
         now = time.perf_counter()
         if now - last[0] >= every_s:
             last[0] = now
-            progress(f"    {label} iteration {it:4d}: objective {f:.6g}, constraint violation {viol:.2e}")
+            progress(f"    {label} iteration {it:4d}: objective {f:.6g}, constraint violation {viol:.2e}, "
+                     f"elapsed {duration(now - t_start)}")
     return report
 
 
-def run_start(nlp, k, z0, ipopt_log, label, progress, on_start, **warm) -> tuple:
-    """One start: solve, cut its part out of IPOPT's log, report; returns (Start, log text)."""
+def eta_text(t_start, done, total) -> str:
+    """'elapsed 1 min 05 s, about 2 min 10 s left' after `done` of `total` starts begun at t_start
+    (the time left from the mean time per start so far)."""
+    elapsed = time.perf_counter() - t_start
+    left = elapsed / done * (total - done) if done else 0.0
+    return f"elapsed {duration(elapsed)}" + (f", about {duration(left)} left" if done < total else "")
+
+
+def run_start(nlp, k, z0, ipopt_log, label, progress, on_start, clock=None, **warm) -> tuple:
+    """One start: solve, cut its part out of IPOPT's log, report; returns (Start, log text).
+    clock: (t_start, starts done after this one, total) for the elapsed time and the time left."""
     offset = ipopt_log.stat().st_size if ipopt_log.exists() else 0
     try:
         st = nlp.solve_from(k, z0, **warm)
@@ -94,7 +109,8 @@ def run_start(nlp, k, z0, ipopt_log, label, progress, on_start, **warm) -> tuple
             fh.seek(offset if ipopt_log.stat().st_size >= offset else 0)
             text = f"===== {label} =====\n" + fh.read()
     obj = "nan" if st.objective is None else f"{st.objective:.6g}"
-    progress(f"  {label}: {st.status:<28s} objective {obj:>12s}  {st.iterations:4d} it  {st.time_s:6.2f} s")
+    when = f"  ({eta_text(*clock)})" if clock is not None else ""
+    progress(f"  {label}: {st.status:<28s} objective {obj:>12s}  {st.iterations:4d} it  {st.time_s:6.2f} s{when}")
     if on_start is not None:
         on_start(st, text)
     return st, text
@@ -113,8 +129,10 @@ def _solve(problem, nlp, ipopt_log, progress, t0, t_setup, on_start=None) -> Sol
     else:
         nlp.build(ipopt_log, progress=iteration_reporter(progress, "start"))
         starts, log_lines = [], []
+        t_loop = time.perf_counter()
         for k, z0 in enumerate(zs):
-            st, text = run_start(nlp, k, z0, ipopt_log, f"start {k + 1}/{len(zs)}", progress, on_start)
+            st, text = run_start(nlp, k, z0, ipopt_log, f"start {k + 1}/{len(zs)}", progress, on_start,
+                                 clock=(t_loop, k + 1, len(zs)))
             starts.append(st)
             log_lines.append(text)
         converged = [s for s in starts if s.status == "converged"]
@@ -136,9 +154,9 @@ def _solve(problem, nlp, ipopt_log, progress, t0, t_setup, on_start=None) -> Sol
         best = min(converged, key=lambda s: spec.sign * s.objective)
         x = np.array(best.x)
         result = SolveResult(status="converged", success=True,
-                             message=message or f"{len(converged)}/{len(zs)} starts converged; best is start {best.index}",
+                             message=message or f"{len(converged)}/{len(zs)} starts converged; best is start {best.index + 1}",
                              x=x, fun=best.objective, design=nlp.design_dict(best.x), metrics=nlp.metrics(x),
-                             best_start=best.index, nit=best.iterations, maxcv=best.constraint_violation,
+                             best_start=best.index + 1, nit=best.iterations, maxcv=best.constraint_violation,
                              **common)
     else:
         statuses = sorted({s.status for s in starts})
@@ -152,6 +170,8 @@ def _solve(problem, nlp, ipopt_log, progress, t0, t_setup, on_start=None) -> Sol
     if converged:
         from codesign.solve.explain import explain
         result.explanation, result.warnings = explain(nlp, best, result.metrics)
+        from codesign.solve.explain import baseline_of
+        result.baseline, result.region_effect = baseline_of(nlp, result.metrics)
     result.solver = dict(solver, total_time_s=time.perf_counter() - t0)
     result.provenance = provenance
     result.nlp = nlp

@@ -13,6 +13,7 @@ import time
 import casadi as ca
 import numpy as np
 
+from codesign.infra.display import degrees
 from codesign.metric import registry
 from codesign.metric.evaluator import WorkspaceEvaluator
 from codesign.metric.sampling import draw
@@ -76,7 +77,7 @@ class DesignNLP:
                 col[idx] = factor
                 p0[idx] = 0.0
                 cols.append(col)
-                names.append(v.name if v.size == 1 else f"{v.name}[{k}]")
+                names.append(v.name if v.size == 1 else f"{v.name}[{k + 1}]")     # joints from 1, as printed
             lo.extend(v.lower)
             hi.extend(v.upper)
             x0.extend(v.initial)
@@ -149,7 +150,7 @@ class DesignNLP:
             self._torque_fun = ftq
             g_list.append(ftq(p_mx))
             lbg += [0.0] * len(rows)
-            self.row_info += [(f"payload_torque joint {j} at q = {list(np.round(q, 3))}", "(N m)^2",
+            self.row_info += [(f"payload_torque joint {j} at q = {degrees(q)}", "(N m)^2",
                                max(m.arm.rated_torques[j - 1], 1.0) ** 2) for j, q in self.torque_rows]
             ubg += [math.inf] * len(rows)
         if prob.task is not None:               # [task]: codesign.solve.task_constraints

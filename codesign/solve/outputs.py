@@ -26,7 +26,7 @@ def _start_header(names):
 
 
 def _start_row(s):
-    return ([s.index, s.status, s.objective, s.iterations, f"{s.time_s:.3f}", s.constraint_violation]
+    return ([s.index + 1, s.status, s.objective, s.iterations, f"{s.time_s:.3f}", s.constraint_violation]
             + s.x0 + s.x + [s.stage])
 
 
@@ -58,7 +58,7 @@ def write_result(result: SolveResult, out_dir, nlp=None):
     rows = [["variable", "value", "unit"]]
     for name, val in (result.design or {}).items():
         for k, a in enumerate(val if isinstance(val, list) else [val]):
-            rows.append([name if not isinstance(val, list) else f"{name}[{k + 1}]", repr(a), units.get(name, "")])
+            rows.append([name if not isinstance(val, list) else f"{name}[{k + 1}]", repr(float(a)), units.get(name, "")])
     atomic_write(out / "design.csv", _csv(rows))
     names = nlp.names if nlp is not None else [f"x{k}" for k in range(len(result.starts[0].x))] if result.starts else []
     rows = [_start_header(names)] + [_start_row(s) for s in result.starts]

@@ -15,7 +15,7 @@ import numpy as np
 @dataclass
 class Start:
     """One IPOPT run of a multistart."""
-    index: int
+    index: int                 # 0-based position among the starts (printed and written as index + 1)
     x0: list                   # variables at the start (SI)
     status: str                # converged | infeasible | IPOPT's return status
     return_status: str         # IPOPT's own word
@@ -26,6 +26,13 @@ class Start:
     constraint_violation: float
     stage: str = "full"        # full: on the full sample; presolve: on the sub-sample; refine: a presolve
                                # optimum refined on the full sample (codesign.solve.staged)
+
+
+def _start_record(s: Start) -> dict:
+    """One start as JSON: `start` numbered from 1 (as starts.csv and the console) for the 0-based index."""
+    d = asdict(s)
+    d["start"] = d.pop("index") + 1
+    return {"start": d.pop("start"), **d}
 
 
 @dataclass
@@ -41,7 +48,7 @@ class SolveResult:
     fun: float | None                 # objective at x
     design: dict | None               # x by variable name
     metrics: dict | None              # exact metrics at x (codesign.metric.workspace.design_metrics)
-    best_start: int | None
+    best_start: int | None            # numbered from 1, as starts.csv and the console
     starts: list = field(default_factory=list)
     nit: int = 0                      # IPOPT iterations of the best start
     nfev: int = 0                     # objective evaluations over all starts
@@ -54,6 +61,9 @@ class SolveResult:
     log: str = ""                     # IPOPT's output, start by start
     explanation: dict | None = None   # active bounds and constraints with multipliers, masses (solve.explain)
     warnings: list = field(default_factory=list)   # what the design cannot do that its numbers suggest
+    baseline: dict | None = None      # the arm's reference design on the same sample, compared (metric.baseline)
+    region_effect: dict | None = None # what the body region leaves to the design (metric.baseline.region_effect)
+    overrides: dict = field(default_factory=dict)  # what the command line changed over the problem file
     nlp: object = field(default=None, repr=False, compare=False)   # the DesignNLP (for figures); not saved
 
     def value(self, key: str):
@@ -73,10 +83,16 @@ class SolveResult:
         if self.last_iterate is not None:
             out["last_iterate"] = self.last_iterate
         out["nit"], out["nfev"], out["maxcv"] = self.nit, self.nfev, self.maxcv
-        out["solver"] = dict(self.solver, starts=[asdict(s) for s in self.starts])
+        out["solver"] = dict(self.solver, starts=[_start_record(s) for s in self.starts])
         out["provenance"] = self.provenance
         if self.explanation is not None:
             out["explanation"] = self.explanation
+        if self.baseline is not None:
+            out["baseline"] = self.baseline
+        if self.region_effect is not None:
+            out["region_effect"] = self.region_effect
+        if self.overrides:
+            out["overrides"] = self.overrides
         out["warnings"] = list(self.warnings)
         return out
 

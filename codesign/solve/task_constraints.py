@@ -250,7 +250,8 @@ class TaskRequirement:
         for kind, j, k in labels:
             unit, scale = ("rad/s", w_ref[j - 1]) if kind == "speed" else ("N m", T_ref[j - 1])
             where = (f"in {100 * self.task.share:.3g} % of the task poses (smooth quantile minus its "
-                     f"bandwidth)" if k == "share" else f"at task pose {k}")
+                     f"bandwidth)" if k == "share" else f"at task pose {k + 1}" if isinstance(k, int)
+                     else f"at stretched pose {int(k[len('stretched'):]) + 1}")
             out.append((f"task {kind} joint {j} {where}", unit, scale))
         return out
 
