@@ -83,7 +83,7 @@ def region_effect(M_gm_kg: float, region, catalogue, readings) -> dict:
 
     rows = sorted(({"region": r.name, "m_H_kg": r.m_H, "speed_gain_if_M_gm_halved": gain(r)}
                    for r in catalogue.regions.values()),
-                  key=lambda row: -row["speed_gain_if_M_gm_halved"])
+                  key=lambda row: (-round(row["speed_gain_if_M_gm_halved"], 12), row["region"]))
     here = gain(region)
     return {"region": region.name, "m_H_kg": region.m_H, "M_gm_kg": M_gm_kg,
             "speed_gain_if_M_gm_halved": here, "capped_by_region": here < CAPPED_BELOW,
