@@ -23,13 +23,13 @@ EXIT_SIGTERM = 143       # stopped by SIGTERM
 def build_parser():
     # One module per command, each registering its subcommand; the modules are light (their
     # run functions import the model), so importing them all here keeps start-up fast.
-    from codesign.cli import (actuator, arms, calibrate, codegen, evaluate, fit_actuator, pareto, report, solve,
+    from codesign.cli import (actuator, arms, calibrate, codegen, evaluate, fit_actuator, init, pareto, report, solve,
                               sweep, urdf_placement)
     ap = argparse.ArgumentParser(prog="codesign", description=__doc__)
     ap.add_argument("--version", action="version", version=f"codesign {__version__}")
     sub = ap.add_subparsers(dest="command", required=True)
-    for command in (actuator, evaluate, codegen, solve, pareto, sweep, fit_actuator, urdf_placement, arms, report,
-                    calibrate):         # the order of `codesign --help`
+    for command in (actuator, evaluate, codegen, init, solve, pareto, sweep, fit_actuator, urdf_placement, arms,
+                    report, calibrate):         # the order of `codesign --help`
         command.add_parser(sub)
     return ap
 
