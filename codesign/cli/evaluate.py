@@ -42,6 +42,7 @@ def run(args):
                    catalogue=catalogue, payload_kg=args.payload_kg, payload_com=args.payload_com)
     if not args.no_baseline:
         _add_baseline(res, args, catalogue, readings)
+    _add_cap_warning(res, args, catalogue, readings)
     if args.json:
         print(_strict_json(res))
         return 0
@@ -65,6 +66,15 @@ def _add_baseline(res, args, catalogue, readings):
     res["region_effect"] = region_effect(res["M_gm_kg"], region, catalogue, readings)
 
 
+def _add_cap_warning(res, args, catalogue, readings):
+    """res['warnings']: the arm's joint speed cap governing a motor (codesign.model.speed_limits)."""
+    from codesign.model.speed_limits import cap_warning, capped_joints_of
+    from codesign.records.arm import load_arm
+    techs = [catalogue.technology(t) for t in res["technologies"]]
+    w = cap_warning(capped_joints_of(load_arm(args.arm), techs, res["design"]["gear_ratios"], readings, catalogue))
+    res["warnings"] = [w] if w else []
+
+
 def _print(res):
     from codesign.infra.display import fmt, fmt_list
     from codesign.metric.baseline import baseline_lines
@@ -86,6 +96,8 @@ def _print(res):
     print(f"  payload                {fmt(res['payload_kg'])} kg: {res['payload_effect']}")
     if "baseline" in res:
         print("\n".join(baseline_lines(res["baseline"], res.get("region_effect"))))
+    for w in res.get("warnings", []):
+        print(f"  WARNING: {w}", file=sys.stderr)
     if res["torque_margin_min"] < -MARGIN_TOL:
         print(f"  WARNING: the torque ratings do not hold the arm still at full reach (holding torques "
               f"{fmt_list(res['holding_torques_N_m'], 3)} N m, joints 1-{len(res['holding_torques_N_m'])}); "

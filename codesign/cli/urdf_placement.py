@@ -12,5 +12,31 @@ def add_parser(sub):
 
 def run(args):
     from codesign.records.urdf import placement_skeleton
-    print(placement_skeleton(args.urdf, args.base_link, args.tool_link), end="")
+    print(choose_structure(placement_skeleton(args.urdf, args.base_link, args.tool_link)), end="")
     return 0
+
+
+def choose_structure(text: str) -> str:
+    """The skeleton with `structure = "add_actuators"` when subtracting the calibration actuators would
+    leave a link without positive mass (light URDF inertials, e.g. the Panda's), said on stderr and in
+    the file; checked with the model's own calibration of the skeleton as written."""
+    import sys
+    import tempfile
+    from pathlib import Path
+    from codesign.errors import CodesignError
+    from codesign.model.calibration import calibrate
+    from codesign.records.arm import load_arm
+    from codesign.records.catalogue import default_catalogue
+    from codesign.records.readings import Readings
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "skeleton.placement.toml"
+        path.write_text(text)
+        try:
+            calibrate(load_arm(str(path)), Readings(), default_catalogue())
+            return text
+        except CodesignError as exc:
+            why = str(exc).replace(str(path) + ": ", "")
+    print(f"codesign: note: structure = \"add_actuators\" chosen: subtracting the calibration actuators would "
+          f"leave no positive link mass ({why})", file=sys.stderr)
+    return text.replace('structure = "subtract_actuators"',
+                        f'structure = "add_actuators"           # chosen: subtract_actuators leaves {why}')

@@ -96,3 +96,40 @@ def pose_speed_limits(model, payload_kg=0.0, payload_com=None):
     g = model.gravity_vector(payload_kg, payload_com=payload_com)
     torques = model.layout.split(model.p)[1]
     return joint_speed_limits(model, "pose_torque", [pose_torque_fraction(g[j], torques[j]) for j in range(model.n)])
+
+
+def capped_joints(model, p) -> list:
+    """capped_joints_of for an ArmModel at the numeric design p."""
+    import numpy as np
+    ratios = np.asarray(model.layout.split(np.asarray(p, dtype=float))[0], dtype=float).ravel()
+    return capped_joints_of(model.arm, model.technology_records, ratios, model.readings, model.catalogue)
+
+
+def capped_joints_of(arm, techs, ratios, readings, catalogue) -> list:
+    """Joints where the arm's own joint speed cap, not the motor, sets the joint speed limit
+    (arm: ArmData; techs: Technology records; ratios: one per joint, -): [(joint numbered from 1,
+    technology, motor's joint speed rad/s, cap rad/s)], the motor's joint speed read at the reading's
+    envelope (no-load under pose_torque, its largest). There the motor's speed has no effect on the
+    results; the reading speed_cap = "none" lifts the cap per run."""
+    env = "no_load" if readings.speed_envelope == "pose_torque" else readings.speed_envelope
+    out = []
+    for j, tech in enumerate(techs):
+        cap = float(arm.joints[j].max_speed)
+        if not (readings.speed_cap == "all" or (readings.speed_cap == "conventional" and not tech.is_mr)):
+            continue
+        w = float(joint_speed_limit(tech, float(ratios[j]), cap, "none", catalogue, env))
+        if w > cap:
+            out.append((j + 1, tech.name, w, cap))
+    return out
+
+
+def cap_warning(capped) -> str | None:
+    """One sentence for capped_joints' list, or None when no cap governs."""
+    if not capped:
+        return None
+    groups = {}
+    for j, t, w, c in capped:                     # joints with the same numbers said once
+        groups.setdefault(f"{t}: motor {w:.3g} rad/s at this ratio, cap {c:.3g} rad/s", []).append(str(j))
+    joints = "; ".join(f"{', '.join(js)} ({what})" for what, js in groups.items())
+    return (f"the arm's joint speed cap, not the motor, sets the speed limit of joint(s) {joints}: the motor's "
+            f"speed has no effect there; --set speed_cap=none lifts the cap for a run (reading speed_cap)")

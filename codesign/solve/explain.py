@@ -61,7 +61,13 @@ def explain(nlp, best, metrics) -> tuple[dict, list]:
     expl = {"price_convention": "change of the objective per unit the bound or requirement is tightened",
             "variables_on_bounds": bounds, "active_constraints": active,
             "requirement_prices": requirement_prices(nlp, sol, best) if sol is not None else [], **masses}
-    return expl, warnings(nlp, metrics, bounds)
+    out = warnings(nlp, metrics, bounds)
+    prob = nlp.problem
+    if prob.constraints.motor_speed_limits or (prob.task is not None and prob.task.speed_m_s):
+        from codesign.model.speed_limits import cap_warning, capped_joints
+        w = cap_warning(capped_joints(nlp.model, nlp.p_of_x(np.asarray(best.x))))
+        out += [w] if w else []
+    return expl, out
 
 
 def baseline_of(nlp, metrics) -> tuple:
