@@ -21,12 +21,12 @@ def run(args):
     cat = _catalogue(args)
     spec = load_fit_file(args.file, cat)
     res = fit(spec, cat.laws)
-    snippet = technology_toml(res["technology"], f"fitted by codesign fit-actuator from {args.file}")
+    snippet = technology_toml(res["technology"], f"fitted by codesign fit-actuator from {args.file}", res["motor"])
     if args.out:
         from pathlib import Path
         atomic_write(Path(args.out), snippet)
     if args.json:
-        out = {k: v for k, v in res.items() if k != "technology"}
+        out = {k: v for k, v in res.items() if k not in ("technology", "motor")}
         out["technology_toml"] = snippet
         print(_strict_json(out))
         return 0

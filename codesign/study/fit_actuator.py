@@ -24,6 +24,10 @@ from codesign.records.readings import DEFAULT_READINGS
 from codesign.records.technologies import INERTIA_KEYS, MASS_KEYS, Technology
 
 QUANTITIES = {"mass": "kg", "output_inertia": "kg m^2", "rotor_inertia": "kg m^2"}
+# Parameters that are one quantity under two names, by kind: for a conventional actuator the gearbox's
+# torque-to-mass is mass.tau_g_r_c in Eq 27 and inertia.tau_g in Eq 49 (docs/data-files.md section 3);
+# fitting one sets the other.
+TIED = {"conventional": (("mass.tau_g_r_c", "inertia.tau_g"),)}
 FITTABLE = tuple(f"mass.{k}" for k in MASS_KEYS if k != "N") + tuple(f"inertia.{k}" for k in INERTIA_KEYS if k != "N")
 
 
@@ -42,6 +46,7 @@ class FitSpec:
     fit: tuple
     points: tuple
     path: str
+    motor: object = None      # the base technology's Motor record (written into the catalogue)
 
 
 def load_fit_file(path, catalogue) -> FitSpec:
@@ -68,6 +73,10 @@ def load_fit_file(path, catalogue) -> FitSpec:
                             f"({base.name}.{k} = inf: that stage is absent)", k)
     if len(set(fit)) != len(fit):
         raise DataError(path, "actuator.fit", "each parameter once", fit)
+    for a, b in TIED.get(base.kind, ()):
+        if a in fit and b in fit:
+            raise DataError(path, "actuator.fit", f"one of {a} and {b}: for a {base.kind} actuator they are the "
+                            f"same quantity (fitting one sets the other)", fit)
     af.reject_unknown()
     points = []
     for pf in root.table_list("points"):
@@ -81,14 +90,19 @@ def load_fit_file(path, catalogue) -> FitSpec:
         raise DataError(path, "points", f"at least as many datasheet values as fitted parameters ({len(fit)})",
                         f"{n_data} values")
     root.reject_unknown()
-    return FitSpec(name, desc, base, tuple(fit), tuple(points), str(path))
+    motor = catalogue.motor_of(base) if base.motor is not None else None
+    return FitSpec(name, desc, base, tuple(fit), tuple(points), str(path), motor)
 
 
 def with_parameters(tech: Technology, names, values, name=None, description=None) -> Technology:
+    """`tech` with the named parameters ('mass.KEY', 'inertia.KEY') set, and their tied twins (TIED) too."""
     mass, inertia = dict(tech.mass), dict(tech.inertia)
+    tied = {**{a: b for a, b in TIED.get(tech.kind, ())}, **{b: a for a, b in TIED.get(tech.kind, ())}}
     for k, v in zip(names, values):
-        sec, key = k.split(".")
-        (mass if sec == "mass" else inertia)[key] = float(v)
+        for name_ in (k, tied.get(k)):
+            if name_ is not None:
+                sec, key = name_.split(".")
+                (mass if sec == "mass" else inertia)[key] = float(v)
     return dataclasses.replace(tech, mass=mass, inertia=inertia, name=name or tech.name,
                                description=tech.description if description is None else description)
 
@@ -121,9 +135,13 @@ def fit(spec: FitSpec, laws, readings=DEFAULT_READINGS) -> dict:
     sv = np.linalg.svd(J, compute_uv=False) if J.size else np.array([])
     rank = int(np.sum(sv > sv.max() * 1e-8)) if sv.size else 0
     r = residuals(res.x)
+    tied = dict(TIED.get(spec.base.kind, ()))
+    tied.update({b: a for a, b in TIED.get(spec.base.kind, ())})
     return {
         "technology": tech,
+        "motor": spec.motor,
         "parameters": dict(zip(spec.fit, map(float, values))),
+        "tied_parameters": {tied[k]: float(v) for k, v in zip(spec.fit, values) if k in tied},
         "points": [{"ratio": p.ratio, "torque_N_m": p.torque, "quantity": q, "unit": QUANTITIES[q],
                     "datasheet": v, "model": predict(tech, p, q, laws, readings), "relative_residual": float(e)}
                    for (p, q, v), e in zip(rows, r)],
@@ -141,18 +159,29 @@ def _toml_number(v) -> str:
     return "inf" if math.isinf(v) else repr(float(v))
 
 
-def technology_toml(tech: Technology, source: str = "") -> str:
-    """A [technologies.NAME] table for a user catalogue (schema of codesign/data/actuators.toml)."""
+def technology_toml(tech: Technology, source: str = "", motor=None) -> str:
+    """A user catalogue (schema of codesign/data/actuators.toml and motors.toml): the [technologies.NAME]
+    table and, when `motor` (a Motor record) is given, that motor as [motors.<NAME>_motor], which the
+    technology names: the file is self-contained (it loads alone over the packaged catalogue without
+    replacing any packaged entry)."""
     out = []
     if source:
         out.append(f'source = "{source}"\n')
+    motor_name = f"{tech.name}_motor" if motor is not None else tech.motor
     out += [f"[technologies.{tech.name}]", f'kind = "{tech.kind}"', f'description = "{tech.description}"']
-    if tech.motor is not None:
-        out.append(f'motor = "{tech.motor}"')
+    if motor_name is not None:
+        out.append(f'motor = "{motor_name}"')
     out.append(f"[technologies.{tech.name}.mass]")
     out += [f"{k} = {_toml_number(tech.mass[k])}" for k in MASS_KEYS]
     out.append(f"[technologies.{tech.name}.inertia]")
     out += [f"{k} = {_toml_number(tech.inertia[k])}" for k in INERTIA_KEYS]
     if tech.zeta_thousands_ambiguous:
         out.append("zeta_ref_thousands_ambiguous = true")
+    if motor is not None:
+        out += ["", f"[motors.{motor_name}]                # a copy of {motor.name}, the base technology's motor",
+                f'description = "{motor.description}"', f"max_speed = {_toml_number(motor.max_speed)}",
+                f"base_speed = {_toml_number(motor.base_speed)}", f"max_power = {_toml_number(motor.max_power)}",
+                f'source = "{motor.source}"', f"assumption = {'true' if motor.assumption else 'false'}"]
+        if motor.note:
+            out.append(f'note = "{motor.note}"')
     return "\n".join(out) + "\n"
