@@ -297,7 +297,8 @@ def test_requirement_price_predicts_a_resolve(tmp_path, field, old, new):
     b = solve(_load(tmp_path, TASK.replace(f"{field} = {old}", f"{field} = {new}"), "b"), progress=lambda *a: None)
     assert a.success and b.success
     price = {r["requirement"]: r for r in a.explanation["requirement_prices"]}[f"task.{field}"]
-    assert price["price_unit"] == f"kg per {price['unit']}" and price["value"] == float(old)
+    words = {"payload_kg": "payload", "acceleration_m_s2": "tool acceleration", "speed_m_s": "tool speed"}[field]
+    assert price["price_unit"] == f"kg of M_gm per {price['unit']} of {words}" and price["value"] == float(old)
     predicted = price["price_per_unit"] * (float(new) - float(old))
     assert predicted > 0                                   # a harder task never makes M_gm smaller here
     assert b.fun - a.fun == pytest.approx(predicted, rel=0.05)

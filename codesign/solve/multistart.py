@@ -171,7 +171,9 @@ def _solve(problem, nlp, ipopt_log, progress, t0, t_setup, on_start=None) -> Sol
         from codesign.solve.explain import explain
         result.explanation, result.warnings = explain(nlp, best, result.metrics)
         from codesign.solve.explain import baseline_of
+        t_base = time.perf_counter()
         result.baseline, result.region_effect = baseline_of(nlp, result.metrics)
+        solver["baseline_time_s"] = time.perf_counter() - t_base     # the reference design's evaluation
     result.solver = dict(solver, total_time_s=time.perf_counter() - t0)
     result.provenance = provenance
     result.nlp = nlp
