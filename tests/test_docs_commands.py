@@ -188,3 +188,15 @@ def test_worked_example_calibration_preset(tmp_path):
     cmds = _block_commands("calibration.md", "codesign evaluate --preset paper")
     res = json.loads(_cli(tmp_path, *_small(cmds[0])).stdout)
     assert res["technologies"] == ["gen3"] * 6 and res["design"]["gear_ratios"] == [185.0] * 6
+
+
+def test_worked_example_panda_placement():
+    """docs/data-files.md section 7: the Panda from its placement file (run from the repository root, where
+    the page's relative path points)."""
+    cmds = _block_commands("data-files.md", "codesign evaluate --arm examples/panda.placement.toml")
+    argv = next(c for c in cmds if c[:3] == ["evaluate", "--arm", "examples/panda.placement.toml"])
+    res = json.loads(_cli(ROOT, *_small(argv), "--json").stdout)
+    assert res["arm"].lower() == "panda" and len(res["design"]["gear_ratios"]) == 7
+    # the reference design of a URDF arm is its own HD 100:1: the design evaluated is the baseline itself
+    rows = {r["metric"]: r for r in res["baseline"]["comparison"]}
+    assert rows["M_gm_kg"]["factor"] == pytest.approx(1.0, rel=1e-12)
