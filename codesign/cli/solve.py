@@ -58,8 +58,12 @@ def load_with_overrides(args):
             **base_overrides(args.preset, args.readings_file)))
         record.update({k: v for k, v in (("preset", args.preset), ("readings_file", args.readings_file)) if v})
     if args.set:
+        from codesign.errors import InputError
         sets = _reading_dict(args.set)
-        problem = dataclasses.replace(problem, readings=problem.readings.replace(**sets))
+        try:
+            problem = dataclasses.replace(problem, readings=problem.readings.replace(**sets))
+        except InputError as exc:
+            raise InputError(f"--set: {exc}") from None
         record["readings"] = {k: getattr(problem.readings, k) for k in sets}
     return problem, record
 
