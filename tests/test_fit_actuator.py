@@ -1,6 +1,7 @@
 """codesign fit-actuator: least-squares fit of scaling-law parameters to datasheet points."""
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -43,7 +44,8 @@ def write_fit(tmp_path, truth_mass, truth_inertia, fit_names, quantities=("mass"
 def test_fit_recovers_known_parameters(tmp_path):
     hd = default_catalogue().technology("hd")
     truth_m = {**hd.mass, "tau_m_c_ref": 1.3, "tau_g_r_c": 55.0}
-    truth_i = {**hd.inertia, "k": 4.0e-6, "zeta_ref": 20.0}
+    # tau_g of Eq 49 is the gearbox's tau_g,r,c for a conventional actuator: the truth keeps them tied
+    truth_i = {**hd.inertia, "k": 4.0e-6, "zeta_ref": 20.0, "tau_g": 55.0}
     names = ["mass.tau_m_c_ref", "mass.tau_g_r_c", "inertia.k", "inertia.zeta_ref"]
     f = write_fit(tmp_path, truth_m, truth_i, names, quantities=("mass", "output_inertia", "rotor_inertia"))
     res = fit(load_fit_file(f, default_catalogue()), default_catalogue().laws)
@@ -68,7 +70,10 @@ def test_noisy_fit_reports_residuals_and_output_loads(tmp_path, capsys):
     cat = load_catalogue(out)
     tech = cat.technology("fitted")
     assert tech.mass["tau_g_r_c"] == pytest.approx(res["parameters"]["mass.tau_g_r_c"], rel=1e-15)
-    assert tech.kind == "conventional" and tech.motor == hd.motor
+    assert tech.inertia["tau_g"] == tech.mass["tau_g_r_c"]           # tied (one quantity, two names)
+    # self-contained: the base's motor travels with the file, under the technology's own name
+    assert tech.kind == "conventional" and cat.motor_of(tech) == dataclasses.replace(
+        default_catalogue().motor_of(hd), name=tech.motor)
     assert main(["actuator", "fitted", "--ratio", "50", "--torque", "150", "--catalogue", str(out)]) == 0
 
 
