@@ -385,3 +385,18 @@ def test_missing_file(tmp_path):
     f = tmp_path / "nope.toml"
     with pytest.raises(DataError, match="nope.toml"):
         load_problem(f)
+
+
+# ---- reasons for bounds ------------------------------------------------------------------
+
+def test_bound_reasons_are_read_per_side(tmp_path):
+    text = _sub('unit = "-"', 'unit = "-"\nupper_reason = "the paper\'s practical limit"')
+    v = load_problem(write(tmp_path, text, "r.toml")).variable("gear_ratio")
+    assert (v.bound_reason("upper"), v.bound_reason("lower")) == ("the paper's practical limit", "")
+    assert v != load_problem(write(tmp_path, BASE, "b.toml")).variable("gear_ratio")   # reasons compare
+
+
+def test_bound_reason_must_be_text(tmp_path):
+    with pytest.raises(DataError) as exc:
+        load_problem(write(tmp_path, _sub('unit = "-"', 'unit = "-"\nlower_reason = 5'), "r.toml"))
+    assert exc.value.field == "variables.gear_ratio.lower_reason" and "string" in str(exc.value)

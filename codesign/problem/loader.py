@@ -55,12 +55,19 @@ class Variable:
     upper: np.ndarray
     initial: np.ndarray
     unit: str
+    lower_reason: str = ""  # why an optimum on the lower bound is physical (problem file); "" if not given
+    upper_reason: str = ""  # ... on the upper bound
+
+    def bound_reason(self, side: str) -> str:
+        """The problem file's reason why an optimum on bound `side` ("lower"/"upper") is physical, or ""."""
+        return self.lower_reason if side == "lower" else self.upper_reason
 
     # arrays compare element-wise: equality and hashing by value
     def __eq__(self, other):
         if not isinstance(other, Variable):
             return NotImplemented
-        return (self.name, self.size, self.unit) == (other.name, other.size, other.unit) and all(
+        return (self.name, self.size, self.unit, self.lower_reason, self.upper_reason) == (
+            other.name, other.size, other.unit, other.lower_reason, other.upper_reason) and all(
             np.array_equal(getattr(self, k), getattr(other, k)) for k in ("lower", "upper", "initial"))
 
     def __hash__(self):
@@ -298,8 +305,10 @@ def _variables_section(root: Fields, path: Path, n: int, wrist: bool):
             where = f" (joint {j + 1})" if per_joint else ""
             raise DataError(path, f"{key}.initial", f"a value in [lower, upper] = [{lower[j]:g}, {upper[j]:g}]{where}",
                             float(initial[j]))
+        reasons = [_optional_string(f, f"{side}_reason", "") for side in ("lower", "upper")]
         f.reject_unknown(f.used | {"initial"})     # initial is known even where it was not given
-        out.append(Variable(name, n if per_joint else 1, _frozen(lower), _frozen(upper), _frozen(initial), unit))
+        out.append(Variable(name, n if per_joint else 1, _frozen(lower), _frozen(upper), _frozen(initial), unit,
+                            *reasons))
     names = [v.name for v in out]
     if "gear_ratio" in names and "gear_ratios" in names:
         raise DataError(path, "variables.gear_ratios", "either variables.gear_ratio (one ratio for all joints) or "
