@@ -149,7 +149,10 @@ def test_wrist_bodies_move_to_host_link():
 # ---- every packaged arm (issue 10) ----------------------------------------------------
 from codesign.records.fields import package_data_path  # noqa: E402
 
-PACKAGED_ARMS = sorted(p.stem for p in package_data_path("arms").glob("*.toml"))
+from codesign.records.urdf import is_urdf_arm  # noqa: E402
+
+# the DH arm files; the packaged URDF arm (panda) has its own baseline in test_panda_arm.py
+PACKAGED_ARMS = sorted(p.stem for p in package_data_path("arms").glob("*.toml") if not is_urdf_arm(p))
 
 
 def test_several_arms_are_packaged():

@@ -161,6 +161,8 @@ def load_arm(path: str | Path | None = None) -> ArmData:
         p = package_data_path("arms", f"{path}.toml")
         if not p.exists():
             raise InputError(f"unknown arm {path!r}: no packaged arm of that name and no such file")
+        if urdf.is_urdf_arm(p):            # a packaged URDF arm (panda): its placement file
+            return urdf.load_urdf_arm(p)
     root = Fields(load_toml(p), p)
     name = root.string("name")
     source = root.string("source", "")
