@@ -102,15 +102,33 @@ def test_codesign_file():
     assert [v.name for v in p.variables] == ["gear_ratios", "reach", "torques", "wrist_position"]
     t = p.variable("torques")
     assert t.unit == "N m" and t.size == 6
-    assert t.lower.tolist() == [10.0] * 3 + [5.0] * 3 and t.upper.tolist() == [300.0] * 3 + [60.0] * 3
+    # the task sizes the torques: a bound far below what holding 5 kg at 0.85 m needs (~40 N m at joint 2)
+    assert t.lower.tolist() == [2.0] * 6 and t.upper.tolist() == [400.0] * 3 + [100.0] * 3
     assert t.initial.tolist() == [150.0] * 3 + [28.0] * 3
     r = p.variable("reach")
     assert r.unit == "m" and (r.lower[0], r.upper[0]) == (0.6, 1.0)
     assert p.objective.kind == "achievable_safe_speed"
     c = p.constraints
-    assert c.motor_speed_limits and c.min_reachable_fraction == 0.5 and c.payload_kg == 5.0
+    assert c.motor_speed_limits and c.min_reachable_fraction == 0.5 and c.payload_kg is None
     assert c.torque_safety_factor == 1.0 and c.max_M_gm_kg is None
     assert p.solver.multistart == 6 and p.wrist_delocalised
+    # the task keeps the UR5e's reach and carries its rated payload; the reach bound it sets is explained
+    assert (p.task.reach_m, p.task.payload_kg, p.task.acceleration_m_s2) == (0.85, 5.0, 4.0)
+    assert "reach_m" in r.bound_reason("lower")
+
+
+def test_every_ratio_bound_of_a_shipped_problem_says_why():
+    """The gearing bounds are the paper's practical limits (section 2.7): every shipped file says so,
+    so an optimum on one of them is reported with its reason."""
+    for f in FILES:
+        p = load_problem(f)
+        for v in p.variables:
+            if v.name in ("gear_ratio", "gear_ratios"):
+                assert "section 2.7" in v.bound_reason("lower") and "section 2.7" in v.bound_reason("upper"), f.name
+            if v.name == "wrist_position":
+                assert "elbow" in v.bound_reason("upper"), f.name
+            if v.name == "reach":
+                assert p.task is not None and p.task.reach_m is not None and v.bound_reason("lower"), f.name
 
 
 # ---- parsed values of a full file -------------------------------------------------------
