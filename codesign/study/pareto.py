@@ -135,9 +135,11 @@ def _write(out, quantity, rows, problem):
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         fig, ax = plt.subplots(figsize=(5.5, 3.8))
-        ax.plot([r[quantity] for r in ok], [r["objective"] for r in ok], "o-")
+        y = [r["objective"] for r in ok]
+        ax.plot([r[quantity] for r in ok], y, "o-")
         ax.set_xlabel(f"{quantity} ({QUANTITIES[quantity]})")
         ax.set_ylabel(f"{ok[0]['objective_kind']} ({ok[0]['objective_unit']})")
+        relative_axis(ax, y, y[0], f"change from {quantity} = {ok[0][quantity]:g} (%)")
         ax.set_title(problem.name)
         ax.grid(alpha=0.3)
         fig.tight_layout()
@@ -145,3 +147,26 @@ def _write(out, quantity, rows, problem):
         fig.savefig(tmp, dpi=120)
         plt.close(fig)
         tmp.replace(out / "pareto.png")
+
+
+MIN_RELATIVE_SPAN = 0.10     # a front's value axis spans at least 10 % of its values' magnitude
+
+
+def context_limits(values, min_span=MIN_RELATIVE_SPAN) -> tuple:
+    """(low, high) of a value axis that holds `values` and spans at least `min_span` of their
+    magnitude, centred on them: a 0.8 % change then looks like 0.8 %, not like a cliff."""
+    v = np.asarray([x for x in values if x is not None and np.isfinite(x)], dtype=float)
+    lo, hi = float(v.min()), float(v.max())
+    span = max(hi - lo, min_span * float(np.abs(v).max()))
+    pad = (span - (hi - lo)) / 2 + 0.05 * span
+    return lo - pad, hi + pad
+
+
+def relative_axis(ax, values, reference, label, extra=()):
+    """Context limits on ax's value axis (holding `values` and `extra`, e.g. a baseline), and a
+    right-hand axis of the change relative to `reference` (%)."""
+    ax.set_ylim(*context_limits(list(values) + list(extra)))
+    if reference:
+        sec = ax.secondary_yaxis("right", functions=(lambda y: 100 * (y / reference - 1),
+                                                      lambda r: reference * (1 + r / 100)))
+        sec.set_ylabel(label)

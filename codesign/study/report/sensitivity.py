@@ -21,7 +21,7 @@ from codesign.study.report.grids import BOUNDS, GRIDS, LABEL, REGION, TECHS, at_
 from codesign.study.report.optimum import parabolic_min
 from codesign.study.report.reach import Reach
 from codesign.study.report.sensitivity_rows import model_signature, sensitivity_rows
-from codesign.study.report.style import COLOR, log_ratio_axis, plain_log_axis, plt, styled
+from codesign.study.report.style import COLOR, log_ratio_axis, plain_log_axis, plt, spans_decades, styled
 
 SENS = GRIDS               # same folder: windows reuse grid points where they coincide
 R_MOVE_PCT = 10.0          # an R factor changing by more than this (relative, %) "moves" a conclusion
@@ -240,7 +240,12 @@ def _fig_sensitivity(ctx, sdf, rows_def):
     plain_log_axis(axs[1].xaxis, [2, 5, 10, 20, 50, 100, 1000])
     axs[1].set_xlabel("$M_{gm}$ at the optimum (kg), log scale")
     axs[2].axvline(1, color="k", lw=0.8)
-    axs[2].set_xlabel("$R_{100:1,HD}$ at the optimum (factor, ×)")
+    if spans_decades(sdf.R_100_HD_opt):           # one outlier row (HD zeta as printed) would squash the rest
+        axs[2].set_xscale("log")
+        plain_log_axis(axs[2].xaxis, [0.5, 1, 2, 5, 10, 20, 50, 100, 200, 500, 1000])
+        axs[2].set_xlabel("$R_{100:1,HD}$ at the optimum (factor, ×), log scale")
+    else:
+        axs[2].set_xlabel("$R_{100:1,HD}$ at the optimum (factor, ×)")
     axs[0].set_yticks(y)
     axs[0].set_yticklabels(names)
     axs[0].invert_yaxis()

@@ -32,6 +32,18 @@ def plain_log_axis(axis, ticks):
     axis.set_minor_formatter(NullFormatter())
 
 
+DECADE_SPAN = 10.0     # a panel whose positive values span more than this factor is drawn on a log axis
+
+
+def spans_decades(values) -> bool:
+    """True if the finite positive `values` span more than a decade (max/min > DECADE_SPAN): on a
+    linear axis one outlier would then squash every other point against the origin."""
+    import numpy as np
+    v = np.asarray(values, dtype=float)
+    v = v[np.isfinite(v) & (v > 0)]
+    return v.size > 1 and v.max() / v.min() > DECADE_SPAN
+
+
 def log_ratio_axis(ax):
     ax.set_xscale("log")
     plain_log_axis(ax.xaxis, [3, 5, 10, 20, 30, 50, 100, 200, 300])

@@ -95,17 +95,31 @@ def task_results(ctx, solves: dict | None = None) -> TaskResults:
             cons, columns=["technology", "what", "price_per_unit", "price_unit"]))
         front_problem = _problem(ctx, FRONT_TECH)
         front = ctx.table("pareto_payload", _front(ctx, front_problem))
-        ctx.draw(_fig_front, front)
+        hd = solves.get("hd") or {}
+        reference = hd.get("objective") if hd.get("status") == "converged" else None
+        ctx.draw(_fig_front, front, reference)
     return TaskResults(designs, constraints, front, warns, front_problem.task)
 
 
 @styled
-def _fig_front(ctx, front):
+def _fig_front(ctx, front, reference=None):
+    """The front with its context: the HD optimum of the same task drawn (`reference`, m/s) and a
+    right-hand axis of the change from the first payload (%), on an axis spanning >= 10 %."""
+    from codesign.study.pareto import relative_axis
     ok = front[front.status == "converged"]
     fig, ax = plt().subplots(1, 1, figsize=(5.5, 3.6))
     ax.plot(ok.payload_kg, ok.objective, "o-", label="median achievable safe speed")
+    extra = []
     if "safe_speed_m_s" in ok:
         ax.plot(ok.payload_kg, ok.safe_speed_m_s, "s:", ms=4, label="ISO safe speed at $M_{gm}$")
+        extra += list(ok.safe_speed_m_s)
+    if reference is not None:
+        ax.axhline(reference, color="0.4", ls="--", lw=1,
+                   label=f"{LABEL['hd']}: optimum of ur5e_task_hd ({reference:.3g} m/s)")
+        extra.append(reference)
+    if len(ok):
+        relative_axis(ax, list(ok.objective), float(ok.objective.iloc[0]),
+                      f"change from {ok.payload_kg.iloc[0]:g} kg (%)", extra)
     ax.set_xlabel("payload (kg)")
     ax.set_ylabel("speed (m/s), hands and fingers")
     ax.legend(fontsize=7)
@@ -113,5 +127,6 @@ def _fig_front(ctx, front):
     ctx.figure(f"pareto_payload_{FRONT_TECH}", fig,
                f"Pareto front of problems/ur5e_task_{FRONT_TECH}.toml: the best median achievable safe speed "
                f"(hands and fingers) against the task's payload, by an epsilon-constraint sweep "
-               f"(codesign.study.pareto, warm starts along the front).")
+               f"(codesign.study.pareto, warm starts along the front); dashed: the HD optimum of the same "
+               f"task's HD file (ur5e_task_hd.toml), right axis: the change from the first payload (%).")
 
