@@ -10,6 +10,7 @@ import pytest
 
 from codesign import DataError
 from codesign.problem import VARIABLE_UNITS, Problem, load_problem
+from codesign.records.arm import load_arm
 from codesign.records.readings import DEFAULT_READINGS
 from codesign.metric.sampling import DEFAULT_N_RAW, SampleSpec
 
@@ -64,7 +65,7 @@ def test_every_problem_file_loads(path):
     assert p.name == path.stem
     assert p.description.startswith(("Analysis (", "Beyond analyses", "Quick default"))
     assert p.sha256 == hashlib.sha256(path.read_bytes()).hexdigest()
-    assert p.variables and len(p.technologies) == 6
+    assert p.variables and len(p.technologies) == load_arm(p.arm).n
     for v in p.variables:
         assert v.unit == VARIABLE_UNITS[v.name]
         assert v.lower.shape == v.upper.shape == v.initial.shape == (v.size,)
@@ -72,6 +73,13 @@ def test_every_problem_file_loads(path):
         assert p.variable(v.name) is v
     assert p.variable("nonexistent") is None
     assert p.solver.multistart >= 1
+
+
+def test_a_shipped_problem_on_a_non_ur_arm():
+    p = load_problem(PROBLEMS / "panda_global_ratio_gen2.toml")
+    arm = load_arm(p.arm)
+    assert arm.name == "Panda" and arm.n == 7 and p.technologies == ("gen2",) * 7
+    assert "Gaz" in arm.source and "Franka" in arm.source
 
 
 def test_global_ratio_bounds_follow_the_paper():

@@ -113,6 +113,11 @@ def test_results_page_mentions_every_figure_and_the_command(run):
         assert r.verdict in page
     assert f"{int(T['global_ratio_sweep'].n_poses.iloc[0]):,} poses" in page
     assert "build_report(" in page                  # the API call that produced it (the CLI records its command)
+    # a first run into an empty folder did all its work, and its page says so
+    assert "**A fresh run**" in page and "was resumed" not in page
+    steps = T["timing"].iloc[:-1]
+    assert not steps.resumed.any() and (steps.fresh_time_s == steps.time_s).all()
+    assert steps.solves_computed.sum() >= 7 and steps.solves_resumed.sum() == 0   # 4 per-joint + 3 task solves
 
 
 def test_second_run_resumes_without_new_sweep_points(run):
@@ -126,6 +131,14 @@ def test_second_run_resumes_without_new_sweep_points(run):
     assert tm.points_computed.sum() == 0
     assert tm.points_resumed["total (wall, before writing the page)"] == len(before)
     assert t_second < t_first
+    # the page says the run was resumed, and gives each resumed step the time its real work took in the first run
+    page = (out / "results.md").read_text()
+    assert "**This run was resumed**" in page
+    steps, fresh = tm.iloc[:-1], first["timing"].set_index("analysis").iloc[:-1]
+    worked = steps.points_resumed + steps.solves_resumed > 0
+    assert worked.sum() >= 5 and (steps.resumed == worked).all() and steps.solves_computed.sum() == 0
+    for name in steps.index[worked]:
+        assert steps.fresh_time_s[name] == fresh.time_s[name], name
     pd.testing.assert_frame_equal(tables["global_ratio_optima"], first["global_ratio_optima"])
     pd.testing.assert_frame_equal(tables["sensitivity"], first["sensitivity"])
 

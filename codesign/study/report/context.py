@@ -23,6 +23,18 @@ from codesign.study.report.style import DPI
 from codesign.study.sweep import load_points, run_sweep
 
 
+def _cpu_model() -> str:
+    """The CPU model name (Linux /proc/cpuinfo; the platform's processor string elsewhere)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    import platform
+    return platform.processor() or "unknown CPU"
+
+
 class ReportContext:
     """State of one report run shared by the analyses (see the module docstring)."""
 
@@ -52,7 +64,8 @@ class ReportContext:
 
     @contextlib.contextmanager
     def timed(self, name):
-        rec = {"analysis": name, "time_s": 0.0, "points_computed": 0, "points_resumed": 0}
+        rec = {"analysis": name, "time_s": 0.0, "points_computed": 0, "points_resumed": 0,
+               "solves_computed": 0, "solves_resumed": 0}
         prev, self._cur = self._cur, rec
         t = time.perf_counter()
         try:
@@ -60,6 +73,7 @@ class ReportContext:
         finally:
             rec["time_s"] = time.perf_counter() - t
             self._cur = prev
+            self.close_timing(rec)
             self.timings.append(rec)
             self.log(f"{name}: {rec['time_s']:.1f} s ({rec['points_computed']} sweep points computed, "
                      f"{rec['points_resumed']} resumed)")
@@ -69,6 +83,40 @@ class ReportContext:
         self.tables[name] = df
         atomic_write(self.out / "tables" / f"{name}.csv", df.to_csv(index=False))
         return df
+
+    def count_solve(self, resumed: bool, n: int = 1):
+        """Count `n` IPOPT solves of the current timed step as computed now or resumed from an
+        earlier run's result files (the step's time then says nothing about their cost)."""
+        if self._cur is not None:
+            self._cur["solves_resumed" if resumed else "solves_computed"] += n
+
+    def close_timing(self, rec):
+        """Mark a finished step `resumed` if any of its work came from checkpoints, and give its
+        `fresh_time_s`: its own time when it resumed nothing, else the time the same step took in
+        the last run of this output folder that did all its work (None if there was none).
+        Fresh times are kept in OUT/timings_fresh.json per step, sample and grid, with the CPU
+        model and load they were measured at."""
+        import json
+        rec.setdefault("solves_computed", 0)
+        rec.setdefault("solves_resumed", 0)
+        rec["resumed"] = bool(rec["points_resumed"] or rec["solves_resumed"])
+        path = self.out / "timings_fresh.json"
+        try:
+            store = json.loads(path.read_text()) if path.exists() else {}
+        except json.JSONDecodeError:
+            store = {}
+        key = f"{rec['analysis']} | sample {self.spec.key()} | {self.grid!r} | readings {self.readings!r}"
+        if rec["resumed"]:
+            fresh = store.get(key)
+            rec["fresh_time_s"] = None if fresh is None else fresh["time_s"]
+            rec["fresh_measured"] = None if fresh is None else fresh["measured"]
+            return
+        rec["fresh_time_s"] = rec["time_s"]
+        rec["fresh_measured"] = "this run"
+        load = f", load {os.getloadavg()[0]:.2f}" if hasattr(os, "getloadavg") else ""
+        store[key] = {"time_s": rec["time_s"],
+                      "measured": f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {_cpu_model()}{load}"}
+        atomic_write(path, json.dumps(store, indent=1))
 
     def draw(self, fn, *args):
         """Draw a figure now, or later (build_report defers figures to overlap a sweep)."""
@@ -147,10 +195,12 @@ class ReportContext:
         """run_sweep into OUT/sweeps/<name> (resumes); counts computed/resumed points."""
         points = list(dict.fromkeys(points))
         todo = self.todo(name, points)
+        # resumed: found from an earlier run; points a background sweep of this run computed are neither
+        earlier = len({(name, p.key()) for p in points} - self.computed_keys)
         df = self.run_sweep(name, points, chunk, self.progress)
         if self._cur is not None:
             self._cur["points_computed"] += todo
-            self._cur["points_resumed"] += len(points) - todo
+            self._cur["points_resumed"] += earlier
         return df
 
     def sweep_background(self, name, points, chunk=None, label=None) -> "Background":
@@ -189,6 +239,7 @@ class Background:
         for th in self.threads:
             th.join()
         self.record["time_s"] = time.perf_counter() - self.t0
+        self.ctx.close_timing(self.record)
         self.ctx.log(f"{self.record['analysis']}: {self.record['time_s']:.1f} s, "
                      f"{self.record['points_computed']} points computed, {self.record['points_resumed']} resumed")
         if self.errors:

@@ -339,7 +339,8 @@ def _task(a, g, task, fig):
       f"payload, {tk.reach_m:g} m reach kept, {tk.acceleration_m_s2:g} m/s^2 in every direction (and, MR only, while "
       f"moving at {tk.speed_m_s:g} m/s in every direction, velocity terms included) at >= {100 * tk.share:g} % of "
       f"{tk.n_poses} task poses; gearing ratios, reach, "
-      f"wrist position and the six torques free; the median achievable safe speed (hands and fingers) maximised. "
+      f"wrist position and the six torques free; the median achievable safe speed "
+      f"({getattr(task, 'region', 'hands_and_fingers').replace('_', ' ')}) maximised. "
       f"Solved with `codesign.solve.solve` ({g.multistart} starts, staged) on this sample. Table `task_designs`:")
     a("")
     d = task.designs
@@ -383,13 +384,53 @@ def _task(a, g, task, fig):
     fig(f"pareto_payload_{FRONT_TECH}")
 
 
+def _count(df, col) -> int:
+    return int(df[col].fillna(0).sum()) if col in df else 0
+
+
+def _work(r) -> str:
+    """'computed / resumed' sweep points and solves of one timing row."""
+    def n(c):
+        v = r.get(c)
+        return 0 if v is None or v != v else int(v)
+    parts = [f"{n('points_computed')} / {n('points_resumed')} points"]
+    if n("solves_computed") or n("solves_resumed"):
+        parts.append(f"{n('solves_computed')} / {n('solves_resumed')} solves")
+    return ", ".join(parts)
+
+
 def _timing(a, timing, compiled):
     a("## 11 Timing")
     a("")
-    a(f"Wall time of this run, per step (sweep points computed in this run / resumed from checkpoints). The two "
-      f"background sweeps run in worker processes while this process does the steps listed after them, so their "
-      f"times overlap those rows; the total is the wall time. {compiled} compiled libraries were built during "
-      f"the run (0 = warm compile cache).")
+    steps = timing.iloc[:-1] if len(timing) else timing          # the last row is the run's total
+    resumed = bool(steps["resumed"].fillna(False).astype(bool).any()) if "resumed" in steps else None
+    total = timing.iloc[-1] if len(timing) else {}                # distinct sweep points of the whole run
+    done = (f"{int(total.get('points_computed', 0))} sweep points and {_count(steps, 'solves_computed')} IPOPT "
+            f"solves computed, {int(total.get('points_resumed', 0))} points and {_count(steps, 'solves_resumed')} "
+            f"solves resumed from an earlier run's checkpoints")
+    if resumed is None:
+        a("Wall time of this run, per step.")
+    elif resumed:
+        a(f"**This run was resumed** ({done}): a step marked resumed timed the reading of checkpoints, not its work. "
+          f"The last column gives each step's time in the last run of this output folder that did all of that step's "
+          f"work (blank: none did); only those times say what the analyses cost.")
+    else:
+        a(f"**A fresh run** ({done}): every time below is real work.")
     a("")
-    a(md_table(timing, formats={"time_s": ".1f"}, headers={"time_s": "wall time (s)"}))
+    a(f"Per step: wall time, and the work done (computed in this run / resumed). The two background sweeps run in "
+      f"worker processes while this process does the steps listed after them, so their times overlap those rows; "
+      f"the total is the wall time. {compiled} compiled libraries were built during the run (0 = warm compile "
+      f"cache).")
+    a("")
+    t = timing.copy()
+    t["work"] = [_work(r) for r in t.to_dict("records")]
+    cols = ["analysis", "time_s", "work"]
+    if "fresh_time_s" in t:
+        t["fresh"] = [("" if v is None or v != v else f"{v:.1f} ({m})") for v, m in
+                      zip(t["fresh_time_s"], t.get("fresh_measured", [""] * len(t)))]
+        t.loc[t.index[-1], "fresh"] = ""
+        cols.append("fresh")
+    a(md_table(t, cols=cols, formats={"time_s": ".1f"},
+               headers={"time_s": "wall time (s)", "work": "computed / resumed",
+                        "fresh": "fresh-run time (s, when measured)"}))
     a("")

@@ -43,7 +43,9 @@ def solve_per_joint(ctx) -> dict:
         marker = {"sha256": prob.sha256, "sample": ctx.spec.key(), "multistart": ctx.grid.multistart,
                   "readings": prob.readings.as_dict(),
                   "model_code": model_fingerprint(), "solver_code": code_fingerprint(("solve", "problem"))}
-        solves[t] = _cached(out, marker) or _solve(ctx, solve, prob, out, marker)
+        cached = _cached(out, marker)
+        ctx.count_solve(resumed=cached is not None)
+        solves[t] = cached or _solve(ctx, solve, prob, out, marker)
     return solves
 
 

@@ -25,6 +25,7 @@ class TaskResults:
     front: pd.DataFrame            # table pareto_payload
     warnings: dict                 # technology -> list of warning sentences
     task: object                   # the front's problem's [task] (codesign.problem.task.Task), for the page
+    region: str = "hands_and_fingers"   # the front's problem's objective region (ISO/TS 15066 body region)
 
 
 def problem_path(tech):
@@ -52,15 +53,25 @@ def solve_tasks(ctx) -> dict:
         out = ctx.out / "solves" / prob.name
         marker = {"sha256": prob.sha256, "sample": ctx.spec.key(), "multistart": ctx.grid.multistart,
                   "readings": prob.readings.as_dict(), "model_code": model_fingerprint(), "solver_code": code_fingerprint(("solve", "problem"))}
-        res = _cached(out, marker) or _solve(ctx, solve, prob, out, marker)
+        cached = _cached(out, marker)
+        ctx.count_solve(resumed=cached is not None)
+        res = cached or _solve(ctx, solve, prob, out, marker)
         solves[t] = res if isinstance(res, dict) else res.as_dict()
     return solves
 
 
 def _front(ctx, prob) -> pd.DataFrame:
     from codesign.study.pareto import trace
-    log = ctx.log if ctx.progress else (lambda *a: None)
+    shown = ctx.log if ctx.progress else (lambda *a: None)
+    reused = []
+
+    def log(msg):
+        if ": reused " in str(msg):                # trace's line for a point found from an earlier run
+            reused.append(msg)
+        shown(msg)
     rows = trace(prob, "payload_kg", FRONT_PAYLOADS, ctx.out / "solves" / f"pareto_payload_{FRONT_TECH}", progress=log)
+    ctx.count_solve(resumed=True, n=len(reused))
+    ctx.count_solve(resumed=False, n=len(rows) - len(reused))
     return pd.DataFrame([{k: v for k, v in r.items() if k != "design"} for r in rows])
 
 
@@ -97,12 +108,13 @@ def task_results(ctx, solves: dict | None = None) -> TaskResults:
         front = ctx.table("pareto_payload", _front(ctx, front_problem))
         hd = solves.get("hd") or {}
         reference = hd.get("objective") if hd.get("status") == "converged" else None
-        ctx.draw(_fig_front, front, reference)
-    return TaskResults(designs, constraints, front, warns, front_problem.task)
+        region = front_problem.objective.region
+        ctx.draw(_fig_front, front, reference, region)
+    return TaskResults(designs, constraints, front, warns, front_problem.task, region)
 
 
 @styled
-def _fig_front(ctx, front, reference=None):
+def _fig_front(ctx, front, reference=None, region="hands_and_fingers"):
     """The front with its context: the HD optimum of the same task drawn (`reference`, m/s) and a
     right-hand axis of the change from the first payload (%), on an axis spanning >= 10 %."""
     from codesign.study.pareto import relative_axis
@@ -121,12 +133,12 @@ def _fig_front(ctx, front, reference=None):
         relative_axis(ax, list(ok.objective), float(ok.objective.iloc[0]),
                       f"change from {ok.payload_kg.iloc[0]:g} kg (%)", extra)
     ax.set_xlabel("payload (kg)")
-    ax.set_ylabel("speed (m/s), hands and fingers")
+    ax.set_ylabel(f"speed (m/s), {region.replace('_', ' ')}")
     ax.legend(fontsize=7)
     ax.set_title(f"ur5e_task_{FRONT_TECH}: safety against payload ({LABEL[FRONT_TECH]})", fontsize=9)
     ctx.figure(f"pareto_payload_{FRONT_TECH}", fig,
                f"Pareto front of problems/ur5e_task_{FRONT_TECH}.toml: the best median achievable safe speed "
-               f"(hands and fingers) against the task's payload, by an epsilon-constraint sweep "
+               f"({region.replace('_', ' ')}) against the task's payload, by an epsilon-constraint sweep "
                f"(codesign.study.pareto, warm starts along the front); dashed: the HD optimum of the same "
                f"task's HD file (ur5e_task_hd.toml), right axis: the change from the first payload (%).")
 
