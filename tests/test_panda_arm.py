@@ -123,3 +123,16 @@ def test_baseline_sees_a_wrong_inertial():
     A = np.array(model.f_A(q, p))
     assert np.abs(np.triu(M1) + np.triu(M1, 1).T - A).max() > 1e3 * RTOL * np.abs(A).max()
     np.testing.assert_allclose(A, np.triu(M0) + np.triu(M0, 1).T, rtol=RTOL, atol=RTOL * np.abs(A).max())
+
+
+def test_packaged_panda_ships_in_a_wheel():
+    """Both files of the packaged arm are covered by pyproject.toml's package-data globs."""
+    import fnmatch
+    import tomllib
+    from pathlib import Path
+    root = Path(__file__).resolve().parents[1]
+    if not (root / "pyproject.toml").is_file():
+        pytest.skip("not a source tree")
+    globs = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]["codesign"]
+    for rel in ("data/arms/panda.toml", "data/arms/panda.urdf"):
+        assert any(fnmatch.fnmatch(rel, g) for g in globs), rel
