@@ -9,7 +9,8 @@ import pytest
 from codesign.problem import load_problem
 from codesign.solve import DesignNLP, solve
 from codesign.solve import multistart
-from codesign.solve.staged import presolve_size, subsample
+from codesign.solve import staged
+from codesign.solve.staged import presolve_plan, presolve_size, subsample
 
 BODY = """[problem]
 name = "staged"
@@ -64,6 +65,10 @@ def test_staged_matches_full_sample_multistart(problem, tmp_path, monkeypatch):
     rows = list(csv.DictReader(open(tmp_path / "s" / "starts.csv")))
     assert [r["stage"] for r in rows] == stages
     assert staged["solver"]["presolve"]["poses"] == 1500
+    assert staged["solver"]["path"]["kind"] == "staged" and staged["solver"]["path"]["presolve_poses"] == 1500
+    assert any(ln.strip().startswith("path: staged, every start on 1500 poses") for ln in lines)
+    # the sub-sample stage ends by IPOPT's convergence test, not by the iteration cap
+    assert all(s.return_status == "Solve_Succeeded" for s in staged.starts[:3])
 
 
 def test_starts_are_written_as_each_start_ends(problem, tmp_path, monkeypatch):
@@ -83,11 +88,60 @@ def test_starts_are_written_as_each_start_ends(problem, tmp_path, monkeypatch):
     assert seen == [0, 1, 2]
 
 
-def test_presolve_size_and_subsample(problem):
+def test_presolve_size_follows_the_sample(problem):
+    # problem's floor 1500: a fixed share of the sample above it, at most a quarter of the
+    # sample, off only when a quarter is below MIN_POSES
     assert presolve_size(problem, 6000) == 1500
-    assert presolve_size(problem, 5999) == 0          # the sample must be >= 4x the sub-sample
+    assert presolve_size(problem, 5999) == 1499              # a quarter: 5999 // 4
+    assert presolve_size(problem, 4 * 500) == 500
+    assert presolve_size(problem, 4 * 500 - 1) == 0          # too small to stage
+    assert presolve_size(problem, 10 ** 6) == 20000          # 2 % of 10^6 exceeds the floor
+    assert presolve_size(problem, 10 ** 6, presolve_poses=30000) == 30000
+    assert presolve_size(problem, 10 ** 6, presolve_poses=0) == 0
     off = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, presolve_poses=0))
     assert presolve_size(off, 10 ** 6) == 0
+    n, why = presolve_plan(problem, 5999)
+    assert "quarter" in why and "6000" in why             # the reason names what the floor needed
+    assert "fewer than" in presolve_plan(problem, 1000)[1]
     nlp = DesignNLP(problem)
     sub = subsample(nlp.sample, 1000)
     assert sub.n == 1000 and np.array_equal(sub.q, nlp.sample.q[:1000])
+
+
+def test_presolve_band_widens_as_the_cube_root():
+    assert staged.presolve_band(0.02, 8000, 1000) == pytest.approx(0.04)
+    assert staged.presolve_band(0.02, 1000, 1000) == pytest.approx(0.02)
+
+
+def test_dominance_drops_only_clearly_trailing_feasible_starts():
+    d = staged._Dominance()
+    assert not d(100, 5.0, 0.0)                              # nothing finished yet
+    d.finished(-1.0)                                         # best scaled (minimised) objective -1
+    after, m = staged.DROP_AFTER, staged.DROP_MARGIN
+    assert d(after, -1.0 + 1.5 * m, 0.0)                     # trails by 1.5 margins: dropped
+    assert not d(after, -1.0 + 0.5 * m, 0.0)                 # within the margin
+    assert not d(after - 1, 0.0, 0.0)                        # too early
+    assert not d(after, 0.0, 10 * staged.DROP_VIOLATION)     # infeasible: may still improve
+    d.finished(-2.0)
+    assert d(after, -2.0 + 1.5 * 2 * m, 0.0) and not d(after, -2.0 + 0.5 * 2 * m, 0.0)
+
+
+def test_a_dominated_start_is_stopped_by_ipopt(problem, monkeypatch):
+    # a margin of -1: every start past DROP_AFTER iterations "trails" the first finished one
+    monkeypatch.setattr(staged, "DROP_MARGIN", -1.0)
+    monkeypatch.setattr(staged, "DROP_AFTER", 1)
+    res = solve(problem, progress=lambda *a: None)
+    pre = [s for s in res.starts if s.stage == "presolve"]
+    assert pre[0].status == "converged"
+    later = pre[1:]
+    assert later and all(s.status == "dropped" and s.return_status == "User_Requested_Stop" for s in later)
+    assert all(s.iterations <= 1 for s in later)             # stopped at the iteration callback of iteration 1
+    assert res.success and res["solver"]["presolve"]["n_dropped"] == len(later)
+
+
+def test_the_solve_states_its_path(problem):
+    lines = []
+    res = solve(dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, presolve_poses=0)),
+                progress=lines.append)
+    assert any(ln.strip() == "path: full-sample multistart (presolve_poses = 0)" for ln in lines)
+    assert res["solver"]["path"] == {"kind": "full", "presolve_poses": 0, "reason": "presolve_poses = 0"}

@@ -15,6 +15,9 @@ def add_parser(sub):
     p.add_argument("--samples", type=_int_in(1, MAX_N_RAW), help="override the problem's Latin-hypercube size")
     p.add_argument("--seed", type=_int_in(0, 2**32 - 1), help="override the problem's sampling seed")
     p.add_argument("--multistart", type=_int_in(1, 10_000), help="override the number of starts")
+    p.add_argument("--presolve-poses", type=_int_in(0, MAX_N_RAW), metavar="N",
+                   help="override [solver] presolve_poses: the floor of the staged solve's sub-sample "
+                        "(0: every start on the full sample)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     add_catalogue_option(p)
     add_readings_file_options(p)
@@ -35,6 +38,10 @@ def run(args):
     if args.multistart is not None:
         import dataclasses
         problem = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, multistart=args.multistart))
+    if args.presolve_poses is not None:
+        import dataclasses
+        problem = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver,
+                                                                          presolve_poses=args.presolve_poses))
     if args.preset or args.readings_file:
         import dataclasses
         from codesign.records.readings_file import base_overrides

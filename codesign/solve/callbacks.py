@@ -102,11 +102,12 @@ class VectorCallback(ca.Callback):
 
 class IterationProgress(ca.Callback):
     """IPOPT's iteration callback (CasADi option `iteration_callback`): calls
-    report(iteration, f, g) with the iterate's scaled objective f and constraints g."""
+    report(iteration, f, g) with the iterate's scaled objective f and constraints g, and
+    stops IPOPT (User_Requested_Stop) when stop(iteration, f, g) is true."""
 
-    def __init__(self, nx, ng, report, opts={}):
+    def __init__(self, nx, ng, report, opts={}, stop=None):
         ca.Callback.__init__(self)
-        self.nx, self.ng, self.report, self.iteration = nx, ng, report, 0
+        self.nx, self.ng, self.report, self.iteration, self.stop = nx, ng, report, 0, stop
         self.construct("progress", opts)
 
     def reset(self):
@@ -130,6 +131,9 @@ class IterationProgress(ca.Callback):
     def eval(self, arg):
         names = [ca.nlpsol_out(i) for i in range(ca.nlpsol_n_out())]
         d = dict(zip(names, arg))
-        self.report(self.iteration, float(d["f"]), np.array(d["g"]).ravel())
+        f, g = float(d["f"]), np.array(d["g"]).ravel()
+        if self.report is not None:
+            self.report(self.iteration, f, g)
+        stop = self.stop is not None and bool(self.stop(self.iteration, f, g))
         self.iteration += 1
-        return [0]
+        return [1 if stop else 0]      # CasADi: a non-zero return ends the solve

@@ -32,9 +32,10 @@ def solve(problem: Problem, out_dir=None, progress=print, sample=None) -> SolveR
     and starts.csv / solve.log are appended as each start ends; progress: called with one
     line of text per event (each start, and IPOPT's iteration, objective and constraint
     violation every PROGRESS_EVERY_S while a start runs); sample: a PoseSample to use
-    instead of drawing the problem's own. With `[solver] presolve_poses` below the sample
-    size, the starts run on a sub-sample and the best is refined on the full sample
-    (codesign.solve.staged).
+    instead of drawing the problem's own. With `[solver] presolve_poses` > 0 and a sample
+    of at least 4 x 500 poses, the starts run on a sub-sample and the best is refined on
+    the full sample (codesign.solve.staged.presolve_plan; result.solver["path"] says which
+    path was taken and why).
 
     out_dir is a transaction (codesign.infra.transaction): checked writable before any work,
     written in a fresh folder beside it (where starts.csv and solve.log grow as each start
@@ -101,12 +102,14 @@ def run_start(nlp, k, z0, ipopt_log, label, progress, on_start, **warm) -> tuple
 
 
 def _solve(problem, nlp, ipopt_log, progress, t0, t_setup, on_start=None) -> SolveResult:
-    from codesign.solve.staged import presolve_size, solve_staged
+    from codesign.solve.staged import presolve_plan, solve_staged
     zs = nlp.starts()
-    n_sub = presolve_size(problem, nlp.sample.n)
-    stage = f"; starts on {n_sub} poses, refined on all" if n_sub else ""
+    n_sub, why = presolve_plan(problem, nlp.sample.n)
     progress(f"{problem.name}: {nlp.sample.n} poses, {nlp.nx} variables, {len(zs)} starts "
-             f"(setup {t_setup:.1f} s){stage}")
+             f"(setup {t_setup:.1f} s)")
+    path = {"kind": "staged" if n_sub else "full", "presolve_poses": n_sub, "reason": why}
+    progress(f"  path: staged, every start on {n_sub} poses ({why}), the best refined on all {nlp.sample.n}"
+             if n_sub else f"  path: full-sample multistart ({why})")
     extra = {}
     if n_sub:
         starts, log_lines, converged, extra = solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start)
@@ -124,6 +127,7 @@ def _solve(problem, nlp, ipopt_log, progress, t0, t_setup, on_start=None) -> Sol
                   objective_kind=problem.objective.kind, objective_sense=spec.sense, objective_unit=spec.unit,
                   starts=starts, nfev=ev_calls, log="\n".join(log_lines))
     message = extra.pop("message", None)
+    extra["path"] = path
     solver = {"name": "ipopt", "multistart": len(zs), "seed": problem.solver.seed, "n_converged": len(converged),
               "options": nlp.options, "objective_evaluations": ev_calls, "setup_time_s": t_setup, **extra}
     provenance = {"versions": versions(), "problem_sha256": problem.sha256,

@@ -111,9 +111,11 @@ class DesignNLP:
         return val, g @ self.M
 
     # ---- NLP --------------------------------------------------------------------------
-    def build(self, log_file=None, progress=None, warm=False, options=None):
+    def build(self, log_file=None, progress=None, warm=False, options=None, stop=None):
         """The IPOPT solver of this NLP. progress: called as progress(iteration, objective
-        (objective's unit), constraint violation) from IPOPT's iteration callback; warm: IPOPT
+        (objective's unit), constraint violation) from IPOPT's iteration callback; stop: called
+        as stop(iteration, scaled objective (minimised), constraint violation), a true answer
+        ends the start (User_Requested_Stop); warm: IPOPT
         options for a warm start near a known optimum (solve_from's lam_x0 / lam_g0); options:
         IPOPT options ({"ipopt.tol": ...}) over the defaults (the problem's [solver.ipopt] wins)."""
         prob = self.problem
@@ -202,10 +204,13 @@ class DesignNLP:
             opts[f"ipopt.{k}"] = v
         self.options = {k: v for k, v in opts.items() if k.startswith("ipopt.") and "output_file" not in k}
         self.lbg, self.ubg = lbg, ubg
-        if progress is not None:
+        self._progress = None
+        if progress is not None or stop is not None:
             ng = len(lbg)
-            self._progress = IterationProgress(nx, ng, lambda it, f, g: progress(
+            report = None if progress is None else (lambda it, f, g: progress(
                 it, self.sign * f / self.f_scale, _violation(g, self.lbg, self.ubg)))
+            halt = None if stop is None else (lambda it, f, g: stop(it, f, _violation(g, self.lbg, self.ubg)))
+            self._progress = IterationProgress(nx, ng, report, stop=halt)
             opts["iteration_callback"] = self._progress
         self.solver = ca.nlpsol("design", "ipopt", nlp, opts)
         return self.solver

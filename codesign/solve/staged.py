@@ -1,13 +1,22 @@
-"""The staged multistart: every start on a small sub-sample, the best refined on the full sample.
+"""The staged multistart: every start on a sub-sample, the best refined on the full sample.
 
 Each IPOPT iteration of a workspace metric costs one compiled pass over the poses, so a
-start on 4,000 poses is some 30 times cheaper than on the default ~115,000. The sub-sample
+start on 2,000 poses is some 50 times cheaper than on the default ~115,000. The sub-sample
 optimum is within the sub-sample's sampling error of the full-sample optimum; the refine
 step (IPOPT warm-started from the sub-sample optimum and its multipliers) removes that
 error, so the result is the optimum of the full-sample problem, as without staging
-(benchmarks/bench_joint_solve.py compares the two). The sub-sample is the first
-`presolve_poses` poses of the full sample: the Latin hypercube's rows are in random order,
-so they are a random subset, and the compiled evaluator is reused (`for_sample`).
+(benchmarks/bench_joint_solve.py compares the two). The sub-sample is the first poses of
+the full sample: the Latin hypercube's rows are in random order, so they are a random
+subset, and the compiled evaluator is reused (`for_sample`).
+
+The sub-sample follows the sample (`presolve_plan`): a share of its poses with the
+problem's `presolve_poses` as the floor, at most a quarter of the sample; only a sample too
+small for a quarter of MIN_POSES poses is solved whole. Its smoothing band widens as the
+sub-sample shrinks, as a kernel quantile estimator's bandwidth does (n^(-1/3)), so the
+sub-sample's smooth median is as smooth as the full sample's and its starts end by
+IPOPT's convergence test instead of the iteration cap. A start whose objective, feasible
+and past DROP_AFTER iterations, trails the best finished start by more than DROP_MARGIN is
+stopped there (`dropped`): it cannot be the one refined.
 """
 from __future__ import annotations
 
@@ -15,24 +24,72 @@ import numpy as np
 
 from codesign.metric.sampling import PoseSample
 
-MIN_RATIO = 4           # stage only when the full sample has at least this many times the sub-sample's poses
+PRESOLVE_FRACTION = 0.02   # the sub-sample: this share of the sample's poses, at least [solver] presolve_poses ...
+MIN_RATIO = 4              # ... and at most a quarter of the sample ...
+MIN_POSES = 500            # ... staged only when that leaves at least this many poses
+BAND_EXPONENT = 1.0 / 3.0  # sub-sample band = problem's band * (full poses / sub-sample poses)^BAND_EXPONENT
 REFINE_MAX = 1          # refine until this many distinct sub-sample optima converged on the full sample ...
 REFINE_TRIES = 3        # ... trying at most this many, best first ...
 REFINE_WITHIN = 0.01    # ... among those whose sub-sample objective is within this relative distance of the best
 DISTINCT = 1e-2         # normalised distance (max over variables) below which two optima are the same
-# The sub-sample solve only has to land near the optimum: a looser tolerance, and a wider
-# smoothing band (a smooth median over fewer poses is rougher; the refine uses the problem's own).
-PRESOLVE_OPTIONS = {"ipopt.tol": 1e-5, "ipopt.max_iter": 200}
-PRESOLVE_SMOOTHING_FACTOR = 2.0
-# The refine stops at a relative tolerance of 1e-6 of the scaled objective (~1), far below
-# the metric's sampling error (benchmarks/bench_joint_solve.py).
-REFINE_OPTIONS = {"ipopt.tol": 1e-6}
+DROP_AFTER = 30         # a presolve start past this many iterations, feasible (DROP_VIOLATION) ...
+DROP_MARGIN = 0.03      # ... and this relative distance worse than the best finished start is dropped
+DROP_VIOLATION = 1e-6
+# The sub-sample solve only has to land near the optimum (its own sampling error is some
+# 4e-4 of the objective at 2,000 poses): tol 3e-3 on the scaled objective (~1), with IPOPT's
+# acceptable-level test (the objective changing by < 1e-5 over 5 iterations) for a start that
+# creeps along a flat valley. mu_strategy monotone: the adaptive barrier update that IPOPT
+# uses with the limited-memory Hessian by default raises and lowers the barrier along the
+# way on these problems, and the starts then wander instead of converging.
+# History: IPOPT keeps 6 L-BFGS pairs by default, fewer than the joint co-design's 14
+# variables; with 20 its quasi-Newton Hessian spans them all, and a refine of
+# codesign_gen2_speed takes 22 full-sample iterations instead of 76 (same optimum).
+HISTORY = {"ipopt.limited_memory_max_history": 20}
+PRESOLVE_OPTIONS = {**HISTORY, "ipopt.tol": 3e-3, "ipopt.constr_viol_tol": 1e-6, "ipopt.max_iter": 200,
+                    "ipopt.mu_strategy": "monotone", "ipopt.acceptable_tol": 1e-2,
+                    "ipopt.acceptable_obj_change_tol": 1e-5, "ipopt.acceptable_iter": 5}
+ACCEPTABLE = "Solved_To_Acceptable_Level"
+# The refine: tol 1e-4 on the scaled objective (~1) with the constraints held to 1e-8;
+# the objective then agrees with that of tol 1e-6 well within the metric's sampling error
+# (benchmarks/bench_joint_solve.py), at about half the full-sample iterations. IPOPT's own
+# barrier update here: started at mu_init = 1e-6 (WARM_START_OPTIONS), a monotone one waits
+# out a whole barrier subproblem at that mu.
+REFINE_OPTIONS = {**HISTORY, "ipopt.tol": 1e-4, "ipopt.constr_viol_tol": 1e-8}
 
 
-def presolve_size(problem, n_poses: int) -> int:
+def presolve_plan(problem, n_poses: int, presolve_poses: int | None = None) -> tuple[int, str]:
+    """(poses of the sub-sample, 0 for a plain full-sample multistart; why, one line).
+
+    presolve_poses: the floor of the sub-sample (default the problem's `[solver]
+    presolve_poses`; 0 turns staging off). The sub-sample is PRESOLVE_FRACTION of the sample,
+    at least that floor, at most a quarter of the sample."""
+    k = int(getattr(problem.solver, "presolve_poses", 0) or 0) if presolve_poses is None else int(presolve_poses)
+    if k <= 0:
+        return 0, "presolve_poses = 0"
+    cap = n_poses // MIN_RATIO
+    if cap < MIN_POSES:
+        return 0, (f"the sample's {n_poses} poses are fewer than {MIN_RATIO} x {MIN_POSES}: "
+                   f"every start runs on all of them")
+    share = int(round(PRESOLVE_FRACTION * n_poses))
+    n_sub = min(max(k, share), cap)
+    if n_sub == cap and cap < max(k, share):
+        why = f"a quarter of the sample (presolve_poses = {k} needs {MIN_RATIO * k} poses)"
+    elif share > k:
+        why = f"{100 * PRESOLVE_FRACTION:g} % of the sample (above presolve_poses = {k})"
+    else:
+        why = f"presolve_poses = {k} (above {100 * PRESOLVE_FRACTION:g} % of the sample)"
+    return n_sub, why
+
+
+def presolve_size(problem, n_poses: int, presolve_poses: int | None = None) -> int:
     """Poses of the sub-sample of a staged solve, or 0 for a plain full-sample multistart."""
-    k = int(getattr(problem.solver, "presolve_poses", 0) or 0)
-    return k if k > 0 and n_poses >= MIN_RATIO * k else 0
+    return presolve_plan(problem, n_poses, presolve_poses)[0]
+
+
+def presolve_band(eps: float, n_poses: int, n_sub: int) -> float:
+    """The smoothing band of the sub-sample's metrics (relative band, or the smoothed
+    fraction's): the problem's band eps widened as (n_poses / n_sub)^BAND_EXPONENT."""
+    return eps * (n_poses / n_sub) ** BAND_EXPONENT
 
 
 def subsample(sample: PoseSample, n: int) -> PoseSample:
@@ -41,13 +98,17 @@ def subsample(sample: PoseSample, n: int) -> PoseSample:
     return PoseSample(q=sample.q[:n], spec=sample.spec, n_raw=n_raw, det=sample.det[:n])
 
 
+def _usable(st) -> bool:
+    """A sub-sample end worth refining: converged, or feasible at IPOPT's acceptable level or
+    at the iteration limit (a good warm start all the same)."""
+    return st.status == "converged" or (st.return_status in (ACCEPTABLE, "Maximum_Iterations_Exceeded")
+                                        and st.constraint_violation <= DROP_VIOLATION)
+
+
 def _pick(nlp, presolved):
     """The sub-sample optima to refine, best first: the best, and up to REFINE_TRIES - 1 more
     that are distinct and within REFINE_WITHIN of it."""
-    # a start stopped by the iteration limit of the presolve is still a good warm start if feasible
-    conv = [(st, sol) for st, sol in presolved
-            if st.status == "converged" or (st.return_status == "Maximum_Iterations_Exceeded"
-                                           and st.constraint_violation <= 1e-6)]
+    conv = [(st, sol) for st, sol in presolved if _usable(st)]
     if not conv:
         return []
     sign = nlp.sign
@@ -64,6 +125,22 @@ def _pick(nlp, presolved):
     return picked
 
 
+class _Dominance:
+    """Stops a presolve start (IPOPT's iteration callback returns True) once it trails the
+    best finished start clearly: past DROP_AFTER iterations, feasible, and its scaled
+    objective (minimised) more than DROP_MARGIN worse, relatively."""
+
+    def __init__(self):
+        self.best = None          # best scaled objective of the finished usable starts
+
+    def finished(self, f_scaled):
+        self.best = f_scaled if self.best is None else min(self.best, f_scaled)
+
+    def __call__(self, it, f_scaled, viol) -> bool:
+        return (self.best is not None and it >= DROP_AFTER and viol <= DROP_VIOLATION
+                and f_scaled > self.best + DROP_MARGIN * abs(self.best))
+
+
 def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
     """Run the starts zs (normalised variables) of nlp on its first n_sub poses and refine the best
     on all. Returns (starts, log texts, converged refine starts, extra solver-record entries:
@@ -72,13 +149,19 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
     from codesign.solve.nlp import DesignNLP
     sub = DesignNLP(nlp.problem, evaluator=nlp.ev.for_sample(subsample(nlp.sample, n_sub)))
     sub.f_scale = nlp.f_scale               # one objective scale: the multipliers carry over
-    sub.eps = nlp.eps * PRESOLVE_SMOOTHING_FACTOR
-    sub.build(ipopt_log, progress=iteration_reporter(progress, "presolve"), options=PRESOLVE_OPTIONS)
+    sub.eps = presolve_band(nlp.eps, nlp.sample.n, n_sub)
+    dominance = _Dominance()
+    sub.build(ipopt_log, progress=iteration_reporter(progress, "presolve"), options=PRESOLVE_OPTIONS,
+              stop=dominance)
     starts, logs, presolved = [], [], []
     for k, z0 in enumerate(zs):
         st, text = run_start(sub, k, z0, ipopt_log, f"start {k + 1}/{len(zs)} ({n_sub} poses)", progress, None)
         st.stage = "presolve"
+        if st.return_status == "User_Requested_Stop":   # (a signal raised in run_start)
+            st.status = "dropped"            # trailing the best finished start: not refined
         presolved.append((st, sub.last_solution))
+        if _usable(st):
+            dominance.finished(nlp.sign * nlp.f_scale * st.objective)
         starts.append(st)
         logs.append(text)
         if on_start is not None:
@@ -101,16 +184,24 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
             on_start(st, text)
         if st.status == "converged":
             converged.append(st)
-    n_pre = sum(s.status == "converged" for s, _ in presolved)
+    pre = [s for s, _ in presolved]
+    n_pre = sum(s.status == "converged" for s in pre)
+    n_acc = sum(s.return_status == ACCEPTABLE for s in pre)
+    n_drop = sum(s.status == "dropped" for s in pre)
+    n_cap = sum(s.return_status == "Maximum_Iterations_Exceeded" for s in pre)
+    ended = f"{n_pre}/{len(zs)} starts converged on {n_sub} poses"
+    ended += "".join(f", {n} {what}" for n, what in ((n_acc, "at the acceptable level"), (n_drop, "dropped"),
+                                                      (n_cap, "at the iteration limit")) if n)
     if picked:
-        message = (f"{n_pre}/{len(zs)} starts converged on {n_sub} poses; {len(converged)}/{len(tried)} "
-                   f"refined on {nlp.sample.n} poses converged")
+        message = f"{ended}; {len(converged)}/{len(tried)} refined on {nlp.sample.n} poses converged"
         if converged:
             best = min(converged, key=lambda s: nlp.sign * s.objective)
             message += f"; best is start {best.index}"
     else:
         message = f"no start converged on the {n_sub}-pose sub-sample"
-    extra = {"presolve": {"poses": n_sub, "n_converged": n_pre, "refined": tried,
+    extra = {"presolve": {"poses": n_sub, "smoothing": sub.eps, "n_converged": n_pre, "n_acceptable": n_acc,
+                          "n_dropped": n_drop, "n_iteration_limit": n_cap, "refined": tried,
                           "objective_evaluations": sub._obj.cached.calls},
              "n_converged": n_pre, "refine_converged": len(converged), "message": message}
     return starts, logs, converged, extra
+
