@@ -78,3 +78,35 @@ def test_mass_matrix_parts_reassemble(small_sample):
     p = model.design(ratio=100)
     tot, st, ac = (np.median(ev.masses(p, k)) for k in ("total", "structure", "actuator"))
     assert st < tot and ac < tot
+
+
+def test_pose_data_is_cached_by_content_and_recomputed_when_damaged(small_sample, capsys):
+    from codesign.infra.cache import cache_root
+    from codesign.metric.sampling import PoseSample
+    from codesign.records.catalogue import default_catalogue
+    model = ArmModel(technologies="gen2")
+    region = default_catalogue().region("chest")
+    ev = WorkspaceEvaluator(model, small_sample, region)
+    fresh = ev._pose_data(np.ascontiguousarray(small_sample.q))          # computed, not read back
+    assert np.array_equal(ev.Y, fresh)
+    key = ev._pose_data_key(np.ascontiguousarray(small_sample.q))
+    entry = cache_root() / "pose_data" / f"{key}.npz"
+    assert entry.exists()
+    # another technology: the same pose functions, the same entry; other poses: another key
+    assert WorkspaceEvaluator(ArmModel(technologies="hd"), small_sample, region)._pose_data_key(
+        np.ascontiguousarray(small_sample.q)) == key
+    q2 = small_sample.q.copy()
+    q2[0, 1] += 1e-9
+    assert ev._pose_data_key(q2) != key
+    # a damaged entry is reported and recomputed, never trusted
+    entry.write_bytes(b"not an npz")
+    again = WorkspaceEvaluator(model, small_sample, region)
+    assert "unreadable" in capsys.readouterr().err
+    assert np.array_equal(again.Y, fresh)
+    # a sub-sample of the first poses shares the rows (no copy) and equals its own computation
+    sub = ev.for_sample(PoseSample(small_sample.q[:200], small_sample.spec, 300, small_sample.det[:200]))
+    assert np.shares_memory(sub.Y, ev.Y)
+    assert np.array_equal(sub.Y, ev._pose_data(np.ascontiguousarray(small_sample.q[:200])))
+    p = model.design(ratio=57.0)
+    assert sub.objective(p, "achievable_safe_speed", 0.05)[0] == pytest.approx(
+        float(np.median(sub.speeds(p)["achievable_smooth"])), rel=0.05)

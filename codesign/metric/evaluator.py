@@ -116,8 +116,9 @@ class WorkspaceEvaluator:
             funcs.append(ca.Function(f"p_{name}_vjp", [yy, cc, wo], [ca.densify(ca.gradient(ca.dot(wo, o), cc))],
                                      ["y", "c", "w"], ["g"]))
         funcs.append(F.f_pose_data)
-        funcs.append(ca.Function("pose_jac6", [model.q], [ca.densify(ca.vec(ca.substitute(
-            model.J, model.p, ca.DM(model.design()))))], ["q"], ["J"]))
+        self._jac6 = ca.Function("pose_jac6", [model.q], [ca.densify(ca.vec(ca.substitute(
+            model.J, model.p, ca.DM(model.design()))))], ["q"], ["J"])
+        funcs.append(self._jac6)
         name = "cs_eval"
         driver = drivers.driver(name, maps=("pose_data", "pose_jac6"),
                                 programs=[(f"p_{k}", f"p_{k}_vjp") for k in progs])
@@ -134,41 +135,71 @@ class WorkspaceEvaluator:
         self._set_sample(sample)
 
     # ---- sample-side (design-independent) data --------------------------------------
-    def _set_sample(self, sample: PoseSample):
-        """Compute the design-independent pose data once: regressors Y, and the joint-rate map G."""
+    def _set_sample(self, sample: PoseSample, rows_of=None):
+        """The design-independent pose data of a sample, once: regressors Y and the joint-rate
+        map G. rows_of: an evaluator whose sample starts with this one's poses (a sub-sample):
+        its rows are shared. Otherwise Y comes from the cache (`pose_data`), keyed by the
+        poses' bytes and the per-pose functions that made it, else it is computed and kept."""
         self.sample = sample
         self._memo = {}
-        n, ny = sample.n, self.factored.n_y
+        if rows_of is not None:
+            self.Y = rows_of.Y[:sample.n]
+            return
+        from codesign.infra.cache import cached_arrays
         q = np.ascontiguousarray(sample.q, dtype=float)
+        Y = cached_arrays("pose_data", self._pose_data_key(q), lambda: {"Y": self._pose_data(q)})["Y"]
+        self.Y = np.ascontiguousarray(Y, dtype=float)
+
+    def _pose_data_key(self, q) -> str:
+        """Content key of the pose data of poses q: the poses, the per-pose functions (their
+        serialised expression graphs) and the choices that shape the rows."""
+        import hashlib
+        from codesign.infra.cache import digest
+        from codesign.infra.provenance import code_fingerprint
+        funcs = self.__dict__.get("_pose_data_funcs")
+        if funcs is None:            # the C library's own pose functions, as built in __init__
+            funcs = self._pose_data_funcs = hashlib.sha256(
+                (self.factored.f_pose_data.serialize() + self._jac6.serialize()).encode()).hexdigest()
+        return digest("pose_data", hashlib.sha256(q.tobytes()).hexdigest(), q.shape, funcs,
+                      self.model.readings.motion, self.region is not None, self.pose_torque,
+                      code_fingerprint(("metric/evaluator.py",)))
+
+    def _pose_data(self, q) -> np.ndarray:
+        """Y (poses x width): the pose regressors, then (with a region) the joint-rate map G
+        column-major per pose, then (pose_torque) the joint angles."""
+        n, ny = q.shape[0], self.factored.n_y
         nj = self.model.n
         width = ny + (3 * nj if self.region is not None else 0) + (nj if self.pose_torque else 0)
-        self.Y = np.empty((n, width))
+        Y = np.empty((n, width))
         if self.region is None:
-            self.lib.cs_pose_data_map(_ptr(q), ctypes.c_longlong(n), _ptr(self.Y))
+            self.lib.cs_pose_data_map(_ptr(q), ctypes.c_longlong(n), _ptr(Y))
+            return Y
+        Yd = np.empty((n, ny))
+        self.lib.cs_pose_data_map(_ptr(q), ctypes.c_longlong(n), _ptr(Yd))
+        Y[:, :ny] = Yd
+        del Yd
+        J = np.empty((n, 6 * nj))
+        self.lib.cs_pose_jac6_map(_ptr(q), ctypes.c_longlong(n), _ptr(J))
+        J = J.reshape(n, nj, 6).transpose(0, 2, 1)        # column-major -> (n, 6, nj)
+        if self.model.readings.motion == "translation" and nj == 6:
+            G = np.linalg.solve(J, np.broadcast_to(np.eye(6)[:, :3], (n, 6, 3)))
+        elif self.model.readings.motion == "translation":
+            G = translation_rates(J)
         else:
-            Yd = np.empty((n, ny))
-            self.lib.cs_pose_data_map(_ptr(q), ctypes.c_longlong(n), _ptr(Yd))
-            self.Y[:, :ny] = Yd
-            del Yd
-            J = np.empty((n, 6 * nj))
-            self.lib.cs_pose_jac6_map(_ptr(q), ctypes.c_longlong(n), _ptr(J))
-            J = J.reshape(n, nj, 6).transpose(0, 2, 1)        # column-major -> (n, 6, nj)
-            if self.model.readings.motion == "translation" and nj == 6:
-                G = np.linalg.solve(J, np.broadcast_to(np.eye(6)[:, :3], (n, 6, 3)))
-            elif self.model.readings.motion == "translation":
-                G = translation_rates(J)
-            else:
-                Jv = J[:, :3, :]
-                G = np.swapaxes(Jv, 1, 2) @ np.linalg.inv(Jv @ np.swapaxes(Jv, 1, 2))
-            self.Y[:, ny:ny + 3 * nj] = G.transpose(0, 2, 1).reshape(n, 3 * nj)   # column-major nj x 3 per pose
-            if self.pose_torque:
-                self.Y[:, ny + 3 * nj:] = q
+            Jv = J[:, :3, :]
+            G = np.swapaxes(Jv, 1, 2) @ np.linalg.inv(Jv @ np.swapaxes(Jv, 1, 2))
+        Y[:, ny:ny + 3 * nj] = G.transpose(0, 2, 1).reshape(n, 3 * nj)   # column-major nj x 3 per pose
+        if self.pose_torque:
+            Y[:, ny + 3 * nj:] = q
+        return Y
 
     def for_sample(self, sample: PoseSample) -> "WorkspaceEvaluator":
-        """An evaluator of the same compiled model on another sample (no recompilation)."""
+        """An evaluator of the same compiled model on another sample (no recompilation; a
+        sample made of this one's first poses, as staged.subsample makes, shares its rows)."""
         other = copy.copy(self)
         other._memo = {}
-        other._set_sample(sample)
+        prefix = sample.n <= self.n and np.array_equal(sample.q, self.sample.q[:sample.n])
+        other._set_sample(sample, rows_of=self if prefix else None)
         return other
 
     @property

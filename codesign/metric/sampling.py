@@ -9,14 +9,15 @@ Angles in rad.
 from __future__ import annotations
 
 import hashlib
+import math
+import numbers
 from dataclasses import dataclass, field
-
-import casadi as ca
-import numpy as np
 
 from codesign.errors import InputError
 
-DEG = np.pi / 180
+# numpy and casadi are imported where used: `codesign --help` builds its parser from this
+# module's constants without loading them (tests/test_cli_imports.py).
+DEG = math.pi / 180
 DEFAULT_N_RAW = 164_000          # keeps ~115,000 poses on the UR5e after the filter (30% removed)
 DEFAULT_SEED = 0
 # det_threshold is stated for an arm of this reach (m, the UR5e's); on an arm of reach R it
@@ -37,20 +38,20 @@ class SampleSpec:
     det_threshold: float = 0.005                   # |det J| filter (m^3) at REFERENCE_REACH; scaled by (reach/0.85)^3
 
     def __post_init__(self):
-        if not isinstance(self.n_raw, (int, np.integer)) or self.n_raw < 1:
+        if not isinstance(self.n_raw, numbers.Integral) or self.n_raw < 1:
             raise InputError(f"samples: expected a positive integer, got {self.n_raw!r}")
         if self.n_raw > MAX_N_RAW:
             raise InputError(f"samples: expected at most {MAX_N_RAW} (memory), got {self.n_raw!r}")
-        if not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+        if not isinstance(self.seed, numbers.Integral) or self.seed < 0:
             raise InputError(f"seed: expected a non-negative integer, got {self.seed!r}")
         if len(self.ranges) != 4:
             raise InputError(f"ranges: expected 4 (lower, upper) pairs for joints 2..5, got {len(self.ranges)}")
         for j, (lo, hi) in enumerate(self.ranges, start=2):
-            if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
                 raise InputError(f"ranges: joint {j}: expected finite lower < upper (rad), got ({lo}, {hi})")
-            if hi - lo > 2 * np.pi + 1e-12:
+            if hi - lo > 2 * math.pi + 1e-12:
                 raise InputError(f"ranges: joint {j}: expected a span of at most 2 pi rad, got {hi - lo:.6g}")
-        if not np.isfinite(self.det_threshold) or self.det_threshold < 0:
+        if not math.isfinite(self.det_threshold) or self.det_threshold < 0:
             raise InputError(f"det_threshold: expected a finite number >= 0, got {self.det_threshold!r}")
 
     def key(self) -> str:
@@ -78,6 +79,7 @@ def det_function(model) -> ca.Function:
     """|det J(q)| (m^3) of the 6x6 geometric Jacobian at reach_scale 1; for an arm of n != 6
     joints sqrt(det(J J^T)) (m^3 too, the product of J's singular values, = |det J| when
     n = 6), the manipulability measure of a redundant arm."""
+    import casadi as ca
     p1 = ca.DM(model.design())
     J = ca.substitute(model.J, model.p, p1)
     if model.n != 6:
@@ -87,6 +89,7 @@ def det_function(model) -> ca.Function:
 
 def compiled_det(model):
     """|det J| of many poses (rows of q, rad) through compiled C."""
+    import numpy as np
     import ctypes
     from codesign.codegen import build as codegen
     from codesign.codegen.drivers import driver
@@ -111,6 +114,7 @@ def applied_threshold(spec: SampleSpec, reach: float) -> float:
 def draw_arm_sampling(model, spec: SampleSpec) -> np.ndarray:
     """The seeded Latin hypercube of an arm that gives its own sampler data (ArmData.sampling:
     URDF arms): its sampled joints over their ranges, the others fixed (rad)."""
+    import numpy as np
     from scipy.stats import qmc
     sm = model.arm.sampling
     lhs = qmc.LatinHypercube(d=len(sm.joints), seed=np.random.default_rng(spec.seed)).random(int(spec.n_raw))
@@ -125,6 +129,7 @@ def draw(model, spec: SampleSpec = SampleSpec(), for_median: bool = True) -> Pos
     """Draw the seeded Latin hypercube and apply the determinant filter. for_median: warn when
     too few poses are kept for a median (False for poses that are not reduced to one, such as a
     task's poses)."""
+    import numpy as np
     if model.arm.sampling is not None:
         q = draw_arm_sampling(model, spec)
         return _filter(model, spec, q, for_median)
@@ -161,10 +166,12 @@ _warned: set = set()
 def median_rank_error(n: int) -> float:
     """95 % half-width, in quantile (0..1), of the rank of a sample median of n poses:
     the median's rank is Binomial(n, 1/2), sd sqrt(n)/2, so 1.96 sqrt(n)/2 ranks = 0.98/sqrt(n)."""
+    import numpy as np
     return 0.98 / np.sqrt(n)
 
 
 def _warn_small(n, spec):
+    import numpy as np
     import sys
     if spec.key() in _warned:
         return

@@ -8,23 +8,18 @@ from __future__ import annotations
 
 from functools import lru_cache
 
-import numpy as np
-
-from codesign.infra.provenance import versions
-from codesign.model.safety import safe_speed
+# Light imports only: `codesign --help` reads DEFAULT_REGION here without loading numpy,
+# casadi or the model (tests/test_cli_imports.py); the heavy ones are imported where used.
 from codesign.records.catalogue import default_catalogue
-from codesign.metric.evaluator import WorkspaceEvaluator
-from codesign.model.arm_model import ArmModel
-from codesign.records.arm import load_arm
 from codesign.records.readings import DEFAULT_READINGS, Readings
 from codesign.records.regions import DEFAULT_REGION  # noqa: F401  (public here too)
-from codesign.infra.cache import cached_arrays, cached_value, digest
-from codesign.metric.sampling import PoseSample, SampleSpec, applied_threshold, draw
-
+from codesign.metric.sampling import PoseSample, SampleSpec, applied_threshold
 
 
 def _arm_key(arm_path) -> str:
     from pathlib import Path
+    from codesign.infra.cache import digest
+    from codesign.records.arm import load_arm
     from codesign.infra.provenance import code_fingerprint
     from codesign.records.urdf import is_urdf_arm
     if is_urdf_arm(arm_path):                 # a URDF arm: the URDF and the placement file
@@ -36,6 +31,10 @@ def _arm_key(arm_path) -> str:
 def sample(arm_path, spec: SampleSpec):
     """The pose sample of an arm (it depends only on the kinematics at unit reach); kept in
     the cache, keyed by the arm file, the sample settings and the package's code."""
+    from codesign.infra.cache import cached_arrays, digest
+    from codesign.metric.sampling import draw
+    from codesign.model.arm_model import ArmModel
+    from codesign.records.arm import load_arm
     arm = load_arm(arm_path)
 
     def compute():                    # the symbolic model only when the sample is not kept
@@ -53,6 +52,8 @@ def evaluator(arm_path, technologies: tuple, readings: Readings, wrist_delocalis
     catalogue: a records.catalogue.Catalogue (default: the packaged one); it is hashed by content.
     payload_kg (kg), payload_com (m, 3-tuple, flange axes from the tool point): the payload held
     against gravity in the joint speed limits of the reading speed_envelope = "pose_torque"."""
+    from codesign.metric.evaluator import WorkspaceEvaluator
+    from codesign.model.arm_model import ArmModel
     cat = catalogue or default_catalogue()
     model = ArmModel(arm_path, technologies, readings, wrist_delocalised, catalogue=cat)
     return WorkspaceEvaluator(model, sample(arm_path, spec), None if region_name is None else cat.region(region_name),
@@ -63,6 +64,9 @@ def evaluator(arm_path, technologies: tuple, readings: Readings, wrist_delocalis
 def reference_M_gm(arm_path, readings: Readings, spec: SampleSpec, catalogue=None) -> float:
     """M_gm (kg) of the reference arm: the calibration technology at its ratio, unit reach
     (Eq 54's M_gm,100:1,HD for the UR5e). Kept in the cache like the sample."""
+    import numpy as np
+    from codesign.infra.cache import cached_value, digest
+    from codesign.records.arm import load_arm
     cat = catalogue or default_catalogue()
     arm = load_arm(arm_path)
 
@@ -72,8 +76,11 @@ def reference_M_gm(arm_path, readings: Readings, spec: SampleSpec, catalogue=Non
     return cached_value("reference_M_gm", digest(_arm_key(arm.path), repr(readings), spec.key(), cat.key), compute)
 
 
-def design_metrics(ev: WorkspaceEvaluator, p, M_ref: float, payload_kg: float = 0.0) -> dict:
-    """The reported metrics of design p (exact medians and fractions over ev's sample)."""
+def design_metrics(ev, p, M_ref: float, payload_kg: float = 0.0) -> dict:
+    """The reported metrics of design p (exact medians and fractions over ev's sample; ev a
+    codesign.metric.evaluator.WorkspaceEvaluator)."""
+    import numpy as np
+    from codesign.model.safety import safe_speed
     model = ev.model
     m, mrm = ev.masses_and_mrm(p)
     bad = int(np.count_nonzero(~np.isfinite(m)))
@@ -129,6 +136,8 @@ def evaluate(technologies="hd", ratio=None, ratios=None, reach=None, wrist_at_el
     point): a payload held still in the holding-torque margin and, under the reading
     speed_envelope = "pose_torque", in the per-pose joint speed limits.
     """
+    from codesign.infra.provenance import versions
+    from codesign.records.arm import load_arm
     payload_com = None if payload_com is None else tuple(float(x) for x in payload_com)
     wrist_at_elbow = bool(wrist_at_elbow or wrist_position is not None)
     cat = catalogue or default_catalogue()

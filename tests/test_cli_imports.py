@@ -1,0 +1,33 @@
+"""Building the `codesign` parser (every subcommand, as `codesign --help` does) loads no heavy
+module: the commands import the model, numpy and casadi only when they run."""
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+HEAVY = ("casadi", "numpy", "scipy", "sympy", "codesign.model.arm_model", "codesign.metric.evaluator")
+
+
+def _modules_after(code):
+    out = subprocess.run([sys.executable, "-c", code + "\nimport sys; print('\\n'.join(sorted(sys.modules)))"],
+                         cwd=ROOT, capture_output=True, text=True, check=True, env={"PYTHONPATH": str(ROOT)})
+    return set(out.stdout.split())
+
+
+def test_build_parser_imports_no_heavy_module():
+    mods = _modules_after("from codesign.cli import build_parser\nap = build_parser()\n"
+                          "assert 'solve' in ap.format_help() and 'evaluate' in ap.format_help()")
+    assert not [m for m in HEAVY if m in mods]
+    # the baseline: the same probe sees them once a command's run imports the model
+    loaded = _modules_after("from codesign.metric.evaluator import WorkspaceEvaluator")
+    assert {"numpy", "casadi"} <= loaded
+
+
+def test_help_runs_without_heavy_modules():
+    # `codesign --help` end to end, with numpy and casadi made unimportable
+    code = ("import sys\nfor m in ('numpy', 'casadi'): sys.modules[m] = None\n"
+            "from codesign.cli import main\ntry:\n    main(['--help'])\nexcept SystemExit as e:\n    sys.exit(e.code)")
+    res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                         env={"PYTHONPATH": str(ROOT)})
+    assert res.returncode == 0, res.stderr
+    assert "usage: codesign" in res.stdout and "solve" in res.stdout
