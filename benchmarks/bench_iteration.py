@@ -1,0 +1,110 @@
+"""Benchmark: the cost of one IPOPT iteration against one value-and-gradient pass of the pose
+program, at a small and at the full sample, in one process.
+
+For each problem and sample size (the first N poses of the problem's sample, as the staged
+solve's sub-sample), the script times:
+
+  pass       one value-and-gradient pass of the objective's pose program over the poses
+             (WorkspaceEvaluator.objective: the compiled batch pass, the reduction and the
+             weighted reverse pass), median of --passes;
+  iteration  the wall time of IPOPT from the problem's initial guess over --iterations
+             iterations, divided by the iterations, split into the time inside the callbacks
+             (objective and metric constraints, pose work included; the task's stacked rows
+             and smooth quantiles) and the rest (IPOPT itself, CasADi's symbolic rows, glue);
+
+and prints iteration / pass. --profile prints a pyinstrument tree of one run. The CPU model
+and the load average are printed with the figures (a shared machine: compare ratios).
+
+    python benchmarks/bench_iteration.py [PROBLEM ...] [--poses 2000 0] [--iterations 20]
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_joint_solve import load, machine  # noqa: E402
+
+DEFAULT_PROBLEMS = [ROOT / "problems" / "codesign_gen2_speed.toml", ROOT / "problems" / "ur5e_task_gen2.toml"]
+
+
+def _timed_callbacks(nlp):
+    """Wrap the callbacks' functions (metrics, and the task's stacked rows and smooth quantiles)
+    to add up their wall time."""
+    spent = [0.0]
+    task = getattr(nlp, "task_requirement", None)
+    for cb in nlp._callbacks + (list(task._callbacks) if task is not None else []):
+        fun = cb.cached.fun
+
+        def timed(x, fun=fun):
+            t = time.perf_counter()
+            try:
+                return fun(x)
+            finally:
+                spent[0] += time.perf_counter() - t
+        cb.cached.fun = timed
+    return spent
+
+
+def measure(nlp, iterations, passes, profile=False):
+    from codesign.solve.multistart import iteration_reporter  # noqa: F401  (the solve's own import path)
+    p = nlp.p_of_x(nlp.x_init)
+    t_pass = []
+    for k in range(passes):
+        nlp.ev._memo = {}                                 # a fresh design pass, not the kept one
+        t = time.perf_counter()
+        nlp.ev.objective(p * (1 + 1e-9 * k), nlp.metric, nlp.eps)
+        t_pass.append(time.perf_counter() - t)
+    nlp.build(None, options={"ipopt.max_iter": iterations, "ipopt.tol": 1e-14, "ipopt.acceptable_iter": 0})
+    spent = _timed_callbacks(nlp)
+    z0 = np.clip((nlp.x_init - nlp.lo) / np.where(nlp.hi > nlp.lo, nlp.hi - nlp.lo, 1.0), 0, 1)
+    prof = None
+    if profile:
+        from pyinstrument import Profiler
+        prof = Profiler(interval=0.001)
+        prof.start()
+    t = time.perf_counter()
+    st = nlp.solve_from(0, z0)
+    wall = time.perf_counter() - t
+    if prof is not None:
+        prof.stop()
+        print(prof.output_text(unicode=False, color=False))
+    it = max(st.iterations, 1)
+    return statistics.median(t_pass), wall / it, spent[0] / it, it, nlp._obj.cached.calls
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("problems", nargs="*", default=[str(p) for p in DEFAULT_PROBLEMS])
+    ap.add_argument("--poses", type=int, nargs="+", default=[2000, 0], help="sample sizes (0: the full sample)")
+    ap.add_argument("--iterations", type=int, default=20)
+    ap.add_argument("--passes", type=int, default=7)
+    ap.add_argument("--profile", action="store_true", help="print a pyinstrument tree of each run")
+    a = ap.parse_args(argv)
+    from codesign.problem.loader import load_problem
+    from codesign.solve.nlp import DesignNLP
+    from codesign.solve.staged import subsample
+    print(f"{machine()}; {load()}")
+    for path in a.problems:
+        problem = load_problem(path)
+        full = DesignNLP(problem)
+        for n in a.poses:
+            n = full.sample.n if n <= 0 or n >= full.sample.n else n
+            nlp = full if n == full.sample.n else DesignNLP(problem, evaluator=full.ev.for_sample(
+                subsample(full.sample, n)))
+            nlp.f_scale = full.f_scale
+            t_pass, t_it, t_cb, it, calls = measure(nlp, a.iterations, a.passes, a.profile)
+            print(f"  {problem.name:<22s} {n:7d} poses: pass {1e3 * t_pass:8.2f} ms; iteration {1e3 * t_it:8.2f} ms "
+                  f"(callbacks {1e3 * t_cb:8.2f} ms, IPOPT/glue {1e3 * (t_it - t_cb):7.2f} ms; {it} iterations, "
+                  f"{calls / it:.2f} objective evaluations each); iteration / pass = {t_it / t_pass:.2f}  ({load()})",
+                  flush=True)
+
+
+if __name__ == "__main__":
+    main()
