@@ -90,19 +90,19 @@ def test_starts_are_written_as_each_start_ends(problem, tmp_path, monkeypatch):
 
 def test_presolve_size_follows_the_sample(problem):
     # problem's floor 1500: a fixed share of the sample above it, at most a quarter of the
-    # sample, off only when a quarter is below MIN_POSES
-    assert presolve_size(problem, 6000) == 1500
-    assert presolve_size(problem, 5999) == 1499              # a quarter: 5999 // 4
-    assert presolve_size(problem, 4 * 500) == 500
-    assert presolve_size(problem, 4 * 500 - 1) == 0          # too small to stage
+    # sample, off only when a quarter is below MIN_POSES (2000)
+    assert presolve_size(problem, 8000) == 1500
+    assert presolve_size(problem, 7999) == 0                 # too small to stage: solved whole
+    assert presolve_size(problem, 10000, presolve_poses=4000) == 2500   # a quarter: 10000 // 4
+    assert presolve_size(problem, 100_000) == 2000           # 2 % of the sample, above the floor 1500
     assert presolve_size(problem, 10 ** 6) == 20000          # 2 % of 10^6 exceeds the floor
     assert presolve_size(problem, 10 ** 6, presolve_poses=30000) == 30000
     assert presolve_size(problem, 10 ** 6, presolve_poses=0) == 0
     off = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, presolve_poses=0))
     assert presolve_size(off, 10 ** 6) == 0
-    n, why = presolve_plan(problem, 5999)
-    assert "quarter" in why and "6000" in why             # the reason names what the floor needed
-    assert "fewer than" in presolve_plan(problem, 1000)[1]
+    n, why = presolve_plan(problem, 10000, presolve_poses=4000)
+    assert "quarter" in why and "16000" in why            # the reason names what the floor needed
+    assert "fewer than" in presolve_plan(problem, 7999)[1]
     nlp = DesignNLP(problem)
     sub = subsample(nlp.sample, 1000)
     assert sub.n == 1000 and np.array_equal(sub.q, nlp.sample.q[:1000])

@@ -33,7 +33,7 @@ def solve(problem: Problem, out_dir=None, progress=print, sample=None) -> SolveR
     line of text per event (each start, and IPOPT's iteration, objective and constraint
     violation every PROGRESS_EVERY_S while a start runs); sample: a PoseSample to use
     instead of drawing the problem's own. With `[solver] presolve_poses` > 0 and a sample
-    of at least 4 x 500 poses, the starts run on a sub-sample and the best is refined on
+    of at least 4 x 2000 poses, the starts run on a sub-sample and the best is refined on
     the full sample (codesign.solve.staged.presolve_plan; result.solver["path"] says which
     path was taken and why).
 
