@@ -21,6 +21,9 @@ def add_parser(sub):
     p.add_argument("--set", action="append", metavar="READING=VALUE",
                    help="override a model reading over the problem's (repeatable; docs/model.md), "
                         "e.g. --set collision_model=paper_eq1")
+    p.add_argument("--presolve-poses", type=_int_in(0, MAX_N_RAW), metavar="N",
+                   help="override [solver] presolve_poses: the floor of the staged solve's sub-sample "
+                        "(0: every start on the full sample)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     add_catalogue_option(p)
     add_readings_file_options(p)
@@ -52,6 +55,10 @@ def load_with_overrides(args):
     if args.multistart is not None:
         problem = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, multistart=args.multistart))
         record["multistart"] = args.multistart
+    if args.presolve_poses is not None:
+        problem = dataclasses.replace(problem, solver=dataclasses.replace(problem.solver,
+                                                                          presolve_poses=args.presolve_poses))
+        record["presolve_poses"] = args.presolve_poses
     if args.preset or args.readings_file:
         from codesign.records.readings_file import base_overrides
         problem = dataclasses.replace(problem, readings=problem.readings.replace(
