@@ -1,0 +1,136 @@
+"""Entry points: the safe cycle time of a path at a design, its gradient, per technology.
+
+`PathCycle(model, spec)` grids the path (codesign.path.geometry), builds its per-point program
+(codesign.path.pointwise) and its parametric time-optimal NLP (codesign.path.topp) once; then
+`solve(p)` gives the time-optimal profile at any design p and `time_and_gradient(p)` the cycle
+time with its exact gradient in p: dT/dp = (dT/dP) (dP/dp), dT/dP the IPOPT solution's
+parameter multipliers (the envelope theorem: the sensitivity of the optimal value) and dP/dp
+the per-point program's Jacobian. `evaluate_path` is the Python API of `codesign evaluate --path`.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from codesign.errors import InputError
+from codesign.path.geometry import segment_grids
+from codesign.path.pointwise import PathProgram
+from codesign.path.profile import profile_table, segment_summary
+from codesign.path.topp import ToppNLP
+
+
+class NotConverged(InputError):
+    """The time-optimal profile did not converge (no result is reported)."""
+
+
+class PathCycle:
+    def __init__(self, model, spec, p_nominal=None, grid_points=None, compiled=False, options=None):
+        """model: an ArmModel; spec: a PathSpec; p_nominal: the design at which straight segments are
+        solved by IK (default the model's default design); grid_points: intervals per segment
+        (default spec.grid_points); options: IPOPT options of the profile NLP."""
+        self.model, self.spec = model, spec
+        self.N = int(grid_points or spec.grid_points)
+        p_nominal = model.design() if p_nominal is None else np.asarray(p_nominal, dtype=float)
+        self.grids = segment_grids(spec, model, p_nominal, self.N)
+        self.regions = [model.catalogue.region(s.region) for s in spec.segments]
+        self.program = PathProgram(model, spec.payload, self.grids, self.regions, compiled)
+        self.nlp = ToppNLP(model.n, [self.N] * len(spec.segments), [s.dwell_s for s in spec.segments], options)
+        self.last = None
+
+    def solve(self, p, warm=True):
+        """(ToppSolution, Y, D) of the time-optimal profile at numeric design p."""
+        Y, D = self.program.values(np.asarray(p, dtype=float))
+        sol = self.nlp.solve(Y, D, warm)
+        self.last = (sol, Y, D)
+        return sol, Y, D
+
+    def time_and_gradient(self, p, warm=True):
+        """(cycle time s, dT/dp) at numeric design p; raises NotConverged if the profile does not."""
+        p = np.asarray(p, dtype=float)
+        Y, J, D, DJ = self.program.jacobians(p)
+        sol = self.nlp.solve(Y, D, warm)
+        self.last = (sol, Y, D)
+        if not sol.converged:
+            raise NotConverged(f"path: the time-optimal profile did not converge ({sol.status})")
+        dY, dD = self.nlp.sensitivity(sol)
+        return sol.time_s, np.einsum("rk,rkp->p", dY, J) + dD @ DJ
+
+    def table(self, sol=None, Y=None, D=None):
+        sol, Y, D = (sol, Y, D) if sol is not None else self.last
+        return profile_table(self, sol, Y, D)
+
+    def prices(self, sol, Y, D):
+        """dT per +1 % of each requirement family (s): the permissible speeds, each joint's rated
+        torque, joint speed limit and continuous torque, from the parameter multipliers."""
+        n = self.model.n
+        dY, dD = self.nlp.sensitivity(sol)
+        out = {"permissible_speed": float(0.01 * np.sum(dY[3 * n + 2] * Y[3 * n + 2]))}
+        for name, blk in (("rated_torque", 0), ("continuous_torque", 1), ("joint_speed_limit", 2)):
+            vals = 0.01 * dD[blk * n:(blk + 1) * n] * D[blk * n:(blk + 1) * n]
+            out[name] = [float(v) for v in vals]
+        return out
+
+    def report(self, p, sol=None):
+        """The JSON-ready summary of the profile at p: time, per-segment limiting constraints, prices."""
+        if sol is None:
+            sol, Y, D = self.solve(p)
+        else:
+            _, Y, D = self.last
+        table = self.table(sol, Y, D)
+        return {"cycle_time_s": sol.time_s, "converged": sol.converged, "status": sol.status,
+                "segment_times_s": sol.segment_times_s.tolist(),
+                "dwell_s": [s.dwell_s for s in self.spec.segments], "grid_points": self.N,
+                "segments": segment_summary(table, [r.name for r in self.regions]),
+                "prices_s_per_percent": self.prices(sol, Y, D),
+                "collision_model": self.model.readings.collision_model}, table
+
+
+def grid_convergence(model, spec, p, grid_points=None, tolerance=None):
+    """(T at N, T at 2N, relative difference, passed) of the declared grid-convergence check."""
+    N = int(grid_points or spec.grid_points)
+    tol = spec.convergence_tolerance if tolerance is None else tolerance
+    times = []
+    for k in (N, 2 * N):
+        sol, _, _ = PathCycle(model, spec, p, k).solve(p, warm=False)
+        if not sol.converged:
+            raise NotConverged(f"path: the profile on {k} intervals per segment did not converge ({sol.status})")
+        times.append(sol.time_s)
+    rel = abs(times[0] - times[1]) / times[1]
+    return {"time_N_s": times[0], "time_2N_s": times[1], "N": N, "relative_difference": rel,
+            "tolerance": tol, "passed": bool(rel <= tol)}
+
+
+def evaluate_path(path_file, technologies="hd", ratio=None, ratios=None, torques=None, reach=None,
+                  wrist_position=None, readings=None, arm=None, catalogue=None, grid_points=None,
+                  compare_hd=True, convergence=True):
+    """The safe cycle time of the path in path_file (a TOML file with a [path] table, docs/path.md)
+    at one fixed design (the arguments of codesign.evaluate: technologies, gear ratio(s) -, torques
+    N m, reach m, wrist position -). Returns (result dict, profile DataFrame). The result holds
+    the cycle time (s), per-segment times and limiting constraints, the prices of the
+    requirements, the grid-convergence check and, with compare_hd, the cycle time of HD 100:1 on
+    the same path with the relative gain ("x % shorter cycle")."""
+    from codesign.model.arm_model import ArmModel
+    from codesign.path.spec import load_path_file
+    from codesign.records.readings import DEFAULT_READINGS
+    readings = readings or DEFAULT_READINGS
+    model = ArmModel(arm, technologies, readings, wrist_position is not None and arm is not None, catalogue=catalogue)
+    spec = load_path_file(path_file, model.n, model.catalogue)
+    p = model.design(ratio=ratio, ratios=ratios, torques=torques, reach=reach, wrist_position=wrist_position)
+    cycle = PathCycle(model, spec, p, grid_points)
+    sol, _, _ = cycle.solve(p, warm=False)
+    if not sol.converged:
+        raise NotConverged(f"path {path_file}: the time-optimal profile did not converge ({sol.status})")
+    res, table = cycle.report(p, sol)
+    res.update({"path": str(path_file), "technologies": list(model.technologies),
+                "design": model.layout.describe(p), "payload_kg": spec.payload_kg,
+                "readings": model.readings.as_dict()})
+    if convergence:
+        res["grid_convergence"] = grid_convergence(model, spec, p, cycle.N)
+    if compare_hd:
+        hd = ArmModel(arm, "hd", readings, catalogue=catalogue)
+        p_hd = hd.design(ratio=100.0, reach=reach)
+        s_hd, _, _ = PathCycle(hd, spec, p_hd, cycle.N).solve(p_hd, warm=False)
+        if not s_hd.converged:
+            raise NotConverged(f"path {path_file}: the HD 100:1 profile did not converge ({s_hd.status})")
+        res["hd_100_cycle_time_s"] = s_hd.time_s
+        res["shorter_cycle_than_hd_100"] = 1.0 - sol.time_s / s_hd.time_s
+    return res, table

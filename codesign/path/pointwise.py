@@ -1,0 +1,148 @@
+"""Per-point quantities of a path at a design: CasADi functions of (q, q', q'', region, p).
+
+At a path point with joint angles q, q' = dq/ds and q'' = d^2q/ds^2, the inverse dynamics of
+codesign.model.dynamics (payload included) along the path is, with b = s_dot^2 and a = s_ddot,
+
+    tau = A_t(q) (q' a + q'' b) + B(q'; q') b + g(q) = m(s) a + c(s) b + g(s),
+
+m = tau(q, 0, q') - g and c = tau(q, q', q'') - g (B the Christoffel form), so the torque
+coefficients come from the model's own inverse dynamics (`Dynamics.f_inverse_dynamics`).
+The tool point moves at p' s_dot with p' = J_v q'. The reflected mass in the direction of
+motion u = p'/|p'| (Haddadin et al. 2012) is m_u = (u^T Lambda_v^-1 u)^-1 with the payload in
+the mass matrix (readings (d), (g) as everywhere: ArmModel.operational_inverse); written
+m_u = (|p'|^2 + e) / (p'^T W p' + e tr(W)/3), e = 1e-12 m^2, so a point where the tool point
+does not translate (|p'| = 0, no safety limit) stays finite. Its permissible speed under the
+region (k N/m, m_H kg, F N: the force limit of the reading `contact`, transient = 2x
+quasi-static) is v_perm = F / sqrt(k m_eff(m_u, m_H)) under the reading's collision model
+(codesign.model.safety.effective_mass), and v_alt the same under the other model.
+
+Design-only limits (SX in p): rated torque T_j (N m), continuous torque T_j / OL_j, the joint
+speed limit w_j (rad/s, codesign.model.speed_limits at the motor's no-load speed, with the
+arm's cap), and the joint rates at which the motor envelope's voltage-limited line starts and
+reaches zero torque: w_base_j = base_speed / (r_p i_j), w_0,j = max_speed / (r_p i_j)
+(codesign.model.motor_envelope).
+
+`PathProgram` evaluates them on a whole grid (one mapped call, optionally from a compiled
+library built like the workspace programs, codesign.codegen.build) with exact Jacobians in p.
+"""
+from __future__ import annotations
+
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from codesign.model.dynamics import Dynamics
+from codesign.model.safety import effective_mass
+from codesign.model.speed_limits import joint_speed_limits
+from codesign.solve.task_constraints import overload_factors
+
+DIRECTION_EPS = 1e-12        # m^2, regularises m_u where the tool point does not translate
+POINT_ROWS = ("m", "c", "g")  # blocks of n rows each, then pnorm, m_u, v_perm, v_alt, |q'| (n)
+
+
+def point_size(n):
+    return 4 * n + 4
+
+
+def design_size(n):
+    return 5 * n
+
+
+class PathFunctions:
+    """The symbolic per-point and design functions of one model and payload."""
+
+    def __init__(self, model, payload):
+        self.model = m = model
+        dyn = Dynamics(m)
+        m_pl, I_pl, c_pl = payload
+        n = m.n
+        dq, ddq = ca.SX.sym("dq", n), ca.SX.sym("ddq", n)
+        reg = ca.SX.sym("region", 3)                  # k N/m, m_H kg, F N
+        ID = dyn.f_inverse_dynamics
+        pl = (float(m_pl), ca.DM(np.asarray(I_pl, dtype=float)), ca.DM(np.asarray(c_pl, dtype=float)))
+        zero = ca.DM.zeros(n)
+        g = ID(m.q, m.p, zero, zero, *pl)
+        mc = ID(m.q, m.p, zero, dq, *pl) - g
+        cc = ID(m.q, m.p, dq, ddq, *pl) - g
+        sym = ca.vertcat(dyn.m_pl, ca.vec(dyn.I_pl), dyn.c_pl)
+        val = ca.vertcat(pl[0], ca.vec(pl[1]), pl[2])
+        A_t = ca.substitute(dyn.A_total, sym, val)
+        W = m.operational_inverse(A_t)
+        v = m.Jv @ dq
+        e = DIRECTION_EPS
+        m_u = (ca.dot(v, v) + e) / (ca.dot(v, W @ v) + e * ca.trace(W) / 3)
+        pnorm = ca.sqrt(ca.dot(v, v))
+        k, m_H, F = reg[0], reg[1], reg[2]
+        alt = m.readings.replace(collision_model="paper_eq1" if m.readings.collision_model == "iso_reduced_mass"
+                                 else "iso_reduced_mass")
+        v_perm = F / ca.sqrt(k * effective_mass(m_u, m_H, m.readings))
+        v_alt = F / ca.sqrt(k * effective_mass(m_u, m_H, alt))
+        out = ca.vertcat(mc, cc, g, pnorm, m_u, v_perm, v_alt, ca.fabs(dq))
+        ins, names = [m.q, dq, ddq, reg, m.p], ["q", "dq", "ddq", "region", "p"]
+        self.f_point = ca.Function("path_point", ins, [out], names, ["y"])
+        self.f_point_jac = ca.Function("path_point_jac", ins, [out, ca.jacobian(out, m.p)], names, ["y", "dy_dp"])
+        ratios, torques, _, _ = m.layout.split(m.p)
+        OL = overload_factors(m)
+        w_lim = joint_speed_limits(m, "no_load")
+        w0, wb = [], []
+        for j, t in enumerate(m.technology_records):
+            motor = m.catalogue.motor_of(t)
+            r = (t.mass["r_p"] if t.is_mr else 1.0) * ratios[j]
+            w0.append(motor.max_speed / r)
+            wb.append(motor.base_speed / r)
+        d = ca.vertcat(torques, torques / ca.DM(OL), w_lim, *w0, *wb)
+        self.f_design = ca.Function("path_design", [m.p], [d], ["p"], ["d"])
+        self.f_design_jac = ca.Function("path_design_jac", [m.p], [d, ca.jacobian(d, m.p)], ["p"], ["d", "dd_dp"])
+
+    @property
+    def functions(self):
+        """The functions `codegen` exports and PathProgram compiles."""
+        return [self.f_point, self.f_point_jac, self.f_design, self.f_design_jac]
+
+
+def region_vector(region, readings):
+    """(k N/m, m_H kg, permissible force N) of a BodyRegion under the reading `contact`."""
+    return np.array([region.k, region.m_H, region.force_limit(readings.contact)])
+
+
+class PathProgram:
+    """The per-point quantities of a gridded path, evaluated at designs p (numeric)."""
+
+    def __init__(self, model, payload, grids, regions, compiled=False):
+        """grids: SegmentGrid per segment; regions: the BodyRegion of each segment; compiled: build
+        and load a C library of the functions (codesign.codegen.build, cached) instead of the
+        CasADi virtual machine."""
+        self.model, self.grids = model, grids
+        self.funcs = PathFunctions(model, payload)
+        self.Q = np.vstack([gr.q for gr in grids]).T
+        self.dQ = np.vstack([gr.dq for gr in grids]).T
+        self.ddQ = np.vstack([gr.ddq for gr in grids]).T
+        self.R = np.hstack([np.tile(region_vector(r, model.readings)[:, None], (1, len(gr.s)))
+                            for gr, r in zip(grids, regions)])
+        self.K = self.Q.shape[1]
+        f, fj, d, dj = self.funcs.functions
+        if compiled:
+            from codesign.codegen import build as codegen
+            lib, _ = codegen.build_library(self.funcs.functions, "codesign_path")
+            f, fj, d, dj = (ca.external(fn.name(), str(lib)) for fn in self.funcs.functions)
+        self._map, self._map_jac = f.map(self.K), fj.map(self.K)
+        self._design, self._design_jac = d, dj
+
+    @property
+    def n_rows(self):
+        return point_size(self.model.n)
+
+    def values(self, p):
+        """(Y (4n+4, K), D (5n,)) at numeric design p: the stacked per-point rows and the design limits."""
+        Y = np.array(self._map(self.Q, self.dQ, self.ddQ, self.R, p))
+        return Y, np.array(self._design(p)).ravel()
+
+    def jacobians(self, p):
+        """(Y, dY/dp (4n+4, K, n_p), D, dD/dp (5n, n_p)) at numeric design p."""
+        Y, J = self._map_jac(self.Q, self.dQ, self.ddQ, self.R, p)
+        Y, J = np.array(Y), np.array(J)
+        npar = self.model.n_design
+        J = J.reshape(Y.shape[0], self.K, npar)
+        D, DJ = self._design_jac(p)
+        return Y, J, np.array(D).ravel(), np.array(DJ)
