@@ -11,6 +11,7 @@ Reductions (all with exact gradients through the per-pose programs):
   smooth_median     the smooth surrogate of codesign.metric.smoothing (relative band eps)
   mean              sample mean
   smooth_fraction   share of poses whose output is >= 0, smoothed over a band eps
+  path              not over poses: the time-optimal profile along the problem's [path]
 """
 from __future__ import annotations
 
@@ -23,6 +24,7 @@ PROGRAM_OUTPUTS = {
     "mass": ("m_max",),
     "mrm": ("m_max", "mrm"),
     "speed": ("m_max", "v_safe", "v_reach", "v_reach_smooth", "achievable", "achievable_smooth", "log_margin"),
+    "path": ("cycle_time",),      # not a pose program: the problem's [path] (codesign.path.cycle)
 }
 
 
@@ -68,6 +70,8 @@ METRICS = {m.name: m for m in (
            "median over poses of min(safe speed, speed the motors reach along the worst direction)"),
     Metric("reachable_fraction", "speed", "log_margin", "smooth_fraction", "maximise", "-", "reachable_fraction",
            False, "share of poses where the motors reach the safe speed along the worst direction"),
+    Metric("cycle_time", "path", "cycle_time", "path", "minimise", "s", "cycle_time_s", True,
+           "time-optimal ISO/TS 15066-safe cycle time along the problem's [path] (docs/path.md)"),
 )}
 
 # The evaluator's historical metric names, kept as accepted aliases.

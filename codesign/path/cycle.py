@@ -35,6 +35,7 @@ class PathCycle:
         self.program = PathProgram(model, spec.payload, self.grids, self.regions, compiled)
         self.nlp = ToppNLP(model.n, [self.N] * len(spec.segments), [s.dwell_s for s in spec.segments], options)
         self.last = None
+        self._memo = None
 
     def solve(self, p, warm=True):
         """(ToppSolution, Y, D) of the time-optimal profile at numeric design p."""
@@ -53,6 +54,19 @@ class PathCycle:
             raise NotConverged(f"path: the time-optimal profile did not converge ({sol.status})")
         dY, dD = self.nlp.sensitivity(sol)
         return sol.time_s, np.einsum("rk,rkp->p", dY, J) + dD @ DJ
+
+    def time_and_gradient_or_nan(self, p):
+        """time_and_gradient, memoised on p; NaN (IPOPT then shortens its step) where the profile
+        does not converge."""
+        p = np.asarray(p, dtype=float)
+        if self._memo is not None and np.array_equal(self._memo[0], p):
+            return self._memo[1]
+        try:
+            out = self.time_and_gradient(p)
+        except NotConverged:
+            out = (float("nan"), np.zeros_like(p))
+        self._memo = (p.copy(), out)
+        return out
 
     def table(self, sol=None, Y=None, D=None):
         sol, Y, D = (sol, Y, D) if sol is not None else self.last
@@ -134,3 +148,15 @@ def evaluate_path(path_file, technologies="hd", ratio=None, ratios=None, torques
         res["hd_100_cycle_time_s"] = s_hd.time_s
         res["shorter_cycle_than_hd_100"] = 1.0 - sol.time_s / s_hd.time_s
     return res, table
+
+
+_CYCLES = {}
+
+
+def cycle_for(model, spec, p_nominal):
+    """The PathCycle of one model object and path, built once (the staged solve's sub-sample NLP
+    shares its model with the full one)."""
+    key = (id(model), spec)
+    if key not in _CYCLES or _CYCLES[key].model is not model:
+        _CYCLES[key] = PathCycle(model, spec, p_nominal)
+    return _CYCLES[key]

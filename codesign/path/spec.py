@@ -133,3 +133,10 @@ def load_path_file(file, n: int, catalogue=None) -> PathSpec:
     if not root.has("path"):
         raise DataError(file, "path", "a [path] table (docs/path.md)", "none")
     return parse_path(root, file, n, catalogue)
+
+
+def check_problem_path(spec, objective, path):
+    """A problem's objective and its [path] agree: cycle_time needs a path."""
+    if objective.kind == "cycle_time" and spec is None:
+        raise DataError(path, "objective.kind", "a [path] section for objective.kind = 'cycle_time' (docs/path.md)",
+                        objective.kind)

@@ -37,7 +37,7 @@ DEFAULT_SMOOTHING = 0.02
 DEFAULT_MULTISTART = 4
 DEFAULT_PRESOLVE_POSES = 4000   # staged solve (codesign.solve.staged); used when the sample has >= 4x as many
 
-TOP_LEVEL = ("problem", "variables", "parameters", "objective", "constraints", "sample", "solver", "task")
+TOP_LEVEL = ("problem", "variables", "parameters", "objective", "constraints", "sample", "solver", "task", "path")
 PARAMETER_KEYS = ("gear_ratio", "gear_ratios", "torques", "reach", "wrist_position", "readings", "preset",
                   "readings_file")
 # design quantity (key of Problem.fixed) addressed by each variable / parameter name
@@ -111,6 +111,7 @@ class Problem:
     solver: SolverSettings
     catalogue: Catalogue = None      # packaged records merged with problem.catalogue files (None: packaged)
     task: object = None        # codesign.problem.task.Task, or None without a [task] section
+    task_path: object = None   # codesign.path.spec.PathSpec, or None without a [path] section
 
     def variable(self, name) -> Variable | None:
         for v in self.variables:
@@ -518,5 +519,8 @@ def load_problem(path, extra_catalogues=()) -> Problem:
         if reach is not None and reach < task.reach_m:
             raise DataError(p, "task.reach_m", f"at most the fixed reach {reach:g} m (or make reach a variable)",
                             task.reach_m)
+    from codesign.path.spec import check_problem_path, parse_path
+    task_path = parse_path(root, p, n, catalogue)
+    check_problem_path(task_path, objective, p)
     return Problem(str(p), sha, name, description, arm, techs, wrist, variables, fixed, readings,
-                   objective, constraints, sample, solver, catalogue, task)
+                   objective, constraints, sample, solver, catalogue, task, task_path)

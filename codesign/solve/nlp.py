@@ -92,6 +92,9 @@ class DesignNLP:
                 k = names.index("reach")
                 self.lo[k] = max(self.lo[k], problem.task.reach_m)
                 self.x_init[k] = max(self.x_init[k], self.lo[k])
+        if problem.task_path is not None:            # [path]: codesign.path (cycle_time, max_cycle_time_s)
+            from codesign.path.cycle import cycle_for
+            self.path_cycle = cycle_for(m, problem.task_path, self.p_of_x(self.x_init))
         self.nx = len(names)
         self.objective_metric = registry.metric(problem.objective.kind)
         self.metric = self.objective_metric.name
@@ -106,7 +109,10 @@ class DesignNLP:
         return self.lo + np.asarray(z) * (self.hi - self.lo)
 
     def metric_value(self, x, metric=None, eps=None):
-        """(value, gradient wrt x) of a workspace metric at x."""
+        """(value, gradient wrt x) of a workspace metric (or the [path]'s cycle_time) at x."""
+        if (metric or self.metric) == "cycle_time":
+            val, g = self.path_cycle.time_and_gradient_or_nan(self.p_of_x(x))
+            return val, g @ self.M
         val, g = self.ev.objective(self.p_of_x(x), metric or self.metric, eps or self.eps)
         return val, g @ self.M
 
@@ -186,6 +192,18 @@ class DesignNLP:
             g_list.append(cb(z))
             lbg.append(-math.inf)
             self.row_info.append(("max_M_gm_kg", "kg", con.max_M_gm_kg))
+            ubg.append(1.0)
+        if prob.task_path is not None and prob.task_path.max_cycle_time_s is not None:    # the reverse problem
+            bound = prob.task_path.max_cycle_time_s
+
+            def cyc(zv):
+                v, g = self.metric_value(self.x_of_z(zv), "cycle_time")
+                return v / bound, g * span / bound
+            cb = MetricCallback("cycle_time", cyc, nx)
+            self._callbacks.append(cb)
+            g_list.append(cb(z))
+            lbg.append(-math.inf)
+            self.row_info.append(("max_cycle_time_s", "s", bound))
             ubg.append(1.0)
         nlp = {"x": z, "f": f}
         if g_list:
@@ -268,6 +286,9 @@ class DesignNLP:
         out[registry.metric("M_gm_smooth").result_key] = float(self.ev.objective(p, "M_gm_smooth", self.eps)[0])
         if prob.task is not None:
             out["task"] = self.task_requirement.report(p, self.task_poses)
+        if prob.task_path is not None:
+            out["path"] = self.path_cycle.report(p)[0]
+            out["cycle_time_s"] = out["path"]["cycle_time_s"]
         if not prob.constraints.motor_speed_limits:
             # speeds under motor limits were not asked for: do not report them
             for k in ("reachable_fraction", "median_reachable_speed_m_s", "median_achievable_safe_speed_m_s"):
