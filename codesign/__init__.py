@@ -22,6 +22,7 @@ _API = {
     "run_sweep": "codesign.study.sweep",
     "export": "codesign.codegen.export",
     "METRICS": "codesign.metric.registry",
+    "evaluate_path": "codesign.path.cycle",
 }
 
 __all__ = ["CodesignError", "DataError", "InputError", "__version__", *_API]

@@ -20,6 +20,8 @@ def add_parser(sub):
     p.add_argument("--payload-com", type=_vector3, default=None, metavar="X,Y,Z",
                    help="payload centre from the tool point (m, flange axes; default 0,0,0)")
     p.add_argument("--json", action="store_true", help="print a JSON object")
+    from codesign.path.command import add_path_options
+    add_path_options(p)
     p.set_defaults(func=run)
 
 
@@ -27,6 +29,9 @@ def run(args):
     from codesign.metric.sampling import SampleSpec
     from codesign.metric.workspace import evaluate
     readings = _readings_of(args)
+    if args.path is not None:                  # the safe cycle time along a path (codesign.path)
+        from codesign.path.command import run_path
+        return run_path(args, readings, _catalogue(args), _techs(args.tech))
     if args.ratios is not None:
         from codesign.records.arm import load_arm
         n = load_arm(args.arm).n

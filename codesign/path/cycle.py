@@ -126,7 +126,7 @@ def evaluate_path(path_file, technologies="hd", ratio=None, ratios=None, torques
     from codesign.path.spec import load_path_file
     from codesign.records.readings import DEFAULT_READINGS
     readings = readings or DEFAULT_READINGS
-    model = ArmModel(arm, technologies, readings, wrist_position is not None and arm is not None, catalogue=catalogue)
+    model = ArmModel(arm, technologies, readings, wrist_position is not None, catalogue=catalogue)
     spec = load_path_file(path_file, model.n, model.catalogue)
     p = model.design(ratio=ratio, ratios=ratios, torques=torques, reach=reach, wrist_position=wrist_position)
     cycle = PathCycle(model, spec, p, grid_points)
