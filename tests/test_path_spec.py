@@ -1,0 +1,124 @@
+"""The [path] section: units, interpolation, straight-line IK, one-line errors naming file and field,
+and `codesign evaluate --path` end to end."""
+import json
+import math
+import re
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codesign.errors import DataError
+from codesign.model import ArmModel
+from codesign.path.geometry import StraightLineIK, spline_segment
+from codesign.path.spec import load_path_file
+
+ROOT = Path(__file__).resolve().parents[1]
+CYCLE = ROOT / "problems" / "ur5e_cycle_gen2.toml"
+
+BASE = """[path]
+unit = "deg"
+start = [0, -90, 90, -90, -90, 0]
+[[path.segments]]
+to = [45, -80, 80, -90, -90, 0]
+region = "chest"
+"""
+
+
+def _load(tmp_path, text):
+    f = tmp_path / "p.toml"
+    f.write_text(text)
+    return load_path_file(f, 6)
+
+
+def test_degrees_and_radians_agree(tmp_path):
+    deg = _load(tmp_path, BASE)
+    rad = _load(tmp_path, BASE.replace('"deg"', '"rad"').replace("[0, -90, 90, -90, -90, 0]",
+                str([math.radians(x) for x in (0, -90, 90, -90, -90, 0)])).replace(
+                "[45, -80, 80, -90, -90, 0]", str([math.radians(x) for x in (45, -80, 80, -90, -90, 0)])))
+    assert np.allclose(deg.start, rad.start) and np.allclose(deg.segments[0].to, rad.segments[0].to)
+    assert deg.segments[0].region == "chest"
+
+
+@pytest.mark.parametrize("edit, field", [
+    (lambda t: t.replace('unit = "deg"\n', ''), "path.unit"),
+    (lambda t: t.replace('"deg"', '"grad"'), "path.unit"),
+    (lambda t: t.replace("start = [0, -90, 90, -90, -90, 0]", "start = [0, -90, 90]"), "path.start"),
+    (lambda t: t.replace('region = "chest"', 'region = "elbow"'), "path.segments[0].region"),
+    (lambda t: t.replace('region = "chest"', 'region = "chest"\ndwell_s = -1'), "path.segments[0].dwell_s"),
+    (lambda t: t.replace('region = "chest"', 'region = "chest"\nspeed = 1'), "path.segments[0].speed"),
+    (lambda t: t.replace('region = "chest"', 'region = "chest"\nstraight = true\nvia = [[10, -85, 85, -90, -90, 0]]'),
+     "path.segments[0].via"),
+    (lambda t: t.replace("to = [45, -80, 80, -90, -90, 0]", "to = [0, -90, 90, -90, -90, 0]"), "path.segments[0].to"),
+    (lambda t: t.replace("[path]", "[path]\ngrid_points = 2"), "path.grid_points"),
+])
+def test_bad_input_is_one_line_naming_file_and_field(tmp_path, edit, field):
+    with pytest.raises(DataError) as exc:
+        _load(tmp_path, edit(BASE))
+    msg = str(exc.value)
+    assert "\n" not in msg and "p.toml" in msg and f"'{field}'" in msg
+
+
+def test_spline_passes_through_waypoints_and_matches_its_derivative():
+    W = np.radians([[0, -90, 90, -90, -90, 0], [20, -100, 95, -80, -90, 10], [45, -80, 80, -90, -90, 0]])
+    g = spline_segment(W, 400)
+    assert np.allclose(g.q[0], W[0]) and np.allclose(g.q[-1], W[-1])
+    assert np.min(np.linalg.norm(g.q - W[1], axis=1)) < 1e-2      # passes the via point (grid resolution)
+    fd = np.gradient(g.q, g.s, axis=0)
+    assert np.allclose(fd[1:-1], g.dq[1:-1], atol=2e-4)
+    assert np.allclose(np.gradient(g.dq, g.s, axis=0)[1:-1], g.ddq[1:-1], atol=5e-3)
+
+
+def test_straight_segment_keeps_the_tool_on_the_line():
+    """IK: the tool point lies on the straight line; q' and q'' match finite differences of the IK."""
+    model = ArmModel(None, "hd")
+    p = model.design()
+    ik = StraightLineIK(model, p)
+    qa, qb = np.radians([-30, -100, 100, -90, -90, 0]), np.radians([-30, -80, 110, -120, -90, 0])
+    g = ik.segment(qa, qb, 200)
+    X = np.array([np.array(ik.f_pose(q, p)[0]).ravel() for q in g.q])
+    d = X[-1] - X[0]
+    off = (X - X[0]) - np.outer((X - X[0]) @ d / (d @ d), d)
+    assert np.max(np.linalg.norm(off, axis=1)) < 1e-8
+    assert np.allclose(np.gradient(g.q, g.s, axis=0)[1:-1], g.dq[1:-1], atol=2e-4)
+    assert np.allclose(np.gradient(g.dq, g.s, axis=0)[2:-2], g.ddq[2:-2], atol=2e-3)
+
+
+def test_shipped_cycle_loads_with_its_path():
+    from codesign.problem.loader import load_problem
+    prob = load_problem(CYCLE)
+    assert prob.objective.kind == "cycle_time" and len(prob.task_path.segments) == 6
+    assert {s.region for s in prob.task_path.segments} == {"hands_and_fingers", "chest", "abdomen"}
+
+
+def test_cycle_time_objective_needs_a_path(tmp_path):
+    from codesign.problem.loader import load_problem
+    text = CYCLE.read_text()
+    f = tmp_path / "x.toml"
+    f.write_text(text[:text.index("# The task path")])
+    with pytest.raises(DataError, match="'objective.kind'"):
+        load_problem(f)
+
+
+def test_cli_evaluate_path_writes_the_profile(tmp_path):
+    """End to end: the profile's times, speeds and limits are consistent with each other."""
+    from codesign.cli import main
+    path = tmp_path / "path.toml"
+    path.write_text(BASE.replace("[path]", "[path]\ngrid_points = 20\npayload_kg = 1.0"))
+    out = tmp_path / "out"
+    assert main(["evaluate", "--path", str(path), "--tech", "gen2", "--ratio", "40", "--out", str(out)]) == 0
+    res = json.loads((out / "path.json").read_text())
+    import pandas as pd
+    tab = pd.read_csv(out / "profile.csv")
+    assert res["cycle_time_s"] == pytest.approx(tab["t_s"].iloc[-1], rel=1e-9)
+    assert np.all(tab["tool_speed_m_s"] <= tab["permissible_speed_m_s"] * (1 + 1e-6))
+    assert np.all(np.abs(tab[[f"qd{j}_rad_s" for j in range(1, 7)]].to_numpy())
+                  <= tab[[f"qd{j}_limit_rad_s" for j in range(1, 7)]].to_numpy() * (1 + 1e-6))
+    assert 0 < res["shorter_cycle_than_hd_100"] == pytest.approx(1 - res["cycle_time_s"] / res["hd_100_cycle_time_s"])
+    assert (out / "profile.png").stat().st_size > 1000
+    assert set(tab["limiting"]) - {"rest"}
+    # a second run into the same folder replaces it whole; a folder of other files is refused
+    (tmp_path / "foreign").mkdir()
+    (tmp_path / "foreign" / "x.txt").write_text("x")
+    assert main(["evaluate", "--path", str(path), "--tech", "gen2", "--out", str(tmp_path / "foreign")]) == 2
