@@ -18,7 +18,12 @@ def _run(name, *args):
 
 def test_examples_are_all_tested():
     assert {p.name for p in EXAMPLES.glob("*.py")} == {"evaluate_design.py", "sweep_ratios.py", "solve_problem.py",
-                                                       "export_c.py"}
+                                                       "export_c.py", "path_cycle.py"}
+
+
+def test_path_cycle():
+    out = _run("path_cycle.py")
+    assert "% shorter cycle" in out and "segment 6 (abdomen)" in out
 
 
 def test_evaluate_design():

@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from codesign.errors import InputError
+from codesign.infra import interrupt
 from codesign.path.geometry import segment_grids
 from codesign.path.pointwise import PathProgram
 from codesign.path.profile import profile_table, segment_summary
@@ -41,6 +42,7 @@ class PathCycle:
         """(ToppSolution, Y, D) of the time-optimal profile at numeric design p."""
         Y, D = self.program.values(np.asarray(p, dtype=float))
         sol = self.nlp.solve(Y, D, warm)
+        interrupt.check()          # CasADi turns a signal during IPOPT into a stopped solve: raise it here
         self.last = (sol, Y, D)
         return sol, Y, D
 
@@ -49,6 +51,7 @@ class PathCycle:
         p = np.asarray(p, dtype=float)
         Y, J, D, DJ = self.program.jacobians(p)
         sol = self.nlp.solve(Y, D, warm)
+        interrupt.check()
         self.last = (sol, Y, D)
         if not sol.converged:
             raise NotConverged(f"path: the time-optimal profile did not converge ({sol.status})")

@@ -2,8 +2,8 @@
 
 Every grid point's rows (codesign.path.topp) are relative margins <= 0 (0: active). A point's
 limiting constraint is the row closest to active there: `safety` (the tool-point speed at the
-permissible speed), `torque j` (peak torque of joint j), `torque_speed j` (the motor envelope's
-voltage-limited line), `motor_speed j` (the joint speed limit through the gearing), `rest` at
+permissible speed), `torque j` (peak torque of joint j at full torque), `torque_speed j` (the
+same row where the motor envelope's voltage-limited line has lowered the torque), `motor_speed j` (the joint speed limit through the gearing), `rest` at
 the ends of a segment (s_dot = 0 by definition), or `rms j` where no row of the point is within
 ACTIVE_TOL of its limit and the cycle's RMS torque of joint j is active (it limits the whole
 cycle, not one point).
@@ -14,13 +14,17 @@ from collections import Counter
 
 import numpy as np
 
+from types import SimpleNamespace
+
+from codesign.model.motor_envelope import torque_fraction
 from codesign.path.topp import FAMILIES
 
 ACTIVE_TOL = 1e-3       # relative margin below which a row counts as active
 
 
-def point_limits(nlp, sol):
-    """Per grid point: (label, relative margin >= 0) of its closest-to-active row."""
+def point_limits(nlp, sol, on_line=None):
+    """Per grid point: (label, relative margin >= 0) of its closest-to-active row; on_line (n, K)
+    bool: where the envelope's line lowers joint j's torque (the torque row is then torque_speed)."""
     best = np.full(nlp.K, -np.inf)
     label = [""] * nlp.K
     for f in FAMILIES:
@@ -28,7 +32,8 @@ def point_limits(nlp, sol):
         for (j, k), v in zip(nlp.index[f], vals):
             if v > best[k]:
                 best[k] = v
-                label[k] = f if j < 0 else f"{f} {j + 1}"
+                name = "torque_speed" if f == "torque" and on_line is not None and on_line[j, k] else f
+                label[k] = name if j < 0 else f"{name} {j + 1}"
     rms = sol.g[nlp.family_slices["rms"]]
     j_rms = int(np.argmax(rms))
     for sl in nlp.segment_slices:
@@ -65,8 +70,9 @@ def profile_table(cycle, sol, Y, D):
     tau = M * a + C * b + G
     T, w_lim, w0, wb = D[0:n], D[2 * n:3 * n], D[3 * n:4 * n], D[4 * n:5 * n]
     qd = prog.dQ * c
-    lim = np.minimum(T[:, None], T[:, None] * (w0[:, None] - np.abs(qd)) / (w0 - wb)[:, None])
-    label, margin = point_limits(nlp, sol)
+    envelope = SimpleNamespace(max_speed=w0[:, None], base_speed=wb[:, None])     # in joint rates, as topp.py
+    lim = T[:, None] * np.array(torque_fraction(envelope, np.abs(qd)))
+    label, margin = point_limits(nlp, sol, lim < T[:, None] * (1 - 1e-9))
     cols = {"segment": seg_of + 1, "s": s_glob, "t_s": t}
     for j in range(n):
         cols[f"q{j + 1}_rad"] = prog.Q[j]

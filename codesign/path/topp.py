@@ -6,8 +6,10 @@ width ds = 1/N. The decision variables are the path speeds c_k = s_dot >= 0 at t
 (c = 0 at both ends of every segment: rest); b_k = c_k^2 and, on interval k, the constant
 acceleration a_k = (b_{k+1} - b_k) / (2 ds) (b is linear in s on the interval). Rows, all <= 0:
 
-* torque at both ends of every interval, with its a_k: +-tau - T_j and, the motor envelope's
-  voltage-limited line, +-tau - T_j (w_0 - w) / (w_0 - w_base), w = |q'_j| c the joint rate;
+* torque at both ends of every interval, with its a_k: +-tau - T_j f(w), f the motor's
+  torque-speed envelope (codesign.model.motor_envelope: full torque to the base speed, then the
+  voltage-limited line (w_0 - w) / (w_0 - w_base), joined by its soft minimum, never above the
+  exact one), w = |q'_j| c the joint rate;
 * motor speed at every point: |q'_j| c - w_j (the gearing's joint speed limit);
 * safety at every point: |p'| c - v_perm, the tool-point speed within the permissible speed of
   the segment's region at the reflected mass in the direction of motion;
@@ -27,13 +29,16 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 
+from types import SimpleNamespace
+
 import casadi as ca
 import numpy as np
 
+from codesign.model.motor_envelope import torque_fraction
 from codesign.path.pointwise import design_size, point_size
 
 RMS_TIME_SCALE_S = 1.0     # s, scale of the RMS rows (sum tau^2 dt in units of T_j^2 x 1 s)
-FAMILIES = ("torque", "torque_speed", "motor_speed", "safety")   # per-point constraint families, and "rms"
+FAMILIES = ("torque", "motor_speed", "safety")   # per-point constraint families, and "rms"
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
                  "ipopt.acceptable_tol": 1e-8, "ipopt.max_iter": 3000}
 
@@ -53,7 +58,7 @@ class ToppSolution:
 
 
 def _interval_function(n):
-    """Rows of one interval (torque and torque-speed at both ends, 4n each), its time dt and its
+    """Rows of one interval (torque within the motor envelope at both ends, 4n), its time dt and its
     share of sum tau^2 dt (n), from (c_k, c_k+1, y_k, y_k+1, D, ds)."""
     rows = point_size(n)
     c0, c1, ds = ca.SX.sym("c0"), ca.SX.sym("c1"), ca.SX.sym("ds")
@@ -62,16 +67,17 @@ def _interval_function(n):
     T_ref = ca.fmax(T, 1e-6)
     a = (c1 * c1 - c0 * c0) / (2 * ds)
     dt = 2 * ds / (c0 + c1)
-    torque, line, sq = [], [], 0
+    # the motor envelope (codesign.model.motor_envelope, its soft minimum) in joint rates: the line
+    # (w_0 - w) / (w_0 - w_base) is the same whether read in motor or in joint speeds
+    joint_envelope = SimpleNamespace(max_speed=w0, base_speed=wb)
+    torque, sq = [], 0
     for c, y in ((c0, y0), (c1, y1)):
         tau = y[0:n] * a + y[n:2 * n] * c * c + y[2 * n:3 * n]
-        lim = T * (w0 - y[3 * n + 4:4 * n + 4] * c) / (w0 - wb)
+        lim = T * torque_fraction(joint_envelope, y[3 * n + 4:4 * n + 4] * c)
         for sign in (1, -1):
-            torque.append((sign * tau - T) / T_ref)
-            line.append((sign * tau - lim) / T_ref)
+            torque.append((sign * tau - lim) / T_ref)
         sq = sq + tau * tau * dt / 2                   # trapezoid: half at each end
-    return ca.Function("topp_interval", [c0, c1, y0, y1, D, ds],
-                       [ca.vertcat(*torque), ca.vertcat(*line), dt, sq])
+    return ca.Function("topp_interval", [c0, c1, y0, y1, D, ds], [ca.vertcat(*torque), dt, sq])
 
 
 def _point_function(n):
@@ -112,11 +118,9 @@ class ToppNLP:
             self.segment_slices.append(slice(i0, i0 + N + 1))
             cs = c[i0:i0 + N + 1]
             Ys = Y[:, i0:i0 + N + 1]
-            tq, ln, dt, sqs = fi.map(N)(cs[:-1].T, cs[1:].T, Ys[:, :-1], Ys[:, 1:], ca.repmat(D, 1, N), 1.0 / N)
-            blocks["torque"].append(ca.vec(tq))
-            blocks["torque_speed"].append(ca.vec(ln))
-            for f in ("torque", "torque_speed"):       # per interval: start +, start -, end +, end - (n each)
-                self.index[f] += [(j, int(ks[i] + e)) for i in range(N) for e in (0, 0, 1, 1) for j in range(n)]
+            tq, dt, sqs = fi.map(N)(cs[:-1].T, cs[1:].T, Ys[:, :-1], Ys[:, 1:], ca.repmat(D, 1, N), 1.0 / N)
+            blocks["torque"].append(ca.vec(tq))       # per interval: start +, start -, end +, end - (n each)
+            self.index["torque"] += [(j, int(ks[i] + e)) for i in range(N) for e in (0, 0, 1, 1) for j in range(n)]
             seg_times.append(ca.sum2(dt))
             incs.append(ca.vertcat(sqs / ca.repmat(T_ref ** 2, 1, N), dt))
             # the dwell at rest after the segment: holding torque g at its end pose

@@ -1,0 +1,115 @@
+"""Benchmark: the time-optimal profile of a 6-joint path at a fixed design, codesign.path against
+toppra on the same path, in one process; and a cycle co-design (14 design variables, 3 starts).
+
+Part 1: one joint-space segment of the UR5e through a via point (natural cubic spline), HD
+100:1, a 2 kg payload, 200 grid intervals. codesign solves its full profile (torque within the
+motor envelope, joint speed, ISO/TS 15066 safety, RMS torque); toppra (TOPP-RA, seidel solver)
+gets the same joint speed and torque limits, the same per-point path-speed bound from the
+safety row, and Pinocchio's RNEA for the torques. Printed: the times found, and the CPU
+(process) and wall time of each, best of --repeat, with the ratio. codesign's one-time NLP
+construction (the CasADi derivatives, once per path layout) is printed separately.
+
+Part 2 (--codesign): `codesign solve` of the cycle problem's NLP with 14 design variables
+(per-joint gearing and torques, reach, wrist position) and 3 starts, wall time.
+
+    python benchmarks/bench_path.py [--repeat 3] [--codesign]
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT / "tests"))
+
+
+def _timed(fun, repeat):
+    best_cpu, best_wall, out = np.inf, np.inf, None
+    for _ in range(repeat):
+        c, w = time.process_time(), time.perf_counter()
+        out = fun()
+        best_cpu, best_wall = min(best_cpu, time.process_time() - c), min(best_wall, time.perf_counter() - w)
+    return out, best_cpu, best_wall
+
+
+def fixed_design(repeat, N=200):
+    import toppra
+    from codesign.model import ArmModel
+    from codesign.path.cycle import PathCycle
+    from codesign.path.spec import PathSpec, Segment
+    from test_dynamics import _rnea, _with_payload
+    from test_pinocchio_baseline import build_pinocchio
+    qa, qv, qb = (np.radians(x) for x in ([0, -90, 90, -90, -90, 0], [45, -100, 80, -70, -60, 30],
+                                          [90, -60, 60, -90, -90, 0]))
+    payload = (2.0, (0.004, 0.004, 0.002), (0.0, 0.0, 0.05))
+    spec = PathSpec(tuple(qa), (Segment(tuple(qb), (tuple(qv),), False, "chest", 0.0),), N, *payload, None, 0.01)
+    model = ArmModel(None, "hd")
+    p = model.design(ratio=100.0)
+    t = time.perf_counter()
+    cyc = PathCycle(model, spec, p)
+    build = time.perf_counter() - t
+    sol, cpu_cs, wall_cs = _timed(lambda: cyc.solve(p, warm=False)[0], repeat)
+    assert sol.converged, sol.status
+    Y, D = cyc.program.values(p)
+    n, gr = model.n, cyc.grids[0]
+    pm, fid = build_pinocchio(model, p)
+    pm = _with_payload(pm, fid, payload[0], np.diag(payload[1]), np.asarray(payload[2]))
+    data = pm.createData()
+    beta = Y[3 * n + 2] / Y[3 * n]
+    u = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff([qa, qv, qb], axis=0), axis=1))])
+    u /= u[-1]
+
+    def run_toppra():
+        path = toppra.SplineInterpolator(u, np.vstack([qa, qv, qb]), bc_type="natural")
+
+        def vlim(s):
+            lim = np.minimum(D[2 * n:3 * n], np.abs(path(s, 1)) * np.interp(s, gr.s, beta))
+            return np.vstack([-lim, lim]).T
+        tau = toppra.constraint.JointTorqueConstraint(lambda q, qd, qdd: _rnea(pm, data, q, qdd, qd),
+                                                      np.vstack([-D[:n], D[:n]]).T, np.zeros(n))
+        alg = toppra.algorithm.TOPPRA([toppra.constraint.JointVelocityConstraintVarying(vlim), tau], path,
+                                      gridpoints=np.linspace(0, 1, N + 1))
+        sd = alg.compute_parameterization(0, 0, return_data=True)[1]
+        return float(np.sum(2 / N / (sd[:-1] + sd[1:])))
+    t_tp, cpu_tp, wall_tp = _timed(run_toppra, repeat)
+    print(f"6-joint path, {N} grid intervals, HD 100:1, 2 kg payload, chest")
+    print(f"  codesign.path  time {sol.time_s:.5f} s  ({sol.iterations} IPOPT iterations)  CPU {cpu_cs:.3f} s  "
+          f"wall {wall_cs:.3f} s  (+ NLP construction once per path layout: {build:.2f} s wall)")
+    print(f"  toppra         time {t_tp:.5f} s  CPU {cpu_tp:.3f} s  wall {wall_tp:.3f} s")
+    print(f"  ratio codesign/toppra: CPU {cpu_cs / cpu_tp:.2f}x  wall {wall_cs / wall_tp:.2f}x;  "
+          f"cycle times differ by {100 * (sol.time_s / t_tp - 1):+.2f} %")
+
+
+def codesign_run():
+    import dataclasses
+    from codesign.problem.loader import load_problem
+    from codesign.solve.multistart import solve
+    prob = load_problem(ROOT / "problems" / "ur5e_cycle_gen2_full.toml")
+    nx = sum(v.size for v in prob.variables)
+    t = time.perf_counter()
+    res = solve(prob, None, progress=lambda *a: None)
+    wall = time.perf_counter() - t
+    print(f"cycle co-design: {nx} design variables, {prob.solver.multistart} starts, status {res['status']}, "
+          f"cycle time {res['fun']:.4f} s, wall {wall:.1f} s")
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--codesign", action="store_true")
+    args = ap.parse_args()
+    import os
+    import subprocess
+    cpu = subprocess.run(["grep", "-m1", "model name", "/proc/cpuinfo"], capture_output=True, text=True).stdout.strip()
+    print(f"{cpu}; load {os.getloadavg()[0]:.2f} (1 min)")
+    fixed_design(args.repeat)
+    if args.codesign:
+        codesign_run()
+
+
+if __name__ == "__main__":
+    main()
