@@ -154,12 +154,16 @@ def evaluate_path(path_file, technologies="hd", ratio=None, ratios=None, torques
 
 
 _CYCLES = {}
+_CYCLES_KEPT = 4
 
 
 def cycle_for(model, spec, p_nominal):
     """The PathCycle of one model object and path, built once (the staged solve's sub-sample NLP
-    shares its model with the full one)."""
-    key = (id(model), spec)
+    shares its model with the full one); the bound max_cycle_time_s does not change the profile."""
+    import dataclasses
+    key = (id(model), dataclasses.replace(spec, max_cycle_time_s=None))
     if key not in _CYCLES or _CYCLES[key].model is not model:
+        while len(_CYCLES) >= _CYCLES_KEPT:
+            _CYCLES.pop(next(iter(_CYCLES)))
         _CYCLES[key] = PathCycle(model, spec, p_nominal)
     return _CYCLES[key]

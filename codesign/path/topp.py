@@ -38,6 +38,10 @@ from codesign.model.motor_envelope import torque_fraction
 from codesign.path.pointwise import design_size, point_size
 
 RMS_TIME_SCALE_S = 1.0     # s, scale of the RMS rows (sum tau^2 dt in units of T_j^2 x 1 s)
+# re-solving near the last solution: keep its point and multipliers, start the barrier small
+WARM_OPTIONS = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-7, "ipopt.warm_start_bound_push": 1e-9,
+                "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.warm_start_slack_bound_push": 1e-9,
+                "ipopt.warm_start_bound_frac": 1e-9, "ipopt.warm_start_slack_bound_frac": 1e-9}
 FAMILIES = ("torque", "motor_speed", "safety")   # per-point constraint families, and "rms"
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
                  "ipopt.acceptable_tol": 1e-8, "ipopt.max_iter": 3000}
@@ -157,10 +161,12 @@ class ToppNLP:
         self.f_time = ca.Function("topp_time", [c, P], [T_cycle, ca.vertcat(*seg_times)])
         self.f_lift = ca.Function("topp_lift", [c, P], [ca.cumsum(inc[:, :-1].T).T])
         g = ca.vertcat(*parts)
-        nlp = {"x": x, "p": P, "f": T_cycle, "g": g}
-        opts = dict(IPOPT_OPTIONS)
-        opts.update(options or {})
-        self.solver = ca.nlpsol("topp", "ipopt", nlp, opts)
+        # one Function for both solvers (cold and warm): CasADi keeps its derivatives on it
+        self._nlp = ca.Function("topp_nlp", [x, P], [T_cycle, g], ["x", "p"], ["f", "g"])
+        self._opts = dict(IPOPT_OPTIONS)
+        self._opts.update(options or {})
+        self.solver = ca.nlpsol("topp", "ipopt", self._nlp, self._opts)
+        self._warm_solver = None
         self.f_rows = ca.Function("rows", [x, P], [g])
         self.lbx, self.ubx = np.zeros(self.nx), np.full(self.nx, np.inf)
         self.lbx[K:] = -np.inf
@@ -194,23 +200,37 @@ class ToppNLP:
         return np.maximum(c0, 0.0)
 
     def solve(self, Y, D, warm=True) -> ToppSolution:
-        """The time-optimal profile at the per-point values Y and design limits D (pointwise)."""
+        """The time-optimal profile at the per-point values Y and design limits D (pointwise).
+        warm: start from the last converged solution and its multipliers (a nearby design: a few
+        iterations), falling back to a cold start if that does not converge."""
         P = self.parameters(Y, D)
-        x0 = self._warm if (warm and self._warm is not None) else self.lifted(self.initial_guess(Y, D), P)
         t = time.perf_counter()
-        sol = self.solver(x0=x0, p=P, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=0.0)
+        sol, st = None, {}
+        if warm and self._warm is not None:
+            if self._warm_solver is None:
+                self._warm_solver = ca.nlpsol("topp_warm", "ipopt", self._nlp, {**self._opts, **WARM_OPTIONS})
+            x0, lam_x0, lam_g0 = self._warm
+            sol = self._warm_solver(x0=x0, lam_x0=lam_x0, lam_g0=lam_g0, p=P, lbx=self.lbx, ubx=self.ubx,
+                                    lbg=self.lbg, ubg=0.0)
+            st = self._warm_solver.stats()
+            iters = int(st.get("iter_count", 0))
+        if sol is None or st.get("return_status") != "Solve_Succeeded":
+            iters = int(st.get("iter_count", 0)) if sol is not None else 0
+            x0 = self.lifted(self.initial_guess(Y, D), P)
+            sol = self.solver(x0=x0, p=P, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=0.0)
+            st = self.solver.stats()
+            iters += int(st.get("iter_count", 0))
         dt = time.perf_counter() - t
-        st = self.solver.stats()
         x = np.array(sol["x"]).ravel()
         c = np.maximum(x[:self.K], 0.0)
         status = st.get("return_status", "unknown")
         ok = status == "Solve_Succeeded"
         if ok:
-            self._warm = x.copy()
+            self._warm = (x.copy(), np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel())
         T, seg = self.f_time(c, P)
         return ToppSolution(c, float(T), np.array(seg).ravel(), status, ok, np.array(sol["lam_p"]).ravel(),
                             np.array(sol["lam_g"]).ravel(), np.array(sol["g"]).ravel(),
-                            int(st.get("iter_count", -1)), dt)
+                            iters, dt)
 
     def sensitivity(self, sol):
         """dT/dP at a solution, split as (dT/dY (rows, K), dT/dD (5n,)): minus IPOPT's parameter

@@ -1,7 +1,7 @@
 """Pareto fronts of a task problem: the objective against one task requirement, point by point.
 
 An epsilon-constraint sweep: the requirement (a `[task]` field: payload_kg,
-acceleration_m_s2, speed_m_s or reach_m) is fixed at each value in turn, which makes it a
+acceleration_m_s2, speed_m_s or reach_m; or the `[path]` bound max_cycle_time_s) is fixed at each value in turn, which makes it a
 constraint of the solve, and the problem is solved for the best objective. The first
 point uses the problem's multistart; every later point starts from the previous optimum
 (one start, warm along the front), and falls back to the problem's own starts if that
@@ -23,11 +23,14 @@ import numpy as np
 from codesign.errors import InputError
 from codesign.infra.atomic import atomic_write
 
-QUANTITIES = {"payload_kg": "kg", "acceleration_m_s2": "m/s^2", "speed_m_s": "m/s", "reach_m": "m"}
+QUANTITIES = {"payload_kg": "kg", "acceleration_m_s2": "m/s^2", "speed_m_s": "m/s", "reach_m": "m",
+              "max_cycle_time_s": "s"}
+PATH_QUANTITIES = ("max_cycle_time_s",)          # fields of [path] (codesign.path.spec), the others of [task]
 
 
 def _with_value(problem, quantity, value, initial=None, multistart=None):
-    task = dataclasses.replace(problem.task, **{quantity: float(value)})
+    section = "task_path" if quantity in PATH_QUANTITIES else "task"
+    changed = {section: dataclasses.replace(getattr(problem, section), **{quantity: float(value)})}
     variables = problem.variables
     if initial is not None:                       # warm start: the previous optimum, inside the bounds
         pos, out = 0, []
@@ -40,7 +43,7 @@ def _with_value(problem, quantity, value, initial=None, multistart=None):
             pos += v.size
         variables = tuple(out)
     solver = problem.solver if multistart is None else dataclasses.replace(problem.solver, multistart=multistart)
-    return dataclasses.replace(problem, task=task, variables=variables, solver=solver)
+    return dataclasses.replace(problem, variables=variables, solver=solver, **changed)
 
 
 def trace(problem, quantity, values, out_dir, progress=print) -> list:
@@ -49,10 +52,12 @@ def trace(problem, quantity, values, out_dir, progress=print) -> list:
     from codesign.model.arm_model import ArmModel
     from codesign.infra.provenance import code_fingerprint
     from codesign.solve.multistart import solve
-    if problem.task is None:
-        raise InputError(f"{problem.path}: pareto needs a [task] section (the swept requirement lives there)")
     if quantity not in QUANTITIES:
         raise InputError(f"--quantity: expected one of {', '.join(QUANTITIES)}, got {quantity!r}")
+    section = "[path]" if quantity in PATH_QUANTITIES else "[task]"
+    if (problem.task_path if quantity in PATH_QUANTITIES else problem.task) is None:
+        raise InputError(f"{problem.path}: pareto of {quantity} needs a {section} section (the swept requirement "
+                         f"lives there)")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     sample = draw(ArmModel(problem.arm), problem.sample)
@@ -90,7 +95,8 @@ def trace(problem, quantity, values, out_dir, progress=print) -> list:
                         "reachable_fraction": m.get("reachable_fraction"),
                         "median_achievable_safe_speed_m_s": m.get("median_achievable_safe_speed_m_s"),
                         "total_arm_mass_kg": e.get("total_arm_mass_kg"),
-                        "actuator_mass_kg": e.get("actuator_mass_kg"), "design": res["design"]})
+                        "actuator_mass_kg": e.get("actuator_mass_kg"), "cycle_time_s": m.get("cycle_time_s"),
+                        "design": res["design"]})
             x_prev = np.concatenate([np.atleast_1d(np.asarray(v, dtype=float)) for v in res["design"].values()])
         rows.append(row)
         _marginal_prices(rows, quantity)
@@ -118,7 +124,7 @@ def _marginal_prices(rows, quantity):
 def _write(out, quantity, rows, problem):
     cols = [quantity, "status", "objective", "objective_unit", "objective_per_unit", "M_gm_kg", "safe_speed_m_s",
             "reachable_fraction",
-            "median_achievable_safe_speed_m_s", "total_arm_mass_kg", "actuator_mass_kg"]
+            "median_achievable_safe_speed_m_s", "total_arm_mass_kg", "actuator_mass_kg", "cycle_time_s"]
     buf = io.StringIO()
     w = csv.writer(buf)
     w.writerow(cols)
