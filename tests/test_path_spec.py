@@ -122,3 +122,26 @@ def test_cli_evaluate_path_writes_the_profile(tmp_path):
     (tmp_path / "foreign").mkdir()
     (tmp_path / "foreign" / "x.txt").write_text("x")
     assert main(["evaluate", "--path", str(path), "--tech", "gen2", "--out", str(tmp_path / "foreign")]) == 2
+
+
+def test_sigterm_leaves_an_earlier_result_intact(tmp_path):
+    """SIGTERM during `evaluate --path`: exit 143, the earlier folder exactly as it was."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    path = tmp_path / "path.toml"
+    path.write_text(BASE)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "path.json").write_text('{"earlier": true}')
+    proc = subprocess.Popen([sys.executable, "-m", "codesign.cli", "evaluate", "--path", str(path), "--tech", "gen2",
+                             "--out", str(out)], cwd=ROOT, env=os.environ.copy(),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    time.sleep(8)
+    proc.send_signal(signal.SIGTERM)
+    assert proc.wait(timeout=300) == 143
+    assert [p.name for p in out.iterdir()] == ["path.json"]
+    assert (out / "path.json").read_text() == '{"earlier": true}'
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out.")]    # no staging folder left

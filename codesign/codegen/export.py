@@ -23,8 +23,11 @@ from codesign.codegen import drivers
 from codesign.model.safety import safe_speed
 from codesign.model.factored import FactoredModel
 
-def export(model, region, out_dir, design=None, flags=codegen.DEFAULT_FLAGS):
-    """Generate, compile and copy the evaluators of `model` into out_dir. Returns the library path."""
+def export(model, region, out_dir, design=None, flags=codegen.DEFAULT_FLAGS, path_payload=None):
+    """Generate, compile and copy the evaluators of `model` into out_dir. Returns the library path.
+    path_payload: (m kg, I 3x3 kg m^2, c m) to also export the path's per-point functions
+    (codesign.path.pointwise: path_point, path_point_jac, path_design, path_design_jac) with that
+    payload, as a second library libcodesign_path.so."""
     F = FactoredModel(model)
     v = safe_speed(model.m_max, region, model.readings)
     pose_safety = ca.Function("pose_safety", [model.q, model.p], [model.m_max, v], ["q", "p"], ["m_max", "v_safe"])
@@ -34,11 +37,18 @@ def export(model, region, out_dir, design=None, flags=codegen.DEFAULT_FLAGS):
     name = "codesign_model"
     lib, _ = codegen.build_library(funcs, name, drivers.driver(name, metric=True), flags, out_dir)
     out = Path(out_dir)
+    if path_payload is not None:
+        from codesign.path.pointwise import PathFunctions
+        codegen.build_library(PathFunctions(model, path_payload).functions, "codesign_path", "", flags, out_dir)
     info = {"library": f"lib{name}.so", "header": f"{name}.h", "functions": [f.name() for f in funcs],
             "driver": "codesign_metric", "design_vector": model.layout.names,
             "design": [float(x) for x in (design if design is not None else model.design())], "technologies": list(model.technologies),
             "wrist_delocalised": model.wrist_delocalised, "region": region.name, "readings": model.readings.as_dict(),
             "units": {"q": "rad", "m_max": "kg", "v_safe": "m/s", "p": "SI, see design_vector"}}
+    if path_payload is not None:
+        info["path_library"] = {"library": "libcodesign_path.so", "header": "codesign_path.h",
+                                "functions": ["path_point", "path_point_jac", "path_design", "path_design_jac"],
+                                "doc": "codesign.path.pointwise (docs/path.md)"}
     (out / "model.json").write_text(json.dumps(info, indent=2, allow_nan=False))
     (out / "codesign_driver.h").write_text(
         "/* Sample metric of the generated model (see model.json for the design vector). */\n"
