@@ -101,18 +101,17 @@ class PathCycle:
                 "collision_model": self.model.readings.collision_model}, table
 
 
-def grid_convergence(model, spec, p, grid_points=None, tolerance=None):
-    """(T at N, T at 2N, relative difference, passed) of the declared grid-convergence check."""
-    N = int(grid_points or spec.grid_points)
-    tol = spec.convergence_tolerance if tolerance is None else tolerance
-    times = []
-    for k in (N, 2 * N):
-        sol, _, _ = PathCycle(model, spec, p, k).solve(p, warm=False)
-        if not sol.converged:
-            raise NotConverged(f"path: the profile on {k} intervals per segment did not converge ({sol.status})")
-        times.append(sol.time_s)
-    rel = abs(times[0] - times[1]) / times[1]
-    return {"time_N_s": times[0], "time_2N_s": times[1], "N": N, "relative_difference": rel,
+def grid_convergence(cycle, p, time_N=None, tolerance=None):
+    """(T at N, T at 2N, relative difference, passed) of the declared grid-convergence check of a
+    PathCycle at design p (time_N: its time at N if already solved)."""
+    tol = cycle.spec.convergence_tolerance if tolerance is None else tolerance
+    if time_N is None:
+        time_N = cycle.solve(p, warm=False)[0].time_s
+    fine, _, _ = PathCycle(cycle.model, cycle.spec, p, 2 * cycle.N).solve(p, warm=False)
+    if not fine.converged:
+        raise NotConverged(f"path: the profile on {2 * cycle.N} intervals per segment did not converge ({fine.status})")
+    rel = abs(time_N - fine.time_s) / fine.time_s
+    return {"time_N_s": time_N, "time_2N_s": fine.time_s, "N": cycle.N, "relative_difference": rel,
             "tolerance": tol, "passed": bool(rel <= tol)}
 
 
@@ -141,11 +140,12 @@ def evaluate_path(path_file, technologies="hd", ratio=None, ratios=None, torques
                 "design": model.layout.describe(p), "payload_kg": spec.payload_kg,
                 "readings": model.readings.as_dict()})
     if convergence:
-        res["grid_convergence"] = grid_convergence(model, spec, p, cycle.N)
+        res["grid_convergence"] = grid_convergence(cycle, p, sol.time_s)
     if compare_hd:
         hd = ArmModel(arm, "hd", readings, catalogue=catalogue)
         p_hd = hd.design(ratio=100.0, reach=reach)
-        s_hd, _, _ = PathCycle(hd, spec, p_hd, cycle.N).solve(p_hd, warm=False)
+        same = set(model.technologies) == {"hd"} and np.allclose(p_hd, p) and not model.wrist_delocalised
+        s_hd = sol if same else PathCycle(hd, spec, p_hd, cycle.N).solve(p_hd, warm=False)[0]
         if not s_hd.converged:
             raise NotConverged(f"path {path_file}: the HD 100:1 profile did not converge ({s_hd.status})")
         res["hd_100_cycle_time_s"] = s_hd.time_s
