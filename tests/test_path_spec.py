@@ -145,3 +145,18 @@ def test_sigterm_leaves_an_earlier_result_intact(tmp_path):
     assert [p.name for p in out.iterdir()] == ["path.json"]
     assert (out / "path.json").read_text() == '{"earlier": true}'
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".out.")]    # no staging folder left
+
+
+def test_pareto_sweeps_the_cycle_time_bound_of_the_path():
+    """The front's quantity max_cycle_time_s sets [path], leaves [task] alone, and is refused
+    on a problem without a [path]."""
+    from codesign.errors import InputError
+    from codesign.problem.loader import load_problem
+    from codesign.study.pareto import _with_value, trace
+    prob = load_problem(ROOT / "problems" / "ur5e_cycle_pareto_gen2.toml")
+    assert prob.objective.kind == "M_gm_smooth" and prob.task_path.max_cycle_time_s == 3.0
+    moved = _with_value(prob, "max_cycle_time_s", 3.4)
+    assert moved.task_path.max_cycle_time_s == 3.4 and moved.task is None
+    assert moved.task_path.segments == prob.task_path.segments
+    with pytest.raises(InputError, match=r"needs a \[path\]"):
+        trace(load_problem(ROOT / "problems" / "ur5e_task_gen2.toml"), "max_cycle_time_s", [3.0], "unused")
