@@ -15,7 +15,8 @@ acceleration a_k = (b_{k+1} - b_k) / (2 ds) (b is linear in s on the interval). 
   the segment's region at the reflected mass in the direction of motion;
 * continuous torque over the whole cycle, one row per joint: the RMS torque (trapezoid over
   each interval's end values, gravity during the dwells) within T_j / OL_j:
-  sum tau^2 dt + sum g^2 t_dwell - (T_j / OL_j)^2 T_cycle.
+  sum tau^2 dt + sum g^2 t_dwell - (T_j / OL_j)^2 T_cycle, through lifted running sums (a row
+  touching every grid point would make the Jacobian's coloring cost a sweep per grid point).
 
 Objective: the cycle time T = sum_k 2 ds / (c_k + c_{k+1}) + the dwells. In b the problem is
 Verscheure's convex one except the RMS row; the speed variable c keeps the time's derivatives
@@ -28,7 +29,6 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-
 from types import SimpleNamespace
 
 import casadi as ca
