@@ -23,6 +23,8 @@ def add_parser(sub):
                    help="skip the arm's reference design (HD 100:1 for the UR arms) on the same sample "
                         "(the 'baseline' and 'region_effect' of the output)")
     p.add_argument("--json", action="store_true", help="print a JSON object")
+    from codesign.path.command import add_path_options
+    add_path_options(p)
     p.set_defaults(func=run)
 
 
@@ -30,6 +32,9 @@ def run(args):
     from codesign.metric.sampling import SampleSpec
     from codesign.metric.workspace import evaluate
     readings = _readings_of(args)
+    if args.path is not None:                  # the safe cycle time along a path (codesign.path)
+        from codesign.path.command import run_path
+        return run_path(args, readings, _catalogue(args), _techs(args.tech))
     if args.ratios is not None:
         from codesign.records.arm import load_arm
         n = load_arm(args.arm).n

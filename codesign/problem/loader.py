@@ -37,7 +37,7 @@ DEFAULT_SMOOTHING = 0.02
 DEFAULT_MULTISTART = 4
 DEFAULT_PRESOLVE_POSES = 4000   # staged solve (codesign.solve.staged); used when the sample has >= 4x as many
 
-TOP_LEVEL = ("problem", "variables", "parameters", "objective", "constraints", "sample", "solver", "task")
+TOP_LEVEL = ("problem", "variables", "parameters", "objective", "constraints", "sample", "solver", "task", "path")
 PARAMETER_KEYS = ("gear_ratio", "gear_ratios", "torques", "reach", "wrist_position", "readings", "preset",
                   "readings_file")
 # design quantity (key of Problem.fixed) addressed by each variable / parameter name
@@ -118,6 +118,7 @@ class Problem:
     solver: SolverSettings
     catalogue: Catalogue = None      # packaged records merged with problem.catalogue files (None: packaged)
     task: object = None        # codesign.problem.task.Task, or None without a [task] section
+    task_path: object = None   # codesign.path.spec.PathSpec, or None without a [path] section
 
     def variable(self, name) -> Variable | None:
         for v in self.variables:
@@ -534,5 +535,8 @@ def load_problem(path, extra_catalogues=(), overrides=None) -> Problem:
     if task is not None and task.reach_m is not None:
         from codesign.problem.task import check_requirement      # the check `pareto --values` uses too
         check_requirement("reach_m", task.reach_m, variables, fixed, arm, source=p)
+    from codesign.path.spec import check_problem_path, parse_path
+    task_path = parse_path(root, p, n, catalogue)
+    check_problem_path(task_path, objective, p)
     return Problem(str(p), sha, name, description, arm, techs, wrist, variables, fixed, readings,
-                   objective, constraints, sample, solver, catalogue, task)
+                   objective, constraints, sample, solver, catalogue, task, task_path)

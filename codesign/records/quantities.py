@@ -21,6 +21,7 @@ from codesign.errors import DataError, InputError
 LIMITS = {
     "acceleration_m_s2": (0.0, 1.0e3, "m/s^2", True),    # 100 g: far beyond any collaborative arm
     "speed_m_s": (0.0, 1.0e2, "m/s", False),
+    "max_cycle_time_s": (0.0, 1.0e5, "s", False),       # a bound on a [path] cycle: positive, under a day
 }
 ALIASES = {"reach_m": "reach"}                            # task field -> design quantity of model.ranges
 
