@@ -4,6 +4,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 HEAVY = ("casadi", "numpy", "scipy", "sympy", "codesign.model.arm_model", "codesign.metric.evaluator")
 
@@ -23,6 +25,7 @@ def test_build_parser_imports_no_heavy_module():
     assert {"numpy", "casadi"} <= loaded
 
 
+@pytest.mark.subprocess
 def test_help_runs_without_heavy_modules():
     # `codesign --help` end to end, with numpy and casadi made unimportable
     code = ("import sys\nfor m in ('numpy', 'casadi'): sys.modules[m] = None\n"

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 pin = pytest.importorskip("pinocchio")
+pytestmark = pytest.mark.pinocchio
 pytest.importorskip("yourdfpy")
 
 from codesign.model import ArmModel  # noqa: E402

@@ -124,6 +124,7 @@ def test_cli_evaluate_path_writes_the_profile(tmp_path):
     assert main(["evaluate", "--path", str(path), "--tech", "gen2", "--out", str(tmp_path / "foreign")]) == 2
 
 
+@pytest.mark.subprocess
 def test_sigterm_leaves_an_earlier_result_intact(tmp_path):
     """SIGTERM during `evaluate --path`: exit 143, the earlier folder exactly as it was."""
     import os

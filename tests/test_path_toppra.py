@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 pin = pytest.importorskip("pinocchio")
+pytestmark = pytest.mark.pinocchio
 toppra = pytest.importorskip("toppra")
 
 from codesign.model import ArmModel  # noqa: E402

@@ -66,6 +66,7 @@ def test_fit_actuator_refuses_both_tied_parameters(tmp_path):
         load_fit_file(tmp_path / "ds.toml", default_catalogue())
 
 
+@pytest.mark.pinocchio
 def test_panda_skeleton_chooses_add_actuators(tmp_path, capsys):
     from codesign.cli.urdf_placement import choose_structure
     from codesign.model.arm_model import ArmModel
