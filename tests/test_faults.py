@@ -1016,10 +1016,16 @@ def _tree(folder: Path) -> dict:
             for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
-def test_signal_stops_a_pareto_front_and_keeps_the_earlier_one(tmp_path):
+def _front_problems(tmp_path):
+    """Task problems of one start (quick) and of 40 starts (slow)."""
     quick, slow = tmp_path / "quick.toml", tmp_path / "slow.toml"
     quick.write_text(GLOBAL.format(name="front", lo=5.0, hi=200.0, x0=30.0, k=1) + "[task]\npayload_kg = 1.0\n")
     slow.write_text(GLOBAL.format(name="front", lo=5.0, hi=200.0, x0=30.0, k=40) + "[task]\npayload_kg = 1.0\n")
+    return quick, slow
+
+
+def test_signal_stops_a_pareto_front_and_keeps_the_earlier_one(tmp_path):
+    quick, slow = _front_problems(tmp_path)
     out = tmp_path / "front"
     rc, _, err = cli(["pareto", str(quick), "--values", "1", "--out", str(out), "--quiet"], tmp_path)
     assert rc == 0, err
@@ -1033,3 +1039,15 @@ def test_signal_stops_a_pareto_front_and_keeps_the_earlier_one(tmp_path):
     assert _tree(out) == before                           # the earlier point and front files as they were
     assert strays(out) == [] and strays(tmp_path) == []
     assert_no_process_left(p.pid)
+
+
+def test_a_shorter_front_leaves_no_point_of_the_earlier_one(tmp_path):
+    quick, _ = _front_problems(tmp_path)
+    out = tmp_path / "front"
+    rc, _, err = cli(["pareto", str(quick), "--values", "1,2", "--out", str(out), "--quiet"], tmp_path)
+    assert rc == 0, err
+    assert (out / "point_01" / "result.json").exists()
+    rc, _, err = cli(["pareto", str(quick), "--values", "3", "--out", str(out), "--quiet"], tmp_path)
+    assert rc == 0, err
+    assert sorted(p.name for p in out.iterdir()) == ["pareto.csv", "pareto.json", "pareto.png", "point_00"]
+    assert [pt["payload_kg"] for pt in json.loads((out / "pareto.json").read_text())["points"]] == [3.0]

@@ -8,7 +8,8 @@ point uses the problem's multistart; every later point starts from the previous 
 start does not converge. Each point's result goes to OUT/point_KK/ (the solve's
 usual files) and the front to OUT/pareto.csv, pareto.json and pareto.png after every
 point; a rerun with the same problem, quantity, values and sample reuses the points it
-finds (resumable, like sweeps).
+finds (resumable, like sweeps). OUT is checked before any work and may hold only these
+files; once a front is complete, point folders of an earlier, longer front are deleted.
 """
 from __future__ import annotations
 
@@ -115,7 +116,18 @@ def trace(problem, quantity, values, out_dir, progress=print) -> list:
         rows.append(row)
         _marginal_prices(rows, quantity)
         _write(out, quantity, rows, problem)
+    _remove_stale_points(out, len(rows))
     return rows
+
+
+def _remove_stale_points(out, n: int):
+    """Delete point_KK/ folders of an earlier, longer front in `out` (K >= n), once the new front
+    is complete: pareto.csv/json then describe every point folder beside them."""
+    import shutil
+    for d in out.iterdir():
+        m = re.fullmatch(r"point_(\d\d)", d.name)
+        if m and int(m.group(1)) >= n and d.is_dir():
+            shutil.rmtree(d)
 
 
 def _marginal_prices(rows, quantity):
