@@ -145,3 +145,16 @@ def test_the_solve_states_its_path(problem):
                 progress=lines.append)
     assert any(ln.strip() == "path: full-sample multistart (presolve_poses = 0)" for ln in lines)
     assert res["solver"]["path"] == {"kind": "full", "presolve_poses": 0, "reason": "presolve_poses = 0"}
+
+
+def test_cli_presolve_poses_overrides_the_problem(problem, tmp_path):
+    import json
+    from codesign.cli import build_parser, main
+    ap = build_parser()
+    with pytest.raises(SystemExit):
+        ap.parse_args(["solve", str(problem.path), "--presolve-poses", "-1"])     # a count >= 0
+    out = tmp_path / "cli"
+    assert main(["solve", str(problem.path), "--presolve-poses", "0", "--out", str(out), "--quiet"]) == 0
+    rec = json.loads((out / "result.json").read_text())
+    assert rec["solver"]["path"] == {"kind": "full", "presolve_poses": 0, "reason": "presolve_poses = 0"}
+    assert {s["stage"] for s in rec["solver"]["starts"]} == {"full"}
