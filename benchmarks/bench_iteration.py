@@ -100,7 +100,8 @@ def main(argv=None):
                 subsample(full.sample, n)))
             nlp.f_scale = full.f_scale
             t_pass, t_it, t_cb, it, calls = measure(nlp, a.iterations, a.passes, a.profile)
-            print(f"  {problem.name:<22s} {n:7d} poses: pass {1e3 * t_pass:8.2f} ms; iteration {1e3 * t_it:8.2f} ms "
+            mib = nlp.ev.Y.nbytes / 2 ** 20              # the pose data: the memory that grows with the poses
+            print(f"  {problem.name:<22s} {n:7d} poses ({mib:6.0f} MiB pose data): pass {1e3 * t_pass:8.2f} ms; iteration {1e3 * t_it:8.2f} ms "
                   f"(callbacks {1e3 * t_cb:8.2f} ms, IPOPT/glue {1e3 * (t_it - t_cb):7.2f} ms; {it} iterations, "
                   f"{calls / it:.2f} objective evaluations each); iteration / pass = {t_it / t_pass:.2f}  ({load()})",
                   flush=True)
