@@ -93,8 +93,11 @@ def codesign_run():
     t = time.perf_counter()
     res = solve(prob, None, progress=lambda *a: None)
     wall = time.perf_counter() - t
-    print(f"cycle co-design: {nx} design variables, {prob.solver.multistart} starts, status {res['status']}, "
-          f"cycle time {res['fun']:.4f} s, wall {wall:.1f} s")
+    d = res.as_dict()
+    obj = "none" if d["objective"] is None else f"{d['objective']:.4f} s"
+    ends = ", ".join(f"{s.status} {s.objective:.4f} s" if s.objective is not None else s.status for s in res.starts)
+    print(f"cycle co-design: {nx} design variables, {prob.solver.multistart} starts, status {d['status']}, "
+          f"cycle time {obj} (starts: {ends}), wall {wall:.1f} s")
 
 
 def main():
