@@ -376,6 +376,23 @@ def test_out_that_is_a_file_or_holds_foreign_files(problem, tmp_path):
     one_line_error(err, "notes.txt")
 
 
+
+def test_report_checks_its_outputs_before_any_work(tmp_path):
+    """`report` refuses an --out that is a file, and a --docs that is a folder, at once (before
+    any sample is drawn or library compiled: a private, empty cache stays empty)."""
+    f = tmp_path / "afile"
+    f.write_text("keep me")
+    cache = tmp_path / "cache"
+    t = time.perf_counter()
+    rc, _, err = cli(["report", "--out", str(f), "--samples", "500"], tmp_path, CODESIGN_CACHE=cache)
+    assert rc == 2 and f.read_text() == "keep me"
+    one_line_error(err, "--out", "not a folder")
+    rc, _, err = cli(["report", "--out", str(tmp_path / "r"), "--docs", str(tmp_path), "--samples", "500"],
+                     tmp_path, CODESIGN_CACHE=cache)
+    assert rc == 2
+    one_line_error(err, "--docs", "is a folder")
+    assert not (tmp_path / "r").exists() and not any(cache.rglob("*.so")) and time.perf_counter() - t < 120
+
 # ---- 4, 8. numbers and options -------------------------------------------------------------
 EXTREME = [
     (["actuator", "hd", "--ratio", "1e308", "--torque", "10"], "--ratio"),

@@ -20,6 +20,11 @@ def add_parser(sub):
 
 
 def run(args):
+    from codesign.infra.transaction import check_writable, check_writable_file
+    check_writable(args.out)                   # before any work: nothing is sampled, compiled or solved
+    for option, target in (("--docs", args.docs), ("--fidelity", args.fidelity)):
+        if target:
+            check_writable_file(target, option=option)
     from codesign.study.report import build_report
     from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED, SampleSpec
     cmd = f"codesign report --out {args.out}"
