@@ -1,4 +1,4 @@
-"""`codesign pareto`: objective against one [task] requirement, warm-started along the front."""
+"""`codesign pareto`: objective against one [task] requirement or the [path] cycle-time bound, warm-started along the front."""
 from __future__ import annotations
 
 from codesign.cli import EXIT_NOT_CONVERGED
@@ -7,8 +7,8 @@ from codesign.cli.options import _floats, _int_in
 
 def add_parser(sub):
     from codesign.metric.sampling import MAX_N_RAW
-    p = sub.add_parser("pareto", help="objective against one [task] requirement, warm-started along the front")
-    p.add_argument("problem", help="problem file with a [task] section, e.g. problems/ur5e_task_gen2.toml")
+    p = sub.add_parser("pareto", help="objective against one [task] requirement or the [path] cycle-time bound, warm-started along the front")
+    p.add_argument("problem", help="problem file with a [task] (or, for max_cycle_time_s, a [path]) section, e.g. problems/ur5e_task_gen2.toml")
     p.add_argument("--quantity", default="payload_kg",
                    help="task requirement swept: payload_kg, acceleration_m_s2, speed_m_s or reach_m")
     p.add_argument("--values", required=True, help="comma-separated values of the requirement (SI)")
