@@ -10,7 +10,7 @@ def add_parser(sub):
     p = sub.add_parser("pareto", help="objective against one [task] requirement or the [path] cycle-time bound, warm-started along the front")
     p.add_argument("problem", help="problem file with a [task] (or, for max_cycle_time_s, a [path]) section, e.g. problems/ur5e_task_gen2.toml")
     p.add_argument("--quantity", default="payload_kg",
-                   help="task requirement swept: payload_kg, acceleration_m_s2, speed_m_s or reach_m")
+                   help="requirement swept: payload_kg, acceleration_m_s2, speed_m_s, reach_m ([task]) or max_cycle_time_s ([path])")
     p.add_argument("--values", required=True, help="comma-separated values of the requirement (SI)")
     p.add_argument("--out", required=True, help="front directory (point_KK/, pareto.csv/json/png); rerun resumes")
     p.add_argument("--samples", type=_int_in(1, MAX_N_RAW), help="override the problem's Latin-hypercube size")
