@@ -69,6 +69,9 @@ def test_staged_matches_full_sample_multistart(problem, tmp_path, monkeypatch):
     assert any(ln.strip().startswith("path: staged, every start on 1500 poses") for ln in lines)
     # the sub-sample stage ends by IPOPT's convergence test, not by the iteration cap
     assert all(s.return_status == "Solve_Succeeded" for s in staged.starts[:3])
+    # one numbering: the message names the best start as best_start and starts.csv do (from 1)
+    assert staged.message.endswith(f"best is start {staged.best_start}")
+    assert staged.best_start in {int(r["start"]) for r in rows}
 
 
 def test_starts_are_written_as_each_start_ends(problem, tmp_path, monkeypatch):

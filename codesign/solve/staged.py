@@ -196,7 +196,7 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
         message = f"{ended}; {len(converged)}/{len(tried)} refined on {nlp.sample.n} poses converged"
         if converged:
             best = min(converged, key=lambda s: nlp.sign * s.objective)
-            message += f"; best is start {best.index}"
+            message += f"; best is start {best.index + 1}"
     else:
         message = f"no start converged on the {n_sub}-pose sub-sample"
     extra = {"presolve": {"poses": n_sub, "smoothing": sub.eps, "n_converged": n_pre, "n_acceptable": n_acc,
