@@ -98,17 +98,18 @@ def test_packaged_panda_against_published_data(tech):
     rng = np.random.default_rng(7)
     designs = [model.design(ratio=100.0),
                model.design(ratios=rng.uniform(5.0, 200.0, 7), torques=np.array(TAU_MAX) * rng.uniform(0.5, 2.0, 7))]
+    qs = rng.uniform(Q_MIN, Q_MAX, size=(15, 7))
     for p in designs:
         pm, fid = published_panda(model, p)
         data = pm.createData()
-        for _ in range(15):
-            q = rng.uniform(Q_MIN, Q_MAX)
-            M = pin.crba(pm, data, q)
-            M = np.triu(M) + np.triu(M, 1).T
-            Jp = pin.computeFrameJacobian(pm, data, q, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
-            A, J = np.array(model.f_A(q, p)), np.array(model.f_J(q, p))
-            np.testing.assert_allclose(A, M, rtol=RTOL, atol=RTOL * np.abs(M).max())
-            np.testing.assert_allclose(J, Jp, rtol=RTOL, atol=RTOL * np.abs(Jp).max())
+        # Pinocchio fills the upper triangle of the CRBA matrix: mirror it
+        ref_A = np.array([np.triu(M) + np.triu(M, 1).T for M in (pin.crba(pm, data, q).copy() for q in qs)])
+        ref_J = np.array([pin.computeFrameJacobian(pm, data, q, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+                          for q in qs])
+        ours_A = np.array([np.array(model.f_A(q, p)) for q in qs])
+        ours_J = np.array([np.array(model.f_J(q, p)) for q in qs])
+        np.testing.assert_allclose(ours_A, ref_A, rtol=RTOL, atol=RTOL * np.abs(ref_A).max())
+        np.testing.assert_allclose(ours_J, ref_J, rtol=RTOL, atol=RTOL * np.abs(ref_J).max())
 
 
 def test_baseline_sees_a_wrong_inertial():
