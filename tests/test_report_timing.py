@@ -58,3 +58,4 @@ def test_fresh_times_are_kept_per_sample(tmp_path):
     assert ctx.timings[0]["resumed"] and ctx.timings[0]["fresh_time_s"] is None   # another sample: no fresh time
     store = json.loads((tmp_path / "timings_fresh.json").read_text())
     assert len(store) == 2 and all("measured" in v for v in store.values())
+

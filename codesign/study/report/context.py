@@ -215,6 +215,8 @@ class Background:
         self.ctx, self.name = ctx, name
         self.errors, self.dfs = [], []
         todo = ctx.todo(name, points)
+        # resumed: found from an earlier run, not points an earlier sweep of this run computed
+        earlier = len({(name, p.key()) for p in points} - ctx.computed_keys)
         if ctx.scheduler is None:
             parts = partition_points(points, ctx.workers or os.cpu_count() or 1)
             jobs = [(part, 1) for part in parts]
@@ -222,7 +224,7 @@ class Background:
             parts, jobs = [points], [(points, ctx.workers)]
         self.record = {"analysis": f"background sweep: {label or name} ({len(parts)} workers; overlaps the rows "
                                    f"below it)",
-                       "time_s": 0.0, "points_computed": todo, "points_resumed": len(points) - todo}
+                       "time_s": 0.0, "points_computed": todo, "points_resumed": earlier}
         ctx.timings.append(self.record)         # listed where it starts; time_s set when it ends
         self.t0 = time.perf_counter()
         self.threads = [threading.Thread(target=self._run, args=(pts, w, chunk), daemon=True) for pts, w in jobs]
