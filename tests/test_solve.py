@@ -220,3 +220,25 @@ def test_smooth_minimum_is_finite_at_small_smoothing(small_sample):
             assert np.all(sp["v_reach_smooth"] >= sp["v_reach"] * 7.0 ** (-eps) * (1 - 1e-12))
             v, g = ev.objective(p, "achievable_safe_speed", eps)
             assert np.isfinite(v) and np.all(np.isfinite(g))
+
+
+def test_bound_reason_is_reported_and_silences_the_bound_warning(tmp_path, run_cli):
+    """A Gen2 ratio capped at 12:1 (its M_gm optimum is near 57:1, a sweep shows it) ends on the upper
+    bound; the file's upper_reason comes back in the explanation and on the console, and only the
+    bound without a reason (torques, lower) warns."""
+    body = GLOBAL.format(tech="gen2", lo=5.0, hi=12.0, x0=8.0).replace(
+        'unit = "-"\n', 'unit = "-"\nupper_reason = "a stated gearbox range"\n', 1)
+    body = body.replace("[objective]", '[variables.torques]\nlower = 150.0\nupper = 300.0\ninitial = 200.0\n'
+                                       'unit = "N m"\n[objective]').replace("multistart = 3", "multistart = 1")
+    path = tmp_path / "reason.toml"
+    path.write_text('[problem]\nname = "reason"\n' + body + SAMPLE)
+    rc, out, _ = run_cli("solve", path, "--out", tmp_path / "o")
+    assert rc == 0
+    res = json.loads((tmp_path / "o" / "result.json").read_text())
+    on = {b["variable"]: b for b in res["explanation"]["variables_on_bounds"]}
+    assert on["gear_ratio"]["bound"] == "upper" and on["gear_ratio"]["reason"] == "a stated gearbox range"
+    assert "why this bound: a stated gearbox range" in out
+    torque_bounds = [n for n in on if n.startswith("torques")]
+    assert torque_bounds and all(on[n]["reason"] == "" for n in torque_bounds)
+    warned = " ".join(res.get("warnings", []))
+    assert "gear_ratio" not in warned and any(n in warned for n in torque_bounds)

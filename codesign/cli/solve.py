@@ -124,6 +124,8 @@ def _print_explanation(res):
         for b in e["variables_on_bounds"]:
             print(f"  on {b['bound']} bound: {b['variable']} = {fmt(b['value'])} {b['unit']}  "
                   f"(price {b['price_per_unit']:+.3g} {b['price_unit']})")
+            if b.get("reason"):
+                print(f"    why this bound: {b['reason']}")
         for c in e["active_constraints"]:
             print(f"  active: {c['constraint']}  (price {c['price_per_unit']:+.3g} {c['price_unit']})")
         for r in e.get("requirement_prices", []):

@@ -40,7 +40,8 @@ def explain(nlp, best, metrics) -> tuple[dict, list]:
             factor, per = _per_words(units.get(base, ""), name)
             bounds.append({"variable": name, "bound": side, "value": float(nlp.x_of_z(z)[k]),
                            "unit": units.get(base, ""), "price_per_unit": float(d_obj) * factor * _num(nlp),
-                           "price_unit": f"{_num_words(nlp)} per {per}"})
+                           "price_unit": f"{_num_words(nlp)} per {per}",
+                           "reason": _bound_reason(prob, base, side)})
         g, lam_g = sol["g"], sol["lam_g"]
         lbg, ubg = sol["lbg"], sol["ubg"]
         for i, (name, unit, scale) in enumerate(getattr(nlp, "row_info", [])):
@@ -182,6 +183,12 @@ def total_masses(nlp, p) -> dict:
             "actuator_mass_on_base_kg": float(sum(act[j - 1] for j in unseen))}
 
 
+def _bound_reason(prob, base, side) -> str:
+    """The problem file's `lower_reason` / `upper_reason` of variable `base`, or ""."""
+    var = prob.variable(base)
+    return var.bound_reason(side) if var is not None else ""
+
+
 def warnings(nlp, metrics, bounds) -> list:
     """Plain sentences: what the design cannot do that its numbers suggest."""
     out = []
@@ -204,6 +211,8 @@ def warnings(nlp, metrics, bounds) -> list:
                    + f" of the {n_poses} task poses, where the design cannot give the torque or speed asked")
     for b in bounds:
         base = b["variable"].split("[")[0]
+        if b.get("reason"):
+            continue                      # the problem file says why this bound is physical
         if base == "torques" and b["bound"] == "lower":
             out.append(f"{b['variable']} sits on its lower bound {b['value']:.3g} N m: the bound, not a "
                        "requirement, sizes this actuator" + ("" if task is not None else
