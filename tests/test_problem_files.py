@@ -135,8 +135,9 @@ def test_every_ratio_bound_of_a_shipped_problem_says_why():
                 assert "section 2.7" in v.bound_reason("lower") and "section 2.7" in v.bound_reason("upper"), f.name
             if v.name == "wrist_position":
                 assert "elbow" in v.bound_reason("upper"), f.name
-            if v.name == "reach":
-                assert p.task is not None and p.task.reach_m is not None and v.bound_reason("lower"), f.name
+            if v.name == "reach":       # kept by the task's reach_m, or bounded by the task path's layout
+                kept = p.task is not None and p.task.reach_m is not None
+                assert v.bound_reason("lower") and (kept or p.task_path is not None and v.bound_reason("upper")), f.name
 
 
 # ---- parsed values of a full file -------------------------------------------------------
