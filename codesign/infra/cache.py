@@ -68,8 +68,8 @@ def _value_sha256(key: str, value: float) -> str:
 def _holds(valid, x) -> bool:
     try:
         return bool(valid(x))
-    except Exception:                     # noqa: BLE001 (a missing array, a wrong shape: not valid)
-        return False
+    except (KeyError, IndexError, ValueError, TypeError, AttributeError):   # a missing array, a wrong shape:
+        return False                      # not valid (a NameError in the check is a bug, and raises)
 
 
 def _reject_constant(name):

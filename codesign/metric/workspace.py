@@ -31,6 +31,7 @@ def _arm_key(arm_path) -> str:
 def sample(arm_path, spec: SampleSpec):
     """The pose sample of an arm (it depends only on the kinematics at unit reach); kept in
     the cache, keyed by the arm file, the sample settings and the package's code."""
+    import numpy as np
     from codesign.infra.cache import cached_arrays, digest
     from codesign.metric.sampling import draw
     from codesign.model.arm_model import ArmModel
