@@ -203,6 +203,7 @@ def test_cli_arms_lists_packaged_arms(capsys):
     assert "ur10e" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["ur3e", "ur10e", "ur16e"])
 def test_evaluate_other_arms_is_finite(name, capsys):
     import json

@@ -8,6 +8,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+pytestmark = pytest.mark.slow      # a report or a fit per module
+
 from codesign.calibrate.problem import load_calibration_problem
 from codesign.cli import main
 from codesign.errors import DataError

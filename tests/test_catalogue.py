@@ -105,6 +105,7 @@ def test_bad_user_file_names_file_and_field(tmp_path, text, field):
     assert str(f) in str(exc.value) and field in str(exc.value)
 
 
+@pytest.mark.slow
 def test_catalogue_reaches_model_speed_limits_and_safety(tmp_path):
     from codesign.metric.sampling import SampleSpec
     from codesign.metric.workspace import evaluate

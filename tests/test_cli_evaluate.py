@@ -18,6 +18,7 @@ def _run(capsys, *args):
     return rc, out
 
 
+@pytest.mark.slow
 def test_evaluate_json_keys_and_consistency(capsys):
     rc, out = _run(capsys, "--tech", "gen2", "--ratio", "57", "--region", "chest")
     assert rc == 0
@@ -48,6 +49,7 @@ def test_evaluate_hd_reference_has_unit_factor(capsys):
     assert r["M_gm_reduction"] == pytest.approx(0.0, abs=1e-14)
 
 
+@pytest.mark.slow
 def test_evaluate_options_change_results(capsys):
     base = json.loads(_run(capsys, "--tech", "gen3", "--ratio", "100")[1].out)
     short = json.loads(_run(capsys, "--tech", "gen3", "--ratio", "100", "--reach", "0.6")[1].out)
@@ -70,6 +72,7 @@ def test_evaluate_bad_input(capsys, args, needle):
     assert needle in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_evaluate_payload_enters_pose_torque_speed_limits(capsys):
     """--payload-kg/--payload-com: under speed_envelope=pose_torque a heavier payload leaves less
     envelope speed (the reachable fraction cannot rise); under the default reading the speeds do

@@ -66,6 +66,7 @@ def test_generated_sample_metric_matches_in_process(exported, small_sample):
     np.testing.assert_allclose(gmean, gmean_ref, rtol=1e-10, atol=1e-14)
 
 
+@pytest.mark.slow
 @pytest.mark.subprocess
 def test_c_program_calls_generated_function(exported, tmp_path):
     model, lib, out = exported

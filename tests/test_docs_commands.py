@@ -145,6 +145,7 @@ def _small(argv):
     return argv + ["--samples", "3000"] if argv[0] == "evaluate" else argv
 
 
+@pytest.mark.slow
 def test_worked_example_planetary_catalogue(tmp_path):
     """docs/data-files.md section 2: save the TOML block as my_actuators.toml, run the two commands as
     printed. `evaluate --tech planetary` failed with "unknown technology" before (issue 19)."""
@@ -169,6 +170,7 @@ def test_worked_example_planetary_catalogue(tmp_path):
     assert "planetary" in json.dumps(model)
 
 
+@pytest.mark.slow
 def test_worked_example_fit_actuator(tmp_path):
     """docs/data-files.md section 2b: the fit file saved as datasheet.toml, the three commands as printed;
     the written catalogue is self-contained (it loads alone and names its motor)."""
@@ -183,6 +185,7 @@ def test_worked_example_fit_actuator(tmp_path):
     assert res["technologies"] == ["planetary_fit"] * 6
 
 
+@pytest.mark.slow
 def test_worked_example_calibration_preset(tmp_path):
     """docs/calibration.md: `codesign evaluate --preset paper --tech gen3 --ratio 185 --json` runs."""
     cmds = _block_commands("calibration.md", "codesign evaluate --preset paper")
@@ -190,6 +193,7 @@ def test_worked_example_calibration_preset(tmp_path):
     assert res["technologies"] == ["gen3"] * 6 and res["design"]["gear_ratios"] == [185.0] * 6
 
 
+@pytest.mark.slow
 def test_worked_example_panda_placement():
     """docs/data-files.md section 7: the Panda from its placement file (run from the repository root, where
     the page's relative path points)."""

@@ -23,16 +23,19 @@ def test_examples_are_all_tested():
                                                        "export_c.py", "path_cycle.py"}
 
 
+@pytest.mark.slow
 def test_path_cycle():
     out = _run("path_cycle.py")
     assert "% shorter cycle" in out and "segment 6 (abdomen)" in out
 
 
+@pytest.mark.slow
 def test_evaluate_design():
     out = _run("evaluate_design.py")
     assert "M_gm = " in out and "half way to the elbow" in out
 
 
+@pytest.mark.slow
 def test_sweep_ratios_writes_a_table_and_resumes(tmp_path):
     out = _run("sweep_ratios.py", tmp_path)
     assert (tmp_path / "sweep.csv").exists() and len(list((tmp_path / "points").glob("*.json"))) == 12
@@ -41,6 +44,7 @@ def test_sweep_ratios_writes_a_table_and_resumes(tmp_path):
     assert {p.name: p.stat().st_mtime_ns for p in (tmp_path / "points").glob("*.json")} == stamps
 
 
+@pytest.mark.slow
 def test_solve_problem_writes_its_files(tmp_path):
     out = _run("solve_problem.py", EXAMPLES.parent / "problems" / "default.toml", tmp_path)
     assert "converged" in out

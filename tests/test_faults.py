@@ -160,6 +160,7 @@ def earlier(problem, tmp_path_factory):
 
 
 # ---- 1. signals -------------------------------------------------------------------------------
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 @pytest.mark.parametrize("moment", ["setup", "multistart"])
 def test_signal_stops_a_solve_and_keeps_the_earlier_result(sig, moment, problem, earlier, tmp_path):
@@ -194,6 +195,7 @@ def _sweep_args(out, n=4):
             "--workers", "2", "--quiet"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("how", ["SIGTERM-early", "SIGTERM-late", "SIGINT-group"])
 def test_signal_stops_a_sweep_without_orphans_and_it_resumes(how, tmp_path):
     out = tmp_path / "sw"
@@ -233,6 +235,7 @@ def private_cache(tmp_path_factory):
     return cache, json.loads(out)["M_gm_kg"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("damage", ["truncated", "empty", "garbage"])
 def test_corrupt_cached_library_is_rebuilt(damage, private_cache, tmp_path):
     src, M_gm = private_cache
@@ -261,6 +264,7 @@ def test_corrupt_cached_library_is_rebuilt(damage, private_cache, tmp_path):
     assert rc == 0 and "rebuilding" not in err           # repaired for good
 
 
+@pytest.mark.slow
 def test_garbage_cache_manifest_is_rebuilt(private_cache, tmp_path):
     src, M_gm = private_cache
     cache = tmp_path / "cache"
@@ -274,6 +278,7 @@ def test_garbage_cache_manifest_is_rebuilt(private_cache, tmp_path):
     assert f"cache entry {entry}: has an unreadable manifest" in err
 
 
+@pytest.mark.slow
 def test_unusable_cache_location_is_a_named_error(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")
@@ -282,6 +287,7 @@ def test_unusable_cache_location_is_a_named_error(tmp_path):
     one_line_error(err, "compile cache", "CODESIGN_CACHE")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cc", ["/bin/true", "/bin/false", "no-such-compiler"])
 def test_a_compiler_that_is_not_a_compiler(cc, tmp_path):
     rc, _, err = cli(["evaluate", "--samples", SAMPLES], tmp_path, CODESIGN_CACHE=tmp_path / "c", CC=cc)
@@ -301,6 +307,7 @@ def _checkpointed_sweep(tmp_path):
     return args, out, (out / "sweep.csv").read_text(), sorted((out / "points").glob("*.json"))
 
 
+@pytest.mark.slow
 def test_bad_checkpoints_are_named_moved_aside_and_recomputed(tmp_path):
     args, out, table, files = _checkpointed_sweep(tmp_path)
     files[0].write_bytes(os.urandom(64))                             # garbage
@@ -344,6 +351,7 @@ def test_unwritable_output_is_reported_before_any_work(problem, tmp_path):
         _umount(ro)
 
 
+@pytest.mark.slow
 def test_full_disk_keeps_the_earlier_result(problem, earlier, tmp_path):
     size_kb = sum(f.stat().st_size for f in earlier.iterdir()) // 1024
     full = tmp_path / "full"
@@ -439,6 +447,7 @@ def test_extreme_numbers_are_rejected_with_the_option_named(args, option, tmp_pa
     assert not (tmp_path / "x").exists()
 
 
+@pytest.mark.slow
 def test_json_is_strict_at_the_corners_of_the_ranges(tmp_path):
     def strict(text):
         return json.loads(text, parse_constant=lambda c: pytest.fail(f"{c} in JSON output"))
@@ -513,6 +522,7 @@ def test_debug_shows_the_traceback(tmp_path):
         assert rc != 0 and "Traceback" in err and "DataError" in err
 
 
+@pytest.mark.slow
 def test_unreachable_scheduler_is_a_named_error(tmp_path):
     t = time.monotonic()
     rc, _, err = cli(["sweep", "--ratios", "10", "--samples", SAMPLES, "--out", str(tmp_path / "s"),
@@ -521,6 +531,7 @@ def test_unreachable_scheduler_is_a_named_error(tmp_path):
     one_line_error(err, "--scheduler", "tcp://127.0.0.1:9")
 
 
+@pytest.mark.slow
 def test_out_of_memory_is_one_line(tmp_path):
     import resource
     limit = 1 << 31                                    # 2 GiB of address space: 20 million poses do not fit
@@ -536,6 +547,7 @@ def test_out_of_memory_is_one_line(tmp_path):
 
 
 # ---- 9-10. spelling and honest designs ----------------------------------------------------------
+@pytest.mark.slow
 def test_paper_spelling_of_technologies_and_regions(tmp_path):
     rc, out, err = cli(["actuator", "Gen2", "--ratio", "50", "--torque", "28", "--json"], tmp_path)
     assert rc == 0 and json.loads(out)["technology"] == "gen2", err
@@ -556,6 +568,7 @@ def test_reported_design_lies_inside_its_bounds(tmp_path):
     assert res["design"]["gear_ratio"] > 99.0    # at the bound, as the dense sweep of test_solve says
 
 
+@pytest.mark.slow
 def test_tiny_sample_is_warned_with_its_sampling_error(tmp_path):
     rc, _, err = cli(["evaluate", "--samples", "300"], tmp_path)
     assert rc == 0
@@ -621,6 +634,7 @@ def calibration(tmp_path_factory):
     return files
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_signal_stops_a_calibration_and_keeps_the_earlier_one(sig, calibration, tmp_path):
     out = tmp_path / "cal"
@@ -655,6 +669,7 @@ def test_calibrate_out_is_checked_before_any_work(calibration, tmp_path):
     one_line_error(err, "--out", "notes.txt")
 
 
+@pytest.mark.slow
 def test_failed_calibration_replaces_the_earlier_files_whole(calibration, tmp_path):
     out = tmp_path / "cal"
     shutil.copytree(calibration["earlier"], out)
@@ -777,6 +792,7 @@ def ur5_urdf(tmp_path_factory):
     return urdf, placement
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("damage", list(URDF_DAMAGE))
 def test_damaged_urdf_is_refused_naming_the_element(damage, ur5_urdf, tmp_path):
     urdf, placement = ur5_urdf
@@ -796,6 +812,7 @@ def test_damaged_urdf_is_refused_naming_the_element(damage, ur5_urdf, tmp_path):
         one_line_error(err, str(bad), *words)
 
 
+@pytest.mark.slow
 def test_the_undamaged_urdf_passes_the_same_checks(ur5_urdf, tmp_path):
     urdf, placement = ur5_urdf
     rc, out, err = cli(["evaluate", "--arm", str(urdf), "--placement", str(placement), "--samples", SAMPLES,
@@ -833,6 +850,7 @@ def test_fit_actuator_out_is_named_not_its_temporary_file(tmp_path):
     assert rc == 0, err                                  # a missing folder is made, as for solve --out
 
 
+@pytest.mark.slow
 def test_urdf_placement_out_is_checked_first_and_written_whole(ur5_urdf, tmp_path):
     urdf, _ = ur5_urdf
     args = ["urdf-placement", str(urdf), "--base-link", "base_link", "--tool-link", "tool0"]
@@ -869,6 +887,7 @@ def _compilers_in(folder: Path) -> list[int]:
     return live_processes(lambda d, fields: os.readlink(d / "cwd").startswith(str(folder)))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_signal_during_compilation_ends_the_compiler_and_removes_its_files(sig, tmp_path):
     cache, tmpdir = tmp_path / "cache", tmp_path / "tmp"
@@ -920,6 +939,7 @@ def test_endless_and_empty_input_files_are_named(device, args, tmp_path):
         assert "MiB" in r.stderr
 
 
+@pytest.mark.slow
 def test_a_utf8_byte_order_mark_is_accepted(problem, tmp_path):
     f = tmp_path / "bom.toml"
     f.write_bytes(b"\xef\xbb\xbf" + problem["quick"].read_bytes())
@@ -933,6 +953,7 @@ def test_a_utf8_byte_order_mark_is_accepted(problem, tmp_path):
 
 
 # ---- 17. checkpoints and value caches validated on read (issue 20, item 8) -------------------------
+@pytest.mark.slow
 def test_checkpoints_out_of_range_or_not_strict_json_are_recomputed(tmp_path):
     args, out, table, files = _checkpointed_sweep(tmp_path)
     for f, (key, value) in zip(files, [("M_gm_kg", "NaN"), ("M_gm_kg", "-3.0"), ("n_poses", "0")]):
@@ -948,6 +969,7 @@ def test_checkpoints_out_of_range_or_not_strict_json_are_recomputed(tmp_path):
     assert (out / "sweep.csv").read_text() == table                  # the same numbers again
 
 
+@pytest.mark.slow
 def test_value_caches_carry_a_content_hash(private_cache, tmp_path):
     src, M_gm = private_cache
     cache = tmp_path / "cache"
@@ -977,6 +999,7 @@ def test_value_caches_carry_a_content_hash(private_cache, tmp_path):
 
 
 # ---- 18. sweep --out (issue 20, items 9-10) -----------------------------------------------------------
+@pytest.mark.slow
 def test_sweep_out_is_named_and_a_folder_of_foreign_files_refused(tmp_path):
     f = tmp_path / "afile"
     f.write_text("keep me")
@@ -1043,6 +1066,7 @@ def _front_problems(tmp_path):
     return quick, slow
 
 
+@pytest.mark.slow
 def test_signal_stops_a_pareto_front_and_keeps_the_earlier_one(tmp_path):
     quick, slow = _front_problems(tmp_path)
     out = tmp_path / "front"
@@ -1060,6 +1084,7 @@ def test_signal_stops_a_pareto_front_and_keeps_the_earlier_one(tmp_path):
     assert_no_process_left(p.pid)
 
 
+@pytest.mark.slow
 def test_a_shorter_front_leaves_no_point_of_the_earlier_one(tmp_path):
     quick, _ = _front_problems(tmp_path)
     out = tmp_path / "front"

@@ -101,6 +101,7 @@ def test_cycle_time_objective_needs_a_path(tmp_path):
         load_problem(f)
 
 
+@pytest.mark.slow
 def test_cli_evaluate_path_writes_the_profile(tmp_path):
     """End to end: the profile's times, speeds and limits are consistent with each other."""
     from codesign.cli import main
@@ -124,6 +125,7 @@ def test_cli_evaluate_path_writes_the_profile(tmp_path):
     assert main(["evaluate", "--path", str(path), "--tech", "gen2", "--out", str(tmp_path / "foreign")]) == 2
 
 
+@pytest.mark.slow
 @pytest.mark.subprocess
 def test_sigterm_leaves_an_earlier_result_intact(tmp_path):
     """SIGTERM during `evaluate --path`: exit 143, the earlier folder exactly as it was."""

@@ -159,6 +159,7 @@ def test_single_joint_rest_to_rest_is_two_sqrt_L_over_a():
     assert sol.time_s - dwell == pytest.approx(2 * np.sqrt(L / alpha), rel=1e-6)
 
 
+@pytest.mark.slow
 def test_cycle_time_gradient_matches_finite_differences():
     model = ArmModel(None, "gen2", wrist_delocalised=True)
     spec = PathSpec(tuple(QA), (Segment(tuple(QB), (), False, "hands_and_fingers", 0.2),

@@ -3,6 +3,8 @@ that each statement can be made to come out either way."""
 import pandas as pd
 import pytest
 
+pytestmark = pytest.mark.slow      # a report or a fit per module
+
 from codesign.study.report.fidelity import TABLE4, abstract_factor, fidelity_page, speed_gain, write_fidelity
 from codesign.study.report.grids import LABEL, REGION, TECHS
 

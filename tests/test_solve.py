@@ -32,6 +32,7 @@ multistart = 3
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tech,lo,hi,x0", [("gen2", 5.0, 200.0, 30.0), ("hd", 50.0, 160.0, 60.0)])
 def test_global_ratio_matches_dense_sweep(tmp_path, tech, lo, hi, x0):
     prob = _problem(tmp_path, GLOBAL.format(tech=tech, lo=lo, hi=hi, x0=x0))
@@ -70,6 +71,7 @@ multistart = 2
 """
 
 
+@pytest.mark.slow
 def test_per_joint_optimum_satisfies_kkt_and_beats_global(tmp_path):
     prob = _problem(tmp_path, PER_JOINT, "pj")
     res = solve(prob, tmp_path / "pj", progress=lambda *a: None)
@@ -132,6 +134,7 @@ def test_infeasible_problem_is_reported_infeasible(tmp_path, capsys):
     assert all(s["status"] == "infeasible" for s in res["solver"]["starts"])
 
 
+@pytest.mark.slow
 def test_results_are_deterministic(tmp_path):
     prob = _problem(tmp_path, PER_JOINT, "det")
     a = solve(prob, tmp_path / "a", progress=lambda *a: None)
@@ -170,6 +173,7 @@ multistart = 2
 """
 
 
+@pytest.mark.slow
 def test_speed_codesign_respects_its_constraints(tmp_path):
     prob = _problem(tmp_path, SPEED, "speed")
     res = solve(prob, tmp_path / "s", progress=lambda *a: None)
@@ -189,6 +193,7 @@ def test_speed_codesign_respects_its_constraints(tmp_path):
     assert res["objective"] >= nlp.metric_value(nlp.x_init)[0]
 
 
+@pytest.mark.slow
 def test_failed_solve_leaves_no_stale_files(tmp_path):
     ok = _problem(tmp_path, GLOBAL.format(tech="gen2", lo=5.0, hi=200.0, x0=30.0), "ok")
     out = tmp_path / "same"

@@ -50,6 +50,7 @@ def _design(model, rng, wrist=None):
                         wrist_position=wrist)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("techs,payload,com", [("gen2", 0.0, None), (MIXED, 4.0, (0.02, -0.03, 0.08))])
 def test_pose_limits_and_reach_against_direct_model(techs, payload, com, small_sample):
     model = ArmModel(technologies=techs, readings=POSE)
@@ -98,6 +99,7 @@ def test_gravity_matches_pinocchio_with_payload(tech, wrist):
         np.testing.assert_allclose(np.array(g_of(q, p)).ravel(), g_pin, rtol=1e-9, atol=1e-9 * np.abs(g_pin).max())
 
 
+@pytest.mark.slow
 def test_achievable_speed_gradient_under_pose_torque(small_sample):
     model = ArmModel(technologies="gen2", readings=POSE, wrist_delocalised=True)
     ev = WorkspaceEvaluator(model, small_sample, region=region("hands_and_fingers"), smoothing=0.05, payload_kg=3.0)
@@ -116,6 +118,7 @@ def test_achievable_speed_gradient_under_pose_torque(small_sample):
         assert fd == pytest.approx(g[k], rel=2e-4, abs=1e-9), model.design_names[k]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("techs", ["gen1", MIXED])
 def test_pose_torque_between_base_and_no_load_speeds(techs, small_sample):
     reg = region("chest")
@@ -137,6 +140,7 @@ def test_pose_torque_between_base_and_no_load_speeds(techs, small_sample):
             assert pose[i] >= _numpy_reach(pose_model, small_sample.q[i], p, base_limits)[1] * (1 - 1e-10)
 
 
+@pytest.mark.slow
 def test_heavier_payload_lowers_the_reachable_fraction(small_sample):
     model = ArmModel(technologies="gen2", readings=POSE)
     reg = region("hands_and_fingers")
@@ -194,6 +198,7 @@ def test_pose_torque_needs_the_pose_share_and_checks_the_payload(small_sample):
         WorkspaceEvaluator(model, small_sample, region("chest"), payload_kg=1.0, payload_com=(0.0, 0.1))
 
 
+@pytest.mark.slow
 def test_pose_torque_task_speed_rows_use_each_poses_limit(tmp_path):
     """With a [task], the reading pose_torque gives each task pose its own joint speed limit: the
     envelope speed at the share of T_j that holds the arm and the task's payload (off-axis centre)

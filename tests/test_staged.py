@@ -42,6 +42,7 @@ def problem(tmp_path_factory):
     return load_problem(path)
 
 
+@pytest.mark.slow
 def test_staged_matches_full_sample_multistart(problem, tmp_path, monkeypatch):
     lines = []
     monkeypatch.setattr(multistart, "PROGRESS_EVERY_S", 0.0)   # an iteration line at every iteration
@@ -74,6 +75,7 @@ def test_staged_matches_full_sample_multistart(problem, tmp_path, monkeypatch):
     assert staged.best_start in {int(r["start"]) for r in rows}
 
 
+@pytest.mark.slow
 def test_starts_are_written_as_each_start_ends(problem, tmp_path, monkeypatch):
     seen = []
     real = multistart.run_start
@@ -150,6 +152,7 @@ def test_the_solve_states_its_path(problem):
     assert res["solver"]["path"] == {"kind": "full", "presolve_poses": 0, "reason": "presolve_poses = 0"}
 
 
+@pytest.mark.slow
 def test_cli_presolve_poses_overrides_the_problem(problem, tmp_path):
     import json
     from codesign.cli import build_parser, main

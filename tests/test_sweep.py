@@ -23,6 +23,7 @@ def reference(tmp_path_factory):
     return run_sweep(_points(), tmp_path_factory.mktemp("ref"), workers=2, progress=False)
 
 
+@pytest.mark.slow
 def test_sweep_table_is_tidy_and_complete(reference):
     assert len(reference) == 26
     assert set(reference.technology) == {"gen2", "hd"}
@@ -37,6 +38,7 @@ def test_sweep_table_is_tidy_and_complete(reference):
     np.testing.assert_allclose(g2.R_100_HD, g2.M_gm_reference_kg / g2.M_gm_kg, rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_dask_sweep_killed_partway_resumes_to_the_same_table(tmp_path, reference):
     from distributed import LocalCluster
     pts = _points()
@@ -74,6 +76,7 @@ def test_dask_sweep_killed_partway_resumes_to_the_same_table(tmp_path, reference
                                   check_exact=False, rtol=1e-12)
 
 
+@pytest.mark.slow
 def test_rerun_of_a_finished_sweep_computes_nothing(tmp_path):
     pts = grid(["gen3"], [60.0, 90.0], sample=SampleSpec(n_raw=3000))
     run_sweep(pts, tmp_path, workers=1, progress=False)
@@ -85,6 +88,7 @@ def test_rerun_of_a_finished_sweep_computes_nothing(tmp_path):
     assert len(df) == 2 and (tmp_path / "sweep.csv").exists()
 
 
+@pytest.mark.slow
 def test_local_pool_after_openmp_in_the_parent(tmp_path):
     """Regression: forked workers of a process that has run OpenMP hang in libgomp."""
     from codesign.model import ArmModel

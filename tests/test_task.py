@@ -67,6 +67,7 @@ def test_bad_task_names_the_field(tmp_path, task, key):
     assert key in str(exc.value)
 
 
+@pytest.mark.slow
 def test_task_solve_meets_the_task(tmp_path):
     prob = _load(tmp_path, TASK)
     res = solve(prob, progress=lambda *a: None)
@@ -82,6 +83,7 @@ def test_task_solve_meets_the_task(tmp_path):
                   | np.isclose(T / np.array(t["overload_factor"]), t["continuous_torque_required_N_m"], rtol=1e-4))
 
 
+@pytest.mark.slow
 def test_harder_task_needs_more_torque(tmp_path):
     """The requirement grows with acceleration (at a fixed design, every pose and joint: a |r_j| + |g_j|),
     and equals the gravity torque alone at zero acceleration."""
@@ -100,6 +102,7 @@ def test_harder_task_needs_more_torque(tmp_path):
     assert np.allclose(need["still"], gravity, rtol=1e-12, atol=1e-12)
 
 
+@pytest.mark.slow
 def test_price_of_an_active_bound_predicts_a_resolve(tmp_path):
     """The reach bound's price (objective per m) against re-solving with the bound 1 cm higher."""
     a = solve(_load(tmp_path, TASK, "a"), progress=lambda *a: None)
@@ -114,6 +117,7 @@ def test_price_of_an_active_bound_predicts_a_resolve(tmp_path):
     assert e["actuators_on_base"] == [1] and e["actuator_mass_on_base_kg"] > 0
 
 
+@pytest.mark.slow
 def test_pareto_front_is_monotone_and_resumable(tmp_path):
     from codesign.study.pareto import trace
     prob = _load(tmp_path, TASK, "front")
@@ -133,6 +137,7 @@ def test_pareto_front_is_monotone_and_resumable(tmp_path):
     assert sum("reused" in ln for ln in lines) == 3
 
 
+@pytest.mark.slow
 def test_total_mass_constraint_binds(tmp_path):
     free = solve(_load(tmp_path, TASK, "free"), progress=lambda *a: None)
     m_free = free.explanation["total_arm_mass_kg"]
@@ -168,6 +173,7 @@ def test_motor_envelope_shape():
             assert sm <= exact(w) + 1e-12 and sm >= exact(w) - 0.01 * np.log(2) - 1e-12
 
 
+@pytest.mark.slow
 def test_task_solve_meets_torque_at_speed(tmp_path):
     prob = _load(tmp_path, TASK, "env")
     res = solve(prob, progress=lambda *a: None)
@@ -185,6 +191,7 @@ def test_task_solve_meets_torque_at_speed(tmp_path):
     assert moving_costs              # the velocity terms at 0.5 m/s add over 1 N m somewhere
 
 
+@pytest.mark.slow
 def test_task_poses_do_not_depend_on_the_sample_size(tmp_path):
     from codesign.metric.sampling import compiled_det
     small = _load(tmp_path, TASK, "small")
@@ -199,6 +206,7 @@ def test_task_poses_do_not_depend_on_the_sample_size(tmp_path):
     assert not np.array_equal(a.task_poses, a.sample.q[:12])
 
 
+@pytest.mark.slow
 def test_share_lets_a_near_singular_pose_fail(tmp_path):
     """12 declared poses, one 0.3 deg from the elbow singularity (joint 3 = 0): at share 1 no
     design within the torque bounds carries 4 m/s^2 there; at share 0.9 (at most 1.2 poses
@@ -237,6 +245,7 @@ def test_share_lets_a_near_singular_pose_fail(tmp_path):
     assert np.all(np.mean(ok, axis=0) >= 0.9)
 
 
+@pytest.mark.slow
 def test_payload_offset_loads_joint_6(tmp_path):
     """A payload centre off the tool axis: joint 6's continuous requirement grows by the payload's
     gravity moment about the flange z axis, z6 . ((R c) x (0, 0, -m g)), from the flange pose alone."""
@@ -288,6 +297,7 @@ def test_task_rows_jacobian_matches_finite_differences(tmp_path):
         assert np.allclose(J[:, i], fd, rtol=1e-5, atol=1e-6), m.design_names[i]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("field,old,new", [("payload_kg", "5.0", "5.2"), ("acceleration_m_s2", "4.0", "4.2"),
                                            ("speed_m_s", "0.5", "0.52")])
 def test_requirement_price_predicts_a_resolve(tmp_path, field, old, new):
@@ -304,6 +314,7 @@ def test_requirement_price_predicts_a_resolve(tmp_path, field, old, new):
     assert b.fun - a.fun == pytest.approx(predicted, rel=0.05)
 
 
+@pytest.mark.slow
 def test_pareto_point_falls_back_to_cold_starts(tmp_path, monkeypatch):
     """A warm-started front point that does not converge is solved again from the problem's own
     starts, and the front records that result."""

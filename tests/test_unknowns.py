@@ -125,6 +125,7 @@ def test_orientation_held_is_the_translational_block_of_lambda6(tech, scale):
         assert np.linalg.eigvalsh(Ltt - Lv).min() > -1e-9 * np.abs(Ltt).max()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", [dict(technologies="gen2"), dict(technologies="hd", wrist_delocalised=True)],
                          ids=str)
 def test_orientation_held_compiled_equals_direct(case, small_sample):

@@ -235,6 +235,7 @@ def test_bad_placement_names_the_field(tmp_path):
         load_arm(str(pl))
 
 
+@pytest.mark.slow
 def test_panda_evaluate_json(capsys):
     from codesign.cli import main
     rc = main(["evaluate", "--arm", str(PANDA_URDF), "--placement", PANDA, "--tech", "hd", "--ratio", "100",
@@ -272,6 +273,7 @@ def test_redundant_speed_uses_minimum_norm_rates():
     np.testing.assert_allclose(np.array(model.f_J(sample.q[0], p)) @ G, np.eye(6)[:, :3], atol=1e-10)
 
 
+@pytest.mark.slow
 def test_panda_solve(tmp_path):
     from codesign.cli import main
     rc = main(["solve", str(ROOT / "examples" / "panda_per_joint_gen2.toml"), "--samples", "2000",

@@ -57,6 +57,7 @@ def test_region_effect_matches_the_closed_form(capsys):
     assert "against the reference design" in out and "the body region caps the safe speed" in out
 
 
+@pytest.mark.slow
 def test_payload_in_effective_mass_follows_iso_annex_a(capsys):
     """Off (default): the payload leaves the safe speed unchanged. On: m_R = M_gm + m_L in the reduced mass
     mu = m_R m_H / (m_R + m_H), v = F / sqrt(k mu) (ISO/TS 15066 Annex A, Eq A.4)."""
@@ -138,6 +139,7 @@ def solved(tmp_path_factory):
     return d, p.stdout, json.loads((d / "o" / "result.json").read_text())
 
 
+@pytest.mark.slow
 def test_solve_baseline_overrides_and_numbering(solved):
     d, out, r = solved
     # the overrides are applied and recorded
