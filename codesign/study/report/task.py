@@ -35,10 +35,18 @@ def problem_path(tech):
 
 def _problem(ctx, tech):
     from codesign.problem.loader import load_problem
+    from codesign.solve.staged import presolve_band
     prob = load_problem(problem_path(tech))
+    # on a smaller sample than the problem's own, the smooth median's band widens with it, as a staged
+    # solve's sub-sample does (a band fit for 115,000 poses leaves IPOPT stepping between the order
+    # statistics of 2,000); on the problem's own sample size it is the problem's band
+    eps = prob.objective.smoothing
+    if ctx.spec.n_raw < prob.sample.n_raw:
+        eps = presolve_band(eps, prob.sample.n_raw, ctx.spec.n_raw)
     # the report's readings (a preset or readings file) over the problem's own, as for the per-joint solves
     return dataclasses.replace(prob, sample=ctx.spec, readings=prob.readings.replace(**dict(ctx.readings)),
-                               solver=dataclasses.replace(prob.solver, multistart=ctx.grid.multistart))
+                               solver=dataclasses.replace(prob.solver, multistart=ctx.grid.multistart),
+                               objective=dataclasses.replace(prob.objective, smoothing=eps))
 
 
 def solve_tasks(ctx) -> dict:
@@ -52,6 +60,7 @@ def solve_tasks(ctx) -> dict:
         prob = _problem(ctx, t)
         out = ctx.out / "solves" / prob.name
         marker = {"sha256": prob.sha256, "sample": ctx.spec.key(), "multistart": ctx.grid.multistart,
+                  "smoothing": prob.objective.smoothing,
                   "readings": prob.readings.as_dict(), "model_code": model_fingerprint(), "solver_code": code_fingerprint(("solve", "problem"))}
         cached = _cached(out, marker)
         ctx.count_solve(resumed=cached is not None)
