@@ -85,7 +85,6 @@ def fixed_design(repeat, N=200):
 
 
 def codesign_run():
-    import dataclasses
     from codesign.problem.loader import load_problem
     from codesign.solve.multistart import solve
     prob = load_problem(ROOT / "problems" / "ur5e_cycle_gen2_full.toml")

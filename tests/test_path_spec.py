@@ -2,8 +2,6 @@
 and `codesign evaluate --path` end to end."""
 import json
 import math
-import re
-import shutil
 from pathlib import Path
 
 import numpy as np

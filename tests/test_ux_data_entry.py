@@ -2,7 +2,6 @@
 urdf-placement chooses add_actuators where subtraction leaves no link mass (the Panda), and a warning
 names the joints whose arm speed cap governs the motor. Baselines: the data files read with tomllib, the
 URDF read by Pinocchio."""
-import math
 import tomllib
 
 import pytest

@@ -27,7 +27,6 @@ library built like the workspace programs, codesign.codegen.build) with exact Ja
 """
 from __future__ import annotations
 
-from functools import cached_property
 
 import casadi as ca
 import numpy as np

@@ -95,7 +95,6 @@ def _parse(urdf_path: Path):
     import io
 
     import yourdfpy                    # here: it imports trimesh (~1 s)
-    from lxml import etree
     urdf_path = Path(urdf_path)
     if not urdf_path.exists():
         raise InputError(f"URDF {urdf_path}: no such file")
