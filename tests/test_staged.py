@@ -1,6 +1,7 @@
 """The staged solve (starts on a sub-sample, refine on the full sample) against the plain
 full-sample multistart, and progress while a start runs."""
 import csv
+import re
 import dataclasses
 
 import numpy as np
@@ -70,6 +71,10 @@ def test_staged_matches_full_sample_multistart(problem, tmp_path, monkeypatch):
     assert any(ln.strip().startswith("path: staged, every start on 1500 poses") for ln in lines)
     # the sub-sample stage ends by IPOPT's convergence test, not by the iteration cap
     assert all(s.return_status == "Solve_Succeeded" for s in staged.starts[:3])
+    # each start line ends with the stage's elapsed time (and the time left while starts remain)
+    start_lines = [ln for ln in lines if ln.startswith(("  start ", "  refine start "))]
+    assert start_lines and all(re.search(r"\(elapsed [^)]+\)$", ln) for ln in start_lines)
+    assert "left)" in start_lines[0] and "left" not in start_lines[-1]
     # one numbering: the message names the best start as best_start and starts.csv do (from 1)
     assert staged.message.endswith(f"best is start {staged.best_start}")
     assert staged.best_start in {int(r["start"]) for r in rows}

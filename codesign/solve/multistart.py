@@ -93,23 +93,6 @@ def eta_text(t_start, done, total) -> str:
     return f"elapsed {duration(elapsed)}" + (f", about {duration(left)} left" if done < total else "")
 
 
-def _with_clock(progress):
-    """`progress` with the elapsed time, and the time left for the starts, appended to the lines that
-    end a start of the staged path ('  start k/K (n poses): ...', '  refine start ...'), whose labels
-    codesign.solve.staged writes."""
-    import re
-    t_start = time.perf_counter()
-
-    def report(line):
-        m = re.match(r"  start (\d+)/(\d+) ", line)
-        if m:
-            line += f"  ({eta_text(t_start, int(m.group(1)), int(m.group(2)))})"
-        elif line.startswith("  refine start "):
-            line += f"  (elapsed {duration(time.perf_counter() - t_start)})"
-        progress(line)
-    return report
-
-
 def run_start(nlp, k, z0, ipopt_log, label, progress, on_start, clock=None, **warm) -> tuple:
     """One start: solve, cut its part out of IPOPT's log, report; returns (Start, log text).
     clock: (t_start, starts done after this one, total) for the elapsed time and the time left."""
@@ -145,8 +128,7 @@ def _solve(problem, nlp, ipopt_log, progress, t0, t_setup, on_start=None) -> Sol
              if n_sub else f"  path: full-sample multistart ({why})")
     extra = {}
     if n_sub:
-        starts, log_lines, converged, extra = solve_staged(nlp, zs, n_sub, ipopt_log, _with_clock(progress),
-                                                           on_start)
+        starts, log_lines, converged, extra = solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start)
     else:
         nlp.build(ipopt_log, progress=iteration_reporter(progress, "start"))
         starts, log_lines = [], []

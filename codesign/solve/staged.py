@@ -20,6 +20,8 @@ stopped there (`dropped`): it cannot be the one refined.
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from codesign.metric.sampling import PoseSample
@@ -154,8 +156,10 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
     sub.build(ipopt_log, progress=iteration_reporter(progress, "presolve"), options=PRESOLVE_OPTIONS,
               stop=dominance)
     starts, logs, presolved = [], [], []
+    t_stage = time.perf_counter()            # the start lines' elapsed time and time left count from here
     for k, z0 in enumerate(zs):
-        st, text = run_start(sub, k, z0, ipopt_log, f"start {k + 1}/{len(zs)} ({n_sub} poses)", progress, None)
+        st, text = run_start(sub, k, z0, ipopt_log, f"start {k + 1}/{len(zs)} ({n_sub} poses)", progress, None,
+                             clock=(t_stage, k + 1, len(zs)))
         st.stage = "presolve"
         if st.return_status == "User_Requested_Stop":   # (a signal raised in run_start)
             st.status = "dropped"            # trailing the best finished start: not refined
@@ -174,7 +178,7 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
             break
         tried.append(st0.index)
         label = f"refine start {st0.index + 1} ({nlp.sample.n} poses)"
-        st, text = run_start(nlp, st0.index, sol["x"], ipopt_log, label, progress, None,
+        st, text = run_start(nlp, st0.index, sol["x"], ipopt_log, label, progress, None, clock=(t_stage, 1, 1),
                              lam_x0=sol["lam_x"], lam_g0=sol["lam_g"])
         st.x0 = st0.x0                       # the start point of the whole chain
         st.stage = "refine"
