@@ -7,8 +7,12 @@ rebuilds only what changed. Tests of the cache itself use private folders of the
 
 Markers (pyproject.toml): `slow` (a solve, a report or a compile of its own: seconds to a
 minute each), `subprocess` (runs codesign or a compiler in a child process), `pinocchio`
-(checks against Pinocchio). `python -m pytest -q` runs everything; the fast subset while
-working is `python -m pytest -q -m "not slow"`.
+(checks against Pinocchio). `python -m pytest -q -n auto` runs everything on every core
+(pytest-xdist; `--dist loadgroup` from pyproject keeps a module marked `xdist_group`, one whose
+module fixture is costly, on one worker, and such modules are sent first); the fast subset while
+working is `python -m pytest -q -n auto -m "not slow"`. Every test must hold when run beside
+another worker: private folders (tmp_path), the shared cache written atomically, and process
+checks that look at a test's own process group or folder, never at the whole machine.
 """
 import inspect
 import os

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-pytestmark = pytest.mark.slow      # a report or a fit per module
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("calibrate")]   # module fixtures: one worker
 
 from codesign.calibrate.problem import load_calibration_problem
 from codesign.cli import main

@@ -17,7 +17,8 @@ from codesign.codegen.export import export
 from codesign.model import ArmModel
 from codesign.metric.smoothing import median_with_gradient
 
-pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
+pytestmark = [pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc"),
+              pytest.mark.xdist_group("codegen")]       # one compile per module: one worker runs it
 
 
 @pytest.fixture(scope="module")

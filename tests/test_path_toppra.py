@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 pin = pytest.importorskip("pinocchio")
-pytestmark = pytest.mark.pinocchio
+pytestmark = [pytest.mark.pinocchio, pytest.mark.xdist_group("path_toppra")]
 toppra = pytest.importorskip("toppra")
 
 from codesign.model import ArmModel  # noqa: E402

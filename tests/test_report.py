@@ -5,13 +5,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-pytestmark = pytest.mark.slow      # a report or a fit per module
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("report")]      # one report per module: one worker
 
 from codesign.study.report import BOUNDS, FIGURES, TABLES, TECHS, ReportGrid, build_report, sensitivity_rows
 from codesign.metric.sampling import SampleSpec
 
 SPEC = SampleSpec(n_raw=3000)
-GRID = ReportGrid()
+# A coarse grid (about a third of the default's sweep points): every analysis, figure, table and
+# check runs as in the default report, the curves are just sampled at fewer designs.
+GRID = ReportGrid(n_global=8, n_wrist=5, reaches=(0.6, 0.85, 1.1), n_reach_ratios=3)
 
 
 def _checkpoints(out):
@@ -23,7 +25,7 @@ def run(tmp_path_factory):
     out = tmp_path_factory.mktemp("report")
     docs = out / "docs" / "results.md"
     t = time.perf_counter()
-    tables = build_report(out, SPEC, docs_page=docs, progress=False)
+    tables = build_report(out, SPEC, docs_page=docs, progress=False, grid=GRID)
     return out, docs, tables, time.perf_counter() - t
 
 
@@ -126,7 +128,7 @@ def test_second_run_resumes_without_new_sweep_points(run):
     out, _, first, t_first = run
     before = _checkpoints(out)
     t = time.perf_counter()
-    tables = build_report(out, SPEC, progress=False)
+    tables = build_report(out, SPEC, progress=False, grid=GRID)
     t_second = time.perf_counter() - t
     assert _checkpoints(out) == before                 # same checkpoint files, none rewritten
     tm = tables["timing"].set_index("analysis")

@@ -9,6 +9,8 @@ import pytest
 from codesign.metric.sampling import SampleSpec
 from codesign.study.sweep import grid, load_points, run_sweep
 
+pytestmark = pytest.mark.xdist_group("sweep")     # its module fixture is costly: one worker runs the module
+
 SPEC = SampleSpec(n_raw=20000, seed=7)
 COLS = ["M_gm_kg", "R_100_HD", "safe_speed_m_s", "reachable_fraction", "MRM_kg"]
 

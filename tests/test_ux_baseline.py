@@ -14,6 +14,8 @@ from codesign.metric.workspace import evaluate
 from codesign.records.catalogue import default_catalogue
 from codesign.records.readings import Readings
 
+pytestmark = pytest.mark.xdist_group("ux_baseline")     # its module fixture is costly: one worker runs the module
+
 SPEC = SampleSpec(n_raw=2000, seed=3)
 CLI_SAMPLE = ["--samples", "2000", "--seed", "3"]
 
