@@ -123,3 +123,17 @@ def test_speed_cap_warning_names_the_capped_joints(capsys):
     assert main(["evaluate", "--tech", "hd", "--ratio", "50", "--samples", "1000", "--no-baseline",
                  "--set", "speed_cap=none"]) == 0
     assert "joint speed cap" not in capsys.readouterr().err
+
+
+def test_bound_lines_print_a_unit_only_where_the_variable_has_one(capsys):
+    """A ratio or share on a bound reads 'gear_ratios[1] = 5', a length 'reach = 0.85 m' (no stray '-')."""
+    from types import SimpleNamespace
+    from codesign.cli.solve import _print_explanation
+    bound = {"bound": "lower", "price_per_unit": -0.5, "price_unit": "m/s of safe speed per +1 of x"}
+    e = {"total_arm_mass_kg": 20.0, "structure_mass_kg": 12.0, "actuator_mass_kg": 8.0, "actuators_on_base": [],
+         "variables_on_bounds": [{**bound, "variable": "gear_ratios[1]", "value": 5.0, "unit": "-"},
+                                 {**bound, "variable": "reach", "value": 0.8500000004, "unit": "m"}],
+         "active_constraints": []}
+    _print_explanation(SimpleNamespace(explanation=e, warnings=[]))
+    out = capsys.readouterr().out
+    assert "gear_ratios[1] = 5  (price" in out and "reach = 0.85 m  (price" in out

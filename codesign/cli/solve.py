@@ -95,8 +95,9 @@ def run(args):
         print(f"{res.status}: {res.objective_kind} = {fmt(res.fun)} {res.objective_unit} "
               f"({res.solver['n_converged']}/{res.solver['multistart']} starts converged; best is start "
               f"{res.best_start})")
+        units = {"reach": " m", "torques": " N m"}          # ratios and the wrist position are pure numbers
         for k, v in res.design.items():
-            print(f"  {k:<16s} {fmt_list(v) if isinstance(v, list) else fmt(v)}"
+            print(f"  {k:<16s} {fmt_list(v) if isinstance(v, list) else fmt(v)}{units.get(k, '')}"
                   f"{f'  (joints 1-{len(v)})' if isinstance(v, list) else ''}")
         print(f"  M_gm {m['M_gm_kg']:.4f} kg, R_100:1,HD {m['R_100_HD']:.4f} x, safe speed "
               f"{m['safe_speed_m_s']:.4f} m/s ({m['region']})"
@@ -122,7 +123,8 @@ def _print_explanation(res):
         print(f"  arm mass {e['total_arm_mass_kg']:.3f} kg (structure {e['structure_mass_kg']:.3f} kg, actuators "
               f"{e['actuator_mass_kg']:.3f} kg{base})")
         for b in e["variables_on_bounds"]:
-            print(f"  on {b['bound']} bound: {b['variable']} = {fmt(b['value'])} {b['unit']}  "
+            unit = "" if b["unit"] in ("", "-") else f" {b['unit']}"         # a ratio or share has none
+            print(f"  on {b['bound']} bound: {b['variable']} = {fmt(b['value'])}{unit}  "
                   f"(price {b['price_per_unit']:+.3g} {b['price_unit']})")
             if b.get("reason"):
                 print(f"    why this bound: {b['reason']}")
