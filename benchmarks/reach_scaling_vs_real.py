@@ -20,7 +20,7 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 
 from codesign.metric.sampling import SampleSpec
-from codesign.metric.workspace import evaluator
+from codesign.metric.evaluator_cache import EvaluatorCache
 from codesign.model.arm_model import ArmModel
 from codesign.records.readings import Readings
 
@@ -41,8 +41,9 @@ def optimum(ev, tech, reach, torques=None):
 
 
 def row(arm, reach, readings, spec, torques=None):
-    path = ArmModel(arm).arm.path
-    evs = {t: evaluator(path, (t,) * 6, readings, False, spec) for t in TECHS}
+    model = ArmModel(arm)
+    cache = EvaluatorCache(model.catalogue)
+    evs = {t: cache.evaluator(model.arm, (t,) * 6, readings, False, spec) for t in TECHS}
     ref = M_gm(evs["hd"], 100.0, reach, torques)
     out = {"M_gm_hd100": ref}
     for t in TECHS:

@@ -16,7 +16,7 @@ from scipy.optimize import minimize_scalar
 
 from codesign.metric.evaluator import WorkspaceEvaluator
 from codesign.metric.smoothing import smooth_median
-from codesign.metric.workspace import sample as workspace_sample
+from codesign.metric.evaluator_cache import load_sample
 from codesign.model.arm_model import ArmModel
 from codesign.records.readings import Readings
 
@@ -31,7 +31,7 @@ class TargetModel:
         self.problem = problem
         self.smoothing = smoothing          # relative band of the smooth median; 0: exact median
         self.arm = ArmModel(problem.arm).arm
-        self.sample = workspace_sample(self.arm.path, problem.sample)
+        self.sample = load_sample(self.arm, problem.sample)
         self._evs = {}
         self._readings = None
         self.n_evaluations = 0

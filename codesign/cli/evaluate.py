@@ -29,25 +29,26 @@ def add_parser(sub):
 
 
 def run(args):
+    from codesign.metric.evaluator_cache import EvaluatorCache, arm_record
     from codesign.metric.sampling import SampleSpec
     from codesign.metric.workspace import evaluate
     readings = _readings_of(args)
     if args.path is not None:                  # the safe cycle time along a path (codesign.path)
         from codesign.path.command import run_path
         return run_path(args, readings, _catalogue(args), _techs(args.tech))
-    if args.ratios is not None:
-        from codesign.records.arm import load_arm
-        n = load_arm(args.arm).n
-        if len(args.ratios) != n:
-            raise CodesignError(f"--ratios: expected {n} comma-separated ratios (one per joint), got {len(args.ratios)}")
     catalogue = _catalogue(args)
+    arm = arm_record(args.arm)                 # read once for the whole command
+    if args.ratios is not None and len(args.ratios) != arm.n:
+        raise CodesignError(f"--ratios: expected {arm.n} comma-separated ratios (one per joint), "
+                            f"got {len(args.ratios)}")
+    cache = EvaluatorCache(catalogue)
+    spec = SampleSpec(n_raw=args.samples, seed=args.seed)
     res = evaluate(_techs(args.tech, catalogue), ratio=args.ratio, ratios=args.ratios, reach=args.reach,
-                   wrist_position=args.wrist_position, region=args.region,
-                   spec=SampleSpec(n_raw=args.samples, seed=args.seed), readings=readings, arm=args.arm,
-                   catalogue=catalogue, payload_kg=args.payload_kg, payload_com=args.payload_com)
+                   wrist_position=args.wrist_position, region=args.region, spec=spec, readings=readings, arm=arm,
+                   payload_kg=args.payload_kg, payload_com=args.payload_com, cache=cache)
     if not args.no_baseline:
-        _add_baseline(res, args, catalogue, readings)
-    _add_cap_warning(res, args, catalogue, readings)
+        _add_baseline(res, args, arm, cache, spec, readings)
+    _add_cap_warning(res, arm, catalogue, readings)
     if args.json:
         print(_strict_json(res))
         return 0
@@ -55,28 +56,23 @@ def run(args):
     return 0
 
 
-def _add_baseline(res, args, catalogue, readings):
+def _add_baseline(res, args, arm, cache, spec, readings):
     """res['baseline'] (the arm's reference design on the same sample, region, readings and payload,
     compared metric by metric) and res['region_effect'] (codesign.metric.baseline)."""
     from codesign.metric.baseline import comparison, reference_metrics, region_effect
-    from codesign.metric.sampling import SampleSpec
-    from codesign.metric.workspace import sample
-    from codesign.records.arm import load_arm
-    arm = load_arm(args.arm)
-    spec = SampleSpec(n_raw=args.samples, seed=args.seed)
+    catalogue = cache.catalogue
     region = catalogue.region(args.region)
-    ref = reference_metrics(arm.path, readings, sample(arm.path, spec), region, catalogue, args.payload_kg,
+    ref = reference_metrics(arm, readings, cache.sample(arm, spec), region, catalogue, args.payload_kg,
                             args.payload_com)
     res["baseline"] = comparison(res, ref)
     res["region_effect"] = region_effect(res["M_gm_kg"], region, catalogue, readings)
 
 
-def _add_cap_warning(res, args, catalogue, readings):
+def _add_cap_warning(res, arm, catalogue, readings):
     """res['warnings']: the arm's joint speed cap governing a motor (codesign.model.speed_limits)."""
     from codesign.model.speed_limits import cap_warning, capped_joints_of
-    from codesign.records.arm import load_arm
     techs = [catalogue.technology(t) for t in res["technologies"]]
-    w = cap_warning(capped_joints_of(load_arm(args.arm), techs, res["design"]["gear_ratios"], readings, catalogue))
+    w = cap_warning(capped_joints_of(arm, techs, res["design"]["gear_ratios"], readings, catalogue))
     res["warnings"] = [w] if w else []
 
 

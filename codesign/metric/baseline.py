@@ -31,16 +31,17 @@ def reference_design(model):
     return model.arm.calibration_technology, float(model.arm.calibration_ratio)
 
 
-def reference_metrics(arm_path, readings, sample, region, catalogue, payload_kg: float = 0.0,
+def reference_metrics(arm, readings, sample, region, catalogue, payload_kg: float = 0.0,
                       payload_com=None) -> dict:
     """design_metrics of the arm's reference design on `sample` (a PoseSample), under `readings`,
     for the body region `region` (a BodyRegion), with the same payload (kg; centre m, flange axes).
-    The evaluator is built for this call and dropped (it holds the sample's pose data)."""
+    arm: an ArmData (or a path). The evaluator is built for this call and dropped (it holds the
+    sample's pose data)."""
     from codesign.metric.evaluator import WorkspaceEvaluator
+    from codesign.metric.evaluator_cache import arm_record
     from codesign.metric.workspace import design_metrics
     from codesign.model.arm_model import ArmModel
-    from codesign.records.arm import load_arm
-    arm = load_arm(arm_path)
+    arm = arm_record(arm)
     model = ArmModel(arm, (arm.calibration_technology,) * arm.n, readings, False, catalogue=catalogue)
     ev = WorkspaceEvaluator(model, sample, region, payload_kg=payload_kg, payload_com=payload_com)
     p = model.design()

@@ -9,7 +9,7 @@ the canonical (file) spelling.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from pathlib import Path
 from types import MappingProxyType
 
@@ -40,9 +40,10 @@ class Catalogue:
     regions: MappingProxyType
     sources: tuple = field(default=())      # files read, packaged first
 
-    @property
+    @cached_property
     def key(self) -> str:
-        """Content hash: equal catalogues have equal keys (used for caches and checkpoints)."""
+        """Content hash: equal catalogues have equal keys (used for caches and checkpoints);
+        computed once (the records are frozen), as caches and dict lookups ask for it often."""
         import hashlib
         blob = repr((self.laws, sorted(self.technologies.items()), sorted(self.motors.items()),
                      sorted(self.regions.items())))
@@ -90,14 +91,6 @@ def default_catalogue() -> Catalogue:
     laws, techs = load_technologies()
     return Catalogue(laws, MappingProxyType(techs), MappingProxyType(load_motors()),
                      MappingProxyType(load_regions()), ("packaged",))
-
-
-def catalogue_from(technologies=None, motors=None, regions=None) -> Catalogue:
-    """A catalogue from explicit files (None: the packaged one for that part)."""
-    laws, techs = load_technologies(technologies)
-    return Catalogue(laws, MappingProxyType(techs), MappingProxyType(load_motors(motors)),
-                     MappingProxyType(load_regions(regions)),
-                     tuple(str(p) if p is not None else "packaged" for p in (technologies, motors, regions)))
 
 
 USER_TABLES = ("laws", "technologies", "motors", "regions", "source")

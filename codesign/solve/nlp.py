@@ -17,8 +17,9 @@ from codesign.infra.display import degrees
 from codesign.metric import registry
 from codesign.metric.evaluator import WorkspaceEvaluator
 from codesign.metric.sampling import draw
-from codesign.metric.workspace import design_metrics, reference_M_gm
-from codesign.model.arm_model import TORQUE_POSES, ArmModel  # noqa: F401
+from codesign.metric.evaluator_cache import EvaluatorCache
+from codesign.metric.workspace import design_metrics
+from codesign.model.arm_model import ArmModel
 from codesign.problem import Problem
 from codesign.solve.callbacks import IterationProgress, MetricCallback
 from codesign.solve.result import Start
@@ -287,7 +288,7 @@ class DesignNLP:
         """Exact metrics at x, plus the smooth objective's value (design_metrics)."""
         p = self.p_of_x(x)
         prob = self.problem
-        M_ref = reference_M_gm(self.model.arm.path, prob.readings, prob.sample, prob.catalogue)
+        M_ref = EvaluatorCache(prob.catalogue).reference_M_gm(self.model.arm, prob.readings, prob.sample)
         out = design_metrics(self.ev, p, M_ref, prob.constraints.payload_kg or 0.0)
         out[registry.metric("M_gm_smooth").result_key] = float(self.ev.objective(p, "M_gm_smooth", self.eps)[0])
         if prob.task is not None:

@@ -106,6 +106,15 @@ def point_catalogue(files: tuple):
     return load_catalogue(*files, notes=lambda msg: None)
 
 
+@lru_cache(maxsize=2)
+def worker_cache(catalogue: tuple):
+    """This worker process's EvaluatorCache for the catalogue of a point's files (the worker owns
+    its evaluators; points of one configuration reuse them)."""
+    from codesign.metric.evaluator_cache import EvaluatorCache
+    from codesign.records.catalogue import default_catalogue
+    return EvaluatorCache(point_catalogue(catalogue) if catalogue else default_catalogue())
+
+
 # The modules whose code decides a sweep point's numbers (not the CLI, the report or the solver).
 @lru_cache(maxsize=8)
 def code_fingerprint(arm="ur5e") -> str:
@@ -135,17 +144,16 @@ def grid(technologies, ratios, reaches=(None,), wrist_positions=(None,), regions
 def evaluate_point(pt: SweepPoint) -> dict:
     """All sweep metrics of one point (runs in a worker; evaluators are cached per process)."""
     from codesign.records.readings import Readings
-    from codesign.metric.workspace import design_metrics, evaluator, reference_M_gm
+    from codesign.metric.workspace import design_metrics
     from codesign.records.arm import load_arm
     arm = load_arm(pt.arm)
-    arm_path = arm.path
     readings = Readings().replace(**dict(pt.readings))
     n = arm.n
-    cat = point_catalogue(pt.catalogue) if pt.catalogue else None
-    ev = evaluator(arm_path, (pt.technology,) * n, readings, pt.wrist_position is not None, pt.sample, pt.region, cat)
+    cache = worker_cache(pt.catalogue)
+    ev = cache.evaluator(arm, (pt.technology,) * n, readings, pt.wrist_position is not None, pt.sample, pt.region)
     model = ev.model
     p = model.layout.pack(ratio=pt.ratio, ratios=pt.ratios, reach=pt.reach, wrist_position=pt.wrist_position)
-    res = design_metrics(ev, p, reference_M_gm(arm_path, readings, pt.sample, cat))
+    res = design_metrics(ev, p, cache.reference_M_gm(arm, readings, pt.sample))
     res = {k: v for k, v in res.items() if not isinstance(v, list)}
     res.update(n_poses=int(ev.n), filtered_fraction=float(ev.sample.filtered_fraction))
     return res

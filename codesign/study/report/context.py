@@ -149,9 +149,8 @@ class ReportContext:
 
     # -- sample and evaluators (this process)
     def sample(self, spec=None):
-        from codesign.metric.workspace import sample
-        from codesign.records.arm import load_arm
-        return sample(load_arm(ARM).path, spec or self.spec)
+        from codesign.metric.evaluator_cache import load_sample
+        return load_sample(ARM, spec or self.spec)
 
     def evaluator(self, tech, wrist=False, readings=(), spec=None):
         """Compiled evaluator of one configuration in this process (the report's region), the

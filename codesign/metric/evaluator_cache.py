@@ -1,0 +1,109 @@
+"""`EvaluatorCache`: the samples, compiled evaluators and reference values one run reuses.
+
+The owner (a CLI command, a sweep worker, the report run) makes one and passes it to whatever
+evaluates designs; nothing is kept at module level, so two runs in one process (tests, the
+report) never see each other's evaluators, and an evaluator (~200 MiB of pose data at the
+default sample) lives as long as its owner. Samples and reference values are also kept on disk
+(codesign.infra.cache), keyed by content: a fresh cache object rereads them, it does not redraw.
+"""
+from __future__ import annotations
+
+from collections import OrderedDict
+
+from codesign.metric.sampling import PoseSample, SampleSpec
+from codesign.records.readings import Readings
+
+
+def arm_record(arm):
+    """The ArmData of `arm` (an ArmData, a path, a packaged name or None: the UR5e)."""
+    from codesign.records.arm import ArmData, load_arm
+    return arm if isinstance(arm, ArmData) else load_arm(arm)
+
+
+def arm_key(arm) -> str:
+    """Content key of an arm record: its files (a URDF and its placement file, or the arm TOML)
+    and the package's code fingerprint."""
+    from pathlib import Path
+    from codesign.infra.cache import digest
+    from codesign.infra.provenance import code_fingerprint
+    files = arm.files or (arm.path,)
+    return digest(*(Path(f).read_bytes() if Path(f).is_file() else str(f) for f in files), code_fingerprint())
+
+
+class EvaluatorCache:
+    """Evaluators of one catalogue, kept for their owner (the newest `max_evaluators`), with the
+    samples they share and the arms' content keys computed once."""
+
+    def __init__(self, catalogue, max_evaluators: int = 4):
+        self.catalogue = catalogue
+        self.max_evaluators = max_evaluators
+        self._samples: dict = {}
+        self._evaluators: OrderedDict = OrderedDict()
+        self._arm_keys: dict = {}
+
+    def arm_key(self, arm) -> str:
+        key = self._arm_keys.get(arm.path)
+        if key is None:
+            key = self._arm_keys[arm.path] = arm_key(arm)
+        return key
+
+    def sample(self, arm, spec: SampleSpec) -> PoseSample:
+        """The pose sample of an arm record (it depends only on the kinematics at unit reach);
+        kept on disk, keyed by the arm's files, the sample settings and the package's code."""
+        k = (arm.path, spec)
+        if k not in self._samples:
+            self._samples[k] = _load_sample(arm, spec, self.arm_key(arm))
+        return self._samples[k]
+
+    def evaluator(self, arm, technologies: tuple, readings: Readings, wrist_delocalised: bool, spec: SampleSpec,
+                  region_name: str | None = None, payload_kg: float = 0.0, payload_com=None):
+        """The compiled WorkspaceEvaluator of one model configuration on one sample. payload_kg
+        (kg), payload_com (m, 3-tuple, flange axes from the tool point): the payload held against
+        gravity in the joint speed limits of the reading speed_envelope = "pose_torque"."""
+        k = (arm.path, tuple(technologies), readings, bool(wrist_delocalised), spec, region_name, float(payload_kg),
+             None if payload_com is None else tuple(payload_com))
+        ev = self._evaluators.get(k)
+        if ev is None:
+            from codesign.metric.evaluator import WorkspaceEvaluator
+            from codesign.model.arm_model import ArmModel
+            model = ArmModel(arm, technologies, readings, wrist_delocalised, catalogue=self.catalogue)
+            region = None if region_name is None else self.catalogue.region(region_name)
+            ev = WorkspaceEvaluator(model, self.sample(arm, spec), region, payload_kg=payload_kg,
+                                    payload_com=payload_com)
+            self._evaluators[k] = ev
+            while len(self._evaluators) > self.max_evaluators:
+                self._evaluators.popitem(last=False)
+        self._evaluators.move_to_end(k)
+        return ev
+
+    def reference_M_gm(self, arm, readings: Readings, spec: SampleSpec) -> float:
+        """M_gm (kg) of the reference arm: the calibration technology at its ratio, unit reach
+        (Eq 54's M_gm,100:1,HD for the UR5e). Kept on disk like the sample."""
+        import numpy as np
+        from codesign.infra.cache import cached_value, digest
+
+        def compute():
+            ev = self.evaluator(arm, (arm.calibration_technology,) * arm.n, readings, False, spec)
+            return float(np.median(ev.masses(ev.model.design())))
+        key = digest(self.arm_key(arm), repr(readings), spec.key(), self.catalogue.key)
+        return cached_value("reference_M_gm", key, compute, valid=lambda m: m > 0)      # a mass (kg)
+
+
+def load_sample(arm, spec: SampleSpec) -> PoseSample:
+    """The pose sample of an arm (ArmData, path or name), from the disk cache or drawn and kept."""
+    arm = arm_record(arm)
+    return _load_sample(arm, spec, arm_key(arm))
+
+
+def _load_sample(arm, spec: SampleSpec, key: str) -> PoseSample:
+    import numpy as np
+    from codesign.infra.cache import cached_arrays, digest
+    from codesign.metric.sampling import draw
+
+    def compute():                    # the symbolic model only when the sample is not kept
+        from codesign.model.arm_model import ArmModel
+        s = draw(ArmModel(arm), spec)
+        return {"q": s.q, "det": s.det}
+    a = cached_arrays("samples", digest(key, spec.key()), compute,
+                      valid=lambda a: all(np.isfinite(a[k]).all() for k in ("q", "det")))
+    return PoseSample(a["q"], spec, int(spec.n_raw), a["det"])
