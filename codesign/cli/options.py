@@ -10,7 +10,7 @@ from codesign.errors import CodesignError
 
 
 def _ranged(name):
-    """argparse type: a number in the range where the model is finite (codesign.model.ranges,
+    """argparse type: a number in the range where the model is finite (codesign.records.ranges,
     checked by codesign.records.quantities as everywhere else)."""
     return _quantity(name)
 

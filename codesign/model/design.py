@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from codesign.errors import InputError
-from codesign.model import ranges
+from codesign.records import ranges
 
 # Problem-file variable names -> the block of p they set.
 VARIABLE_BLOCKS = {"gear_ratio": "ratios", "gear_ratios": "ratios", "torques": "torques",

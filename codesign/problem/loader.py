@@ -27,7 +27,7 @@ from codesign.records.readings import DEFAULT_READINGS, Readings
 from codesign.metric.registry import OBJECTIVE_KINDS
 from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED, SampleSpec
 from codesign.records.regions import DEFAULT_REGION
-from codesign.model import ranges
+from codesign.records import ranges
 
 VARIABLE_UNITS = {"gear_ratio": "-", "gear_ratios": "-", "reach": "m", "wrist_position": "-", "torques": "N m"}
 
@@ -137,7 +137,7 @@ def _domain(name):
     """(check, text) of the admissible values of a design quantity."""
     if name == "wrist_position":
         return (lambda x: 0.0 <= x <= 1.0), "in [0, 1]"
-    if ranges.range_of(name) is not None:        # where the model is finite (codesign.model.ranges)
+    if ranges.range_of(name) is not None:        # where the model is finite (codesign.records.ranges)
         lo, hi, unit = ranges.range_of(name)
         return (lambda x: lo <= x <= hi), f"in [{lo:g}, {hi:g}]"
     return (lambda x: x > 0), "> 0"

@@ -8,7 +8,7 @@ file and the field (`source=path, field="task.payload_kg"`, a DataError). `check
 does the same for a list and refuses duplicates (a front does not solve a point twice).
 
 The ranges are those where the model is finite and meaningful; the design quantities
-(ratio, torque, reach) come from codesign.model.ranges, the task quantities are here.
+(ratio, torque, reach) come from codesign.records.ranges, the task quantities are here.
 Adopt it for a new quantity by adding a row to LIMITS.
 """
 from __future__ import annotations
@@ -16,21 +16,21 @@ from __future__ import annotations
 import math
 
 from codesign.errors import DataError, InputError
+from codesign.records.ranges import range_of
 
-# name -> (lowest, highest, unit, lowest allowed?) in SI units; the others are codesign.model.ranges'
+# name -> (lowest, highest, unit, lowest allowed?) in SI units; the others are codesign.records.ranges'
 LIMITS = {
     "acceleration_m_s2": (0.0, 1.0e3, "m/s^2", True),    # 100 g: far beyond any collaborative arm
     "speed_m_s": (0.0, 1.0e2, "m/s", False),
     "max_cycle_time_s": (0.0, 1.0e5, "s", False),       # a bound on a [path] cycle: positive, under a day
 }
-ALIASES = {"reach_m": "reach"}                            # task field -> design quantity of model.ranges
+ALIASES = {"reach_m": "reach"}                            # task field -> design quantity of records.ranges
 
 
 def limits(name):
     """(lowest, highest, unit, lowest allowed?) of a quantity (TypeError if it has none)."""
     if name in LIMITS:
         return LIMITS[name]
-    from codesign.model.ranges import range_of           # lazy: the model package imports CasADi
     lo, hi, unit = range_of(ALIASES.get(name, name))
     return lo, hi, unit, True
 

@@ -25,7 +25,8 @@ import numpy as np
 
 from codesign.errors import DataError, InputError
 from codesign.infra.files import read_input
-from codesign.records.arm import AXES, ActuatorMount, ArmData, ArmSampling, ChainJoint, Cylinder, Link
+from codesign.records.arm_data import (AXES, ActuatorMount, ArmData, ArmSampling, ChainJoint, Cylinder, Link,
+                                       parse_cylinder)
 from codesign.records.fields import Fields, load_toml
 
 SEPARATOR = "::"
@@ -346,8 +347,7 @@ def load_urdf_arm(path) -> ArmData:
         if carrier not in link_index:
             raise DataError(placement, f"{af.prefix}.link", f"the base link or a child link of a chain joint "
                             f"({', '.join(link_index)})", carrier)
-        shape = Cylinder(af.string("axis", choices=set(AXES)), af.number("radius", positive=True),
-                         af.number("length", positive=True))
+        shape = parse_cylinder(af)
         acts.append(ActuatorMount(link_index[carrier], af.vector("position"), shape))
         af.reject_unknown()
 

@@ -1,0 +1,143 @@
+"""The import graph of codesign/: no cycles between modules and the stage layering that
+docs/architecture.md states. The graph is read with `ast` (no import runs), counting every
+import, at the top of a module or inside a function: a function-level import hides a cycle
+from Python, not from this test."""
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+PKG = Path(__file__).resolve().parent.parent / "codesign"
+
+# Cycles that other open work removes (issue 18, items 2 and 4); nothing may join them and no
+# other cycle may appear. Delete an entry when its cycle is gone.
+KNOWN_CYCLES = [
+    {"codesign.solve.multistart", "codesign.solve.staged"},                         # one IPOPT layer
+    {"codesign.cli", "codesign.cli.calibrate", "codesign.cli.pareto", "codesign.cli.solve"},  # exit codes
+]
+
+# stage -> the stages it may import (docs/architecture.md, "Dependencies")
+ALLOWED = {
+    "errors": set(),
+    "infra": {"errors", "codesign"},                       # codesign: the package's __version__
+    "records": {"errors", "infra"},
+    "model": {"errors", "infra", "records"},
+    "codegen": {"errors", "infra", "model", "path"},         # path: `codesign codegen` of a [path]
+    "metric": {"errors", "infra", "records", "model", "codegen"},
+    "path": {"errors", "infra", "records", "model", "codegen", "solve", "cli"},
+    "problem": {"errors", "infra", "records", "model", "metric", "path"},
+    "solve": {"errors", "infra", "records", "model", "metric", "path", "problem", "codegen"},
+    "calibrate": {"errors", "infra", "records", "model", "metric", "problem", "solve"},
+    "study": {"errors", "infra", "records", "model", "metric", "codegen", "path", "problem", "solve"},
+    "cli": None,                                            # the commands: anything
+    "codesign": {"errors"},                                 # the package's lazy public names
+}
+
+
+def _modules() -> dict:
+    out = {}
+    for p in PKG.rglob("*.py"):
+        parts = list(p.relative_to(PKG.parent).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        out[".".join(parts)] = p
+    return out
+
+
+def _targets(mod: str, is_pkg: bool, node, mods) -> list:
+    if isinstance(node, ast.Import):
+        names = [a.name for a in node.names]
+    else:
+        if node.level:
+            base = mod.split(".") if is_pkg else mod.split(".")[:-1]
+            base = base[:len(base) - node.level + 1]
+            pre = ".".join(base + ([node.module] if node.module else []))
+        else:
+            pre = node.module or ""
+        subs = [f"{pre}.{a.name}" for a in node.names if f"{pre}.{a.name}" in mods]
+        names = subs + ([pre] if len(subs) < len(node.names) else [])
+    out = []
+    for n in names:
+        while n and n not in mods:
+            n = n.rpartition(".")[0]
+        if n.startswith("codesign"):
+            out.append(n)
+    return out
+
+
+def import_graph() -> dict:
+    """module -> the codesign modules it imports (anywhere in its body)."""
+    mods = _modules()
+    graph = {m: set() for m in mods}
+    for m, p in mods.items():
+        for node in ast.walk(ast.parse(p.read_text(), str(p))):
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                graph[m].update(t for t in _targets(m, p.name == "__init__.py", node, mods) if t != m)
+    return graph
+
+
+def cycles(graph) -> list:
+    """The strongly connected components of more than one module (Tarjan, iterative)."""
+    index, low, stack, on, out, counter = {}, {}, [], set(), [], [0]
+    for root in graph:
+        if root in index:
+            continue
+        work = [(root, iter(sorted(graph[root])))]
+        index[root] = low[root] = counter[0]
+        counter[0] += 1
+        stack.append(root)
+        on.add(root)
+        while work:
+            v, it = work[-1]
+            w = next(it, None)
+            if w is not None:
+                if w not in index:
+                    index[w] = low[w] = counter[0]
+                    counter[0] += 1
+                    stack.append(w)
+                    on.add(w)
+                    work.append((w, iter(sorted(graph[w]))))
+                elif w in on:
+                    low[v] = min(low[v], index[w])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[v])
+            if low[v] == index[v]:
+                comp = set()
+                while True:
+                    w = stack.pop()
+                    on.discard(w)
+                    comp.add(w)
+                    if w == v:
+                        break
+                if len(comp) > 1:
+                    out.append(comp)
+    return out
+
+
+def _stage(mod: str) -> str:
+    parts = mod.split(".")
+    return parts[1] if len(parts) > 1 else "codesign"
+
+
+def test_the_cycle_finder_finds_a_cycle():
+    assert cycles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [{"a", "b", "c"}]
+    assert cycles({"a": {"b"}, "b": set()}) == []
+
+
+def test_no_import_cycle_inside_the_package():
+    found = cycles(import_graph())
+    new = [sorted(c) for c in found if c not in KNOWN_CYCLES]
+    assert new == [], f"import cycles: {new}"
+
+
+def test_the_stages_import_only_the_stages_before_them():
+    bad = sorted(f"{m} imports {t}" for m, ts in import_graph().items() for t in ts
+                 if _stage(m) != _stage(t) and ALLOWED[_stage(m)] is not None
+                 and _stage(t) not in ALLOWED[_stage(m)])
+    assert bad == [], "\n".join(bad)
+
+
+def test_every_stage_is_declared():
+    assert {_stage(m) for m in import_graph()} <= set(ALLOWED)
