@@ -144,14 +144,6 @@ def generate_source(functions, name: str) -> tuple[str, str]:
         return (Path(tmp, f"{name}.c").read_text(), Path(tmp, f"{name}.h").read_text())
 
 
-def _manifest_key(manifest: Path):
-    """The key recorded in a cache entry's manifest, or None if absent or unreadable."""
-    try:
-        return json.loads(manifest.read_text()).get("key")
-    except (OSError, ValueError, AttributeError):
-        return None
-
-
 def run_compiler(cmd, cwd: Path) -> tuple[int, str]:
     """Run the compiler in its own process group, its temporary files (cc1's .s, as's .o) in cwd
     (TMPDIR), which the caller deletes. If this process is stopped meanwhile (a signal, any

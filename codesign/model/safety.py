@@ -1,4 +1,4 @@
-"""ISO/TS 15066 collision force and safe speed (section 2.1, Eq 1; ISO/TS 15066 Annex A).
+"""ISO/TS 15066 safe speed from the collision force limit (section 2.1, Eq 1; ISO/TS 15066 Annex A).
 
 Works on floats, numpy arrays and CasADi symbols. Units: m_R, m_H in kg, k in N/m,
 speeds in m/s, forces in N. Body regions are records of the catalogue.
@@ -21,11 +21,6 @@ def robot_mass(m_R, payload_kg=0.0, readings: Readings = DEFAULT_READINGS):
     """The robot-side mass (kg) of the collision: the reflected mass m_R, plus the payload (kg) under
     the reading payload_in_effective_mass (ISO/TS 15066 Annex A, Eq A.4: m_R = M/2 + m_L)."""
     return m_R + payload_kg if readings.payload_in_effective_mass and payload_kg else m_R
-
-
-def collision_force(m_R, speed, reg: BodyRegion, readings: Readings = DEFAULT_READINGS, payload_kg=0.0):
-    """Peak force (N) of a collision at relative speed `speed` (m/s): F = v sqrt(k m_eff)."""
-    return speed * (reg.k * effective_mass(robot_mass(m_R, payload_kg, readings), reg.m_H, readings)) ** 0.5
 
 
 def safe_speed(m_R, reg: BodyRegion, readings: Readings = DEFAULT_READINGS, payload_kg=0.0):
