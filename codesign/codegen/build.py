@@ -248,6 +248,30 @@ def build_library(functions, name: str, driver: str = "", flags=DEFAULT_FLAGS, o
     return lib, entry
 
 
+_D = ctypes.POINTER(ctypes.c_double)
+
+
+def ptr(a):
+    """A float64 array's data as a C double* (None for None)."""
+    return None if a is None else a.ctypes.data_as(_D)
+
+
+def row_map(lib: ctypes.CDLL, f: str, width: int):
+    """The driver's cs_<f>_map (codegen/c/map.c.in) as a function: rows x (float64, C order) ->
+    rows x width outputs (width 1: a vector)."""
+    import numpy as np
+    fn = getattr(lib, f"cs_{f}_map")
+    fn.restype = ctypes.c_longlong
+
+    def run(x, out=None):
+        x = np.ascontiguousarray(x, dtype=float)
+        if out is None:
+            out = np.empty((x.shape[0], width) if width > 1 else x.shape[0])
+        fn(ptr(x), ctypes.c_longlong(x.shape[0]), ptr(out))
+        return out
+    return run
+
+
 def load(lib: Path) -> ctypes.CDLL:
     # OpenMP's default spin-waiting between parallel regions costs tens of ms per region when
     # the cores are shared (measured ~4x slower passes on a loaded 2-core machine); passive

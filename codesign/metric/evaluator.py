@@ -32,14 +32,10 @@ from codesign.metric.sampling import PoseSample
 from codesign.metric import registry
 from codesign.metric.smoothing import K, dK, median_with_gradient, smooth_median
 
-_D = ctypes.POINTER(ctypes.c_double)
 _L = ctypes.POINTER(ctypes.c_longlong)
+_ptr = codegen.ptr
 
 SPEED_OUTPUTS = registry.PROGRAM_OUTPUTS["speed"]
-
-
-def _ptr(a):
-    return None if a is None else a.ctypes.data_as(_D)
 
 
 class _Program:
@@ -126,8 +122,8 @@ class WorkspaceEvaluator:
         self.lib_path, _ = codegen.build_library(funcs, name, driver, flags)
         lib = codegen.load(self.lib_path)
         self.programs = {k: _Program(lib, f"p_{k}", f"p_{k}_vjp") for k in progs}
-        for fn in ("cs_pose_data_map", "cs_pose_jac6_map"):
-            getattr(lib, fn).restype = ctypes.c_longlong
+        self._map_pose_data = codegen.row_map(lib, "pose_data", F.n_y)
+        self._map_jac6 = codegen.row_map(lib, "pose_jac6", 6 * model.n)
         self.lib = lib
         self._coef_jac = F.f_coef_jac
         if region is not None and not self.pose_torque:
@@ -173,15 +169,9 @@ class WorkspaceEvaluator:
         width = ny + (3 * nj if self.region is not None else 0) + (nj if self.pose_torque else 0)
         Y = np.empty((n, width))
         if self.region is None:
-            self.lib.cs_pose_data_map(_ptr(q), ctypes.c_longlong(n), _ptr(Y))
-            return Y
-        Yd = np.empty((n, ny))
-        self.lib.cs_pose_data_map(_ptr(q), ctypes.c_longlong(n), _ptr(Yd))
-        Y[:, :ny] = Yd
-        del Yd
-        J = np.empty((n, 6 * nj))
-        self.lib.cs_pose_jac6_map(_ptr(q), ctypes.c_longlong(n), _ptr(J))
-        J = J.reshape(n, nj, 6).transpose(0, 2, 1)        # column-major -> (n, 6, nj)
+            return self._map_pose_data(q, Y)
+        Y[:, :ny] = self._map_pose_data(q)
+        J = self._map_jac6(q).reshape(n, nj, 6).transpose(0, 2, 1)        # column-major -> (n, 6, nj)
         if self.model.readings.motion == "translation" and nj == 6:
             G = np.linalg.solve(J, np.broadcast_to(np.eye(6)[:, :3], (n, 6, 3)))
         elif self.model.readings.motion == "translation":

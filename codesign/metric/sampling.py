@@ -89,21 +89,10 @@ def det_function(model) -> ca.Function:
 
 def compiled_det(model):
     """|det J| of many poses (rows of q, rad) through compiled C."""
-    import numpy as np
-    import ctypes
     from codesign.codegen import build as codegen
     from codesign.codegen.drivers import driver
     lib_path, _ = codegen.build_library([det_function(model)], "cs_det", driver("cs_det", maps=("detJ",)))
-    lib = codegen.load(lib_path)
-    lib.cs_detJ_map.restype = ctypes.c_longlong
-    D = ctypes.POINTER(ctypes.c_double)
-
-    def run(q):
-        q = np.ascontiguousarray(q, dtype=float)
-        out = np.empty(q.shape[0])
-        lib.cs_detJ_map(q.ctypes.data_as(D), ctypes.c_longlong(q.shape[0]), out.ctypes.data_as(D))
-        return out
-    return run
+    return codegen.row_map(codegen.load(lib_path), "detJ", 1)
 
 
 def applied_threshold(spec: SampleSpec, reach: float) -> float:

@@ -56,7 +56,7 @@ def actuator_mass(tech, ratio, torque, readings: Readings = DEFAULT_READINGS, la
     p = tech.mass
     OL_g = _overload_gearing(tech, "table1", readings)
     N = p["N"] if tech.is_mr else 1
-    r_p = p["r_p"] if tech.is_mr else 1.0
+    r_p = tech.pre_clutch_ratio
     # Torques along the chain: clutch T_c = T/(N i) (Eq 21), motor T_m = T_c/r_p (Eq 18 for
     # conventional, r_p = N = 1), continuous motor torque T_m,c = T_m/OL_m (Eq 15).
     T_c = torque / (N * ratio)

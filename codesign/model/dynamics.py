@@ -38,7 +38,7 @@ import casadi as ca
 from codesign.model import linalg
 from codesign.model.linalg import sym3_extreme_eigs
 
-SMOOTH_N_M = 1e-6       # delta of the smooth norms (N m)
+SMOOTH_N_M = linalg.SMOOTH_N_M       # delta of the smooth norms (N m)
 
 
 def right_inverse(J):

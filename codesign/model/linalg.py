@@ -8,7 +8,11 @@ from __future__ import annotations
 import casadi as ca
 
 
-def smooth_abs(x, delta):
+# delta of the smooth torque norms (N m): gravity shares of the speed limits, task torques
+SMOOTH_N_M = 1e-6
+
+
+def smooth_abs(x, delta=SMOOTH_N_M):
     """sqrt(x^2 + delta^2): |x| to within delta, differentiable at 0 (elementwise; SX or float)."""
     return ca.sqrt(x * x + delta * delta)
 

@@ -27,8 +27,7 @@ def torque_fraction(motor, w_motor, softness=SOFTNESS):
 
 def motor_speed(tech, ratio, joint_rate):
     """Motor speed (rad/s) of a joint of technology tech at gearing ratio i and joint rate (rad/s)."""
-    r_p = tech.mass["r_p"] if tech.is_mr else 1.0
-    return r_p * ratio * joint_rate
+    return tech.pre_clutch_ratio * ratio * joint_rate
 
 
 def speed_at_fraction(motor, fraction):

@@ -27,17 +27,13 @@ from __future__ import annotations
 from ..records.catalogue import default_catalogue
 
 
-# Smoothing of |g| in the pose_torque share (N m): sqrt(g^2 + delta^2) is differentiable at g = 0.
-GRAVITY_DELTA = 1e-6
-
-
 def pose_torque_fraction(gravity, torque):
     """Share (-) of the rated torque torque (N m, > 0) that holds a gravity torque gravity (N m;
-    float or SX): min(1, sqrt(gravity^2 + delta^2) / torque), delta = GRAVITY_DELTA. Clamped at
-    1 (a pose the joint cannot hold is counted at the base speed)."""
+    float or SX): min(1, sqrt(gravity^2 + delta^2) / torque), delta = linalg.SMOOTH_N_M (differentiable
+    at gravity = 0). Clamped at 1 (a pose the joint cannot hold is counted at the base speed)."""
     import casadi as ca
     from .linalg import smooth_abs
-    share = smooth_abs(gravity, GRAVITY_DELTA) / torque
+    share = smooth_abs(gravity) / torque
     return ca.fmin(1.0, share) if isinstance(share, (ca.SX, ca.MX)) else min(1.0, float(share))
 
 
@@ -55,7 +51,7 @@ def joint_speed_limit(tech, ratio, arm_cap, speed_cap="conventional", catalogue=
     from .motor_envelope import speed_at_fraction
     from ..errors import InputError
     motor = (catalogue or default_catalogue()).motor_of(tech)
-    r_p = tech.mass["r_p"] if tech.is_mr else 1.0
+    r_p = tech.pre_clutch_ratio
     if speed_envelope == "no_load":
         w_motor = motor.max_speed
     elif speed_envelope == "continuous_torque":

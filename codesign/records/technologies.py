@@ -40,6 +40,12 @@ class Technology:
     def is_mr(self) -> bool:
         return self.kind == "mr"
 
+    @property
+    def pre_clutch_ratio(self) -> float:
+        """r_p (-): the motor-to-clutch reduction of an MR actuator; 1 for a conventional one
+        (no clutch: the motor drives the gearing)."""
+        return self.mass["r_p"] if self.is_mr else 1.0
+
 
 def parse_laws(lf: Fields, partial: bool = False, base: Laws | None = None) -> Laws:
     """The [laws] table; with `partial`, keys not given keep their value in `base`."""
