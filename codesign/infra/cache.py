@@ -1,6 +1,6 @@
 """Where codesign keeps compiled artefacts and reusable data ($CODESIGN_CACHE), and a small
 keyed store for arrays and numbers that are costly to recompute (pose samples, reference
-metrics).
+metrics, the pose data of a sample).
 
 Entries are written atomically and carry their key and a SHA-256 of their content. On read an
 entry is used only if it is whole: strict JSON (numbers) or a loadable .npz (arrays), the
@@ -61,8 +61,28 @@ def _arrays_sha256(key: str, arrays: dict) -> str:
     return h.hexdigest()
 
 
-def _value_sha256(key: str, value: float) -> str:
-    return hashlib.sha256(f"{key}\0{value!r}".encode()).hexdigest()
+def _arrays_crc32(key: str, arrays: dict) -> str:
+    """The damage check of large entries: CRC-32 (zlib, ~10x faster than SHA-256) over the same
+    bytes. The entry's name is already a SHA-256 of its inputs; this only has to notice a
+    changed or damaged byte, which a CRC does (every burst of up to 32 bits, and truncation
+    breaks the archive itself)."""
+    import zlib
+    crc = zlib.crc32(key.encode())
+    for name in sorted(arrays):
+        a = arrays[name]
+        crc = zlib.crc32(f"\0{name}\0{a.dtype.str}\0{a.shape}\0".encode(), crc)
+        crc = zlib.crc32(memoryview(np.ascontiguousarray(a)).cast("B"), crc)
+    return f"{crc:08x}"
+
+
+def _value_sha256(key: str, value) -> str:
+    if isinstance(value, float):
+        return hashlib.sha256(f"{key}\0{value!r}".encode()).hexdigest()
+    return hashlib.sha256(f"{key}\0{_canonical(value)}".encode()).hexdigest()
+
+
+def _canonical(value) -> str:
+    return json.dumps(value, sort_keys=True, allow_nan=False, separators=(",", ":"))
 
 
 def _holds(valid, x) -> bool:
@@ -76,73 +96,138 @@ def _reject_constant(name):
     raise ValueError(f"{name} is not JSON")
 
 
-def _read_arrays(path: Path, key: str, valid):
+def _mapped_members(path: Path) -> dict:
+    """The arrays of an uncompressed .npz (as np.savez writes it), memory-mapped read-only in
+    place: no copy of a large entry is read into memory until its pages are touched."""
+    import zipfile
+    out = {}
+    with zipfile.ZipFile(path) as zf, open(path, "rb") as fh:
+        for info in zf.infolist():
+            if info.compress_type != zipfile.ZIP_STORED or not info.filename.endswith(".npy"):
+                raise ValueError(f"member {info.filename} is not a stored .npy")
+            fh.seek(info.header_offset)
+            local = fh.read(30)
+            if local[:4] != b"PK\x03\x04":
+                raise ValueError("bad local header")
+            name_len, extra_len = int.from_bytes(local[26:28], "little"), int.from_bytes(local[28:30], "little")
+            fh.seek(info.header_offset + 30 + name_len + extra_len)
+            fmt = np.lib.format
+            version = fmt.read_magic(fh)
+            if version not in ((1, 0), (2, 0)):
+                raise ValueError(f"member {info.filename}: .npy format {version}")
+            read_header = fmt.read_array_header_1_0 if version == (1, 0) else fmt.read_array_header_2_0
+            shape, fortran, dtype = read_header(fh)
+            if dtype.hasobject:
+                raise ValueError("object arrays are not kept")
+            offset, nbytes = fh.tell(), dtype.itemsize * int(np.prod(shape))
+            if offset + nbytes > info.header_offset + 30 + name_len + extra_len + info.file_size:
+                raise ValueError(f"member {info.filename} is shorter than its header says")
+            order = "F" if fortran else "C"
+            if nbytes < 1 << 20:          # small members (the checksum, q): read, not mapped
+                a = np.frombuffer(fh.read(nbytes), dtype=dtype).reshape(shape, order=order).copy()
+            else:
+                a = np.memmap(path, dtype=dtype, mode="r", offset=offset, shape=shape, order=order)
+            out[info.filename[:-4]] = a
+    return out
+
+
+def _read_arrays(path: Path, key: str, valid, mapped: bool = False):
     """The arrays of an entry, or the phrase saying why they cannot be used."""
     try:
-        with np.load(path, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
+        if mapped:
+            arrays = _mapped_members(path)
+        else:
+            with np.load(path, allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files}
     except Exception as exc:              # noqa: BLE001 (any damage means: recompute)
         return None, f"unreadable ({type(exc).__name__})"
-    stored = arrays.pop("__sha256__", None)
-    if stored is None or str(stored) != _arrays_sha256(key, arrays):
+    stored = arrays.pop("__crc32__" if mapped else "__sha256__", None)
+    check = _arrays_crc32 if mapped else _arrays_sha256
+    if stored is None or str(np.asarray(stored)) != check(key, arrays):
         return None, "without a matching content hash"
     if valid is not None and not _holds(valid, arrays):
         return None, "outside the physical range of its values"
     return arrays, None
 
 
-def cached_arrays(kind: str, key: str, compute, valid=None) -> dict:
-    """compute() -> dict of numpy arrays, stored as KIND/KEY.npz with a content hash and reused
-    while the key holds and the hash matches; valid(arrays) -> bool: an extra check on read."""
+def _cached(kind: str, key: str, suffix: str, read, write, compute):
+    """The one read-check-recompute-store path of every entry: read(path) -> (value, None) or
+    (None, why); a bad entry is quarantined and recomputed; write(path, value) may fail
+    (full or read-only disk: the computed value is still good)."""
     d = _store(kind)
-    path = None if d is None else d / f"{key}.npz"
+    path = None if d is None else d / f"{key}{suffix}"
     if path is not None and path.exists():
-        arrays, why = _read_arrays(path, key, valid)
-        if arrays is not None:
-            return arrays
+        value, why = read(path)
+        if why is None:
+            return value
         _quarantine(path, why)
-    arrays = compute()
+    value = compute()
     if path is not None:
+        try:
+            write(path, value)
+        except (OSError, ValueError):
+            pass
+    return value
+
+
+def cached_arrays(kind: str, key: str, compute, valid=None, mapped: bool = False) -> dict:
+    """compute() -> dict of numpy arrays, stored as KIND/KEY.npz with a content hash and reused
+    while the key holds and the hash matches; valid(arrays) -> bool: an extra check on read.
+    mapped: a large entry (the pose data), read memory-mapped and checked by CRC-32 rather than
+    SHA-256 (its name, the SHA-256 of its inputs, is unchanged)."""
+    check, tag = (_arrays_crc32, "__crc32__") if mapped else (_arrays_sha256, "__sha256__")
+
+    def write(path, arrays):
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp.npz")
         try:
-            np.savez(tmp, **arrays, __sha256__=np.array(_arrays_sha256(key, arrays)))
+            np.savez(tmp, **arrays, **{tag: np.array(check(key, arrays))})
             os.replace(tmp, path)
         except OSError:
-            tmp.unlink(missing_ok=True)  # full or read-only disk: the result is still good
-    return arrays
+            tmp.unlink(missing_ok=True)
+            raise
+    return _cached(kind, key, ".npz", lambda path: _read_arrays(path, key, valid, mapped), write, compute)
 
 
-def _read_value(path: Path, key: str, valid):
+def _read_value(path: Path, key: str, valid, record: bool):
     """The value of an entry, or the phrase saying why it cannot be used."""
     try:
         data = json.loads(path.read_text(), parse_constant=_reject_constant)
         value = data["value"]
     except Exception as exc:              # noqa: BLE001
         return None, f"unreadable ({type(exc).__name__})"
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
+    if record:
+        if not isinstance(value, dict):
+            return None, "not a record"
+    elif not isinstance(value, (int, float)) or isinstance(value, bool) or not math.isfinite(value):
         return None, f"not a finite number ({value!r})"
-    if data.get("key") != key or data.get("sha256") != _value_sha256(key, float(value)):
+    else:
+        value = float(value)
+    if data.get("key") != key or data.get("sha256") != _value_sha256(key, value):
         return None, "without a matching content hash"
-    if valid is not None and not _holds(valid, float(value)):
-        return None, f"outside the physical range ({value!r})"
-    return float(value), None
+    if valid is not None and not _holds(valid, value):
+        return None, f"outside the physical range ({value!r})" if not record else "outside the physical range"
+    return value, None
+
+
+def _write_value(path: Path, key: str, value):
+    from codesign.infra.atomic import atomic_write
+    atomic_write(path, json.dumps({"key": key, "value": value, "sha256": _value_sha256(key, value)},
+                                  allow_nan=False))
 
 
 def cached_value(kind: str, key: str, compute, valid=None) -> float:
     """compute() -> float, stored as KIND/KEY.json with its key and a content hash; valid(value)
     -> bool: the physical range checked on read (values must be finite in any case)."""
-    d = _store(kind)
-    path = None if d is None else d / f"{key}.json"
-    if path is not None and path.exists():
-        value, why = _read_value(path, key, valid)
-        if value is not None:
-            return value
-        _quarantine(path, why)
-    value = float(compute())
-    if path is not None and math.isfinite(value):
-        from codesign.infra.atomic import atomic_write
-        try:
-            atomic_write(path, json.dumps({"key": key, "value": value, "sha256": _value_sha256(key, value)}))
-        except OSError:
-            pass
-    return value
+    def write(path, value):
+        if math.isfinite(value):
+            _write_value(path, key, value)
+    return _cached(kind, key, ".json", lambda path: _read_value(path, key, valid, False), write,
+                   lambda: float(compute()))
+
+
+def cached_record(kind: str, key: str, compute, valid=None) -> dict:
+    """compute() -> a dict of strict JSON (numbers, strings, lists, dicts), stored as KIND/KEY.json
+    with its key and a content hash over its canonical JSON; valid(record) -> bool: checked on
+    read. A record with a non-finite number is returned but not kept."""
+    return _cached(kind, key, ".json", lambda path: _read_value(path, key, valid, True),
+                   lambda path, value: _write_value(path, key, value), compute)

@@ -35,13 +35,26 @@ def reference_metrics(arm, readings, sample, region, catalogue, payload_kg: floa
                       payload_com=None) -> dict:
     """design_metrics of the arm's reference design on `sample` (a PoseSample), under `readings`,
     for the body region `region` (a BodyRegion), with the same payload (kg; centre m, flange axes).
-    arm: an ArmData (or a path). The evaluator is built for this call and dropped (it holds the
-    sample's pose data)."""
+    arm: an ArmData (or a path). Kept in the cache (`reference_metrics/`), keyed by the arm's files
+    and the code, the readings, the poses, the region, the catalogue and the payload, so a warm
+    run builds no evaluator for it; else the evaluator is built for this call and dropped (it
+    holds the sample's pose data)."""
+    import hashlib
+    from codesign.infra.cache import cached_record, digest
+    from codesign.metric.evaluator_cache import arm_key, arm_record
+    arm = arm_record(arm)
+    com = None if payload_com is None else tuple(float(x) for x in payload_com)
+    poses = hashlib.sha256(np.ascontiguousarray(sample.q, dtype=float).tobytes()).hexdigest()
+    key = digest("reference_metrics", arm_key(arm), repr(readings), poses, sample.q.shape, sample.n_raw,
+                 repr(region), catalogue.key, float(payload_kg), com)
+    return cached_record("reference_metrics", key,
+                         lambda: _reference_metrics(arm, readings, sample, region, catalogue, payload_kg, com))
+
+
+def _reference_metrics(arm, readings, sample, region, catalogue, payload_kg, payload_com) -> dict:
     from codesign.metric.evaluator import WorkspaceEvaluator
-    from codesign.metric.evaluator_cache import arm_record
     from codesign.metric.workspace import design_metrics
     from codesign.model.arm_model import ArmModel
-    arm = arm_record(arm)
     model = ArmModel(arm, (arm.calibration_technology,) * arm.n, readings, False, catalogue=catalogue)
     ev = WorkspaceEvaluator(model, sample, region, payload_kg=payload_kg, payload_com=payload_com)
     p = model.design()

@@ -144,7 +144,7 @@ class WorkspaceEvaluator:
             return
         from codesign.infra.cache import cached_arrays
         q = np.ascontiguousarray(sample.q, dtype=float)
-        Y = cached_arrays("pose_data", self._pose_data_key(q), lambda: {"Y": self._pose_data(q)})["Y"]
+        Y = cached_arrays("pose_data", self._pose_data_key(q), lambda: {"Y": self._pose_data(q)}, mapped=True)["Y"]
         self.Y = np.ascontiguousarray(Y, dtype=float)
 
     def _pose_data_key(self, q) -> str:

@@ -1,0 +1,77 @@
+"""The keyed store's large (memory-mapped, CRC-checked) array entries and its JSON records:
+read back whole, and any damaged or edited entry reported, quarantined and recomputed."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from codesign.infra import cache
+
+
+@pytest.fixture
+def store(tmp_path, monkeypatch):
+    monkeypatch.setenv("CODESIGN_CACHE", str(tmp_path))
+    return tmp_path
+
+
+def _big():
+    return {"Y": np.arange(300_000, dtype=float).reshape(1000, 300), "q": np.ones((1000, 6))}
+
+
+def test_a_mapped_entry_reads_back_equal_and_mapped(store):
+    calls = []
+    first = cache.cached_arrays("big", "k1", lambda: calls.append(1) or _big(), mapped=True)
+    again = cache.cached_arrays("big", "k1", lambda: calls.append(1) or _big(), mapped=True)
+    assert calls == [1]
+    assert isinstance(again["Y"], np.memmap) and not again["Y"].flags.writeable
+    for k in first:
+        assert np.array_equal(first[k], again[k])
+
+
+@pytest.mark.parametrize("damage", ["flip", "truncate", "garbage"])
+def test_a_damaged_mapped_entry_is_recomputed(store, damage, capsys):
+    cache.cached_arrays("big", "k2", _big, mapped=True)
+    path = store / "big" / "k2.npz"
+    raw = bytearray(path.read_bytes())
+    if damage == "flip":
+        raw[len(raw) // 2] ^= 0x01                    # one bit inside Y's data
+    elif damage == "truncate":
+        raw = raw[: len(raw) // 3]
+    else:
+        raw = bytearray(b"not an npz")
+    path.write_bytes(bytes(raw))
+    calls = []
+    got = cache.cached_arrays("big", "k2", lambda: calls.append(1) or _big(), mapped=True)
+    err = capsys.readouterr().err
+    assert calls == [1] and f"cache entry {path}" in err and "recomputing" in err
+    assert (store / "big" / "corrupt" / "k2.npz").exists()
+    assert np.array_equal(got["Y"], _big()["Y"])
+    assert np.array_equal(cache.cached_arrays("big", "k2", lambda: 1 / 0, mapped=True)["Y"], _big()["Y"])
+
+
+def test_an_entry_of_another_key_is_not_used(store, capsys):
+    cache.cached_arrays("big", "k3", _big, mapped=True)
+    (store / "big" / "k3.npz").rename(store / "big" / "k4.npz")
+    calls = []
+    cache.cached_arrays("big", "k4", lambda: calls.append(1) or _big(), mapped=True)
+    assert calls == [1] and "without a matching content hash" in capsys.readouterr().err
+
+
+def test_a_record_reads_back_and_an_edited_one_is_recomputed(store, capsys):
+    rec = {"M_gm_kg": 6.25, "design": {"gear_ratios": [100.0, 100.0]}, "technology": "hd", "n": 3}
+    assert cache.cached_record("recs", "r1", lambda: rec) == rec
+    assert cache.cached_record("recs", "r1", lambda: 1 / 0) == rec
+    path = store / "recs" / "r1.json"
+    data = json.loads(path.read_text())
+    data["value"]["M_gm_kg"] = 7.0                     # valid JSON, plausible, wrong
+    path.write_text(json.dumps(data))
+    assert cache.cached_record("recs", "r1", lambda: rec) == rec
+    assert "without a matching content hash" in capsys.readouterr().err
+
+
+def test_a_record_with_a_non_finite_number_is_returned_not_kept(store):
+    rec = {"M_gm_kg": float("nan")}
+    out = cache.cached_record("recs", "r2", lambda: rec)
+    assert out is rec and not (store / "recs" / "r2.json").exists()
