@@ -134,6 +134,14 @@ def _usable_entry(entry: Path, key: str, lib: Path) -> bool:
     return False
 
 
+def cached_library(entry_name: str, key: str, name: str) -> Path | None:
+    """The verified library of the cache entry `entry_name` (key `key`), or None if it is absent
+    or bad (a bad entry is discarded with a warning, as build_library does)."""
+    entry = cache_root() / entry_name
+    lib = entry / f"lib{name}.so"
+    return lib if _usable_entry(entry, key, lib) else None
+
+
 def generate_source(functions, name: str) -> tuple[str, str]:
     """CasADi C source and header (text) of `functions`, as one translation unit."""
     with tempfile.TemporaryDirectory() as tmp:

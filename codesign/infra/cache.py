@@ -225,6 +225,16 @@ def cached_value(kind: str, key: str, compute, valid=None) -> float:
                    lambda: float(compute()))
 
 
+def store_record(kind: str, key: str, value: dict):
+    """Store (replace) a record as cached_record does; a full or read-only disk is not an error."""
+    d = _store(kind)
+    if d is not None:
+        try:
+            _write_value(d / f"{key}.json", key, value)
+        except (OSError, ValueError):
+            pass
+
+
 def cached_record(kind: str, key: str, compute, valid=None) -> dict:
     """compute() -> a dict of strict JSON (numbers, strings, lists, dicts), stored as KIND/KEY.json
     with its key and a content hash over its canonical JSON; valid(record) -> bool: checked on

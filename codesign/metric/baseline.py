@@ -41,7 +41,8 @@ def reference_metrics(arm, readings, sample, region, catalogue, payload_kg: floa
     holds the sample's pose data)."""
     import hashlib
     from codesign.infra.cache import cached_record, digest
-    from codesign.metric.evaluator_cache import arm_key, arm_record
+    from codesign.metric.evaluator_cache import arm_record
+    from codesign.metric.sampling import arm_key
     arm = arm_record(arm)
     com = None if payload_com is None else tuple(float(x) for x in payload_com)
     poses = hashlib.sha256(np.ascontiguousarray(sample.q, dtype=float).tobytes()).hexdigest()

@@ -18,6 +18,7 @@ from the model's own symbols, so the reverse-mode pass gives the exact gradient 
 from __future__ import annotations
 
 import copy
+from functools import cached_property
 import ctypes
 
 import casadi as ca
@@ -36,6 +37,7 @@ _L = ctypes.POINTER(ctypes.c_longlong)
 _ptr = codegen.ptr
 
 SPEED_OUTPUTS = registry.PROGRAM_OUTPUTS["speed"]
+LIBRARY = "cs_eval"
 
 
 class _Program:
@@ -80,18 +82,83 @@ class WorkspaceEvaluator:
     None: the tool point): the payload whose gravity torque the reading speed_envelope =
     "pose_torque" counts in each pose's joint speed limits (the task's payload), and that the reading
     payload_in_effective_mass adds to the reflected mass of the safe speed; unused by the other
-    readings. The compiled library is keyed by its generated source, which holds them.
+    readings. The compiled library is keyed by its generated source, which holds them, and found
+    again from its inputs (_library) without generating that source.
     """
 
     def __init__(self, model, sample: PoseSample, region=None, smoothing=0.02, flags=codegen.DEFAULT_FLAGS,
                  payload_kg=0.0, payload_com=None):
         self.model = model
-        self.factored = F = FactoredModel(model)
         self.region, self.smoothing = region, smoothing
         self.payload_kg, self.payload_com = _payload(payload_kg, payload_com)
         self.pose_torque = region is not None and model.readings.speed_envelope == "pose_torque"
+        progs = ("mass", "mrm") + (("speed",) if region is not None else ())
+        lib_path, built = self._library(progs, flags)
+        self.lib_path = lib_path
+        lib = codegen.load(lib_path)
+        self.programs = {k: _Program(lib, f"p_{k}", f"p_{k}_vjp") for k in progs}
+        self.n_y, self.n_terms = built["n_y"], built["n_terms"]
+        self._pose_data_funcs = built["pose_funcs"]
+        self._map_pose_data = codegen.row_map(lib, "pose_data", self.n_y)
+        self._map_jac6 = codegen.row_map(lib, "pose_jac6", 6 * model.n)
+        self.lib = lib
+        self._coef_jac = built.get("f_coef_jac") or ca.Function.deserialize(built["coef_jac"])
+        if region is not None and not self.pose_torque:
+            wl = joint_speed_limits(model)
+            self._speed_limits = ca.Function("w", [model.p], [wl, ca.densify(ca.jacobian(wl, model.p))])
+        self._set_sample(sample)
+
+    @cached_property
+    def factored(self) -> FactoredModel:
+        """The model's design/pose split (symbolic; built when the library is compiled, or on demand)."""
+        return FactoredModel(self.model)
+
+    # ---- the compiled library -------------------------------------------------------
+    def _library(self, progs, flags):
+        """(library path, its record): the record (`evaluators/`) names the compiled library and
+        holds the design-side coefficient function, keyed by what decides the generated source
+        (_inputs_key), so a warm start finds both without building the symbolic model or the C
+        source. The library is verified as always (codegen.build); a bad one is rebuilt."""
+        from codesign.infra.cache import cached_record, store_record
+        key = self._inputs_key(progs, flags)
+        built = {}
+
+        def compile_now():
+            built.update(self._compile(progs, flags))
+            return {k: v for k, v in built.items() if k != "f_coef_jac"}
+        record = cached_record("evaluators", key, compile_now,
+                               valid=lambda r: {"entry", "library_key", "n_y", "n_terms", "pose_funcs",
+                                                "coef_jac"} <= set(r))
+        lib = codegen.cached_library(record["entry"], record["library_key"], LIBRARY)
+        if lib is None:                   # damaged or deleted since: compile again, record again
+            built.update(self._compile(progs, flags))
+            record = {k: v for k, v in built.items() if k != "f_coef_jac"}
+            store_record("evaluators", key, record)
+            lib = codegen.cached_library(record["entry"], record["library_key"], LIBRARY)
+        return lib, (built or record)
+
+    def _inputs_key(self, progs, flags) -> str:
+        """Everything the generated library and the coefficient function depend on, without the
+        symbolic model: the arm's files, the technologies (the catalogue's content), the readings,
+        the wrist, the region, the smoothing, the payload, the programs, the driver's C source,
+        the package's code, CasADi's version, the compiler and the flags."""
+        from codesign.infra.cache import digest
+        from codesign.infra.provenance import code_fingerprint
+        from codesign.metric.sampling import arm_key
+        m = self.model
+        driver = drivers.driver(LIBRARY, maps=("pose_data", "pose_jac6"), programs=[(f"p_{k}", f"p_{k}_vjp")
+                                                                                    for k in progs])
+        cc = codegen.find_compiler()
+        return digest("evaluator", arm_key(m.arm), m.technologies, repr(m.technology_records), m.catalogue.key,
+                      repr(m.readings), m.wrist_delocalised, repr(self.region), self.smoothing, self.payload_kg,
+                      self.payload_com, progs, driver, code_fingerprint(("records", "model", "metric", "codegen")),
+                      ca.__version__, codegen.compiler_identity(cc), tuple(flags))
+
+    def _compile(self, progs, flags) -> dict:
+        """Build the symbolic programs, generate and compile (or find) the library."""
+        model, F, region = self.model, self.factored, self.region
         y, c, m_max, mrm = F.pose_expressions
-        progs = {"mass": [m_max], "mrm": [m_max, mrm]}
+        outs_of = {"mass": [m_max], "mrm": [m_max, mrm]}
         if region is not None:
             G = ca.SX.sym("G", model.n, 3)
             if self.pose_torque:     # limits of q and p: the pose's angles and the design ride along
@@ -102,34 +169,28 @@ class WorkspaceEvaluator:
                 w = ca.SX.sym("w", model.n)
                 ys = ca.vertcat(y, ca.vec(G))
                 cs = ca.vertcat(c, w)
-            _, _, outs = F.speed_expressions(region, G, w, smoothing, self.payload_kg)
-            progs["speed"] = outs
+            _, _, outs_of["speed"] = F.speed_expressions(region, G, w, self.smoothing, self.payload_kg)
         funcs = []
-        for name, outs in progs.items():
+        for name in progs:
             yy, cc = (ys, cs) if name == "speed" else (y, c)
-            o = ca.densify(ca.vertcat(*outs))
+            o = ca.densify(ca.vertcat(*outs_of[name]))
             funcs.append(ca.Function(f"p_{name}", [yy, cc], [o], ["y", "c"], ["o"]))
             wo = ca.SX.sym("w", o.shape[0])
             funcs.append(ca.Function(f"p_{name}_vjp", [yy, cc, wo], [ca.densify(ca.gradient(ca.dot(wo, o), cc))],
                                      ["y", "c", "w"], ["g"]))
         funcs.append(F.f_pose_data)
-        self._jac6 = ca.Function("pose_jac6", [model.q], [ca.densify(ca.vec(ca.substitute(
+        jac6 = ca.Function("pose_jac6", [model.q], [ca.densify(ca.vec(ca.substitute(
             model.J, model.p, ca.DM(model.design()))))], ["q"], ["J"])
-        funcs.append(self._jac6)
-        name = "cs_eval"
-        driver = drivers.driver(name, maps=("pose_data", "pose_jac6"),
+        funcs.append(jac6)
+        driver = drivers.driver(LIBRARY, maps=("pose_data", "pose_jac6"),
                                 programs=[(f"p_{k}", f"p_{k}_vjp") for k in progs])
-        self.lib_path, _ = codegen.build_library(funcs, name, driver, flags)
-        lib = codegen.load(self.lib_path)
-        self.programs = {k: _Program(lib, f"p_{k}", f"p_{k}_vjp") for k in progs}
-        self._map_pose_data = codegen.row_map(lib, "pose_data", F.n_y)
-        self._map_jac6 = codegen.row_map(lib, "pose_jac6", 6 * model.n)
-        self.lib = lib
-        self._coef_jac = F.f_coef_jac
-        if region is not None and not self.pose_torque:
-            wl = joint_speed_limits(model)
-            self._speed_limits = ca.Function("w", [model.p], [wl, ca.densify(ca.jacobian(wl, model.p))])
-        self._set_sample(sample)
+        _, entry = codegen.build_library(funcs, LIBRARY, driver, flags)
+        import hashlib
+        return {"entry": entry.name, "library_key": entry.name[len(LIBRARY) + 1:], "n_y": F.n_y,
+                "n_terms": F.n_terms,
+                # the pose functions' own content: another technology shares the pose data
+                "pose_funcs": hashlib.sha256((F.f_pose_data.serialize() + jac6.serialize()).encode()).hexdigest(),
+                "coef_jac": F.f_coef_jac.serialize(), "f_coef_jac": F.f_coef_jac}
 
     # ---- sample-side (design-independent) data --------------------------------------
     def _set_sample(self, sample: PoseSample, rows_of=None):
@@ -153,18 +214,14 @@ class WorkspaceEvaluator:
         import hashlib
         from codesign.infra.cache import digest
         from codesign.infra.provenance import code_fingerprint
-        funcs = self.__dict__.get("_pose_data_funcs")
-        if funcs is None:            # the C library's own pose functions, as built in __init__
-            funcs = self._pose_data_funcs = hashlib.sha256(
-                (self.factored.f_pose_data.serialize() + self._jac6.serialize()).encode()).hexdigest()
-        return digest("pose_data", hashlib.sha256(q.tobytes()).hexdigest(), q.shape, funcs,
+        return digest("pose_data", hashlib.sha256(q.tobytes()).hexdigest(), q.shape, self._pose_data_funcs,
                       self.model.readings.motion, self.region is not None, self.pose_torque,
                       code_fingerprint(("metric/evaluator.py",)))
 
     def _pose_data(self, q) -> np.ndarray:
         """Y (poses x width): the pose regressors, then (with a region) the joint-rate map G
         column-major per pose, then (pose_torque) the joint angles."""
-        n, ny = q.shape[0], self.factored.n_y
+        n, ny = q.shape[0], self.n_y
         nj = self.model.n
         width = ny + (3 * nj if self.region is not None else 0) + (nj if self.pose_torque else 0)
         Y = np.empty((n, width))
@@ -243,7 +300,7 @@ class WorkspaceEvaluator:
 
     def _mask(self, c, part):
         c = c.copy()
-        nt = self.factored.n_terms
+        nt = self.n_terms
         if part == "structure":
             c[nt:nt + self.model.n] = 0.0
         elif part == "actuator":

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 
-from codesign.metric.sampling import PoseSample, SampleSpec
+from codesign.metric.sampling import PoseSample, SampleSpec, arm_key
 from codesign.records.readings import Readings
 
 
@@ -18,16 +18,6 @@ def arm_record(arm):
     """The ArmData of `arm` (an ArmData, a path, a packaged name or None: the UR5e)."""
     from codesign.records.arm import ArmData, load_arm
     return arm if isinstance(arm, ArmData) else load_arm(arm)
-
-
-def arm_key(arm) -> str:
-    """Content key of an arm record: its files (a URDF and its placement file, or the arm TOML)
-    and the package's code fingerprint."""
-    from pathlib import Path
-    from codesign.infra.cache import digest
-    from codesign.infra.provenance import code_fingerprint
-    files = arm.files or (arm.path,)
-    return digest(*(Path(f).read_bytes() if Path(f).is_file() else str(f) for f in files), code_fingerprint())
 
 
 class EvaluatorCache:

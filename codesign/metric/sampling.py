@@ -87,6 +87,16 @@ def det_function(model) -> ca.Function:
     return ca.Function("detJ", [model.q], [ca.fabs(ca.det(J))])
 
 
+def arm_key(arm) -> str:
+    """Content key of an arm record (ArmData): its files (a URDF and its placement file, or the
+    arm TOML) and the package's code fingerprint; what keys its sample and its evaluators."""
+    from pathlib import Path
+    from codesign.infra.cache import digest
+    from codesign.infra.provenance import code_fingerprint
+    files = arm.files or (arm.path,)
+    return digest(*(Path(f).read_bytes() if Path(f).is_file() else str(f) for f in files), code_fingerprint())
+
+
 def compiled_det(model):
     """|det J| of many poses (rows of q, rad) through compiled C."""
     from codesign.codegen import build as codegen
