@@ -38,6 +38,15 @@ _ptr = codegen.ptr
 
 SPEED_OUTPUTS = registry.PROGRAM_OUTPUTS["speed"]
 LIBRARY = "cs_eval"
+# Columns of the report program: what design_metrics reads, in one pass over the poses
+MASS_REPORT = ("m_max", "mrm", "m_max_structure", "m_max_actuator")
+
+
+def _driver(progs) -> str:
+    """The evaluator library's C driver: the row maps of the pose data, each program with its
+    gradient pass, and the report program (values only)."""
+    return drivers.driver(LIBRARY, maps=("pose_data", "pose_jac6"), programs=[(f"p_{k}", f"p_{k}_vjp") for k in progs],
+                          batches=("p_report",))
 
 
 class _Program:
@@ -97,6 +106,8 @@ class WorkspaceEvaluator:
         self.lib_path = lib_path
         lib = codegen.load(lib_path)
         self.programs = {k: _Program(lib, f"p_{k}", f"p_{k}_vjp") for k in progs}
+        self._report_batch = lib.cs_p_report_batch
+        self._report_batch.restype = ctypes.c_longlong
         self.n_y, self.n_terms = built["n_y"], built["n_terms"]
         self._pose_data_funcs = built["pose_funcs"]
         self._map_pose_data = codegen.row_map(lib, "pose_data", self.n_y)
@@ -146,13 +157,27 @@ class WorkspaceEvaluator:
         from codesign.infra.provenance import code_fingerprint
         from codesign.metric.sampling import arm_key
         m = self.model
-        driver = drivers.driver(LIBRARY, maps=("pose_data", "pose_jac6"), programs=[(f"p_{k}", f"p_{k}_vjp")
-                                                                                    for k in progs])
+        driver = _driver(progs)
         cc = codegen.find_compiler()
         return digest("evaluator", arm_key(m.arm), m.technologies, repr(m.technology_records), m.catalogue.key,
                       repr(m.readings), m.wrist_delocalised, repr(self.region), self.smoothing, self.payload_kg,
                       self.payload_com, progs, driver, code_fingerprint(("records", "model", "metric", "codegen")),
                       ca.__version__, codegen.compiler_identity(cc), tuple(flags))
+
+    def _report_function(self, y, c, m_max, mrm, speed):
+        """p_report(y, [c; (w or p); c_structure; c_actuator]) -> MASS_REPORT (+ the speed outputs but
+        m_max): the per-pose values of design_metrics in one pass. The masked coefficient vectors
+        are inputs of their own (a renaming of c, no simplification), so each column is the same
+        expression, hence the same number, as in the separate programs."""
+        c_s, c_a = ca.SX.sym("c_s", c.shape[0]), ca.SX.sym("c_a", c.shape[0])
+        m_s, m_a = ca.substitute(m_max, c, c_s), ca.substitute(m_max, c, c_a)
+        outs = [m_max, mrm, m_s, m_a]
+        yy, cc = y, c
+        if speed is not None:
+            yy, cc, speed_outs = speed
+            outs += list(speed_outs[1:])
+        o = ca.densify(ca.vertcat(*outs))
+        return ca.Function("p_report", [yy, ca.vertcat(cc, c_s, c_a)], [o], ["y", "c"], ["o"])
 
     def _compile(self, progs, flags) -> dict:
         """Build the symbolic programs, generate and compile (or find) the library."""
@@ -182,9 +207,9 @@ class WorkspaceEvaluator:
         jac6 = ca.Function("pose_jac6", [model.q], [ca.densify(ca.vec(ca.substitute(
             model.J, model.p, ca.DM(model.design()))))], ["q"], ["J"])
         funcs.append(jac6)
-        driver = drivers.driver(LIBRARY, maps=("pose_data", "pose_jac6"),
-                                programs=[(f"p_{k}", f"p_{k}_vjp") for k in progs])
-        _, entry = codegen.build_library(funcs, LIBRARY, driver, flags)
+        speed = (ys, cs, outs_of["speed"]) if region is not None else None
+        funcs.append(self._report_function(y, c, m_max, mrm, speed))
+        _, entry = codegen.build_library(funcs, LIBRARY, _driver(progs), flags)
         import hashlib
         return {"entry": entry.name, "library_key": entry.name[len(LIBRARY) + 1:], "n_y": F.n_y,
                 "n_terms": F.n_terms,
@@ -320,6 +345,19 @@ class WorkspaceEvaluator:
         c, _ = self.coefficients(p)
         O = self._run("mrm", c)
         return O[:, 0], O[:, 1]
+
+    def report(self, p) -> dict:
+        """Per pose, in one pass: MASS_REPORT (kg: maximal reflected mass, direction-averaged,
+        structure only, actuators only) and, with a region, SPEED_OUTPUTS but m_max (m/s)."""
+        c, _ = self.coefficients(p, speed=self.region is not None)
+        nc = self.n_terms + self.model.n + 1
+        base = c[:nc]
+        c_all = np.ascontiguousarray(np.concatenate([c, self._mask(base, "structure"), self._mask(base, "actuator")]))
+        names = MASS_REPORT + (SPEED_OUTPUTS[1:] if self.region is not None else ())
+        O = np.empty((self.n, len(names)))
+        self._report_batch(_ptr(self.Y), ctypes.c_longlong(self.Y.shape[1]), ctypes.c_longlong(self.n), _ptr(c_all),
+                           _ptr(O))
+        return {k: O[:, j] for j, k in enumerate(names)}
 
     def speeds(self, p) -> dict:
         """Per pose (SPEED_OUTPUTS): m_max kg, v_safe, v_reach, achievable m/s (+ smooth forms)."""

@@ -20,7 +20,8 @@ def design_metrics(ev, p, M_ref: float, payload_kg: float = 0.0) -> dict:
     import numpy as np
     from codesign.model.safety import safe_speed
     model = ev.model
-    m, mrm = ev.masses_and_mrm(p)
+    per_pose = ev.report(p)                # every per-pose value below, one pass over the poses
+    m, mrm = per_pose["m_max"], per_pose["mrm"]
     bad = int(np.count_nonzero(~np.isfinite(m)))
     if bad:     # kept in: the medians then say null in JSON rather than a number that hides them
         import sys
@@ -31,8 +32,8 @@ def design_metrics(ev, p, M_ref: float, payload_kg: float = 0.0) -> dict:
     torques = np.asarray(p[model.layout.torques], dtype=float)
     out = {
         "M_gm_kg": M_gm,
-        "M_gm_structure_kg": float(np.median(ev.masses(p, "structure"))),
-        "M_gm_actuator_kg": float(np.median(ev.masses(p, "actuator"))),
+        "M_gm_structure_kg": float(np.median(per_pose["m_max_structure"])),
+        "M_gm_actuator_kg": float(np.median(per_pose["m_max_actuator"])),
         "MRM_kg": float(mrm.mean()),
         "mean_max_reflected_mass_kg": float(m.mean()),
         "M_gm_reference_kg": M_ref,
@@ -50,7 +51,7 @@ def design_metrics(ev, p, M_ref: float, payload_kg: float = 0.0) -> dict:
         **payload_record(ev.payload_kg, model.readings),
     }
     if ev.region is not None:
-        sp = ev.speeds(p)
+        sp = per_pose
         out.update({
             "region": ev.region.name,
             "safe_speed_m_s": float(safe_speed(M_gm, ev.region, model.readings, ev.payload_kg)),
