@@ -1,4 +1,4 @@
-"""The keyed store's large (memory-mapped, CRC-checked) array entries and its JSON records:
+"""The keyed store's large (read in one piece, CRC-checked) array entries and its JSON records:
 read back whole, and any damaged or edited entry reported, quarantined and recomputed."""
 from __future__ import annotations
 
@@ -20,19 +20,19 @@ def _big():
     return {"Y": np.arange(300_000, dtype=float).reshape(1000, 300), "q": np.ones((1000, 6))}
 
 
-def test_a_mapped_entry_reads_back_equal_and_mapped(store):
+def test_a_large_entry_reads_back_equal_into_memory(store):
     calls = []
-    first = cache.cached_arrays("big", "k1", lambda: calls.append(1) or _big(), mapped=True)
-    again = cache.cached_arrays("big", "k1", lambda: calls.append(1) or _big(), mapped=True)
+    first = cache.cached_arrays("big", "k1", lambda: calls.append(1) or _big(), large=True)
+    again = cache.cached_arrays("big", "k1", lambda: calls.append(1) or _big(), large=True)
     assert calls == [1]
-    assert isinstance(again["Y"], np.memmap) and not again["Y"].flags.writeable
+    assert not isinstance(again["Y"], np.memmap) and again["Y"].flags.c_contiguous   # no map: no SIGBUS
     for k in first:
         assert np.array_equal(first[k], again[k])
 
 
 @pytest.mark.parametrize("damage", ["flip", "truncate", "garbage"])
-def test_a_damaged_mapped_entry_is_recomputed(store, damage, capsys):
-    cache.cached_arrays("big", "k2", _big, mapped=True)
+def test_a_damaged_large_entry_is_recomputed(store, damage, capsys):
+    cache.cached_arrays("big", "k2", _big, large=True)
     path = store / "big" / "k2.npz"
     raw = bytearray(path.read_bytes())
     if damage == "flip":
@@ -43,19 +43,19 @@ def test_a_damaged_mapped_entry_is_recomputed(store, damage, capsys):
         raw = bytearray(b"not an npz")
     path.write_bytes(bytes(raw))
     calls = []
-    got = cache.cached_arrays("big", "k2", lambda: calls.append(1) or _big(), mapped=True)
+    got = cache.cached_arrays("big", "k2", lambda: calls.append(1) or _big(), large=True)
     err = capsys.readouterr().err
     assert calls == [1] and f"cache entry {path}" in err and "recomputing" in err
     assert (store / "big" / "corrupt" / "k2.npz").exists()
     assert np.array_equal(got["Y"], _big()["Y"])
-    assert np.array_equal(cache.cached_arrays("big", "k2", lambda: 1 / 0, mapped=True)["Y"], _big()["Y"])
+    assert np.array_equal(cache.cached_arrays("big", "k2", lambda: 1 / 0, large=True)["Y"], _big()["Y"])
 
 
 def test_an_entry_of_another_key_is_not_used(store, capsys):
-    cache.cached_arrays("big", "k3", _big, mapped=True)
+    cache.cached_arrays("big", "k3", _big, large=True)
     (store / "big" / "k3.npz").rename(store / "big" / "k4.npz")
     calls = []
-    cache.cached_arrays("big", "k4", lambda: calls.append(1) or _big(), mapped=True)
+    cache.cached_arrays("big", "k4", lambda: calls.append(1) or _big(), large=True)
     assert calls == [1] and "without a matching content hash" in capsys.readouterr().err
 
 
@@ -75,3 +75,10 @@ def test_a_record_with_a_non_finite_number_is_returned_not_kept(store):
     rec = {"M_gm_kg": float("nan")}
     out = cache.cached_record("recs", "r2", lambda: rec)
     assert out is rec and not (store / "recs" / "r2.json").exists()
+
+
+def test_an_entry_overwritten_in_place_after_reading_leaves_the_arrays_whole(store):
+    got = cache.cached_arrays("big", "k5", _big, large=True)
+    got = cache.cached_arrays("big", "k5", lambda: 1 / 0, large=True)        # read back
+    (store / "big" / "k5.npz").write_bytes(b"not an npz")                    # same inode, truncated
+    assert np.array_equal(got["Y"], _big()["Y"])                             # (a memory map would SIGBUS)

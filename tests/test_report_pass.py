@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from codesign.metric.evaluator import SPEED_OUTPUTS, WorkspaceEvaluator
+from codesign.metric.evaluator import SPEED_REPORT, WorkspaceEvaluator
 from codesign.model import ArmModel
 from codesign.records.catalogue import default_catalogue
 
@@ -21,8 +21,8 @@ def test_the_report_pass_equals_the_separate_programs(tech, region, small_sample
         assert np.array_equal(r["m_max_structure"], ev.masses(p, "structure"))
         assert np.array_equal(r["m_max_actuator"], ev.masses(p, "actuator"))
         if region is None:
-            assert not set(SPEED_OUTPUTS[1:]) & set(r)
+            assert not set(SPEED_REPORT) & set(r)
             continue
         sp = ev.speeds(p)
-        for k in SPEED_OUTPUTS[1:]:
+        for k in SPEED_REPORT:
             assert np.array_equal(r[k], sp[k]), k

@@ -96,9 +96,10 @@ def _reject_constant(name):
     raise ValueError(f"{name} is not JSON")
 
 
-def _mapped_members(path: Path) -> dict:
-    """The arrays of an uncompressed .npz (as np.savez writes it), memory-mapped read-only in
-    place: no copy of a large entry is read into memory until its pages are touched."""
+def _direct_members(path: Path) -> dict:
+    """The arrays of an uncompressed .npz (as np.savez writes it), each read in one piece from its
+    offset into its own array: no zip stream, no second CRC pass, no intermediate copy. (Not a
+    memory map: a file changed in place under a map would stop the process with SIGBUS.)"""
     import zipfile
     out = {}
     with zipfile.ZipFile(path) as zf, open(path, "rb") as fh:
@@ -122,27 +123,25 @@ def _mapped_members(path: Path) -> dict:
             offset, nbytes = fh.tell(), dtype.itemsize * int(np.prod(shape))
             if offset + nbytes > info.header_offset + 30 + name_len + extra_len + info.file_size:
                 raise ValueError(f"member {info.filename} is shorter than its header says")
-            order = "F" if fortran else "C"
-            if nbytes < 1 << 20:          # small members (the checksum, q): read, not mapped
-                a = np.frombuffer(fh.read(nbytes), dtype=dtype).reshape(shape, order=order).copy()
-            else:
-                a = np.memmap(path, dtype=dtype, mode="r", offset=offset, shape=shape, order=order)
+            a = np.empty(shape, dtype=dtype, order="F" if fortran else "C")
+            if fh.readinto(memoryview(a.reshape(-1, order="A")).cast("B")) != nbytes:
+                raise ValueError(f"member {info.filename} is truncated")
             out[info.filename[:-4]] = a
     return out
 
 
-def _read_arrays(path: Path, key: str, valid, mapped: bool = False):
+def _read_arrays(path: Path, key: str, valid, large: bool = False, crc: bool = False):
     """The arrays of an entry, or the phrase saying why they cannot be used."""
     try:
-        if mapped:
-            arrays = _mapped_members(path)
+        if large:
+            arrays = _direct_members(path)
         else:
             with np.load(path, allow_pickle=False) as z:
                 arrays = {k: z[k] for k in z.files}
     except Exception as exc:              # noqa: BLE001 (any damage means: recompute)
         return None, f"unreadable ({type(exc).__name__})"
-    stored = arrays.pop("__crc32__" if mapped else "__sha256__", None)
-    check = _arrays_crc32 if mapped else _arrays_sha256
+    stored = arrays.pop("__crc32__" if crc else "__sha256__", None)
+    check = _arrays_crc32 if crc else _arrays_sha256
     if stored is None or str(np.asarray(stored)) != check(key, arrays):
         return None, "without a matching content hash"
     if valid is not None and not _holds(valid, arrays):
@@ -170,12 +169,13 @@ def _cached(kind: str, key: str, suffix: str, read, write, compute):
     return value
 
 
-def cached_arrays(kind: str, key: str, compute, valid=None, mapped: bool = False) -> dict:
+def cached_arrays(kind: str, key: str, compute, valid=None, large: bool = False, crc: bool | None = None) -> dict:
     """compute() -> dict of numpy arrays, stored as KIND/KEY.npz with a content hash and reused
     while the key holds and the hash matches; valid(arrays) -> bool: an extra check on read.
-    mapped: a large entry (the pose data), read memory-mapped and checked by CRC-32 rather than
-    SHA-256 (its name, the SHA-256 of its inputs, is unchanged)."""
-    check, tag = (_arrays_crc32, "__crc32__") if mapped else (_arrays_sha256, "__sha256__")
+    large: a large entry (the pose data), read straight into its arrays; crc (default: large): the
+    damage check is CRC-32 rather than SHA-256 (the entry's name, the SHA-256 of its inputs, stays)."""
+    crc = large if crc is None else crc
+    check, tag = (_arrays_crc32, "__crc32__") if crc else (_arrays_sha256, "__sha256__")
 
     def write(path, arrays):
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp.npz")
@@ -185,7 +185,7 @@ def cached_arrays(kind: str, key: str, compute, valid=None, mapped: bool = False
         except OSError:
             tmp.unlink(missing_ok=True)
             raise
-    return _cached(kind, key, ".npz", lambda path: _read_arrays(path, key, valid, mapped), write, compute)
+    return _cached(kind, key, ".npz", lambda path: _read_arrays(path, key, valid, large, crc), write, compute)
 
 
 def _read_value(path: Path, key: str, valid, record: bool):

@@ -39,13 +39,12 @@ def reference_metrics(arm, readings, sample, region, catalogue, payload_kg: floa
     and the code, the readings, the poses, the region, the catalogue and the payload, so a warm
     run builds no evaluator for it; else the evaluator is built for this call and dropped (it
     holds the sample's pose data)."""
-    import hashlib
     from codesign.infra.cache import cached_record, digest
     from codesign.metric.evaluator_cache import arm_record
     from codesign.metric.sampling import arm_key
     arm = arm_record(arm)
     com = None if payload_com is None else tuple(float(x) for x in payload_com)
-    poses = hashlib.sha256(np.ascontiguousarray(sample.q, dtype=float).tobytes()).hexdigest()
+    poses = sample.poses_digest()
     key = digest("reference_metrics", arm_key(arm), repr(readings), poses, sample.q.shape, sample.n_raw,
                  repr(region), catalogue.key, float(payload_kg), com)
     return cached_record("reference_metrics", key,

@@ -38,8 +38,10 @@ _ptr = codegen.ptr
 
 SPEED_OUTPUTS = registry.PROGRAM_OUTPUTS["speed"]
 LIBRARY = "cs_eval"
-# Columns of the report program: what design_metrics reads, in one pass over the poses
+# Columns of the report program: what design_metrics reads, in one pass over the poses (the
+# smooth forms of the speeds, costly powers, are left to the speed program)
 MASS_REPORT = ("m_max", "mrm", "m_max_structure", "m_max_actuator")
+SPEED_REPORT = ("v_safe", "v_reach", "achievable")
 
 
 def _driver(progs) -> str:
@@ -165,8 +167,8 @@ class WorkspaceEvaluator:
                       ca.__version__, codegen.compiler_identity(cc), tuple(flags))
 
     def _report_function(self, y, c, m_max, mrm, speed):
-        """p_report(y, [c; (w or p); c_structure; c_actuator]) -> MASS_REPORT (+ the speed outputs but
-        m_max): the per-pose values of design_metrics in one pass. The masked coefficient vectors
+        """p_report(y, [c; (w or p); c_structure; c_actuator]) -> MASS_REPORT (+ SPEED_REPORT): the
+        per-pose values of design_metrics in one pass. The masked coefficient vectors
         are inputs of their own (a renaming of c, no simplification), so each column is the same
         expression, hence the same number, as in the separate programs."""
         c_s, c_a = ca.SX.sym("c_s", c.shape[0]), ca.SX.sym("c_a", c.shape[0])
@@ -175,7 +177,7 @@ class WorkspaceEvaluator:
         yy, cc = y, c
         if speed is not None:
             yy, cc, speed_outs = speed
-            outs += list(speed_outs[1:])
+            outs += [speed_outs[SPEED_OUTPUTS.index(k)] for k in SPEED_REPORT]
         o = ca.densify(ca.vertcat(*outs))
         return ca.Function("p_report", [yy, ca.vertcat(cc, c_s, c_a)], [o], ["y", "c"], ["o"])
 
@@ -230,16 +232,18 @@ class WorkspaceEvaluator:
             return
         from codesign.infra.cache import cached_arrays
         q = np.ascontiguousarray(sample.q, dtype=float)
-        Y = cached_arrays("pose_data", self._pose_data_key(q), lambda: {"Y": self._pose_data(q)}, mapped=True)["Y"]
+        key = self._pose_data_key(q, sample.poses_digest())
+        Y = cached_arrays("pose_data", key, lambda: {"Y": self._pose_data(q)}, large=True)["Y"]
         self.Y = np.ascontiguousarray(Y, dtype=float)
 
-    def _pose_data_key(self, q) -> str:
+    def _pose_data_key(self, q, poses_digest=None) -> str:
         """Content key of the pose data of poses q: the poses, the per-pose functions (their
         serialised expression graphs) and the choices that shape the rows."""
         import hashlib
         from codesign.infra.cache import digest
         from codesign.infra.provenance import code_fingerprint
-        return digest("pose_data", hashlib.sha256(q.tobytes()).hexdigest(), q.shape, self._pose_data_funcs,
+        poses = poses_digest or hashlib.sha256(q.tobytes()).hexdigest()       # q's own, if known
+        return digest("pose_data", poses, q.shape, self._pose_data_funcs,
                       self.model.readings.motion, self.region is not None, self.pose_torque,
                       code_fingerprint(("metric/evaluator.py",)))
 
@@ -348,12 +352,12 @@ class WorkspaceEvaluator:
 
     def report(self, p) -> dict:
         """Per pose, in one pass: MASS_REPORT (kg: maximal reflected mass, direction-averaged,
-        structure only, actuators only) and, with a region, SPEED_OUTPUTS but m_max (m/s)."""
+        structure only, actuators only) and, with a region, SPEED_REPORT (m/s)."""
         c, _ = self.coefficients(p, speed=self.region is not None)
         nc = self.n_terms + self.model.n + 1
         base = c[:nc]
         c_all = np.ascontiguousarray(np.concatenate([c, self._mask(base, "structure"), self._mask(base, "actuator")]))
-        names = MASS_REPORT + (SPEED_OUTPUTS[1:] if self.region is not None else ())
+        names = MASS_REPORT + (SPEED_REPORT if self.region is not None else ())
         O = np.empty((self.n, len(names)))
         self._report_batch(_ptr(self.Y), ctypes.c_longlong(self.Y.shape[1]), ctypes.c_longlong(self.n), _ptr(c_all),
                            _ptr(O))

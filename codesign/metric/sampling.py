@@ -65,6 +65,16 @@ class PoseSample:
     spec: SampleSpec
     n_raw: int
     det: np.ndarray = field(repr=False)   # |det J| of the kept poses
+    q_sha256: str | None = field(default=None, repr=False)   # SHA-256 of q's bytes, if known
+
+    def poses_digest(self) -> str:
+        """SHA-256 of the joint angles' bytes (C order, float64): the poses' identity in cache keys
+        (kept with a stored sample, so a warm run does not rehash them)."""
+        if self.q_sha256 is None:
+            import hashlib
+            import numpy as np
+            self.q_sha256 = hashlib.sha256(np.ascontiguousarray(self.q, dtype=float).tobytes()).hexdigest()
+        return self.q_sha256
 
     @property
     def n(self) -> int:
