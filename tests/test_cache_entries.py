@@ -82,3 +82,12 @@ def test_an_entry_overwritten_in_place_after_reading_leaves_the_arrays_whole(sto
     got = cache.cached_arrays("big", "k5", lambda: 1 / 0, large=True)        # read back
     (store / "big" / "k5.npz").write_bytes(b"not an npz")                    # same inode, truncated
     assert np.array_equal(got["Y"], _big()["Y"])                             # (a memory map would SIGBUS)
+
+
+def test_a_fortran_ordered_array_is_checked_in_its_file_order(store):
+    arrays = {"F": np.asfortranarray(np.arange(400_000, dtype=float).reshape(800, 500)), "c": np.arange(3.0)}
+    cache.cached_arrays("big", "k6", lambda: arrays, large=True)
+    got = cache.cached_arrays("big", "k6", lambda: 1 / 0, large=True)
+    assert np.array_equal(got["F"], arrays["F"]) and np.array_equal(got["c"], arrays["c"])
+    got = cache.cached_arrays("big", "k6", lambda: 1 / 0, crc=True)      # read through np.load
+    assert np.array_equal(got["F"], arrays["F"])

@@ -61,18 +61,26 @@ def _arrays_sha256(key: str, arrays: dict) -> str:
     return h.hexdigest()
 
 
-def _arrays_crc32(key: str, arrays: dict) -> str:
-    """The damage check of large entries: CRC-32 (zlib, ~10x faster than SHA-256) over the same
-    bytes. The entry's name is already a SHA-256 of its inputs; this only has to notice a
-    changed or damaged byte, which a CRC does (every burst of up to 32 bits, and truncation
-    breaks the archive itself)."""
+def _file_bytes(a) -> memoryview:
+    """The bytes of `a` in the order np.save writes them (Fortran order for a Fortran array)."""
+    b = a.T if a.flags.f_contiguous and not a.flags.c_contiguous else np.ascontiguousarray(a)
+    return memoryview(b.reshape(-1)).cast("B")
+
+
+def _arrays_crc32(key: str, arrays: dict, member_crcs: dict | None = None) -> str:
+    """The damage check of large entries: CRC-32 (zlib, ~10x faster than SHA-256) of the key and
+    of each array's name, type, shape and bytes' CRC-32 (member_crcs: those CRCs if known, as
+    _direct_members computes them while reading). The entry's name is already a SHA-256 of its
+    inputs; this only has to notice a changed or damaged byte, which a CRC does (every burst of
+    up to 32 bits, and truncation breaks the archive itself)."""
     import zlib
-    crc = zlib.crc32(key.encode())
+    crcs = member_crcs or {}
+    parts = [key]
     for name in sorted(arrays):
         a = arrays[name]
-        crc = zlib.crc32(f"\0{name}\0{a.dtype.str}\0{a.shape}\0".encode(), crc)
-        crc = zlib.crc32(memoryview(np.ascontiguousarray(a)).cast("B"), crc)
-    return f"{crc:08x}"
+        c = crcs[name] if name in crcs else zlib.crc32(_file_bytes(a))
+        parts.append(f"{name}\0{a.dtype.str}\0{a.shape}\0{c:08x}")
+    return f"{zlib.crc32(chr(0).join(parts).encode()):08x}"
 
 
 def _value_sha256(key: str, value) -> str:
@@ -96,12 +104,14 @@ def _reject_constant(name):
     raise ValueError(f"{name} is not JSON")
 
 
-def _direct_members(path: Path) -> dict:
+def _direct_members(path: Path) -> tuple[dict, dict]:
     """The arrays of an uncompressed .npz (as np.savez writes it), each read in one piece from its
     offset into its own array: no zip stream, no second CRC pass, no intermediate copy. (Not a
-    memory map: a file changed in place under a map would stop the process with SIGBUS.)"""
+    memory map: a file changed in place under a map would stop the process with SIGBUS.) Returns
+    the arrays and their bytes' CRC-32, computed block by block while each block is in cache."""
+    import zlib
     import zipfile
-    out = {}
+    out, crcs = {}, {}
     with zipfile.ZipFile(path) as zf, open(path, "rb") as fh:
         for info in zf.infolist():
             if info.compress_type != zipfile.ZIP_STORED or not info.filename.endswith(".npy"):
@@ -124,25 +134,30 @@ def _direct_members(path: Path) -> dict:
             if offset + nbytes > info.header_offset + 30 + name_len + extra_len + info.file_size:
                 raise ValueError(f"member {info.filename} is shorter than its header says")
             a = np.empty(shape, dtype=dtype, order="F" if fortran else "C")
-            if fh.readinto(memoryview(a.reshape(-1, order="A")).cast("B")) != nbytes:
-                raise ValueError(f"member {info.filename} is truncated")
-            out[info.filename[:-4]] = a
-    return out
+            view, crc, block = memoryview(a.reshape(-1, order="A")).cast("B"), 0, 1 << 22
+            for start in range(0, nbytes, block):
+                got = fh.readinto(view[start:start + block])
+                if got != min(block, nbytes - start):
+                    raise ValueError(f"member {info.filename} is truncated")
+                crc = zlib.crc32(view[start:start + got], crc)
+            out[info.filename[:-4]], crcs[info.filename[:-4]] = a, crc
+    return out, crcs
 
 
 def _read_arrays(path: Path, key: str, valid, large: bool = False, crc: bool = False):
     """The arrays of an entry, or the phrase saying why they cannot be used."""
+    member_crcs = None
     try:
         if large:
-            arrays = _direct_members(path)
+            arrays, member_crcs = _direct_members(path)
         else:
             with np.load(path, allow_pickle=False) as z:
                 arrays = {k: z[k] for k in z.files}
     except Exception as exc:              # noqa: BLE001 (any damage means: recompute)
         return None, f"unreadable ({type(exc).__name__})"
     stored = arrays.pop("__crc32__" if crc else "__sha256__", None)
-    check = _arrays_crc32 if crc else _arrays_sha256
-    if stored is None or str(np.asarray(stored)) != check(key, arrays):
+    expected = _arrays_crc32(key, arrays, member_crcs) if crc else _arrays_sha256(key, arrays)
+    if stored is None or str(np.asarray(stored)) != expected:
         return None, "without a matching content hash"
     if valid is not None and not _holds(valid, arrays):
         return None, "outside the physical range of its values"
