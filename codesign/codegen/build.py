@@ -134,6 +134,14 @@ def _usable_entry(entry: Path, key: str, lib: Path) -> bool:
     return False
 
 
+def cached_library(entry_name: str, key: str, name: str) -> Path | None:
+    """The verified library of the cache entry `entry_name` (key `key`), or None if it is absent
+    or bad (a bad entry is discarded with a warning, as build_library does)."""
+    entry = cache_root() / entry_name
+    lib = entry / f"lib{name}.so"
+    return lib if _usable_entry(entry, key, lib) else None
+
+
 def generate_source(functions, name: str) -> tuple[str, str]:
     """CasADi C source and header (text) of `functions`, as one translation unit."""
     with tempfile.TemporaryDirectory() as tmp:
@@ -142,14 +150,6 @@ def generate_source(functions, name: str) -> tuple[str, str]:
             cg.add(f)
         cg.generate(tmp + os.sep)
         return (Path(tmp, f"{name}.c").read_text(), Path(tmp, f"{name}.h").read_text())
-
-
-def _manifest_key(manifest: Path):
-    """The key recorded in a cache entry's manifest, or None if absent or unreadable."""
-    try:
-        return json.loads(manifest.read_text()).get("key")
-    except (OSError, ValueError, AttributeError):
-        return None
 
 
 def run_compiler(cmd, cwd: Path) -> tuple[int, str]:
@@ -254,6 +254,30 @@ def build_library(functions, name: str, driver: str = "", flags=DEFAULT_FLAGS, o
         if problem is not None:
             raise CompilerError(f"the library copied to {out / lib.name} does not load: {problem}")
     return lib, entry
+
+
+_D = ctypes.POINTER(ctypes.c_double)
+
+
+def ptr(a):
+    """A float64 array's data as a C double* (None for None)."""
+    return None if a is None else a.ctypes.data_as(_D)
+
+
+def row_map(lib: ctypes.CDLL, f: str, width: int):
+    """The driver's cs_<f>_map (codegen/c/map.c.in) as a function: rows x (float64, C order) ->
+    rows x width outputs (width 1: a vector)."""
+    import numpy as np
+    fn = getattr(lib, f"cs_{f}_map")
+    fn.restype = ctypes.c_longlong
+
+    def run(x, out=None):
+        x = np.ascontiguousarray(x, dtype=float)
+        if out is None:
+            out = np.empty((x.shape[0], width) if width > 1 else x.shape[0])
+        fn(ptr(x), ctypes.c_longlong(x.shape[0]), ptr(out))
+        return out
+    return run
 
 
 def load(lib: Path) -> ctypes.CDLL:

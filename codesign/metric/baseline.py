@@ -31,16 +31,30 @@ def reference_design(model):
     return model.arm.calibration_technology, float(model.arm.calibration_ratio)
 
 
-def reference_metrics(arm_path, readings, sample, region, catalogue, payload_kg: float = 0.0,
+def reference_metrics(arm, readings, sample, region, catalogue, payload_kg: float = 0.0,
                       payload_com=None) -> dict:
     """design_metrics of the arm's reference design on `sample` (a PoseSample), under `readings`,
     for the body region `region` (a BodyRegion), with the same payload (kg; centre m, flange axes).
-    The evaluator is built for this call and dropped (it holds the sample's pose data)."""
+    arm: an ArmData (or a path). Kept in the cache (`reference_metrics/`), keyed by the arm's files
+    and the code, the readings, the poses, the region, the catalogue and the payload, so a warm
+    run builds no evaluator for it; else the evaluator is built for this call and dropped (it
+    holds the sample's pose data)."""
+    from codesign.infra.cache import cached_record, digest
+    from codesign.metric.evaluator_cache import arm_record
+    from codesign.metric.sampling import arm_key
+    arm = arm_record(arm)
+    com = None if payload_com is None else tuple(float(x) for x in payload_com)
+    poses = sample.poses_digest()
+    key = digest("reference_metrics", arm_key(arm), repr(readings), poses, sample.q.shape, sample.n_raw,
+                 repr(region), catalogue.key, float(payload_kg), com)
+    return cached_record("reference_metrics", key,
+                         lambda: _reference_metrics(arm, readings, sample, region, catalogue, payload_kg, com))
+
+
+def _reference_metrics(arm, readings, sample, region, catalogue, payload_kg, payload_com) -> dict:
     from codesign.metric.evaluator import WorkspaceEvaluator
     from codesign.metric.workspace import design_metrics
     from codesign.model.arm_model import ArmModel
-    from codesign.records.arm import load_arm
-    arm = load_arm(arm_path)
     model = ArmModel(arm, (arm.calibration_technology,) * arm.n, readings, False, catalogue=catalogue)
     ev = WorkspaceEvaluator(model, sample, region, payload_kg=payload_kg, payload_com=payload_com)
     p = model.design()

@@ -18,6 +18,7 @@ from the model's own symbols, so the reverse-mode pass gives the exact gradient 
 from __future__ import annotations
 
 import copy
+from functools import cached_property
 import ctypes
 
 import casadi as ca
@@ -32,14 +33,22 @@ from codesign.metric.sampling import PoseSample
 from codesign.metric import registry
 from codesign.metric.smoothing import K, dK, median_with_gradient, smooth_median
 
-_D = ctypes.POINTER(ctypes.c_double)
 _L = ctypes.POINTER(ctypes.c_longlong)
+_ptr = codegen.ptr
 
 SPEED_OUTPUTS = registry.PROGRAM_OUTPUTS["speed"]
+LIBRARY = "cs_eval"
+# Columns of the report program: what design_metrics reads, in one pass over the poses (the
+# smooth forms of the speeds, costly powers, are left to the speed program)
+MASS_REPORT = ("m_max", "mrm", "m_max_structure", "m_max_actuator")
+SPEED_REPORT = ("v_safe", "v_reach", "achievable")
 
 
-def _ptr(a):
-    return None if a is None else a.ctypes.data_as(_D)
+def _driver(progs) -> str:
+    """The evaluator library's C driver: the row maps of the pose data, each program with its
+    gradient pass, and the report program (values only)."""
+    return drivers.driver(LIBRARY, maps=("pose_data", "pose_jac6"), programs=[(f"p_{k}", f"p_{k}_vjp") for k in progs],
+                          batches=("p_report",))
 
 
 class _Program:
@@ -84,18 +93,99 @@ class WorkspaceEvaluator:
     None: the tool point): the payload whose gravity torque the reading speed_envelope =
     "pose_torque" counts in each pose's joint speed limits (the task's payload), and that the reading
     payload_in_effective_mass adds to the reflected mass of the safe speed; unused by the other
-    readings. The compiled library is keyed by its generated source, which holds them.
+    readings. The compiled library is keyed by its generated source, which holds them, and found
+    again from its inputs (_library) without generating that source.
     """
 
     def __init__(self, model, sample: PoseSample, region=None, smoothing=0.02, flags=codegen.DEFAULT_FLAGS,
                  payload_kg=0.0, payload_com=None):
         self.model = model
-        self.factored = F = FactoredModel(model)
         self.region, self.smoothing = region, smoothing
         self.payload_kg, self.payload_com = _payload(payload_kg, payload_com)
         self.pose_torque = region is not None and model.readings.speed_envelope == "pose_torque"
+        progs = ("mass", "mrm") + (("speed",) if region is not None else ())
+        lib_path, built = self._library(progs, flags)
+        self.lib_path = lib_path
+        lib = codegen.load(lib_path)
+        self.programs = {k: _Program(lib, f"p_{k}", f"p_{k}_vjp") for k in progs}
+        self._report_batch = lib.cs_p_report_batch
+        self._report_batch.restype = ctypes.c_longlong
+        self.n_y, self.n_terms = built["n_y"], built["n_terms"]
+        self._pose_data_funcs = built["pose_funcs"]
+        self._map_pose_data = codegen.row_map(lib, "pose_data", self.n_y)
+        self._map_jac6 = codegen.row_map(lib, "pose_jac6", 6 * model.n)
+        self.lib = lib
+        self._coef_jac = built.get("f_coef_jac") or ca.Function.deserialize(built["coef_jac"])
+        if region is not None and not self.pose_torque:
+            wl = joint_speed_limits(model)
+            self._speed_limits = ca.Function("w", [model.p], [wl, ca.densify(ca.jacobian(wl, model.p))])
+        self._set_sample(sample)
+
+    @cached_property
+    def factored(self) -> FactoredModel:
+        """The model's design/pose split (symbolic; built when the library is compiled, or on demand)."""
+        return FactoredModel(self.model)
+
+    # ---- the compiled library -------------------------------------------------------
+    def _library(self, progs, flags):
+        """(library path, its record): the record (`evaluators/`) names the compiled library and
+        holds the design-side coefficient function, keyed by what decides the generated source
+        (_inputs_key), so a warm start finds both without building the symbolic model or the C
+        source. The library is verified as always (codegen.build); a bad one is rebuilt."""
+        from codesign.infra.cache import cached_record, store_record
+        key = self._inputs_key(progs, flags)
+        built = {}
+
+        def compile_now():
+            built.update(self._compile(progs, flags))
+            return {k: v for k, v in built.items() if k != "f_coef_jac"}
+        record = cached_record("evaluators", key, compile_now,
+                               valid=lambda r: {"entry", "library_key", "n_y", "n_terms", "pose_funcs",
+                                                "coef_jac"} <= set(r))
+        lib = codegen.cached_library(record["entry"], record["library_key"], LIBRARY)
+        if lib is None:                   # damaged or deleted since: compile again, record again
+            built.update(self._compile(progs, flags))
+            record = {k: v for k, v in built.items() if k != "f_coef_jac"}
+            store_record("evaluators", key, record)
+            lib = codegen.cached_library(record["entry"], record["library_key"], LIBRARY)
+        return lib, (built or record)
+
+    def _inputs_key(self, progs, flags) -> str:
+        """Everything the generated library and the coefficient function depend on, without the
+        symbolic model: the arm's files, the technologies (the catalogue's content), the readings,
+        the wrist, the region, the smoothing, the payload, the programs, the driver's C source,
+        the package's code, CasADi's version, the compiler and the flags."""
+        from codesign.infra.cache import digest
+        from codesign.infra.provenance import code_fingerprint
+        from codesign.metric.sampling import arm_key
+        m = self.model
+        driver = _driver(progs)
+        cc = codegen.find_compiler()
+        return digest("evaluator", arm_key(m.arm), m.technologies, repr(m.technology_records), m.catalogue.key,
+                      repr(m.readings), m.wrist_delocalised, repr(self.region), self.smoothing, self.payload_kg,
+                      self.payload_com, progs, driver, code_fingerprint(("records", "model", "metric", "codegen")),
+                      ca.__version__, codegen.compiler_identity(cc), tuple(flags))
+
+    def _report_function(self, y, c, m_max, mrm, speed):
+        """p_report(y, [c; (w or p); c_structure; c_actuator]) -> MASS_REPORT (+ SPEED_REPORT): the
+        per-pose values of design_metrics in one pass. The masked coefficient vectors
+        are inputs of their own (a renaming of c, no simplification), so each column is the same
+        expression, hence the same number, as in the separate programs."""
+        c_s, c_a = ca.SX.sym("c_s", c.shape[0]), ca.SX.sym("c_a", c.shape[0])
+        m_s, m_a = ca.substitute(m_max, c, c_s), ca.substitute(m_max, c, c_a)
+        outs = [m_max, mrm, m_s, m_a]
+        yy, cc = y, c
+        if speed is not None:
+            yy, cc, speed_outs = speed
+            outs += [speed_outs[SPEED_OUTPUTS.index(k)] for k in SPEED_REPORT]
+        o = ca.densify(ca.vertcat(*outs))
+        return ca.Function("p_report", [yy, ca.vertcat(cc, c_s, c_a)], [o], ["y", "c"], ["o"])
+
+    def _compile(self, progs, flags) -> dict:
+        """Build the symbolic programs, generate and compile (or find) the library."""
+        model, F, region = self.model, self.factored, self.region
         y, c, m_max, mrm = F.pose_expressions
-        progs = {"mass": [m_max], "mrm": [m_max, mrm]}
+        outs_of = {"mass": [m_max], "mrm": [m_max, mrm]}
         if region is not None:
             G = ca.SX.sym("G", model.n, 3)
             if self.pose_torque:     # limits of q and p: the pose's angles and the design ride along
@@ -106,34 +196,28 @@ class WorkspaceEvaluator:
                 w = ca.SX.sym("w", model.n)
                 ys = ca.vertcat(y, ca.vec(G))
                 cs = ca.vertcat(c, w)
-            _, _, outs = F.speed_expressions(region, G, w, smoothing, self.payload_kg)
-            progs["speed"] = outs
+            _, _, outs_of["speed"] = F.speed_expressions(region, G, w, self.smoothing, self.payload_kg)
         funcs = []
-        for name, outs in progs.items():
+        for name in progs:
             yy, cc = (ys, cs) if name == "speed" else (y, c)
-            o = ca.densify(ca.vertcat(*outs))
+            o = ca.densify(ca.vertcat(*outs_of[name]))
             funcs.append(ca.Function(f"p_{name}", [yy, cc], [o], ["y", "c"], ["o"]))
             wo = ca.SX.sym("w", o.shape[0])
             funcs.append(ca.Function(f"p_{name}_vjp", [yy, cc, wo], [ca.densify(ca.gradient(ca.dot(wo, o), cc))],
                                      ["y", "c", "w"], ["g"]))
         funcs.append(F.f_pose_data)
-        self._jac6 = ca.Function("pose_jac6", [model.q], [ca.densify(ca.vec(ca.substitute(
+        jac6 = ca.Function("pose_jac6", [model.q], [ca.densify(ca.vec(ca.substitute(
             model.J, model.p, ca.DM(model.design()))))], ["q"], ["J"])
-        funcs.append(self._jac6)
-        name = "cs_eval"
-        driver = drivers.driver(name, maps=("pose_data", "pose_jac6"),
-                                programs=[(f"p_{k}", f"p_{k}_vjp") for k in progs])
-        self.lib_path, _ = codegen.build_library(funcs, name, driver, flags)
-        lib = codegen.load(self.lib_path)
-        self.programs = {k: _Program(lib, f"p_{k}", f"p_{k}_vjp") for k in progs}
-        for fn in ("cs_pose_data_map", "cs_pose_jac6_map"):
-            getattr(lib, fn).restype = ctypes.c_longlong
-        self.lib = lib
-        self._coef_jac = F.f_coef_jac
-        if region is not None and not self.pose_torque:
-            wl = joint_speed_limits(model)
-            self._speed_limits = ca.Function("w", [model.p], [wl, ca.densify(ca.jacobian(wl, model.p))])
-        self._set_sample(sample)
+        funcs.append(jac6)
+        speed = (ys, cs, outs_of["speed"]) if region is not None else None
+        funcs.append(self._report_function(y, c, m_max, mrm, speed))
+        _, entry = codegen.build_library(funcs, LIBRARY, _driver(progs), flags)
+        import hashlib
+        return {"entry": entry.name, "library_key": entry.name[len(LIBRARY) + 1:], "n_y": F.n_y,
+                "n_terms": F.n_terms,
+                # the pose functions' own content: another technology shares the pose data
+                "pose_funcs": hashlib.sha256((F.f_pose_data.serialize() + jac6.serialize()).encode()).hexdigest(),
+                "coef_jac": F.f_coef_jac.serialize(), "f_coef_jac": F.f_coef_jac}
 
     # ---- sample-side (design-independent) data --------------------------------------
     def _set_sample(self, sample: PoseSample, rows_of=None):
@@ -148,40 +232,32 @@ class WorkspaceEvaluator:
             return
         from codesign.infra.cache import cached_arrays
         q = np.ascontiguousarray(sample.q, dtype=float)
-        Y = cached_arrays("pose_data", self._pose_data_key(q), lambda: {"Y": self._pose_data(q)})["Y"]
+        key = self._pose_data_key(q, sample.poses_digest())
+        Y = cached_arrays("pose_data", key, lambda: {"Y": self._pose_data(q)}, large=True)["Y"]
         self.Y = np.ascontiguousarray(Y, dtype=float)
 
-    def _pose_data_key(self, q) -> str:
+    def _pose_data_key(self, q, poses_digest=None) -> str:
         """Content key of the pose data of poses q: the poses, the per-pose functions (their
         serialised expression graphs) and the choices that shape the rows."""
         import hashlib
         from codesign.infra.cache import digest
         from codesign.infra.provenance import code_fingerprint
-        funcs = self.__dict__.get("_pose_data_funcs")
-        if funcs is None:            # the C library's own pose functions, as built in __init__
-            funcs = self._pose_data_funcs = hashlib.sha256(
-                (self.factored.f_pose_data.serialize() + self._jac6.serialize()).encode()).hexdigest()
-        return digest("pose_data", hashlib.sha256(q.tobytes()).hexdigest(), q.shape, funcs,
+        poses = poses_digest or hashlib.sha256(q.tobytes()).hexdigest()       # q's own, if known
+        return digest("pose_data", poses, q.shape, self._pose_data_funcs,
                       self.model.readings.motion, self.region is not None, self.pose_torque,
                       code_fingerprint(("metric/evaluator.py",)))
 
     def _pose_data(self, q) -> np.ndarray:
         """Y (poses x width): the pose regressors, then (with a region) the joint-rate map G
         column-major per pose, then (pose_torque) the joint angles."""
-        n, ny = q.shape[0], self.factored.n_y
+        n, ny = q.shape[0], self.n_y
         nj = self.model.n
         width = ny + (3 * nj if self.region is not None else 0) + (nj if self.pose_torque else 0)
         Y = np.empty((n, width))
         if self.region is None:
-            self.lib.cs_pose_data_map(_ptr(q), ctypes.c_longlong(n), _ptr(Y))
-            return Y
-        Yd = np.empty((n, ny))
-        self.lib.cs_pose_data_map(_ptr(q), ctypes.c_longlong(n), _ptr(Yd))
-        Y[:, :ny] = Yd
-        del Yd
-        J = np.empty((n, 6 * nj))
-        self.lib.cs_pose_jac6_map(_ptr(q), ctypes.c_longlong(n), _ptr(J))
-        J = J.reshape(n, nj, 6).transpose(0, 2, 1)        # column-major -> (n, 6, nj)
+            return self._map_pose_data(q, Y)
+        Y[:, :ny] = self._map_pose_data(q)
+        J = self._map_jac6(q).reshape(n, nj, 6).transpose(0, 2, 1)        # column-major -> (n, 6, nj)
         if self.model.readings.motion == "translation" and nj == 6:
             G = np.linalg.solve(J, np.broadcast_to(np.eye(6)[:, :3], (n, 6, 3)))
         elif self.model.readings.motion == "translation":
@@ -253,7 +329,7 @@ class WorkspaceEvaluator:
 
     def _mask(self, c, part):
         c = c.copy()
-        nt = self.factored.n_terms
+        nt = self.n_terms
         if part == "structure":
             c[nt:nt + self.model.n] = 0.0
         elif part == "actuator":
@@ -273,6 +349,19 @@ class WorkspaceEvaluator:
         c, _ = self.coefficients(p)
         O = self._run("mrm", c)
         return O[:, 0], O[:, 1]
+
+    def report(self, p) -> dict:
+        """Per pose, in one pass: MASS_REPORT (kg: maximal reflected mass, direction-averaged,
+        structure only, actuators only) and, with a region, SPEED_REPORT (m/s)."""
+        c, _ = self.coefficients(p, speed=self.region is not None)
+        nc = self.n_terms + self.model.n + 1
+        base = c[:nc]
+        c_all = np.ascontiguousarray(np.concatenate([c, self._mask(base, "structure"), self._mask(base, "actuator")]))
+        names = MASS_REPORT + (SPEED_REPORT if self.region is not None else ())
+        O = np.empty((self.n, len(names)))
+        self._report_batch(_ptr(self.Y), ctypes.c_longlong(self.Y.shape[1]), ctypes.c_longlong(self.n), _ptr(c_all),
+                           _ptr(O))
+        return {k: O[:, j] for j, k in enumerate(names)}
 
     def speeds(self, p) -> dict:
         """Per pose (SPEED_OUTPUTS): m_max kg, v_safe, v_reach, achievable m/s (+ smooth forms)."""

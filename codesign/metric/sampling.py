@@ -65,6 +65,16 @@ class PoseSample:
     spec: SampleSpec
     n_raw: int
     det: np.ndarray = field(repr=False)   # |det J| of the kept poses
+    q_sha256: str | None = field(default=None, repr=False)   # SHA-256 of q's bytes, if known
+
+    def poses_digest(self) -> str:
+        """SHA-256 of the joint angles' bytes (C order, float64): the poses' identity in cache keys
+        (kept with a stored sample, so a warm run does not rehash them)."""
+        if self.q_sha256 is None:
+            import hashlib
+            import numpy as np
+            self.q_sha256 = hashlib.sha256(np.ascontiguousarray(self.q, dtype=float).tobytes()).hexdigest()
+        return self.q_sha256
 
     @property
     def n(self) -> int:
@@ -87,23 +97,22 @@ def det_function(model) -> ca.Function:
     return ca.Function("detJ", [model.q], [ca.fabs(ca.det(J))])
 
 
+def arm_key(arm) -> str:
+    """Content key of an arm record (ArmData): its files (a URDF and its placement file, or the
+    arm TOML) and the package's code fingerprint; what keys its sample and its evaluators."""
+    from pathlib import Path
+    from codesign.infra.cache import digest
+    from codesign.infra.provenance import code_fingerprint
+    files = arm.files or (arm.path,)
+    return digest(*(Path(f).read_bytes() if Path(f).is_file() else str(f) for f in files), code_fingerprint())
+
+
 def compiled_det(model):
     """|det J| of many poses (rows of q, rad) through compiled C."""
-    import numpy as np
-    import ctypes
     from codesign.codegen import build as codegen
     from codesign.codegen.drivers import driver
     lib_path, _ = codegen.build_library([det_function(model)], "cs_det", driver("cs_det", maps=("detJ",)))
-    lib = codegen.load(lib_path)
-    lib.cs_detJ_map.restype = ctypes.c_longlong
-    D = ctypes.POINTER(ctypes.c_double)
-
-    def run(q):
-        q = np.ascontiguousarray(q, dtype=float)
-        out = np.empty(q.shape[0])
-        lib.cs_detJ_map(q.ctypes.data_as(D), ctypes.c_longlong(q.shape[0]), out.ctypes.data_as(D))
-        return out
-    return run
+    return codegen.row_map(codegen.load(lib_path), "detJ", 1)
 
 
 def applied_threshold(spec: SampleSpec, reach: float) -> float:
