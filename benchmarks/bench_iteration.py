@@ -8,9 +8,10 @@ solve's sub-sample), the script times:
              (WorkspaceEvaluator.objective: the compiled batch pass, the reduction and the
              weighted reverse pass), median of --passes;
   iteration  the wall time of IPOPT from the problem's initial guess over --iterations
-             iterations, divided by the iterations, split into the time inside the callbacks
-             (objective and metric constraints, pose work included; the task's stacked rows
-             and smooth quantiles) and the rest (IPOPT itself, CasADi's symbolic rows, glue);
+             iterations, divided by the iterations, split into the time inside the metric
+             callbacks (objective and metric constraints, pose work included), inside the task
+             rows' callback (the margins over the task poses, their Jacobian, the smooth
+             quantiles) and the rest (IPOPT itself, CasADi's symbolic rows, glue);
 
 and prints iteration / pass. --profile prints a pyinstrument tree of one run. The CPU model
 and the load average are printed with the figures (a shared machine: compare ratios).
@@ -35,20 +36,23 @@ DEFAULT_PROBLEMS = [ROOT / "problems" / "codesign_gen2_speed.toml", ROOT / "prob
 
 
 def _timed_callbacks(nlp):
-    """Wrap the callbacks' functions (metrics, and the task's stacked rows and smooth quantiles)
-    to add up their wall time."""
-    spent = [0.0]
+    """Wrap the callbacks' functions (metrics; the task rows' values and Jacobian) to add up their
+    wall time: [metrics, task rows]."""
+    spent = [0.0, 0.0]
     task = getattr(nlp, "task_requirement", None)
-    for cb in nlp._callbacks + (list(task._callbacks) if task is not None else []):
-        fun = cb.cached.fun
 
-        def timed(x, fun=fun):
+    def wrap(fun, i):
+        def timed(x):
             t = time.perf_counter()
             try:
                 return fun(x)
             finally:
-                spent[0] += time.perf_counter() - t
-        cb.cached.fun = timed
+                spent[i] += time.perf_counter() - t
+        return timed
+    for cb in nlp._callbacks:
+        cb.cached.fun = wrap(cb.cached.fun, 0)
+    for cb in (task._callbacks if task is not None else []):
+        cb.cached.fun = wrap(cb.cached.fun, 1)
     return spent
 
 
@@ -76,7 +80,7 @@ def measure(nlp, iterations, passes, profile=False):
         prof.stop()
         print(prof.output_text(unicode=False, color=False))
     it = max(st.iterations, 1)
-    return statistics.median(t_pass), wall / it, spent[0] / it, it, nlp._obj.cached.calls
+    return statistics.median(t_pass), wall / it, spent[0] / it, spent[1] / it, it, nlp._obj.cached.calls
 
 
 def main(argv=None):
@@ -99,10 +103,11 @@ def main(argv=None):
             nlp = full if n == full.sample.n else DesignNLP(problem, evaluator=full.ev.for_sample(
                 subsample(full.sample, n)))
             nlp.f_scale = full.f_scale
-            t_pass, t_it, t_cb, it, calls = measure(nlp, a.iterations, a.passes, a.profile)
+            t_pass, t_it, t_cb, t_task, it, calls = measure(nlp, a.iterations, a.passes, a.profile)
             mib = nlp.ev.Y.nbytes / 2 ** 20              # the pose data: the memory that grows with the poses
-            print(f"  {problem.name:<22s} {n:7d} poses ({mib:6.0f} MiB pose data): pass {1e3 * t_pass:8.2f} ms; iteration {1e3 * t_it:8.2f} ms "
-                  f"(callbacks {1e3 * t_cb:8.2f} ms, IPOPT/glue {1e3 * (t_it - t_cb):7.2f} ms; {it} iterations, "
+            print(f"  {problem.name:<22s} {n:7d} poses ({mib:6.0f} MiB pose data): pass {1e3 * t_pass:8.2f} ms; "
+                  f"iteration {1e3 * t_it:8.2f} ms (metric callbacks {1e3 * t_cb:8.2f} ms, task rows "
+                  f"{1e3 * t_task:7.2f} ms, IPOPT/glue {1e3 * (t_it - t_cb - t_task):7.2f} ms; {it} iterations, "
                   f"{calls / it:.2f} objective evaluations each); iteration / pass = {t_it / t_pass:.2f}  ({load()})",
                   flush=True)
 

@@ -127,3 +127,48 @@ def smooth_quantile(y, share, h):
     grad[np.flatnonzero(y == below.max())[0]] += 0.5
     grad[np.flatnonzero(y == above.min())[0]] += 0.5
     return 0.5 * (a + b), grad
+
+
+def smooth_quantile_rows(Y, share, h):
+    """(t (R,), dt/dY (R, K)): smooth_quantile of each row of Y (R x K) at once, the same root
+    search (Newton steps in a shrinking bracket) vectorised over the rows: the task rows of an
+    NLP need R of these per design, and one pass of array operations costs what one row did.
+    A row whose root is an interval (no weight inside the band) takes smooth_quantile's path."""
+    Y = np.asarray(Y, dtype=float)
+    if Y.ndim != 2:
+        raise InputError(f"smooth quantile rows: expected a 2-D array, got shape {Y.shape}")
+    if not h > 0:
+        raise InputError(f"smooth quantile bandwidth: expected > 0, got {h}")
+    if not 0 < share < 1:
+        raise InputError(f"smooth quantile share: expected in (0, 1), got {share}")
+    if not np.all(np.isfinite(Y)):
+        raise InputError("smooth quantile: expected finite values")
+    n = Y.shape[1]
+    target, tol = share * n, 1e-13 * n
+    lo, hi = Y.min(axis=1) - h, Y.max(axis=1) + h
+    t = np.quantile(Y, share, axis=1)
+    t = np.where((lo < t) & (t < hi), t, 0.5 * (lo + hi))
+    live = np.arange(len(t))                    # rows still searching: only they are iterated
+    for _ in range(200):
+        y, tl, lo_l, hi_l = Y[live], t[live], lo[live], hi[live]
+        U = (tl[:, None] - y) / h
+        f = K(U).sum(axis=1) - target
+        go = ~(np.abs(f) < tol)
+        live, f, U, tl, lo_l, hi_l = live[go], f[go], U[go], tl[go], lo_l[go], hi_l[go]
+        if not live.size:
+            break
+        up = f > 0
+        hi_l = np.where(up, tl, hi_l)
+        lo_l = np.where(up, lo_l, tl)
+        d = dK(U).sum(axis=1) / h
+        mid = 0.5 * (lo_l + hi_l)
+        step = np.where(d > 0, tl - f / np.where(d > 0, d, 1.0), mid)
+        tl = np.where((lo_l < step) & (step < hi_l), step, mid)
+        t[live], lo[live], hi[live] = tl, lo_l, hi_l
+        live = live[~(hi_l - lo_l < 1e-15 * np.maximum(1.0, np.abs(tl)))]
+    W = dK((t[:, None] - Y) / h)
+    s = W.sum(axis=1)
+    G = np.divide(W, s[:, None], out=np.zeros_like(W), where=s[:, None] > 0)
+    for r in np.flatnonzero(~(s > 0)):          # rare: values h apart on both sides of the root
+        t[r], G[r] = smooth_quantile(Y[r], share, h)
+    return t, G

@@ -42,7 +42,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from codesign.metric.smoothing import smooth_quantile
+from codesign.metric.smoothing import smooth_quantile_rows
 from codesign.solve.callbacks import VectorCallback
 from codesign.model.arm_model import TORQUE_POSES
 from codesign.model.dynamics import Dynamics, right_inverse, smooth_abs
@@ -83,18 +83,6 @@ def task_poses(task, sample, model=None) -> np.ndarray:
                      f"{task.n_poses} needed; declare task.poses_deg or lower sample.det_threshold")
 
 
-def quantile_row(name, margins, share, h=SHARE_BANDWIDTH):
-    """(row MX, callback): smooth lower (1 - share)-quantile of the K margins (MX, K x 1) minus h."""
-    from codesign.solve.callbacks import MetricCallback
-    K = margins.shape[0]
-
-    def fun(y):
-        t, g = smooth_quantile(y, 1.0 - share, h)
-        return t - h, g
-    cb = MetricCallback(name, fun, K)
-    return cb(margins), cb
-
-
 class TaskRequirement:
     """Per-pose requirement functions of one model and task (SX in q and p)."""
 
@@ -117,8 +105,8 @@ class TaskRequirement:
         self.f = ca.Function("task_need", [m.q, m.p], outs, ["q", "p"], names)
         self.f_gravity = ca.Function("task_gravity", [m.q, m.p], [cont], ["q", "p"], ["cont"])
         ratios, torques, _, _ = model.layout.split(m.p)
-        v = task.speed_m_s or 0.0
-        frac = ca.vertcat(*[torque_fraction(m.catalogue.motor_of(t), motor_speed(t, ratios[j], v * rate[j]))
+        v0 = v or 0.0
+        frac = ca.vertcat(*[torque_fraction(m.catalogue.motor_of(t), motor_speed(t, ratios[j], v0 * rate[j]))
                             for j, t in enumerate(m.technology_records)])
         self.f_envelope = ca.Function("task_envelope", [m.q, m.p], [frac], ["q", "p"], ["fraction"])
         # reading speed_envelope = "pose_torque": each task pose has its own joint speed limit, at the
@@ -129,72 +117,72 @@ class TaskRequirement:
         self.f_design = ca.Function("task_design", [m.p], [torques, w], ["p"], ["T", "w"])
         self.OL = overload_factors(model)
         self._callbacks = []                       # the rows' callbacks, kept alive with the NLP
-        # every per-pose quantity the rows read, stacked: [peak, cont, rate, (peak_at_speed, velocity,)
-        # (pose speed limit,) fraction]; the NLP evaluates it and its explicit Jacobian in p once
-        # per design over all task poses (VectorCallback, two threads)
+        # every per-pose quantity the report reads, stacked: [peak, cont, rate, (peak_at_speed, velocity,)
+        # (pose speed limit,) fraction]
         parts = list(outs)
         self._w_index = None
+        w_pose = w
         if self.pose_limits:
             self._w_index = len(parts)
-            parts.append(pose_speed_limits(m, task.payload_kg, task.payload_com_m))
+            w_pose = pose_speed_limits(m, task.payload_kg, task.payload_com_m)
+            parts.append(w_pose)
         parts.append(frac)
-        stack = ca.vertcat(*parts)
         self.n_stack = len(parts)
-        self._f_stack = ca.Function("task_stack", [m.q, m.p], [stack])
-        self._f_stack_jac = ca.Function("task_stack_jac", [m.q, m.p], [stack, ca.jacobian(stack, m.p)])
+        self._f_stack = ca.Function("task_stack", [m.q, m.p], [ca.vertcat(*parts)])
+        # The margins of one pose, the rows' only symbolic statement: kind by kind (KINDS order),
+        # joint by joint, each over its reference (inv_ref: 1 / (N m) or 1 / (rad/s), per entry)
+        raw = [torques - peak, torques / ca.DM(self.OL) - cont]
+        self.kinds = ["peak_torque", "continuous_torque"]
+        if v is not None:
+            raw += [w_pose - v * rate, torques * frac - peak_v]
+            self.kinds += ["speed", "peak_torque_at_speed"]
+        self.n_margin = len(raw) * m.n
+        self._inv_ref = ca.SX.sym("inv_ref", self.n_margin)
+        self._margin = ca.vertcat(*raw) * self._inv_ref
+        # common subexpressions merged: the SX virtual machine then runs 35 % fewer instructions
+        self._f_margin = ca.Function("task_margin", [m.q, m.p, self._inv_ref], [self._margin], {"cse": True})
+        self._f_margin_jac = None                  # built on first use (seconds): the NLP's callback only
 
-    def _split(self, block):
-        n = self.model.n
-        return [block[i * n:(i + 1) * n, :] for i in range(self.n_stack)]
+    def _margin_jac(self):
+        if self._f_margin_jac is None:
+            m = self.model
+            self._f_margin_jac = ca.Function("task_margin_jac", [m.q, m.p, self._inv_ref],
+                                             [self._margin, ca.jacobian(self._margin, m.p)], {"cse": True})
+        return self._f_margin_jac
 
-    def stacked(self, p, poses):
-        """The stacked per-pose quantities, each an (n, K) matrix at the K task poses: MX in p from
-        one callback with an exact Jacobian, or numbers for a numeric p."""
-        n, npar, K, ns = self.model.n, self.model.n_design, len(poses), self.n_stack
-        Q = ca.DM(np.asarray(poses, dtype=float).T)
-        if not isinstance(p, ca.MX):
-            return self._split(self._f_stack.map(K)(Q, p))
-        fmap = self._f_stack_jac.map(K, "thread", 2)
-
-        def fun(pv):
-            o, J = fmap(Q, pv)                        # (ns n, K), (ns n, npar K)
-            o, J = np.asarray(o), np.asarray(J)
-            vals = o.T.ravel()                        # pose-major: pose k, then stacked entry
-            jac = J.reshape(ns * n, K, npar).transpose(1, 0, 2).reshape(K * ns * n, npar)
-            return vals, jac
-        cb = VectorCallback("task_stack", fun, npar, K * ns * n)
-        self._callbacks.append(cb)
-        return self._split(ca.reshape(cb(p), ns * n, K))
-
-    def _speed_limit(self, S, w, k=None):
-        """Joint speed limits (rad/s) under the reading: at task pose k (all poses: k None) from
-        the stacked quantities S under pose_torque, else the design's limits w as given."""
-        if not self.pose_limits:
-            return w
-        return S[self._w_index] if k is None else S[self._w_index][:, k]
-
-    def rows(self, p, poses, p_init):
-        """Margins >= 0 (MX in p) and their labels (kind, joint 1..n, pose index, or "share")."""
-        if self.task.share < 1:
-            return self._share_rows(p, poses, p_init)
-        T, w = self.f_design(p)
-        n = self.model.n
+    def inv_reference(self, p_init) -> np.ndarray:
+        """1 / reference of every margin entry of a pose: the arm's rated torque (N m, at least 1),
+        or the joint speed limit at the initial design (rad/s) for the speed margins."""
         T_ref = np.maximum(np.array(self.model.arm.rated_torques, dtype=float), 1.0)
         w_ref = np.maximum(np.array(self.f_design(p_init)[1]).ravel(), 1e-9)
-        out, labels = [], []
-        S = self.stacked(p, poses)
-        for k in range(len(poses)):
-            out.append((T - S[0][:, k]) / T_ref)
-            labels += [("peak_torque", j + 1, k) for j in range(n)]
-            out.append((T / self.OL - S[1][:, k]) / T_ref)
-            labels += [("continuous_torque", j + 1, k) for j in range(n)]
-            if self.task.speed_m_s is not None:
-                out.append((self._speed_limit(S, w, k) - self.task.speed_m_s * S[2][:, k]) / w_ref)
-                labels += [("speed", j + 1, k) for j in range(n)]
-                out.append((T * S[-1][:, k] - S[3][:, k]) / T_ref)
-                labels += [("peak_torque_at_speed", j + 1, k) for j in range(n)]
+        return 1.0 / np.concatenate([w_ref if k == "speed" else T_ref for k in self.kinds])
+
+    def stacked(self, p, poses):
+        """The stacked per-pose quantities at a numeric design p, each an (n, K) matrix at the K task poses."""
+        n, K = self.model.n, len(poses)
+        block = np.array(self._f_stack.map(K)(ca.DM(np.asarray(poses, dtype=float).T), ca.DM(p)))
+        return [block[i * n:(i + 1) * n, :] for i in range(self.n_stack)]
+
+    def margin_matrix(self, p, poses, p_init):
+        """(R, K) normalised margins (rows: KINDS then joints; columns: task poses), MX for an MX p
+        (CasADi's own AD through the map), numbers for a numeric p."""
+        Q = ca.DM(np.asarray(poses, dtype=float).T)
+        out = self._f_margin.map(len(poses))(Q, p, ca.DM(self.inv_reference(p_init)))
+        return out if isinstance(p, ca.MX) else np.array(out)
+
+    def rows(self, p, poses, p_init):
+        """Margins >= 0 (MX in p) and their labels (kind, joint 1..n, pose index, or "share"): one
+        callback for all the task-pose rows (one pass over the task poses per design, one Jacobian),
+        then the stretched poses' exact rows."""
+        n = self.model.n
+        cb = _TaskRowsCallback(self, poses, p_init)
+        self._callbacks.append(cb.callback)
+        if self.task.share < 1:
+            labels = [(kind, j + 1, "share") for kind in self.kinds for j in range(n)]
+        else:
+            labels = [(kind, j + 1, k) for k in range(len(poses)) for kind in self.kinds for j in range(n)]
         out_st, labels_st = self._stretched_rows(p)
-        return ca.vertcat(*out, out_st), labels + labels_st
+        return ca.vertcat(cb.callback(p), out_st), labels + labels_st
 
     def _stretched_rows(self, p):
         """Holding the payload stretched out (TORQUE_POSES, singular: gravity only), exact rows."""
@@ -206,41 +194,22 @@ class TaskRequirement:
             labels += [("continuous_torque", j + 1, f"stretched{k}") for j in range(self.model.n)]
         return ca.vertcat(*out), labels
 
-    def margins(self, p, poses, p_init, stacked=None) -> dict:
-        """{kind: (n, K) normalised margins (MX or DM in p)} at the K task poses; stacked: the
-        stacked quantities at p when the caller has them."""
-        K = len(poses)
-        T, w = self.f_design(p)
-        T_ref = ca.DM(np.maximum(np.array(self.model.arm.rated_torques, dtype=float), 1.0))
-        w_ref = ca.DM(np.maximum(np.array(self.f_design(p_init)[1]).ravel(), 1e-9))
-        S = self.stacked(p, poses) if stacked is None else stacked
-        rep = lambda v: ca.repmat(v, 1, K)          # noqa: E731
-        out = {"peak_torque": (rep(T) - S[0]) / rep(T_ref),
-               "continuous_torque": (rep(T / self.OL) - S[1]) / rep(T_ref)}
-        if self.task.speed_m_s is not None:
-            out["speed"] = (self._speed_limit(S, rep(w)) - self.task.speed_m_s * S[2]) / rep(w_ref)
-            out["peak_torque_at_speed"] = (rep(T) * S[-1] - S[3]) / rep(T_ref)
-        return out
-
-    def _share_rows(self, p, poses, p_init):
-        out, labels = [], []
-        for kind, M in self.margins(p, poses, p_init).items():
-            for j in range(self.model.n):
-                row, cb = quantile_row(f"task_{kind}_{j + 1}", M[j, :].T, self.task.share)
-                self._callbacks.append(cb)
-                out.append(row)
-                labels.append((kind, j + 1, "share"))
-        out_st, labels_st = self._stretched_rows(p)
-        return ca.vertcat(*out, out_st), labels + labels_st
+    def margins(self, p, poses, p_init) -> dict:
+        """{kind: (n, K) normalised margins (MX or numbers in p)} at the K task poses."""
+        M, n = self.margin_matrix(p, poses, p_init), self.model.n
+        return {kind: M[i * n:(i + 1) * n, :] for i, kind in enumerate(self.kinds)}
 
     def row_values(self, p, poses, p_init) -> np.ndarray:
-        """The rows of rows() at a numeric design p (their NLP values, callbacks included)."""
-        kept = len(self._callbacks)
-        p_sym = ca.MX.sym("p", self.model.n_design)
-        rows, _ = self.rows(p_sym, poses, p_init)
-        out = np.array(ca.Function("task_rows", [p_sym], [rows])(ca.DM(np.asarray(p, dtype=float)))).ravel()
-        del self._callbacks[kept:]       # this function is gone: its callbacks may go too
-        return out
+        """The rows of rows() at a numeric design p (their NLP values)."""
+        p = np.asarray(p, dtype=float)
+        M = self.margin_matrix(ca.DM(p), poses, p_init)
+        if self.task.share < 1:
+            t, _ = smooth_quantile_rows(M, 1.0 - self.task.share, SHARE_BANDWIDTH)
+            vals = t - SHARE_BANDWIDTH
+        else:
+            vals = M.T.ravel()                        # pose-major, as the rows' labels
+        st = np.array(ca.Function("st", [self.model.p], [self._stretched_rows(self.model.p)[0]])(p)).ravel()
+        return np.concatenate([vals, st])
 
     def row_info(self, labels, p_init):
         """(name, unit, scale) of each row of rows(): margin in its unit = row value * scale."""
@@ -271,13 +240,41 @@ class TaskRequirement:
             out["peak_torque_at_speed_required_N_m"] = S[3].max(axis=1).tolist()
             out["velocity_torque_N_m"] = S[4].max(axis=1).tolist()
             out["joint_speed_required_rad_s"] = (self.task.speed_m_s * rate).tolist()
-            w_k = self._speed_limit(S, w[:, None])
+            w_k = S[self._w_index] if self.pose_limits else w[:, None]
             # the smallest limit minus requirement over the task poses (pose by pose under pose_torque)
             out["joint_speed_margin_min_rad_s"] = np.min(w_k - self.task.speed_m_s * S[2], axis=1).tolist()
             out["joint_speed_limit_rad_s"] = np.min(w_k, axis=1).tolist()   # pose_torque: the slowest pose's
             out["torque_fraction_at_speed_min"] = S[-1].min(axis=1).tolist()
         # share of the task poses where every requirement of the joint holds (to 1e-6 of its reference)
-        ok = np.all([np.array(M) >= -1e-6 for M in self.margins(ca.DM(p), poses, p, stacked).values()], axis=0)
+        ok = np.all([M >= -1e-6 for M in self.margins(ca.DM(p), poses, p).values()], axis=0)
         out["share"] = self.task.share
         out["share_of_task_poses_met"] = np.mean(ok, axis=1).tolist()
         return out
+
+
+class _TaskRowsCallback:
+    """The task-pose rows of one NLP as one callback of p (VectorCallback, value and Jacobian once per
+    design): one mapped pass over the task poses for the margins and their Jacobian in p, then with
+    share < 1 the smooth quantiles of all rows at once (dt/dp = sum_k w_rk dM_rk/dp: the quantile's
+    weights on the per-pose Jacobians), with share = 1 the per-pose margins themselves, pose-major.
+    Value and Jacobian come together: IPOPT asks for the Jacobian at most trial points it evaluates,
+    and one pass for both costs less than a value pass then a Jacobian pass."""
+
+    def __init__(self, req, poses, p_init):
+        self.K, self.R, self.npar = len(poses), req.n_margin, req.model.n_design
+        self.share = req.task.share
+        self.Q = ca.DM(np.asarray(poses, dtype=float).T)
+        self.inv_ref = ca.DM(req.inv_reference(p_init))
+        self.fj = req._margin_jac().map(self.K)
+        ny = self.R if self.share < 1 else self.R * self.K
+        self.callback = VectorCallback("task_rows", self.rows_and_jacobian, self.npar, ny)
+
+    def rows_and_jacobian(self, p):
+        """(values, Jacobian (rows x npar)) at p."""
+        M, J = self.fj(self.Q, p, self.inv_ref)
+        M = np.array(M)
+        J = np.array(J).reshape(self.R, self.K, self.npar)   # the map puts pose k's Jacobian in columns k npar ...
+        if self.share < 1:
+            t, W = smooth_quantile_rows(M, 1.0 - self.share, SHARE_BANDWIDTH)
+            return t - SHARE_BANDWIDTH, np.einsum("rk,rkp->rp", W, J)
+        return M.T.ravel(), J.transpose(1, 0, 2).reshape(self.K * self.R, self.npar)
