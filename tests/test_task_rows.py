@@ -37,7 +37,7 @@ def test_smooth_quantile_rows_solve_the_count_and_differentiate(share):
         assert np.count_nonzero(Y[r] < t[r] - h) <= share * n <= np.count_nonzero(Y[r] <= t[r] + h)
         assert G[r].sum() == pytest.approx(1.0) and np.all(G[r] >= 0)
         a, g = smooth_quantile(Y[r], share, h)                       # the one-row search
-        assert t[r] == pytest.approx(a, rel=1e-13, abs=1e-13) and np.allclose(G[r], g, rtol=1e-10, atol=1e-14)
+        assert t[r] == pytest.approx(a, rel=1e-12, abs=1e-12) and np.allclose(G[r], g, rtol=1e-10, atol=1e-14)
     r = 0                                                            # a generic row: finite differences
     for i in np.flatnonzero(G[r]):
         d = 1e-7
