@@ -1,16 +1,21 @@
-"""Benchmark: the Jacobian of a problem's [task] rows, two ways, in one process.
+"""Benchmark: a problem's [task] rows with their Jacobian, the former way and the batched way, in one process.
 
-"mx_map": CasADi's own AD through the per-pose SX function mapped over the task poses inside
-the MX graph (what the NLP did before); "callback": the rows read one VectorCallback that
-evaluates the per-pose function and its explicit SX Jacobian over the task poses with a
-two-thread map (codesign.solve.task_constraints.TaskRequirement.stacked, what the NLP does
-now). Both give the same numbers (checked); the script prints the time per Jacobian and the ratio.
+"per_row" (the structure of the NLP before issue 17): one callback for the per-pose margins over
+the task poses and their Jacobian, reshaped in the MX graph, then one callback per requirement and
+joint (24 for the shipped task problems), each a one-row smooth quantile
+(codesign.metric.smoothing.smooth_quantile) with its own gradient; "batched" (what the NLP does now): one callback
+(codesign.solve.task_constraints.TaskRequirement.rows) that runs one mapped pass over the task
+poses for the margins and their Jacobian in p, and the smooth quantiles of every row at once
+(smooth_quantile_rows). The script checks that both give the same rows and Jacobian and prints
+the time per design (rows and Jacobian at a new design, as IPOPT asks for them), the ratio, the
+CPU model and the load average.
 
     python benchmarks/bench_task_rows.py [PROBLEM] [--repeat 20]
 """
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
@@ -18,6 +23,35 @@ import casadi as ca
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_joint_solve import load, machine  # noqa: E402
+
+
+def per_row_rows(tr, p, poses, p_init):
+    """The former share rows (MX in p): one callback for the margins at the task poses and their
+    Jacobian (a vector callback, reshaped in the MX graph), then one smooth-quantile callback per
+    requirement and joint, each with its own gradient."""
+    from codesign.metric.smoothing import smooth_quantile
+    from codesign.solve.callbacks import MetricCallback, VectorCallback
+    from codesign.solve.task_constraints import SHARE_BANDWIDTH
+    R, K, npar, share = tr.n_margin, len(poses), tr.model.n_design, tr.task.share
+    Q, inv_ref = ca.DM(np.asarray(poses, dtype=float).T), ca.DM(tr.inv_reference(p_init))
+    fmap = tr._margin_jac().map(K)
+
+    def margins(pv):
+        M, J = fmap(Q, pv, inv_ref)
+        return np.array(M).ravel(order="F"), np.array(J).reshape(R, K, npar).transpose(1, 0, 2).reshape(K * R, npar)
+    vcb = VectorCallback("margins", margins, npar, R * K)
+    M = ca.reshape(vcb(p), R, K)
+    out, keep = [], [vcb]
+    for r in range(R):
+        def fun(y):
+            t, g = smooth_quantile(y, 1.0 - share, SHARE_BANDWIDTH)
+            return t - SHARE_BANDWIDTH, g
+        cb = MetricCallback(f"row{r}", fun, K)
+        keep.append(cb)
+        out.append(cb(M[r, :].T))
+    return ca.vertcat(*out), keep
 
 
 def main():
@@ -32,27 +66,30 @@ def main():
     prob = dataclasses.replace(prob, sample=dataclasses.replace(prob.sample, n_raw=2000))   # the rows do not use it
     nlp = DesignNLP(prob)
     tr, m, poses = nlp.task_requirement, nlp.model, nlp.task_poses
-    K = len(poses)
+    if not tr.task.share < 1:
+        raise SystemExit(f"{args.problem}: task.share = 1 has no smooth-quantile rows to compare")
     p = ca.MX.sym("p", m.n_design)
-    Q = ca.DM(np.asarray(poses, dtype=float).T)
-    ways = {"mx_map": ca.vec(tr._f_stack.map(K)(Q, p)),
-            "callback": ca.vertcat(*[ca.vec(b) for b in tr.stacked(p, poses)])}
-    # the callback's blocks are the same entries as the map's, reordered by block: compare sorted
-    p0 = np.asarray(nlp.p_of_x(nlp.x_init), dtype=float)
-    print(f"{Path(args.problem).name}: {K} task poses, {m.n_design} design variables, "
-          f"{tr.n_stack * m.n} stacked entries per pose")
-    times, jacs = {}, {}
-    for name, expr in ways.items():
-        J = ca.Function(f"jac_{name}", [p], [ca.jacobian(expr, p)])
-        J(p0)                                             # warm-up (builds derivative functions)
+    p_init = nlp.p_of_x(nlp.x_init)
+    n_task = tr.n_margin                                  # the share rows (the stretched poses' rows follow)
+    batched = tr.rows(p, poses, p_init)[0][:n_task]
+    old, keep = per_row_rows(tr, p, poses, p_init)
+    print(f"{machine()}; {load()}")
+    print(f"{Path(args.problem).name}: {len(poses)} task poses, {m.n_design} design variables, {n_task} share rows")
+    p0 = np.asarray(p_init, dtype=float)
+    times, res = {}, {}
+    for name, expr in {"per_row": old, "batched": batched}.items():
+        F = ca.Function(f"rows_{name}", [p], [expr, ca.jacobian(expr, p)])
+        F(p0)                                             # warm-up (builds derivative functions)
         t0 = time.perf_counter()
         for k in range(args.repeat):
-            out = J(p0 * (1 + 1e-9 * k))                  # a new design each time: no cached value
+            out = F(p0 * (1 + 1e-9 * (k + 1)))            # a new design each time: no cached value
         times[name] = (time.perf_counter() - t0) / args.repeat
-        jacs[name] = np.sort(np.array(out).ravel())
-        print(f"  {name:9s} {1e3 * times[name]:8.2f} ms per Jacobian")
-    err = np.max(np.abs(jacs["mx_map"] - jacs["callback"])) / max(1.0, np.max(np.abs(jacs["mx_map"])))
-    print(f"  ratio mx_map / callback: {times['mx_map'] / times['callback']:.2f}  (same entries to {err:.1e})")
+        res[name] = [np.array(o) for o in out]
+        print(f"  {name:8s} {1e3 * times[name]:8.2f} ms per design (rows and Jacobian)  ({load()})")
+    dv = np.max(np.abs(res["per_row"][0] - res["batched"][0]))
+    dj = np.max(np.abs(res["per_row"][1] - res["batched"][1])) / max(1.0, np.max(np.abs(res["per_row"][1])))
+    print(f"  ratio per_row / batched: {times['per_row'] / times['batched']:.2f}  "
+          f"(rows equal to {dv:.1e}, Jacobians to {dj:.1e})")
 
 
 if __name__ == "__main__":
