@@ -24,12 +24,12 @@ def _rows_matrix(rng, R=12, n=32):
     return Y
 
 
-@pytest.mark.parametrize("share", [0.05, 0.15, 0.5])
-def test_smooth_quantile_rows_solve_the_count_and_differentiate(share):
+@pytest.mark.parametrize("share,n", [(0.05, 32), (0.15, 32), (0.5, 32), (0.2, 10)])
+def test_smooth_quantile_rows_solve_the_count_and_differentiate(share, n):
+    """(0.2, 10): an integer count, where the root may be an interval: the same point as one row's."""
     rng = np.random.default_rng(7)
-    Y, h = _rows_matrix(rng), 0.05
+    Y, h = _rows_matrix(rng, n=n), 0.05
     t, G = smooth_quantile_rows(Y, share, h)
-    n = Y.shape[1]
     for r in range(Y.shape[0]):
         # the defining equation where the band holds weight, and the count bound of the task rows
         if G[r].any() and np.any(np.abs(t[r] - Y[r]) < h):
@@ -37,7 +37,7 @@ def test_smooth_quantile_rows_solve_the_count_and_differentiate(share):
         assert np.count_nonzero(Y[r] < t[r] - h) <= share * n <= np.count_nonzero(Y[r] <= t[r] + h)
         assert G[r].sum() == pytest.approx(1.0) and np.all(G[r] >= 0)
         a, g = smooth_quantile(Y[r], share, h)                       # the one-row search
-        assert t[r] == pytest.approx(a, rel=1e-12, abs=1e-12) and np.allclose(G[r], g, rtol=1e-10, atol=1e-14)
+        assert t[r] == pytest.approx(a, rel=1e-13, abs=1e-13) and np.allclose(G[r], g, rtol=1e-10, atol=1e-14)
     r = 0                                                            # a generic row: finite differences
     for i in np.flatnonzero(G[r]):
         d = 1e-7

@@ -145,13 +145,12 @@ def smooth_quantile_rows(Y, share, h):
         raise InputError("smooth quantile: expected finite values")
     n = Y.shape[1]
     target, tol = share * n, 1e-13 * n
-    # A bracket two order statistics wide, not the rows' whole range (a near-singular pose's margin
-    # far below would make the bisection halve a huge interval): count(Ys[a] - h) <= #{y < Ys[a]} <= a
-    # < target and count(Ys[b] + h) >= #{y <= Ys[b]} >= b + 1 > target.
-    Ys = np.sort(Y, axis=1)
-    a, b = min(max(int(np.ceil(target)) - 1, 0), n - 1), min(int(np.floor(target)), n - 1)
-    lo, hi = Ys[:, a] - h, Ys[:, b] + h
-    t = 0.5 * (lo + hi)
+    # the bracket and the start of smooth_quantile, so that each row takes its very steps: where
+    # target is an integer the count may be flat over an interval, and another search would stop
+    # at another point of it
+    lo, hi = Y.min(axis=1) - h, Y.max(axis=1) + h
+    t = np.quantile(Y, share, axis=1)
+    t = np.where((lo < t) & (t < hi), t, 0.5 * (lo + hi))
     live = np.arange(len(t))                    # rows still searching: only they are iterated
     for _ in range(200):
         y, tl, lo_l, hi_l = Y[live], t[live], lo[live], hi[live]
