@@ -39,6 +39,8 @@ the sample size (`--samples`).
 """
 from __future__ import annotations
 
+import weakref
+
 import casadi as ca
 import numpy as np
 
@@ -55,6 +57,7 @@ def overload_factors(model) -> np.ndarray:
     return np.array([max(t.mass["OL_m"], t.mass["OL_g"]) for t in model.technology_records])
 
 
+_MARGIN_JAC = weakref.WeakKeyDictionary()   # model -> {repr(task): margin Jacobian function}
 SHARE_BANDWIDTH = 0.02     # h of the share rows, in units of the row's reference (2 % of a rated torque)
 TASK_DRAW_FACTOR = 4       # raw poses per task pose of the task's own draw (about 70 % pass the filter)
 
@@ -144,10 +147,15 @@ class TaskRequirement:
         self._f_margin_jac = None                  # built on first use (seconds): the NLP's callback only
 
     def _margin_jac(self):
+        """The margins and their Jacobian in p, one per model and task: a staged solve's sub-sample
+        and full-sample NLPs share it (building it takes seconds)."""
         if self._f_margin_jac is None:
-            m = self.model
-            self._f_margin_jac = ca.Function("task_margin_jac", [m.q, m.p, self._inv_ref],
-                                             [self._margin, ca.jacobian(self._margin, m.p)], {"cse": True})
+            m, key = self.model, repr(self.task)
+            shared = _MARGIN_JAC.setdefault(m, {})
+            if key not in shared:
+                shared[key] = ca.Function("task_margin_jac", [m.q, m.p, self._inv_ref],
+                                          [self._margin, ca.jacobian(self._margin, m.p)], {"cse": True})
+            self._f_margin_jac = shared[key]
         return self._f_margin_jac
 
     def inv_reference(self, p_init) -> np.ndarray:
