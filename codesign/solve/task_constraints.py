@@ -132,7 +132,7 @@ class TaskRequirement:
         parts.append(frac)
         self.n_stack = len(parts)
         self._f_stack = ca.Function("task_stack", [m.q, m.p], [ca.vertcat(*parts)])
-        # The margins of one pose, the rows' only symbolic statement: kind by kind (KINDS order),
+        # The margins of one pose, the rows' only symbolic statement: kind by kind (self.kinds),
         # joint by joint, each over its reference (inv_ref: 1 / (N m) or 1 / (rad/s), per entry)
         raw = [torques - peak, torques / ca.DM(self.OL) - cont]
         self.kinds = ["peak_torque", "continuous_torque"]
@@ -172,7 +172,7 @@ class TaskRequirement:
         return [block[i * n:(i + 1) * n, :] for i in range(self.n_stack)]
 
     def margin_matrix(self, p, poses, p_init):
-        """(R, K) normalised margins (rows: KINDS then joints; columns: task poses), MX for an MX p
+        """(R, K) normalised margins (rows: self.kinds then joints; columns: task poses), MX for an MX p
         (CasADi's own AD through the map), numbers for a numeric p."""
         Q = ca.DM(np.asarray(poses, dtype=float).T)
         out = self._f_margin.map(len(poses))(Q, p, ca.DM(self.inv_reference(p_init)))
