@@ -6,7 +6,8 @@ import pytest
 pin = pytest.importorskip("pinocchio")
 pytestmark = pytest.mark.pinocchio
 
-from codesign.model import TORQUE_POSES, ArmModel  # noqa: E402
+from codesign.model import ArmModel  # noqa: E402
+from codesign.model.arm_model import TORQUE_POSES  # noqa: E402
 from test_pinocchio_baseline import build_pinocchio  # noqa: E402
 
 

@@ -183,7 +183,7 @@ def test_speed_codesign_respects_its_constraints(tmp_path):
     p = nlp.p_of_x(x)
     # torque requirement holds at the optimum (independent check from the gravity torque)
     import casadi as ca
-    from codesign.solve import TORQUE_POSES
+    from codesign.model.arm_model import TORQUE_POSES
     for q in TORQUE_POSES:
         tau = np.array(ca.Function("t", [nlp.model.p], [nlp.model.gravity_torque(q, 5.0)])(p)).ravel()
         assert np.all(np.array(res["design"]["torques"]) >= np.abs(tau) * (1 - 1e-6))

@@ -3,4 +3,4 @@ reflected mass, the safety law, speed limits, and the design/pose factorisation.
 
 `ArmModel` is the entry point: `from codesign.model import ArmModel`.
 """
-from codesign.model.arm_model import TORQUE_POSES, ArmModel  # noqa: F401
+from codesign.model.arm_model import ArmModel  # noqa: F401

@@ -1,6 +1,6 @@
 """CasADi callbacks that put a compiled workspace metric (value and exact gradient) into an NLP.
 
-IPOPT asks for the value and the gradient at the same x in separate calls; `_Cached`
+IPOPT asks for the value and the gradient at the same x in separate calls; `Cached`
 computes both once per x, as scipy's MemoizeJac does.
 """
 from __future__ import annotations
@@ -26,10 +26,10 @@ class Cached:
 
 
 class _Jacobian(ca.Callback):
-    def __init__(self, name, cached, nx, opts={}):
+    def __init__(self, name, cached, nx, opts=None):
         ca.Callback.__init__(self)
         self.cached, self.nx = cached, nx
-        self.construct(name, opts)
+        self.construct(name, opts or {})
 
     def get_n_in(self): return 2
     def get_n_out(self): return 1
@@ -43,10 +43,10 @@ class _Jacobian(ca.Callback):
 class MetricCallback(ca.Callback):
     """A scalar function of x with its exact gradient, for IPOPT."""
 
-    def __init__(self, name, fun, nx, opts={}):
+    def __init__(self, name, fun, nx, opts=None):
         ca.Callback.__init__(self)
         self.cached, self.nx = Cached(fun), nx
-        self.construct(name, opts)
+        self.construct(name, opts or {})
 
     def get_n_in(self): return 1
     def get_n_out(self): return 1
@@ -63,10 +63,10 @@ class MetricCallback(ca.Callback):
 
 
 class _VectorJacobian(ca.Callback):
-    def __init__(self, name, cached, nx, ny, opts={}):
+    def __init__(self, name, cached, nx, ny, opts=None):
         ca.Callback.__init__(self)
         self.cached, self.nx, self.ny = cached, nx, ny
-        self.construct(name, opts)
+        self.construct(name, opts or {})
 
     def get_n_in(self): return 2
     def get_n_out(self): return 1
@@ -81,10 +81,10 @@ class VectorCallback(ca.Callback):
     """A vector function of x (ny values) with its exact Jacobian (ny x nx), for IPOPT:
     fun(x) -> (values, jacobian), computed once per x."""
 
-    def __init__(self, name, fun, nx, ny, opts={}):
+    def __init__(self, name, fun, nx, ny, opts=None):
         ca.Callback.__init__(self)
         self.cached, self.nx, self.ny = Cached(fun), nx, ny
-        self.construct(name, opts)
+        self.construct(name, opts or {})
 
     def get_n_in(self): return 1
     def get_n_out(self): return 1
@@ -105,10 +105,10 @@ class IterationProgress(ca.Callback):
     report(iteration, f, g) with the iterate's scaled objective f and constraints g, and
     stops IPOPT (User_Requested_Stop) when stop(iteration, f, g) is true."""
 
-    def __init__(self, nx, ng, report, opts={}, stop=None):
+    def __init__(self, nx, ng, report, opts=None, stop=None):
         ca.Callback.__init__(self)
         self.nx, self.ng, self.report, self.iteration, self.stop = nx, ng, report, 0, stop
-        self.construct("progress", opts)
+        self.construct("progress", opts or {})
 
     def reset(self):
         self.iteration = 0
