@@ -1,4 +1,5 @@
 """The results report: every figure and table, consistent optima, the page, and resume on rerun."""
+import os
 import time
 
 import numpy as np
@@ -119,6 +120,7 @@ def test_results_page_mentions_every_figure_and_the_command(run):
     assert "build_report(" in page                  # the API call that produced it (the CLI records its command)
     # a first run into an empty folder did all its work, and its page says so
     assert "**A fresh run**" in page and "was resumed" not in page
+    assert f"{os.cpu_count()} CPUs; load average (1 min) " in page      # the times say where they were measured
     steps = T["timing"].iloc[:-1]
     assert not steps.resumed.any() and (steps.fresh_time_s == steps.time_s).all()
     assert steps.solves_computed.sum() >= 7 and steps.solves_resumed.sum() == 0   # 4 per-joint + 3 task solves

@@ -35,6 +35,11 @@ def _cpu_model() -> str:
     return platform.processor() or "unknown CPU"
 
 
+def _load() -> float | None:
+    """The 1-minute load average (None where the platform has none)."""
+    return os.getloadavg()[0] if hasattr(os, "getloadavg") else None
+
+
 class ReportContext:
     """State of one report run shared by the analyses (see the module docstring)."""
 
@@ -48,6 +53,7 @@ class ReportContext:
             (self.out / d).mkdir(parents=True, exist_ok=True)
         self.spec, self.grid = sample, grid
         self.scheduler, self.workers, self.progress = scheduler, workers, progress
+        self.load_at_start = _load()                 # the page states the machine and its load beside the times
         self.tables: dict[str, pd.DataFrame] = {}    # written so far (build_report returns them)
         self.figures: dict[str, str] = {}            # written so far: name -> caption
         self.timings: list[dict] = []
@@ -113,10 +119,17 @@ class ReportContext:
             return
         rec["fresh_time_s"] = rec["time_s"]
         rec["fresh_measured"] = "this run"
-        load = f", load {os.getloadavg()[0]:.2f}" if hasattr(os, "getloadavg") else ""
+        load = "" if _load() is None else f", load {_load():.2f}"
         store[key] = {"time_s": rec["time_s"],
                       "measured": f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {_cpu_model()}{load}"}
         atomic_write(path, json.dumps(store, indent=1))
+
+    def machine(self) -> str:
+        """Where the run's times were measured: CPU model, core count, and the 1-minute load
+        average at the start of the run and now (a shared machine's times scale with its load)."""
+        now = _load()
+        load = "" if now is None else f"; load average (1 min) {self.load_at_start:.1f} at the start, {now:.1f} at the end"
+        return f"{_cpu_model()}, {os.cpu_count()} CPUs{load}"
 
     def draw(self, fn, *args):
         """Draw a figure now, or later (build_report defers figures to overlap a sweep)."""

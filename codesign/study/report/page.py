@@ -34,7 +34,7 @@ def write_page(ctx, command, *, global_ratio, reach, wrist, per_joint, safe_spee
     _comparison(a, comparison)
     if task is not None:
         _task(a, ctx.grid, task, fig)
-    _timing(a, timing, compiled)
+    _timing(a, timing, compiled, ctx.machine())
     text = "\n".join(L) + "\n"
     atomic_write(ctx.out / "results.md", text)
     if docs_page is not None:
@@ -399,7 +399,7 @@ def _work(r) -> str:
     return ", ".join(parts)
 
 
-def _timing(a, timing, compiled):
+def _timing(a, timing, compiled, machine):
     a("## 11 Timing")
     a("")
     steps = timing.iloc[:-1] if len(timing) else timing          # the last row is the run's total
@@ -420,7 +420,7 @@ def _timing(a, timing, compiled):
     a(f"Per step: wall time, and the work done (computed in this run / resumed). The two background sweeps run in "
       f"worker processes while this process does the steps listed after them, so their times overlap those rows; "
       f"the total is the wall time. {compiled} compiled libraries were built during the run (0 = warm compile "
-      f"cache).")
+      f"cache). Measured on {machine}.")
     a("")
     t = timing.copy()
     t["work"] = [_work(r) for r in t.to_dict("records")]
