@@ -91,3 +91,25 @@ def test_a_fortran_ordered_array_is_checked_in_its_file_order(store):
     assert np.array_equal(got["F"], arrays["F"]) and np.array_equal(got["c"], arrays["c"])
     got = cache.cached_arrays("big", "k6", lambda: 1 / 0, crc=True)      # read through np.load
     assert np.array_equal(got["F"], arrays["F"])
+
+
+def test_an_arm_changed_in_memory_gets_its_own_evaluator(store, small_sample):
+    """The evaluator record is keyed by the arm record's content, not only by its file: an arm
+    whose link mass is changed in memory must not reuse the compiled evaluator of the arm read
+    from the same file (it did, and returned the unchanged arm's masses)."""
+    import dataclasses
+    from codesign.metric.evaluator import WorkspaceEvaluator
+    from codesign.metric.sampling import arm_key
+    from codesign.model import ArmModel
+    base = ArmModel(technologies="gen2")
+    arm = base.arm
+    heavy_arm = dataclasses.replace(arm, links=(dataclasses.replace(arm.links[0], mass=arm.links[0].mass + 2.0),)
+                                    + arm.links[1:])
+    assert arm_key(heavy_arm) != arm_key(arm) and arm_key(dataclasses.replace(arm)) == arm_key(arm)
+    heavy = ArmModel(heavy_arm, technologies="gen2")
+    p = base.design(ratio=57.0)
+    m_base = WorkspaceEvaluator(base, small_sample).masses(p, "structure")          # its record is stored first
+    m_heavy = WorkspaceEvaluator(heavy, small_sample).masses(p, "structure")
+    assert not np.allclose(m_heavy, m_base)
+    direct = [float(heavy.f_m_max(q, p)) for q in small_sample.q[:5]]    # the heavy arm's own direct model
+    np.testing.assert_allclose(WorkspaceEvaluator(heavy, small_sample).masses(p, "total")[:5], direct, rtol=1e-9)

@@ -27,7 +27,7 @@ def _run(out, resumed: bool, seconds: float):
 
 def _page(df):
     lines = []
-    _timing(lines.append, df, 0)
+    _timing(lines.append, df, 0, "Test CPU, 2 CPUs; load average (1 min) 0.5 at the start, 1.5 at the end")
     return "\n".join(lines)
 
 
@@ -37,6 +37,7 @@ def test_fresh_then_resumed_run(tmp_path):
     assert not step.resumed and step.solves_computed == 2 and step.fresh_time_s == step.time_s >= 0.2
     page = _page(first)
     assert "**A fresh run**" in page and "2 IPOPT solves computed" in page and "was resumed" not in page
+    assert "Measured on Test CPU, 2 CPUs; load average (1 min) 0.5 at the start, 1.5 at the end." in page
 
     second = _run(tmp_path, resumed=True, seconds=0.0)
     step2 = second.set_index("analysis").loc["per-joint IPOPT solves (Table 3)"]
