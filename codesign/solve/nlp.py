@@ -140,6 +140,10 @@ class DesignNLP:
         con = prob.constraints
         x_mx = ca.DM(self.lo) + z * ca.DM(span)
         p_mx = ca.DM(self.p0) + ca.mtimes(ca.DM(self.M), x_mx)
+        # [path]: the speed profile's variables beside the design's, one smooth NLP (codesign.path.joint)
+        self.joint = joint = None if prob.task_path is None else self._joint_profile(z, p_mx)
+        if joint is not None and self.metric == "cycle_time":
+            f = self.sign * self.f_scale * joint.time
         self.torque_rows = []
         self.row_info = []          # per constraint row: (name, unit, scale); margin in unit = g * scale
         if con.payload_kg is not None:
@@ -204,13 +208,17 @@ class DesignNLP:
                 return v / bound, g * span / bound
             cb = MetricCallback("cycle_time", cyc, nx)
             self._callbacks.append(cb)
-            g_list.append(cb(z))
+            g_list.append(cb(z) if joint is None else joint.time / bound)
             lbg.append(-math.inf)
             self.row_info.append(("max_cycle_time_s", "s", bound))
             ubg.append(1.0)
         nlp = {"x": z, "f": f}
         if g_list:
             nlp["g"] = ca.vertcat(*g_list)
+        if joint is not None:
+            nlp = {"x": ca.vertcat(z, joint.x), "f": f, "g": ca.vertcat(*g_list, joint.g)}
+            hess = joint.hessian(nlp["x"], f, g_list)
+            lbg, ubg = lbg + list(joint.lbg), ubg + list(joint.ubg)
         opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.print_level": prob.solver.print_level,
                 "print_time": False, "ipopt.tol": 1e-8, "ipopt.max_iter": 300, "ipopt.sb": "yes"}
         if log_file is not None:
@@ -218,6 +226,8 @@ class DesignNLP:
             opts["ipopt.file_print_level"] = 5
         if warm:
             opts.update(WARM_START_OPTIONS)
+        if joint is not None:           # exact second derivatives, assembled cheaply (codesign.path.joint)
+            opts.update({"ipopt.hessian_approximation": "exact", "hess_lag": hess})
         opts.update(options or {})
         for k, v in prob.solver.ipopt.items():
             opts[f"ipopt.{k}"] = v
@@ -229,10 +239,15 @@ class DesignNLP:
             report = None if progress is None else (lambda it, f, g: progress(
                 it, self.sign * f / self.f_scale, _violation(g, self.lbg, self.ubg)))
             halt = None if stop is None else (lambda it, f, g: stop(it, f, _violation(g, self.lbg, self.ubg)))
-            self._progress = IterationProgress(nx, ng, report, stop=halt)
+            self._progress = IterationProgress(nlp["x"].shape[0], ng, report, stop=halt)
             opts["iteration_callback"] = self._progress
         self.solver = ca.nlpsol("design", "ipopt", nlp, opts)
         return self.solver
+
+    def _joint_profile(self, z, p_mx):
+        from codesign.path.joint import JointProfile
+        Mz = self.M * (self.hi - self.lo)[None, :]          # dp/dz
+        return JointProfile(self.path_cycle, z, p_mx, Mz, self.p_of_x(self.x_init))
 
     def starts(self):
         from scipy.stats import qmc     # imported here: scipy.stats costs ~1 s to import
@@ -254,7 +269,11 @@ class DesignNLP:
             kw["lam_x0"] = lam_x0
         if lam_g0 is not None and self.lbg:
             kw["lam_g0"] = lam_g0
-        sol = self.solver(x0=z0, lbx=0.0, ubx=1.0, lbg=self.lbg, ubg=self.ubg, **kw)
+        lbx, ubx, x0 = 0.0, 1.0, z0
+        if getattr(self, "joint", None) is not None:     # the profile: the start design's own TOPP
+            lbx, ubx = np.r_[np.zeros(self.nx), self.joint.lbx], np.r_[np.ones(self.nx), self.joint.ubx]
+            x0 = np.r_[z0, self.joint.warm_start(self.p_of_x(self.x_of_z(z0)))]
+        sol = self.solver(x0=x0, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg, **kw)
         self.last_solution = {k: np.array(v).ravel() for k, v in sol.items()}
         self.last_solution["lbg"], self.last_solution["ubg"] = np.array(self.lbg), np.array(self.ubg)
         st = self.solver.stats()
@@ -263,7 +282,7 @@ class DesignNLP:
         status = "converged" if rs == "Solve_Succeeded" else ("infeasible" if rs == "Infeasible_Problem_Detected" else rs)
         # IPOPT may end a hair outside the bounds (bound_relax_factor): report the design
         # inside them; the metrics are evaluated at this reported point (DesignNLP.metrics)
-        z_ipopt = np.array(sol["x"]).ravel()
+        z_ipopt = np.array(sol["x"]).ravel()[:self.nx]
         z = np.clip(z_ipopt, 0.0, 1.0)
         x = self.x_of_z(z)
         viol = _violation(np.array(sol["g"]).ravel(), self.lbg, self.ubg)
