@@ -242,6 +242,7 @@ class JointProfile:
         mu = ca.SX.sym("mu", nrow)
         H = ca.hessian(ca.dot(mu, f(*ins)), ins[4])[0]
         self._f_hess = ca.Function("path_point_hess", ins + [mu], [H]).map(K)
+        self._f_jac = cycle.program.funcs.f_point_jac.map(K)
         self._grid = pr._grid
 
     def warm_start(self, p, c=None):
@@ -263,7 +264,11 @@ class JointProfile:
         g_cheap = [ca.MX.zeros(e.shape) if _is_callback_expr(e) else e for e in design_rows]
         g_cheap += [self.g_prof_cheap, self.y]          # the lifting without F(p): its curvature follows
         gamma = lam_f * f_cheap + ca.dot(lam_g, ca.vertcat(*g_cheap))
-        H = ca.hessian(gamma, x_all)[0]
+        # the cheap part has only SX functions inside: expanded, its Hessian builds in seconds, not minutes
+        f_gamma = ca.Function("gamma", [x_all, lam_f, lam_g], [gamma]).expand()
+        xs, lfs, lgs = ca.SX.sym("x", x_all.shape[0]), ca.SX.sym("lf"), ca.SX.sym("lg", ng)
+        H_sx = ca.Function("hess_cheap", [xs, lfs, lgs], [ca.hessian(f_gamma(xs, lfs, lgs), xs)[0]])
+        H = H_sx(x_all, lam_f, lam_g)
         nz, n_p = self.z.shape[0], self.Mz.shape[0]
         nrow, K = self.y_scale.shape
         # gamma's term -lam^T F(p) / y_scale: weights mu = -lam / y_scale on the per-point model
@@ -275,6 +280,23 @@ class JointProfile:
         Hfull = H + ca.diagcat(Hz, ca.MX(nx - nz, nx - nz))
         return ca.Function("nlp_hess_l", [x_all, ca.MX.sym("p", 0), lam_f, lam_g], [ca.triu(Hfull)],
                            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
+
+    def jacobian(self, x_all, design_rows):
+        """The jac_g Function (x, p) -> (g, dg/dx) of the NLP {x_all, g = vertcat(*design_rows, self.g)}:
+        CasADi's own Jacobian of every row but the lifting's model part, whose block -dF/dp dp/dz
+        / y_scale comes from the per-point model's mapped Jacobian in one call (CasADi's generic
+        route seeds the mapped model once per color of the whole Jacobian)."""
+        nz, n_p = self.z.shape[0], self.Mz.shape[0]
+        nrow, K = self.y_scale.shape
+        g_cheap = ca.vertcat(*design_rows, self.g_prof_cheap, self.y)
+        J = ca.jacobian(g_cheap, x_all)
+        _, JF = self._f_jac(*self._grid, ca.repmat(self.p_of_z, 1, K))        # (nrow, n_p K)
+        JF = ca.vertcat(*ca.horzsplit(JF, n_p))                                 # (nrow K, n_p), vec order
+        JFz = -ca.mtimes(JF, ca.DM(self.Mz)) / ca.repmat(ca.DM(self.y_scale.ravel(order="F")), 1, nz)
+        ng, nx = g_cheap.shape[0], x_all.shape[0]
+        J = J + ca.vertcat(ca.MX(ng - self.n_eq, nx), ca.horzcat(JFz, ca.MX(self.n_eq, nx - nz)))
+        g = ca.vertcat(*design_rows, self.g)
+        return ca.Function("nlp_jac_g", [x_all, ca.MX.sym("p", 0)], [g, J], ["x", "p"], ["g", "jac_g_x"])
 
 
 def _is_callback_expr(e):
