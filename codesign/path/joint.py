@@ -77,13 +77,23 @@ def _point_function(n):
     return ca.Function("cycle_point", [b, y, D], [speed, safety])
 
 
+def segment_scale(slices, b):
+    """Per grid point, the largest b (1/s^2) of its segment in a reference profile (at least 1e-3)."""
+    out = np.ones(len(b))
+    for sl in slices:
+        out[sl] = max(float(np.max(b[sl])), 1e-3)
+    return out
+
+
 class ProfileRows:
     """The profile part of the one-NLP cycle co-design for one PathCycle (its grid, regions, payload):
     variables, objective and rows as CasADi expressions of the design vector p."""
 
     FAMILIES = ("torque", "motor_speed", "safety", "rms", "lift")
 
-    def __init__(self, cycle):
+    def __init__(self, cycle, b_ref=None):
+        """cycle: a PathCycle (grid, per-point program, TOPP); b_ref: the scale of b per grid point
+        (1/s^2; default 1), fixed here: it enters the expressions."""
         self.cycle = cycle
         nlp = cycle.nlp
         self.n, self.K, self.sizes, self.dwells = nlp.n, nlp.K, nlp.sizes, nlp.dwells
@@ -94,7 +104,7 @@ class ProfileRows:
         self._f_design = prog.funcs.f_design
         self._grid = (ca.DM(prog.Q), ca.DM(prog.dQ), ca.DM(prog.ddQ), ca.DM(prog.R))
         self.nw = self.K + (self.n + 1) * self.K
-        self.b_ref = np.ones(self.K)            # scale of b per point (set from the warm start)
+        self.b_ref = np.ones(self.K) if b_ref is None else np.asarray(b_ref, dtype=float)
         self._fi, self._fp = _interval_function(self.n), _point_function(self.n)
         w, Y, D = ca.MX.sym("w", self.nw), ca.MX.sym("Y", point_size(self.n), self.K), ca.MX.sym("D", design_size(self.n))
         self.expressions(w, Y, D)
@@ -152,11 +162,6 @@ class ProfileRows:
         lbg[slices["lift"]] = 0.0
         return lbw, ubw, lbg, ubg
 
-    def set_scale(self, b):
-        """b_ref per point: the largest b of its segment in a reference profile (1/s^2)."""
-        for sl in self.segment_slices:
-            self.b_ref[sl] = max(float(np.max(b[sl])), 1e-3)
-
     def warm_start(self, p, c=None):
         """The scaled profile variables w at the design p from its fixed-design TOPP (codesign.path.topp):
         b = s_dot^2 and the running sums of that profile. c: the TOPP's path speeds if already solved."""
@@ -190,7 +195,6 @@ class FixedDesignProfile:
         pr = self.rows
         Y, D = pr.cycle.program.values(np.asarray(p, dtype=float))
         b0 = pr.cycle.nlp.initial_guess(Y, D) ** 2 if b0 is None else np.asarray(b0, dtype=float)
-        pr.set_scale(b0)
         w0 = pr.warm_start(p, np.sqrt(b0))
         lbw, ubw, lbg, ubg = pr.bounds(self.slices)
         P = np.concatenate([Y.ravel(order="F"), D])
@@ -213,7 +217,10 @@ class JointProfile:
     def __init__(self, cycle, z, p_of_z, Mz, p_start):
         """cycle: the problem's PathCycle; z: the design NLP's variables (MX); p_of_z: p as an MX
         expression of z; Mz: dp/dz (n_p x n_z, constant); p_start: the start design (numeric)."""
-        self.rows = pr = ProfileRows(cycle)
+        # b scaled by the start design's TOPP profile: the largest b of each segment
+        last = cycle.last
+        c = last[0].c if last is not None and last[0].converged else cycle.solve(p_start, warm=False)[0].c
+        self.rows = pr = ProfileRows(cycle, segment_scale(cycle.nlp.segment_slices, np.asarray(c) ** 2))
         self.z, self.Mz, self.p_of_z = z, np.asarray(Mz, dtype=float), p_of_z
         n, K = pr.n, pr.K
         nrow = point_size(n)
@@ -250,7 +257,6 @@ class JointProfile:
         pr = self.rows
         if c is None:
             c = pr.cycle.solve(p, warm=False)[0].c
-        pr.set_scale(np.asarray(c) ** 2)
         Y, _ = pr.cycle.program.values(np.asarray(p, dtype=float))
         return np.concatenate([pr.warm_start(p, c), (np.asarray(Y) / self.y_scale).ravel(order="F")])
 
