@@ -294,8 +294,21 @@ class JointProfile:
         route seeds the mapped model once per color of the whole Jacobian)."""
         nz, n_p = self.z.shape[0], self.Mz.shape[0]
         nrow, K = self.y_scale.shape
-        g_cheap = ca.vertcat(*design_rows, self.g_prof_cheap, self.y)
-        J = ca.jacobian(g_cheap, x_all)
+        pieces = list(design_rows) + [self.g_prof_cheap, self.y]
+        g_cheap = ca.vertcat(*pieces)
+        # expanded to SX where no callback is inside (fast to evaluate); a callback's row keeps its own
+        smooth = [e for e in pieces if not _is_callback_expr(e)]
+        f_s = ca.Function("rows_cheap", [x_all], [ca.vertcat(*smooth)]).expand()
+        xs = ca.SX.sym("x", x_all.shape[0])
+        J_s = ca.Function("jac_cheap", [xs], [ca.jacobian(f_s(xs), xs)])(x_all)
+        blocks, pos = [], 0
+        for e in pieces:
+            if _is_callback_expr(e):
+                blocks.append(ca.jacobian(e, x_all))
+            else:
+                blocks.append(J_s[pos:pos + e.shape[0], :])
+                pos += e.shape[0]
+        J = ca.vertcat(*blocks)
         _, JF = self._f_jac(*self._grid, ca.repmat(self.p_of_z, 1, K))        # (nrow, n_p K)
         JF = ca.vertcat(*ca.horzsplit(JF, n_p))                                 # (nrow K, n_p), vec order
         JFz = -ca.mtimes(JF, ca.DM(self.Mz)) / ca.repmat(ca.DM(self.y_scale.ravel(order="F")), 1, nz)
