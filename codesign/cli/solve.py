@@ -105,6 +105,11 @@ def run(args):
         print(f"  payload {fmt(m['task_payload_kg'])} kg: {m['payload_effect']}")
         if res.baseline is not None:
             print("\n".join(baseline_lines(res.baseline, res.region_effect)))
+        if "path" in m:
+            pa = m["path"]
+            print(f"  cycle time {pa['cycle_time_s']:.4f} s (time-optimal profile at this design, {pa['grid_points']} "
+                  f"intervals per segment); yardstick HD 100:1 on the same arm and path {pa['hd_100_cycle_time_s']:.4f} s: "
+                  f"ratio {pa['cycle_time_ratio_to_hd_100']:.4f}, {100 * pa['shorter_cycle_than_hd_100']:.1f} % shorter cycle")
         _print_explanation(res)
         print(f"  wrote {out}/result.json, design.csv, starts.csv, solve.log, distribution.png")
         return 0

@@ -153,6 +153,20 @@ def evaluate_path(path_file, technologies="hd", ratio=None, ratios=None, torques
     return res, table
 
 
+def hd_100_yardstick(model, spec, grid_points, time_s):
+    """The yardstick of a cycle answer: the cycle time (s) of HD 100:1 (the arm's rated torques, its
+    own reach) on the same arm, readings, catalogue and path, on the same grid, and the answer's
+    time as a ratio of it. Raises NotConverged if that profile does not converge."""
+    from codesign.model.arm_model import ArmModel
+    hd = ArmModel(model.arm.path, "hd", model.readings, catalogue=model.catalogue)
+    p_hd = hd.design(ratio=100.0)
+    sol = PathCycle(hd, spec, p_hd, grid_points).solve(p_hd, warm=False)[0]
+    if not sol.converged:
+        raise NotConverged(f"path: the HD 100:1 profile did not converge ({sol.status})")
+    return {"hd_100_cycle_time_s": sol.time_s, "cycle_time_ratio_to_hd_100": time_s / sol.time_s,
+            "shorter_cycle_than_hd_100": 1.0 - time_s / sol.time_s}
+
+
 _CYCLES = {}
 _CYCLES_KEPT = 4
 

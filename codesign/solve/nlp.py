@@ -273,8 +273,16 @@ class DesignNLP:
         if getattr(self, "joint", None) is not None:     # the profile: the start design's own TOPP
             lbx, ubx = np.r_[np.zeros(self.nx), self.joint.lbx], np.r_[np.ones(self.nx), self.joint.ubx]
             x0 = np.r_[z0, self.joint.warm_start(self.p_of_x(self.x_of_z(z0)))]
+        if getattr(self, "joint", None) is not None:     # a warm start's multipliers of the design part only
+            for key, size in (("lam_x0", len(x0)), ("lam_g0", len(self.lbg))):
+                if key in kw:
+                    kw[key] = np.r_[np.ravel(kw[key]), np.zeros(size - np.size(kw[key]))][:size]
         sol = self.solver(x0=x0, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg, **kw)
         self.last_solution = {k: np.array(v).ravel() for k, v in sol.items()}
+        if getattr(self, "joint", None) is not None:     # the design part, as explain() reads it; the profile kept
+            for key in ("x", "lam_x"):
+                self.last_solution[key + "_with_profile"] = self.last_solution[key]
+                self.last_solution[key] = self.last_solution[key][:self.nx]
         self.last_solution["lbg"], self.last_solution["ubg"] = np.array(self.lbg), np.array(self.ubg)
         st = self.solver.stats()
         dt = time.perf_counter() - t
@@ -314,6 +322,8 @@ class DesignNLP:
         if prob.task_path is not None:
             out["path"] = self.path_cycle.report(p)[0]
             out["cycle_time_s"] = out["path"]["cycle_time_s"]
+            from codesign.path.cycle import hd_100_yardstick     # the cycle's yardstick: HD 100:1, same path
+            out["path"].update(hd_100_yardstick(self.model, prob.task_path, self.path_cycle.N, out["cycle_time_s"]))
         if not prob.constraints.motor_speed_limits:
             # speeds under motor limits were not asked for: do not report them
             for k in ("reachable_fraction", "median_reachable_speed_m_s", "median_achievable_safe_speed_m_s"):
