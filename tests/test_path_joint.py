@@ -72,3 +72,94 @@ def test_codesign_converges_and_the_topp_confirms_its_time(tmp_path):
     assert t_opt.time_s < 0.99 * t_start.time_s                # the co-design shortens the cycle
     # the design satisfies the problem's mass constraint
     assert res.explanation["total_arm_mass_kg"] <= prob.constraints.max_total_mass_kg * (1 + 1e-6)
+
+
+ONE_SEGMENT = """
+[problem]
+name = "one_segment_cycle"
+arm = "ur5e"
+technology = "gen2"
+
+[variables.gear_ratios]
+lower = 5.0
+upper = 200.0
+initial = 40.0
+unit = "-"
+
+[parameters]
+torques = [150.0, 150.0, 150.0, 28.0, 28.0, 28.0]    # fixed: the RMS row (toppra has none) stays slack
+
+[objective]
+kind = "cycle_time"
+region = "hands_and_fingers"
+
+[constraints]
+motor_speed_limits = true
+max_total_mass_kg = 20.6
+
+[solver]
+multistart = 1
+presolve_poses = 0
+
+[solver.ipopt]
+tol = 1e-8
+
+[sample]
+n_raw = 4000
+
+[path]
+unit = "deg"
+start = [-30.0, -100.0, 100.0, -90.0, -90.0, 0.0]
+grid_points = 40
+payload_kg = 2.0
+payload_com_m = [0.0, 0.0, 0.05]
+payload_inertia_kg_m2 = [0.004, 0.004, 0.002]
+
+[[path.segments]]
+to = [60.0, -70.0, 80.0, -100.0, -80.0, 40.0]
+region = "chest"
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.pinocchio
+def test_codesign_optimum_reevaluated_by_toppra_with_pinocchio(tmp_path):
+    """The co-designed design of a one-segment joint-space move, handed to toppra (TOPP-RA) with
+    Pinocchio's RNEA, the design's torque and joint speed limits and the same per-point safe path-speed
+    bound: toppra's time agrees with the co-design's reported cycle time within the grid's error."""
+    pytest.importorskip("pinocchio")
+    pytest.importorskip("toppra")
+    from test_path_toppra import _pin, _toppra_time
+    from codesign.solve.multistart import solve
+    prob = _problem(tmp_path, ONE_SEGMENT)
+    res = solve(prob, progress=lambda s: None)
+    assert res.status == "converged"
+    nlp = res.nlp
+    p = nlp.p_of_x(res.x)
+    n = nlp.model.n
+    fine = PathCycle(nlp.model, prob.task_path, p)       # the reported grid, an independent TOPP
+    sol, Y, D = fine.solve(p, warm=False)
+    assert sol.converged, sol.status
+    assert sol.time_s == pytest.approx(res.metrics["cycle_time_s"], rel=1e-6)
+    # toppra has neither the RMS row nor the motor envelope's voltage line: fair only where they do not bind
+    assert np.max(sol.g[fine.nlp.family_slices["rms"]]) < -1e-3
+    gr = fine.grids[0]
+    T, w = D[:n], D[2 * n:3 * n]
+    limiting = fine.table(sol, Y, D)["limiting"]
+    assert not limiting.str.startswith("torque_speed").any(), limiting.value_counts()
+    pm, fid, data = _pin(nlp.model, p, payload=(2.0, (0.004, 0.004, 0.002), (0.0, 0.0, 0.05)))
+    beta = Y[3 * n + 2] / Y[3 * n]
+
+    def vlim(s):
+        lim = np.minimum(w, np.abs(gr.dq[0]) * np.interp(s, gr.s, beta))
+        return np.vstack([-lim, lim]).T
+    t_same = _toppra_time(pm, data, gr, T, vlim, prob.task_path.grid_points)
+    t_fine = _toppra_time(pm, data, gr, T, vlim, 400)
+    # the reported time against toppra on the same grid: within 1 %
+    assert abs(res.fun - t_same) / t_same < 0.01
+    # at twice the grid, again within 1 % of toppra on that grid, and closer to toppra's 400-interval time
+    N = prob.task_path.grid_points
+    t_2N = PathCycle(nlp.model, prob.task_path, p, grid_points=2 * N).solve(p, warm=False)[0]
+    assert t_2N.converged
+    assert abs(t_2N.time_s - _toppra_time(pm, data, gr, T, vlim, 2 * N)) / t_2N.time_s < 0.01
+    assert abs(t_2N.time_s - t_fine) < abs(res.metrics["cycle_time_s"] - t_fine)

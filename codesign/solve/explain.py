@@ -14,6 +14,8 @@ import numpy as np
 
 ACTIVE_Z = 1e-6          # normalised distance to a variable bound counted as "on the bound"
 ACTIVE_G = 1e-6          # row distance to its bound counted as active
+NEAR_Z = 1e-3            # ... or this close, with a multiplier of the bound's sign above ACTIVE_LAM
+ACTIVE_LAM = 1e-6        # a bound multiplier (scaled objective per normalised variable) that is not zero
 LOW_REACHABLE = 0.5      # warn when the safe speed is reachable in fewer poses than this share
 MARGIN_TOL = 1e-4        # a relative torque margin above -0.01 % is solver tolerance, not a shortfall
 
@@ -30,6 +32,12 @@ def explain(nlp, best, metrics) -> tuple[dict, list]:
         z, lam_x = sol["x"], sol["lam_x"]
         for k, name in enumerate(nlp.names):
             side = "lower" if z[k] <= ACTIVE_Z else "upper" if z[k] >= 1 - ACTIVE_Z else None
+            # an interior-point optimum keeps a bound whose price is small ~mu / price away from it: a
+            # bound within NEAR_Z whose multiplier has the bound's sign (CasADi: - lower, + upper) is active
+            if side is None and z[k] <= NEAR_Z and lam_x[k] < -ACTIVE_LAM:
+                side = "lower"
+            elif side is None and z[k] >= 1 - NEAR_Z and lam_x[k] > ACTIVE_LAM:
+                side = "upper"
             if side is None:
                 continue
             # scaled objective s f = sign f_scale f; d(s f)/dz_bound = -lam_x; tightening a lower
