@@ -260,12 +260,24 @@ class JointProfile:
         Y, _ = pr.cycle.program.values(np.asarray(p, dtype=float))
         return np.concatenate([pr.warm_start(p, c), (np.asarray(Y) / self.y_scale).ravel(order="F")])
 
-    def hessian(self, x_all, f, design_rows):
+    def hessian(self, x_all, f, design_rows, callbacks=()):
         """The hess_lag Function (x, p, lam_f, lam_g) -> upper triangle of the Lagrangian's Hessian of
-        the NLP {x_all, f, g = vertcat(*design_rows, self.g)}. An objective or a design row that calls
-        a ca.Callback (a compiled workspace metric: first derivatives only) adds no curvature."""
+        the NLP {x_all, f, g = vertcat(*design_rows, self.g)}. An objective or a design row that is a
+        call of a ca.Callback (a compiled workspace metric, first derivatives only; `callbacks` the
+        MetricCallback objects) adds the forward differences of its exact gradient in z."""
         ng = sum(e.shape[0] for e in design_rows) + self.g.shape[0]
         lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
+        by_name = {cb.name(): cb for cb in callbacks}
+        nz = self.z.shape[0]
+        H_cb = ca.MX(nz, nz)
+        pos = 0
+        for e, weight in [(f, lam_f)] + [(e, None) for e in design_rows]:
+            if weight is None:
+                weight, pos = lam_g[pos], pos + e.shape[0]
+            if e.shape[0] == 1 and e.is_call() and e.which_function().name() in by_name:
+                fd = _FDHessian(by_name[e.which_function().name()], nz)
+                self._fd = getattr(self, "_fd", []) + [fd]          # kept alive with the solver
+                H_cb = H_cb + weight * fd(self.z)
         f_cheap = 0 if _is_callback_expr(f) else f
         g_cheap = [ca.MX.zeros(e.shape) if _is_callback_expr(e) else e for e in design_rows]
         g_cheap += [self.g_prof_cheap, self.y]          # the lifting without F(p): its curvature follows
@@ -275,13 +287,13 @@ class JointProfile:
         xs, lfs, lgs = ca.SX.sym("x", x_all.shape[0]), ca.SX.sym("lf"), ca.SX.sym("lg", ng)
         H_sx = ca.Function("hess_cheap", [xs, lfs, lgs], [ca.hessian(f_gamma(xs, lfs, lgs), xs)[0]])
         H = H_sx(x_all, lam_f, lam_g)
-        nz, n_p = self.z.shape[0], self.Mz.shape[0]
+        n_p = self.Mz.shape[0]
         nrow, K = self.y_scale.shape
         # gamma's term -lam^T F(p) / y_scale: weights mu = -lam / y_scale on the per-point model
         mu = -ca.reshape(lam_g[ng - self.n_eq:], nrow, K) / ca.DM(self.y_scale)
         Hk = self._f_hess(*self._grid, ca.repmat(self.p_of_z, 1, K), mu)       # (n_p, n_p K)
         Hpp = ca.mtimes(Hk, ca.DM(np.tile(np.eye(n_p), (K, 1))))
-        Hz = ca.mtimes([ca.DM(self.Mz).T, Hpp, ca.DM(self.Mz)])
+        Hz = ca.mtimes([ca.DM(self.Mz).T, Hpp, ca.DM(self.Mz)]) + H_cb
         nx = x_all.shape[0]
         Hfull = H + ca.diagcat(Hz, ca.MX(nx - nz, nx - nz))
         return ca.Function("nlp_hess_l", [x_all, ca.MX.sym("p", 0), lam_f, lam_g], [ca.triu(Hfull)],
@@ -330,3 +342,31 @@ def _is_callback_expr(e):
             if fn.class_name() == "CallbackInternal":
                 return True
     return False
+
+
+class _FDHessian(ca.Callback):
+    """The Hessian (n x n, symmetrised) of a MetricCallback's value in z by forward differences of its
+    exact gradient: the curvature of a compiled workspace metric in the one-NLP cycle co-design
+    (without it, an M_gm objective's steps have no curvature and IPOPT crawls)."""
+
+    STEP = 1e-6          # in the normalised variables z in [0, 1]
+
+    def __init__(self, callback, n):
+        ca.Callback.__init__(self)
+        self.fun, self.n = callback.cached.fun, n
+        self.construct(f"fd_hessian_{callback.name()}", {})
+
+    def get_n_in(self): return 1
+    def get_n_out(self): return 1
+    def get_sparsity_in(self, i): return ca.Sparsity.dense(self.n, 1)
+    def get_sparsity_out(self, i): return ca.Sparsity.dense(self.n, self.n)
+
+    def eval(self, arg):
+        z = np.array(arg[0]).ravel()
+        g0 = np.asarray(self.fun(z)[1], dtype=float).ravel()
+        H = np.zeros((self.n, self.n))
+        for k in range(self.n):
+            dz = np.zeros(self.n)
+            dz[k] = self.STEP if z[k] + self.STEP <= 1.0 else -self.STEP
+            H[:, k] = (np.asarray(self.fun(z + dz)[1], dtype=float).ravel() - g0) / dz[k]
+        return [ca.DM(0.5 * (H + H.T))]

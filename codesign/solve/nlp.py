@@ -217,7 +217,7 @@ class DesignNLP:
             nlp["g"] = ca.vertcat(*g_list)
         if joint is not None:
             nlp = {"x": ca.vertcat(z, joint.x), "f": f, "g": ca.vertcat(*g_list, joint.g)}
-            hess, jac = joint.hessian(nlp["x"], f, g_list), joint.jacobian(nlp["x"], g_list)
+            hess, jac = joint.hessian(nlp["x"], f, g_list, self._callbacks), joint.jacobian(nlp["x"], g_list)
             lbg, ubg = lbg + list(joint.lbg), ubg + list(joint.ubg)
         opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.print_level": prob.solver.print_level,
                 "print_time": False, "ipopt.tol": 1e-8, "ipopt.max_iter": 300, "ipopt.sb": "yes"}
