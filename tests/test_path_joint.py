@@ -147,7 +147,7 @@ def test_codesign_optimum_reevaluated_by_toppra_with_pinocchio(tmp_path):
     T, w = D[:n], D[2 * n:3 * n]
     limiting = fine.table(sol, Y, D)["limiting"]
     assert not limiting.str.startswith("torque_speed").any(), limiting.value_counts()
-    pm, fid, data = _pin(nlp.model, p, payload=(2.0, (0.004, 0.004, 0.002), (0.0, 0.0, 0.05)))
+    pm, _, data = _pin(nlp.model, p, payload=(2.0, (0.004, 0.004, 0.002), (0.0, 0.0, 0.05)))
     beta = Y[3 * n + 2] / Y[3 * n]
 
     def vlim(s):

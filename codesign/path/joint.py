@@ -305,7 +305,7 @@ class JointProfile:
         / y_scale comes from the per-point model's mapped Jacobian in one call (CasADi's generic
         route seeds the mapped model once per color of the whole Jacobian)."""
         nz, n_p = self.z.shape[0], self.Mz.shape[0]
-        nrow, K = self.y_scale.shape
+        K = self.y_scale.shape[1]
         pieces = list(design_rows) + [self.g_prof_cheap, self.y]
         g_cheap = ca.vertcat(*pieces)
         # expanded to SX where no callback is inside (fast to evaluate); a callback's row keeps its own
