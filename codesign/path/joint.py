@@ -274,8 +274,9 @@ class JointProfile:
         for e, weight in [(f, lam_f)] + [(e, None) for e in design_rows]:
             if weight is None:
                 weight, pos = lam_g[pos], pos + e.shape[0]
-            if e.shape[0] == 1 and e.is_call() and e.which_function().name() in by_name:
-                fd = _FDHessian(by_name[e.which_function().name()], nz)
+            name = _called(e)
+            if e.shape[0] == 1 and name in by_name:
+                fd = _FDHessian(by_name[name], nz)
                 self._fd = getattr(self, "_fd", []) + [fd]          # kept alive with the solver
                 H_cb = H_cb + weight * fd(self.z)
         f_cheap = 0 if _is_callback_expr(f) else f
@@ -328,6 +329,13 @@ class JointProfile:
         J = J + ca.vertcat(ca.MX(ng - self.n_eq, nx), ca.horzcat(JFz, ca.MX(self.n_eq, nx - nz)))
         g = ca.vertcat(*design_rows, self.g)
         return ca.Function("nlp_jac_g", [x_all, ca.MX.sym("p", 0)], [g, J], ["x", "p"], ["g", "jac_g_x"])
+
+
+def _called(e):
+    """The name of the function whose output e is (CasADi: an output node over the call), or None."""
+    if e.is_output() and e.dep(0).is_call():
+        return e.dep(0).which_function().name()
+    return e.which_function().name() if e.is_call() else None
 
 
 def _is_callback_expr(e):
