@@ -163,3 +163,17 @@ def test_codesign_optimum_reevaluated_by_toppra_with_pinocchio(tmp_path):
     assert t_2N.converged
     assert abs(t_2N.time_s - _toppra_time(pm, data, gr, T, vlim, 2 * N)) / t_2N.time_s < 0.01
     assert abs(t_2N.time_s - t_fine) < abs(res.metrics["cycle_time_s"] - t_fine)
+
+
+def test_a_callback_objective_is_found_and_its_curvature_differenced():
+    """The one NLP's Hessian finds a compiled metric's callback behind CasADi's output node and adds
+    the forward differences of its exact gradient: a quadratic's Hessian comes back."""
+    import casadi as ca
+    from codesign.path.joint import _called, _FDHessian
+    from codesign.solve.callbacks import MetricCallback
+    A = np.array([[2.0, 0.5, 0.0], [0.5, 1.0, -0.3], [0.0, -0.3, 3.0]])
+    cb = MetricCallback("objective", lambda z: (0.5 * z @ A @ z, A @ z), 3)
+    z = ca.MX.sym("z", 3)
+    assert _called(cb(z)) == "objective" and _called(2 * z) is None
+    H = np.array(_FDHessian(cb, 3)(np.array([0.2, 0.5, 1.0])))     # z[2] on its upper bound: a step back
+    assert np.allclose(H, A, atol=1e-6)
