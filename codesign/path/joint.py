@@ -212,7 +212,7 @@ class JointProfile:
     Hessian of the Lagrangian is assembled from two cheap parts (`hessian`): CasADi's own of the
     profile, design-limit and other symbolic rows, and the per-point model's second derivatives in
     p as one mapped SX Hessian, weighted by the equality rows' multipliers (CasADi's generic route
-    through the mapped model costs about 20 times more)."""
+    through the mapped model took 3.8 s per Hessian against 0.2 s on the 14-variable cycle)."""
 
     def __init__(self, cycle, z, p_of_z, Mz, p_start):
         """cycle: the problem's PathCycle; z: the design NLP's variables (MX); p_of_z: p as an MX
@@ -255,9 +255,11 @@ class JointProfile:
     def warm_start(self, p, c=None):
         """(w, y) at the numeric design p: its fixed-design TOPP profile and its per-point values."""
         pr = self.rows
+        Y, D = pr.cycle.program.values(np.asarray(p, dtype=float))
         if c is None:
-            c = pr.cycle.solve(p, warm=False)[0].c
-        Y, _ = pr.cycle.program.values(np.asarray(p, dtype=float))
+            sol = pr.cycle.solve(p, warm=False)[0]
+            # a start design whose profile does not converge starts from the TOPP's slow feasible guess
+            c = sol.c if sol.converged else pr.cycle.nlp.initial_guess(Y, D)
         return np.concatenate([pr.warm_start(p, c), (np.asarray(Y) / self.y_scale).ravel(order="F")])
 
     def hessian(self, x_all, f, design_rows, callbacks=()):
