@@ -57,6 +57,9 @@ def explain(nlp, best, metrics) -> tuple[dict, list]:
                 break
             low = np.isfinite(lbg[i]) and g[i] - lbg[i] <= ACTIVE_G
             up = np.isfinite(ubg[i]) and ubg[i] - g[i] <= ACTIVE_G
+            # as for the bounds: near its bound with a multiplier of the bound's sign, a row is active
+            low = low or (np.isfinite(lbg[i]) and g[i] - lbg[i] <= NEAR_Z and lam_g[i] < -ACTIVE_LAM)
+            up = up or (np.isfinite(ubg[i]) and ubg[i] - g[i] <= NEAR_Z and lam_g[i] > ACTIVE_LAM)
             if not (low or up):
                 continue
             # tightening a row = raising its requirement: for a lower bound lbg by +1/scale
