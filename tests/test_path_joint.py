@@ -1,0 +1,179 @@
+"""The cycle co-design as one NLP (codesign.path.joint): against the fixed-design TOPP
+(codesign.path.topp, a different transcription in s_dot) at fixed designs, and its optimum
+re-evaluated by that TOPP and by toppra with Pinocchio's RNEA."""
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from codesign.model import ArmModel
+from codesign.path.cycle import PathCycle
+from codesign.path.joint import FixedDesignProfile
+from codesign.path.spec import load_path_file
+from codesign.problem import load_problem
+
+ROOT = Path(__file__).resolve().parent.parent
+CYCLE = ROOT / "problems" / "ur5e_cycle_gen2.toml"
+
+
+@pytest.fixture(scope="module")
+def gen2_cycle():
+    model = ArmModel("ur5e", "gen2")
+    spec = load_path_file(CYCLE, model.n, model.catalogue)
+    p = model.design(ratio=40.0)
+    return model, spec, PathCycle(model, spec, p, grid_points=6)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("ratio", [40.0, 12.0])
+def test_fixed_design_time_equals_the_topp(gen2_cycle, ratio):
+    """At a fixed design, the one-NLP transcription (b = s_dot^2, from a slow start) finds the TOPP's
+    time far within the grid's declared tolerance, and its profile satisfies the TOPP's own rows."""
+    model, spec, cyc = gen2_cycle
+    p = model.design(ratio=ratio)
+    topp = cyc.solve(p, warm=False)[0]
+    assert topp.converged
+    T, b, status = FixedDesignProfile(cyc).solve(p)
+    assert status == "Solve_Succeeded"
+    assert abs(T - topp.time_s) / topp.time_s < 0.1 * spec.convergence_tolerance
+    Y, D = cyc.program.values(p)
+    P = cyc.nlp.parameters(Y, D)
+    rows = np.array(cyc.nlp.f_rows(cyc.nlp.lifted(np.sqrt(np.maximum(b, 0.0)), P), P)).ravel()
+    ineq = np.ones(rows.size, bool)
+    ineq[cyc.nlp.family_slices["lift"]] = False
+    assert np.max(rows[ineq]) < 1e-4                 # relative rows: within 0.01 % of every limit
+    # the same time from the profile itself, by the TOPP's own time function
+    assert float(cyc.nlp.f_time(np.sqrt(np.maximum(b, 0.0)), P)[0]) == pytest.approx(T, rel=1e-3)
+
+
+def _problem(tmp_path, text, **subs):
+    for k, v in subs.items():
+        text = re.sub(rf"(?m)^{k} = [^#\n]*", f"{k} = {v} ", text)
+    f = tmp_path / "cycle.toml"
+    f.write_text(text)
+    return load_problem(f)
+
+
+@pytest.mark.slow
+def test_codesign_converges_and_the_topp_confirms_its_time(tmp_path):
+    from codesign.solve.multistart import solve
+    prob = _problem(tmp_path, CYCLE.read_text(), grid_points=6, multistart=1, n_raw=4000)
+    res = solve(prob, progress=lambda s: None)
+    assert res.status == "converged" and res.starts[0].return_status == "Solve_Succeeded"
+    nlp = res.nlp
+    p_opt, p_start = nlp.p_of_x(res.x), nlp.p_of_x(nlp.x_init)
+    fresh = PathCycle(nlp.model, prob.task_path, p_start)      # an independent TOPP of the same grid
+    t_opt = fresh.solve(p_opt, warm=False)[0]
+    t_start = fresh.solve(p_start, warm=False)[0]
+    assert t_opt.converged and t_start.converged
+    assert res.fun == pytest.approx(t_opt.time_s, rel=1e-3)
+    assert res.metrics["cycle_time_s"] == pytest.approx(t_opt.time_s, rel=1e-6)
+    assert t_opt.time_s < 0.99 * t_start.time_s                # the co-design shortens the cycle
+    # the design satisfies the problem's mass constraint
+    assert res.explanation["total_arm_mass_kg"] <= prob.constraints.max_total_mass_kg * (1 + 1e-6)
+
+
+ONE_SEGMENT = """
+[problem]
+name = "one_segment_cycle"
+arm = "ur5e"
+technology = "gen2"
+
+[variables.gear_ratios]
+lower = 5.0
+upper = 200.0
+initial = 40.0
+unit = "-"
+
+[parameters]
+torques = [150.0, 150.0, 150.0, 28.0, 28.0, 28.0]    # fixed: the RMS row (toppra has none) stays slack
+
+[objective]
+kind = "cycle_time"
+region = "hands_and_fingers"
+
+[constraints]
+motor_speed_limits = true
+max_total_mass_kg = 20.6
+
+[solver]
+multistart = 1
+presolve_poses = 0
+
+[solver.ipopt]
+tol = 1e-8
+
+[sample]
+n_raw = 4000
+
+[path]
+unit = "deg"
+start = [-30.0, -100.0, 100.0, -90.0, -90.0, 0.0]
+grid_points = 40
+payload_kg = 2.0
+payload_com_m = [0.0, 0.0, 0.05]
+payload_inertia_kg_m2 = [0.004, 0.004, 0.002]
+
+[[path.segments]]
+to = [60.0, -70.0, 80.0, -100.0, -80.0, 40.0]
+region = "chest"
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.pinocchio
+def test_codesign_optimum_reevaluated_by_toppra_with_pinocchio(tmp_path):
+    """The co-designed design of a one-segment joint-space move, handed to toppra (TOPP-RA) with
+    Pinocchio's RNEA, the design's torque and joint speed limits and the same per-point safe path-speed
+    bound: toppra's time agrees with the co-design's reported cycle time within the grid's error."""
+    pytest.importorskip("pinocchio")
+    pytest.importorskip("toppra")
+    from test_path_toppra import _pin, _toppra_time
+    from codesign.solve.multistart import solve
+    prob = _problem(tmp_path, ONE_SEGMENT)
+    res = solve(prob, progress=lambda s: None)
+    assert res.status == "converged"
+    nlp = res.nlp
+    p = nlp.p_of_x(res.x)
+    n = nlp.model.n
+    fine = PathCycle(nlp.model, prob.task_path, p)       # the reported grid, an independent TOPP
+    sol, Y, D = fine.solve(p, warm=False)
+    assert sol.converged, sol.status
+    assert sol.time_s == pytest.approx(res.metrics["cycle_time_s"], rel=1e-6)
+    # toppra has neither the RMS row nor the motor envelope's voltage line: fair only where they do not bind
+    assert np.max(sol.g[fine.nlp.family_slices["rms"]]) < -1e-3
+    gr = fine.grids[0]
+    T, w = D[:n], D[2 * n:3 * n]
+    limiting = fine.table(sol, Y, D)["limiting"]
+    assert not limiting.str.startswith("torque_speed").any(), limiting.value_counts()
+    pm, _, data = _pin(nlp.model, p, payload=(2.0, (0.004, 0.004, 0.002), (0.0, 0.0, 0.05)))
+    beta = Y[3 * n + 2] / Y[3 * n]
+
+    def vlim(s):
+        lim = np.minimum(w, np.abs(gr.dq[0]) * np.interp(s, gr.s, beta))
+        return np.vstack([-lim, lim]).T
+    t_same = _toppra_time(pm, data, gr, T, vlim, prob.task_path.grid_points)
+    t_fine = _toppra_time(pm, data, gr, T, vlim, 400)
+    # the reported time against toppra on the same grid: within 1 %
+    assert abs(res.fun - t_same) / t_same < 0.01
+    # at twice the grid, again within 1 % of toppra on that grid, and closer to toppra's 400-interval time
+    N = prob.task_path.grid_points
+    t_2N = PathCycle(nlp.model, prob.task_path, p, grid_points=2 * N).solve(p, warm=False)[0]
+    assert t_2N.converged
+    assert abs(t_2N.time_s - _toppra_time(pm, data, gr, T, vlim, 2 * N)) / t_2N.time_s < 0.01
+    assert abs(t_2N.time_s - t_fine) < abs(res.metrics["cycle_time_s"] - t_fine)
+
+
+def test_a_callback_objective_is_found_and_its_curvature_differenced():
+    """The one NLP's Hessian finds a compiled metric's callback behind CasADi's output node and adds
+    the forward differences of its exact gradient: a quadratic's Hessian comes back."""
+    import casadi as ca
+    from codesign.path.joint import _called, _FDHessian
+    from codesign.solve.callbacks import MetricCallback
+    A = np.array([[2.0, 0.5, 0.0], [0.5, 1.0, -0.3], [0.0, -0.3, 3.0]])
+    cb = MetricCallback("objective", lambda z: (0.5 * z @ A @ z, A @ z), 3)
+    z = ca.MX.sym("z", 3)
+    assert _called(cb(z)) == "objective" and _called(2 * z) is None
+    H = np.array(_FDHessian(cb, 3)(np.array([0.2, 0.5, 1.0])))     # z[2] on its upper bound: a step back
+    assert np.allclose(H, A, atol=1e-6)
