@@ -90,6 +90,16 @@ def median_with_gradient(m):
     return 0.5 * (m[i] + m[j]), grad
 
 
+def _check_quantile_inputs(values, share, h):
+    """The smooth quantile's inputs: a bandwidth h > 0, a share in (0, 1), finite values."""
+    if not h > 0:
+        raise InputError(f"smooth quantile bandwidth: expected > 0, got {h}")
+    if not 0 < share < 1:
+        raise InputError(f"smooth quantile share: expected in (0, 1), got {share}")
+    if not np.all(np.isfinite(values)):
+        raise InputError("smooth quantile: expected finite values")
+
+
 def smooth_quantile(y, share, h):
     """(t, dt/dy): smooth lower `share`-quantile of real values y, absolute bandwidth h (y's unit).
 
@@ -104,12 +114,7 @@ def smooth_quantile(y, share, h):
     at most share * n of the y_i lie below t - h.
     """
     y = np.asarray(y, dtype=float).ravel()
-    if not h > 0:
-        raise InputError(f"smooth quantile bandwidth: expected > 0, got {h}")
-    if not 0 < share < 1:
-        raise InputError(f"smooth quantile share: expected in (0, 1), got {share}")
-    if not np.all(np.isfinite(y)):
-        raise InputError("smooth quantile: expected finite values")
+    _check_quantile_inputs(y, share, h)
     n = y.size
     target = share * n
     lo, hi = float(y.min()) - h, float(y.max()) + h       # count(lo) - target < 0 < count(hi) - target
@@ -137,12 +142,7 @@ def smooth_quantile_rows(Y, share, h):
     Y = np.asarray(Y, dtype=float)
     if Y.ndim != 2:
         raise InputError(f"smooth quantile rows: expected a 2-D array, got shape {Y.shape}")
-    if not h > 0:
-        raise InputError(f"smooth quantile bandwidth: expected > 0, got {h}")
-    if not 0 < share < 1:
-        raise InputError(f"smooth quantile share: expected in (0, 1), got {share}")
-    if not np.all(np.isfinite(Y)):
-        raise InputError("smooth quantile: expected finite values")
+    _check_quantile_inputs(Y, share, h)
     n = Y.shape[1]
     target, tol = share * n, 1e-13 * n
     # the bracket and the start of smooth_quantile, so that each row takes its very steps: where
