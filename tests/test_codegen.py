@@ -123,3 +123,39 @@ def test_cli_codegen_writes_files(tmp_path, capsys):
     assert info["design"][:6] == [57.0] * 6
     for f in ("codesign_model.c", "codesign_model.h", "libcodesign_model.so"):
         assert (tmp_path / "o" / f).exists()
+
+
+@pytest.mark.slow
+def test_exported_path_functions_equal_the_in_process_ones(tmp_path):
+    """`export(..., path_payload=...)` (`codesign codegen --path FILE`) writes the per-point path
+    functions as their own library; loaded from the output folder they give the in-process values."""
+    from codesign.path.pointwise import PathFunctions
+    from codesign.path.spec import load_path_file
+    model = ArmModel(technologies="gen2")
+    payload = load_path_file("problems/ur5e_cycle_gen2.toml", model.n).payload
+    quick = ("-O0", "-fPIC", "-shared")               # the same C; -O0 keeps the test's compile short
+    export(model, region("chest"), tmp_path, flags=quick, path_payload=payload)
+    info = json.loads((tmp_path / "model.json").read_text())
+    assert info["path_library"]["functions"] == ["path_point", "path_point_jac", "path_design", "path_design_jac"]
+    lib = str(tmp_path / info["path_library"]["library"])
+    ref = PathFunctions(model, payload)
+    rng = np.random.default_rng(5)
+    p = model.design(ratio=40.0)
+    for _ in range(3):
+        q, dq, ddq = rng.uniform(-2, 2, 6), rng.uniform(-1, 1, 6), rng.uniform(-3, 3, 6)
+        reg = [150e3, 40.0, 140.0]                     # k N/m, m_H kg, F N (a chest-like region)
+        for name, f in (("path_point", ref.f_point), ("path_point_jac", ref.f_point_jac)):
+            ext = ca.external(name, lib)
+            for a, b in zip(ext.call([q, dq, ddq, reg, p]), f.call([q, dq, ddq, reg, p])):
+                np.testing.assert_allclose(np.array(a), np.array(b), rtol=1e-10, atol=1e-12)
+    for name, f in (("path_design", ref.f_design), ("path_design_jac", ref.f_design_jac)):
+        for a, b in zip(ca.external(name, lib).call([p]), f.call([p])):
+            np.testing.assert_allclose(np.array(a), np.array(b), rtol=1e-12, atol=0)
+
+
+def test_cli_codegen_path_file_is_checked_before_anything_is_written(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[problem]\nname = 'x'\n")
+    assert main(["codegen", "--tech", "gen2", "--path", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "bad.toml" in err and "path" in err and not (tmp_path / "o").exists()

@@ -11,6 +11,10 @@ def add_parser(sub):
     add_design_options(p)
     p.add_argument("--region", default=DEFAULT_REGION, help="ISO/TS 15066 body region of v_safe")
     p.add_argument("--out", required=True, help="output directory")
+    p.add_argument("--path", metavar="FILE", default=None,
+                   help="also export the per-point path functions (libcodesign_path.so: the torque coefficients, "
+                        "the reflected mass in the direction of motion and the permissible speeds, docs/path.md) "
+                        "with the payload of the [path] of FILE (a problem or path file)")
     p.set_defaults(func=run)
 
 
@@ -28,14 +32,19 @@ def run(args):
         raise CodesignError(f"--ratios: expected {model.n} comma-separated ratios, got {len(args.ratios)}")
     design = model.layout.pack(ratio=args.ratio, ratios=args.ratios, reach=args.reach,
                                wrist_position=args.wrist_position)
+    payload = None
+    if args.path is not None:            # validated, like every input, before anything is written
+        from codesign.path.spec import load_path_file
+        payload = load_path_file(args.path, model.n, catalogue).payload
     with output_transaction(args.out, owned=_codegen_file) as stage:
-        lib = export(model, model.catalogue.region(args.region), stage, design)
+        lib = export(model, model.catalogue.region(args.region), stage, design, path_payload=payload)
     lib = Path(args.out) / lib.name
-    print(f"wrote C source, header and {lib} (see {args.out}/model.json)")
+    also = f" and {Path(args.out) / 'libcodesign_path.so'}" if payload is not None else ""
+    print(f"wrote C source, header and {lib}{also} (see {args.out}/model.json)")
     return 0
 
 
 def _codegen_file(name: str) -> bool:
     """Is `name` a file `codesign codegen` writes (so a rerun may replace the folder)?"""
     return name in ("manifest.json", "model.json", "codesign_driver.h") or name.startswith(
-        ("codesign_model", "libcodesign_model"))
+        ("codesign_model", "libcodesign_model", "codesign_path", "libcodesign_path"))

@@ -87,7 +87,7 @@ class PathFunctions:
         w0, wb = [], []
         for j, t in enumerate(m.technology_records):
             motor = m.catalogue.motor_of(t)
-            r = (t.mass["r_p"] if t.is_mr else 1.0) * ratios[j]
+            r = t.pre_clutch_ratio * ratios[j]
             w0.append(motor.max_speed / r)
             wb.append(motor.base_speed / r)
         d = ca.vertcat(torques, torques / ca.DM(OL), w_lim, *w0, *wb)
