@@ -113,3 +113,21 @@ def test_an_arm_changed_in_memory_gets_its_own_evaluator(store, small_sample):
     assert not np.allclose(m_heavy, m_base)
     direct = [float(heavy.f_m_max(q, p)) for q in small_sample.q[:5]]    # the heavy arm's own direct model
     np.testing.assert_allclose(WorkspaceEvaluator(heavy, small_sample).masses(p, "total")[:5], direct, rtol=1e-9)
+
+
+def test_every_code_fingerprint_covers_the_cache_format(tmp_path, monkeypatch):
+    """A key built on code_fingerprint(parts) changes with infra/cache.py, the entries' format,
+    whatever parts it names: an entry of an older format is another key, never a 'damaged' one."""
+    from codesign.infra import provenance
+    for rel in ("metric/evaluator.py", "infra/cache.py"):
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text(f"# {rel}\n")
+    monkeypatch.setattr(provenance, "PACKAGE_ROOT", tmp_path)
+    provenance.code_fingerprint.cache_clear()
+    before = provenance.code_fingerprint(("metric/evaluator.py",))
+    (tmp_path / "infra/cache.py").write_text("# another entry format\n")
+    provenance.code_fingerprint.cache_clear()
+    after = provenance.code_fingerprint(("metric/evaluator.py",))
+    provenance.code_fingerprint.cache_clear()
+    assert before != after
+    assert provenance.code_fingerprint(None) == provenance.code_fingerprint(None)     # all files: counted once

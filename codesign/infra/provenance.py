@@ -46,9 +46,12 @@ def _package_files(parts):
 def code_fingerprint(parts: tuple | None = ("records", "model", "metric", "data"), extra: tuple = ()) -> str:
     """SHA-256 over the package's own files under `parts` (subpackages or files, relative to
     the package), plus `extra` files (e.g. a user's arm file). Computed from the tree, so a
-    new module is covered without anyone listing it."""
+    new module is covered without anyone listing it. The cache's own module is always included:
+    its entry format is part of every key (an entry of an older format is then another key,
+    not a damaged entry to warn about)."""
     h = hashlib.sha256()
-    for f in _package_files(parts) + [Path(e) for e in extra]:
+    own = [f for f in _package_files(("infra/cache.py",)) if f not in _package_files(parts)]
+    for f in _package_files(parts) + own + [Path(e) for e in extra]:
         rel = f.relative_to(PACKAGE_ROOT).as_posix() if f.is_relative_to(PACKAGE_ROOT) else f.name
         h.update(rel.encode())
         h.update(f.read_bytes())
