@@ -124,10 +124,12 @@ def test_every_code_fingerprint_covers_the_cache_format(tmp_path, monkeypatch):
         (tmp_path / rel).write_text(f"# {rel}\n")
     monkeypatch.setattr(provenance, "PACKAGE_ROOT", tmp_path)
     provenance.code_fingerprint.cache_clear()
-    before = provenance.code_fingerprint(("metric/evaluator.py",))
-    (tmp_path / "infra/cache.py").write_text("# another entry format\n")
-    provenance.code_fingerprint.cache_clear()
-    after = provenance.code_fingerprint(("metric/evaluator.py",))
-    provenance.code_fingerprint.cache_clear()
-    assert before != after
-    assert provenance.code_fingerprint(None) == provenance.code_fingerprint(None)     # all files: counted once
+    try:
+        before = provenance.code_fingerprint(("metric/evaluator.py",))
+        (tmp_path / "infra/cache.py").write_text("# another entry format\n")
+        provenance.code_fingerprint.cache_clear()
+        after = provenance.code_fingerprint(("metric/evaluator.py",))
+        assert before != after
+        assert provenance.code_fingerprint(None) == provenance.code_fingerprint(None)   # all files: counted once
+    finally:
+        provenance.code_fingerprint.cache_clear()      # no fingerprint of the temporary tree outlives the test
