@@ -57,7 +57,7 @@ def _timed_callbacks(nlp):
 
 
 def measure(nlp, iterations, passes, profile=False):
-    from codesign.solve.multistart import iteration_reporter  # noqa: F401  (the solve's own import path)
+    from codesign.solve.ipopt import iteration_reporter  # noqa: F401  (the solve's own import path)
     p = nlp.p_of_x(nlp.x_init)
     t_pass = []
     for k in range(passes):

@@ -9,13 +9,6 @@ from pathlib import Path
 
 PKG = Path(__file__).resolve().parent.parent / "codesign"
 
-# Cycles that other open work removes (issue 18, items 2 and 4); nothing may join them and no
-# other cycle may appear. Delete an entry when its cycle is gone.
-KNOWN_CYCLES = [
-    {"codesign.solve.multistart", "codesign.solve.staged"},                         # one IPOPT layer
-    {"codesign.cli", "codesign.cli.calibrate", "codesign.cli.pareto", "codesign.cli.solve"},  # exit codes
-]
-
 # stage -> the stages it may import (docs/architecture.md, "Dependencies")
 ALLOWED = {
     "errors": set(),
@@ -128,8 +121,7 @@ def test_the_cycle_finder_finds_a_cycle():
 
 def test_no_import_cycle_inside_the_package():
     found = cycles(import_graph())
-    new = [sorted(c) for c in found if c not in KNOWN_CYCLES]
-    assert new == [], f"import cycles: {new}"
+    assert found == [], f"import cycles: {[sorted(c) for c in found]}"
 
 
 def test_the_stages_import_only_the_stages_before_them():

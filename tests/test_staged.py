@@ -9,7 +9,7 @@ import pytest
 
 from codesign.problem import load_problem
 from codesign.solve import DesignNLP, solve
-from codesign.solve import multistart
+from codesign.solve import ipopt, multistart
 from codesign.solve import staged
 from codesign.solve.staged import presolve_plan, presolve_size, subsample
 
@@ -46,7 +46,7 @@ def problem(tmp_path_factory):
 @pytest.mark.slow
 def test_staged_matches_full_sample_multistart(problem, tmp_path, monkeypatch):
     lines = []
-    monkeypatch.setattr(multistart, "PROGRESS_EVERY_S", 0.0)   # an iteration line at every iteration
+    monkeypatch.setattr(ipopt, "PROGRESS_EVERY_S", 0.0)   # an iteration line at every iteration
     staged = solve(problem, tmp_path / "s", progress=lines.append)
     full = solve(dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, presolve_poses=0)),
                  progress=lambda *a: None)

@@ -7,17 +7,9 @@ import os
 import sys
 
 from codesign import __version__
+from codesign.cli.exit_codes import EXIT_BUG, EXIT_INPUT, EXIT_SIGINT, EXIT_SYSTEM
 from codesign.cli.options import _urdf_arm
 from codesign.errors import CodesignError
-
-# Exit codes (docs/reliability.md)
-EXIT_OK = 0
-EXIT_BUG = 1             # an internal error: a bug to report (rerun with --debug)
-EXIT_INPUT = 2           # a user mistake: bad option, problem or data file, unwritable output
-EXIT_NOT_CONVERGED = 3   # solve: no start converged (the result says why)
-EXIT_SYSTEM = 4          # the system refused: out of memory, disk full, no permission
-EXIT_SIGINT = 130        # interrupted by SIGINT (Ctrl-C)
-EXIT_SIGTERM = 143       # stopped by SIGTERM
 
 
 def build_parser():

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import sys
 
-from codesign.cli import EXIT_NOT_CONVERGED
+from codesign.cli.exit_codes import EXIT_NOT_CONVERGED
 from codesign.cli.options import _int_in, _reading_dict
 
 

@@ -1,7 +1,7 @@
 """`codesign pareto`: objective against one [task] requirement or the [path] cycle-time bound, warm-started along the front."""
 from __future__ import annotations
 
-from codesign.cli import EXIT_NOT_CONVERGED
+from codesign.cli.exit_codes import EXIT_NOT_CONVERGED
 from codesign.cli.options import _floats, _int_in
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-EXIT_NOT_CONVERGED = 3
+from codesign.cli.exit_codes import EXIT_NOT_CONVERGED
 
 
 def add_path_options(p):

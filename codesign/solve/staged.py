@@ -25,6 +25,8 @@ import time
 import numpy as np
 
 from codesign.metric.sampling import PoseSample
+from codesign.solve.ipopt import iteration_reporter, run_start
+from codesign.solve.nlp import DesignNLP
 
 PRESOLVE_FRACTION = 0.02   # the sub-sample: this share of the sample's poses, at least [solver] presolve_poses ...
 MIN_RATIO = 4              # ... and at most a quarter of the sample ...
@@ -147,8 +149,6 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
     """Run the starts zs (normalised variables) of nlp on its first n_sub poses and refine the best
     on all. Returns (starts, log texts, converged refine starts, extra solver-record entries:
     n_converged counts the starts converged on the sub-sample, refine_converged the refines)."""
-    from codesign.solve.multistart import iteration_reporter, run_start
-    from codesign.solve.nlp import DesignNLP
     sub = DesignNLP(nlp.problem, evaluator=nlp.ev.for_sample(subsample(nlp.sample, n_sub)))
     sub.f_scale = nlp.f_scale               # one objective scale: the multipliers carry over
     sub.eps = presolve_band(nlp.eps, nlp.sample.n, n_sub)
