@@ -80,7 +80,7 @@ def measure(nlp, iterations, passes, profile=False):
         prof.stop()
         print(prof.output_text(unicode=False, color=False))
     it = max(st.iterations, 1)
-    return statistics.median(t_pass), wall / it, spent[0] / it, spent[1] / it, it, nlp._obj.cached.calls
+    return statistics.median(t_pass), wall / it, spent[0] / it, spent[1] / it, it, nlp.objective_evaluations
 
 
 def main(argv=None):

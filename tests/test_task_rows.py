@@ -128,4 +128,4 @@ def test_rows_are_one_callback_evaluated_once_per_design(tmp_path):
     nlp.solve_from(0, np.full(nlp.nx, 0.5))
     cached = cbs[0].cached
     # distinct designs IPOPT evaluated: no more passes than objective evaluations (one per design)
-    assert 1 <= cached.calls <= nlp._obj.cached.calls + 1
+    assert 1 <= cached.calls <= nlp.objective_evaluations + 1

@@ -8,7 +8,9 @@ gradient J^T r is formed from a central-difference Jacobian of r (step `fd_step`
 medians are smooth medians (band `smoothing`; the exact-median values at the fit are
 reported too); the Hessian given to IPOPT is the Gauss-Newton J^T J (exact for a zero residual,
 positive semi-definite always). Multistart: the declared start, then
-seeded uniform draws within the bounds; the best converged start is the fit.
+a seeded Latin hypercube within the bounds (codesign.solve.ipopt.start_points, as solve's);
+the best start that converged, at IPOPT's tolerance or at its acceptable level (the medians'
+noise: codesign.solve.ipopt.converged), is the fit.
 
 Uncertainty: Gauss-Newton covariance Cov = s^2 (J_theta^T J_theta)^-1 of the whitened
 Jacobian at the fit, with s^2 = chi^2 / (m - p) when there are more targets than
@@ -25,12 +27,12 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
+import codesign.solve.ipopt as ipopt
 from codesign.calibrate.targets import TargetModel
 from codesign.errors import CodesignError
 from codesign.infra import interrupt
 from codesign.records.readings import Readings
-
-SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+from codesign.solve.result import Start
 
 
 def readings_of(problem, theta, n_links: int) -> Readings:
@@ -47,17 +49,6 @@ def readings_of(problem, theta, n_links: int) -> Readings:
     if per_link:
         kw["structure_share"] = tuple(shares)
     return problem.readings.replace(**kw)
-
-
-@dataclass
-class Start:
-    index: int
-    z0: list
-    status: str
-    theta: list | None = None
-    cost: float | None = None
-    iterations: int = 0
-    seconds: float = 0.0
 
 
 @dataclass
@@ -236,16 +227,15 @@ def _fit(problem, progress) -> FitResult:
     # The medians make r piecewise smooth (many small kinks as poses swap places), so the
     # gradient carries noise of the order of the kinks: besides the tolerance, IPOPT also stops
     # once the objective no longer changes (acceptable_* options).
-    opts = {"ipopt.max_iter": problem.solver.max_iter, "ipopt.tol": problem.solver.tol,
-            "ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.nlp_scaling_method": "none",
-            "ipopt.acceptable_tol": problem.solver.acceptable_tol, "ipopt.acceptable_iter": 2,
-            "ipopt.acceptable_obj_change_tol": 1e-6}
+    opts = ipopt.options({"ipopt.max_iter": problem.solver.max_iter, "ipopt.tol": problem.solver.tol,
+                          "ipopt.print_level": 0, "ipopt.nlp_scaling_method": "none",
+                          "ipopt.acceptable_tol": problem.solver.acceptable_tol, "ipopt.acceptable_iter": 2,
+                          "ipopt.acceptable_obj_change_tol": 1e-6})
     solver = ca.nlpsol("calibration", "ipopt", {"x": z, "f": cost(z)}, opts)
-    rng = np.random.default_rng(problem.solver.seed)
     z_first = np.array([(f.start - f.lower) / (f.upper - f.lower) for f in problem.free])
     r0, _ = res(z_first)
     res.scale = max(1.0, 0.5 * float(r0 @ r0))
-    starts = [z_first] + [rng.uniform(0, 1, n) for _ in range(problem.solver.multistart - 1)]
+    starts = ipopt.start_points(z_first, problem.solver.multistart, problem.solver.seed)
     runs, best = [], None
     for i, z0 in enumerate(starts):
         ts = time.perf_counter()
@@ -255,17 +245,19 @@ def _fit(problem, progress) -> FitResult:
             status = stats["return_status"]
         except RuntimeError as exc:                    # an evaluation failed inside IPOPT
             interrupt.check()                          # ... or a signal was raised inside it
-            runs.append(Start(i, z0.tolist(), f"error: {exc}", seconds=time.perf_counter() - ts))
+            runs.append(Start(i, res.theta(z0).tolist(), f"error: {exc}", "error", None, [], 0,
+                              time.perf_counter() - ts, 0.0))
             continue
         interrupt.check()                              # IPOPT reports a swallowed signal as a failed start
         zs = np.clip(np.array(sol["x"]).ravel(), 0, 1)
         c = float(sol["f"]) * res.scale
-        run = Start(i, z0.tolist(), status, res.theta(zs).tolist(), c, int(stats.get("iter_count", 0)),
-                    time.perf_counter() - ts)
+        # bounds are the only constraints (and the end is clipped into them): violation 0
+        run = Start(i, res.theta(z0).tolist(), ipopt.status_of(status), status, c, res.theta(zs).tolist(),
+                    int(stats.get("iter_count", 0)), time.perf_counter() - ts, 0.0)
         runs.append(run)
         progress(f"  start {i}: {status}, cost {c:.6g}, parameters "
-                 + ", ".join(f"{f.name}={v:.5g}" for f, v in zip(problem.free, run.theta)))
-        if status in SUCCESS and (best is None or c < best[1]):
+                 + ", ".join(f"{f.name}={v:.5g}" for f, v in zip(problem.free, run.x)))
+        if ipopt.converged(run, acceptable=True) and (best is None or c < best[1]):
             best = (zs, c)
     out = FitResult("failed", None, None, starts=runs, n_evaluations=res.tm.n_evaluations)
     if best is None:

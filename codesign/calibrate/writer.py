@@ -71,7 +71,7 @@ def _write(problem, fit, out: Path, command: str) -> dict:
                         "solver": dataclasses.asdict(problem.solver),
                         "free": [dataclasses.asdict(f) for f in problem.free],
                         "fixed_readings": problem.readings.as_dict()},
-           "starts": [dataclasses.asdict(s) for s in fit.starts], "n_evaluations": fit.n_evaluations,
+           "starts": [s.record() for s in fit.starts], "n_evaluations": fit.n_evaluations,
            "seconds": fit.seconds, "versions": versions()}
     if fit.status == "converged":
         T, P = target_rows(problem, fit), parameter_rows(problem, fit)

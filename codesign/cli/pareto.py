@@ -31,4 +31,5 @@ def run(args):
         obj = "-" if r["objective"] is None else f"{r['objective']:.5g} {r['objective_unit']}"
         print(f"  {args.quantity} = {r[args.quantity]:g}: {r['status']}, {r['objective_kind']} {obj}")
     print(f"  wrote {args.out}/pareto.csv, pareto.json, pareto.png")
-    return 0 if all(r["status"] == "converged" for r in rows) else EXIT_NOT_CONVERGED
+    from codesign.solve.ipopt import CONVERGED
+    return 0 if all(r["status"] == CONVERGED for r in rows) else EXIT_NOT_CONVERGED

@@ -1,16 +1,69 @@
-"""Running IPOPT starts: one start with its log and progress lines.
+"""The one IPOPT layer: option defaults, the status table and the definition of success,
+the start points, and running one start with its log and progress lines.
 
-The multistart (codesign.solve.multistart) and the staged drivers (codesign.solve.staged)
-both run their starts through here, so neither imports the other.
+`solve` (codesign.solve.multistart and codesign.solve.staged, which run their starts
+through here and so do not import each other), `calibrate` (codesign.calibrate.fit) and
+`pareto` (through `solve`) all use it. The options of a problem file are validated when
+the file is read (codesign.problem.ipopt_options: the loader comes before this stage).
+
+Success: a start has converged only when IPOPT returns Solve_Succeeded (its convergence
+test at the requested `tol`). Solved_To_Acceptable_Level is reported verbatim, not as
+converged: a staged solve may refine such an end (codesign.solve.staged), but no solve
+result claims an optimum from it. Calibration alone also accepts it, and says so where it
+asks (`converged(start, acceptable=True)`).
 """
 from __future__ import annotations
 
 import time
 
+import numpy as np
+
 from codesign.infra import interrupt
 from codesign.infra.display import duration
 
 PROGRESS_EVERY_S = 2.0     # an iteration line at most this often while a start runs
+
+# Every nlpsol: no CasADi timing table and no IPOPT banner in the user's terminal.
+BASE_OPTIONS = {"print_time": False, "ipopt.sb": "yes"}
+
+SUCCESS = "Solve_Succeeded"
+ACCEPTABLE = "Solved_To_Acceptable_Level"    # IPOPT's acceptable-level test: not a success
+# IPOPT's return status -> the status a start reports (any other is reported verbatim)
+STATUS = {SUCCESS: "converged", "Infeasible_Problem_Detected": "infeasible"}
+CONVERGED = STATUS[SUCCESS]
+
+
+def options(*layers, user=None) -> dict:
+    """nlpsol options: BASE_OPTIONS, then each dict of layers in turn, then `user` (a problem's
+    [solver.ipopt], names without the "ipopt." prefix), which wins."""
+    out = dict(BASE_OPTIONS)
+    for layer in layers:
+        out.update(layer or {})
+    out.update({f"ipopt.{k}": v for k, v in (user or {}).items()})
+    return out
+
+
+def status_of(return_status: str) -> str:
+    """The status a start reports for IPOPT's return status (STATUS)."""
+    return STATUS.get(return_status, return_status)
+
+
+def converged(start, acceptable=False) -> bool:
+    """The definition of success of a start (the module docstring). acceptable: also
+    Solved_To_Acceptable_Level, for a caller that declares IPOPT's acceptable-level test as
+    its stop (calibrate: a finite-difference gradient of smooth medians carries noise that
+    no tight `tol` gets under; its problem files set `acceptable_tol`). solve never does."""
+    return start.status == CONVERGED or (acceptable and start.return_status == ACCEPTABLE)
+
+
+def start_points(z_first, count: int, seed: int) -> list:
+    """count start points in the unit box: z_first, then count - 1 rows of a Latin hypercube
+    seeded by seed (each variable's range cut in count - 1 strata, one point in each)."""
+    from scipy.stats import qmc     # imported here: scipy.stats costs ~1 s to import
+    z0 = [np.asarray(z_first, dtype=float)]
+    if count > 1:
+        z0.extend(qmc.LatinHypercube(d=len(z0[0]), seed=np.random.default_rng(seed)).random(count - 1))
+    return z0
 
 
 def iteration_reporter(progress, label, every_s=None):
@@ -47,7 +100,7 @@ def run_start(nlp, k, z0, ipopt_log, label, progress, on_start, clock=None, **wa
         interrupt.check()                 # IPOPT turns a signal raised in a callback into an error
         raise
     interrupt.check()                     # ... or into a failed start: stop the multistart here
-    st.solution = nlp.last_solution       # not a dataclass field: kept for explain(), not recorded
+    st.solution = nlp.last_solution       # kept for explain() and a warm start, not recorded
     text = ""
     if ipopt_log.exists():                # IPOPT appends: keep only this start's part
         with open(ipopt_log) as fh:

@@ -1,7 +1,7 @@
 """Solving declared design problems with IPOPT (CasADi nlpsol), multistart, honestly reported.
 
-A start counts as converged only when IPOPT returns Solve_Succeeded; a result claims an
-optimum only if some start converged. The NLP itself is codesign.solve.nlp; the result
+A start counts as converged only when IPOPT returns Solve_Succeeded (the one definition,
+codesign.solve.ipopt.converged); a result claims an optimum only if some start converged. The NLP itself is codesign.solve.nlp; the result
 object codesign.solve.result; its files codesign.solve.outputs.
 """
 from __future__ import annotations
@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+import codesign.solve.ipopt as ipopt
 from codesign.infra import interrupt
 from codesign.infra.provenance import versions
 from codesign.infra.transaction import check_writable, output_transaction
@@ -87,9 +88,9 @@ def _solve(problem, nlp, ipopt_log, progress, t0, t_setup, on_start=None) -> Sol
                                  clock=(t_loop, k + 1, len(zs)))
             starts.append(st)
             log_lines.append(text)
-        converged = [s for s in starts if s.status == "converged"]
+        converged = [s for s in starts if ipopt.converged(s)]
     spec = nlp.objective_metric
-    ev_calls = nlp._obj.cached.calls
+    ev_calls = nlp.objective_evaluations
     common = dict(problem=problem.name, problem_file=str(problem.path), description=problem.description,
                   objective_kind=problem.objective.kind, objective_sense=spec.sense, objective_unit=spec.unit,
                   starts=starts, nfev=ev_calls, log="\n".join(log_lines))
@@ -106,7 +107,7 @@ def _solve(problem, nlp, ipopt_log, progress, t0, t_setup, on_start=None) -> Sol
     if converged:
         best = min(converged, key=lambda s: spec.sign * s.objective)
         x = np.array(best.x)
-        result = SolveResult(status="converged", success=True,
+        result = SolveResult(status=ipopt.CONVERGED, success=True,
                              message=message or f"{len(converged)}/{len(zs)} starts converged; best is start {best.index + 1}",
                              x=x, fun=best.objective, design=nlp.design_dict(best.x), metrics=nlp.metrics(x),
                              best_start=best.index + 1, nit=best.iterations, maxcv=best.constraint_violation,

@@ -21,9 +21,14 @@ from codesign.metric.evaluator_cache import EvaluatorCache
 from codesign.metric.workspace import design_metrics
 from codesign.model.arm_model import ArmModel
 from codesign.problem import Problem
+import codesign.solve.ipopt as ipopt
 from codesign.solve.callbacks import IterationProgress, MetricCallback
 from codesign.solve.result import Start
 
+
+# The design NLP's IPOPT defaults: a quasi-Newton Hessian (the workspace metrics come with
+# exact gradients only), a tight tolerance, and a cap on a start's iterations.
+DEFAULT_OPTIONS = {"ipopt.hessian_approximation": "limited-memory", "ipopt.tol": 1e-8, "ipopt.max_iter": 300}
 
 # A warm start from a nearby optimum (the sub-sample solve): start the barrier small and
 # keep the start point and its multipliers, so IPOPT does not first push the variables on
@@ -220,18 +225,11 @@ class DesignNLP:
             nlp = {"x": ca.vertcat(z, joint.x), "f": f, "g": ca.vertcat(*g_list, joint.g)}
             hess, jac = joint.hessian(nlp["x"], f, g_list, self._callbacks), joint.jacobian(nlp["x"], g_list)
             lbg, ubg = lbg + list(joint.lbg), ubg + list(joint.ubg)
-        opts = {"ipopt.hessian_approximation": "limited-memory", "ipopt.print_level": prob.solver.print_level,
-                "print_time": False, "ipopt.tol": 1e-8, "ipopt.max_iter": 300, "ipopt.sb": "yes"}
-        if log_file is not None:
-            opts["ipopt.output_file"] = str(log_file)
-            opts["ipopt.file_print_level"] = 5
-        if warm:
-            opts.update(WARM_START_OPTIONS)
-        if joint is not None:           # exact second derivatives, assembled cheaply (codesign.path.joint)
-            opts.update({"ipopt.hessian_approximation": "exact", "hess_lag": hess, "jac_g": jac})
-        opts.update(options or {})
-        for k, v in prob.solver.ipopt.items():
-            opts[f"ipopt.{k}"] = v
+        log = {} if log_file is None else {"ipopt.output_file": str(log_file), "ipopt.file_print_level": 5}
+        exact = {} if joint is None else {     # exact second derivatives, assembled cheaply (codesign.path.joint)
+            "ipopt.hessian_approximation": "exact", "hess_lag": hess, "jac_g": jac}
+        opts = ipopt.options(DEFAULT_OPTIONS, {"ipopt.print_level": prob.solver.print_level}, log,
+                             WARM_START_OPTIONS if warm else {}, exact, options, user=prob.solver.ipopt)
         self.options = {k: v for k, v in opts.items() if k.startswith("ipopt.") and "output_file" not in k}
         self.lbg, self.ubg = lbg, ubg
         self._progress = None
@@ -251,13 +249,15 @@ class DesignNLP:
         return JointProfile(self.path_cycle, z, p_mx, Mz, self.p_of_x(self.x_init))
 
     def starts(self):
-        from scipy.stats import qmc     # imported here: scipy.stats costs ~1 s to import
+        """The problem's initial guess, then multistart - 1 seeded Latin-hypercube points (normalised)."""
         s = self.problem.solver
-        z0 = [np.clip((self.x_init - self.lo) / np.where(self.hi > self.lo, self.hi - self.lo, 1.0), 0, 1)]
-        if s.multistart > 1:
-            lhs = qmc.LatinHypercube(d=self.nx, seed=np.random.default_rng(s.seed)).random(s.multistart - 1)
-            z0.extend(lhs)
-        return z0
+        z_first = np.clip((self.x_init - self.lo) / np.where(self.hi > self.lo, self.hi - self.lo, 1.0), 0, 1)
+        return ipopt.start_points(z_first, s.multistart, s.seed)
+
+    @property
+    def objective_evaluations(self) -> int:
+        """Objective evaluations (distinct points) since the last build."""
+        return self._obj.cached.calls
 
     def solve_from(self, index, z0, lam_x0=None, lam_g0=None) -> Start:
         """One IPOPT run from z0 (normalised variables); lam_x0 / lam_g0: multipliers of a warm
@@ -288,7 +288,6 @@ class DesignNLP:
         st = self.solver.stats()
         dt = time.perf_counter() - t
         rs = st.get("return_status", "unknown")
-        status = "converged" if rs == "Solve_Succeeded" else ("infeasible" if rs == "Infeasible_Problem_Detected" else rs)
         # IPOPT may end a hair outside the bounds (bound_relax_factor): report the design
         # inside them; the metrics are evaluated at this reported point (DesignNLP.metrics)
         z_ipopt = np.array(sol["x"]).ravel()[:self.nx]
@@ -298,8 +297,8 @@ class DesignNLP:
         obj = self.sign * float(sol["f"]) / self.f_scale
         if not np.array_equal(z, z_ipopt):   # the objective of the reported (clipped) design, not IPOPT's
             obj = float(self.metric_value(x)[0])
-        return Start(index, self.x_of_z(z0).tolist(), status, rs, obj, x.tolist(), int(st.get("iter_count", -1)), dt,
-                     viol)
+        return Start(index, self.x_of_z(z0).tolist(), ipopt.status_of(rs), rs, obj, x.tolist(),
+                     int(st.get("iter_count", -1)), dt, viol)
 
     # ---- reporting ------------------------------------------------------------------------
     def design_dict(self, x):

@@ -7,14 +7,15 @@ on the object too. Writing files is codesign.solve.outputs' job, not this module
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
 
 @dataclass
 class Start:
-    """One IPOPT run of a multistart."""
+    """One IPOPT run of a multistart (solve and calibrate alike). The record written to files
+    is `record()`; `solution` (IPOPT's raw solution, for explain() and a warm start) is not in it."""
     index: int                 # 0-based position among the starts (printed and written as index + 1)
     x0: list                   # variables at the start (SI)
     status: str                # converged | infeasible | IPOPT's return status
@@ -26,13 +27,13 @@ class Start:
     constraint_violation: float
     stage: str = "full"        # full: on the full sample; presolve: on the sub-sample; refine: a presolve
                                # optimum refined on the full sample (codesign.solve.staged)
+    solution: dict | None = field(default=None, repr=False, compare=False)
 
-
-def _start_record(s: Start) -> dict:
-    """One start as JSON: `start` numbered from 1 (as starts.csv and the console) for the 0-based index."""
-    d = asdict(s)
-    d["start"] = d.pop("index") + 1
-    return {"start": d.pop("start"), **d}
+    def record(self) -> dict:
+        """The start as JSON: `start` numbered from 1 (as starts.csv and the console) for the 0-based index."""
+        d = {f.name: getattr(self, f.name) for f in fields(self) if f.name != "solution"}
+        d["start"] = d.pop("index") + 1
+        return {"start": d.pop("start"), **d}
 
 
 @dataclass
@@ -83,7 +84,7 @@ class SolveResult:
         if self.last_iterate is not None:
             out["last_iterate"] = self.last_iterate
         out["nit"], out["nfev"], out["maxcv"] = self.nit, self.nfev, self.maxcv
-        out["solver"] = dict(self.solver, starts=[_start_record(s) for s in self.starts])
+        out["solver"] = dict(self.solver, starts=[s.record() for s in self.starts])
         out["provenance"] = self.provenance
         if self.explanation is not None:
             out["explanation"] = self.explanation

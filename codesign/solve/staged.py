@@ -25,7 +25,7 @@ import time
 import numpy as np
 
 from codesign.metric.sampling import PoseSample
-from codesign.solve.ipopt import iteration_reporter, run_start
+from codesign.solve.ipopt import ACCEPTABLE, converged, iteration_reporter, run_start
 from codesign.solve.nlp import DesignNLP
 
 PRESOLVE_FRACTION = 0.02   # the sub-sample: this share of the sample's poses, at least [solver] presolve_poses ...
@@ -52,7 +52,6 @@ HISTORY = {"ipopt.limited_memory_max_history": 20}
 PRESOLVE_OPTIONS = {**HISTORY, "ipopt.tol": 3e-3, "ipopt.constr_viol_tol": 1e-6, "ipopt.max_iter": 200,
                     "ipopt.mu_strategy": "monotone", "ipopt.acceptable_tol": 1e-2,
                     "ipopt.acceptable_obj_change_tol": 1e-5, "ipopt.acceptable_iter": 5}
-ACCEPTABLE = "Solved_To_Acceptable_Level"
 # The refine: tol 1e-4 on the scaled objective (~1) with the constraints held to 1e-8;
 # the objective then agrees with that of tol 1e-6 well within the metric's sampling error
 # (benchmarks/bench_joint_solve.py), at about half the full-sample iterations. IPOPT's own
@@ -105,8 +104,8 @@ def subsample(sample: PoseSample, n: int) -> PoseSample:
 def _usable(st) -> bool:
     """A sub-sample end worth refining: converged, or feasible at IPOPT's acceptable level or
     at the iteration limit (a good warm start all the same)."""
-    return st.status == "converged" or (st.return_status in (ACCEPTABLE, "Maximum_Iterations_Exceeded")
-                                        and st.constraint_violation <= DROP_VIOLATION)
+    return converged(st) or (st.return_status in (ACCEPTABLE, "Maximum_Iterations_Exceeded")
+                             and st.constraint_violation <= DROP_VIOLATION)
 
 
 def _pick(nlp, presolved):
@@ -172,9 +171,9 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
             on_start(st, text)
     picked = _pick(nlp, presolved)
     nlp.build(ipopt_log, progress=iteration_reporter(progress, "refine"), warm=True, options=REFINE_OPTIONS)
-    converged, tried = [], []
+    refined, tried = [], []
     for st0, sol in picked:
-        if len(converged) == REFINE_MAX:
+        if len(refined) == REFINE_MAX:
             break
         tried.append(st0.index)
         label = f"refine start {st0.index + 1} ({nlp.sample.n} poses)"
@@ -186,10 +185,10 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
         logs.append(text)
         if on_start is not None:
             on_start(st, text)
-        if st.status == "converged":
-            converged.append(st)
+        if converged(st):
+            refined.append(st)
     pre = [s for s, _ in presolved]
-    n_pre = sum(s.status == "converged" for s in pre)
+    n_pre = sum(converged(s) for s in pre)
     n_acc = sum(s.return_status == ACCEPTABLE for s in pre)
     n_drop = sum(s.status == "dropped" for s in pre)
     n_cap = sum(s.return_status == "Maximum_Iterations_Exceeded" for s in pre)
@@ -197,15 +196,15 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
     ended += "".join(f", {n} {what}" for n, what in ((n_acc, "at the acceptable level"), (n_drop, "dropped"),
                                                       (n_cap, "at the iteration limit")) if n)
     if picked:
-        message = f"{ended}; {len(converged)}/{len(tried)} refined on {nlp.sample.n} poses converged"
-        if converged:
-            best = min(converged, key=lambda s: nlp.sign * s.objective)
+        message = f"{ended}; {len(refined)}/{len(tried)} refined on {nlp.sample.n} poses converged"
+        if refined:
+            best = min(refined, key=lambda s: nlp.sign * s.objective)
             message += f"; best is start {best.index + 1}"
     else:
         message = f"no start converged on the {n_sub}-pose sub-sample"
     extra = {"presolve": {"poses": n_sub, "smoothing": sub.eps, "n_converged": n_pre, "n_acceptable": n_acc,
                           "n_dropped": n_drop, "n_iteration_limit": n_cap, "refined": tried,
-                          "objective_evaluations": sub._obj.cached.calls},
-             "n_converged": n_pre, "refine_converged": len(converged), "message": message}
-    return starts, logs, converged, extra
+                          "objective_evaluations": sub.objective_evaluations},
+             "n_converged": n_pre, "refine_converged": len(refined), "message": message}
+    return starts, logs, refined, extra
 

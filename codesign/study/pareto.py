@@ -24,6 +24,7 @@ import numpy as np
 from codesign.errors import InputError
 from codesign.infra.atomic import atomic_write
 from codesign.infra.transaction import check_writable
+from codesign.solve.ipopt import CONVERGED
 
 QUANTITIES = {"payload_kg": "kg", "acceleration_m_s2": "m/s^2", "speed_m_s": "m/s", "reach_m": "m",
               "max_cycle_time_s": "s"}
@@ -102,7 +103,7 @@ def trace(problem, quantity, values, out_dir, progress=print) -> list:
         if res is None:
             progress(f"{quantity} = {value:g} {QUANTITIES[quantity]}")
             res = solve(prob, pdir, progress=progress, sample=sample).as_dict()
-            if x_prev is not None and res["status"] != "converged":
+            if x_prev is not None and res["status"] != CONVERGED:
                 # a warm start can stall where the active set changes: the problem's own starts instead
                 progress(f"{quantity} = {value:g}: the warm start ended {res['status']}; "
                          f"{problem.solver.multistart} cold starts")
@@ -110,7 +111,7 @@ def trace(problem, quantity, values, out_dir, progress=print) -> list:
             atomic_write(pdir / "pareto_key.json", json.dumps(key))
         row = {quantity: float(value), "status": res["status"], "objective": res["objective"],
                "objective_kind": res["objective_kind"], "objective_unit": res["objective_unit"]}
-        if res["status"] == "converged":
+        if res["status"] == CONVERGED:
             m, e = res["metrics"], res.get("explanation") or {}
             row.update({"M_gm_kg": m["M_gm_kg"], "safe_speed_m_s": m.get("safe_speed_m_s"),
                         "reachable_fraction": m.get("reachable_fraction"),
@@ -142,9 +143,9 @@ def _marginal_prices(rows, quantity):
     A designer's "1 kg more payload costs ..."; None where a neighbour did not converge."""
     for k, r in enumerate(rows):
         r["objective_per_unit"] = None
-        if r["status"] != "converged":
+        if r["status"] != CONVERGED:
             continue
-        nb = [i for i in (k - 1, k + 1) if 0 <= i < len(rows) and rows[i]["status"] == "converged"]
+        nb = [i for i in (k - 1, k + 1) if 0 <= i < len(rows) and rows[i]["status"] == CONVERGED]
         if not nb:
             continue
         a, b = min(nb + [k]), max(nb + [k])
@@ -167,7 +168,7 @@ def _write(out, quantity, rows, problem):
                                                   "problem_sha256": problem.sha256, "quantity": quantity,
                                                   "unit": QUANTITIES[quantity], "points": rows},
                                                  indent=2, default=float))
-    ok = [r for r in rows if r["status"] == "converged"]
+    ok = [r for r in rows if r["status"] == CONVERGED]
     if ok:
         import matplotlib
         matplotlib.use("Agg")

@@ -1,0 +1,49 @@
+"""codesign.solve.ipopt: the one IPOPT layer of solve, calibrate and pareto."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from codesign.solve import ipopt
+from codesign.solve.result import Start
+
+
+def _start(return_status):
+    return Start(0, [0.0], ipopt.status_of(return_status), return_status, 1.0, [0.0], 3, 0.1, 0.0)
+
+
+def test_one_definition_of_success():
+    assert ipopt.status_of("Solve_Succeeded") == "converged"
+    assert ipopt.status_of("Infeasible_Problem_Detected") == "infeasible"
+    assert ipopt.status_of("Maximum_Iterations_Exceeded") == "Maximum_Iterations_Exceeded"   # verbatim
+    assert ipopt.converged(_start("Solve_Succeeded"))
+    assert not ipopt.converged(_start("Solved_To_Acceptable_Level"))          # solve: not a success
+    assert ipopt.converged(_start("Solved_To_Acceptable_Level"), acceptable=True)   # calibrate declares it
+    assert not ipopt.converged(_start("Maximum_Iterations_Exceeded"), acceptable=True)
+
+
+def test_options_are_layered_with_the_problem_file_last():
+    opts = ipopt.options({"ipopt.tol": 1e-8, "ipopt.max_iter": 300}, None, {"ipopt.tol": 1e-4},
+                         user={"max_iter": 7})
+    assert opts == {"print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-4, "ipopt.max_iter": 7}
+
+
+@pytest.mark.slow               # scipy.stats: about 1 s to import, more on a busy machine
+def test_start_points_are_a_seeded_latin_hypercube_after_the_first():
+    first = np.array([0.25, 0.5, 0.75])
+    zs = ipopt.start_points(first, 5, seed=3)
+    assert len(zs) == 5 and np.array_equal(zs[0], first)
+    lhs = np.array(zs[1:])
+    assert lhs.shape == (4, 3) and np.all((lhs >= 0) & (lhs <= 1))
+    # one point in each of the 4 strata of every variable
+    assert all(sorted(np.floor(lhs[:, j] * 4).astype(int)) == [0, 1, 2, 3] for j in range(3))
+    assert all(np.array_equal(a, b) for a, b in zip(zs, ipopt.start_points(first, 5, seed=3)))
+    assert len(ipopt.start_points(first, 1, seed=3)) == 1
+
+
+def test_a_start_record_leaves_out_the_raw_solution():
+    st = _start("Solve_Succeeded")
+    st.solution = {"x": np.zeros(1)}
+    rec = st.record()
+    assert rec["start"] == 1 and "index" not in rec and "solution" not in rec
+    assert list(rec)[:3] == ["start", "x0", "status"]
