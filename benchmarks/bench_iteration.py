@@ -57,7 +57,7 @@ def _timed_callbacks(nlp):
 
 
 def measure(nlp, iterations, passes, profile=False):
-    from codesign.solve.multistart import iteration_reporter  # noqa: F401  (the solve's own import path)
+    from codesign.solve.ipopt import iteration_reporter  # noqa: F401  (the solve's own import path)
     p = nlp.p_of_x(nlp.x_init)
     t_pass = []
     for k in range(passes):
@@ -80,7 +80,7 @@ def measure(nlp, iterations, passes, profile=False):
         prof.stop()
         print(prof.output_text(unicode=False, color=False))
     it = max(st.iterations, 1)
-    return statistics.median(t_pass), wall / it, spent[0] / it, spent[1] / it, it, nlp._obj.cached.calls
+    return statistics.median(t_pass), wall / it, spent[0] / it, spent[1] / it, it, nlp.objective_evaluations
 
 
 def main(argv=None):

@@ -1,7 +1,7 @@
 """`codesign pareto`: objective against one [task] requirement or the [path] cycle-time bound, warm-started along the front."""
 from __future__ import annotations
 
-from codesign.cli import EXIT_NOT_CONVERGED
+from codesign.cli.exit_codes import EXIT_NOT_CONVERGED
 from codesign.cli.options import _floats, _int_in
 
 
@@ -31,4 +31,5 @@ def run(args):
         obj = "-" if r["objective"] is None else f"{r['objective']:.5g} {r['objective_unit']}"
         print(f"  {args.quantity} = {r[args.quantity]:g}: {r['status']}, {r['objective_kind']} {obj}")
     print(f"  wrote {args.out}/pareto.csv, pareto.json, pareto.png")
-    return 0 if all(r["status"] == "converged" for r in rows) else EXIT_NOT_CONVERGED
+    from codesign.solve.ipopt import CONVERGED
+    return 0 if all(r["status"] == CONVERGED for r in rows) else EXIT_NOT_CONVERGED
