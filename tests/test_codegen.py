@@ -159,3 +159,13 @@ def test_cli_codegen_path_file_is_checked_before_anything_is_written(tmp_path, c
     assert main(["codegen", "--tech", "gen2", "--path", str(bad), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "bad.toml" in err and "path" in err and not (tmp_path / "o").exists()
+
+
+def test_compiler_flags_come_from_codesign_cflags_and_must_build_a_shared_library(monkeypatch):
+    monkeypatch.delenv("CODESIGN_CFLAGS", raising=False)
+    assert codegen._default_flags() == ("-O3", "-fPIC", "-shared", "-fopenmp", "-fno-math-errno")
+    monkeypatch.setenv("CODESIGN_CFLAGS", " -O1  -fPIC -shared ")
+    assert codegen._default_flags() == ("-O1", "-fPIC", "-shared")
+    monkeypatch.setenv("CODESIGN_CFLAGS", "-O2")
+    with pytest.raises(codegen.CompilerError, match="CODESIGN_CFLAGS.*-fPIC and -shared"):
+        codegen._default_flags()

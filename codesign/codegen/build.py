@@ -26,11 +26,26 @@ from codesign.errors import CodesignError
 from codesign.infra.atomic import atomic_write
 from codesign.infra.cache import cache_root
 
-DEFAULT_FLAGS = ("-O3", "-fPIC", "-shared", "-fopenmp", "-fno-math-errno")
-
-
 class CompilerError(CodesignError):
     """No usable C compiler, or compilation failed."""
+
+
+def _default_flags() -> tuple:
+    """The compiler flags of every library: -O3 and the rest, or the whitespace-separated
+    CODESIGN_CFLAGS (e.g. "-O1 -fPIC -shared -fopenmp -fno-math-errno": about half the compile
+    time of -O3 for a slower library; the test suite uses it, CI compiles every library once).
+    The flags are part of every cache key, so libraries of other flags are never mixed up."""
+    env = os.environ.get("CODESIGN_CFLAGS")
+    if env is None:
+        return ("-O3", "-fPIC", "-shared", "-fopenmp", "-fno-math-errno")
+    flags = tuple(env.split())
+    if not {"-fPIC", "-shared"} <= set(flags):
+        raise CompilerError(f"CODESIGN_CFLAGS: expected compiler flags that include -fPIC and -shared (a shared "
+                            f"library is loaded), got {env!r}")
+    return flags
+
+
+DEFAULT_FLAGS = _default_flags()
 
 
 def find_compiler() -> str:
