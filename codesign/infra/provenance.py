@@ -50,8 +50,9 @@ def code_fingerprint(parts: tuple | None = ("records", "model", "metric", "data"
     its entry format is part of every key (an entry of an older format is then another key,
     not a damaged entry to warn about)."""
     h = hashlib.sha256()
-    own = [f for f in _package_files(("infra/cache.py",)) if f not in _package_files(parts)]
-    for f in _package_files(parts) + own + [Path(e) for e in extra]:
+    files = _package_files(parts)
+    files += [f for f in _package_files(("infra/cache.py",)) if f not in files]
+    for f in files + [Path(e) for e in extra]:
         rel = f.relative_to(PACKAGE_ROOT).as_posix() if f.is_relative_to(PACKAGE_ROOT) else f.name
         h.update(rel.encode())
         h.update(f.read_bytes())

@@ -239,10 +239,10 @@ class WorkspaceEvaluator:
     def _pose_data_key(self, q, poses_digest=None) -> str:
         """Content key of the pose data of poses q: the poses, the per-pose functions (their
         serialised expression graphs) and the choices that shape the rows."""
-        import hashlib
         from codesign.infra.cache import digest
         from codesign.infra.provenance import code_fingerprint
-        poses = poses_digest or hashlib.sha256(q.tobytes()).hexdigest()       # q's own, if known
+        from codesign.metric.sampling import poses_sha256
+        poses = poses_digest or poses_sha256(q)       # the sample's stored digest, if known
         return digest("pose_data", poses, q.shape, self._pose_data_funcs,
                       self.model.readings.motion, self.region is not None, self.pose_torque,
                       code_fingerprint(("metric/evaluator.py",)))

@@ -59,6 +59,12 @@ class SampleSpec:
                                     self.fixed, self.det_threshold)).encode()).hexdigest()[:16]
 
 
+def poses_sha256(q) -> str:
+    """SHA-256 of joint angles' bytes (C order, float64): the poses' identity in cache keys."""
+    import numpy as np
+    return hashlib.sha256(np.ascontiguousarray(q, dtype=float).tobytes()).hexdigest()
+
+
 @dataclass
 class PoseSample:
     q: np.ndarray              # (n_kept, n) joint angles, rad
@@ -71,9 +77,7 @@ class PoseSample:
         """SHA-256 of the joint angles' bytes (C order, float64): the poses' identity in cache keys
         (kept with a stored sample, so a warm run does not rehash them)."""
         if self.q_sha256 is None:
-            import hashlib
-            import numpy as np
-            self.q_sha256 = hashlib.sha256(np.ascontiguousarray(self.q, dtype=float).tobytes()).hexdigest()
+            self.q_sha256 = poses_sha256(self.q)
         return self.q_sha256
 
     @property
