@@ -119,7 +119,8 @@ class ReportContext:
             return
         rec["fresh_time_s"] = rec["time_s"]
         rec["fresh_measured"] = "this run"
-        load = "" if _load() is None else f", load {_load():.2f}"
+        now = _load()
+        load = "" if now is None else f", load {now:.2f}"
         store[key] = {"time_s": rec["time_s"],
                       "measured": f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {_cpu_model()}{load}"}
         atomic_write(path, json.dumps(store, indent=1))
