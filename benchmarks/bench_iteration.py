@@ -39,7 +39,7 @@ def _timed_callbacks(nlp):
     """Wrap the callbacks' functions (metrics; the task rows' values and Jacobian) to add up their
     wall time: [metrics, task rows]."""
     spent = [0.0, 0.0]
-    task = getattr(nlp, "task_requirement", None)
+    task = nlp.transcription.block("task")
 
     def wrap(fun, i):
         def timed(x):
@@ -49,10 +49,9 @@ def _timed_callbacks(nlp):
             finally:
                 spent[i] += time.perf_counter() - t
         return timed
-    for cb in nlp._callbacks:
-        cb.cached.fun = wrap(cb.cached.fun, 0)
-    for cb in (task._callbacks if task is not None else []):
-        cb.cached.fun = wrap(cb.cached.fun, 1)
+    task_cbs = task.callbacks if task is not None else ()
+    for cb in nlp.callbacks:
+        cb.cached.fun = wrap(cb.cached.fun, 1 if cb in task_cbs else 0)
     return spent
 
 

@@ -89,7 +89,7 @@ def test_batched_rows_equal_pose_by_pose_quantiles_and_finite_differences(tmp_pa
     tr, m, poses = nlp.task_requirement, nlp.model, nlp.task_poses
     p_init = nlp.p_of_x(nlp.x_init)
     p_sym = ca.MX.sym("p", m.n_design)
-    rows, labels = tr.rows(p_sym, poses, p_init)
+    rows, labels, _ = tr.rows(p_sym, poses, p_init)
     F = ca.Function("rows", [p_sym], [rows, ca.jacobian(rows, p_sym)])
     p = np.asarray(p_init, dtype=float) * (1 + 0.03 * np.random.default_rng(3).normal(size=m.n_design))
     p[-1] = 0.4                                          # wrist position inside (0, 1)
@@ -123,8 +123,8 @@ def test_rows_are_one_callback_evaluated_once_per_design(tmp_path):
     prob = _load(tmp_path, TASK.replace("[task]", "[task]\nshare = 0.8"), "once")
     nlp = DesignNLP(prob)
     nlp.build(None, options={"ipopt.max_iter": 3, "ipopt.print_level": 0})
-    cbs = nlp.task_requirement._callbacks
-    assert len(cbs) == 1
+    cbs = nlp.transcription.callbacks          # the rows' callbacks: the task block's only
+    assert len(cbs) == 1 and nlp.transcription.blocks[0].kind == "task"
     nlp.solve_from(0, np.full(nlp.nx, 0.5))
     cached = cbs[0].cached
     # distinct designs IPOPT evaluated: no more passes than objective evaluations (one per design)

@@ -52,9 +52,9 @@ def explain(nlp, best, metrics) -> tuple[dict, list]:
                            "reason": _bound_reason(prob, base, side)})
         g, lam_g = sol["g"], sol["lam_g"]
         lbg, ubg = sol["lbg"], sol["ubg"]
-        for i, (name, unit, scale) in enumerate(getattr(nlp, "row_info", [])):
-            if i >= len(g):
-                break
+        for i, row in enumerate(nlp.rows):
+            if not row.explained:         # the speed profile's own rows: not requirements
+                continue
             low = np.isfinite(lbg[i]) and g[i] - lbg[i] <= ACTIVE_G
             up = np.isfinite(ubg[i]) and ubg[i] - g[i] <= ACTIVE_G
             # as for the bounds: near its bound with a multiplier of the bound's sign, a row is active
@@ -64,11 +64,10 @@ def explain(nlp, best, metrics) -> tuple[dict, list]:
                 continue
             # tightening a row = raising its requirement: for a lower bound lbg by +1/scale
             tighten = 1.0 if low else -1.0
-            d_obj = tighten * (-lam_g[i]) / (sign * fs) / scale
-            factor, per = _row_words(nlp, i, name, unit, best)
-            active.append({"constraint": name, "bound": "lower" if low else "upper",
-                           "price_per_unit": float(d_obj) * factor * _num(nlp),
-                           "price_unit": f"{_num_words(nlp)} per {per}"})
+            d_obj = tighten * (-lam_g[i]) / (sign * fs) / row.scale
+            active.append({"constraint": row.label, "bound": "lower" if low else "upper",
+                           "price_per_unit": float(d_obj) * _row_factor(nlp, row, best) * _num(nlp),
+                           "price_unit": f"{_num_words(nlp)} per {row.price_per}"})
     masses = total_masses(nlp, nlp.p_of_x(np.asarray(best.x)))
     expl = {"price_convention": "change of the objective per unit the bound or requirement is tightened",
             "variables_on_bounds": bounds, "active_constraints": active,
@@ -108,7 +107,7 @@ def requirement_prices(nlp, sol, best) -> list:
     `codesign pareto` instead."""
     import dataclasses
     from codesign.solve.task_constraints import TaskRequirement
-    task, rows = nlp.problem.task, getattr(nlp, "task_rows", None)
+    task, rows = nlp.problem.task, nlp.transcription.block_slice("task")
     if task is None or rows is None:
         return []
     lam = np.asarray(sol["lam_g"], dtype=float)[rows]
@@ -158,18 +157,13 @@ def _per_words(unit: str, what: str) -> tuple:
     return 1.0, f"{unit} of {what}"
 
 
-def _row_words(nlp, i, name, unit, best) -> tuple:
-    """(factor, words) of a constraint row's price denominator. The holding-torque rows are margins
-    in (N m)^2 (T_j^2 - need^2): at an active row T_j = need, so one N m more need is 2 T_j (N m)^2."""
-    if unit == "(N m)^2":
-        j = nlp.torque_rows[i][0]
-        T = float(nlp.model.layout.split(nlp.p_of_x(np.asarray(best.x)))[1][j - 1])
-        return 2.0 * T, f"N m of holding torque at joint {j}"
-    if name.startswith("task "):          # the row's name says which joint and where
-        return 1.0, f"{unit} of " + ("required joint speed" if " speed joint" in name else "required torque")
-    what = {"max_total_mass_kg": "total arm mass", "max_M_gm_kg": "M_gm",
-            "min_reachable_fraction": "reachable_fraction"}.get(name, name)
-    return _per_words(unit, what)
+def _row_factor(nlp, row, best) -> float:
+    """The factor from a row's price per SI unit of its margin to the price per row.price_per. The
+    holding-torque rows are margins in (N m)^2 (T_j^2 - need^2): at an active row T_j = need, so
+    one N m more need is 2 T_j (N m)^2."""
+    if row.joint is not None:
+        return 2.0 * float(nlp.model.layout.split(nlp.p_of_x(np.asarray(best.x)))[1][row.joint - 1])
+    return row.price_factor
 
 
 def mass_expressions(model):

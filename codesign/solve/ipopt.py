@@ -90,17 +90,17 @@ def eta_text(t_start, done, total) -> str:
     return f"elapsed {duration(elapsed)}" + (f", about {duration(left)} left" if done < total else "")
 
 
-def run_start(nlp, k, z0, ipopt_log, label, progress, on_start, clock=None, **warm) -> tuple:
+def run_start(nlp, k, z0, ipopt_log, label, progress, on_start, clock=None, **solve_kw) -> tuple:
     """One start: solve, cut its part out of IPOPT's log, report; returns (Start, log text).
-    clock: (t_start, starts done after this one, total) for the elapsed time and the time left."""
+    clock: (t_start, starts done after this one, total) for the elapsed time and the time left;
+    solve_kw: the NLP's solve_from keywords (a warm start's multipliers, the stage)."""
     offset = ipopt_log.stat().st_size if ipopt_log.exists() else 0
     try:
-        st = nlp.solve_from(k, z0, **warm)
+        st = nlp.solve_from(k, z0, **solve_kw)
     except Exception:
         interrupt.check()                 # IPOPT turns a signal raised in a callback into an error
         raise
     interrupt.check()                     # ... or into a failed start: stop the multistart here
-    st.solution = nlp.last_solution       # kept for explain() and a warm start, not recorded
     text = ""
     if ipopt_log.exists():                # IPOPT appends: keep only this start's part
         with open(ipopt_log) as fh:

@@ -2,18 +2,19 @@
 
 The decision vector z is the problem's variables normalised to [0, 1] by their bounds;
 x = lo + z (hi - lo) in SI units; the design vector p = p0 + M x (codesign.model.design).
-Workspace metrics enter through callbacks with exact gradients from the compiled evaluator;
-the payload-torque requirement is a symbolic constraint of the model.
+Workspace metrics enter through callbacks with exact gradients from the compiled evaluator.
+The constraint rows are declared blocks (codesign.solve.rows: the payload torque, [task], the
+total mass, the metric bounds, the cycle time), stacked by one transcription step in build();
+what build made is one record (BuiltNLP), read through properties, never patched from outside.
 """
 from __future__ import annotations
 
-import math
 import time
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from codesign.infra.display import degrees
 from codesign.metric import registry
 from codesign.metric.evaluator import WorkspaceEvaluator
 from codesign.metric.sampling import draw
@@ -24,6 +25,8 @@ from codesign.problem import Problem
 import codesign.solve.ipopt as ipopt
 from codesign.solve.callbacks import IterationProgress, MetricCallback
 from codesign.solve.result import Start
+from codesign.solve.rows import BUILDERS, RowContext, Transcription, profile_block, transcribe
+from codesign.solve.task_constraints import TaskRequirement, task_poses
 
 
 # The design NLP's IPOPT defaults: a quasi-Newton Hessian (the workspace metrics come with
@@ -46,13 +49,28 @@ def _violation(g, lbg, ubg) -> float:
     return float(max(0.0, np.max(np.asarray(lbg) - g), np.max(g - np.asarray(ubg))))
 
 
+@dataclass(frozen=True)
+class BuiltNLP:
+    """What DesignNLP.build made: the solver, its rows, and the callbacks it calls."""
+    solver: object                 # casadi nlpsol
+    transcription: Transcription   # the declared rows, stacked (codesign.solve.rows)
+    objective: MetricCallback      # the objective's callback (its .cached.calls: evaluations)
+    joint: object                  # codesign.path.joint.JointProfile, or None
+    iteration: object              # IterationProgress, or None
+    options: dict                  # IPOPT options (without the log file's)
+
+
 class DesignNLP:
     """The NLP of one problem: variables <-> design vector, objective, constraints."""
 
-    def __init__(self, problem: Problem, sample=None, evaluator=None):
+    def __init__(self, problem: Problem, sample=None, evaluator=None, f_scale=None, eps=None):
         """sample: a PoseSample instead of the problem's own; evaluator: a WorkspaceEvaluator of
-        this problem's model (e.g. another NLP's, `for_sample` of a sub-sample) to reuse."""
+        this problem's model (e.g. another NLP's, `for_sample` of a sub-sample) to reuse; f_scale:
+        the objective's scale (default 1 / |objective at the initial guess|; a staged solve's
+        sub-sample NLP takes the full one's, so the multipliers carry over); eps: the smoothing
+        band of the metrics (default the problem's objective.smoothing)."""
         self.problem = problem
+        self.built: BuiltNLP | None = None      # build()
         if evaluator is not None:
             self.model, self.sample, self.ev = evaluator.model, evaluator.sample, evaluator
         else:
@@ -69,7 +87,7 @@ class DesignNLP:
             self.ev = WorkspaceEvaluator(m, self.sample, self.region, problem.objective.smoothing,
                                          payload_kg=float(payload),
                                          payload_com=task.payload_com_m if task is not None else None)
-        self.eps = problem.objective.smoothing
+        self.eps = problem.objective.smoothing if eps is None else float(eps)
         # design vector p = p0 + M x (x in SI units of the variables)
         fixed = problem.fixed
         layout = m.layout
@@ -91,8 +109,8 @@ class DesignNLP:
         self.p0 = p0
         self.lo, self.hi, self.x_init = np.array(lo), np.array(hi), np.array(x0)
         self.names = names
+        self.task_requirement = self.task_poses = self.path_cycle = None
         if problem.task is not None:
-            from codesign.solve.task_constraints import TaskRequirement, task_poses
             self.task_requirement = TaskRequirement(m, problem.task)
             self.task_poses = task_poses(problem.task, self.sample, m)
             if problem.task.reach_m is not None and "reach" in names:   # the reach the task keeps
@@ -106,7 +124,8 @@ class DesignNLP:
         self.objective_metric = registry.metric(problem.objective.kind)
         self.metric = self.objective_metric.name
         self.sign = self.objective_metric.sign
-        self.f_scale = 1.0 / max(abs(self.metric_value(self.x_init)[0]), 1e-12)
+        self.f_scale = (1.0 / max(abs(self.metric_value(self.x_init)[0]), 1e-12) if f_scale is None
+                        else float(f_scale))
 
     # ---- maps ---------------------------------------------------------------------
     def p_of_x(self, x):
@@ -130,7 +149,8 @@ class DesignNLP:
         as stop(iteration, scaled objective (minimised), constraint violation), a true answer
         ends the start (User_Requested_Stop); warm: IPOPT
         options for a warm start near a known optimum (solve_from's lam_x0 / lam_g0); options:
-        IPOPT options ({"ipopt.tol": ...}) over the defaults (the problem's [solver.ipopt] wins)."""
+        IPOPT options ({"ipopt.tol": ...}) over the defaults (the problem's [solver.ipopt] wins).
+        The rows are the declared blocks of codesign.solve.rows, stacked by its transcribe()."""
         prob = self.problem
         nx = self.nx
         span = self.hi - self.lo
@@ -140,108 +160,86 @@ class DesignNLP:
             v, g = self.metric_value(self.x_of_z(zv))
             return self.sign * self.f_scale * v, self.sign * self.f_scale * g * span
 
-        self._obj = MetricCallback("objective", obj, nx)
-        f = self._obj(z)
-        g_list, lbg, ubg, self._callbacks = [], [], [], [self._obj]
-        con = prob.constraints
+        objective = MetricCallback("objective", obj, nx)
+        f = objective(z)
         x_mx = ca.DM(self.lo) + z * ca.DM(span)
         p_mx = ca.DM(self.p0) + ca.mtimes(ca.DM(self.M), x_mx)
         # [path]: the speed profile's variables beside the design's, one smooth NLP (codesign.path.joint)
-        self.joint = joint = None if prob.task_path is None else self._joint_profile(z, p_mx)
+        joint = None if prob.task_path is None else self._joint_profile(z, p_mx)
         if joint is not None and self.metric == "cycle_time":
             f = self.sign * self.f_scale * joint.time
-        self.torque_rows = []
-        self.row_info = []          # per constraint row: (name, unit, scale); margin in unit = g * scale
-        if con.payload_kg is not None:
-            m = self.model
-            T = m.layout.split(m.p)[1]
-            rows = []
-            for q_ref in m.torque_poses:
-                tau = m.gravity_torque(q_ref, con.payload_kg)
-                for j in range(m.n):
-                    need = con.torque_safety_factor * tau[j]
-                    # T_j >= |need|, written smoothly as (T_j^2 - need^2) / T_ref^2 >= 0
-                    ref = max(m.arm.rated_torques[j], 1.0) ** 2
-                    rows.append((T[j] ** 2 - need ** 2) / ref)
-                    self.torque_rows.append((j + 1, tuple(q_ref)))
-            ftq = ca.Function("torque_margin", [m.p], [ca.vertcat(*rows)])
-            self._torque_fun = ftq
-            g_list.append(ftq(p_mx))
-            lbg += [0.0] * len(rows)
-            self.row_info += [(f"payload_torque joint {j} at q = {degrees(q)}", "(N m)^2",
-                               max(m.arm.rated_torques[j - 1], 1.0) ** 2) for j, q in self.torque_rows]
-            ubg += [math.inf] * len(rows)
-        if prob.task is not None:               # [task]: codesign.solve.task_constraints
-            rows, self.task_labels = self.task_requirement.rows(p_mx, self.task_poses, self.p_of_x(self.x_init))
-            self.task_rows = slice(len(lbg), len(lbg) + rows.shape[0])   # where they sit in g (explain)
-            g_list.append(rows)
-            lbg += [0.0] * rows.shape[0]
-            self.row_info += self.task_requirement.row_info(self.task_labels, self.p_of_x(self.x_init))
-            ubg += [math.inf] * rows.shape[0]
-        if getattr(con, "max_total_mass_kg", None) is not None:   # structure + every actuator <= max
-            from codesign.solve.explain import mass_expressions
-            s_expr, a_expr = mass_expressions(self.model)
-            ftot = ca.Function("total_mass", [self.model.p], [s_expr + sum(a_expr)])
-            g_list.append((con.max_total_mass_kg - ftot(p_mx)) / con.max_total_mass_kg)
-            lbg.append(0.0)
-            ubg.append(math.inf)
-            self.row_info.append(("max_total_mass_kg", "kg", con.max_total_mass_kg))
-        if con.min_reachable_fraction is not None:
-            def frac(zv):
-                v, g = self.metric_value(self.x_of_z(zv), "reachable_fraction")
-                return v, g * span
-            cb = MetricCallback("reachable_fraction", frac, nx)
-            self._callbacks.append(cb)
-            g_list.append(cb(z))
-            lbg.append(con.min_reachable_fraction)
-            self.row_info.append(("min_reachable_fraction", "-", 1.0))
-            ubg.append(math.inf)
-        if con.max_M_gm_kg is not None:
-            def mgm(zv):
-                v, g = self.metric_value(self.x_of_z(zv), "M_gm_smooth")
-                return v / con.max_M_gm_kg, g * span / con.max_M_gm_kg
-            cb = MetricCallback("M_gm", mgm, nx)
-            self._callbacks.append(cb)
-            g_list.append(cb(z))
-            lbg.append(-math.inf)
-            self.row_info.append(("max_M_gm_kg", "kg", con.max_M_gm_kg))
-            ubg.append(1.0)
-        if prob.task_path is not None and prob.task_path.max_cycle_time_s is not None:    # the reverse problem
-            bound = prob.task_path.max_cycle_time_s
-
-            def cyc(zv):
-                v, g = self.metric_value(self.x_of_z(zv), "cycle_time")
-                return v / bound, g * span / bound
-            cb = MetricCallback("cycle_time", cyc, nx)
-            self._callbacks.append(cb)
-            g_list.append(cb(z) if joint is None else joint.time / bound)
-            lbg.append(-math.inf)
-            self.row_info.append(("max_cycle_time_s", "s", bound))
-            ubg.append(1.0)
+        ctx = RowContext(prob, self.model, z, p_mx, span, lambda x, name: self.metric_value(x, name), self.x_of_z,
+                         self.p_of_x(self.x_init), self.task_requirement, self.task_poses, joint)
+        blocks = [build_rows(ctx) for build_rows in BUILDERS]
+        tr = transcribe(blocks + ([profile_block(joint)] if joint is not None else []))
         nlp = {"x": z, "f": f}
-        if g_list:
-            nlp["g"] = ca.vertcat(*g_list)
-        if joint is not None:
-            nlp = {"x": ca.vertcat(z, joint.x), "f": f, "g": ca.vertcat(*g_list, joint.g)}
-            hess, jac = joint.hessian(nlp["x"], f, g_list, self._callbacks), joint.jacobian(nlp["x"], g_list)
-            lbg, ubg = lbg + list(joint.lbg), ubg + list(joint.ubg)
+        exact = {}
+        if joint is not None:       # exact second derivatives, assembled cheaply (codesign.path.joint)
+            nlp["x"] = ca.vertcat(z, joint.x)
+            metric_cbs = [objective] + [cb for cb in tr.callbacks if isinstance(cb, MetricCallback)]
+            design = tr.design_expressions
+            exact = {"ipopt.hessian_approximation": "exact", "hess_lag": joint.hessian(nlp["x"], f, design, metric_cbs),
+                     "jac_g": joint.jacobian(nlp["x"], design)}
+        if tr.g is not None:
+            nlp["g"] = tr.g
         log = {} if log_file is None else {"ipopt.output_file": str(log_file), "ipopt.file_print_level": 5}
-        exact = {} if joint is None else {     # exact second derivatives, assembled cheaply (codesign.path.joint)
-            "ipopt.hessian_approximation": "exact", "hess_lag": hess, "jac_g": jac}
         opts = ipopt.options(DEFAULT_OPTIONS, {"ipopt.print_level": prob.solver.print_level}, log,
                              WARM_START_OPTIONS if warm else {}, exact, options, user=prob.solver.ipopt)
-        self.options = {k: v for k, v in opts.items() if k.startswith("ipopt.") and "output_file" not in k}
-        self.lbg, self.ubg = lbg, ubg
-        self._progress = None
+        lbg, ubg = tr.lbg, tr.ubg
+        iteration = None
         if progress is not None or stop is not None:
-            ng = len(lbg)
             report = None if progress is None else (lambda it, f, g: progress(
-                it, self.sign * f / self.f_scale, _violation(g, self.lbg, self.ubg)))
-            halt = None if stop is None else (lambda it, f, g: stop(it, f, _violation(g, self.lbg, self.ubg)))
-            self._progress = IterationProgress(nlp["x"].shape[0], ng, report, stop=halt)
-            opts["iteration_callback"] = self._progress
-        self.solver = ca.nlpsol("design", "ipopt", nlp, opts)
-        return self.solver
+                it, self.sign * f / self.f_scale, _violation(g, lbg, ubg)))
+            halt = None if stop is None else (lambda it, f, g: stop(it, f, _violation(g, lbg, ubg)))
+            iteration = IterationProgress(nlp["x"].shape[0], len(lbg), report, stop=halt)
+            opts["iteration_callback"] = iteration
+        solver = ca.nlpsol("design", "ipopt", nlp, opts)
+        self.built = BuiltNLP(solver, tr, objective, joint, iteration,
+                              {k: v for k, v in opts.items() if k.startswith("ipopt.") and "output_file" not in k})
+        return solver
+
+    # what explain, staged and the reports read of the built NLP
+    @property
+    def transcription(self) -> Transcription:
+        return self._built_or_raise().transcription
+
+    @property
+    def rows(self) -> tuple:
+        """The declared constraint rows (codesign.solve.rows.Row), in g's order."""
+        return self.transcription.rows
+
+    @property
+    def lbg(self) -> np.ndarray:
+        return self.transcription.lbg
+
+    @property
+    def ubg(self) -> np.ndarray:
+        return self.transcription.ubg
+
+    @property
+    def solver(self):
+        return self._built_or_raise().solver
+
+    @property
+    def options(self) -> dict:
+        """The IPOPT options of the last build (without the log file's)."""
+        return self._built_or_raise().options
+
+    @property
+    def joint(self):
+        """The [path]'s speed profile in the NLP (codesign.path.joint.JointProfile), or None."""
+        return None if self.built is None else self.built.joint
+
+    @property
+    def callbacks(self) -> tuple:
+        """Every CasADi callback of the built NLP: the objective's, then the rows'."""
+        b = self._built_or_raise()
+        return (b.objective,) + b.transcription.callbacks
+
+    def _built_or_raise(self) -> "BuiltNLP":
+        if self.built is None:
+            raise RuntimeError("DesignNLP.build() has not run")
+        return self.built
 
     def _joint_profile(self, z, p_mx):
         from codesign.path.joint import JointProfile
@@ -257,48 +255,52 @@ class DesignNLP:
     @property
     def objective_evaluations(self) -> int:
         """Objective evaluations (distinct points) since the last build."""
-        return self._obj.cached.calls
+        return self._built_or_raise().objective.cached.calls
 
-    def solve_from(self, index, z0, lam_x0=None, lam_g0=None) -> Start:
+    def solve_from(self, index, z0, lam_x0=None, lam_g0=None, stage="full", x0_reported=None) -> Start:
         """One IPOPT run from z0 (normalised variables); lam_x0 / lam_g0: multipliers of a warm
-        start (self.last_solution of another run). The raw solution is kept in self.last_solution."""
+        start (the .solution of another run's Start); stage: the Start's stage (full, presolve,
+        refine); x0_reported: the start point the Start reports (SI; default x(z0): a refine
+        reports its chain's first point). IPOPT's raw solution is the Start's .solution."""
+        built = self._built_or_raise()
         t = time.perf_counter()
-        if getattr(self, "_progress", None) is not None:
-            self._progress.reset()
+        if built.iteration is not None:
+            built.iteration.reset()
+        lbg, ubg, joint = self.lbg, self.ubg, built.joint
         kw = {}
         if lam_x0 is not None:
             kw["lam_x0"] = lam_x0
-        if lam_g0 is not None and self.lbg:
+        if lam_g0 is not None and len(lbg):
             kw["lam_g0"] = lam_g0
         lbx, ubx, x0 = 0.0, 1.0, z0
-        if getattr(self, "joint", None) is not None:     # the profile: the start design's own TOPP
-            lbx, ubx = np.r_[np.zeros(self.nx), self.joint.lbx], np.r_[np.ones(self.nx), self.joint.ubx]
-            x0 = np.r_[z0, self.joint.warm_start(self.p_of_x(self.x_of_z(z0)))]
-        if getattr(self, "joint", None) is not None:     # a warm start's multipliers of the design part only
-            for key, size in (("lam_x0", len(x0)), ("lam_g0", len(self.lbg))):
+        if joint is not None:     # the profile: the start design's own TOPP; a warm start's multipliers
+            lbx, ubx = np.r_[np.zeros(self.nx), joint.lbx], np.r_[np.ones(self.nx), joint.ubx]
+            x0 = np.r_[z0, joint.warm_start(self.p_of_x(self.x_of_z(z0)))]
+            for key, size in (("lam_x0", len(x0)), ("lam_g0", len(lbg))):    # of the design part only
                 if key in kw:
                     kw[key] = np.r_[np.ravel(kw[key]), np.zeros(size - np.size(kw[key]))][:size]
-        sol = self.solver(x0=x0, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg, **kw)
-        self.last_solution = {k: np.array(v).ravel() for k, v in sol.items()}
-        if getattr(self, "joint", None) is not None:     # the design part, as explain() reads it; the profile kept
+        sol = built.solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **kw)
+        raw = {k: np.array(v).ravel() for k, v in sol.items()}
+        if joint is not None:     # the design part, as explain() reads it; the profile kept
             for key in ("x", "lam_x"):
-                self.last_solution[key + "_with_profile"] = self.last_solution[key]
-                self.last_solution[key] = self.last_solution[key][:self.nx]
-        self.last_solution["lbg"], self.last_solution["ubg"] = np.array(self.lbg), np.array(self.ubg)
-        st = self.solver.stats()
+                raw[key + "_with_profile"] = raw[key]
+                raw[key] = raw[key][:self.nx]
+        raw["lbg"], raw["ubg"] = np.array(lbg), np.array(ubg)
+        st = built.solver.stats()
         dt = time.perf_counter() - t
         rs = st.get("return_status", "unknown")
         # IPOPT may end a hair outside the bounds (bound_relax_factor): report the design
         # inside them; the metrics are evaluated at this reported point (DesignNLP.metrics)
-        z_ipopt = np.array(sol["x"]).ravel()[:self.nx]
+        z_ipopt = raw["x"]
         z = np.clip(z_ipopt, 0.0, 1.0)
         x = self.x_of_z(z)
-        viol = _violation(np.array(sol["g"]).ravel(), self.lbg, self.ubg)
+        viol = _violation(raw["g"], lbg, ubg)
         obj = self.sign * float(sol["f"]) / self.f_scale
         if not np.array_equal(z, z_ipopt):   # the objective of the reported (clipped) design, not IPOPT's
             obj = float(self.metric_value(x)[0])
-        return Start(index, self.x_of_z(z0).tolist(), ipopt.status_of(rs), rs, obj, x.tolist(),
-                     int(st.get("iter_count", -1)), dt, viol)
+        x0_si = self.x_of_z(z0).tolist() if x0_reported is None else list(x0_reported)
+        return Start(index, x0_si, ipopt.status_of(rs), rs, obj, x.tolist(), int(st.get("iter_count", -1)), dt,
+                     viol, stage=stage, solution=raw)
 
     # ---- reporting ------------------------------------------------------------------------
     def design_dict(self, x):

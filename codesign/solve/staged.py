@@ -20,6 +20,7 @@ stopped there (`dropped`): it cannot be the one refined.
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -148,9 +149,9 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
     """Run the starts zs (normalised variables) of nlp on its first n_sub poses and refine the best
     on all. Returns (starts, log texts, converged refine starts, extra solver-record entries:
     n_converged counts the starts converged on the sub-sample, refine_converged the refines)."""
-    sub = DesignNLP(nlp.problem, evaluator=nlp.ev.for_sample(subsample(nlp.sample, n_sub)))
-    sub.f_scale = nlp.f_scale               # one objective scale: the multipliers carry over
-    sub.eps = presolve_band(nlp.eps, nlp.sample.n, n_sub)
+    # one objective scale, so the multipliers carry over; the sub-sample's wider band
+    sub = DesignNLP(nlp.problem, evaluator=nlp.ev.for_sample(subsample(nlp.sample, n_sub)), f_scale=nlp.f_scale,
+                    eps=presolve_band(nlp.eps, nlp.sample.n, n_sub))
     dominance = _Dominance()
     sub.build(ipopt_log, progress=iteration_reporter(progress, "presolve"), options=PRESOLVE_OPTIONS,
               stop=dominance)
@@ -158,11 +159,10 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
     t_stage = time.perf_counter()            # the start lines' elapsed time and time left count from here
     for k, z0 in enumerate(zs):
         st, text = run_start(sub, k, z0, ipopt_log, f"start {k + 1}/{len(zs)} ({n_sub} poses)", progress, None,
-                             clock=(t_stage, k + 1, len(zs)))
-        st.stage = "presolve"
+                             clock=(t_stage, k + 1, len(zs)), stage="presolve")
         if st.return_status == "User_Requested_Stop":   # (a signal raised in run_start)
-            st.status = "dropped"            # trailing the best finished start: not refined
-        presolved.append((st, sub.last_solution))
+            st = dataclasses.replace(st, status="dropped")   # trailing the best finished start: not refined
+        presolved.append((st, st.solution))
         if _usable(st):
             dominance.finished(nlp.sign * nlp.f_scale * st.objective)
         starts.append(st)
@@ -177,10 +177,9 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
             break
         tried.append(st0.index)
         label = f"refine start {st0.index + 1} ({nlp.sample.n} poses)"
+        # the start point reported is the whole chain's
         st, text = run_start(nlp, st0.index, sol["x"], ipopt_log, label, progress, None, clock=(t_stage, 1, 1),
-                             lam_x0=sol["lam_x"], lam_g0=sol["lam_g"])
-        st.x0 = st0.x0                       # the start point of the whole chain
-        st.stage = "refine"
+                             lam_x0=sol["lam_x"], lam_g0=sol["lam_g"], stage="refine", x0_reported=st0.x0)
         starts.append(st)
         logs.append(text)
         if on_start is not None:

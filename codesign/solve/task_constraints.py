@@ -119,7 +119,6 @@ class TaskRequirement:
         w = joint_speed_limits(m, envelope)
         self.f_design = ca.Function("task_design", [m.p], [torques, w], ["p"], ["T", "w"])
         self.OL = overload_factors(model)
-        self._callbacks = []                       # the rows' callbacks, kept alive with the NLP
         # every per-pose quantity the report reads, stacked: [peak, cont, rate, (peak_at_speed, velocity,)
         # (pose speed limit,) fraction]
         parts = list(outs)
@@ -179,18 +178,17 @@ class TaskRequirement:
         return out if isinstance(p, ca.MX) else np.array(out)
 
     def rows(self, p, poses, p_init):
-        """Margins >= 0 (MX in p) and their labels (kind, joint 1..n, pose index, or "share"): one
-        callback for all the task-pose rows (one pass over the task poses per design, one Jacobian),
-        then the stretched poses' exact rows."""
+        """(margins >= 0 (MX in p), their labels (kind, joint 1..n, pose index, or "share"), the
+        callbacks the margins call, to keep alive with the NLP): one callback for all the task-pose
+        rows (one pass over the task poses per design, one Jacobian), then the stretched poses' exact rows."""
         n = self.model.n
         cb = _TaskRowsCallback(self, poses, p_init)
-        self._callbacks.append(cb.callback)
         if self.task.share < 1:
             labels = [(kind, j + 1, "share") for kind in self.kinds for j in range(n)]
         else:
             labels = [(kind, j + 1, k) for k in range(len(poses)) for kind in self.kinds for j in range(n)]
         out_st, labels_st = self._stretched_rows(p)
-        return ca.vertcat(cb.callback(p), out_st), labels + labels_st
+        return ca.vertcat(cb.callback(p), out_st), labels + labels_st, (cb.callback,)
 
     def _stretched_rows(self, p):
         """Holding the payload stretched out (TORQUE_POSES, singular: gravity only), exact rows."""
