@@ -7,8 +7,11 @@ the model for the new readings (the structure bodies are data of the model), so 
 gradient J^T r is formed from a central-difference Jacobian of r (step `fd_step` x range);
 medians are smooth medians (band `smoothing`; the exact-median values at the fit are
 reported too); the Hessian given to IPOPT is the Gauss-Newton J^T J (exact for a zero residual,
-positive semi-definite always). Multistart: the declared start, then
-a seeded Latin hypercube within the bounds (codesign.solve.ipopt.start_points, as solve's);
+positive semi-definite always), through the solve's own callback family
+(codesign.solve.callbacks.MetricCallback: the cost and its gradient each computed only when
+IPOPT asks, since the gradient costs 2 x n_free evaluations). Multistart: the declared start, then
+a seeded Latin hypercube within the bounds (codesign.solve.ipopt.start_points, as solve's),
+each start run by codesign.solve.ipopt.run_start;
 the best start that converged, at IPOPT's tolerance or at its acceptable level (the medians'
 noise: codesign.solve.ipopt.converged), is the fit.
 
@@ -32,6 +35,7 @@ from codesign.calibrate.targets import TargetModel
 from codesign.errors import CodesignError
 from codesign.infra import interrupt
 from codesign.records.readings import Readings
+from codesign.solve.callbacks import MetricCallback
 from codesign.solve.result import Start
 
 
@@ -119,93 +123,48 @@ class _Residuals:
         return J
 
 
-class _Gradient(ca.Callback):
-    def __init__(self, res, n):
-        ca.Callback.__init__(self)
-        self.res, self.n = res, n
-        self.construct("calibration_gradient", {})
+class _CalibrationNLP:
+    """The weighted least-squares fit as an NLP of the one IPOPT layer (codesign.solve.ipopt runs
+    its starts): the cost 1/2 |r|^2 / scale in the normalised parameters z, its gradient J^T r and
+    its Gauss-Newton Hessian J^T J (IPOPT's exact mode), one MetricCallback of the solve's family."""
 
-    def get_n_in(self):
-        return 2
+    def __init__(self, res, options):
+        n = res.span.size
+        self.res = res
+        cost = MetricCallback("calibration_cost", None, n, parts=(self._cost, self._gradient),
+                              hessian=self._gauss_newton)
+        z = ca.MX.sym("z", n)
+        self.callback = cost                      # kept alive with the solver
+        self.solver = ca.nlpsol("calibration", "ipopt", {"x": z, "f": cost(z)}, options)
 
-    def get_n_out(self):
-        return 1
-
-    def get_sparsity_in(self, i):
-        return ca.Sparsity.dense(self.n, 1) if i == 0 else ca.Sparsity.dense(1, 1)
-
-    def get_sparsity_out(self, i):
-        return ca.Sparsity.dense(1, self.n)
-
-    def eval(self, arg):
-        z = np.array(arg[0]).ravel()
+    def _cost(self, z):
         r, _ = self.res(z)
-        return [ca.DM(self.res.jacobian(z).T @ r / self.res.scale).T]
+        return 0.5 * float(r @ r) / self.res.scale
 
-    def has_jacobian(self):
-        return True
+    def _gradient(self, z):
+        r, _ = self.res(z)
+        return self.res.jacobian(z).T @ r / self.res.scale
 
-    def get_jacobian(self, name, inames, onames, opts):
-        h = _GaussNewton(self.res, self.n)
-        self._keep = getattr(self, "_keep", []) + [h]   # keep a reference: CasADi does not
-        return h
+    def _gauss_newton(self, z):
+        J = self.res.jacobian(z)
+        return J.T @ J / self.res.scale
 
-
-class _GaussNewton(ca.Callback):
-    """The Gauss-Newton Hessian J^T J of 1/2 |r|^2 (the Jacobian of _Gradient, for IPOPT's exact mode)."""
-
-    def __init__(self, res, n):
-        ca.Callback.__init__(self)
-        self.res, self.n = res, n
-        self.construct("calibration_gauss_newton", {})
-
-    def get_n_in(self):
-        return 3
-
-    def get_n_out(self):
-        return 2
-
-    def get_sparsity_in(self, i):
-        return [ca.Sparsity.dense(self.n, 1), ca.Sparsity.dense(1, 1), ca.Sparsity.dense(1, self.n)][i]
-
-    def get_sparsity_out(self, i):
-        return ca.Sparsity.dense(self.n, self.n) if i == 0 else ca.Sparsity.dense(self.n, 1)
-
-    def eval(self, arg):
-        J = self.res.jacobian(np.array(arg[0]).ravel())
-        return [ca.DM(J.T @ J / self.res.scale), ca.DM.zeros(self.n, 1)]
-
-
-class _Cost(ca.Callback):
-    def __init__(self, res, n):
-        ca.Callback.__init__(self)
-        self.res, self.n = res, n
-        self._keep = []
-        self.construct("calibration_cost", {})
-
-    def get_n_in(self):
-        return 1
-
-    def get_n_out(self):
-        return 1
-
-    def get_sparsity_in(self, i):
-        return ca.Sparsity.dense(self.n, 1)
-
-    def get_sparsity_out(self, i):
-        return ca.Sparsity.dense(1, 1)
-
-    def eval(self, arg):
-        r, _ = self.res(np.array(arg[0]).ravel())
-        return [0.5 * float(r @ r) / self.res.scale]
-
-    def has_jacobian(self):
-        return True
-
-    def get_jacobian(self, name, inames, onames, opts):
-        g = _Gradient(self.res, self.n)
-        self._keep.append(g)                           # keep a reference: CasADi does not
-        return g
+    def solve_from(self, index, z0) -> Start:
+        """One start from z0; an evaluation that fails inside IPOPT is a start of status 'error: ...'."""
+        res, ts = self.res, time.perf_counter()
+        try:
+            sol = self.solver(x0=z0, lbx=0.0, ubx=1.0)
+        except RuntimeError as exc:                    # an evaluation failed inside IPOPT
+            interrupt.check()                          # ... or a signal was raised inside it
+            return Start(index, res.theta(z0).tolist(), f"error: {exc}", "error", None, [], 0,
+                         time.perf_counter() - ts, 0.0)
+        stats = self.solver.stats()
+        status = stats["return_status"]
+        zs = np.clip(np.array(sol["x"]).ravel(), 0, 1)
+        # bounds are the only constraints (and the end is clipped into them): violation 0
+        return Start(index, res.theta(z0).tolist(), ipopt.status_of(status), status, float(sol["f"]) * res.scale,
+                     res.theta(zs).tolist(), int(stats.get("iter_count", 0)), time.perf_counter() - ts, 0.0,
+                     solution={"x": zs})
 
 
 def fit(problem, progress=print) -> FitResult:
@@ -222,43 +181,30 @@ def _fit(problem, progress) -> FitResult:
     t0 = time.perf_counter()
     res = _Residuals(problem, progress)
     n = len(problem.free)
-    cost = _Cost(res, n)
-    z = ca.MX.sym("z", n)
     # The medians make r piecewise smooth (many small kinks as poses swap places), so the
     # gradient carries noise of the order of the kinks: besides the tolerance, IPOPT also stops
     # once the objective no longer changes (acceptable_* options).
     opts = ipopt.options({"ipopt.max_iter": problem.solver.max_iter, "ipopt.tol": problem.solver.tol,
                           "ipopt.print_level": 0, "ipopt.nlp_scaling_method": "none",
                           "ipopt.acceptable_tol": problem.solver.acceptable_tol, "ipopt.acceptable_iter": 2,
-                          "ipopt.acceptable_obj_change_tol": 1e-6})
-    solver = ca.nlpsol("calibration", "ipopt", {"x": z, "f": cost(z)}, opts)
+                          "ipopt.acceptable_obj_change_tol": 1e-6, "ipopt.hessian_approximation": "exact"})
     z_first = np.array([(f.start - f.lower) / (f.upper - f.lower) for f in problem.free])
     r0, _ = res(z_first)
     res.scale = max(1.0, 0.5 * float(r0 @ r0))
+    nlp = _CalibrationNLP(res, opts)
     starts = ipopt.start_points(z_first, problem.solver.multistart, problem.solver.seed)
+
+    def parameters(st, _log):
+        if st.x:
+            progress("    parameters " + ", ".join(f"{f.name}={v:.5g}" for f, v in zip(problem.free, st.x)))
     runs, best = [], None
+    t_loop = time.perf_counter()
     for i, z0 in enumerate(starts):
-        ts = time.perf_counter()
-        try:
-            sol = solver(x0=z0, lbx=0.0, ubx=1.0)
-            stats = solver.stats()
-            status = stats["return_status"]
-        except RuntimeError as exc:                    # an evaluation failed inside IPOPT
-            interrupt.check()                          # ... or a signal was raised inside it
-            runs.append(Start(i, res.theta(z0).tolist(), f"error: {exc}", "error", None, [], 0,
-                              time.perf_counter() - ts, 0.0))
-            continue
-        interrupt.check()                              # IPOPT reports a swallowed signal as a failed start
-        zs = np.clip(np.array(sol["x"]).ravel(), 0, 1)
-        c = float(sol["f"]) * res.scale
-        # bounds are the only constraints (and the end is clipped into them): violation 0
-        run = Start(i, res.theta(z0).tolist(), ipopt.status_of(status), status, c, res.theta(zs).tolist(),
-                    int(stats.get("iter_count", 0)), time.perf_counter() - ts, 0.0)
+        run, _ = ipopt.run_start(nlp, i, z0, None, f"start {i + 1}/{len(starts)}", progress, parameters,
+                                 clock=(t_loop, i + 1, len(starts)))
         runs.append(run)
-        progress(f"  start {i}: {status}, cost {c:.6g}, parameters "
-                 + ", ".join(f"{f.name}={v:.5g}" for f, v in zip(problem.free, run.x)))
-        if ipopt.converged(run, acceptable=True) and (best is None or c < best[1]):
-            best = (zs, c)
+        if ipopt.converged(run, acceptable=True) and (best is None or run.objective < best[1]):
+            best = (run.solution["x"], run.objective)
     out = FitResult("failed", None, None, starts=runs, n_evaluations=res.tm.n_evaluations)
     if best is None:
         out.seconds = time.perf_counter() - t0

@@ -1,7 +1,11 @@
-"""CasADi callbacks that put a compiled workspace metric (value and exact gradient) into an NLP.
+"""CasADi callbacks that put a compiled function of x (a workspace metric, task rows, a
+least-squares cost) into an NLP: its value, its exact first derivative, and where the caller
+has one, a second derivative for IPOPT's exact-Hessian mode. The one family of callbacks of
+`solve`, `calibrate` and the cycle co-design.
 
 IPOPT asks for the value and the gradient at the same x in separate calls; `Cached`
-computes both once per x, as scipy's MemoizeJac does.
+computes both once per x, as scipy's MemoizeJac does. Where the gradient costs much more
+than the value (finite differences: calibration), `CachedParts` computes each only when asked.
 """
 from __future__ import annotations
 
@@ -10,7 +14,7 @@ import numpy as np
 
 
 class Cached:
-    """Value and gradient of one scalar function of x, computed once per x."""
+    """Value and gradient of one scalar function of x, fun(x) -> (value, gradient), once per x."""
 
     def __init__(self, fun):
         self.fun, self.x, self.val = fun, None, None
@@ -24,28 +28,89 @@ class Cached:
             self.calls += 1
         return self.val
 
+    def value(self, x):
+        return self(x)[0]
+
+    def gradient(self, x):
+        return self(x)[1]
+
+
+class CachedParts:
+    """Value and gradient of a scalar function of x from two functions, each computed only when
+    asked and once per x (a line search's trial points need no gradient). `fun(x)` gives both,
+    as Cached's does, for code that reads value and gradient together (codesign.path.joint)."""
+
+    def __init__(self, value, gradient):
+        self._value, self._gradient = Cached(lambda x: (value(x), None)), Cached(lambda x: (gradient(x), None))
+
+    @property
+    def calls(self) -> int:
+        return self._value.calls
+
+    def value(self, x):
+        return self._value(x)[0]
+
+    def gradient(self, x):
+        return self._gradient(x)[0]
+
+    def fun(self, x):
+        return self.value(x), self.gradient(x)
+
+    def __call__(self, x):
+        return self.fun(x)
+
+
+class _Hessian(ca.Callback):
+    """The Jacobian of _Jacobian: hessian(x) (n x n), for IPOPT's exact mode (inputs x, the
+    nominal output of the function, that of its gradient; outputs d grad/dx, d grad/d out = 0)."""
+
+    def __init__(self, name, hessian, nx, opts=None):
+        ca.Callback.__init__(self)
+        self.hessian, self.nx = hessian, nx
+        self.construct(name, opts or {})
+
+    def get_n_in(self): return 3
+    def get_n_out(self): return 2
+
+    def get_sparsity_in(self, i):
+        return [ca.Sparsity.dense(self.nx, 1), ca.Sparsity.dense(1, 1), ca.Sparsity.dense(1, self.nx)][i]
+
+    def get_sparsity_out(self, i):
+        return ca.Sparsity.dense(self.nx, self.nx) if i == 0 else ca.Sparsity.dense(self.nx, 1)
+
+    def eval(self, arg):
+        return [ca.DM(self.hessian(np.array(arg[0]).ravel())), ca.DM.zeros(self.nx, 1)]
+
 
 class _Jacobian(ca.Callback):
-    def __init__(self, name, cached, nx, opts=None):
+    def __init__(self, name, cached, nx, opts=None, hessian=None):
         ca.Callback.__init__(self)
-        self.cached, self.nx = cached, nx
+        self.cached, self.nx, self.hessian = cached, nx, hessian
         self.construct(name, opts or {})
 
     def get_n_in(self): return 2
     def get_n_out(self): return 1
     def get_sparsity_in(self, i): return ca.Sparsity.dense(self.nx, 1) if i == 0 else ca.Sparsity.dense(1, 1)
     def get_sparsity_out(self, i): return ca.Sparsity.dense(1, self.nx)
+    def has_jacobian(self): return self.hessian is not None
+
+    def get_jacobian(self, name, inames, onames, opts):
+        self._hess = _Hessian(name, self.hessian, self.nx, opts)      # kept: CasADi holds no reference
+        return self._hess
 
     def eval(self, arg):
-        return [ca.DM(self.cached(arg[0])[1]).T]
+        return [ca.DM(self.cached.gradient(arg[0])).T]
 
 
 class MetricCallback(ca.Callback):
-    """A scalar function of x with its exact gradient, for IPOPT."""
+    """A scalar function of x with its exact gradient, for IPOPT: fun(x) -> (value, gradient),
+    once per x; or `parts=(value, gradient)`, two functions each called only when IPOPT asks.
+    hessian: hessian(x) -> (n x n) for IPOPT's exact-Hessian mode (e.g. Gauss-Newton's J^T J)."""
 
-    def __init__(self, name, fun, nx, opts=None):
+    def __init__(self, name, fun, nx, opts=None, parts=None, hessian=None):
         ca.Callback.__init__(self)
-        self.cached, self.nx = Cached(fun), nx
+        self.cached = Cached(fun) if parts is None else CachedParts(*parts)
+        self.nx, self.hessian = nx, hessian
         self.construct(name, opts or {})
 
     def get_n_in(self): return 1
@@ -55,11 +120,11 @@ class MetricCallback(ca.Callback):
     def has_jacobian(self): return True
 
     def get_jacobian(self, name, inames, onames, opts):
-        self._jac = _Jacobian(name, self.cached, self.nx, opts)
+        self._jac = _Jacobian(name, self.cached, self.nx, opts, self.hessian)
         return self._jac
 
     def eval(self, arg):
-        return [self.cached(arg[0])[0]]
+        return [self.cached.value(arg[0])]
 
 
 class _VectorJacobian(ca.Callback):

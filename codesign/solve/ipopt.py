@@ -92,9 +92,11 @@ def eta_text(t_start, done, total) -> str:
 
 def run_start(nlp, k, z0, ipopt_log, label, progress, on_start, clock=None, **solve_kw) -> tuple:
     """One start: solve, cut its part out of IPOPT's log, report; returns (Start, log text).
-    clock: (t_start, starts done after this one, total) for the elapsed time and the time left;
+    ipopt_log: the file IPOPT writes (None: no log); clock: (t_start, starts done after this one,
+    total) for the elapsed time and the time left;
     solve_kw: the NLP's solve_from keywords (a warm start's multipliers, the stage)."""
-    offset = ipopt_log.stat().st_size if ipopt_log.exists() else 0
+    logged = ipopt_log is not None and ipopt_log.exists()
+    offset = ipopt_log.stat().st_size if logged else 0
     try:
         st = nlp.solve_from(k, z0, **solve_kw)
     except Exception:
@@ -102,7 +104,7 @@ def run_start(nlp, k, z0, ipopt_log, label, progress, on_start, clock=None, **so
         raise
     interrupt.check()                     # ... or into a failed start: stop the multistart here
     text = ""
-    if ipopt_log.exists():                # IPOPT appends: keep only this start's part
+    if ipopt_log is not None and ipopt_log.exists():     # IPOPT appends: keep only this start's part
         with open(ipopt_log) as fh:
             fh.seek(offset if ipopt_log.stat().st_size >= offset else 0)
             text = f"===== {label} =====\n" + fh.read()
