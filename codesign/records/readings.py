@@ -90,35 +90,8 @@ class Readings:
     payload_in_effective_mass: bool = False
 
     def __post_init__(self):
-        flag = _flag(self.payload_in_effective_mass)
-        if flag is None:
-            raise InputError(f"reading 'payload_in_effective_mass': expected true or false, "
-                             f"got {self.payload_in_effective_mass!r}")
-        object.__setattr__(self, "payload_in_effective_mass", flag)
-        for name, choices in CHOICES.items():
-            if getattr(self, name) not in choices:
-                raise InputError(f"reading '{name}': expected one of {list(choices)}, got {getattr(self, name)!r}")
-        for name in ("clutch_mass_exponent", "structure_mass_exponent"):
-            v = getattr(self, name)
-            # a mass law's exponent beyond 10 overflows (torque ratios to the power 1e308)
-            if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0 or v > 10:
-                raise InputError(f"reading '{name}': expected a number in [0, 10], got {v!r}")
-        share = self.structure_share
-        if isinstance(share, list):
-            share = tuple(share)
-            object.__setattr__(self, "structure_share", share)   # frozen: tuples stay hashable
-        for v in (share if isinstance(share, tuple) else (share,)):
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0 < v <= 1):
-                raise InputError(f"reading 'structure_share': expected a number in (0, 1] or a list of them "
-                                 f"(one per link), got {self.structure_share!r}")
-        if isinstance(share, tuple) and not share:
-            raise InputError("reading 'structure_share': expected a number in (0, 1] or a non-empty list")
-        k = self.calibration_actuator_mass_scale
-        if isinstance(k, bool) or not isinstance(k, (int, float)) or not (0 < k <= 10):
-            raise InputError(f"reading 'calibration_actuator_mass_scale': expected a number in (0, 10], got {k!r}")
-        e = self.mechanical_efficiency
-        if not isinstance(e, (int, float)) or not 0 < e <= 1:
-            raise InputError(f"reading 'mechanical_efficiency': expected a number in (0, 1], got {e!r}")
+        for f in dataclasses.fields(self):     # frozen: the checked (and normalised) value set in place
+            object.__setattr__(self, f.name, coerce(f.name, getattr(self, f.name)))
 
     def replace(self, **kw) -> "Readings":
         unknown = set(kw) - {f.name for f in dataclasses.fields(self)}
@@ -142,6 +115,14 @@ class Readings:
         return tuple(float(x) for x in s)
 
 
+class ReadingError(InputError):
+    """A reading's value that its rule refuses; `expected` says what the rule accepts."""
+
+    def __init__(self, name, expected, value):
+        super().__init__(f"reading '{name}': expected {expected}, got {value!r}")
+        self.name, self.expected, self.value = name, expected, value
+
+
 def _flag(v):
     """A yes/no reading from TOML (true/false) or the command line (--set NAME=true): bool or None."""
     if isinstance(v, bool):
@@ -151,6 +132,52 @@ def _flag(v):
     if isinstance(v, (int, float)) and v in (0, 1):
         return bool(v)
     return None
+
+
+def _number(name, v, lo, hi, lo_open, words):
+    """v as a float within (lo or [lo) .. hi], or ReadingError: finite, not a bool."""
+    ok = (not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
+          and (v > lo if lo_open else v >= lo) and v <= hi)
+    if not ok:
+        raise ReadingError(name, words, v)
+    return float(v)
+
+
+# The numeric readings' admissible ranges: (low, high, low excluded, in words). Beyond them the
+# model is not finite (a mass law's exponent beyond 10 overflows: torque ratios to the power 1e308).
+NUMBER_RULES = {
+    "clutch_mass_exponent": (0.0, 10.0, False, "a number in [0, 10]"),
+    "structure_mass_exponent": (0.0, 10.0, False, "a number in [0, 10]"),
+    "calibration_actuator_mass_scale": (0.0, 10.0, True, "a number in (0, 10]"),
+    "mechanical_efficiency": (0.0, 1.0, True, "a number in (0, 1]"),
+}
+SHARE_WORDS = "a number in (0, 1] or a non-empty list of them (one per link)"
+
+
+def coerce(name, value):
+    """The value of reading `name` as Readings holds it (a choice's string, a bool, a float, the
+    structure share's float or tuple), or ReadingError saying what the reading accepts. The one
+    statement of every reading's rule: Readings, readings files, presets, problem files and
+    --set all go through it."""
+    if name in CHOICES:
+        if not isinstance(value, str) or value not in CHOICES[name]:
+            raise ReadingError(name, f"one of {list(CHOICES[name])}", value)
+        return value
+    if name == "payload_in_effective_mass":
+        flag = _flag(value)
+        if flag is None:
+            raise ReadingError(name, "true or false", value)
+        return flag
+    if name in NUMBER_RULES:
+        return _number(name, value, *NUMBER_RULES[name])
+    if name == "structure_share":
+        share = tuple(value) if isinstance(value, (list, tuple)) else value
+        if isinstance(share, tuple):
+            if not share:
+                raise ReadingError(name, SHARE_WORDS, value)
+            return tuple(_number(name, v, 0.0, 1.0, True, SHARE_WORDS) for v in share)
+        return _number(name, share, 0.0, 1.0, True, SHARE_WORDS)
+    raise ReadingError(name, "a known reading", value)
 
 
 DEFAULT_READINGS = Readings()

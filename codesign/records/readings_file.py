@@ -13,12 +13,11 @@ that reproduces the paper's published results, docs/calibration.md).
 from __future__ import annotations
 
 import dataclasses
-import math
 from pathlib import Path
 
 from codesign.errors import DataError, InputError
 from codesign.records.fields import Fields, load_toml, package_data_path
-from codesign.records.readings import CHOICES, DEFAULT_READINGS, Readings
+from codesign.records.readings import DEFAULT_READINGS, ReadingError, Readings, coerce
 
 
 def presets() -> list:
@@ -35,31 +34,16 @@ def preset_path(name: str) -> Path:
 
 
 def check_reading(key, val, path, dotted):
-    """The value of one reading, type-checked against Readings (DataError names path and key).
-    Used by readings files, presets and problem files' [parameters.readings] alike."""
-    fields = {f.name: f for f in dataclasses.fields(Readings)}
+    """The value of one reading, checked by its rule (codesign.records.readings.coerce), or a
+    DataError naming path and key. Used by readings files, presets and problem files'
+    [parameters.readings] alike."""
+    fields = [f.name for f in dataclasses.fields(Readings)]
     if key not in fields:
         raise DataError(path, dotted, f"a known reading ({', '.join(fields)})", "unknown key")
-    default = getattr(DEFAULT_READINGS, key)
-    if key in CHOICES:
-        if not isinstance(val, str) or val not in CHOICES[key]:
-            raise DataError(path, dotted, f"one of {list(CHOICES[key])}", val)
-    elif isinstance(default, bool):
-        if not isinstance(val, bool):
-            raise DataError(path, dotted, "true or false", val)
-    elif isinstance(val, list) and key == "structure_share":
-        val = tuple(val)                       # one share per link
-    elif isinstance(default, (int, float)):
-        if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val):
-            raise DataError(path, dotted, "a finite number", val)
-        val = float(val) if isinstance(default, float) else val
-    elif isinstance(default, str) and not isinstance(val, str):
-        raise DataError(path, dotted, "a string", val)
     try:
-        DEFAULT_READINGS.replace(**{key: val})
-    except InputError as exc:
-        raise DataError(path, dotted, f"a value accepted by Readings ({exc})", val) from None
-    return val
+        return coerce(key, val)
+    except ReadingError as exc:
+        raise DataError(path, dotted, exc.expected, val) from None
 
 
 def load_readings_file(path) -> dict:
