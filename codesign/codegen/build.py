@@ -295,6 +295,14 @@ def row_map(lib: ctypes.CDLL, f: str, width: int):
     return run
 
 
+def output_rows(lib: ctypes.CDLL, f: str, i: int = 0) -> int:
+    """Rows of output i of the generated function f in a loaded library (its own sparsity query):
+    what its C driver writes per call, so the caller's buffers can be checked against it."""
+    fn = getattr(lib, f"{f}_sparsity_out")
+    fn.restype, fn.argtypes = ctypes.POINTER(ctypes.c_longlong), [ctypes.c_longlong]
+    return int(fn(i)[0])
+
+
 def load(lib: Path) -> ctypes.CDLL:
     # OpenMP's default spin-waiting between parallel regions costs tens of ms per region when
     # the cores are shared (measured ~4x slower passes on a loaded 2-core machine); passive

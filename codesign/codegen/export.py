@@ -31,8 +31,8 @@ def export(model, region, out_dir, design=None, flags=codegen.DEFAULT_FLAGS, pat
     F = FactoredModel(model)
     v = safe_speed(model.m_max, region, model.readings)
     pose_safety = ca.Function("pose_safety", [model.q, model.p], [model.m_max, v], ["q", "p"], ["m_max", "v_safe"])
-    y, c, m_max, _ = F.pose_expressions
-    pose_mmax = ca.Function("pose_mmax", [y, c], [m_max], ["y", "c"], ["m_max"])
+    y, c, _, _ = F.pose_expressions
+    pose_mmax = ca.Function("pose_mmax", [y, c], [F.pose_outputs["m_max"]], ["y", "c"], ["m_max"])
     funcs = [pose_safety, F.f_pose_data, F.f_coef_jac, pose_mmax, F.f_pose_mass_grad]
     name = "codesign_model"
     lib, _ = codegen.build_library(funcs, name, drivers.driver(name, metric=True), flags, out_dir)

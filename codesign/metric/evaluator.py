@@ -27,7 +27,7 @@ import numpy as np
 from codesign.codegen import build as codegen
 from codesign.codegen import drivers
 from codesign.errors import InputError
-from codesign.model.factored import FactoredModel
+from codesign.model.factored import CoefficientLayout, FactoredModel
 from codesign.model.speed_limits import joint_speed_limits, pose_speed_limits
 from codesign.metric.sampling import PoseSample
 from codesign.metric import registry
@@ -38,10 +38,10 @@ _ptr = codegen.ptr
 
 SPEED_OUTPUTS = registry.PROGRAM_OUTPUTS["speed"]
 LIBRARY = "cs_eval"
-# Columns of the report program: what design_metrics reads, in one pass over the poses (the
-# smooth forms of the speeds, costly powers, are left to the speed program)
-MASS_REPORT = ("m_max", "mrm", "m_max_structure", "m_max_actuator")
-SPEED_REPORT = ("v_safe", "v_reach", "achievable")
+# Columns of the report program (registry.report_outputs): what design_metrics reads, in one pass
+# over the poses (the smooth forms of the speeds, costly powers, are left to the speed program)
+MASS_REPORT = registry.report_outputs(False).names
+SPEED_REPORT = registry.report_outputs(True).names[len(MASS_REPORT):]
 
 
 def _driver(progs) -> str:
@@ -49,6 +49,17 @@ def _driver(progs) -> str:
     gradient pass, and the report program (values only)."""
     return drivers.driver(LIBRARY, maps=("pose_data", "pose_jac6"), programs=[(f"p_{k}", f"p_{k}_vjp") for k in progs],
                           batches=("p_report",))
+
+
+def _check_widths(lib, progs, with_region: bool, lib_path):
+    """Each compiled program writes as many values per pose as registry.PROGRAMS declares (the
+    buffers the evaluator passes are sized from the declaration)."""
+    want = {f"p_{k}": len(registry.PROGRAMS[k]) for k in progs}
+    want["p_report"] = len(registry.report_outputs(with_region))
+    for f, n in want.items():
+        got = codegen.output_rows(lib, f)
+        if got != n:
+            raise RuntimeError(f"{lib_path}: {f} writes {got} values per pose, registry.PROGRAMS declares {n}")
 
 
 class _Program:
@@ -111,6 +122,8 @@ class WorkspaceEvaluator:
         self._report_batch = lib.cs_p_report_batch
         self._report_batch.restype = ctypes.c_longlong
         self.n_y, self.n_terms = built["n_y"], built["n_terms"]
+        self.coef_layout = CoefficientLayout(self.n_terms, model.n)
+        _check_widths(lib, progs, region is not None, lib_path)
         self._pose_data_funcs = built["pose_funcs"]
         self._map_pose_data = codegen.row_map(lib, "pose_data", self.n_y)
         self._map_jac6 = codegen.row_map(lib, "pose_jac6", 6 * model.n)
@@ -166,41 +179,43 @@ class WorkspaceEvaluator:
                       self.payload_com, progs, driver, code_fingerprint(("records", "model", "metric", "codegen")),
                       ca.__version__, codegen.compiler_identity(cc), tuple(flags))
 
-    def _report_function(self, y, c, m_max, mrm, speed):
-        """p_report(y, [c; (w or p); c_structure; c_actuator]) -> MASS_REPORT (+ SPEED_REPORT): the
+    def _report_function(self, y, c, pose_outs, speed):
+        """p_report(y, [c; (w or p); c_structure; c_actuator]) -> registry.report_outputs: the
         per-pose values of design_metrics in one pass. The masked coefficient vectors
         are inputs of their own (a renaming of c, no simplification), so each column is the same
         expression, hence the same number, as in the separate programs."""
         c_s, c_a = ca.SX.sym("c_s", c.shape[0]), ca.SX.sym("c_a", c.shape[0])
-        m_s, m_a = ca.substitute(m_max, c, c_s), ca.substitute(m_max, c, c_a)
-        outs = [m_max, mrm, m_s, m_a]
+        m_max = pose_outs["m_max"]
+        outs = {**pose_outs, "m_max_structure": ca.substitute(m_max, c, c_s),
+                "m_max_actuator": ca.substitute(m_max, c, c_a)}
         yy, cc = y, c
         if speed is not None:
             yy, cc, speed_outs = speed
-            outs += [speed_outs[SPEED_OUTPUTS.index(k)] for k in SPEED_REPORT]
-        o = ca.densify(ca.vertcat(*outs))
+            outs = {**speed_outs, **outs}
+        o = ca.densify(ca.vertcat(*registry.report_outputs(speed is not None).ordered(outs)))
         return ca.Function("p_report", [yy, ca.vertcat(cc, c_s, c_a)], [o], ["y", "c"], ["o"])
 
     def _compile(self, progs, flags) -> dict:
         """Build the symbolic programs, generate and compile (or find) the library."""
         model, F, region = self.model, self.factored, self.region
-        y, c, m_max, mrm = F.pose_expressions
-        outs_of = {"mass": [m_max], "mrm": [m_max, mrm]}
+        y, c, _, _ = F.pose_expressions
+        pose_outs = F.pose_outputs
+        outs_of = {"mass": pose_outs, "mrm": pose_outs}
         if region is not None:
             G = ca.SX.sym("G", model.n, 3)
             if self.pose_torque:     # limits of q and p: the pose's angles and the design ride along
                 w = pose_speed_limits(model, self.payload_kg, self.payload_com)
                 ys = ca.vertcat(y, ca.vec(G), model.q)
-                cs = ca.vertcat(c, model.p)
+                cs = F.coef_layout.join(c, model.p)
             else:
                 w = ca.SX.sym("w", model.n)
                 ys = ca.vertcat(y, ca.vec(G))
-                cs = ca.vertcat(c, w)
+                cs = F.coef_layout.join(c, w)
             _, _, outs_of["speed"] = F.speed_expressions(region, G, w, self.smoothing, self.payload_kg)
         funcs = []
         for name in progs:
             yy, cc = (ys, cs) if name == "speed" else (y, c)
-            o = ca.densify(ca.vertcat(*outs_of[name]))
+            o = ca.densify(ca.vertcat(*registry.PROGRAMS[name].ordered(outs_of[name])))     # the declared order
             funcs.append(ca.Function(f"p_{name}", [yy, cc], [o], ["y", "c"], ["o"]))
             wo = ca.SX.sym("w", o.shape[0])
             funcs.append(ca.Function(f"p_{name}_vjp", [yy, cc, wo], [ca.densify(ca.gradient(ca.dot(wo, o), cc))],
@@ -210,7 +225,7 @@ class WorkspaceEvaluator:
             model.J, model.p, ca.DM(model.design()))))], ["q"], ["J"])
         funcs.append(jac6)
         speed = (ys, cs, outs_of["speed"]) if region is not None else None
-        funcs.append(self._report_function(y, c, m_max, mrm, speed))
+        funcs.append(self._report_function(y, c, pose_outs, speed))
         _, entry = codegen.build_library(funcs, LIBRARY, _driver(progs), flags)
         import hashlib
         return {"entry": entry.name, "library_key": entry.name[len(LIBRARY) + 1:], "n_y": F.n_y,
@@ -291,11 +306,11 @@ class WorkspaceEvaluator:
         c, dc = np.asarray(c, dtype=float).ravel(), np.asarray(dc, dtype=float)
         if speed and self.pose_torque:
             p = np.asarray(p, dtype=float).ravel()
-            c = np.concatenate([c, p])
+            c = self.coef_layout.join(c, p)
             dc = np.vstack([dc, np.eye(p.size)])
         elif speed:
             w, dw = self._speed_limits(np.asarray(p, dtype=float))
-            c = np.concatenate([c, np.asarray(w).ravel()])
+            c = self.coef_layout.join(c, np.asarray(w, dtype=float).ravel())
             dc = np.vstack([dc, np.asarray(dw)])
         return c, dc
 
@@ -313,7 +328,7 @@ class WorkspaceEvaluator:
 
     def _run_uncached(self, prog, c):
         pr = self.programs[prog]
-        n_out = len(registry.PROGRAM_OUTPUTS[prog])
+        n_out = len(registry.PROGRAMS[prog])
         O = np.empty((self.n, n_out))
         pr.batch(_ptr(self.Y), ctypes.c_longlong(self.Y.shape[1]), ctypes.c_longlong(self.n), _ptr(c), _ptr(O))
         return O
@@ -327,48 +342,36 @@ class WorkspaceEvaluator:
                                  idx.ctypes.data_as(_L), _ptr(Wsel), _ptr(c), _ptr(g))
         return g @ dc
 
-    def _mask(self, c, part):
-        c = c.copy()
-        nt = self.n_terms
-        if part == "structure":
-            c[nt:nt + self.model.n] = 0.0
-        elif part == "actuator":
-            c[:nt] = 0.0
-        elif part != "total":
-            raise InputError(f"part: expected 'total', 'structure' or 'actuator', got {part!r}")
-        return c
-
     def masses(self, p, part="total"):
         """Maximal reflected mass (kg) of every pose. part: 'total', 'structure' (A_s alone)
         or 'actuator' (A_a alone), as in the paper's Figures 8a-8c."""
         c, _ = self.coefficients(p)
-        return self._run("mass", self._mask(c, part))[:, 0]
+        return self._run("mass", self.coef_layout.mask(c, part))[:, registry.PROGRAMS["mass"].column("m_max")]
 
     def masses_and_mrm(self, p):
         """Maximal and direction-averaged reflected mass (kg) of every pose."""
         c, _ = self.coefficients(p)
-        O = self._run("mrm", c)
-        return O[:, 0], O[:, 1]
+        cols = registry.PROGRAMS["mrm"].columns(self._run("mrm", c))
+        return cols["m_max"], cols["mrm"]
 
     def report(self, p) -> dict:
         """Per pose, in one pass: MASS_REPORT (kg: maximal reflected mass, direction-averaged,
         structure only, actuators only) and, with a region, SPEED_REPORT (m/s)."""
         c, _ = self.coefficients(p, speed=self.region is not None)
-        nc = self.n_terms + self.model.n + 1
-        base = c[:nc]
-        c_all = np.ascontiguousarray(np.concatenate([c, self._mask(base, "structure"), self._mask(base, "actuator")]))
-        names = MASS_REPORT + (SPEED_REPORT if self.region is not None else ())
-        O = np.empty((self.n, len(names)))
+        lay = self.coef_layout
+        base, _ = lay.split(c)
+        c_all = np.ascontiguousarray(np.concatenate([c, lay.mask(base, "structure"), lay.mask(base, "actuator")]))
+        outs = registry.report_outputs(self.region is not None)
+        O = np.empty((self.n, len(outs)))
         self._report_batch(_ptr(self.Y), ctypes.c_longlong(self.Y.shape[1]), ctypes.c_longlong(self.n), _ptr(c_all),
                            _ptr(O))
-        return {k: O[:, j] for j, k in enumerate(names)}
+        return outs.columns(O)
 
     def speeds(self, p) -> dict:
         """Per pose (SPEED_OUTPUTS): m_max kg, v_safe, v_reach, achievable m/s (+ smooth forms)."""
         self._need_speed()
         c, _ = self.coefficients(p, speed=True)
-        O = self._run("speed", c)
-        return {k: O[:, j] for j, k in enumerate(SPEED_OUTPUTS)}
+        return registry.PROGRAMS["speed"].columns(self._run("speed", c))
 
     def joint_speed_limits(self, p) -> np.ndarray:
         """Joint speed limits (rad/s, poses x n) of design p on this sample: the same limits at

@@ -12,6 +12,10 @@ Reductions (all with exact gradients through the per-pose programs):
   mean              sample mean
   smooth_fraction   share of poses whose output is >= 0, smoothed over a band eps
   path              not over poses: the time-optimal profile along the problem's [path]
+
+The programs' per-pose outputs are declared here too (`PROGRAMS`: name, unit, column order):
+the evaluator stacks the model's named expressions in that order when it builds a program, and
+reads the columns back by the same names, so the two cannot drift apart.
 """
 from __future__ import annotations
 
@@ -19,13 +23,87 @@ from dataclasses import dataclass
 
 from codesign.errors import InputError
 
+
+@dataclass(frozen=True)
+class Output:
+    name: str            # the per-pose quantity's name (FactoredModel.pose_outputs / speed_expressions)
+    unit: str            # kg | m/s | - | s
+    description: str
+
+
+@dataclass(frozen=True)
+class ProgramOutputs:
+    """The per-pose outputs of one compiled program, in column order: the one declaration that
+    the program's builder (WorkspaceEvaluator._compile stacks the model's named expressions in
+    this order) and its readers (the metrics' columns, the evaluator's dicts) share."""
+    program: str
+    outputs: tuple       # Output, in column order
+
+    @property
+    def names(self) -> tuple:
+        return tuple(o.name for o in self.outputs)
+
+    @property
+    def units(self) -> dict:
+        return {o.name: o.unit for o in self.outputs}
+
+    def __len__(self) -> int:
+        return len(self.outputs)
+
+    def column(self, name: str) -> int:
+        """The column of output `name` in the program's per-pose row."""
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise InputError(f"output: expected one of the {self.program} program's outputs "
+                             f"({', '.join(self.names)}), got {name!r}") from None
+
+    def ordered(self, values: dict) -> list:
+        """The values of a {name: expression} dict in column order (the program's output vector);
+        every declared output must be there (extra entries are not part of this program)."""
+        missing = [k for k in self.names if k not in values]
+        if missing:
+            raise KeyError(f"{self.program} program: no expression for output(s) {', '.join(missing)}")
+        return [values[k] for k in self.names]
+
+    def columns(self, O) -> dict:
+        """{name: column} of a (poses x outputs) array of this program."""
+        return {k: O[:, j] for j, k in enumerate(self.names)}
+
+
+_M_MAX = Output("m_max", "kg", "maximal reflected mass of the pose (largest eigenvalue of Lambda_v)")
+_V_SAFE = Output("v_safe", "m/s", "ISO/TS 15066 safe speed at m_max (the evaluator's body region)")
+_V_REACH = Output("v_reach", "m/s", "speed the motors reach along the worst direction (joint speed limits)")
+_ACHIEVABLE = Output("achievable", "m/s", "min(v_safe, v_reach)")
+
 # Per-pose outputs of each compiled program, in column order.
-PROGRAM_OUTPUTS = {
-    "mass": ("m_max",),
-    "mrm": ("m_max", "mrm"),
-    "speed": ("m_max", "v_safe", "v_reach", "v_reach_smooth", "achievable", "achievable_smooth", "log_margin"),
-    "path": ("cycle_time",),      # not a pose program: the problem's [path] (codesign.path.cycle)
-}
+PROGRAMS = {p.program: p for p in (
+    ProgramOutputs("mass", (_M_MAX,)),
+    ProgramOutputs("mrm", (_M_MAX, Output("mrm", "kg", "reflected mass averaged over directions"))),
+    ProgramOutputs("speed", (
+        _M_MAX, _V_SAFE, _V_REACH,
+        Output("v_reach_smooth", "m/s", "v_reach with the joints' minimum smoothed (p-norm, P = 1/smoothing)"),
+        _ACHIEVABLE,
+        Output("achievable_smooth", "m/s", "min(v_safe, v_reach) smoothed like v_reach_smooth"),
+        Output("log_margin", "-", "log(v_reach_smooth / v_safe): >= 0 where the motors reach the safe speed"))),
+    ProgramOutputs("path", (Output("cycle_time", "s", "time-optimal cycle time along the problem's [path]"),)),
+)}        # path: not a pose program, the problem's [path] (codesign.path.cycle)
+
+# The report program (WorkspaceEvaluator.report): design_metrics' per-pose values in one pass; the
+# speed columns, the speed program's outputs of the same name, only with a body region.
+_REPORT_MASS = (_M_MAX, PROGRAMS["mrm"].outputs[1],
+                Output("m_max_structure", "kg", "m_max of A_s alone (the actuators' output inertias left out)"),
+                Output("m_max_actuator", "kg", "m_max of A_a alone (the actuators' output inertias only)"))
+_REPORT_SPEED = (_V_SAFE, _V_REACH, _ACHIEVABLE)
+
+
+def report_outputs(with_region: bool) -> ProgramOutputs:
+    """The report program's outputs: the mass columns, then (with a body region) the speed ones."""
+    return ProgramOutputs("report", _REPORT_MASS + (_REPORT_SPEED if with_region else ()))
+
+
+# The output names of each program, in column order.
+PROGRAM_OUTPUTS = {k: p.names for k, p in PROGRAMS.items()}
 
 
 @dataclass(frozen=True)
@@ -52,7 +130,7 @@ class Metric:
 
     @property
     def column(self) -> int:
-        return PROGRAM_OUTPUTS[self.program].index(self.output)
+        return PROGRAMS[self.program].column(self.output)
 
     @property
     def needs_region(self) -> bool:

@@ -20,16 +20,88 @@ its unit-reach value, as Jw does not scale).
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import cached_property
 
 import casadi as ca
 import numpy as np
+
+from codesign.errors import InputError
 
 from codesign.records.arm import AXES
 from codesign.model.bodies import Body, link_parameters, spatial_inertia_world
 from codesign.model.kinematics import frames, link_jacobian, tool_point
 from codesign.model.linalg import inv3_sym, mean_reflected_mass, sym3_eig_max
 from codesign.model.arm_model import operational_inverse
+
+
+# The parts of A that a coefficient vector can keep alone (the paper's Figures 8a-8c).
+PARTS = ("total", "structure", "actuator")
+
+
+@dataclass(frozen=True)
+class CoefficientLayout:
+    """The only code that knows where each design coefficient lives in c (like DesignLayout for p).
+
+    c = [structure (n_terms): the rigid bodies' coefficients of A_s, one per merged pose
+         regressor (kg: a point mass s^2 m lam^k; kg m^2: an inertia component);
+         actuator (n, kg m^2): the actuators' output inertias I_a, the diagonal A_a;
+         s2 (-): reach_scale^2, the factor of the translational Jacobian's quadratic form]
+
+    A program's design-side input is c followed by the program's own `extra` inputs (the speed
+    program: the joint speed limits w, rad/s, or p itself under the reading speed_envelope =
+    "pose_torque"). Works on numpy arrays and CasADi symbols alike.
+    """
+    n_terms: int        # structure coefficients (merged regressors)
+    n: int              # joints
+
+    @property
+    def size(self) -> int:
+        return self.n_terms + self.n + 1
+
+    @property
+    def structure(self) -> slice:
+        return slice(0, self.n_terms)
+
+    @property
+    def actuator(self) -> slice:
+        return slice(self.n_terms, self.n_terms + self.n)
+
+    @property
+    def s2_index(self) -> int:
+        return self.n_terms + self.n
+
+    def s2(self, c):
+        """reach_scale^2 (-) of c (or of a program input that starts with c)."""
+        return c[self.s2_index]
+
+    def actuator_inertia(self, c, j: int):
+        """I_a (kg m^2) of joint j (0-based) in c."""
+        return c[self.n_terms + j]
+
+    def pack(self, structure, actuator, s2):
+        """c (SX, densified) from its parts: sequences of SX or floats."""
+        return ca.densify(ca.vertcat(*structure, *actuator, s2))
+
+    def join(self, c, extra):
+        """A program's design-side input [c; extra] (numpy arrays or symbols)."""
+        return np.concatenate([c, extra]) if isinstance(c, np.ndarray) else ca.vertcat(c, extra)
+
+    def split(self, cs):
+        """(c, extra) of a program's design-side input [c; extra] (numbers or symbols)."""
+        return cs[:self.size], cs[self.size:]
+
+    def mask(self, c, part: str) -> np.ndarray:
+        """A copy of numeric c with only `part` of A kept (PARTS): 'structure' zeroes the
+        actuator inertias (A_s alone), 'actuator' the structure coefficients (A_a alone)."""
+        c = np.array(c, dtype=float)
+        if part == "structure":
+            c[self.actuator] = 0.0
+        elif part == "actuator":
+            c[self.structure] = 0.0
+        elif part != "total":
+            raise InputError(f"part: expected one of {', '.join(repr(x) for x in PARTS)}, got {part!r}")
+        return c
 
 
 def _contribution(T, body, joints=None):
@@ -104,25 +176,25 @@ class FactoredModel:
             ys.extend(J1[3 + i, j] for j in range(n) for i in range(3))
         self.n_y = len(ys)
         self.f_pose_data = ca.Function("pose_data", [q], [ca.cse(ca.densify(ca.vertcat(*ys)))], ["q"], ["y"])
-        ia = model.actuator_inertias(p)
-        self.n_terms = len(self.keys)
-        self.n_c = self.n_terms + n + 1
-        self.f_coef = ca.Function("coef", [p], [ca.densify(ca.vertcat(*[coefs[k] for k in self.keys], *ia, s ** 2))],
-                                  ["p"], ["c"])
+        self.coef_layout = CoefficientLayout(len(self.keys), n)
+        self.n_terms, self.n_c = self.coef_layout.n_terms, self.coef_layout.size
+        c = self.coef_layout.pack([coefs[k] for k in self.keys], model.actuator_inertias(p), s ** 2)
+        self.f_coef = ca.Function("coef", [p], [c], ["p"], ["c"])
 
     def assemble(self, y, c):
         """A (n x n) and the unit-reach translational Jacobian from pose data y and coefficients c."""
         n = self.model.n
         A = ca.SX.zeros(n, n)
         pos = 0
+        c_s = c[self.coef_layout.structure]
         for k, idx in enumerate(self.entries):
             for i, j in idx:
-                A[i, j] = A[i, j] + c[k] * y[pos]
+                A[i, j] = A[i, j] + c_s[k] * y[pos]
                 if i != j:
-                    A[j, i] = A[j, i] + c[k] * y[pos]
+                    A[j, i] = A[j, i] + c_s[k] * y[pos]
                 pos += 1
         for j in range(n):
-            A[j, j] = A[j, j] + c[self.n_terms + j]
+            A[j, j] = A[j, j] + self.coef_layout.actuator_inertia(c, j)
         Jv = ca.reshape(y[pos:pos + 3 * n], 3, n)
         return A, Jv
 
@@ -141,20 +213,29 @@ class FactoredModel:
         c = ca.SX.sym("c", self.n_c)
         A, Jv = self.assemble(y, c)
         # with Jw the Schur complement is s^2 times that of the unit-reach Jv, like Jv A^-1 Jv^T
-        W = c[self.n_c - 1] * operational_inverse(A, Jv, self.model.readings.lambda_form, self.angular_jacobian(y))
+        W = self.coef_layout.s2(c) * operational_inverse(A, Jv, self.model.readings.lambda_form, self.angular_jacobian(y))
         return y, c, inv3_sym(W)
 
     @cached_property
     def pose_expressions(self):
+        """(y, c, m_max kg, mrm kg): the maximal and the direction-averaged reflected mass of a pose."""
         y, c, Lam = self._pose_core
         return y, c, sym3_eig_max(Lam), mean_reflected_mass(Lam)
+
+    @property
+    def pose_outputs(self) -> dict:
+        """The mass programs' per-pose quantities by output name (metric/registry.py PROGRAMS):
+        m_max (kg), mrm (kg), SX in (y, c) of pose_expressions."""
+        _, _, m_max, mrm = self.pose_expressions
+        return {"m_max": m_max, "mrm": mrm}
 
     def speed_expressions(self, region, G_sym, w_sym, smoothing, payload_kg=0.0):
         """Per-pose safety and speed quantities (SX) for the design-side inputs.
 
         G_sym: n x 3 joint rates per unit end-effector speed at unit reach (rad/m); w_sym: joint
-        speed limits (rad/s). Returns (m_max kg, v_safe m/s, v_reach m/s, v_reach smooth,
-        achievable m/s, achievable smooth, d = log(v_reach_smooth / v_safe)). The smooth
+        speed limits (rad/s). Returns (y, c, outputs): outputs by name (the speed program's,
+        metric/registry.py PROGRAMS["speed"]): m_max kg, v_safe m/s, v_reach m/s, v_reach_smooth
+        m/s, achievable m/s, achievable_smooth m/s, log_margin = log(v_reach_smooth / v_safe). The smooth
         minima are p-norm minima with P = 1/smoothing (they under-estimate, by at most a
         factor (number of terms)^smoothing). payload_kg: in v_safe under the reading
         payload_in_effective_mass only.
@@ -163,7 +244,7 @@ class FactoredModel:
         from codesign.model.linalg import principal_eigvec3
         y, c, m_max, _ = self.pose_expressions
         _, _, Lam = self._pose_core
-        s2 = c[self.n_c - 1]
+        s2 = self.coef_layout.s2(c)
         u = principal_eigvec3(Lam, m_max)
         rates = (G_sym @ u) / ca.sqrt(s2)          # rad/s per m/s along u, per joint
         ratio = ca.fabs(rates) / w_sym              # 1/(m/s): inverse reachable speed per joint
@@ -181,7 +262,8 @@ class FactoredModel:
         v_reach_s = 1 / pnorm(ratio)
         ach_s = 1 / pnorm(ca.vertcat(1 / v_safe, ratio))
         d = ca.log(v_reach_s) - ca.log(v_safe)
-        return y, c, [m_max, v_safe, v_reach, v_reach_s, ach, ach_s, d]
+        return y, c, {"m_max": m_max, "v_safe": v_safe, "v_reach": v_reach, "v_reach_smooth": v_reach_s,
+                      "achievable": ach, "achievable_smooth": ach_s, "log_margin": d}
 
     @cached_property
     def f_pose_mass_grad(self):
