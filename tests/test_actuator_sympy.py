@@ -219,12 +219,13 @@ def test_packaged_data_at_random_rationals(name, readings):
         tv = R(int(rng.integers(5_000, 300_000)), 1000)      # torque in [5, 300] N m
         m_ref = sp.N(mass_components(tech.kind, Pm, tv, iv, e_c), 40)
         I_ref = sp.N(inertia_components(tech.kind, Pi, tv, iv, zeta).subs(sp.Symbol("c", positive=True), 1), 40)
-        m_pkg = act.actuator_mass(tech, float(iv), float(tv), readings)
-        I_pkg = act.output_inertia(tech, float(iv), float(tv), readings)
+        laws = default_catalogue().laws
+        m_pkg = act.actuator_mass(tech, float(iv), float(tv), readings, laws)
+        I_pkg = act.output_inertia(tech, float(iv), float(tv), readings, laws)
         assert abs(sp.Float(m_pkg, 40) - m_ref) <= R(1, 10 ** 14) * m_ref
         assert abs(sp.Float(I_pkg, 40) - I_ref) <= R(1, 10 ** 14) * I_ref
         # SymPy rationals go through the same code unchanged
-        m_sym = act.actuator_mass(tech, iv, tv, readings)
+        m_sym = act.actuator_mass(tech, iv, tv, readings, laws)
         assert abs(sp.N(m_sym, 30) - m_ref) <= R(1, 10 ** 14) * m_ref
 
 

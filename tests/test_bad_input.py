@@ -18,6 +18,7 @@ from codesign.records.arm import load_arm
 from codesign.cli import main
 from codesign.records.fields import package_data_path
 from codesign.model import ArmModel
+from codesign.records.readings import DEFAULT_READINGS
 
 KNOWN = ("gen1", "gen2", "gen3", "hd")
 BAD_NUMBERS = [0.0, -0.0, -1.0, -150.0, math.nan, math.inf, -math.inf, np.float64(math.nan), np.float32(-2.0),
@@ -26,15 +27,24 @@ BAD_NUMBERS = [0.0, -0.0, -1.0, -150.0, math.nan, math.inf, -math.inf, np.float6
 
 # ---- unknown technology ---------------------------------------------------------------
 
+def _laws(name, ratio, torque):
+    """(mass kg, output inertia kg m^2) of a packaged technology from the actuator laws."""
+    cat = default_catalogue()
+    tech = cat.technology(name)
+    return (float(act.actuator_mass(tech, ratio, torque, DEFAULT_READINGS, cat.laws)),
+            float(act.output_inertia(tech, ratio, torque, DEFAULT_READINGS, cat.laws)))
+
+
 def test_technology_names_are_case_insensitive():
     # The paper writes Gen2 and HD; both spellings name the same record, output uses the file's.
-    assert act.output_inertia("HD", 10.0, 10.0) == act.output_inertia("hd", 10.0, 10.0)
+    assert default_catalogue().technology("HD") is default_catalogue().technology("hd")
+    assert _laws("HD", 10.0, 10.0) == _laws("hd", 10.0, 10.0)
     assert default_catalogue().technology("Gen2").name == "gen2"
     assert default_catalogue().region("Hands_And_Fingers").name == "hands_and_fingers"
 
 
-@pytest.mark.parametrize("call", [lambda: act.actuator_mass("gen4", 10.0, 10.0),
-                                  lambda: act.output_inertia("HD2", 10.0, 10.0),
+@pytest.mark.parametrize("call", [lambda: _laws("gen4", 10.0, 10.0),
+                                  lambda: _laws("HD2", 10.0, 10.0),
                                   lambda: default_catalogue().get(""),
                                   lambda: ArmModel(technologies="mr"),
                                   lambda: ArmModel(technologies=("hd",) * 5 + ("gen9",))])
@@ -58,18 +68,21 @@ def test_wrong_number_of_technologies():
 @pytest.mark.parametrize("bad", BAD_NUMBERS, ids=repr)
 @pytest.mark.parametrize("tech", KNOWN)
 def test_api_rejects_bad_ratio_and_torque(func, bad, tech):
+    cat = default_catalogue()
+    t = cat.technology(tech)
     with pytest.raises(InputError, match=r"^ratio: expected a finite number > 0"):
-        func(tech, bad, 100.0)
+        func(t, bad, 100.0, DEFAULT_READINGS, cat.laws)
     with pytest.raises(InputError, match=r"^torque: expected a finite number > 0"):
-        func(tech, 50.0, bad)
+        func(t, 50.0, bad, DEFAULT_READINGS, cat.laws)
     # a good call with the same arguments otherwise works
-    assert func(tech, 50.0, 100.0) > 0
+    assert func(t, 50.0, 100.0, DEFAULT_READINGS, cat.laws) > 0
 
 
 @pytest.mark.parametrize("func", [act.actuator_mass, act.output_inertia])
 def test_api_rejects_bool_ratio(func):
+    cat = default_catalogue()
     with pytest.raises(InputError, match="ratio"):
-        func("gen2", False, 100.0)
+        func(cat.technology("gen2"), False, 100.0, DEFAULT_READINGS, cat.laws)
 
 
 @pytest.mark.parametrize("kw, field", [(dict(ratios=[50.0] * 5 + [0.0]), "ratios"),
@@ -139,9 +152,9 @@ def test_cli_json_matches_api(tech, capsys):
         assert rc == 0, err
         data = json.loads(out)
         assert {"mass_kg", "output_inertia_kg_m2"} <= set(data)
-        assert data["mass_kg"] == pytest.approx(float(act.actuator_mass(tech, ratio, torque)), rel=1e-15)
-        assert data["output_inertia_kg_m2"] == pytest.approx(float(act.output_inertia(tech, ratio, torque)),
-                                                             rel=1e-15)
+        mass, inertia = _laws(tech, ratio, torque)
+        assert data["mass_kg"] == pytest.approx(mass, rel=1e-15)
+        assert data["output_inertia_kg_m2"] == pytest.approx(inertia, rel=1e-15)
         assert data["ratio"] == ratio and data["torque_N_m"] == torque
 
 
@@ -153,7 +166,7 @@ def test_cli_subprocess():
                         capture_output=True, text=True, timeout=60)
     assert ok.returncode == 0, ok.stderr
     data = json.loads(ok.stdout)
-    assert data["mass_kg"] == pytest.approx(float(act.actuator_mass("gen3", 114.0, 28.0)), rel=1e-15)
+    assert data["mass_kg"] == pytest.approx(_laws("gen3", 114.0, 28.0)[0], rel=1e-15)
     bad = subprocess.run(base + ["gen3", "--ratio=nan", "--torque", "28"], capture_output=True, text=True, timeout=60)
     assert bad.returncode != 0 and "--ratio" in bad.stderr and bad.stdout == ""
     unknown = subprocess.run(base + ["zz", "--ratio", "5", "--torque", "28"], capture_output=True, text=True,

@@ -9,9 +9,24 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from codesign.model import actuator_laws as act
+from codesign.records.catalogue import default_catalogue
 from codesign.records.fields import package_data_path
+from codesign.records.readings import DEFAULT_READINGS
 
 TECHS = ("hd", "gen1", "gen2", "gen3")
+
+
+def mass(tech, i, t):
+    """Actuator mass (kg) of a packaged technology by name (actuator_laws takes the records)."""
+    cat = default_catalogue()
+    return act.actuator_mass(cat.technology(tech), i, t, DEFAULT_READINGS, cat.laws)
+
+
+def inertia(tech, i, t):
+    """Output inertia (kg m^2) of a packaged technology by name."""
+    cat = default_catalogue()
+    return act.output_inertia(cat.technology(tech), i, t, DEFAULT_READINGS, cat.laws)
+
 PROFILE = settings(derandomize=True, database=None, max_examples=40, deadline=None,
                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
 
@@ -67,8 +82,8 @@ def test_m_max_independent_of_q1_and_q6(tech, q, q1, q6, d):
 def test_mass_decreases_inertia_increases_with_ratio(tech, i1, i2, t):
     lo, hi = sorted((i1, i2))
     assume(hi - lo > 1e-6 * hi)
-    m_lo, m_hi = act.actuator_mass(tech, lo, t), act.actuator_mass(tech, hi, t)
-    I_lo, I_hi = act.output_inertia(tech, lo, t), act.output_inertia(tech, hi, t)
+    m_lo, m_hi = mass(tech, lo, t), mass(tech, hi, t)
+    I_lo, I_hi = inertia(tech, lo, t), inertia(tech, hi, t)
     assert 0 < m_hi < m_lo
     assert 0 < I_lo < I_hi
 
@@ -79,8 +94,8 @@ def test_mass_decreases_inertia_increases_with_ratio(tech, i1, i2, t):
 def test_mass_and_inertia_increase_with_torque(tech, i, t1, t2):
     lo, hi = sorted((t1, t2))
     assume(hi - lo > 1e-6 * hi)
-    assert act.actuator_mass(tech, i, lo) < act.actuator_mass(tech, i, hi)
-    assert act.output_inertia(tech, i, lo) < act.output_inertia(tech, i, hi)
+    assert mass(tech, i, lo) < mass(tech, i, hi)
+    assert inertia(tech, i, lo) < inertia(tech, i, hi)
 
 
 # ---- calibration: HD at 100:1 and rated torques reproduces the published links ---------
@@ -114,8 +129,8 @@ def expected_link_totals(data, tech, ratios, torques):
             if a["link"] != l:
                 continue
             pos = np.array(a["position"])
-            m_hd = act.actuator_mass("hd", 100.0, data["joints"][j]["rated_torque"])
-            m_new = act.actuator_mass(tech, ratios[j], torques[j])
+            m_hd = mass("hd", 100.0, data["joints"][j]["rated_torque"])
+            m_new = mass(tech, ratios[j], torques[j])
             m_tot += m_new - m_hd
             h = h + (m_new - m_hd) * pos
         out.append((m_tot, h / m_tot))

@@ -40,7 +40,8 @@ def test_reachable_speed_against_numpy(techs, motion, small_sample):
     rng = np.random.default_rng(4)
     p = model.design(ratios=rng.uniform(20, 160, 6), reach_scale=1.2)
     out = ev.speeds(p)
-    limits = np.array([joint_speed_limit(t, p[j], model.arm.joints[j].max_speed) for j, t in enumerate(model.technology_records)])
+    limits = np.array([joint_speed_limit(t, p[j], model.arm.joints[j].max_speed, catalogue=model.catalogue)
+                       for j, t in enumerate(model.technology_records)])
     for i in rng.choice(small_sample.n, 20, replace=False):
         m, v = _numpy_reach(model, small_sample.q[i], p, limits)
         assert out["m_max"][i] == pytest.approx(m, rel=1e-10)
@@ -56,12 +57,12 @@ def test_joint_speed_limits_follow_the_motor_and_cap():
     cat = default_catalogue()
     motors = default_motors()
     gen2, hd = cat.get("gen2"), cat.get("hd")
-    w = joint_speed_limit(gen2, 57.0, np.pi)
+    w = joint_speed_limit(gen2, 57.0, np.pi, catalogue=cat)
     assert w == pytest.approx(motors[gen2.motor].max_speed / (gen2.mass["r_p"] * 57.0))
-    assert joint_speed_limit(hd, 100.0, np.pi) == pytest.approx(min(motors[hd.motor].max_speed / 100.0, np.pi))
-    assert joint_speed_limit(hd, 100.0, np.pi, "none") == pytest.approx(motors[hd.motor].max_speed / 100.0)
+    assert joint_speed_limit(hd, 100.0, np.pi, catalogue=cat) == pytest.approx(min(motors[hd.motor].max_speed / 100.0, np.pi))
+    assert joint_speed_limit(hd, 100.0, np.pi, "none", catalogue=cat) == pytest.approx(motors[hd.motor].max_speed / 100.0)
     # higher gearing, lower joint speed
-    assert joint_speed_limit(gen2, 150.0, np.pi) < joint_speed_limit(gen2, 50.0, np.pi)
+    assert joint_speed_limit(gen2, 150.0, np.pi, catalogue=cat) < joint_speed_limit(gen2, 50.0, np.pi, catalogue=cat)
 
 
 @pytest.mark.parametrize("metric", ["achievable_safe_speed", "reachable_fraction", "safe_speed"])

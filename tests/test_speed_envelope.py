@@ -172,7 +172,7 @@ def test_default_reading_unchanged(small_sample):
     assert c.size == ev.factored.n_c + model.n and dc.shape == (c.size, model.n_design)
     out, out_heavy = ev.speeds(p), heavy.speeds(p)
     np.testing.assert_array_equal(out["v_reach"], out_heavy["v_reach"])
-    limits = np.array([joint_speed_limit(t, p[j], model.arm.joints[j].max_speed)
+    limits = np.array([joint_speed_limit(t, p[j], model.arm.joints[j].max_speed, catalogue=model.catalogue)
                        for j, t in enumerate(model.technology_records)])
     np.testing.assert_allclose(ev.joint_speed_limits(p), np.broadcast_to(limits, (ev.n, model.n)), rtol=1e-14)
     rng = np.random.default_rng(8)
@@ -185,9 +185,9 @@ def test_default_reading_unchanged(small_sample):
 def test_pose_torque_needs_the_pose_share_and_checks_the_payload(small_sample):
     gen2 = default_catalogue().get("gen2")
     with pytest.raises(InputError, match="pose_torque"):
-        joint_speed_limit(gen2, 50.0, np.pi, speed_envelope="pose_torque")
+        joint_speed_limit(gen2, 50.0, np.pi, catalogue=default_catalogue(), speed_envelope="pose_torque")
     mot = default_catalogue().motor_of(gen2)
-    w = joint_speed_limit(gen2, 50.0, np.pi, speed_envelope="pose_torque", fraction=0.5)
+    w = joint_speed_limit(gen2, 50.0, np.pi, catalogue=default_catalogue(), speed_envelope="pose_torque", fraction=0.5)
     assert w == pytest.approx((mot.max_speed + mot.base_speed) / 2 / (gen2.mass["r_p"] * 50.0))
     with pytest.raises(InputError, match="speed_envelope"):
         Readings(speed_envelope="pose")

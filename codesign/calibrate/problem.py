@@ -4,6 +4,8 @@ Schema (docs/calibration.md). Every error names the file and the dotted key.
 
     name = "paper_table4"
     arm = "ur5e"                            # packaged name or file (optional)
+    catalogue = ["my_actuators.toml"]       # user catalogue files merged over the packaged records
+                                            # (optional, relative to this file; as problem.catalogue)
     [readings]                              # fixed readings (not fitted), like [parameters.readings]
     [sample]  n_raw = 4000, seed = 1        # pose sample (det threshold and ranges: the defaults)
     [solver]  multistart = 3, seed = 0, max_iter = 50, tol = 1e-6, fd_step = 1e-2, acceptable_tol = 1e-3
@@ -29,7 +31,7 @@ from pathlib import Path
 from codesign.errors import DataError, InputError
 from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED, SampleSpec
 from codesign.records.arm import load_arm
-from codesign.records.catalogue import default_catalogue
+from codesign.records.catalogue import Catalogue, load_catalogue
 from codesign.records.readings import CHOICES, DEFAULT_READINGS, Readings
 from codesign.records.fields import Fields
 from codesign.records.readings_file import base_overrides, check_reading
@@ -37,7 +39,7 @@ from codesign.records.readings_file import base_overrides, check_reading
 QUANTITIES = {"R_100_HD": "-", "M_gm_kg": "kg", "reflected_mass_kg": "kg"}
 # Paper section 2.7: practical global-ratio bounds of each technology kind.
 DEFAULT_RATIO_BOUNDS = {"conventional": (50.0, 160.0), "mr": (5.0, 200.0)}
-TOP_LEVEL = ("name", "description", "arm", "preset", "readings_file", "readings", "sample", "solver",
+TOP_LEVEL = ("name", "description", "arm", "catalogue", "preset", "readings_file", "readings", "sample", "solver",
              "calibration", "free", "targets")
 
 
@@ -92,6 +94,8 @@ class CalibrationProblem:
     sample: SampleSpec
     solver: SolverSettings
     declared: tuple = ()           # every declared FreeParameter (free: those fitted)
+    catalogue: Catalogue | None = None   # the records every target model reads (the loader: the packaged
+                                         # ones merged with the file's `catalogue`; None: the packaged ones)
 
     def select(self, names) -> "CalibrationProblem":
         """The same problem fitting only the named declared parameters (others keep the fixed readings)."""
@@ -149,8 +153,8 @@ def _free(cf: Fields, path, n) -> tuple:
     return tuple(out)
 
 
-def _techs(tf: Fields, n, path, dotted):
-    known = default_catalogue().names
+def _techs(tf: Fields, n, path, dotted, catalogue):
+    known = catalogue.names
     tech = tf.raw("technology")
     techs = [tech] * n if isinstance(tech, str) else tech
     if not isinstance(techs, list) or len(techs) != n or not all(isinstance(t, str) and t in known for t in techs):
@@ -158,16 +162,28 @@ def _techs(tf: Fields, n, path, dotted):
     return tuple(techs)
 
 
-def _target(tf: Fields, i, n, path) -> Target:
+def _catalogue(root: Fields, path: Path) -> Catalogue:
+    """The packaged records merged with the `catalogue` files (relative to the problem file)."""
+    val = root.raw("catalogue", [])
+    if not (isinstance(val, list) and all(isinstance(v, str) and v for v in val)):
+        raise DataError(path, "catalogue", "a list of catalogue file paths (strings)", val)
+    files = [str(f if f.is_absolute() else path.parent / f) for f in map(Path, val)]
+    try:
+        return load_catalogue(*files)
+    except (InputError, DataError) as exc:
+        raise DataError(path, "catalogue", f"catalogue files that load [{exc}]", val) from None
+
+
+def _target(tf: Fields, i, n, path, catalogue) -> Target:
     dotted = f"targets[{i}]"
     quantity = tf.string("quantity", choices=set(QUANTITIES))
-    techs = _techs(tf, n, path, dotted)
+    techs = _techs(tf, n, path, dotted, catalogue)
     at = tf.string("at", "design", choices={"design", "optimal_ratio"})
     ratios = bounds = q = u = None
     if at == "optimal_ratio":
         if quantity == "reflected_mass_kg":
             raise DataError(path, f"{dotted}.at", "'design' for a measured reflected mass", at)
-        kinds = {default_catalogue().get(t).kind for t in techs}
+        kinds = {catalogue.get(t).kind for t in techs}
         b = tf.raw("ratio_bounds", None)
         if b is None:
             if len(kinds) != 1:
@@ -225,6 +241,7 @@ def load_calibration_problem(path) -> CalibrationProblem:
         n = load_arm(arm).n
     except (InputError, DataError) as exc:
         raise DataError(p, "arm", f"a packaged arm name or an arm file [{exc}]", arm) from None
+    catalogue = _catalogue(root, p)
     preset = root.string("preset", None) if root.has("preset") else None
     rfile = root.string("readings_file", None) if root.has("readings_file") else None
     if rfile is not None and not Path(rfile).is_absolute():
@@ -256,8 +273,8 @@ def load_calibration_problem(path) -> CalibrationProblem:
         if not (isinstance(names, list) and names and all(x in known for x in names)):
             raise DataError(p, "free", f"a non-empty list of declared parameters ({', '.join(known)})", names)
         free = tuple(f for f in free if f.name in names)
-    targets = tuple(_target(tf, i, n, p) for i, tf in enumerate(root.table_list("targets")))
+    targets = tuple(_target(tf, i, n, p, catalogue) for i, tf in enumerate(root.table_list("targets")))
     if not targets:
         raise DataError(p, "targets", "at least one [[targets]] table")
     return CalibrationProblem(str(p), hashlib.sha256(data).hexdigest(), name, description, arm, readings, free,
-                              targets, sample, solver, declared)
+                              targets, sample, solver, declared, catalogue)

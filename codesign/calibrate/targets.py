@@ -5,7 +5,9 @@ sample, with the exact median or (`smoothing` > 0, what the fit uses) the smooth
 codesign.metric.smoothing: the exact median is piecewise smooth in the readings (poses swap
 places), which would leave kinks in the least-squares objective; a target "at the optimal ratio" is an inner, bounded 1-D minimisation of M_gm over
 the global gearing ratio (a log-spaced grid, then Brent's method in log ratio around the
-grid minimum); a measured reflected mass is the direct symbolic model at one pose.
+grid minimum); a measured reflected mass is the direct symbolic model at one pose. Every model
+reads the problem's catalogue (CalibrationProblem.catalogue: the packaged records merged with the
+file's `catalogue` files).
 """
 from __future__ import annotations
 
@@ -18,6 +20,7 @@ from codesign.metric.evaluator import WorkspaceEvaluator
 from codesign.metric.smoothing import smooth_median
 from codesign.metric.evaluator_cache import load_sample
 from codesign.model.arm_model import ArmModel
+from codesign.records.arm import load_arm
 from codesign.records.readings import Readings
 
 GRID_POINTS = 9            # coarse log-spaced grid of the inner minimisation
@@ -30,7 +33,8 @@ class TargetModel:
     def __init__(self, problem, smoothing: float = 0.0):
         self.problem = problem
         self.smoothing = smoothing          # relative band of the smooth median; 0: exact median
-        self.arm = ArmModel(problem.arm).arm
+        self.arm = load_arm(problem.arm)
+        self.catalogue = problem.catalogue
         self.sample = load_sample(self.arm, problem.sample)
         self._evs = {}
         self._readings = None
@@ -41,7 +45,8 @@ class TargetModel:
             self._evs, self._readings = {}, readings      # a new parameter set: new models
         key = (techs, wrist)
         if key not in self._evs:
-            self._evs[key] = WorkspaceEvaluator(ArmModel(self.arm, techs, readings, wrist), self.sample)
+            model = ArmModel(self.arm, techs, readings, wrist, catalogue=self.catalogue)
+            self._evs[key] = WorkspaceEvaluator(model, self.sample)
         return self._evs[key]
 
     def median(self, x):
@@ -77,7 +82,8 @@ class TargetModel:
         M_ref = None
         for t in self.problem.targets:
             if t.quantity == "reflected_mass_kg":
-                m = ArmModel(self.arm, t.technologies, readings, t.wrist_position is not None)
+                m = ArmModel(self.arm, t.technologies, readings, t.wrist_position is not None,
+                             catalogue=self.catalogue)
                 p = m.layout.pack(ratios=t.ratios, reach=t.reach, wrist_position=t.wrist_position)
                 v = float(m.f_m_max(t.q, p)) if t.u is None else float(m.f_m_dir(t.q, p, t.u))
                 out.append((v, {}))

@@ -92,7 +92,7 @@ def _load_sample(arm, spec: SampleSpec, key: str) -> PoseSample:
 
     def compute():                    # the symbolic model only when the sample is not kept
         from codesign.model.arm_model import ArmModel
-        s = draw(ArmModel(arm), spec)
+        s = draw(ArmModel.kinematics_of(arm), spec)     # the kinematics alone: no catalogue read
         return {"q": s.q, "det": s.det, "q_sha256": np.array(s.poses_digest())}
     a = cached_arrays("samples", digest(key, spec.key()), compute, crc=True,
                       valid=lambda a: all(np.isfinite(a[k]).all() for k in ("q", "det")) and a["q_sha256"].ndim == 0)

@@ -3,7 +3,9 @@
 `actuator_mass` and `output_inertia` take the gearing ratio i (between clutch, or motor,
 and output, -) and the indicated actuator torque T_a,ind (N m), and use only arithmetic
 and `**`, so the same code serves floats, numpy arrays, CasADi symbols and SymPy symbols.
-The technology records are in codesign.records.technologies.
+The technology records are in codesign.records.technologies; they and the size laws come from
+the caller's catalogue (`Catalogue.technology(name)`, `Catalogue.laws`): nothing here reads the
+packaged records.
 """
 from __future__ import annotations
 
@@ -11,13 +13,15 @@ import math
 from numbers import Real
 
 from ..errors import InputError
-from ..records.catalogue import default_catalogue
 from ..records.readings import DEFAULT_READINGS, Readings
 from ..records.technologies import Laws, Technology
 
 
-def _resolve(tech):
-    return default_catalogue().get(tech) if isinstance(tech, str) else tech
+def _record(tech) -> Technology:
+    """The Technology record itself: a name needs a catalogue to mean anything."""
+    if not isinstance(tech, Technology):
+        raise InputError(f"tech: expected a Technology record (Catalogue.technology(name)), got {tech!r}")
+    return tech
 
 
 def _check_numeric(name, value):
@@ -43,16 +47,15 @@ def _overload_gearing(tech: Technology, table: str, readings: Readings):
     return tech.mass["OL_g"] if src == "table1" else tech.inertia["OL_g"]
 
 
-def actuator_mass(tech, ratio, torque, readings: Readings = DEFAULT_READINGS, laws: Laws | None = None):
+def actuator_mass(tech: Technology, ratio, torque, readings: Readings, laws: Laws):
     """Actuator mass m_a (kg), Eq 29 with the size laws Eq 32 and Eq 33.
 
-    tech: technology name or Technology; ratio: i, clutch (or motor) to output (-);
-    torque: T_a,ind (N m).
+    tech: the Technology record; ratio: i, clutch (or motor) to output (-); torque: T_a,ind (N m);
+    laws: the size laws' exponents of the same catalogue.
     """
-    tech = _resolve(tech)
+    tech = _record(tech)
     _check_numeric("ratio", ratio)
     _check_numeric("torque", torque)
-    laws = laws or default_catalogue().laws
     p = tech.mass
     OL_g = _overload_gearing(tech, "table1", readings)
     N = p["N"] if tech.is_mr else 1
@@ -79,26 +82,26 @@ def actuator_mass(tech, ratio, torque, readings: Readings = DEFAULT_READINGS, la
     return torque * (per_clutch_torque / ratio + per_output_torque / OL_g)
 
 
-def zeta_ref(tech, readings: Readings = DEFAULT_READINGS) -> float:
-    """Reference torque-to-inertia (N m/(kg m^2)) after reading (a)."""
-    tech = _resolve(tech)
+def zeta_ref(tech: Technology, readings: Readings = DEFAULT_READINGS) -> float:
+    """Reference torque-to-inertia (N m/(kg m^2)) of a Technology record after reading (a)."""
+    tech = _record(tech)
     z = tech.inertia["zeta_ref"]
     if tech.zeta_thousands_ambiguous and readings.hd_zeta_reading == "thousands":
         z = z * 1000.0
     return z
 
 
-def output_inertia(tech, ratio, torque, readings: Readings = DEFAULT_READINGS, laws: Laws | None = None):
+def output_inertia(tech: Technology, ratio, torque, readings: Readings, laws: Laws):
     """Actuator inertia at the output I_a (kg m^2), Eq 52 (MR) or Eq 53 (conventional).
 
-    tech: technology name or Technology; ratio: i (-); torque: T_a,ind (N m).
+    tech: the Technology record; ratio: i (-); torque: T_a,ind (N m); laws: the size laws'
+    exponents of the same catalogue.
     For MR actuators only the clutch output and the gearing count (the clutch decouples
     the motor); for conventional ones the motor rotor is reflected through i^2.
     """
-    tech = _resolve(tech)
+    tech = _record(tech)
     _check_numeric("ratio", ratio)
     _check_numeric("torque", torque)
-    laws = laws or default_catalogue().laws
     p = tech.inertia
     gamma = -laws.torque_to_inertia_exponent           # 0.806
     delta = laws.gearing_diameter_exponent             # 0.7

@@ -50,12 +50,54 @@ def operational_inverse(A, Jv, lambda_form="khatib", Jw=None):
 TORQUE_POSES = (np.zeros(6), np.array([0.0, 0.0, 0.0, -np.pi / 2, 0.0, 0.0]))
 
 
+class ArmKinematics:
+    """The kinematics of an arm alone: frames, tool point and flange Jacobian (SX in q, rad, and p),
+    without bodies, actuators or catalogue. What the pose sample depends on (|det J| at unit
+    reach, codesign.metric.sampling.draw takes it like an ArmModel); ArmModel builds its own
+    kinematics with it, so the two are one expression.
+
+    arm: an ArmData, an arm file or a packaged arm name (None: the UR5e); wrist_delocalised: the
+    design vector's wrist_position default (DesignLayout)."""
+
+    def __init__(self, arm: ArmData | str | None = None, wrist_delocalised: bool = False):
+        self.arm = arm if isinstance(arm, ArmData) else load_arm(arm)
+        n = self.arm.n
+        self.layout = DesignLayout(n, self.arm.reach, self.arm.calibration_ratio, self.arm.rated_torques,
+                                   wrist_delocalised)
+        self.q = ca.SX.sym("q", n)
+        self.p = ca.SX.sym("p", self.layout.size)
+        s = self.layout.split(self.p)[2]
+        self.frames = frames(self.arm.joints, self.q, s)
+        self.tool_position = tool_point(self.frames, self.arm.tool, s)   # the flange, or the arm's tool point
+        self.J = link_jacobian(self.frames, n, self.arm.joints, self.tool_position)   # 6 x n geometric Jacobian
+        self.Jv = self.J[:3, :]                        # translational, end effector on joint n's axis
+
+    @property
+    def n(self):
+        return self.arm.n
+
+    def design(self, **kw) -> np.ndarray:
+        """Numeric design vector (see DesignLayout.pack)."""
+        return self.layout.pack(**kw)
+
+
 class ArmModel:
+    """The symbolic model of one arm and actuation (see the module docstring).
+
+    arm: an ArmData, an arm file or a packaged arm name (None: the UR5e); technologies: one name
+    or one per joint; readings: the Readings; wrist_delocalised: the wrist actuators may move
+    towards the elbow (p's wrist_position); catalogue: the Catalogue whose technologies, motors
+    and laws the model reads. catalogue=None means the packaged records: this constructor is
+    the API boundary where that default is resolved (for scripts and the documented examples);
+    inside the package every caller that holds a problem's or a user's catalogue passes it, and
+    everything below (calibration, actuator laws, speed limits, safety) reads `self.catalogue`.
+    """
+
     def __init__(self, arm: ArmData | str | None = None, technologies="hd", readings: Readings = DEFAULT_READINGS,
                  wrist_delocalised: bool = False, catalogue=None):
         self.arm = arm if isinstance(arm, ArmData) else load_arm(arm)
         n = self.arm.n
-        self.catalogue = catalogue or default_catalogue()
+        self.catalogue = default_catalogue() if catalogue is None else catalogue    # the API boundary
         if isinstance(technologies, str):
             technologies = (technologies,) * n
         technologies = tuple(technologies)
@@ -67,12 +109,16 @@ class ArmModel:
         if wrist_delocalised and self.arm.wrist is None:
             raise InputError(f"wrist_delocalised: arm {self.arm.name} ({self.arm.path}) has no [wrist] table")
         self.wrist_delocalised = wrist_delocalised
-        self.layout = DesignLayout(n, self.arm.reach, self.arm.calibration_ratio, self.arm.rated_torques,
-                                   wrist_delocalised)
+        self.kinematics = ArmKinematics(self.arm, wrist_delocalised)
+        self.layout, self.q, self.p = self.kinematics.layout, self.kinematics.q, self.kinematics.p
         self.calibration = calibrate(self.arm, readings, self.catalogue)
-        self.q = ca.SX.sym("q", n)
-        self.p = ca.SX.sym("p", self.n_design)
         self._build()
+
+    @staticmethod
+    def kinematics_of(arm) -> ArmKinematics:
+        """The kinematics of an arm alone (ArmKinematics: no bodies, no catalogue), e.g. the pose
+        sample's model: arm is an ArmData, an arm file or a packaged name."""
+        return ArmKinematics(arm)
 
     # ---- design vector (codesign.model.design) ------------------------------------
     @property
@@ -153,10 +199,9 @@ class ArmModel:
         return structure_bodies(self.arm, self.calibration.reference_actuator_masses)
 
     def _build(self):
-        q, p, n = self.q, self.p, self.n
-        _, _, s, _ = self.split(p)
+        p, n = self.p, self.n
         joints = self.arm.joints
-        T = frames(joints, q, s)
+        T = self.kinematics.frames
         bodies = self.bodies(p)
         As = ca.SX.zeros(n, n)
         for l in range(1, n + 1):
@@ -166,10 +211,9 @@ class ArmModel:
         self.A_s = (As + As.T) / 2
         self.A_a = ca.diag(ca.vertcat(*self.actuator_inertias(p)))
         self.A = self.A_s + self.A_a
-        self.tool_position = tool_point(T, self.arm.tool, s)   # the flange, or the arm's tool point
-        J6 = link_jacobian(T, n, joints, self.tool_position)
-        self.J = J6                                    # 6 x n geometric Jacobian of the flange
-        self.Jv = J6[:3, :]                            # translational, end effector on joint n's axis
+        self.tool_position = self.kinematics.tool_position      # the flange, or the arm's tool point
+        self.J = self.kinematics.J                     # 6 x n geometric Jacobian of the flange
+        self.Jv = self.kinematics.Jv                   # translational, end effector on joint n's axis
         self.frames = T
         self._bodies_sym = bodies
 

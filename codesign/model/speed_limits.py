@@ -21,10 +21,11 @@ codesign.solve.task_constraints). Velocity-dependent torques (Coriolis, centrifu
 acceleration torque are not included: the share is the static holding torque only.
 Except under pose_torque none reads the torque a pose actually needs (it varies over poses and
 with the design): that is the task's peak-torque-at-speed requirement.
+
+The motor records come from the caller's catalogue (an ArmModel's own, `model.catalogue`):
+nothing here reads the packaged records.
 """
 from __future__ import annotations
-
-from ..records.catalogue import default_catalogue
 
 
 def pose_torque_fraction(gravity, torque):
@@ -37,12 +38,13 @@ def pose_torque_fraction(gravity, torque):
     return ca.fmin(1.0, share) if isinstance(share, (ca.SX, ca.MX)) else min(1.0, float(share))
 
 
-def joint_speed_limit(tech, ratio, arm_cap, speed_cap="conventional", catalogue=None, speed_envelope="no_load",
+def joint_speed_limit(tech, ratio, arm_cap, speed_cap="conventional", *, catalogue, speed_envelope="no_load",
                       fraction=None):
-    """Largest joint speed (rad/s) at gearing ratio i (float or CasADi symbol).
+    """Largest joint speed (rad/s) of a Technology record at gearing ratio i (float or CasADi symbol).
 
-    speed_cap: "conventional" caps conventional actuators at the arm's joint limit
-    arm_cap (rad/s), "all" caps every joint, "none" caps none. speed_envelope: "no_load"
+    speed_cap: "conventional" caps conventional actuators at the arm's joint limit arm_cap
+    (rad/s), "all" caps every joint, "none" caps none. catalogue: the Catalogue that holds tech's
+    motor (keyword, required: the caller's records, never the packaged ones by default). speed_envelope: "no_load"
     (motor max_speed), "continuous_torque" (envelope speed at the continuous torque share) or
     "pose_torque" (envelope speed at the share `fraction`, in [0, 1], float or SX: the pose's
     pose_torque_fraction; required for pose_torque, ignored otherwise).
@@ -50,7 +52,7 @@ def joint_speed_limit(tech, ratio, arm_cap, speed_cap="conventional", catalogue=
     import casadi as ca
     from .motor_envelope import speed_at_fraction
     from ..errors import InputError
-    motor = (catalogue or default_catalogue()).motor_of(tech)
+    motor = catalogue.motor_of(tech)
     r_p = tech.pre_clutch_ratio
     if speed_envelope == "no_load":
         w_motor = motor.max_speed
@@ -79,7 +81,8 @@ def joint_speed_limits(model, speed_envelope=None, fractions=None):
     ratios = model.layout.split(model.p)[0]
     env = speed_envelope or model.readings.speed_envelope
     return ca.vertcat(*[joint_speed_limit(t, ratios[j], model.arm.joints[j].max_speed, model.readings.speed_cap,
-                                          model.catalogue, env, None if fractions is None else fractions[j])
+                                          catalogue=model.catalogue, speed_envelope=env,
+                                          fraction=None if fractions is None else fractions[j])
                         for j, t in enumerate(model.technology_records)])
 
 
@@ -113,7 +116,7 @@ def capped_joints_of(arm, techs, ratios, readings, catalogue) -> list:
         cap = float(arm.joints[j].max_speed)
         if not (readings.speed_cap == "all" or (readings.speed_cap == "conventional" and not tech.is_mr)):
             continue
-        w = float(joint_speed_limit(tech, float(ratios[j]), cap, "none", catalogue, env))
+        w = float(joint_speed_limit(tech, float(ratios[j]), cap, "none", catalogue=catalogue, speed_envelope=env))
         if w > cap:
             out.append((j + 1, tech.name, w, cap))
     return out

@@ -70,7 +70,7 @@ def trace(problem, quantity, values, out_dir, progress=print) -> list:
     """Solve `problem` at each value of the task requirement `quantity`; returns the front's rows.
     values: checked by check_values; out_dir: checked writable (and free of foreign files) first."""
     from codesign.metric.sampling import draw
-    from codesign.model.arm_model import ArmModel
+    from codesign.model.arm_model import ArmKinematics
     from codesign.infra.provenance import code_fingerprint
     from codesign.solve.multistart import solve
     if quantity not in QUANTITIES:
@@ -82,7 +82,7 @@ def trace(problem, quantity, values, out_dir, progress=print) -> list:
     values = check_values(problem, quantity, values)
     out = check_writable(out_dir, owned=owned)           # before any work (nothing sampled or solved)
     out.mkdir(parents=True, exist_ok=True)
-    sample = draw(ArmModel(problem.arm), problem.sample)
+    sample = draw(ArmKinematics(problem.arm), problem.sample)     # the kinematics alone: no catalogue read
     rows, x_prev = [], None
     for k, value in enumerate(values):
         prob = _with_value(problem, quantity, value, x_prev, None if x_prev is None else 1)
