@@ -17,6 +17,10 @@ geometry are merged. Then per pose
 
 (reading (g) 'orientation_held': the Schur complement of the angular block, also s^2 times
 its unit-reach value, as Jw does not scale).
+
+Where each coefficient lives in c is CoefficientLayout's alone (structure terms, actuator
+inertias, s^2); the per-pose quantities are returned by name (pose_outputs, speed_expressions),
+the names and units of metric/registry.py PROGRAMS.
 """
 from __future__ import annotations
 
