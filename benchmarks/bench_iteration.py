@@ -100,8 +100,7 @@ def main(argv=None):
         for n in a.poses:
             n = full.sample.n if n <= 0 or n >= full.sample.n else n
             nlp = full if n == full.sample.n else DesignNLP(problem, evaluator=full.ev.for_sample(
-                subsample(full.sample, n)))
-            nlp.f_scale = full.f_scale
+                subsample(full.sample, n)), f_scale=full.f_scale)
             t_pass, t_it, t_cb, t_task, it, calls = measure(nlp, a.iterations, a.passes, a.profile)
             mib = nlp.ev.Y.nbytes / 2 ** 20              # the pose data: the memory that grows with the poses
             print(f"  {problem.name:<22s} {n:7d} poses ({mib:6.0f} MiB pose data): pass {1e3 * t_pass:8.2f} ms; "
