@@ -3,6 +3,7 @@ the calibration's models read the problem's catalogue, and the pose sample reads
 from __future__ import annotations
 
 import ast
+import json
 import textwrap
 from pathlib import Path
 
@@ -172,3 +173,17 @@ def test_the_pose_sample_needs_no_catalogue(tmp_path):
     assert ArmModel(arm, "planetary", catalogue=cat).kinematics.J.shape == (6, 6)
     with pytest.raises(InputError, match="unknown technology 'planetary'"):
         ArmModel(arm)                   # the packaged records alone cannot calibrate this arm
+
+
+def test_calibrate_catalogue_option_merges_over_the_file(tmp_path, run_cli):
+    """`codesign calibrate --catalogue FILE` gives the targets a technology the file does not list,
+    and the result records the catalogue it read."""
+    f = _calibration_file(tmp_path, "")
+    prob = load_calibration_problem(f, extra_catalogues=[str(tmp_path / "planetary.toml")])
+    assert "planetary" in prob.catalogue.names
+    code, out, err = run_cli("calibrate", f, "--out", tmp_path / "out", "--multistart", 1,
+                             "--catalogue", tmp_path / "planetary.toml", "--quiet")
+    assert "targets[0].technology" not in err
+    res = json.loads((tmp_path / "out" / "result.json").read_text())
+    assert res["catalogue"]["sources"][-1].endswith("planetary.toml") and res["catalogue"]["key"] == prob.catalogue.key
+    assert code in (0, 3)          # converged, or reported as not converged: never a half-written folder

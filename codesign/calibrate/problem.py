@@ -31,7 +31,7 @@ from pathlib import Path
 from codesign.errors import DataError, InputError
 from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED, SampleSpec
 from codesign.records.arm import load_arm
-from codesign.records.catalogue import Catalogue, load_catalogue
+from codesign.records.catalogue import Catalogue, listed_catalogue
 from codesign.records.readings import CHOICES, DEFAULT_READINGS, Readings
 from codesign.records.fields import Fields
 from codesign.records.readings_file import base_overrides, check_reading
@@ -162,16 +162,9 @@ def _techs(tf: Fields, n, path, dotted, catalogue):
     return tuple(techs)
 
 
-def _catalogue(root: Fields, path: Path) -> Catalogue:
-    """The packaged records merged with the `catalogue` files (relative to the problem file)."""
-    val = root.raw("catalogue", [])
-    if not (isinstance(val, list) and all(isinstance(v, str) and v for v in val)):
-        raise DataError(path, "catalogue", "a list of catalogue file paths (strings)", val)
-    files = [str(f if f.is_absolute() else path.parent / f) for f in map(Path, val)]
-    try:
-        return load_catalogue(*files)
-    except (InputError, DataError) as exc:
-        raise DataError(path, "catalogue", f"catalogue files that load [{exc}]", val) from None
+def _catalogue(root: Fields, path: Path, extra=()) -> Catalogue:
+    """The packaged records merged with the `catalogue` files (relative to the calibration file), then `extra`."""
+    return listed_catalogue(root, "catalogue", path, "catalogue", extra)
 
 
 def _target(tf: Fields, i, n, path, catalogue) -> Target:
@@ -221,8 +214,9 @@ def _target(tf: Fields, i, n, path, catalogue) -> Target:
     return Target(name, quantity, techs, at, ratios, bounds, reach, wrist, q, u, value, sigma)
 
 
-def load_calibration_problem(path) -> CalibrationProblem:
-    """Read and validate a calibration-problem TOML file (schema: docs/calibration.md)."""
+def load_calibration_problem(path, extra_catalogues=()) -> CalibrationProblem:
+    """Read and validate a calibration-problem TOML file (schema: docs/calibration.md);
+    extra_catalogues: catalogue files merged over the file's own (`codesign calibrate --catalogue`)."""
     from codesign.infra.files import decode_text, read_input
     p = Path(path)
     data = read_input(p, "calibration-problem file")      # size-limited, named errors
@@ -241,7 +235,7 @@ def load_calibration_problem(path) -> CalibrationProblem:
         n = load_arm(arm).n
     except (InputError, DataError) as exc:
         raise DataError(p, "arm", f"a packaged arm name or an arm file [{exc}]", arm) from None
-    catalogue = _catalogue(root, p)
+    catalogue = _catalogue(root, p, extra_catalogues)
     preset = root.string("preset", None) if root.has("preset") else None
     rfile = root.string("readings_file", None) if root.has("readings_file") else None
     if rfile is not None and not Path(rfile).is_absolute():

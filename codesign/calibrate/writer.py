@@ -18,6 +18,7 @@ import pandas as pd
 from codesign.infra.atomic import atomic_write
 from codesign.infra.transaction import output_transaction
 from codesign.infra.provenance import versions
+from codesign.records.catalogue import default_catalogue
 from codesign.records.readings import DEFAULT_READINGS
 from codesign.records.readings_file import readings_toml
 
@@ -64,8 +65,9 @@ def write(problem, fit, out_dir, command: str = "", option: str = "--out") -> di
 
 
 def _write(problem, fit, out: Path, command: str) -> dict:
+    cat = problem.catalogue if problem.catalogue is not None else default_catalogue()
     res = {"status": fit.status, "name": problem.name, "problem": problem.path, "problem_sha256": problem.sha256,
-           "command": command,
+           "command": command, "catalogue": {"sources": list(cat.sources), "key": cat.key},
            "settings": {"arm": problem.arm, "sample": {"n_raw": problem.sample.n_raw, "seed": problem.sample.seed,
                                                        "det_threshold": problem.sample.det_threshold},
                         "solver": dataclasses.asdict(problem.solver),

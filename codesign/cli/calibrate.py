@@ -4,7 +4,7 @@ from __future__ import annotations
 import sys
 
 from codesign.cli.exit_codes import EXIT_NOT_CONVERGED
-from codesign.cli.options import _int_in, _reading_dict
+from codesign.cli.options import _int_in, _reading_dict, add_catalogue_option
 
 
 def add_parser(sub):
@@ -18,6 +18,7 @@ def add_parser(sub):
     p.add_argument("--seed", type=_int_in(0, 2**32 - 1), help="override the problem's sampling seed")
     p.add_argument("--multistart", type=_int_in(1, 10_000), help="override the number of starts")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_catalogue_option(p)
     p.set_defaults(func=run)
 
 
@@ -27,7 +28,7 @@ def run(args):
     from codesign.calibrate.problem import load_calibration_problem
     from codesign.calibrate.writer import OUTPUT_FILES, write
     from codesign.infra.transaction import check_writable
-    prob = load_calibration_problem(args.problem)
+    prob = load_calibration_problem(args.problem, extra_catalogues=args.catalogue or ())
     check_writable(args.out, owned=OUTPUT_FILES)     # before any work; a folder of other files is not replaced
     if args.set:
         prob = prob.with_readings(**_reading_dict(args.set))

@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from codesign.records.catalogue import Catalogue, default_catalogue, load_catalogue
+from codesign.records.catalogue import Catalogue, default_catalogue, listed_catalogue
 from codesign.records.arm import load_arm
 from codesign.records.fields import Fields, package_data_path
 from codesign.errors import DataError, InputError
@@ -202,14 +202,7 @@ def _packaged_arms():
 
 def _catalogue_files(pf: Fields, path: Path, extra=()):
     """problem.catalogue: a list of user catalogue files (relative to the problem file), then `extra`."""
-    val = pf.raw("catalogue", [])
-    if not (isinstance(val, list) and all(isinstance(v, str) and v for v in val)):
-        raise DataError(path, "problem.catalogue", "a list of catalogue file paths (strings)", val)
-    files = [str(p if p.is_absolute() else path.parent / p) for p in map(Path, val)]
-    try:
-        return load_catalogue(*files, *extra)
-    except (InputError, DataError) as exc:
-        raise DataError(path, "problem.catalogue", f"catalogue files that load [{exc}]", val) from None
+    return listed_catalogue(pf, "catalogue", path, "problem.catalogue", extra)
 
 
 def _problem_section(root: Fields, path: Path, extra_catalogues=()):

@@ -206,3 +206,18 @@ def load_catalogue(*paths, base: Catalogue | None = None, notes=None) -> Catalog
                             f"a motor of the merged catalogue ({', '.join(sorted(motors))})", t.motor)
     return Catalogue(laws, MappingProxyType(techs), MappingProxyType(motors), MappingProxyType(regions),
                      tuple(sources))
+
+
+def listed_catalogue(fields: Fields, key: str, path, dotted: str, extra=()) -> Catalogue:
+    """The packaged records merged with the catalogue files that a data file lists under `key`
+    of `fields` (a list of paths, relative to the file), then the files `extra`; a DataError
+    names the file and `dotted` (the key as the user reads it, e.g. "problem.catalogue")."""
+    path = Path(path)
+    val = fields.raw(key, [])
+    if not (isinstance(val, list) and all(isinstance(v, str) and v for v in val)):
+        raise DataError(path, dotted, "a list of catalogue file paths (strings)", val)
+    files = [str(p if p.is_absolute() else path.parent / p) for p in map(Path, val)]
+    try:
+        return load_catalogue(*files, *extra)
+    except (InputError, DataError) as exc:
+        raise DataError(path, dotted, f"catalogue files that load [{exc}]", val) from None
