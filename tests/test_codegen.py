@@ -132,7 +132,7 @@ def test_exported_path_functions_equal_the_in_process_ones(tmp_path):
     from codesign.path.pointwise import PathFunctions
     from codesign.path.spec import load_path_file
     model = ArmModel(technologies="gen2")
-    payload = load_path_file("problems/ur5e_cycle_gen2.toml", model.n).payload
+    payload = load_path_file("problems/ur5e_cycle_gen2.toml", model.n, model.catalogue).payload
     quick = ("-O0", "-fPIC", "-shared")               # the same C; -O0 keeps the test's compile short
     export(model, region("chest"), tmp_path, flags=quick, path_payload=payload)
     info = json.loads((tmp_path / "model.json").read_text())

@@ -11,6 +11,7 @@ from codesign.errors import DataError
 from codesign.model import ArmModel
 from codesign.path.geometry import StraightLineIK, spline_segment
 from codesign.path.spec import load_path_file
+from codesign.records.catalogue import default_catalogue
 
 ROOT = Path(__file__).resolve().parents[1]
 CYCLE = ROOT / "problems" / "ur5e_cycle_gen2.toml"
@@ -27,7 +28,7 @@ region = "chest"
 def _load(tmp_path, text):
     f = tmp_path / "p.toml"
     f.write_text(text)
-    return load_path_file(f, 6)
+    return load_path_file(f, 6, default_catalogue())
 
 
 def test_degrees_and_radians_agree(tmp_path):

@@ -11,8 +11,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 from codesign.errors import DataError
+from codesign.records.fields import Fields, load_toml
 
 DEFAULT_GRID_POINTS = 100           # grid intervals per segment
 DEFAULT_CONVERGENCE_TOLERANCE = 0.01  # relative: cycle time at N and 2N intervals agree to 1 %
@@ -68,13 +70,13 @@ def _triple(f, key, default, check, what):
     return tuple(float(x) for x in val)
 
 
-def parse_path(root, path, n: int, catalogue=None) -> PathSpec | None:
-    """The validated [path] table of a problem file (root: its Fields), or None if absent."""
+def parse_path(root, path, n: int, catalogue) -> PathSpec | None:
+    """The validated [path] table of a problem file (root: its Fields), or None if absent;
+    catalogue: the records whose body regions the segments name (the problem's)."""
     if not root.has("path"):
         root.used.add("path")
         return None
-    from codesign.records.catalogue import default_catalogue
-    cat = catalogue or default_catalogue()
+    cat = catalogue
     pf = root.sub("path")
     unit = pf.raw("unit", None)
     if unit not in UNITS:
@@ -123,11 +125,9 @@ def parse_path(root, path, n: int, catalogue=None) -> PathSpec | None:
     return PathSpec(start, tuple(segments), int(grid), float(payload), inertia, com, bound, float(tol), str(path))
 
 
-def load_path_file(file, n: int, catalogue=None) -> PathSpec:
+def load_path_file(file, n: int, catalogue) -> PathSpec:
     """The [path] table of a TOML file (a problem file or a file holding only [path]); the
-    file's other tables are not read here."""
-    from pathlib import Path
-    from codesign.records.fields import Fields, load_toml
+    file's other tables are not read here. catalogue: the records of the segments' regions."""
     file = Path(file)
     root = Fields(load_toml(file), file)
     if not root.has("path"):
