@@ -65,8 +65,8 @@ def run(args):
     cat = _catalogue(args)                  # read once, before any work (notes replacements)
     techs = [cat.technology(t.strip()).name for t in args.tech.split(",")]          # canonical spelling
     regions = [cat.region(r.strip()).name for r in args.region.split(",")]
-    pts = grid(techs, ratios, reaches, wrists or [None], regions, readings, args.arm or "ur5e", spec,
-               catalogue=tuple(str(Path(c).resolve()) for c in args.catalogue or ()))
+    pts = grid(techs, ratios, reaches=reaches, wrist_positions=wrists or [None], regions=regions, readings=readings,
+               arm=args.arm or "ur5e", sample=spec, catalogue=tuple(str(Path(c).resolve()) for c in args.catalogue or ()))
     df = run_sweep(pts, args.out, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet)
     print(f"{len(df)} points; table written to {args.out}/sweep.csv")
     return 0

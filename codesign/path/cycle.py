@@ -115,7 +115,7 @@ def grid_convergence(cycle, p, time_N=None, tolerance=None):
             "tolerance": tol, "passed": bool(rel <= tol)}
 
 
-def evaluate_path(path_file, technologies="hd", ratio=None, ratios=None, torques=None, reach=None,
+def evaluate_path(path_file, technologies="hd", *, ratio=None, ratios=None, torques=None, reach=None,
                   wrist_position=None, readings=None, arm=None, catalogue=None, grid_points=None,
                   compare_hd=True, convergence=True):
     """The safe cycle time of the path in path_file (a TOML file with a [path] table, docs/path.md)

@@ -125,8 +125,8 @@ def code_fingerprint(arm="ur5e") -> str:
                        (str(load_arm(arm).path),))
 
 
-def grid(technologies, ratios, reaches=(None,), wrist_positions=(None,), regions=(DEFAULT_REGION,), readings=({},),
-         arm="ur5e", sample: SampleSpec = SampleSpec(), catalogue: tuple = (), wrists=None):
+def grid(technologies, ratios, *, reaches=(None,), wrist_positions=(None,), regions=(DEFAULT_REGION,),
+         readings=({},), arm="ur5e", sample: SampleSpec = SampleSpec(), catalogue: tuple = (), wrists=None):
     """The Cartesian product of the given axes as SweepPoints (readings: list of dicts;
     catalogue: user catalogue files, the same for every point). wrists: the former name of
     wrist_positions, still accepted."""
