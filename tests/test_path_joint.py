@@ -177,3 +177,25 @@ def test_a_callback_objective_is_found_and_its_curvature_differenced():
     assert _called(cb(z)) == "objective" and _called(2 * z) is None
     H = np.array(_FDHessian(cb, 3)(np.array([0.2, 0.5, 1.0])))     # z[2] on its upper bound: a step back
     assert np.allclose(H, A, atol=1e-6)
+
+
+PARETO = ROOT / "problems" / "ur5e_cycle_pareto_gen2.toml"
+
+
+@pytest.mark.slow
+def test_staged_solve_with_a_path_reaches_the_full_sample_optimum(tmp_path):
+    """The reverse problem (M_gm minimised under a cycle-time bound) depends on the pose sample, so a
+    staged solve applies: the sub-sample NLP carries the speed profile too, the refine warm-starts the
+    design part, and the optimum is the full-sample multistart's."""
+    from codesign.solve.multistart import solve
+    text = PARETO.read_text()
+    kw = {"grid_points": 10, "multistart": 1, "n_raw": 12000, "convergence_tolerance": 0.2, "max_cycle_time_s": 3.3}
+    prob = _problem(tmp_path, text, **kw)
+    full = solve(prob, progress=lambda s: None)
+    staged = solve(_problem(tmp_path, text, **kw, presolve_poses=2000), progress=lambda s: None)
+    assert full.success and staged.success, (full.message, staged.message)
+    assert staged.solver["path"]["kind"] == "staged" and full.solver["path"]["kind"] == "full"
+    assert [s.stage for s in staged.starts] == ["presolve", "refine"]
+    assert staged.fun == pytest.approx(full.fun, rel=1e-4)          # kg of M_gm, the same sample
+    assert staged.metrics["cycle_time_s"] <= prob.task_path.max_cycle_time_s * (1 + 1e-3)
+    assert np.allclose(staged.x, full.x, rtol=2e-2, atol=1e-2 * (np.abs(full.x).max()))
