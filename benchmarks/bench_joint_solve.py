@@ -10,7 +10,7 @@ optimum over independent samples of the same size), and the ratio of the wall ti
 the CPU model and the load average (`uptime`) before and after each solve: timings on a
 shared machine are only comparable side by side.
 
-    python benchmarks/bench_joint_solve.py [PROBLEM ...] [--approach full staged] [--seeds 3]
+    python benchmarks/bench_joint_solve.py [PROBLEM ...] [--approach full staged] [--seeds 3] [--samples N]
 """
 from __future__ import annotations
 
@@ -74,9 +74,12 @@ def main(argv=None):
     ap.add_argument("problems", nargs="*", default=[str(p) for p in DEFAULT_PROBLEMS])
     ap.add_argument("--approach", nargs="+", default=["full", "staged"], choices=["full", "staged"])
     ap.add_argument("--seeds", type=int, default=3, help="independent samples for the sampling error (0: skip)")
+    ap.add_argument("--samples", type=int, help="override the problems' Latin-hypercube size (as codesign solve --samples)")
     a = ap.parse_args(argv)
     for path in a.problems:
         problem = load_problem(path)
+        if a.samples:
+            problem = dataclasses.replace(problem, sample=dataclasses.replace(problem.sample, n_raw=a.samples))
         print(f"== {problem.name} ({machine()})")
         out, wall = {}, {}
         for approach in a.approach:
