@@ -4,8 +4,16 @@ Times, as subprocesses run back to back (median of --repeat runs each): `python 
 casadi, numpy'` (the floor: any command needs both), `codesign --help` (the parser alone),
 and a warm `codesign evaluate --tech gen2 --ratio 57 --json` (cache filled: compiled library,
 pose sample, pose data, reference metrics); then the ratio of the warm evaluate to the
-import floor, and, with --cold, one evaluate on an empty cache (a fresh $CODESIGN_CACHE:
-it compiles the library and draws the sample). Prints the CPU model and the load average.
+import floor (issue 17's target: at most 2x), and, with --cold, one evaluate on an empty cache
+(a fresh $CODESIGN_CACHE: it compiles the library and draws the sample). Prints the CPU model
+and the load average before and after, and each command's median CPU time (user + system of
+the process and its threads) beside its wall time.
+
+The package's bytecode is compiled first (`python -m compileall` of this tree's codesign/, and of
+the baseline's), as an installer compiles an installed package's and as numpy's and casadi's in
+the floor are: a checkout run with PYTHONDONTWRITEBYTECODE=1 and no __pycache__ would compile
+codesign's own modules from source in every run (118 to 341 ms of import time, against 39 to
+148 ms from bytecode, `python -X importtime`, 2-core AMD EPYC at load average 5).
 
 With --baseline DIR (a checkout of an earlier commit, e.g. `git archive COMMIT | tar -x -C
 DIR`), the warm evaluate of that checkout is timed too, in the same interleaved runs.
@@ -28,12 +36,26 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_joint_solve import load, machine  # noqa: E402
 
 EVALUATE = ["-m", "codesign.cli", "evaluate", "--tech", "gen2", "--ratio", "57", "--json"]
+FLOOR = "python -c 'import casadi, numpy'"
+WARM = "codesign evaluate --tech gen2 --ratio 57 --json (warm)"
+TARGET = 2.0                                   # issue 17: a warm evaluate at most this many floors
 
 
-def timed(args, env, cwd=ROOT) -> float:
+def timed(args, env, cwd=ROOT) -> tuple[float, float]:
+    """(wall s, CPU s: user + system of the child and its threads) of one run."""
     t = time.perf_counter()
-    subprocess.run([sys.executable, *args], cwd=cwd, env=env, check=True, stdout=subprocess.DEVNULL)
-    return time.perf_counter() - t
+    proc = subprocess.Popen([sys.executable, *args], cwd=cwd, env=env, stdout=subprocess.DEVNULL)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - t
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode != 0:
+        raise subprocess.CalledProcessError(proc.returncode, [sys.executable, *args])
+    return wall, usage.ru_utime + usage.ru_stime
+
+
+def compile_bytecode(tree: Path):
+    subprocess.run([sys.executable, "-m", "compileall", "-q", str(tree / "codesign")], check=True,
+                   stdout=subprocess.DEVNULL)
 
 
 def main(argv=None):
@@ -44,33 +66,37 @@ def main(argv=None):
     a = ap.parse_args(argv)
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     print(f"{machine()}; {load()} before")
+    for tree in [ROOT] + ([Path(a.baseline)] if a.baseline else []):
+        compile_bytecode(tree)
+    print("  codesign's bytecode compiled first (python -m compileall), as an install compiles it")
     timed(EVALUATE, env)                       # fills the cache (and the OS page cache)
-    cases = {"python -c 'import casadi, numpy'": ["-c", "import casadi, numpy"],
+    cases = {FLOOR: ["-c", "import casadi, numpy"],
              "codesign --help": ["-m", "codesign.cli", "--help"],
-             "codesign evaluate --tech gen2 --ratio 57 --json (warm)": EVALUATE}
+             WARM: EVALUATE}
     envs, cwds = {k: env for k in cases}, {k: ROOT for k in cases}
     if a.baseline:
         k = f"the same evaluate from {a.baseline} (warm)"
         cases[k], envs[k], cwds[k] = EVALUATE, dict(os.environ, PYTHONPATH=str(Path(a.baseline).resolve())), a.baseline
-        subprocess.run([sys.executable, *EVALUATE], cwd=a.baseline, env=envs[k], check=True,
-                       stdout=subprocess.DEVNULL)          # its own cache entries
+        timed(EVALUATE, envs[k], a.baseline)   # its own cache entries
     runs = {k: [] for k in cases}
     for _ in range(a.repeat):                  # interleaved, so a load change hits all alike
         for k, args in cases.items():
             runs[k].append(timed(args, envs[k], cwds[k]))
-    med = {k: statistics.median(v) for k, v in runs.items()}
+    med = {k: statistics.median(w for w, _ in v) for k, v in runs.items()}
+    cpu = {k: statistics.median(c for _, c in v) for k, v in runs.items()}
     for k, v in runs.items():
-        print(f"  {k:<58s} median {med[k]:6.2f} s  (runs {', '.join(f'{x:.2f}' for x in v)})")
-    floor = med["python -c 'import casadi, numpy'"]
-    warm = med["codesign evaluate --tech gen2 --ratio 57 --json (warm)"]
-    print(f"  warm evaluate / import floor = {warm / floor:.1f}x")
+        print(f"  {k:<58s} median {med[k]:6.2f} s, CPU {cpu[k]:5.2f} s  (runs {', '.join(f'{w:.2f}' for w, _ in v)})")
+    floor, warm = med[FLOOR], med[WARM]
+    print(f"  warm evaluate / import floor = {warm / floor:.1f}x (CPU time {cpu[WARM] / cpu[FLOOR]:.1f}x); "
+          f"target at most {TARGET:g}x: {'met' if warm / floor <= TARGET else 'not met'}")
     if a.baseline:
-        base = med[f"the same evaluate from {a.baseline} (warm)"]
-        print(f"  baseline warm evaluate / import floor = {base / floor:.1f}x; this version is {base / warm:.2f}x faster")
+        k = f"the same evaluate from {a.baseline} (warm)"
+        print(f"  baseline warm evaluate / import floor = {med[k] / floor:.1f}x (CPU time {cpu[k] / cpu[FLOOR]:.1f}x); "
+              f"this version is {med[k] / warm:.2f}x faster")
     if a.cold:
         with tempfile.TemporaryDirectory(prefix="codesign-cold-") as d:
-            dt = timed(EVALUATE, dict(env, CODESIGN_CACHE=d))
-        print(f"  codesign evaluate ... (cold: empty cache, compiles and draws) {dt:6.1f} s")
+            dt, dc = timed(EVALUATE, dict(env, CODESIGN_CACHE=d))
+        print(f"  codesign evaluate ... (cold: empty cache, compiles and draws) {dt:6.1f} s, CPU {dc:5.1f} s")
     print(f"{load()} after")
 
 
