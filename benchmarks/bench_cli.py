@@ -16,24 +16,31 @@ codesign's own modules from source in every run (118 to 341 ms of import time, a
 148 ms from bytecode, `python -X importtime`, 2-core AMD EPYC at load average 5).
 
 With --baseline DIR (a checkout of an earlier commit, e.g. `git archive COMMIT | tar -x -C
-DIR`), the warm evaluate of that checkout is timed too, in the same interleaved runs.
+DIR`), the warm evaluate of that checkout is timed too, in the same interleaved runs. With
+--checks, instead, the damage checks of the cache's largest pose-data entry are timed in this
+process (best and median of 7, the arrays in memory): the quick check it carries, zlib's
+CRC-32 and SHA-256 of the same bytes.
 
-    python benchmarks/bench_cli.py [--repeat 5] [--cold] [--baseline DIR]
+    python benchmarks/bench_cli.py [--repeat 5] [--cold] [--baseline DIR] [--checks]
 """
 from __future__ import annotations
 
 import argparse
+import hashlib
 import os
 import statistics
 import subprocess
 import sys
 import tempfile
 import time
+import zlib
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path[:0] = [str(Path(__file__).resolve().parent), str(ROOT)]     # this tree's codesign (for --checks)
 from bench_joint_solve import load, machine  # noqa: E402
+
+from codesign.infra import cache
 
 EVALUATE = ["-m", "codesign.cli", "evaluate", "--tech", "gen2", "--ratio", "57", "--json"]
 FLOOR = "python -c 'import casadi, numpy'"
@@ -58,12 +65,38 @@ def compile_bytecode(tree: Path):
                    stdout=subprocess.DEVNULL)
 
 
+def time_checks():
+    """The quick check, CRC-32 and SHA-256 of the largest pose-data entry's bytes (ms)."""
+    entries = sorted((cache.cache_root() / "pose_data").glob("*.npz"), key=lambda f: f.stat().st_size)
+    if not entries:
+        print("  --checks: no pose-data entry in the cache")
+        return
+    arrays, _ = cache._direct_members(entries[-1])
+    data = [cache._file_bytes(a) for a in arrays.values()]
+    print(f"  damage checks of {entries[-1].name} ({sum(len(b) for b in data) / 1e6:.0f} MB in memory):")
+    for name, check in (("quick check (row and lane sums)", lambda b: cache._quick_sums(b)),
+                        ("zlib CRC-32", zlib.crc32), ("SHA-256", lambda b: hashlib.sha256(b).digest())):
+        ts = []
+        for _ in range(7):
+            t = time.perf_counter()
+            for b in data:
+                check(b)
+            ts.append(time.perf_counter() - t)
+        print(f"    {name:34s} best {1e3 * min(ts):6.1f} ms, median {1e3 * statistics.median(ts):6.1f} ms")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5, help="runs of each command (median reported)")
     ap.add_argument("--cold", action="store_true", help="also one evaluate on an empty cache")
     ap.add_argument("--baseline", help="a checkout of another version: its warm evaluate is timed alongside")
+    ap.add_argument("--checks", action="store_true", help="time the pose data's damage checks instead")
     a = ap.parse_args(argv)
+    if a.checks:
+        print(f"{machine()}; {load()} before")
+        time_checks()
+        print(f"{load()} after")
+        return
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     print(f"{machine()}; {load()} before")
     for tree in [ROOT] + ([Path(a.baseline)] if a.baseline else []):

@@ -1,4 +1,4 @@
-"""The keyed store's large (read in one piece, CRC-checked) array entries and its JSON records:
+"""The keyed store's large (read in one piece, quick-checked) array entries and its JSON records:
 read back whole, and any damaged or edited entry reported, quarantined and recomputed."""
 from __future__ import annotations
 
@@ -59,6 +59,57 @@ def test_an_entry_of_another_key_is_not_used(store, capsys):
     assert calls == [1] and "without a matching content hash" in capsys.readouterr().err
 
 
+def _y_words(path):
+    """The file's bytes and the offset of Y's data in it (the .npz as np.savez writes it)."""
+    raw = bytearray(path.read_bytes())
+    return raw, raw.find(_big()["Y"].tobytes()[:64])
+
+
+@pytest.mark.parametrize("damage", ["two words that keep their row's sum", "two rows swapped", "a page zeroed"])
+def test_damage_a_plain_sum_would_miss_is_caught(store, damage, capsys):
+    """The quick check sums rows and lanes of 8-byte words: one bit set in one word and the same
+    bit cleared in the next leaves their row's sum (and a plain sum of the words) as it was, and
+    swapped rows leave every lane's sum as it was; both are caught."""
+    cache.cached_arrays("big", "k7", _big, large=True)
+    path = store / "big" / "k7.npz"
+    raw, y = _y_words(path)
+    words = np.frombuffer(raw, dtype="<u8", count=2 * cache.ROW_BYTES // 8, offset=y).copy()
+    if damage.startswith("two words"):            # Y[0, 0] = 0.0 and Y[0, 1] = 1.0: bit 52 is 0, then 1
+        assert not words[0] >> 52 & 1 and words[1] >> 52 & 1
+        words[0] += np.uint64(1 << 52)
+        words[1] -= np.uint64(1 << 52)
+        assert words[:2].sum(dtype=np.uint64) == np.frombuffer(raw, dtype="<u8", count=2, offset=y).sum(dtype=np.uint64)
+    elif damage == "two rows swapped":
+        words = np.roll(words, cache.ROW_BYTES // 8)
+    else:
+        words[:cache.ROW_BYTES // 8] = 0
+    raw[y:y + words.nbytes] = words.tobytes()
+    path.write_bytes(bytes(raw))
+    calls = []
+    got = cache.cached_arrays("big", "k7", lambda: calls.append(1) or _big(), large=True)
+    assert calls == [1] and "without a matching content hash" in capsys.readouterr().err
+    assert np.array_equal(got["Y"], _big()["Y"])
+
+
+def test_the_quick_sums_are_the_row_and_lane_sums_of_the_words():
+    """_QuickSums against Python integers: every 4 KiB row's sum and every lane's sum of the
+    little-endian 8-byte words, mod 2^64, a last partial row, and the bytes past the last word;
+    fed in pieces of whole rows, the same manifest as fed at once."""
+    rng = np.random.default_rng(3)
+    b = rng.integers(0, 256, size=3 * cache.ROW_BYTES + 8 * 7 + 5, dtype=np.uint8).tobytes()
+    n, per_row = len(b) // 8, cache.ROW_BYTES // 8
+    words = [int.from_bytes(b[8 * i:8 * i + 8], "little") for i in range(n)]
+    rows = [sum(words[r:r + per_row]) % 2**64 for r in range(0, n, per_row)]
+    lanes = [sum(words[i] for i in range(j, n, per_row)) % 2**64 for j in range(per_row)]
+    expected = (len(rows).to_bytes(8, "little") + b"".join(x.to_bytes(8, "little") for x in rows + lanes)
+                + b[8 * n:])
+    assert cache._quick_sums(memoryview(b)) == expected
+    pieces = cache._QuickSums()
+    for start in range(0, len(b), 2 * cache.ROW_BYTES):
+        pieces.add(memoryview(b)[start:start + 2 * cache.ROW_BYTES])
+    assert pieces.manifest() == expected
+
+
 def test_a_record_reads_back_and_an_edited_one_is_recomputed(store, capsys):
     rec = {"M_gm_kg": 6.25, "design": {"gear_ratios": [100.0, 100.0]}, "technology": "hd", "n": 3}
     assert cache.cached_record("recs", "r1", lambda: rec) == rec
@@ -89,7 +140,7 @@ def test_a_fortran_ordered_array_is_checked_in_its_file_order(store):
     cache.cached_arrays("big", "k6", lambda: arrays, large=True)
     got = cache.cached_arrays("big", "k6", lambda: 1 / 0, large=True)
     assert np.array_equal(got["F"], arrays["F"]) and np.array_equal(got["c"], arrays["c"])
-    got = cache.cached_arrays("big", "k6", lambda: 1 / 0, crc=True)      # read through np.load
+    got = cache.cached_arrays("big", "k6", lambda: 1 / 0, quick=True)    # read through np.load
     assert np.array_equal(got["F"], arrays["F"])
 
 

@@ -7,7 +7,12 @@ entry is used only if it is whole: strict JSON (numbers) or a loadable .npz (arr
 same key, a matching hash, and the caller's `valid` check (a physical range, e.g. a mass > 0;
 numbers must at least be finite). Anything else (damage, a hand edit, an entry of an older
 codesign without a hash) is moved to KIND/corrupt/ with one warning naming it, and the value
-is recomputed and stored again."""
+is recomputed and stored again.
+
+The array stores a warm run reads whole (pose data, samples) are checked by the quick check
+instead of a SHA-256 of every byte: the SHA-256 of a small manifest, the arrays' row and lane
+sums (_QuickSums). Their names are already SHA-256 keys of their inputs; the check has only to
+notice damage, and it costs less than half of zlib's CRC-32 (see _QuickSums for what it catches)."""
 from __future__ import annotations
 
 import hashlib
@@ -15,6 +20,7 @@ import json
 import math
 import os
 import sys
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -67,20 +73,66 @@ def _file_bytes(a) -> memoryview:
     return memoryview(b.reshape(-1)).cast("B")
 
 
-def _arrays_crc32(key: str, arrays: dict, member_crcs: dict | None = None) -> str:
-    """The damage check of large entries: CRC-32 (zlib, ~10x faster than SHA-256) of the key and
-    of each array's name, type, shape and bytes' CRC-32 (member_crcs: those CRCs if known, as
-    _direct_members computes them while reading). The entry's name is already a SHA-256 of its
-    inputs; this only has to notice a changed or damaged byte, which a CRC does (every burst of
-    up to 32 bits, and truncation breaks the archive itself)."""
-    import zlib
-    crcs = member_crcs or {}
-    parts = [key]
+ROW_BYTES = 4096                  # a row of the quick check: one page of an array's bytes
+_ROW_WORDS = ROW_BYTES // 8
+READ_BLOCK = 1 << 22              # bytes read (and summed while in cache) at a time; a multiple of ROW_BYTES
+
+
+class _QuickSums:
+    """The quick damage check of an array's bytes: its little-endian 8-byte words laid out in rows
+    of ROW_BYTES, and the sum (mod 2^64) of every row and of every lane (column), fed in pieces
+    whose lengths are multiples of ROW_BYTES but for the last. What it catches: any change within
+    one or two words (a change inside one word moves its row's sum and its lane's sum; two words
+    share at most one of the two, and the other sum of each moves), truncation or extension (the
+    count of rows), rows swapped or shifted (the order of the row sums); it misses only changes of
+    four or more words whose differences cancel in every touched row and lane at once, which disk
+    damage and torn writes do not make (nor is a CRC a defence against deliberate edits). Cost:
+    two vectorised sums, 23 ms over 229 MB of pose data in memory, against 57 ms for zlib's CRC-32
+    and 208 ms for SHA-256 (best of 7, `python benchmarks/bench_cli.py --checks`, 2-core AMD EPYC,
+    load average 5.4)."""
+
+    def __init__(self):
+        self.rows, self.lanes, self.tail, self.done = [], np.zeros(_ROW_WORDS, dtype=np.uint64), b"", False
+
+    def add(self, b: memoryview):
+        if self.done:
+            raise ValueError("_QuickSums: a piece after the last one")   # a bug, not damage
+        n = len(b) // 8
+        full = n - n % _ROW_WORDS
+        if full:
+            m = np.frombuffer(b[:8 * full], dtype="<u8").reshape(-1, _ROW_WORDS)
+            self.rows.append(m.sum(axis=1, dtype=np.uint64))
+            self.lanes += m.sum(axis=0, dtype=np.uint64)
+        if len(b) > 8 * full:             # a last, partial row and its bytes past the last word
+            last = np.frombuffer(b[8 * full:8 * n], dtype="<u8")
+            self.rows.append(np.array([last.sum(dtype=np.uint64)], dtype=np.uint64))
+            self.lanes[:last.size] += last
+            self.tail, self.done = bytes(b[8 * n:]), True
+
+    def manifest(self) -> bytes:
+        rows = np.concatenate(self.rows) if self.rows else np.zeros(0, dtype=np.uint64)
+        return (len(rows).to_bytes(8, "little") + rows.astype("<u8").tobytes() + self.lanes.astype("<u8").tobytes()
+                + self.tail)
+
+
+def _quick_sums(b: memoryview) -> bytes:
+    s = _QuickSums()
+    for start in range(0, len(b), READ_BLOCK):
+        s.add(b[start:start + READ_BLOCK])
+    return s.manifest()
+
+
+def _arrays_quick(key: str, arrays: dict, member_sums: dict | None = None) -> str:
+    """The quick check of an entry: SHA-256 of the key and of each array's name, type, shape and
+    _QuickSums manifest (member_sums: those manifests if known, as _direct_members computes them
+    while reading)."""
+    sums = member_sums or {}
+    h = hashlib.sha256(key.encode())
     for name in sorted(arrays):
         a = arrays[name]
-        c = crcs[name] if name in crcs else zlib.crc32(_file_bytes(a))
-        parts.append(f"{name}\0{a.dtype.str}\0{a.shape}\0{c:08x}")
-    return f"{zlib.crc32(chr(0).join(parts).encode()):08x}"
+        h.update(f"\0{name}\0{a.dtype.str}\0{a.shape}\0".encode())
+        h.update(sums[name] if name in sums else _quick_sums(_file_bytes(a)))
+    return h.hexdigest()
 
 
 def _value_sha256(key: str, value) -> str:
@@ -106,12 +158,11 @@ def _reject_constant(name):
 
 def _direct_members(path: Path) -> tuple[dict, dict]:
     """The arrays of an uncompressed .npz (as np.savez writes it), each read in one piece from its
-    offset into its own array: no zip stream, no second CRC pass, no intermediate copy. (Not a
+    offset into its own array: no zip stream, no zip CRC pass, no intermediate copy. (Not a
     memory map: a file changed in place under a map would stop the process with SIGBUS.) Returns
-    the arrays and their bytes' CRC-32, computed block by block while each block is in cache."""
-    import zlib
-    import zipfile
-    out, crcs = {}, {}
+    the arrays and their quick-check manifests (_QuickSums), summed block by block while each
+    block is in cache."""
+    out, sums = {}, {}
     with zipfile.ZipFile(path) as zf, open(path, "rb") as fh:
         for info in zf.infolist():
             if info.compress_type != zipfile.ZIP_STORED or not info.filename.endswith(".npy"):
@@ -134,29 +185,32 @@ def _direct_members(path: Path) -> tuple[dict, dict]:
             if offset + nbytes > info.header_offset + 30 + name_len + extra_len + info.file_size:
                 raise ValueError(f"member {info.filename} is shorter than its header says")
             a = np.empty(shape, dtype=dtype, order="F" if fortran else "C")
-            view, crc, block = memoryview(a.reshape(-1, order="A")).cast("B"), 0, 1 << 22
-            for start in range(0, nbytes, block):
-                got = fh.readinto(view[start:start + block])
-                if got != min(block, nbytes - start):
+            view, check = memoryview(a.reshape(-1, order="A")).cast("B"), _QuickSums()
+            for start in range(0, nbytes, READ_BLOCK):
+                got = fh.readinto(view[start:start + READ_BLOCK])
+                if got != min(READ_BLOCK, nbytes - start):
                     raise ValueError(f"member {info.filename} is truncated")
-                crc = zlib.crc32(view[start:start + got], crc)
-            out[info.filename[:-4]], crcs[info.filename[:-4]] = a, crc
-    return out, crcs
+                check.add(view[start:start + got])
+            out[info.filename[:-4]], sums[info.filename[:-4]] = a, check.manifest()
+    return out, sums
 
 
-def _read_arrays(path: Path, key: str, valid, large: bool = False, crc: bool = False):
+_QUICK_TAG, _SHA256_TAG = "__quick__", "__sha256__"
+
+
+def _read_arrays(path: Path, key: str, valid, large: bool = False, quick: bool = False):
     """The arrays of an entry, or the phrase saying why they cannot be used."""
-    member_crcs = None
+    member_sums = None
     try:
         if large:
-            arrays, member_crcs = _direct_members(path)
+            arrays, member_sums = _direct_members(path)
         else:
             with np.load(path, allow_pickle=False) as z:
                 arrays = {k: z[k] for k in z.files}
     except Exception as exc:              # noqa: BLE001 (any damage means: recompute)
         return None, f"unreadable ({type(exc).__name__})"
-    stored = arrays.pop("__crc32__" if crc else "__sha256__", None)
-    expected = _arrays_crc32(key, arrays, member_crcs) if crc else _arrays_sha256(key, arrays)
+    stored = arrays.pop(_QUICK_TAG if quick else _SHA256_TAG, None)
+    expected = _arrays_quick(key, arrays, member_sums) if quick else _arrays_sha256(key, arrays)
     if stored is None or str(np.asarray(stored)) != expected:
         return None, "without a matching content hash"
     if valid is not None and not _holds(valid, arrays):
@@ -184,13 +238,15 @@ def _cached(kind: str, key: str, suffix: str, read, write, compute):
     return value
 
 
-def cached_arrays(kind: str, key: str, compute, valid=None, large: bool = False, crc: bool | None = None) -> dict:
+def cached_arrays(kind: str, key: str, compute, valid=None, large: bool = False, quick: bool | None = None,
+                  crc: bool | None = None) -> dict:
     """compute() -> dict of numpy arrays, stored as KIND/KEY.npz with a content hash and reused
     while the key holds and the hash matches; valid(arrays) -> bool: an extra check on read.
-    large: a large entry (the pose data), read straight into its arrays; crc (default: large): the
-    damage check is CRC-32 rather than SHA-256 (the entry's name, the SHA-256 of its inputs, stays)."""
-    crc = large if crc is None else crc
-    check, tag = (_arrays_crc32, "__crc32__") if crc else (_arrays_sha256, "__sha256__")
+    large: a large entry (the pose data), read straight into its arrays; quick (default: large;
+    crc is its earlier name): the damage check is the quick check (_QuickSums) rather than a
+    SHA-256 of every byte (the entry's name, the SHA-256 of its inputs, stays)."""
+    quick = (large if crc is None else crc) if quick is None else quick
+    check, tag = (_arrays_quick, _QUICK_TAG) if quick else (_arrays_sha256, _SHA256_TAG)
 
     def write(path, arrays):
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp.npz")
@@ -200,7 +256,7 @@ def cached_arrays(kind: str, key: str, compute, valid=None, large: bool = False,
         except OSError:
             tmp.unlink(missing_ok=True)
             raise
-    return _cached(kind, key, ".npz", lambda path: _read_arrays(path, key, valid, large, crc), write, compute)
+    return _cached(kind, key, ".npz", lambda path: _read_arrays(path, key, valid, large, quick), write, compute)
 
 
 def _read_value(path: Path, key: str, valid, record: bool):
