@@ -2,14 +2,16 @@
 from __future__ import annotations
 
 import hashlib
+import os
 import platform
+import re
+import sys
 from functools import lru_cache
-from importlib import metadata
 from pathlib import Path
 
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent
 
-# Packages whose versions change numbers or files; read from the installed metadata, so
+# Packages whose versions change numbers or files; read from the installed distributions, so
 # nothing heavy is imported just to record a version.
 _DISTRIBUTIONS = ("casadi", "numpy", "scipy", "pandas", "matplotlib")
 
@@ -18,12 +20,42 @@ def versions() -> dict:
     """Versions of codesign, Python and the numerical packages (those installed)."""
     from codesign import __version__
     out = {"codesign": __version__, "python": platform.python_version()}
+    found = _folder_versions(_DISTRIBUTIONS)
     for d in _DISTRIBUTIONS:
-        try:
-            out[d] = metadata.version(d)
-        except metadata.PackageNotFoundError:
-            pass
+        if d not in found:
+            # lazy: importlib.metadata imports the email parser (~15 ms), rarely needed
+            from importlib import metadata
+            try:
+                found[d] = metadata.version(d)
+            except metadata.PackageNotFoundError:
+                continue
+        out[d] = found[d]
     return out
+
+
+def _normal(name: str) -> str:
+    return re.sub(r"[-_.]+", "_", name).lower()
+
+
+def _folder_versions(names) -> dict:
+    """{name: version} of the distributions whose `NAME-VERSION.dist-info` folder (the installed
+    wheel layout, whose name states the version) is on sys.path, the first on the path winning
+    as in importlib.metadata's search; a distribution not found so is left out."""
+    want, found = {_normal(n): n for n in names}, {}
+    for entry in sys.path:
+        try:
+            children = os.listdir(entry or ".")
+        except OSError:                   # a zip file or a missing folder on the path
+            continue
+        for child in children:
+            if child.endswith(".dist-info"):
+                name, dash, version = child[:-len(".dist-info")].partition("-")
+                n = want.get(_normal(name))
+                if dash and version and n is not None and n not in found:
+                    found[n] = version
+        if len(found) == len(want):
+            break
+    return found
 
 
 def _package_files(parts):
