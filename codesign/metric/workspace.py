@@ -27,13 +27,13 @@ def design_metrics(ev, p, M_ref: float, payload_kg: float = 0.0) -> dict:
         import sys
         print(f"codesign: warning: the maximal reflected mass is not finite at {bad} of {m.size} poses of this "
               f"design; the metrics over the sample are then not finite (written null)", file=sys.stderr)
-    M_gm = float(np.median(m))
+    M_gm = _median(m)
     hold = model.holding_torques(p, payload_kg)
     torques = np.asarray(p[model.layout.torques], dtype=float)
     out = {
         "M_gm_kg": M_gm,
-        "M_gm_structure_kg": float(np.median(per_pose["m_max_structure"])),
-        "M_gm_actuator_kg": float(np.median(per_pose["m_max_actuator"])),
+        "M_gm_structure_kg": _median(per_pose["m_max_structure"]),
+        "M_gm_actuator_kg": _median(per_pose["m_max_actuator"]),
         "MRM_kg": float(mrm.mean()),
         "mean_max_reflected_mass_kg": float(m.mean()),
         "M_gm_reference_kg": M_ref,
@@ -56,10 +56,25 @@ def design_metrics(ev, p, M_ref: float, payload_kg: float = 0.0) -> dict:
             "region": ev.region.name,
             "safe_speed_m_s": float(safe_speed(M_gm, ev.region, model.readings, ev.payload_kg)),
             "reachable_fraction": float(np.mean(sp["v_reach"] >= sp["v_safe"])),
-            "median_reachable_speed_m_s": float(np.median(sp["v_reach"])),
-            "median_achievable_safe_speed_m_s": float(np.median(sp["achievable"])),
+            "median_reachable_speed_m_s": _median(sp["v_reach"]),
+            "median_achievable_safe_speed_m_s": _median(sp["achievable"]),
         })
     return out
+
+
+def _median(x) -> float:
+    """np.median of the values x, bit for bit (the middle value, or the mean of the two middle
+    values of an even count; NaN if any is NaN), without np.median's first-call import of
+    numpy.ma (~20 ms of a warm `codesign evaluate`)."""
+    import numpy as np
+    x = np.asarray(x, dtype=float).ravel()
+    if x.size == 0 or np.isnan(x).any():
+        return float(np.median(x))              # numpy's own NaN (and its warning if empty)
+    k = x.size // 2
+    if x.size % 2:
+        return float(np.partition(x, k)[k])
+    part = np.partition(x, (k - 1, k))
+    return float(np.mean(part[k - 1:k + 1]))    # np.median's own reduction of the two middle values
 
 
 def payload_record(payload_kg: float, readings: Readings) -> dict:
