@@ -94,6 +94,6 @@ def _load_sample(arm, spec: SampleSpec, key: str) -> PoseSample:
         from codesign.model.arm_model import ArmModel
         s = draw(ArmModel(arm), spec)
         return {"q": s.q, "det": s.det, "q_sha256": np.array(s.poses_digest())}
-    a = cached_arrays("samples", digest(key, spec.key()), compute, quick=True,
+    a = cached_arrays("samples", digest(key, spec.key()), compute, large=True,
                       valid=lambda a: all(np.isfinite(a[k]).all() for k in ("q", "det")) and a["q_sha256"].ndim == 0)
     return PoseSample(a["q"], spec, int(spec.n_raw), a["det"], str(a["q_sha256"]))
