@@ -6,8 +6,9 @@ and a warm `codesign evaluate --tech gen2 --ratio 57 --json` (cache filled: comp
 pose sample, pose data, reference metrics); then the ratio of the warm evaluate to the
 import floor (issue 17's target: at most 2x), and, with --cold, one evaluate on an empty cache
 (a fresh $CODESIGN_CACHE: it compiles the library and draws the sample). Prints the CPU model
-and the load average before and after, and each command's median CPU time (user + system of
-the process and its threads) beside its wall time.
+and the load average before and after, each command's median CPU time (user + system of the
+process and its threads) beside its wall time, and for an evaluate the median time from its
+last line of output to its end (the interpreter's exit).
 
 The package's bytecode is compiled first (`python -m compileall` of this tree's codesign/, and of
 the baseline's), as an installer compiles an installed package's and as numpy's and casadi's in
@@ -48,16 +49,20 @@ WARM = "codesign evaluate --tech gen2 --ratio 57 --json (warm)"
 TARGET = 2.0                                   # issue 17: a warm evaluate at most this many floors
 
 
-def timed(args, env, cwd=ROOT) -> tuple[float, float]:
-    """(wall s, CPU s: user + system of the child and its threads) of one run."""
+def timed(args, env, cwd=ROOT) -> tuple[float, float, float]:
+    """(wall s, CPU s: user + system of the child and its threads, s from its last line of output
+    to its end: the exit) of one run."""
     t = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, *args], cwd=cwd, env=env, stdout=subprocess.DEVNULL)
+    proc = subprocess.Popen([sys.executable, *args], cwd=cwd, env=env, stdout=subprocess.PIPE)
+    last = t
+    for _ in proc.stdout:
+        last = time.perf_counter()
     _, status, usage = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - t
+    end = time.perf_counter()
     proc.returncode = os.waitstatus_to_exitcode(status)
     if proc.returncode != 0:
         raise subprocess.CalledProcessError(proc.returncode, [sys.executable, *args])
-    return wall, usage.ru_utime + usage.ru_stime
+    return end - t, usage.ru_utime + usage.ru_stime, end - last
 
 
 def compile_bytecode(tree: Path):
@@ -115,10 +120,14 @@ def main(argv=None):
     for _ in range(a.repeat):                  # interleaved, so a load change hits all alike
         for k, args in cases.items():
             runs[k].append(timed(args, envs[k], cwds[k]))
-    med = {k: statistics.median(w for w, _ in v) for k, v in runs.items()}
-    cpu = {k: statistics.median(c for _, c in v) for k, v in runs.items()}
+    med = {k: statistics.median(w for w, _, _ in v) for k, v in runs.items()}
+    cpu = {k: statistics.median(c for _, c, _ in v) for k, v in runs.items()}
     for k, v in runs.items():
-        print(f"  {k:<58s} median {med[k]:6.2f} s, CPU {cpu[k]:5.2f} s  (runs {', '.join(f'{w:.2f}' for w, _ in v)})")
+        print(f"  {k:<58s} median {med[k]:6.2f} s, CPU {cpu[k]:5.2f} s  (runs {', '.join(f'{w:.2f}' for w, _, _ in v)})")
+    for k, v in runs.items():
+        if cases[k] is EVALUATE:
+            print(f"  {k}: from its last line of output to its end, median "
+                  f"{1e3 * statistics.median(x for _, _, x in v):.0f} ms")
     floor, warm = med[FLOOR], med[WARM]
     print(f"  warm evaluate / import floor = {warm / floor:.1f}x (CPU time {cpu[WARM] / cpu[FLOOR]:.1f}x); "
           f"target at most {TARGET:g}x: {'met' if warm / floor <= TARGET else 'not met'}")
@@ -128,7 +137,7 @@ def main(argv=None):
               f"this version is {med[k] / warm:.2f}x faster")
     if a.cold:
         with tempfile.TemporaryDirectory(prefix="codesign-cold-") as d:
-            dt, dc = timed(EVALUATE, dict(env, CODESIGN_CACHE=d))
+            dt, dc, _ = timed(EVALUATE, dict(env, CODESIGN_CACHE=d))
         print(f"  codesign evaluate ... (cold: empty cache, compiles and draws) {dt:6.1f} s, CPU {dc:5.1f} s")
     print(f"{load()} after")
 

@@ -34,3 +34,21 @@ def test_help_runs_without_heavy_modules():
                          env={"PYTHONPATH": str(ROOT)})
     assert res.returncode == 0, res.stderr
     assert "usage: codesign" in res.stdout and "solve" in res.stdout
+
+
+@pytest.mark.subprocess
+def test_only_the_process_s_own_command_skips_the_final_collection():
+    """main() run as the program (no argv: the console script, python -m codesign.cli) freezes the
+    garbage collector's objects, as the process ends; main(argv) called in-process (the tests, a
+    user's script) leaves them to the collector."""
+    import gc
+
+    from codesign.cli import main
+    before = gc.get_freeze_count()
+    assert main(["arms"]) == 0
+    assert gc.get_freeze_count() == before
+    code = ("import gc, sys\nsys.argv = ['codesign', 'arms']\nfrom codesign.cli import main\n"
+            "rc = main()\nprint(rc, gc.get_freeze_count() > 0)")
+    res = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True,
+                         env={"PYTHONPATH": str(ROOT)}, check=True)
+    assert res.stdout.split()[-2:] == ["0", "True"], res.stderr

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import errno
+import gc
 import os
 import sys
 
@@ -46,6 +47,16 @@ def _os_error(exc: OSError) -> tuple[str, int]:
 
 
 def main(argv=None):
+    """Run the command of argv (default: sys.argv, the process's own command line); the exit code."""
+    code = _main(argv)
+    if argv is None:
+        # The process ends with this command: its objects need no final garbage collection, which
+        # took ~50 ms of a warm evaluate's exit (atexit handlers and stream flushes still run).
+        gc.freeze()
+    return code
+
+
+def _main(argv):
     from codesign.infra import interrupt
     with interrupt.handling():
         try:
