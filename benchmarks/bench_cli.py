@@ -20,14 +20,17 @@ With --baseline DIR (a checkout of an earlier commit, e.g. `git archive COMMIT |
 DIR`), the warm evaluate of that checkout is timed too, in the same interleaved runs. With
 --checks, instead, the damage checks of the cache's largest pose-data entry are timed in this
 process (best and median of 7, the arrays in memory): the quick check it carries, zlib's
-CRC-32 and SHA-256 of the same bytes.
+CRC-32 and SHA-256 of the same bytes. With --phases, instead, --repeat warm evaluates run in
+child processes with timers around the steps of PHASES (cumulative, so nested steps are part of
+their callers), and each step's median is printed.
 
-    python benchmarks/bench_cli.py [--repeat 5] [--cold] [--baseline DIR] [--checks]
+    python benchmarks/bench_cli.py [--repeat 5] [--cold] [--baseline DIR] [--checks | --phases]
 """
 from __future__ import annotations
 
 import argparse
 import hashlib
+import json
 import os
 import statistics
 import subprocess
@@ -90,19 +93,78 @@ def time_checks():
         print(f"    {name:34s} best {1e3 * min(ts):6.1f} ms, median {1e3 * statistics.median(ts):6.1f} ms")
 
 
+# The steps of a warm evaluate timed by --phases: (module, function or Class.method)
+PHASES = (("codesign.cli", "build_parser"), ("codesign.cli.evaluate", "_catalogue"),
+          ("codesign.metric.evaluator_cache", "arm_record"), ("codesign.metric.evaluator_cache", "EvaluatorCache.sample"),
+          ("codesign.model.arm_model", "ArmModel.__init__"), ("codesign.metric.evaluator", "WorkspaceEvaluator._library"),
+          ("codesign.metric.evaluator", "WorkspaceEvaluator._set_sample"),
+          ("codesign.metric.evaluator_cache", "EvaluatorCache.evaluator"),
+          ("codesign.metric.evaluator", "WorkspaceEvaluator.report"), ("codesign.metric.workspace", "design_metrics"),
+          ("codesign.infra.provenance", "versions"), ("codesign.cli.evaluate", "_add_baseline"))
+_PHASE_CHILD = """
+import functools, importlib, json, os, sys, time
+T = {}
+def timer(mod, name):
+    owner = importlib.import_module(mod)
+    *path, last = name.split(".")
+    for part in path:
+        owner = getattr(owner, part)
+    f = getattr(owner, last)
+    @functools.wraps(f)
+    def timed(*a, **k):
+        t = time.perf_counter()
+        try:
+            return f(*a, **k)
+        finally:
+            T[name] = T.get(name, 0.0) + time.perf_counter() - t
+    setattr(owner, last, timed)
+t0 = time.perf_counter()
+from codesign.cli import main
+T["imports before main (numpy, casadi, the model)"] = 0.0
+for mod, name in PHASES:
+    timer(mod, name)
+T["imports before main (numpy, casadi, the model)"] = time.perf_counter() - t0
+out, sys.stdout = sys.stdout, open(os.devnull, "w")
+t1 = time.perf_counter()
+main(ARGS)
+T["main (the command)"] = time.perf_counter() - t1
+sys.stdout = out
+print(json.dumps(T))
+"""
+
+
+def time_phases(repeat, env):
+    """Median time (ms) of each step of PHASES over `repeat` warm evaluates in child processes."""
+    code = f"PHASES = {PHASES!r}\nARGS = {EVALUATE[2:]!r}\n" + _PHASE_CHILD
+    runs = []
+    for _ in range(repeat):
+        out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,
+                             check=True).stdout
+        runs.append(json.loads(out.splitlines()[-1]))
+    print(f"  steps of a warm evaluate (cumulative, median of {repeat} runs):")
+    for k in runs[0]:
+        print(f"    {k:<52s} {1e3 * statistics.median(r.get(k, 0.0) for r in runs):7.1f} ms")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5, help="runs of each command (median reported)")
     ap.add_argument("--cold", action="store_true", help="also one evaluate on an empty cache")
     ap.add_argument("--baseline", help="a checkout of another version: its warm evaluate is timed alongside")
     ap.add_argument("--checks", action="store_true", help="time the pose data's damage checks instead")
+    ap.add_argument("--phases", action="store_true", help="time the steps of a warm evaluate instead")
     a = ap.parse_args(argv)
-    if a.checks:
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    if a.checks or a.phases:
         print(f"{machine()}; {load()} before")
-        time_checks()
+        if a.checks:
+            time_checks()
+        else:
+            compile_bytecode(ROOT)
+            timed(EVALUATE, env)               # fills the cache
+            time_phases(a.repeat, env)
         print(f"{load()} after")
         return
-    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
     print(f"{machine()}; {load()} before")
     for tree in [ROOT] + ([Path(a.baseline)] if a.baseline else []):
         compile_bytecode(tree)
