@@ -11,7 +11,7 @@ from codesign.study.report.context import ReportContext
 from codesign.study.report.distribution import distribution
 from codesign.study.report.global_ratio import global_points, global_ratio
 from codesign.study.report.grids import GRIDS, TECHS, ReportGrid
-from codesign.study.report.page import write_page
+from codesign.study.report.page import PageInputs, write_page
 from codesign.study.report.parallel import one_thread_per_worker, serial_openmp_in_this_thread
 from codesign.study.report.per_joint import per_joint, solve_per_joint
 from codesign.study.report.reach import reach_map, reach_points
@@ -39,7 +39,7 @@ def build_report(out_dir, sample: SampleSpec = SampleSpec(), docs_page=None, sch
     codesign.records.readings_file.base_overrides("paper")) applied to every analysis.
 
     Order: the grids of the global-ratio, wrist and reach analyses run as one background sweep
-    while this process builds its evaluators and solves the per-joint problems; the
+    while this process builds its evaluators and solves the per-joint and task problems; the
     sensitivity windows (which need the optima) run as a second background sweep while this
     process draws the figures and does the analytic analyses.
     """
@@ -93,9 +93,9 @@ def build_report(out_dir, sample: SampleSpec = SampleSpec(), docs_page=None, sch
                    f"build_report({str(out_dir)!r}, SampleSpec(n_raw={sample.n_raw}, seed={sample.seed})"
                    f"{', docs_page=' + repr(str(docs_page)) if docs_page else ''})\"")
     t_page = time.perf_counter()
-    write_page(ctx, command, global_ratio=gr, reach=rm, wrist=wr, per_joint=pj, safe_speeds=ss, reachable=rf,
-               distribution=dist, sensitivity=sens, comparison=pc, timing=tm, compiled=compiled,
-               docs_page=docs_page, task=tk)
+    write_page(ctx, PageInputs(command, global_ratio=gr, reach=rm, wrist=wr, per_joint=pj, safe_speeds=ss,
+                               reachable=rf, distribution=dist, sensitivity=sens, comparison=pc, timing=tm,
+                               compiled=compiled, task=tk, docs_page=docs_page))
     t_page = time.perf_counter() - t_page
     if progress:
         print("\ntiming breakdown (wall s; background sweeps overlap the rows after them):")

@@ -4,6 +4,7 @@ from __future__ import annotations
 import datetime as _dt
 import os
 import platform
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -11,34 +12,64 @@ import pandas as pd
 
 from codesign.infra.atomic import atomic_write, atomic_write_bytes
 from codesign.infra.provenance import versions
+from codesign.study.report.comparison import PaperComparison
+from codesign.study.report.distribution import Distribution
+from codesign.study.report.global_ratio import GlobalRatio
 from codesign.study.report.grids import LABEL, REGION, TECHS
 from codesign.study.report.markdown import FACTOR, PCT, PCT1, md_table
+from codesign.study.report.per_joint import PerJoint
+from codesign.study.report.reach import Reach
+from codesign.study.report.reachable import Reachable
+from codesign.study.report.safety import SafeSpeeds
+from codesign.study.report.sensitivity import Sensitivity
+from codesign.study.report.task import FRONT_PAYLOADS, FRONT_TECH, TaskResults
+from codesign.study.report.wrist import Wrist
 
 
-def write_page(ctx, command, *, global_ratio, reach, wrist, per_joint, safe_speeds, reachable, distribution,
-               sensitivity, comparison, timing: pd.DataFrame, compiled: int, docs_page=None, task=None) -> str:
-    """OUT/results.md and, if docs_page, that file with its PNGs in docs_page's folder/figures.
+@dataclass(frozen=True, eq=False)
+class PageInputs:
+    """What the results page is written from: the run's command line and the analyses' result
+    objects (build.py builds it after the last analysis)."""
+    command: str                   # the command line recorded on the page
+    global_ratio: GlobalRatio
+    reach: Reach
+    wrist: Wrist
+    per_joint: PerJoint
+    safe_speeds: SafeSpeeds
+    reachable: Reachable
+    distribution: Distribution
+    sensitivity: Sensitivity
+    comparison: PaperComparison
+    timing: pd.DataFrame           # table timing (the last row is the run's total)
+    compiled: int                  # compiled libraries built during the run
+    task: TaskResults | None = None
+    docs_page: Path | str | None = None   # also write the page there (its PNGs to its folder's figures/)
+
+
+def write_page(ctx, inputs: PageInputs) -> str:
+    """OUT/results.md and, if inputs.docs_page, that file with its PNGs in docs_page's folder/figures.
     Figure captions are those the context recorded when it wrote each figure."""
+    x = inputs
     L = []
     a = L.append
     fig = _figure_writer(a, ctx.figures)
-    _header(a, ctx, command, global_ratio)
-    _global(a, global_ratio, fig)
-    _reach(a, reach, fig)
-    _wrist(a, wrist, fig)
-    _per_joint(a, ctx.grid, per_joint)
-    _safe_speeds(a, safe_speeds, fig)
-    _reachable(a, reachable, global_ratio, fig)
-    _distribution(a, distribution, fig)
-    _sensitivity(a, sensitivity, fig)
-    _comparison(a, comparison)
-    if task is not None:
-        _task(a, ctx.grid, task, fig)
-    _timing(a, timing, compiled, ctx.machine())
+    _header(a, ctx, x.command, x.global_ratio)
+    _global(a, x.global_ratio, fig)
+    _reach(a, x.reach, fig)
+    _wrist(a, x.wrist, fig)
+    _per_joint(a, ctx.grid, x.per_joint)
+    _safe_speeds(a, x.safe_speeds, fig)
+    _reachable(a, x.reachable, x.global_ratio, fig)
+    _distribution(a, x.distribution, fig)
+    _sensitivity(a, x.sensitivity, fig)
+    _comparison(a, x.comparison)
+    if x.task is not None:
+        _task(a, ctx.grid, x.task, fig)
+    _timing(a, x.timing, x.compiled, ctx.machine())
     text = "\n".join(L) + "\n"
     atomic_write(ctx.out / "results.md", text)
-    if docs_page is not None:
-        dp = Path(docs_page)
+    if x.docs_page is not None:
+        dp = Path(x.docs_page)
         (dp.parent / "figures").mkdir(parents=True, exist_ok=True)
         for name in ctx.figures:
             atomic_write_bytes(dp.parent / "figures" / f"{name}.png",
@@ -331,7 +362,6 @@ def _comparison(a, comparison):
 
 
 def _task(a, g, task, fig):
-    from codesign.study.report.task import FRONT_PAYLOADS, FRONT_TECH
     a("## 10 Task problems")
     a("")
     tk = task.task                       # the front's problem's; the three files share it but for the speed
