@@ -1,20 +1,31 @@
 """The results report: every figure and table, consistent optima, the page, and resume on rerun."""
+import json
 import os
 import time
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
+import codesign
+
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("report")]      # one report per module: one worker
 
 from codesign.study.report import BOUNDS, FIGURES, TABLES, TECHS, ReportGrid, build_report, sensitivity_rows
 from codesign.metric.sampling import SampleSpec
+from codesign.path.spec import load_path_file
+from codesign.records.catalogue import default_catalogue
+from codesign.study.report.cycle import CODESIGN, CODESIGN_START, FAMILIES, HD_100
+from codesign.study.report.grids import LABEL
+
+ROOT = Path(__file__).resolve().parents[1]
 
 SPEC = SampleSpec(n_raw=3000)
 # A coarse grid (about a third of the default's sweep points): every analysis, figure, table and
 # check runs as in the default report, the curves are just sampled at fewer designs.
-GRID = ReportGrid(n_global=8, n_wrist=5, reaches=(0.6, 0.85, 1.1), n_reach_ratios=3)
+GRID = ReportGrid(n_global=8, n_wrist=5, reaches=(0.6, 0.85, 1.1), n_reach_ratios=3,
+                  cycle_grid_points=8)     # the task path on 8 intervals per segment (the file's: 50)
 
 
 def _checkpoints(out):
@@ -123,7 +134,7 @@ def test_results_page_mentions_every_figure_and_the_command(run):
     assert f"{os.cpu_count()} CPUs; load average (1 min) " in page      # the times say where they were measured
     steps = T["timing"].iloc[:-1]
     assert not steps.resumed.any() and (steps.fresh_time_s == steps.time_s).all()
-    assert steps.solves_computed.sum() >= 7 and steps.solves_resumed.sum() == 0   # 4 per-joint + 3 task solves
+    assert steps.solves_computed.sum() >= 8 and steps.solves_resumed.sum() == 0   # 4 per-joint, 3 task, 1 cycle
 
 
 def test_second_run_resumes_without_new_sweep_points(run):
@@ -172,3 +183,72 @@ def test_task_section_has_designs_prices_and_the_front(run):
     assert f.objective.iloc[-1] <= f.objective.iloc[0] * (1 + 1e-9)
     page = (out / "results.md").read_text()
     assert "## 10 Task problems" in page and "(figures/pareto_payload_gen2.png)" in page
+
+
+CYCLE_FILE = ROOT / "problems" / "ur5e_cycle_gen2.toml"
+CYCLE_SEGMENTS = load_path_file(CYCLE_FILE, 6, default_catalogue()).segments
+
+
+def _evaluate_path(run_cli, out, tech, ratio):
+    rc, stdout, _ = run_cli("evaluate", "--path", CYCLE_FILE, "--tech", tech, "--ratio", repr(float(ratio)),
+                            "--grid-points", GRID.cycle_grid_points, "--out", out, "--json")
+    assert rc == 0
+    return json.loads(stdout)
+
+
+def test_cycle_section_agrees_with_evaluate_path(run, run_cli, tmp_path):
+    """The report's cycle times are those of `codesign evaluate --path` (HD 100:1) and of
+    codesign.evaluate_path (the fastest fixed design) at the same designs: independent entries that
+    build their own model and path; and its derived columns follow from its times."""
+    _, _, T, _ = run
+    d = T["cycle_designs"].set_index("design")
+    opt = T["global_ratio_optima"].set_index("technology")
+    assert list(d.index[:1 + len(TECHS)]) == [HD_100] + [f"{LABEL[t]} {opt.ratio_opt[t]:.3g}:1 (global-ratio optimum)"
+                                                        for t in TECHS]
+    assert (d.status == "converged").all() and (d.grid_points == GRID.cycle_grid_points).all()
+    hd = _evaluate_path(run_cli, tmp_path / "hd", "hd", 100.0)
+    assert d.cycle_time_s[HD_100] == pytest.approx(hd["cycle_time_s"], rel=1e-9)
+    assert d.cycle_time_2N_s[HD_100] == pytest.approx(hd["grid_convergence"]["time_2N_s"], rel=1e-9)
+    fixed = d[d.source == "section 1 optimum"]
+    fast = fixed.loc[fixed.cycle_time_s.idxmin()]
+    ev, _ = codesign.evaluate_path(CYCLE_FILE, fast.technology, ratio=fast.ratio,
+                                   grid_points=GRID.cycle_grid_points, convergence=False)     # the Python entry
+    assert fast.cycle_time_s == pytest.approx(ev["cycle_time_s"], rel=1e-9)
+    assert fast.hd_100_cycle_time_s == pytest.approx(ev["hd_100_cycle_time_s"], rel=1e-9)
+    assert fast.shorter_cycle_than_hd_100 == pytest.approx(ev["shorter_cycle_than_hd_100"], rel=1e-9)
+    # the % column from the times, the grid check from both grids, R from section 1's M_gm
+    assert np.allclose(d.shorter_cycle_than_hd_100, 1 - d.cycle_time_s / d.cycle_time_s[HD_100])
+    assert np.allclose(d.grid_relative_difference, abs(d.cycle_time_s - d.cycle_time_2N_s) / d.cycle_time_2N_s)
+    assert np.allclose(fixed.R_100_HD, opt.R_100_HD_opt[fixed.technology].values)
+
+
+def test_cycle_limiting_shares_and_the_codesign(run):
+    out, _, T, _ = run
+    d = T["cycle_designs"].set_index("design")
+    shares = d[[f"share_{f}" for f in FAMILIES]]
+    assert ((shares >= 0) & (shares <= 1)).all().all() and np.allclose(shares.sum(axis=1), 1.0)
+    # the shares of the drawn profiles, counted again from their per-point limiting constraints
+    prof = T["cycle_profiles"]
+    drawn = list(dict.fromkeys(prof.design))
+    assert drawn[0] == HD_100 and len(drawn) == 2
+    assert drawn[1] == d[d.index != HD_100].cycle_time_s.idxmin()              # the fastest design
+    for name in drawn:
+        p = prof[(prof.design == name) & (prof.limiting != "rest")]
+        assert len(p) == len(CYCLE_SEGMENTS) * (GRID.cycle_grid_points - 1)
+        assert d.share_safety[name] == pytest.approx((p.limiting == "safety").mean())
+        assert d.share_motor_speed[name] == pytest.approx(p.limiting.str.startswith("motor_speed").mean())
+        assert d.share_motor_envelope[name] == pytest.approx(p.limiting.str.startswith("torque_speed").mean())
+        # where the safety row is active, the tool-point speed is at the permissible speed
+        on = p[(p.limiting == "safety") & (p.limiting_margin < 1e-3)]
+        assert len(on) and np.allclose(on.tool_speed_m_s, on.permissible_speed_m_s, rtol=2e-3)
+        assert (p.tool_speed_m_s <= p.permissible_speed_m_s * (1 + 1e-4)).all()
+    # the co-design: no longer than its start design, its reported time re-found, its design in bounds
+    cd, start = d.loc[CODESIGN], d.loc[CODESIGN_START]
+    assert cd.cycle_time_s <= start.cycle_time_s * (1 + 1e-9)
+    assert cd.cycle_time_s == pytest.approx(cd.solve_cycle_time_s, rel=1e-6)
+    assert [start[f"ratio_j{j}"] for j in range(1, 7)] == [40.0] * 6        # the file's initial gearing
+    r = np.array([cd[f"ratio_j{j}"] for j in range(1, 7)])
+    assert np.all((r >= 5 * (1 - 1e-6)) & (r <= 200 * (1 + 1e-6)))
+    page = (out / "results.md").read_text()
+    assert "## 11 Safe cycle time on a task path" in page and "(figures/cycle_speed_profile.png)" in page
+    assert f"HD 100:1 takes {d.cycle_time_s[HD_100]:.3f} s" in page

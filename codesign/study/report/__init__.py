@@ -18,6 +18,9 @@ table as a DataFrame. One module per analysis, each a function of the run contex
   comparison     the paper's qualitative statements checked against the numbers
   task           the task problems (designs, active constraints with prices, warnings) and a
                  Pareto front of the achievable safe speed against the payload
+  cycle          the safe cycle time on the task path of ur5e_cycle_gen2.toml: HD 100:1 and each
+                 technology at its global-ratio optimum (x % shorter cycle, limiting constraints),
+                 and the cycle co-design
   fidelity       two runs' tables (default readings, paper preset) side by side against the
                  paper (docs/fidelity.md; `codesign report --fidelity`)
 
@@ -25,7 +28,7 @@ Shared: grids (constants, ReportGrid, sweep points), optimum (grid refinement, B
 context (run context, sweeps), parallel (OpenMP, partitions), style (plots), markdown and
 page (the results page), build (build_report). Every grid goes through
 codesign.study.sweep.run_sweep (checkpoints in OUT/sweeps/<name>/, so a rerun resumes).
-Units: kg, m, m/s; ratios dimensionless. R_100:1,HD is the paper's Eq 54 factor
+Units: kg, m, m/s, s; ratios dimensionless. R_100:1,HD is the paper's Eq 54 factor
 M_gm(HD 100:1) / M_gm (as are the `factor_vs_*` columns); `benefit_*`/`*_reduction*` columns are
 fractions 1 - M_gm/M_gm,ref; `_pct` columns are relative changes in percent. `build_report(...,
 readings=...)` applies readings overrides (a preset) to every analysis.

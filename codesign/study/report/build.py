@@ -8,6 +8,7 @@ import pandas as pd
 from codesign.metric.sampling import SampleSpec
 from codesign.study.report.comparison import paper_comparison
 from codesign.study.report.context import ReportContext
+from codesign.study.report.cycle import cycle_results, solve_cycle
 from codesign.study.report.distribution import distribution
 from codesign.study.report.global_ratio import global_points, global_ratio
 from codesign.study.report.grids import GRIDS, TECHS, ReportGrid
@@ -39,7 +40,7 @@ def build_report(out_dir, sample: SampleSpec = SampleSpec(), docs_page=None, sch
     codesign.records.readings_file.base_overrides("paper")) applied to every analysis.
 
     Order: the grids of the global-ratio, wrist and reach analyses run as one background sweep
-    while this process builds its evaluators and solves the per-joint and task problems; the
+    while this process builds its evaluators and solves the per-joint, task and cycle problems; the
     sensitivity windows (which need the optima) run as a second background sweep while this
     process draws the figures and does the analytic analyses.
     """
@@ -63,6 +64,8 @@ def build_report(out_dir, sample: SampleSpec = SampleSpec(), docs_page=None, sch
                 solves = solve_per_joint(ctx)
             with ctx.timed("task problems (IPOPT solves and the payload front)"):
                 task_solves = solve_tasks(ctx)
+            with ctx.timed("cycle co-design (IPOPT solve of the task path)"):
+                cycle_solve = solve_cycle(ctx)
             bg.result()
         gr = global_ratio(ctx)
         wr = wrist_at_elbow(ctx, gr)
@@ -75,6 +78,7 @@ def build_report(out_dir, sample: SampleSpec = SampleSpec(), docs_page=None, sch
             rf = reachable(ctx, gr)
             tk = task_results(ctx, task_solves)
             dist = distribution(ctx, gr)
+            cy = cycle_results(ctx, gr, cycle_solve)
             with ctx.timed("figures (PNG + PDF)"):
                 ctx.draw_deferred()
             bg.result()
@@ -95,7 +99,7 @@ def build_report(out_dir, sample: SampleSpec = SampleSpec(), docs_page=None, sch
     t_page = time.perf_counter()
     write_page(ctx, PageInputs(command, global_ratio=gr, reach=rm, wrist=wr, per_joint=pj, safe_speeds=ss,
                                reachable=rf, distribution=dist, sensitivity=sens, comparison=pc, timing=tm,
-                               compiled=compiled, task=tk, docs_page=docs_page))
+                               compiled=compiled, task=tk, cycle=cy, docs_page=docs_page))
     t_page = time.perf_counter() - t_page
     if progress:
         print("\ntiming breakdown (wall s; background sweeps overlap the rows after them):")

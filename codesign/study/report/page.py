@@ -13,6 +13,13 @@ import pandas as pd
 from codesign.infra.atomic import atomic_write, atomic_write_bytes
 from codesign.infra.provenance import versions
 from codesign.study.report.comparison import PaperComparison
+from codesign.study.report.cycle import (
+    CODESIGN,
+    CODESIGN_START,
+    FAMILIES,
+    HD_100,
+    CycleResults,
+)
 from codesign.study.report.distribution import Distribution
 from codesign.study.report.global_ratio import GlobalRatio
 from codesign.study.report.grids import LABEL, REGION, TECHS
@@ -43,6 +50,7 @@ class PageInputs:
     timing: pd.DataFrame           # table timing (the last row is the run's total)
     compiled: int                  # compiled libraries built during the run
     task: TaskResults | None = None
+    cycle: CycleResults | None = None
     docs_page: Path | str | None = None   # also write the page there (its PNGs to its folder's figures/)
 
 
@@ -65,6 +73,8 @@ def write_page(ctx, inputs: PageInputs) -> str:
     _comparison(a, x.comparison)
     if x.task is not None:
         _task(a, ctx.grid, x.task, fig)
+    if x.cycle is not None:
+        _cycle(a, x.cycle, fig)
     _timing(a, x.timing, x.compiled, ctx.machine())
     text = "\n".join(L) + "\n"
     atomic_write(ctx.out / "results.md", text)
@@ -111,11 +121,14 @@ def _header(a, ctx, command, global_ratio):
       f"{os.cpu_count()} CPUs.")
     a("")
     g = ctx.grid
+    cycle_grid = g.cycle_grid_points or "its file's"
     a(f"**Grids** (`ReportGrid`): global ratio {g.n_global} log-spaced points per technology over its bounds plus "
       f"{len(g.beyond_factors)} outside; wrist at elbow {g.n_wrist}; reach map {len(g.reaches)} reaches x "
       f"{g.n_reach_ratios} ratios (HD also 100:1); sensitivity windows of {g.window_points} points over "
       f"[r/{g.window_factor:g}, r x {g.window_factor:g}] around the default optimum r; per-joint solves with "
-      f"{g.multistart} IPOPT starts. Every grid ran through `codesign.study.sweep.run_sweep` (checkpoints in "
+      f"{g.multistart} IPOPT starts (also the task and cycle problems); the task path of section 11 on "
+      f"{cycle_grid} intervals per segment{'' if g.cycle_codesign else ', without the co-design'}. "
+      f"Every grid ran through `codesign.study.sweep.run_sweep` (checkpoints in "
       f"`OUT/sweeps/`). Tables: `OUT/tables/*.csv`; figures: `OUT/figures/*.png|pdf`.")
     a("")
     a("Contents: [1 Global ratio](#1-global-gearing-ratio-figures-8-and-9) · [2 Reach](#2-reach-figure-10) · "
@@ -123,7 +136,8 @@ def _header(a, ctx, command, global_ratio):
       "(#4-per-joint-ratios-tables-3-and-4) · [5 Safe speed per body region](#5-safe-speed-per-body-region) · "
       "[6 Reachable safe speed](#6-reachable-safe-speed) · [7 Distribution](#7-distribution-of-the-maximal-reflected-mass) · "
       "[8 Sensitivity](#8-sensitivity) · [9 Comparison with the paper](#9-comparison-with-the-papers-qualitative-statements) · "
-      "[10 Task problems](#10-task-problems) · [11 Timing](#11-timing)")
+      "[10 Task problems](#10-task-problems) · [11 Safe cycle time](#11-safe-cycle-time-on-a-task-path) · "
+      "[12 Timing](#12-timing)")
     a("")
 
 
@@ -414,6 +428,75 @@ def _task(a, g, task, fig):
     fig(f"pareto_payload_{FRONT_TECH}")
 
 
+def _cycle(a, cycle, fig):
+    prob, d = cycle.problem, cycle.designs
+    path = prob.task_path
+    by = d.set_index("design")
+    hd = by.cycle_time_s.get(HD_100)
+    a("## 11 Safe cycle time on a task path")
+    a("")
+    regions = ", ".join(dict.fromkeys(s.region.replace("_", " ") for s in path.segments))
+    a(f"The [path] of `problems/{prob.name}.toml` (docs/path.md): a pick-and-place cycle of "
+      f"{len(path.segments)} segments beside a person (body regions {regions}), {path.payload_kg:g} kg payload, "
+      f"{sum(s.dwell_s for s in path.segments):g} s of dwells, {path.grid_points} grid intervals per segment "
+      f"(`ReportGrid.cycle_grid_points`; the file's own: 50). Each cycle time (s) is the time-optimal profile at a "
+      f"fixed design under the joint torques within the motor envelope, the motor speed limits and the ISO/TS 15066 "
+      f"permissible speed of each segment's region at the reflected mass in the direction of motion, the solve of "
+      f"`codesign evaluate --path FILE` (cold start); `shorter than HD 100:1` is 1 - T / T(HD 100:1) on the same path and "
+      f"grid; R is the Eq 54 factor of the design's M_gm (section 1; the co-design's on this sample), the "
+      f"workspace metric the shorter cycle is set beside. The fixed designs are HD 100:1 and each technology at its "
+      f"optimal global ratio of section 1, with the UR5e's rated torques. `limited by` is the share of the path's "
+      f"grid points (segment ends excluded) whose closest-to-active constraint is safety (the permissible speed), "
+      f"the peak or RMS torque, the motor envelope (the torque where the motor's voltage-limited line has lowered "
+      f"it: the motor's speed through the gearing) or the motor speed limit; N vs 2N is the relative change of "
+      f"the cycle time on twice the grid. Table `cycle_designs`:")
+    a("")
+    t = d.copy()
+    t["m_u_range"] = [("" if not np.isfinite(lo) else f"{lo:.2f}–{hi:.2f}") for lo, hi in
+                      zip(t.get("m_u_min_kg", np.nan), t.get("m_u_max_kg", np.nan))]
+    a(md_table(t, ["design", "status", "cycle_time_s", "shorter_cycle_than_hd_100", "R_100_HD"]
+               + [f"share_{f}" for f in FAMILIES] + ["m_u_range", "grid_relative_difference"],
+               {"cycle_time_s": ".3f", "shorter_cycle_than_hd_100": PCT1, "R_100_HD": FACTOR,
+                **{f"share_{f}": PCT1 for f in FAMILIES}, "grid_relative_difference": PCT},
+               {"cycle_time_s": "cycle (s)", "shorter_cycle_than_hd_100": "shorter than HD 100:1 (%)",
+                "R_100_HD": "R_100:1,HD (M_gm factor)", "share_safety": "limited by safety (%)",
+                "share_torque": "by torque (%)", "share_motor_envelope": "by motor envelope (%)",
+                "share_motor_speed": "by motor speed limit (%)",
+                "m_u_range": "m_u along the path (kg)", "grid_relative_difference": "N vs 2N (%)"}))
+    a("")
+    fixed = d[d.source == "section 1 optimum"].dropna(subset=["cycle_time_s"])
+    if hd is not None and np.isfinite(hd) and len(fixed):
+        f = fixed.loc[fixed.cycle_time_s.idxmin()]
+        name = f"{LABEL[f.technology]} at {f.ratio:.3g}:1"
+        a(f"HD 100:1 takes {hd:.3f} s. Of the fixed designs, {name} is the fastest: {f.cycle_time_s:.3f} s, "
+          f"{100 * f.shorter_cycle_than_hd_100:.1f} % shorter, for an M_gm factor R = {f.R_100_HD:.2f}. Safety limits "
+          f"{100 * by.share_safety[HD_100]:.0f} % of the path's points for HD 100:1 and {100 * f.share_safety:.0f} % "
+          f"for {name}.")
+        low = fixed.loc[fixed.R_100_HD.idxmax()]           # the lowest M_gm of section 1
+        if low.design != f.design:
+            fam = max(FAMILIES, key=lambda k: low[f"share_{k}"])
+            a(f" The lowest M_gm ({LABEL[low.technology]} at {low.ratio:.3g}:1, R = {low.R_100_HD:.2f}) does not give "
+              f"the shortest cycle: {low.cycle_time_s:.3f} s ({100 * low.shorter_cycle_than_hd_100:+.1f} % shorter "
+              f"than HD 100:1), {fam.replace('_', ' ')} limiting {100 * low[f'share_{fam}']:.0f} % of the path.")
+    if cycle.solve is not None:
+        s = cycle.solve
+        row = by.loc[CODESIGN]
+        start = by.cycle_time_s.get(CODESIGN_START, np.nan)
+        if row.status == "converged":
+            rr = ", ".join(f"{row[f'ratio_j{j}']:.3g}" for j in range(1, 7))
+            tq = ", ".join(f"{row[f'torque_j{j}_N_m']:.3g}" for j in range(1, 7))
+            a(f" The co-design (`codesign solve problems/{prob.name}.toml` on this grid and sample, "
+              f"{row.converged_starts} starts converged, {s['solver'].get('total_time_s', float('nan')):.0f} s) "
+              f"frees the six gearing ratios and torques under the problem's total-mass bound: "
+              f"{row.cycle_time_s:.3f} s, {100 * row.shorter_cycle_than_hd_100:.1f} % shorter than HD 100:1 and "
+              f"{100 * (1 - row.cycle_time_s / start):.1f} % shorter than its start design ({start:.3f} s); gearing "
+              f"{rr}, torques {tq} N m.")
+        else:
+            a(f" The co-design did not converge ({row.status}); no co-designed cycle is reported.")
+    a("")
+    fig("cycle_speed_profile")
+
+
 def _count(df, col) -> int:
     return int(df[col].fillna(0).sum()) if col in df else 0
 
@@ -430,7 +513,7 @@ def _work(r) -> str:
 
 
 def _timing(a, timing, compiled, machine):
-    a("## 11 Timing")
+    a("## 12 Timing")
     a("")
     steps = timing.iloc[:-1] if len(timing) else timing          # the last row is the run's total
     resumed = bool(steps["resumed"].fillna(False).astype(bool).any()) if "resumed" in steps else None
