@@ -472,12 +472,11 @@ def _cycle(a, cycle, fig):
           f"{100 * f.shorter_cycle_than_hd_100:.1f} % shorter, for an M_gm factor R = {f.R_100_HD:.2f}. Safety limits "
           f"{100 * by.share_safety[HD_100]:.0f} % of the path's points for HD 100:1 and {100 * f.share_safety:.0f} % "
           f"for {name}.")
-        low = fixed.loc[fixed.R_100_HD.idxmax()]           # the lowest M_gm of section 1
-        if low.design != f.design:
-            fam = max(FAMILIES, key=lambda k: low[f"share_{k}"])
-            a(f" The lowest M_gm ({LABEL[low.technology]} at {low.ratio:.3g}:1, R = {low.R_100_HD:.2f}) does not give "
-              f"the shortest cycle: {low.cycle_time_s:.3f} s ({100 * low.shorter_cycle_than_hd_100:+.1f} % shorter "
-              f"than HD 100:1), {fam.replace('_', ' ')} limiting {100 * low[f'share_{fam}']:.0f} % of the path.")
+        for r in fixed[(fixed.shorter_cycle_than_hd_100 < 0) & (fixed.R_100_HD > 1)].itertuples():   # lower M_gm, longer cycle
+            fam = max(FAMILIES, key=lambda k: getattr(r, f"share_{k}"))
+            a(f" {LABEL[r.technology]} at {r.ratio:.3g}:1 has a lower M_gm than HD 100:1 (R = {r.R_100_HD:.2f}) and a "
+              f"longer cycle: {r.cycle_time_s:.3f} s, {-100 * r.shorter_cycle_than_hd_100:.1f} % longer, "
+              f"{fam.replace('_', ' ')} limiting {100 * getattr(r, f'share_{fam}'):.0f} % of the path's points.")
     if cycle.solve is not None:
         s = cycle.solve
         row = by.loc[CODESIGN]
