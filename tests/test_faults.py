@@ -224,6 +224,26 @@ def test_signal_stops_a_sweep_without_orphans_and_it_resumes(how, tmp_path):
         assert (out / "points" / name).stat().st_mtime_ns == mtime
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_signal_stops_a_report_and_its_background_sweep(sig, tmp_path):
+    """A signal while the report's background sweep runs in threads beside its solves: the run ends
+    at once, with the signal's exit code, and no sweep worker keeps computing (the threads' pools
+    are stopped, not waited for)."""
+    out = tmp_path / "report"
+    p = start(["report", "--out", str(out), "--samples", "3000", "--workers", "2"], tmp_path)
+    wait_for_line(p, "starts.csv and solve.log grow", timeout=300)      # a solve, beside the sweep
+    assert len(group_members(p.pid)) > 2                                # the sweep's workers are running
+    os.kill(p.pid, sig)
+    t = time.monotonic()
+    _, err = p.communicate(timeout=60)
+    assert time.monotonic() - t < 30, "the report took too long to end"
+    assert p.returncode == {signal.SIGINT: 130, signal.SIGTERM: 143}[sig], err
+    assert "Traceback" not in err and "interrupted" in err
+    assert_no_process_left(p.pid)
+    assert not (out / "results.md").exists()                           # nothing claims a result
+
+
 # ---- 2-3. cache -------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def private_cache(tmp_path_factory):

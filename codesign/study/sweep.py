@@ -226,10 +226,13 @@ def _checkpoint_problem(f: Path):
 
 
 def _stop(ex, futs):
-    """Cancel every task and, for the local pool, terminate its worker processes."""
-    for f in futs:
-        f.cancel()
-    if isinstance(ex, cf.ProcessPoolExecutor):
+    """For the local pool, terminate its worker processes; else cancel every task. (The local
+    pool's futures are not cancelled first: Python 3.11's pool then fails on the cancelled ones,
+    with a traceback from its manager thread, when it marks the pending tasks broken.)"""
+    if not isinstance(ex, cf.ProcessPoolExecutor):
+        for f in futs:
+            f.cancel()
+    else:
         procs = list((getattr(ex, "_processes", None) or {}).values())   # no public API before 3.14
         for p in procs:
             if p.is_alive():
@@ -238,7 +241,7 @@ def _stop(ex, futs):
             p.join(timeout=5)
             if p.is_alive():
                 p.kill()
-        ex.shutdown(wait=False, cancel_futures=True)
+        ex.shutdown(wait=False)          # the pool is broken now: its pending tasks fail, none runs
 
 
 def load_points(out_dir) -> dict:
@@ -279,12 +282,22 @@ def check_out(out_dir, option="--out") -> Path:
     return check_writable(out_dir, option, owned=owned)
 
 
-def run_sweep(points, out_dir, scheduler=None, workers=None, progress=True, chunk=None) -> pd.DataFrame:
+class SweepStopped(Exception):
+    """A sweep stopped from outside (its `stop` event set): its workers are gone, its finished
+    points checkpointed."""
+
+
+STOP_POLL_S = 0.2      # how often a sweep run with a `stop` event looks at it
+
+
+def run_sweep(points, out_dir, scheduler=None, workers=None, progress=True, chunk=None, stop=None) -> pd.DataFrame:
     """Run (or resume) a sweep and return the tidy table (one row per point, in order).
 
     scheduler: None (local process pool of `workers` processes), a Dask scheduler address
     or a distributed.Client. chunk: points per task (default: all points of a config split
-    into as many tasks as workers).
+    into as many tasks as workers). stop: a threading.Event; once set, the sweep stops its
+    workers and raises SweepStopped (a sweep run in a thread, which no signal reaches: the
+    report's background sweeps).
     """
     points = list(dict.fromkeys(points))            # de-duplicate, keep order
     from codesign.infra.transaction import check_writable
@@ -308,8 +321,14 @@ def run_sweep(points, out_dir, scheduler=None, workers=None, progress=True, chun
             bar = tqdm(total=len(todo), desc="sweep", unit="pt", disable=not progress,
                        initial=0, postfix={"resumed": len(points) - len(todo)})
             futs = [ex.submit(run_task, t, str(out / "points")) for t in tasks]
-            for f in cf.as_completed(futs):
-                bar.update(len(f.result()))
+            pending = set(futs)
+            while pending:
+                done_now, pending = cf.wait(pending, timeout=None if stop is None else STOP_POLL_S,
+                                            return_when=cf.FIRST_COMPLETED)
+                for f in done_now:
+                    bar.update(len(f.result()))
+                if stop is not None and stop.is_set():
+                    raise SweepStopped(f"sweep {out} stopped")
             bar.close()
         except BaseException:
             # SIGINT, SIGTERM or a failed task: stop the workers now (finished points are

@@ -48,7 +48,7 @@ def build_report(out_dir, sample: SampleSpec = SampleSpec(), docs_page=None, sch
     before = _cache_entries()
     ctx = ReportContext(out_dir, sample, grid, scheduler, workers, progress, readings)
     ctx.defer_figures = True
-    with one_thread_per_worker(scheduler is None):
+    with one_thread_per_worker(scheduler is None), ctx.backgrounds_stopped_on_error():
         with ctx.timed("setup: pose sample"):
             s = ctx.sample()
             ctx.log(f"sample: {s.n:,} poses of {s.n_raw:,} ({100 * s.filtered_fraction:.2f} % filtered)")

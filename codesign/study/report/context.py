@@ -22,6 +22,10 @@ from codesign.study.report.parallel import partition_points, serial_openmp_in_th
 from codesign.study.report.style import DPI
 from codesign.study.sweep import load_points, run_sweep
 
+# how long a stopped background sweep may take to end (its worker processes are terminated at once;
+# a task on a Dask cluster is cancelled)
+STOP_WAIT_S = 30.0
+
 
 def _cpu_model() -> str:
     """The CPU model name (Linux /proc/cpuinfo; the platform's processor string elsewhere)."""
@@ -62,6 +66,7 @@ class ReportContext:
         self._evs = {}
         self.computed_keys, self.found_keys = set(), set()
         self._cur = None
+        self.backgrounds: list = []                  # background sweeps started (stop_backgrounds)
 
     # -- bookkeeping
     def log(self, msg):
@@ -199,10 +204,10 @@ class ReportContext:
         self.found_keys |= keys - todo
         return len(todo)
 
-    def run_sweep(self, name, points, chunk, progress, workers=None):
+    def run_sweep(self, name, points, chunk, progress, workers=None, stop=None):
         with serial_openmp_in_this_thread():
             return run_sweep(list(dict.fromkeys(points)), self.out / "sweeps" / name, scheduler=self.scheduler,
-                             workers=workers or self.workers, progress=progress, chunk=chunk)
+                             workers=workers or self.workers, progress=progress, chunk=chunk, stop=stop)
 
     def sweep(self, name, points, chunk=None) -> pd.DataFrame:
         """run_sweep into OUT/sweeps/<name> (resumes); counts computed/resumed points."""
@@ -217,7 +222,26 @@ class ReportContext:
         return df
 
     def sweep_background(self, name, points, chunk=None, label=None) -> "Background":
-        return Background(self, name, list(dict.fromkeys(points)), chunk, label)
+        bg = Background(self, name, list(dict.fromkeys(points)), chunk, label)
+        self.backgrounds.append(bg)
+        return bg
+
+    @contextlib.contextmanager
+    def backgrounds_stopped_on_error(self):
+        """An error or a signal (Interrupted) in the block stops the background sweeps before it
+        propagates: their threads cannot be interrupted, and their worker processes would keep
+        computing (and keep the process from ending) after the run has given up."""
+        try:
+            yield
+        except BaseException:
+            self.stop_backgrounds()
+            raise
+
+    def stop_backgrounds(self):
+        """Stop every background sweep still running (the run is ending on an error or a signal:
+        no sweep worker may outlive it) and wait for their threads."""
+        for bg in self.backgrounds:
+            bg.stop()
 
 
 class Background:
@@ -240,15 +264,23 @@ class Background:
                        "time_s": 0.0, "points_computed": todo, "points_resumed": earlier}
         ctx.timings.append(self.record)         # listed where it starts; time_s set when it ends
         self.t0 = time.perf_counter()
+        self._stop = threading.Event()
         self.threads = [threading.Thread(target=self._run, args=(pts, w, chunk), daemon=True) for pts, w in jobs]
         for th in self.threads:
             th.start()
 
     def _run(self, pts, workers, chunk):
         try:
-            self.dfs.append(self.ctx.run_sweep(self.name, pts, chunk, progress=False, workers=workers))
+            self.dfs.append(self.ctx.run_sweep(self.name, pts, chunk, progress=False, workers=workers,
+                                               stop=self._stop))
         except BaseException as exc:          # re-raised in result()
             self.errors.append(exc)
+
+    def stop(self, timeout_s=STOP_WAIT_S):
+        """Stop the sweep's workers (their finished points stay checkpointed) and wait for its threads."""
+        self._stop.set()
+        for th in self.threads:
+            th.join(timeout_s)
 
     def result(self):
         for th in self.threads:
