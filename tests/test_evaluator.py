@@ -110,3 +110,80 @@ def test_pose_data_is_cached_by_content_and_recomputed_when_damaged(small_sample
     p = model.design(ratio=57.0)
     assert sub.objective(p, "achievable_safe_speed", 0.05)[0] == pytest.approx(
         float(np.median(sub.speeds(p)["achievable_smooth"])), rel=0.05)
+
+
+@pytest.mark.parametrize("case", [dict(technologies="gen2"), dict(technologies="gen2", wrist_delocalised=True)],
+                         ids=["gen2", "gen2-wrist"])
+def test_narrowed_pose_data_keeps_every_regressor_and_the_direct_models_metrics(case, small_sample):
+    """The pose data keeps only the distinct regressors that are not zero: every dropped one, put back
+    by FactoredModel.expand, is the full regressor bit for bit, and the evaluator's metrics and
+    gradients over a few poses are those of the direct symbolic model (no factorisation)."""
+    import casadi as ca
+    from codesign.metric.sampling import PoseSample
+    model = ArmModel(**case)
+    ev = WorkspaceEvaluator(model, small_sample)
+    F = ev.factored
+    assert ev.Y.shape[1] == F.n_y < 0.85 * F.n_y_full                 # at least 15 % narrower
+    q = small_sample.q[:6]
+    full = ca.Function("full", [model.q], [ca.vertcat(*F.regressors)])
+    y = ca.SX.sym("y", F.n_y)
+    put_back = ca.Function("put_back", [y], [ca.vertcat(*F.expand(y))])
+    for i, qi in enumerate(q):
+        yi = np.asarray(F.f_pose_data(qi), dtype=float).ravel()
+        np.testing.assert_array_equal(np.asarray(put_back(yi)).ravel(), np.asarray(full(qi)).ravel())
+        np.testing.assert_allclose(ev.Y[i], yi, rtol=1e-14, atol=1e-300)      # the compiled row map
+    sub = ev.for_sample(PoseSample(q, small_sample.spec, q.shape[0], small_sample.det[:6]))
+    from codesign.model.linalg import mean_reflected_mass
+    direct = ca.Function("direct", [model.q, model.p], [ca.vertcat(model.m_max, mean_reflected_mass(model.Lambda_v))])
+    g_direct = ca.Function("g", [model.q, model.p], [ca.jacobian(direct(model.q, model.p), model.p)])
+    rng = np.random.default_rng(5)
+    for _ in range(2):
+        p = model.design(ratios=rng.uniform(5, 200, 6), reach_scale=rng.uniform(0.6, 1.5),
+                         wrist_position=rng.uniform(0, 1) if model.wrist_delocalised else None)
+        vals = np.array([np.asarray(direct(qi, p)).ravel() for qi in q])
+        grads = np.array([np.asarray(g_direct(qi, p)) for qi in q])
+        for k, metric in enumerate(("mean_max_reflected_mass", "MRM")):
+            val, grad = sub.objective(p, metric)
+            assert val == pytest.approx(vals[:, k].mean(), rel=1e-12)
+            np.testing.assert_allclose(grad, grads[:, k].mean(axis=0), rtol=1e-10,
+                                       atol=1e-12 * np.abs(grads[:, k]).max())
+
+
+def test_a_pose_data_entry_of_another_width_is_recomputed(small_sample, tmp_path, monkeypatch):
+    """An entry under the pose data's key with another column count (the layout before the pose
+    data were narrowed, say) is never read as Y: it is recomputed."""
+    from codesign.infra.cache import cached_arrays
+    model = ArmModel(technologies="gen2")
+    ev = WorkspaceEvaluator(model, small_sample)
+    monkeypatch.setenv("CODESIGN_CACHE", str(tmp_path))          # the planted entry in a cache of its own
+    q = np.ascontiguousarray(small_sample.q)
+    planted = cached_arrays("pose_data", ev._pose_data_key(q), lambda: {"Y": np.zeros((q.shape[0], ev.factored.n_y_full))},
+                            large=True)
+    assert planted["Y"].shape[1] != ev.n_y
+    again = WorkspaceEvaluator(model, small_sample)               # the library is found again by its record
+    assert again.Y.shape == (q.shape[0], ev.n_y)
+    assert np.array_equal(again.Y, ev.Y)
+
+
+@pytest.mark.parametrize("reflected_mass", ["orientation_free", "orientation_held"])
+def test_narrowed_programs_do_the_arithmetic_of_the_full_regressors(reflected_mass, small_sample, monkeypatch):
+    """The per-pose mass program on the narrowed pose data against the same program on every
+    regressor (each its own input, nothing substituted): within 1e-13 relative, values and
+    gradients wrt c. Substituting the angular Jacobian's 1s instead changed mrm by 1.2e-12 under
+    orientation_held (CasADi's simplifications reorder the arithmetic)."""
+    import casadi as ca
+    from codesign.model import factored
+    from codesign.records.readings import DEFAULT_READINGS
+    model = ArmModel(technologies="hd", readings=DEFAULT_READINGS.replace(reflected_mass=reflected_mass))
+    q = small_sample.q[:300].T
+    narrow = factored.FactoredModel(model)
+    monkeypatch.setattr(factored, "_columns", lambda full: (list(range(len(full))), list(range(len(full)))))
+    wide = factored.FactoredModel(model)
+    assert narrow.n_y < 0.85 * wide.n_y == 0.85 * narrow.n_y_full
+    c = np.asarray(narrow.f_coef(model.design(ratios=[40, 60, 80, 50, 70, 30], reach_scale=0.9)), dtype=float)
+    out = {}
+    for name, F in (("narrow", narrow), ("wide", wide)):
+        Y = F.f_pose_data.map(q.shape[1])(q)
+        out[name] = [np.asarray(x) for x in F.f_pose_mass_grad.map(q.shape[1])(Y, ca.repmat(c, 1, q.shape[1]))]
+    for a, b in zip(out["narrow"], out["wide"]):
+        np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13 * np.abs(b).max())

@@ -248,7 +248,9 @@ class WorkspaceEvaluator:
         from codesign.infra.cache import cached_arrays
         q = np.ascontiguousarray(sample.q, dtype=float)
         key = self._pose_data_key(q, sample.poses_digest())
-        Y = cached_arrays("pose_data", key, lambda: {"Y": self._pose_data(q)}, large=True)["Y"]
+        # an entry of another width (another column selection) is recomputed, never read as Y
+        Y = cached_arrays("pose_data", key, lambda: {"Y": self._pose_data(q)}, large=True,
+                          valid=lambda a: a["Y"].shape == (q.shape[0], self._width()))["Y"]
         self.Y = np.ascontiguousarray(Y, dtype=float)
 
     def _pose_data_key(self, q, poses_digest=None) -> str:
@@ -262,13 +264,18 @@ class WorkspaceEvaluator:
                       self.model.readings.motion, self.region is not None, self.pose_torque,
                       code_fingerprint(("metric/evaluator.py",)))
 
+    def _width(self) -> int:
+        """Columns of Y per pose: the stored pose regressors (n_y: the distinct ones that are not
+        zero, FactoredModel), G (with a region, 3 n) and q (pose_torque, n)."""
+        nj = self.model.n
+        return self.n_y + (3 * nj if self.region is not None else 0) + (nj if self.pose_torque else 0)
+
     def _pose_data(self, q) -> np.ndarray:
         """Y (poses x width): the pose regressors, then (with a region) the joint-rate map G
         column-major per pose, then (pose_torque) the joint angles."""
         n, ny = q.shape[0], self.n_y
         nj = self.model.n
-        width = ny + (3 * nj if self.region is not None else 0) + (nj if self.pose_torque else 0)
-        Y = np.empty((n, width))
+        Y = np.empty((n, self._width()))
         if self.region is None:
             return self._map_pose_data(q, Y)
         Y[:, :ny] = self._map_pose_data(q)

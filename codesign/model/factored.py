@@ -18,6 +18,12 @@ geometry are merged. Then per pose
 (reading (g) 'orientation_held': the Schur complement of the angular block, also s^2 times
 its unit-reach value, as Jw does not scale).
 
+The pose data y (f_pose_data) holds only the distinct regressors that are not symbolically zero;
+`columns` says where each of the full list (`regressors`) comes from, and `expand` puts the zeros
+and the duplicates back into the symbolic programs (assemble, angular_jacobian), so the programs
+are the same expressions on fewer inputs. Only symbolic facts decide it (_columns), never one
+sample's values: the compiled library serves every sample of the model.
+
 Where each coefficient lives in c is CoefficientLayout's alone (structure terms, actuator
 inertias, s^2); the per-pose quantities are returned by name (pose_outputs, speed_expressions),
 the names and units of metric/registry.py PROGRAMS.
@@ -114,6 +120,34 @@ def _contribution(T, body, joints=None):
     return J.T @ spatial_inertia_world(m, h, I_o, T[body.link][:3, :3]) @ J
 
 
+def _columns(full, depth=8):
+    """(columns, kept) of the full regressor list `full` (SX scalars, after cse): which entries the
+    pose data stores. columns[i] is the index in the stored pose data of full entry i, or a zero SX
+    when the entry is symbolically zero; an entry symbolically identical (ca.is_equal at `depth`)
+    to an earlier one maps to that one's column. kept: the indices in `full` of the stored entries.
+    Only symbolic facts decide this, never the values on a sample: the compiled library is shared
+    by every sample of a model.
+
+    Only zeros are put back as constants: a zero removes terms that are exactly zero, whereas a
+    non-zero constant lets CasADi's SX simplifications (x * 1 -> x, then rules such as
+    (a + b) - b -> a) change the arithmetic, not just its cost (substituting the 1s of the angular
+    Jacobian changed mrm by up to 1.2e-12 relative under orientation_held). The non-zero constants
+    stay stored columns (deduplicated like any other entry)."""
+    columns, kept, seen = [], [], {}
+    for i, e in enumerate(full):
+        if e.is_zero():
+            columns.append(e)
+            continue
+        # cse merged identical subtrees into one node: the node hash finds the candidates, is_equal decides
+        col = next((k for k in seen.get(e.element_hash(), ()) if ca.is_equal(e, full[kept[k]], depth)), None)
+        if col is None:
+            col = len(kept)
+            kept.append(i)
+            seen.setdefault(e.element_hash(), []).append(col)
+        columns.append(col)
+    return columns, kept
+
+
 class FactoredModel:
     """Pose regressors Y(q), coefficients c(p) and the per-pose reflected-mass function."""
 
@@ -178,16 +212,29 @@ class FactoredModel:
         self.held = model.readings.reflected_mass == "orientation_held"
         if self.held:
             ys.extend(J1[3 + i, j] for j in range(n) for i in range(3))
-        self.n_y = len(ys)
-        self.f_pose_data = ca.Function("pose_data", [q], [ca.cse(ca.densify(ca.vertcat(*ys)))], ["q"], ["y"])
+        # The pose data y stores only the distinct regressors that are not zero (154 of 230 for the
+        # UR5e): the rest are put back symbolically (expand), so the per-pose programs are the same
+        # expressions, and the cache holds and a warm run reads about 30 % fewer bytes per pose.
+        self.regressors = ca.vertsplit(ca.cse(ca.densify(ca.vertcat(*ys))))      # all of them, SX in q
+        self.n_y_full = len(self.regressors)
+        self.columns, self.kept = _columns(self.regressors)
+        self.n_y = len(self.kept)
+        self.f_pose_data = ca.Function("pose_data", [q], [ca.vertcat(*(self.regressors[i] for i in self.kept))],
+                                       ["q"], ["y"])
         self.coef_layout = CoefficientLayout(len(self.keys), n)
         self.n_terms, self.n_c = self.coef_layout.n_terms, self.coef_layout.size
         c = self.coef_layout.pack([coefs[k] for k in self.keys], model.actuator_inertias(p), s ** 2)
         self.f_coef = ca.Function("coef", [p], [c], ["p"], ["c"])
 
+    def expand(self, y):
+        """The full regressor list (n_y_full SX) from pose data y (n_y): the dropped columns put back,
+        zeros as themselves and duplicates as their first occurrence in y."""
+        return [y[col] if isinstance(col, int) else col for col in self.columns]
+
     def assemble(self, y, c):
         """A (n x n) and the unit-reach translational Jacobian from pose data y and coefficients c."""
         n = self.model.n
+        y = self.expand(y)
         A = ca.SX.zeros(n, n)
         pos = 0
         c_s = c[self.coef_layout.structure]
@@ -199,7 +246,7 @@ class FactoredModel:
                 pos += 1
         for j in range(n):
             A[j, j] = A[j, j] + self.coef_layout.actuator_inertia(c, j)
-        Jv = ca.reshape(y[pos:pos + 3 * n], 3, n)
+        Jv = ca.reshape(ca.vertcat(*y[pos:pos + 3 * n]), 3, n)
         return A, Jv
 
     def angular_jacobian(self, y):
@@ -207,8 +254,8 @@ class FactoredModel:
         if not self.held:
             return None
         n = self.model.n
-        pos = self.n_y - 3 * n
-        return ca.reshape(y[pos:pos + 3 * n], 3, n)
+        pos = self.n_y_full - 3 * n
+        return ca.reshape(ca.vertcat(*self.expand(y)[pos:pos + 3 * n]), 3, n)
 
     @cached_property
     def _pose_core(self):
