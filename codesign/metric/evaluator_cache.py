@@ -2,7 +2,7 @@
 
 The owner (a CLI command, a sweep worker, the report run) makes one and passes it to whatever
 evaluates designs; nothing is kept at module level, so two runs in one process (tests, the
-report) never see each other's evaluators, and an evaluator (~200 MiB of pose data at the
+report) never see each other's evaluators, and an evaluator (~150 MiB of pose data at the
 default sample) lives as long as its owner. Samples and reference values are also kept on disk
 (codesign.infra.cache), keyed by content: a fresh cache object rereads them, it does not redraw.
 """
