@@ -151,24 +151,34 @@ def smooth_quantile_rows(Y, share, h):
     lo, hi = Y.min(axis=1) - h, Y.max(axis=1) + h
     t = np.quantile(Y, share, axis=1)
     t = np.where((lo < t) & (t < hi), t, 0.5 * (lo + hi))
-    live = np.arange(len(t))                    # rows still searching: only they are iterated
+    # rows still searching, kept compact (idx: their rows in Y), so that an iteration costs a fixed
+    # number of array operations whatever the rows; a row leaves when it converges
+    idx, y, tl, lo_l, hi_l = np.arange(len(t)), Y, t.copy(), lo, hi
     for _ in range(200):
-        y, tl, lo_l, hi_l = Y[live], t[live], lo[live], hi[live]
-        U = (tl[:, None] - y) / h
-        f = K(U).sum(axis=1) - target
-        go = ~(np.abs(f) < tol)
-        live, f, U, tl, lo_l, hi_l = live[go], f[go], U[go], tl[go], lo_l[go], hi_l[go]
-        if not live.size:
-            break
+        x = np.minimum(np.maximum((tl[:, None] - y) / h, -1.0), 1.0)     # K's clip, bit for bit
+        f = (0.5 + x * (15.0 - 10.0 * x * x + 3.0 * x ** 4) / 16.0).sum(axis=1) - target
+        done = np.abs(f) < tol
+        if done.any():
+            t[idx[done]] = tl[done]
+            go = ~done
+            idx, y, x, f, tl, lo_l, hi_l = idx[go], y[go], x[go], f[go], tl[go], lo_l[go], hi_l[go]
+            if not idx.size:
+                break
         up = f > 0
         hi_l = np.where(up, tl, hi_l)
         lo_l = np.where(up, lo_l, tl)
-        d = dK(U).sum(axis=1) / h
+        d = (15.0 / 16.0 * (1.0 - x * x) ** 2).sum(axis=1) / h         # dK: 0 where |u| >= 1 (x = +-1)
         mid = 0.5 * (lo_l + hi_l)
-        step = np.where(d > 0, tl - f / np.where(d > 0, d, 1.0), mid)
+        pos = d > 0
+        step = np.where(pos, tl - f / np.where(pos, d, 1.0), mid)
         tl = np.where((lo_l < step) & (step < hi_l), step, mid)
-        t[live], lo[live], hi[live] = tl, lo_l, hi_l
-        live = live[~(hi_l - lo_l < 1e-15 * np.maximum(1.0, np.abs(tl)))]
+        t[idx] = tl
+        small = hi_l - lo_l < 1e-15 * np.maximum(1.0, np.abs(tl))
+        if small.any():
+            go = ~small
+            idx, y, tl, lo_l, hi_l = idx[go], y[go], tl[go], lo_l[go], hi_l[go]
+            if not idx.size:
+                break
     W = dK((t[:, None] - Y) / h)
     s = W.sum(axis=1)
     G = np.divide(W, s[:, None], out=np.zeros_like(W), where=s[:, None] > 0)
