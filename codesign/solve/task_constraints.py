@@ -36,14 +36,24 @@ Task poses (task_poses): the declared ones, else n_poses poses of their own seed
 Latin-hypercube draw over the problem's sample ranges and |det J| filter
 (TASK_DRAW_FACTOR n_poses raw poses, the first n_poses kept), so they do not change with
 the sample size (`--samples`).
+
+Evaluation: the NLP's rows run as compiled C (TaskRequirement.compiled_rows: the margins and
+their Jacobian in p, generated from the same SX expressions, with the task's numbers (payload,
+acceleration, speed) and the references as inputs, so one library per model serves every task
+and every point of a Pareto front; content-keyed in $CODESIGN_CACHE, codesign.codegen.batch).
+The first build costs a compile (about 80 s at -O3 on 2 cores for the UR5e with a speed); without
+a C compiler the rows run in CasADi's SX virtual machine (the former path), with a warning.
 """
 from __future__ import annotations
 
+import sys
 import weakref
 
 import casadi as ca
 import numpy as np
 
+from codesign.codegen.batch import BatchFunction
+from codesign.codegen.build import CompilerError
 from codesign.metric.smoothing import smooth_quantile_rows
 from codesign.solve.callbacks import VectorCallback
 from codesign.model.arm_model import TORQUE_POSES
@@ -57,7 +67,7 @@ def overload_factors(model) -> np.ndarray:
     return np.array([max(t.mass["OL_m"], t.mass["OL_g"]) for t in model.technology_records])
 
 
-_MARGIN_JAC = weakref.WeakKeyDictionary()   # model -> {repr(task): margin Jacobian function}
+_MARGIN_JAC = weakref.WeakKeyDictionary()   # model -> {repr(task): margin Jacobian, "compiled": the rows' C}
 SHARE_BANDWIDTH = 0.02     # h of the share rows, in units of the row's reference (2 % of a rated torque)
 TASK_DRAW_FACTOR = 4       # raw poses per task pose of the task's own draw (about 70 % pass the filter)
 
@@ -93,25 +103,30 @@ class TaskRequirement:
         self.model, self.task = model, task
         dyn = Dynamics(model)
         m = model
-        payload = (task.payload_kg, np.diag(task.payload_inertia_kg_m2), task.payload_com_m)
         a, v = task.acceleration_m_s2, task.speed_m_s
-        r, g, Q = dyn.task_terms(payload, velocity=v is not None)
-        peak, _, _ = Dynamics.requirement(a, None, r, g, Q)
+        # Every expression is built once with the task's numbers as symbols (theta: payload mass kg,
+        # principal inertia kg m^2, centre m, acceleration m/s^2, speed m/s), so that the compiled rows
+        # take them as inputs (one library for every task on a model: a Pareto front varies them);
+        # the numeric functions below substitute self.theta_values for them.
+        I_diag, a_s = ca.SX.sym("I_diag", 3), ca.SX.sym("a")
+        v_s = None if v is None else ca.SX.sym("v")
+        self.theta = ca.vertcat(dyn.m_pl, I_diag, dyn.c_pl, a_s, *([] if v is None else [v_s]))
+        self.theta_values = np.array([task.payload_kg, *task.payload_inertia_kg_m2, *task.payload_com_m, a,
+                                      *([] if v is None else [v])], dtype=float)
+        r, g, Q = dyn.task_terms(velocity=v is not None)
+        peak, _, _ = Dynamics.requirement(a_s, None, r, g, Q)
         cont = smooth_abs(g)
         G = right_inverse(m.J)[:, :3]
         rate = ca.sqrt(ca.sum2(G * G) + 1e-12)      # rad/s per m/s of end-effector speed, worst direction
         outs, names = [peak, cont, rate], ["peak", "cont", "rate"]
         if v is not None:                           # the acceleration delivered while moving at v
-            peak_v, mid, half = Dynamics.requirement(a, v, r, g, Q)
+            peak_v, mid, half = Dynamics.requirement(a_s, v_s, r, g, Q)
             outs += [peak_v, ca.fabs(mid) + half]
             names += ["peak_at_speed", "velocity"]
-        self.f = ca.Function("task_need", [m.q, m.p], outs, ["q", "p"], names)
-        self.f_gravity = ca.Function("task_gravity", [m.q, m.p], [cont], ["q", "p"], ["cont"])
         ratios, torques, _, _ = model.layout.split(m.p)
-        v0 = v or 0.0
+        v0 = 0.0 if v is None else v_s
         frac = ca.vertcat(*[torque_fraction(m.catalogue.motor_of(t), motor_speed(t, ratios[j], v0 * rate[j]))
                             for j, t in enumerate(m.technology_records)])
-        self.f_envelope = ca.Function("task_envelope", [m.q, m.p], [frac], ["q", "p"], ["fraction"])
         # reading speed_envelope = "pose_torque": each task pose has its own joint speed limit, at the
         # envelope speed of the share of T_j that holds the arm and the task's payload there
         self.pose_limits = m.readings.speed_envelope == "pose_torque"
@@ -126,28 +141,37 @@ class TaskRequirement:
         w_pose = w
         if self.pose_limits:
             self._w_index = len(parts)
-            w_pose = pose_speed_limits(m, task.payload_kg, task.payload_com_m)
+            w_pose = pose_speed_limits(m, dyn.m_pl, dyn.c_pl)
             parts.append(w_pose)
         parts.append(frac)
         self.n_stack = len(parts)
-        self._f_stack = ca.Function("task_stack", [m.q, m.p], [ca.vertcat(*parts)])
         # The margins of one pose, the rows' only symbolic statement: kind by kind (self.kinds),
         # joint by joint, each over its reference (inv_ref: 1 / (N m) or 1 / (rad/s), per entry)
         raw = [torques - peak, torques / ca.DM(self.OL) - cont]
         self.kinds = ["peak_torque", "continuous_torque"]
         if v is not None:
-            raw += [w_pose - v * rate, torques * frac - peak_v]
+            raw += [w_pose - v_s * rate, torques * frac - peak_v]
             self.kinds += ["speed", "peak_torque_at_speed"]
         self.n_margin = len(raw) * m.n
         self._inv_ref = ca.SX.sym("inv_ref", self.n_margin)
-        self._margin = ca.vertcat(*raw) * self._inv_ref
+        exprs = [ca.vertcat(*outs), cont, frac, ca.vertcat(*parts), ca.vertcat(*raw) * self._inv_ref]
+        # the payload's inertia about its centre is diagonal in flange axes (its principal moments)
+        exprs = ca.substitute(exprs, [ca.vec(dyn.I_pl)], [ca.vec(ca.densify(ca.diag(I_diag)))])
+        self._margin_theta = exprs[-1]                 # the compiled rows' source (task numbers symbolic)
+        need, cont, frac, stack, self._margin = ca.substitute(exprs, [self.theta], [ca.DM(self.theta_values)])
+        self.f = ca.Function("task_need", [m.q, m.p], ca.vertsplit(need, [k * m.n for k in range(len(outs) + 1)]),
+                             ["q", "p"], names)
+        self.f_gravity = ca.Function("task_gravity", [m.q, m.p], [cont], ["q", "p"], ["cont"])
+        self.f_envelope = ca.Function("task_envelope", [m.q, m.p], [frac], ["q", "p"], ["fraction"])
+        self._f_stack = ca.Function("task_stack", [m.q, m.p], [stack])
         # common subexpressions merged: the SX virtual machine then runs 35 % fewer instructions
         self._f_margin = ca.Function("task_margin", [m.q, m.p, self._inv_ref], [self._margin], {"cse": True})
         self._f_margin_jac = None                  # built on first use (seconds): the NLP's callback only
 
     def _margin_jac(self):
         """The margins and their Jacobian in p, one per model and task: a staged solve's sub-sample
-        and full-sample NLPs share it (building it takes seconds)."""
+        and full-sample NLPs share it (building it takes seconds). The SX path of the rows (no C
+        compiler); the compiled one is compiled_rows()."""
         if self._f_margin_jac is None:
             m, key = self.model, repr(self.task)
             shared = _MARGIN_JAC.setdefault(m, {})
@@ -156,6 +180,42 @@ class TaskRequirement:
                                           [self._margin, ca.jacobian(self._margin, m.p)], {"cse": True})
             self._f_margin_jac = shared[key]
         return self._f_margin_jac
+
+    def _rows_function(self) -> ca.Function:
+        """task_rows(q, [p; theta; inv_ref]) -> [margins; their Jacobian in p, row by row] (dense,
+        R + R n_design per pose): the C source of compiled_rows, from the same expressions."""
+        m = self.model
+        M = self._margin_theta
+        jac = ca.jacobian(M, m.p)                                    # R x n_design
+        return ca.Function("task_rows", [m.q, ca.vertcat(m.p, self.theta, self._inv_ref)],
+                           [ca.densify(ca.vertcat(M, ca.vec(jac.T)))], ["q", "c"], ["o"], {"cse": True})
+
+    def _rows_key(self) -> str:
+        """Everything the compiled rows depend on, without the symbolic model: the arm's files, the
+        technologies (the catalogue's content), the readings, the wrist, whether the task has a
+        speed (the rows' kinds), the package's code; not the task's numbers (inputs)."""
+        from codesign.infra.cache import digest
+        from codesign.infra.provenance import code_fingerprint
+        from codesign.metric.sampling import arm_key
+        m = self.model
+        return digest("task_rows", arm_key(m.arm), m.technologies, repr(m.technology_records), m.catalogue.key,
+                      repr(m.readings), m.wrist_delocalised, self.task.speed_m_s is not None, self.kinds,
+                      code_fingerprint(("records", "model", "codegen", "solve/task_constraints.py")))
+
+    def compiled_rows(self):
+        """The compiled rows (codegen.batch.BatchFunction of _rows_function), one library per model
+        and kinds of rows, found through the cache; None without a usable C compiler (the rows then
+        run in CasADi's SX virtual machine, about 10x slower, with a one-line warning)."""
+        shared = _MARGIN_JAC.setdefault(self.model, {})
+        kind = ("compiled", self.task.speed_m_s is not None)         # the task's numbers are inputs
+        if kind not in shared:
+            try:
+                shared[kind] = BatchFunction.find("task_rows", self._rows_key(), self._rows_function)
+            except CompilerError as exc:
+                print(f"codesign: warning: the [task] rows run uncompiled (slower): {exc}".splitlines()[0],
+                      file=sys.stderr)
+                shared[kind] = None
+        return shared[kind]
 
     def inv_reference(self, p_init) -> np.ndarray:
         """1 / reference of every margin entry of a pose: the arm's rated torque (N m, at least 1),
@@ -260,27 +320,45 @@ class TaskRequirement:
 
 class _TaskRowsCallback:
     """The task-pose rows of one NLP as one callback of p (VectorCallback, value and Jacobian once per
-    design): one mapped pass over the task poses for the margins and their Jacobian in p, then with
+    design): one pass over the task poses for the margins and their Jacobian in p (compiled C,
+    TaskRequirement.compiled_rows, or the SX virtual machine without a compiler), then with
     share < 1 the smooth quantiles of all rows at once (dt/dp = sum_k w_rk dM_rk/dp: the quantile's
     weights on the per-pose Jacobians), with share = 1 the per-pose margins themselves, pose-major.
     Value and Jacobian come together: IPOPT asks for the Jacobian at most trial points it evaluates,
-    and one pass for both costs less than a value pass then a Jacobian pass."""
+    and one pass for both costs less than a value pass then a Jacobian pass.
+    compiled: None (the compiled rows if a compiler is there), False (the SX path), True (compiled)."""
 
-    def __init__(self, req, poses, p_init):
+    def __init__(self, req, poses, p_init, compiled=None):
         self.K, self.R, self.npar = len(poses), req.n_margin, req.model.n_design
         self.share = req.task.share
-        self.Q = ca.DM(np.asarray(poses, dtype=float).T)
-        self.inv_ref = ca.DM(req.inv_reference(p_init))
-        self.fj = req._margin_jac().map(self.K)
+        self.poses = np.ascontiguousarray(poses, dtype=float)
+        inv_ref = req.inv_reference(p_init)
+        self.lib = req.compiled_rows() if compiled is not False else None
+        if compiled and self.lib is None:
+            raise CompilerError("the compiled [task] rows need a C compiler")
+        if self.lib is not None:
+            # c = [p; task numbers; inv_ref]: only p changes from one call to the next
+            self.c = np.concatenate([np.zeros(self.npar), req.theta_values, inv_ref])
+        else:
+            self.Q, self.inv_ref = ca.DM(self.poses.T), ca.DM(inv_ref)
+            self.fj = req._margin_jac().map(self.K)
         ny = self.R if self.share < 1 else self.R * self.K
         self.callback = VectorCallback("task_rows", self.rows_and_jacobian, self.npar, ny)
 
+    def margins_and_jacobian(self, p):
+        """(M (R, K): the margins, J (K, R, npar): pose k's Jacobian in p) at p."""
+        if self.lib is not None:
+            self.c[:self.npar] = p
+            O = self.lib(self.poses, self.c)                     # (K, R + R npar), row by row per pose
+            return O[:, :self.R].T, O[:, self.R:].reshape(self.K, self.R, self.npar)
+        M, J = self.fj(self.Q, p, self.inv_ref)
+        # the map puts pose k's Jacobian in columns k npar ...
+        return np.array(M), np.array(J).reshape(self.R, self.K, self.npar).transpose(1, 0, 2)
+
     def rows_and_jacobian(self, p):
         """(values, Jacobian (rows x npar)) at p."""
-        M, J = self.fj(self.Q, p, self.inv_ref)
-        M = np.array(M)
-        J = np.array(J).reshape(self.R, self.K, self.npar)   # the map puts pose k's Jacobian in columns k npar ...
+        M, J = self.margins_and_jacobian(p)
         if self.share < 1:
             t, W = smooth_quantile_rows(M, 1.0 - self.share, SHARE_BANDWIDTH)
-            return t - SHARE_BANDWIDTH, np.einsum("rk,rkp->rp", W, J)
-        return M.T.ravel(), J.transpose(1, 0, 2).reshape(self.K * self.R, self.npar)
+            return t - SHARE_BANDWIDTH, np.einsum("rk,krp->rp", W, J)
+        return M.T.ravel(), J.reshape(self.K * self.R, self.npar)
