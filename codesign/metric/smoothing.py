@@ -12,6 +12,8 @@ only the poses inside the band carry gradient.
 """
 from __future__ import annotations
 
+import bisect
+
 import numpy as np
 
 from codesign.errors import InputError
@@ -134,6 +136,33 @@ def smooth_quantile(y, share, h):
     return 0.5 * (a + b), grad
 
 
+def flat_steps(ys, t, lo, hi, h, target, tol):
+    """smooth_quantile_rows' steps on one row while no value lies within h of the point t: there
+    every K((t - y) / h) is exactly 0 or 1 (|u| >= 1), the count an integer, dK zero, and the step
+    the bracket's midpoint, so the same steps are computed exactly with Python floats and a binary
+    search in the sorted row ys (a list), instead of one array pass each (near-singular task
+    poses put margins of -1e9 in a row: some 30 midpoint steps before the band is reached).
+    Returns (t, lo, hi, steps taken, done: converged or out of steps)."""
+    for k in range(200):
+        below = bisect.bisect_left(ys, t - 2.0 * h)          # u > 2: K = 1
+        for yv in ys[below:bisect.bisect_right(ys, t + 2.0 * h)]:
+            u = (t - yv) / h
+            if -1.0 < u < 1.0:
+                return t, lo, hi, k, False                     # a value in the band: the array steps
+            below += u >= 1.0
+        f = below - target
+        if abs(f) < tol:
+            return t, lo, hi, k, True
+        if f > 0:
+            hi = t
+        else:
+            lo = t
+        t = 0.5 * (lo + hi)
+        if hi - lo < 1e-15 * max(1.0, abs(t)):
+            return t, lo, hi, k + 1, True
+    return t, lo, hi, 200, True
+
+
 def smooth_quantile_rows(Y, share, h):
     """(t (R,), dt/dY (R, K)): smooth_quantile of each row of Y (R x K) at once, the same root
     search (Newton steps in a shrinking bracket) vectorised over the rows: the task rows of an
@@ -151,17 +180,24 @@ def smooth_quantile_rows(Y, share, h):
     lo, hi = Y.min(axis=1) - h, Y.max(axis=1) + h
     t = np.quantile(Y, share, axis=1)
     t = np.where((lo < t) & (t < hi), t, 0.5 * (lo + hi))
-    # rows still searching, kept compact (idx: their rows in Y), so that an iteration costs a fixed
-    # number of array operations whatever the rows; a row leaves when it converges
-    idx, y, tl, lo_l, hi_l = np.arange(len(t)), Y, t.copy(), lo, hi
-    for _ in range(200):
+    # first each row's steps while no value lies within h of its point (flat_steps: exact, in scalar
+    # arithmetic), then the rows still searching together, kept compact (idx: their rows in Y, left:
+    # their iterations left of 200), so that an iteration costs a fixed number of array operations
+    lo, hi = lo.copy(), hi.copy()
+    left = np.full(len(t), 200)
+    for r, ys in enumerate(np.sort(Y, axis=1).tolist()):
+        t[r], lo[r], hi[r], used, done = flat_steps(ys, float(t[r]), float(lo[r]), float(hi[r]), h, target, tol)
+        left[r] = 0 if done else 200 - used
+    idx = np.flatnonzero(left > 0)
+    y, tl, lo_l, hi_l, left = Y[idx], t[idx], lo[idx], hi[idx], left[idx]
+    while idx.size:
         x = np.minimum(np.maximum((tl[:, None] - y) / h, -1.0), 1.0)     # K's clip, bit for bit
         f = (0.5 + x * (15.0 - 10.0 * x * x + 3.0 * x ** 4) / 16.0).sum(axis=1) - target
         done = np.abs(f) < tol
         if done.any():
             t[idx[done]] = tl[done]
             go = ~done
-            idx, y, x, f, tl, lo_l, hi_l = idx[go], y[go], x[go], f[go], tl[go], lo_l[go], hi_l[go]
+            idx, y, x, f, tl, lo_l, hi_l, left = idx[go], y[go], x[go], f[go], tl[go], lo_l[go], hi_l[go], left[go]
             if not idx.size:
                 break
         up = f > 0
@@ -173,12 +209,11 @@ def smooth_quantile_rows(Y, share, h):
         step = np.where(pos, tl - f / np.where(pos, d, 1.0), mid)
         tl = np.where((lo_l < step) & (step < hi_l), step, mid)
         t[idx] = tl
-        small = hi_l - lo_l < 1e-15 * np.maximum(1.0, np.abs(tl))
-        if small.any():
-            go = ~small
-            idx, y, tl, lo_l, hi_l = idx[go], y[go], tl[go], lo_l[go], hi_l[go]
-            if not idx.size:
-                break
+        left = left - 1
+        stop = (hi_l - lo_l < 1e-15 * np.maximum(1.0, np.abs(tl))) | (left <= 0)
+        if stop.any():
+            go = ~stop
+            idx, y, tl, lo_l, hi_l, left = idx[go], y[go], tl[go], lo_l[go], hi_l[go], left[go]
     W = dK((t[:, None] - Y) / h)
     s = W.sum(axis=1)
     G = np.divide(W, s[:, None], out=np.zeros_like(W), where=s[:, None] > 0)
