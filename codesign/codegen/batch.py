@@ -1,4 +1,4 @@
-"""One per-pose CasADi function f(y, c) -> o compiled with the batch driver, found again from its inputs.
+"""One per-pose CasADi function f(y, c) -> o compiled with a serial driver, found again from its inputs.
 
 `BatchFunction.find(name, inputs_key, make)` returns the compiled function of the record
 `batch/<key>.json` (the library entry's name and key), keyed by what decides the generated C
@@ -27,12 +27,13 @@ def input_rows(lib: ctypes.CDLL, f: str, i: int) -> int:
 
 
 class BatchFunction:
-    """o_k = f(y_k, c) for the rows y_k of Y, through cs_<f>_batch (codegen/c/batch.c.in)."""
+    """o_k = f(y_k, c) for the rows y_k of Y, through cs_<f>_serial (codegen/c/serial.c.in: in the
+    calling thread, for a few rows, such as the task rows' task poses)."""
 
     def __init__(self, lib_path, f: str):
         self.lib_path = lib_path
         lib = build.load(lib_path)
-        self._batch = getattr(lib, f"cs_{f}_batch")
+        self._batch = getattr(lib, f"cs_{f}_serial")
         self._batch.restype = ctypes.c_longlong
         self.n_y, self.n_c, self.n_out = input_rows(lib, f, 0), input_rows(lib, f, 1), build.output_rows(lib, f)
         self._lib = lib                                  # kept loaded with the function
@@ -42,7 +43,7 @@ class BatchFunction:
         """The library `name` of the function make() -> ca.Function (dense inputs y, c; one dense
         output), keyed by inputs_key (a digest of everything make() depends on)."""
         from codesign.infra.cache import cached_record, digest, store_record
-        driver = drivers.driver(name, batches=(name,))
+        driver = drivers.driver(name, serial=(name,))
         cc = build.find_compiler()
         key = digest("batch", name, inputs_key, driver, ca.__version__, build.compiler_identity(cc), tuple(flags))
 
