@@ -15,6 +15,7 @@ import casadi as ca
 import numpy as np
 
 from codesign.codegen import build, drivers
+from codesign.infra.cache import cached_record, digest, store_record
 
 _ptr = build.ptr
 
@@ -42,7 +43,6 @@ class BatchFunction:
     def find(cls, name: str, inputs_key: str, make, flags=build.DEFAULT_FLAGS) -> "BatchFunction":
         """The library `name` of the function make() -> ca.Function (dense inputs y, c; one dense
         output), keyed by inputs_key (a digest of everything make() depends on)."""
-        from codesign.infra.cache import cached_record, digest, store_record
         driver = drivers.driver(name, serial=(name,))
         cc = build.find_compiler()
         key = digest("batch", name, inputs_key, driver, ca.__version__, build.compiler_identity(cc), tuple(flags))

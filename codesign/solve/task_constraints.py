@@ -41,7 +41,7 @@ Evaluation: the NLP's rows run as compiled C (TaskRequirement.compiled_rows: the
 their Jacobian in p, generated from the same SX expressions, with the task's numbers (payload,
 acceleration, speed) and the references as inputs, so one library per model serves every task
 and every point of a Pareto front; content-keyed in $CODESIGN_CACHE, codesign.codegen.batch).
-The first build costs a compile (about 80 s at -O3 on 2 cores for the UR5e with a speed); without
+The first build costs a compile (57 to 78 s at -O3 on 2 cores for the UR5e with a speed); without
 a C compiler the rows run in CasADi's SX virtual machine (the former path), with a warning.
 """
 from __future__ import annotations
@@ -54,6 +54,9 @@ import numpy as np
 
 from codesign.codegen.batch import BatchFunction
 from codesign.codegen.build import CompilerError
+from codesign.infra.cache import digest
+from codesign.infra.provenance import code_fingerprint
+from codesign.metric.sampling import arm_key
 from codesign.metric.smoothing import smooth_quantile_rows
 from codesign.solve.callbacks import VectorCallback
 from codesign.model.arm_model import TORQUE_POSES
@@ -194,9 +197,6 @@ class TaskRequirement:
         """Everything the compiled rows depend on, without the symbolic model: the arm's files, the
         technologies (the catalogue's content), the readings, the wrist, whether the task has a
         speed (the rows' kinds), the package's code; not the task's numbers (inputs)."""
-        from codesign.infra.cache import digest
-        from codesign.infra.provenance import code_fingerprint
-        from codesign.metric.sampling import arm_key
         m = self.model
         return digest("task_rows", arm_key(m.arm), m.technologies, repr(m.technology_records), m.catalogue.key,
                       repr(m.readings), m.wrist_delocalised, self.task.speed_m_s is not None, self.kinds,
@@ -205,7 +205,7 @@ class TaskRequirement:
     def compiled_rows(self):
         """The compiled rows (codegen.batch.BatchFunction of _rows_function), one library per model
         and kinds of rows, found through the cache; None without a usable C compiler (the rows then
-        run in CasADi's SX virtual machine, about 10x slower, with a one-line warning)."""
+        run in CasADi's SX virtual machine, 14x slower for the UR5e's, with a one-line warning)."""
         shared = _MARGIN_JAC.setdefault(self.model, {})
         kind = ("compiled", self.task.speed_m_s is not None)         # the task's numbers are inputs
         if kind not in shared:
