@@ -3,10 +3,11 @@
 "per_row" (the structure of the NLP before issue 17): one callback for the per-pose margins over
 the task poses and their Jacobian, reshaped in the MX graph, then one callback per requirement and
 joint (24 for the shipped task problems), each a one-row smooth quantile
-(codesign.metric.smoothing.smooth_quantile) with its own gradient; "batched" (what the NLP does now): one callback
-(codesign.solve.task_constraints.TaskRequirement.rows) that runs one mapped pass over the task
-poses for the margins and their Jacobian in p, and the smooth quantiles of every row at once
-(smooth_quantile_rows). The script checks that both give the same rows and Jacobian and prints
+(codesign.metric.smoothing.smooth_quantile) with its own gradient, the margins in CasADi's SX
+virtual machine; "batched" (what the NLP does now): one callback
+(codesign.solve.task_constraints.TaskRequirement.rows) that runs one pass of the compiled margins
+and their Jacobian in p over the task poses (TaskRequirement.compiled_rows; the SX virtual machine
+without a C compiler), and the smooth quantiles of every row at once (smooth_quantile_rows). The script checks that both give the same rows and Jacobian and prints
 the time per design (rows and Jacobian at a new design, as IPOPT asks for them), the ratio, the
 CPU model and the load average.
 
