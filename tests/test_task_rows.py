@@ -48,6 +48,17 @@ def test_smooth_quantile_rows_solve_the_count_and_differentiate(share, n):
         assert fd == pytest.approx(G[r, i], rel=1e-5, abs=1e-9)
 
 
+def test_the_rows_start_is_numpys_quantile_bit_for_bit():
+    """The root search's start (np.quantile's linear method on the sorted rows) is np.quantile's."""
+    from codesign.metric.smoothing import _linear_quantile
+    rng = np.random.default_rng(4)
+    for k in range(300):
+        R, n = rng.integers(1, 12), rng.integers(1, 50)
+        Y = rng.normal(size=(R, n)) * np.exp(3 * rng.normal(size=(R, n)))
+        q = [0.15, 0.05, 0.5, 1 / 3, 0.85][k % 5] if k % 3 == 0 else rng.uniform(0.001, 0.999)
+        assert np.array_equal(_linear_quantile(np.sort(Y, axis=1), q), np.quantile(Y, q, axis=1))
+
+
 def test_smooth_quantile_rows_refuses_bad_input():
     from codesign.errors import InputError
     with pytest.raises(InputError, match="2-D"):

@@ -13,6 +13,7 @@ only the poses inside the band carry gradient.
 from __future__ import annotations
 
 import bisect
+import math
 
 import numpy as np
 
@@ -163,6 +164,21 @@ def flat_steps(ys, t, lo, hi, h, target, tol):
     return t, lo, hi, 200, True
 
 
+def _linear_quantile(S, share):
+    """np.quantile(Y, share, axis=1) from the rows S of Y already sorted, bit for bit: numpy's
+    'linear' method (virtual index (n - 1) share, its interpolation from the nearer end), from the
+    sort that flat_steps needs anyway, without np.quantile's own partition and general machinery."""
+    n = S.shape[1]
+    vi = (n - 1) * share
+    if vi >= n - 1:
+        return S[:, -1].copy()
+    j = math.floor(vi)
+    g = vi - j
+    a, b = S[:, j], S[:, j + 1]
+    diff = b - a
+    return b - diff * (1 - g) if g >= 0.5 else a + diff * g
+
+
 def smooth_quantile_rows(Y, share, h):
     """(t (R,), dt/dY (R, K)): smooth_quantile of each row of Y (R x K) at once, the same root
     search (Newton steps in a shrinking bracket) vectorised over the rows: the task rows of an
@@ -177,15 +193,16 @@ def smooth_quantile_rows(Y, share, h):
     # the bracket and the start of smooth_quantile, so that each row takes its very steps: where
     # target is an integer the count may be flat over an interval, and another search would stop
     # at another point of it
-    lo, hi = Y.min(axis=1) - h, Y.max(axis=1) + h
-    t = np.quantile(Y, share, axis=1)
+    S = np.sort(Y, axis=1)
+    lo, hi = S[:, 0] - h, S[:, -1] + h
+    t = _linear_quantile(S, share)
     t = np.where((lo < t) & (t < hi), t, 0.5 * (lo + hi))
     # first each row's steps while no value lies within h of its point (flat_steps: exact, in scalar
     # arithmetic), then the rows still searching together, kept compact (idx: their rows in Y, left:
     # their iterations left of 200), so that an iteration costs a fixed number of array operations
     lo, hi = lo.copy(), hi.copy()
     left = np.full(len(t), 200)
-    for r, ys in enumerate(np.sort(Y, axis=1).tolist()):
+    for r, ys in enumerate(S.tolist()):
         t[r], lo[r], hi[r], used, done = flat_steps(ys, float(t[r]), float(lo[r]), float(hi[r]), h, target, tol)
         left[r] = 0 if done else 200 - used
     idx = np.flatnonzero(left > 0)
