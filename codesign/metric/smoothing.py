@@ -12,6 +12,9 @@ only the poses inside the band carry gradient.
 """
 from __future__ import annotations
 
+import bisect
+import math
+
 import numpy as np
 
 from codesign.errors import InputError
@@ -134,6 +137,48 @@ def smooth_quantile(y, share, h):
     return 0.5 * (a + b), grad
 
 
+def flat_steps(ys, t, lo, hi, h, target, tol):
+    """smooth_quantile_rows' steps on one row while no value lies within h of the point t: there
+    every K((t - y) / h) is exactly 0 or 1 (|u| >= 1), the count an integer, dK zero, and the step
+    the bracket's midpoint, so the same steps are computed exactly with Python floats and a binary
+    search in the sorted row ys (a list), instead of one array pass each (near-singular task
+    poses put margins of -1e9 in a row: some 30 midpoint steps before the band is reached).
+    Returns (t, lo, hi, steps taken, done: converged or out of steps)."""
+    for k in range(200):
+        below = bisect.bisect_left(ys, t - 2.0 * h)          # u > 2: K = 1
+        for yv in ys[below:bisect.bisect_right(ys, t + 2.0 * h)]:
+            u = (t - yv) / h
+            if -1.0 < u < 1.0:
+                return t, lo, hi, k, False                     # a value in the band: the array steps
+            below += u >= 1.0
+        f = below - target
+        if abs(f) < tol:
+            return t, lo, hi, k, True
+        if f > 0:
+            hi = t
+        else:
+            lo = t
+        t = 0.5 * (lo + hi)
+        if hi - lo < 1e-15 * max(1.0, abs(t)):
+            return t, lo, hi, k + 1, True
+    return t, lo, hi, 200, True
+
+
+def _linear_quantile(S, share):
+    """np.quantile(Y, share, axis=1) from the rows S of Y already sorted, bit for bit: numpy's
+    'linear' method (virtual index (n - 1) share, its interpolation from the nearer end), from the
+    sort that flat_steps needs anyway, without np.quantile's own partition and general machinery."""
+    n = S.shape[1]
+    vi = (n - 1) * share
+    if vi >= n - 1:
+        return S[:, -1].copy()
+    j = math.floor(vi)
+    g = vi - j
+    a, b = S[:, j], S[:, j + 1]
+    diff = b - a
+    return b - diff * (1 - g) if g >= 0.5 else a + diff * g
+
+
 def smooth_quantile_rows(Y, share, h):
     """(t (R,), dt/dY (R, K)): smooth_quantile of each row of Y (R x K) at once, the same root
     search (Newton steps in a shrinking bracket) vectorised over the rows: the task rows of an
@@ -148,27 +193,44 @@ def smooth_quantile_rows(Y, share, h):
     # the bracket and the start of smooth_quantile, so that each row takes its very steps: where
     # target is an integer the count may be flat over an interval, and another search would stop
     # at another point of it
-    lo, hi = Y.min(axis=1) - h, Y.max(axis=1) + h
-    t = np.quantile(Y, share, axis=1)
+    S = np.sort(Y, axis=1)
+    lo, hi = S[:, 0] - h, S[:, -1] + h
+    t = _linear_quantile(S, share)
     t = np.where((lo < t) & (t < hi), t, 0.5 * (lo + hi))
-    live = np.arange(len(t))                    # rows still searching: only they are iterated
-    for _ in range(200):
-        y, tl, lo_l, hi_l = Y[live], t[live], lo[live], hi[live]
-        U = (tl[:, None] - y) / h
-        f = K(U).sum(axis=1) - target
-        go = ~(np.abs(f) < tol)
-        live, f, U, tl, lo_l, hi_l = live[go], f[go], U[go], tl[go], lo_l[go], hi_l[go]
-        if not live.size:
-            break
+    # first each row's steps while no value lies within h of its point (flat_steps: exact, in scalar
+    # arithmetic), then the rows still searching together, kept compact (idx: their rows in Y, left:
+    # their iterations left of 200), so that an iteration costs a fixed number of array operations
+    lo, hi = lo.copy(), hi.copy()
+    left = np.full(len(t), 200)
+    for r, ys in enumerate(S.tolist()):
+        t[r], lo[r], hi[r], used, done = flat_steps(ys, float(t[r]), float(lo[r]), float(hi[r]), h, target, tol)
+        left[r] = 0 if done else 200 - used
+    idx = np.flatnonzero(left > 0)
+    y, tl, lo_l, hi_l, left = Y[idx], t[idx], lo[idx], hi[idx], left[idx]
+    while idx.size:
+        x = np.minimum(np.maximum((tl[:, None] - y) / h, -1.0), 1.0)     # K's clip, bit for bit
+        f = (0.5 + x * (15.0 - 10.0 * x * x + 3.0 * x ** 4) / 16.0).sum(axis=1) - target
+        done = np.abs(f) < tol
+        if done.any():
+            t[idx[done]] = tl[done]
+            go = ~done
+            idx, y, x, f, tl, lo_l, hi_l, left = idx[go], y[go], x[go], f[go], tl[go], lo_l[go], hi_l[go], left[go]
+            if not idx.size:
+                break
         up = f > 0
         hi_l = np.where(up, tl, hi_l)
         lo_l = np.where(up, lo_l, tl)
-        d = dK(U).sum(axis=1) / h
+        d = (15.0 / 16.0 * (1.0 - x * x) ** 2).sum(axis=1) / h         # dK: 0 where |u| >= 1 (x = +-1)
         mid = 0.5 * (lo_l + hi_l)
-        step = np.where(d > 0, tl - f / np.where(d > 0, d, 1.0), mid)
+        pos = d > 0
+        step = np.where(pos, tl - f / np.where(pos, d, 1.0), mid)
         tl = np.where((lo_l < step) & (step < hi_l), step, mid)
-        t[live], lo[live], hi[live] = tl, lo_l, hi_l
-        live = live[~(hi_l - lo_l < 1e-15 * np.maximum(1.0, np.abs(tl)))]
+        t[idx] = tl
+        left = left - 1
+        stop = (hi_l - lo_l < 1e-15 * np.maximum(1.0, np.abs(tl))) | (left <= 0)
+        if stop.any():
+            go = ~stop
+            idx, y, tl, lo_l, hi_l, left = idx[go], y[go], tl[go], lo_l[go], hi_l[go], left[go]
     W = dK((t[:, None] - Y) / h)
     s = W.sum(axis=1)
     G = np.divide(W, s[:, None], out=np.zeros_like(W), where=s[:, None] > 0)
