@@ -72,7 +72,8 @@ def main():
     p = ca.MX.sym("p", m.n_design)
     p_init = nlp.p_of_x(nlp.x_init)
     n_task = tr.n_margin                                  # the share rows (the stretched poses' rows follow)
-    batched = tr.rows(p, poses, p_init)[0][:n_task]
+    rows_expr, _, _keep = tr.rows(p, poses, p_init)      # its callbacks must outlive the Function
+    batched = rows_expr[:n_task]
     old, _alive = per_row_rows(tr, p, poses, p_init)        # its callbacks must outlive the Function
     print(f"{machine()}; {load()}")
     print(f"{Path(args.problem).name}: {len(poses)} task poses, {m.n_design} design variables, {n_task} share rows")

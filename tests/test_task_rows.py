@@ -100,7 +100,7 @@ def test_batched_rows_equal_pose_by_pose_quantiles_and_finite_differences(tmp_pa
     tr, m, poses = nlp.task_requirement, nlp.model, nlp.task_poses
     p_init = nlp.p_of_x(nlp.x_init)
     p_sym = ca.MX.sym("p", m.n_design)
-    rows, labels, _ = tr.rows(p_sym, poses, p_init)
+    rows, labels, _keep = tr.rows(p_sym, poses, p_init)    # the callbacks must outlive F
     F = ca.Function("rows", [p_sym], [rows, ca.jacobian(rows, p_sym)])
     p = np.asarray(p_init, dtype=float) * (1 + 0.03 * np.random.default_rng(3).normal(size=m.n_design))
     p[-1] = 0.4                                          # wrist position inside (0, 1)

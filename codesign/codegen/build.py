@@ -46,6 +46,10 @@ def _default_flags() -> tuple:
 
 
 DEFAULT_FLAGS = _default_flags()
+# A few-row function of one long expression (the [task] rows: ~80,000 instructions, called on 32
+# poses): gcc's -O3 takes 44 s on it and -O1 27 s, for 1.3 against 1.8 ms a design (AMD EPYC, load
+# 0; -O0: 3 s, 3.6 ms). -O1 unless CODESIGN_CFLAGS says otherwise; serial, so no -fopenmp.
+SERIAL_FLAGS = DEFAULT_FLAGS if "CODESIGN_CFLAGS" in os.environ else ("-O1", "-fPIC", "-shared", "-fno-math-errno")
 
 
 def find_compiler() -> str:

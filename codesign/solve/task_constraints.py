@@ -53,7 +53,7 @@ import casadi as ca
 import numpy as np
 
 from codesign.codegen.batch import BatchFunction
-from codesign.codegen.build import CompilerError
+from codesign.codegen.build import SERIAL_FLAGS, CompilerError
 from codesign.infra.cache import digest
 from codesign.infra.provenance import code_fingerprint
 from codesign.metric.sampling import arm_key
@@ -210,7 +210,8 @@ class TaskRequirement:
         kind = ("compiled", self.task.speed_m_s is not None)         # the task's numbers are inputs
         if kind not in shared:
             try:
-                shared[kind] = BatchFunction.find("task_rows", self._rows_key(), self._rows_function)
+                shared[kind] = BatchFunction.find("task_rows", self._rows_key(), self._rows_function,
+                                                  flags=SERIAL_FLAGS)
             except CompilerError as exc:
                 print(f"codesign: warning: the [task] rows run uncompiled (slower): {exc}".splitlines()[0],
                       file=sys.stderr)
