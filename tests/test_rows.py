@@ -11,29 +11,7 @@ from codesign.solve.explain import total_masses
 from codesign.solve.rows import Row, RowBlock, transcribe
 from test_task import HEAD as TASK_HEAD, TASK
 
-HEAD = """[problem]
-name = "rows"
-technology = "gen2"
-wrist_delocalised = true
-[variables.gear_ratios]
-lower = 5.0
-upper = 200.0
-initial = 50.0
-unit = "-"
-[variables.torques]
-lower = 1.0
-upper = [400.0, 400.0, 400.0, 100.0, 100.0, 100.0]
-initial = [150.0, 150.0, 150.0, 28.0, 28.0, 28.0]
-unit = "N m"
-[objective]
-kind = "M_gm_smooth"
-region = "chest"
-[sample]
-n_raw = 3000
-seed = 2
-[solver]
-multistart = 1
-"""
+HEAD = TASK_HEAD          # a gen2 arm, per-joint-free ratio, reach and torques; no requirement yet
 CONSTRAINTS = """[constraints]
 payload_kg = 3.0
 torque_safety_factor = 1.2
