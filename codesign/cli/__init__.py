@@ -11,6 +11,7 @@ from codesign import __version__
 from codesign.cli.exit_codes import EXIT_BUG, EXIT_INPUT, EXIT_SIGINT, EXIT_SYSTEM
 from codesign.cli.options import _urdf_arm
 from codesign.errors import CodesignError
+from codesign.infra import interrupt
 
 
 def build_parser():
@@ -57,7 +58,6 @@ def main(argv=None):
 
 
 def _main(argv):
-    from codesign.infra import interrupt
     with interrupt.handling():
         try:
             ap = build_parser()         # imports the model: a signal during it is handled too

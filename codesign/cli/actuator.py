@@ -5,6 +5,7 @@ import math
 
 from codesign.cli.options import _catalogue, _ranged, _strict_json, add_catalogue_option
 from codesign.errors import CodesignError
+from codesign.records.readings import Readings
 
 
 def add_parser(sub):
@@ -19,7 +20,6 @@ def add_parser(sub):
 
 def run(args):
     from codesign.model import actuator_laws as act
-    from codesign.records.readings import Readings
     cat = _catalogue(args)
     tech = cat.get(args.tech)
     readings = Readings()

@@ -1,7 +1,10 @@
 """`codesign arms`: list the packaged arms."""
 from __future__ import annotations
 
+from pathlib import Path
+
 from codesign.cli.options import _strict_json
+from codesign.records.fields import package_data_path
 
 
 def add_parser(sub):
@@ -12,7 +15,6 @@ def add_parser(sub):
 
 def run(args):
     from codesign.records.arm import load_arm
-    from codesign.records.fields import package_data_path
     arms = [load_arm(p.stem) for p in sorted(package_data_path("arms").glob("*.toml"))]
     rows = [{"name": _stem(a.path), "label": a.name, "reach_m": a.reach, "dof": a.n,
              "published_tensors": all(l.inertia is not None for l in a.links), "source": a.source} for a in arms]
@@ -26,5 +28,4 @@ def run(args):
 
 
 def _stem(path):
-    from pathlib import Path
     return Path(path).stem

@@ -1,14 +1,15 @@
 """`codesign calibrate`: fit free readings to published targets."""
 from __future__ import annotations
 
+import dataclasses
 import sys
 
 from codesign.cli.exit_codes import EXIT_NOT_CONVERGED
 from codesign.cli.options import _int_in, _reading_dict, add_catalogue_option
+from codesign.metric.sampling import MAX_N_RAW
 
 
 def add_parser(sub):
-    from codesign.metric.sampling import MAX_N_RAW
     p = sub.add_parser("calibrate", help="fit free readings to published targets (weighted least squares, IPOPT)")
     p.add_argument("problem", help="calibration-problem file, e.g. problems/calibrate_paper_table4.toml")
     p.add_argument("--out", required=True, help="output directory (result.json, targets.csv, parameters.csv, readings.toml)")
@@ -23,7 +24,6 @@ def add_parser(sub):
 
 
 def run(args):
-    import dataclasses
     from codesign.calibrate.fit import fit
     from codesign.calibrate.problem import load_calibration_problem
     from codesign.calibrate.writer import OUTPUT_FILES, write

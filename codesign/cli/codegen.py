@@ -1,12 +1,14 @@
 """`codesign codegen`: generate and compile C evaluators of the model."""
 from __future__ import annotations
 
+from pathlib import Path
+
 from codesign.cli.options import _catalogue, _readings_of, _techs, add_design_options
 from codesign.errors import CodesignError
+from codesign.metric.workspace import DEFAULT_REGION
 
 
 def add_parser(sub):
-    from codesign.metric.workspace import DEFAULT_REGION
     p = sub.add_parser("codegen", help="generate and compile C evaluators of the model")
     add_design_options(p)
     p.add_argument("--region", default=DEFAULT_REGION, help="ISO/TS 15066 body region of v_safe")
@@ -19,7 +21,6 @@ def add_parser(sub):
 
 
 def run(args):
-    from pathlib import Path
     from codesign.codegen.export import export
     from codesign.infra.transaction import check_writable, output_transaction
     from codesign.model.arm_model import ArmModel

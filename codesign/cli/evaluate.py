@@ -6,10 +6,12 @@ import sys
 from codesign.cli.options import (_catalogue, _payload_kg, _readings_of, _strict_json, _techs, _vector3, add_design_options,
                                   add_sample_options)
 from codesign.errors import CodesignError
+from codesign.metric.sampling import SampleSpec
+from codesign.metric.workspace import DEFAULT_REGION, evaluate
+from codesign.path.command import add_path_options, run_path
 
 
 def add_parser(sub):
-    from codesign.metric.workspace import DEFAULT_REGION
     p = sub.add_parser("evaluate", help="workspace metrics of one fixed design")
     add_design_options(p)
     p.add_argument("--region", default=DEFAULT_REGION, help=f"ISO/TS 15066 body region (default {DEFAULT_REGION})")
@@ -23,18 +25,14 @@ def add_parser(sub):
                    help="skip the arm's reference design (HD 100:1 for the UR arms) on the same sample "
                         "(the 'baseline' and 'region_effect' of the output)")
     p.add_argument("--json", action="store_true", help="print a JSON object")
-    from codesign.path.command import add_path_options
     add_path_options(p)
     p.set_defaults(func=run)
 
 
 def run(args):
     from codesign.metric.evaluator_cache import EvaluatorCache, arm_record
-    from codesign.metric.sampling import SampleSpec
-    from codesign.metric.workspace import evaluate
     readings = _readings_of(args)
     if args.path is not None:                  # the safe cycle time along a path (codesign.path)
-        from codesign.path.command import run_path
         return run_path(args, readings, _catalogue(args), _techs(args.tech))
     catalogue = _catalogue(args)
     arm = arm_record(args.arm)                 # read once for the whole command

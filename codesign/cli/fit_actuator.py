@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 from codesign.cli.options import _catalogue, _strict_json, add_catalogue_option
 
@@ -26,7 +27,6 @@ def run(args):
     res = fit(spec, cat.laws)
     snippet = technology_toml(res["technology"], f"fitted by codesign fit-actuator from {args.file}", res["motor"])
     if args.out:
-        from pathlib import Path
         atomic_write(Path(args.out), snippet)
     if args.json:
         out = {k: v for k, v in res.items() if k not in ("technology", "motor")}

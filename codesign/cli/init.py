@@ -6,7 +6,14 @@ before it is written (a template that would not load is never written), and writ
 """
 from __future__ import annotations
 
-from codesign.cli.options import add_catalogue_option
+import os
+import tempfile
+from pathlib import Path
+
+from codesign.cli.options import _catalogue, add_catalogue_option
+from codesign.errors import CodesignError
+from codesign.metric.sampling import DEFAULT_N_RAW
+from codesign.metric.workspace import DEFAULT_REGION
 
 # Gearing-ratio bounds of the paper (section 2.7): [5, 200] for MR actuators; the harmonic drive's
 # catalogue range for conventional ones (the shipped HD problems use [50, 160]).
@@ -15,7 +22,6 @@ TEMPLATE_OBJECTIVES = ("achievable_safe_speed", "safe_speed", "M_gm_smooth", "MR
 
 
 def add_parser(sub):
-    from codesign.metric.workspace import DEFAULT_REGION
     p = sub.add_parser("init", help="write a commented problem template for an arm, technology and objective")
     p.add_argument("out", help="problem file to write, e.g. problems/my_study.toml (refused if it exists)")
     p.add_argument("--arm", default="ur5e", help="packaged arm name (codesign arms), arm file or URDF placement "
@@ -33,7 +39,6 @@ def add_parser(sub):
 def template(name, arm, arm_ref, tech, objective, region, catalogue_files=(), path="PROBLEM.toml") -> str:
     """The text of a problem file (TOML with comments) for `arm` (an ArmData record, named `arm_ref` in the
     file: a packaged name or an absolute path), `tech` (a Technology), the objective kind and region."""
-    from codesign.metric.sampling import DEFAULT_N_RAW
     lo, hi, x0 = RATIO_BOUNDS.get(tech.kind, RATIO_BOUNDS["mr"])
     rated = [float(t) for t in arm.rated_torques]
     n = arm.n
@@ -96,11 +101,6 @@ print_level = 0
 
 
 def run(args):
-    import os
-    import tempfile
-    from pathlib import Path
-    from codesign.cli.options import _catalogue
-    from codesign.errors import CodesignError
     from codesign.infra.atomic import atomic_write
     from codesign.problem.loader import load_problem
     from codesign.records.arm import load_arm

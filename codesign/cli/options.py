@@ -6,7 +6,9 @@ import argparse
 import math
 import sys
 
-from codesign.errors import CodesignError
+from codesign.errors import CodesignError, InputError
+from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED, MAX_N_RAW
+from codesign.records.readings import Readings
 
 
 def _ranged(name):
@@ -33,7 +35,6 @@ def _quantity(name):
     """argparse type: a value of the quantity `name`, checked by codesign.records.quantities (the
     code that checks the same quantity in a problem file's [task] and in `pareto --values`)."""
     def parse(text):
-        from codesign.errors import InputError
         from codesign.records import quantities
         try:
             return quantities.check(name, text)
@@ -110,7 +111,6 @@ def add_catalogue_option(p):
 
 def _reading_pairs(items):
     """--set NAME=VALUE pairs as Readings (the defaults with those replaced)."""
-    from codesign.records.readings import Readings
     return Readings().replace(**_reading_dict(items))
 
 
@@ -176,7 +176,6 @@ def _urdf_arm(args):
 
 
 def add_sample_options(p):
-    from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED, MAX_N_RAW
     p.add_argument("--samples", type=_int_in(1, MAX_N_RAW), default=DEFAULT_N_RAW,
                    help=f"Latin-hypercube size before the |det J| filter (default {DEFAULT_N_RAW})")
     p.add_argument("--seed", type=_int_in(0, 2**32 - 1), default=DEFAULT_SEED, help="sampling seed")

@@ -1,12 +1,14 @@
 """`codesign pareto`: objective against one [task] requirement or the [path] cycle-time bound, warm-started along the front."""
 from __future__ import annotations
 
+import dataclasses
+
 from codesign.cli.exit_codes import EXIT_NOT_CONVERGED
 from codesign.cli.options import _floats, _int_in
+from codesign.metric.sampling import MAX_N_RAW
 
 
 def add_parser(sub):
-    from codesign.metric.sampling import MAX_N_RAW
     p = sub.add_parser("pareto", help="objective against one [task] requirement or the [path] cycle-time bound, warm-started along the front")
     p.add_argument("problem", help="problem file with a [task] (or, for max_cycle_time_s, a [path]) section, e.g. problems/ur5e_task_gen2.toml")
     p.add_argument("--quantity", default="payload_kg",
@@ -19,7 +21,6 @@ def add_parser(sub):
 
 
 def run(args):
-    import dataclasses
     from codesign.problem.loader import load_problem
     from codesign.study.pareto import trace
     problem = load_problem(args.problem)

@@ -2,7 +2,11 @@
 also the comparison with the paper preset."""
 from __future__ import annotations
 
+from pathlib import Path
+
 from codesign.cli.options import _int_in, add_readings_file_options, add_sample_options
+from codesign.errors import InputError
+from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED, SampleSpec
 
 
 def add_parser(sub):
@@ -26,7 +30,6 @@ def run(args):
         if target:
             check_writable_file(target, option=option)
     from codesign.study.report import build_report
-    from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED, SampleSpec
     cmd = f"codesign report --out {args.out}"
     cmd += f" --samples {args.samples}" if args.samples != DEFAULT_N_RAW else ""
     cmd += f" --seed {args.seed}" if args.seed != DEFAULT_SEED else ""
@@ -47,8 +50,6 @@ def run(args):
 def _report_fidelity(args, spec, cmd, readings, tables):
     """--fidelity FILE: the same report under the paper preset (OUT/preset_paper/), then the
     side-by-side page (codesign.study.report.fidelity)."""
-    from pathlib import Path
-    from codesign.errors import InputError
     from codesign.records.readings_file import base_overrides
     from codesign.study.report import build_report
     from codesign.study.report.fidelity import write_fidelity

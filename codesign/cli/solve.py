@@ -1,14 +1,17 @@
 """`codesign solve`: solve a declared design problem, and print the explanation of its result."""
 from __future__ import annotations
 
+import dataclasses
 import sys
+from pathlib import Path
 
 from codesign.cli.exit_codes import EXIT_NOT_CONVERGED
 from codesign.cli.options import _int_in, _reading_dict, add_catalogue_option, add_readings_file_options
+from codesign.errors import InputError
+from codesign.metric.sampling import MAX_N_RAW
 
 
 def add_parser(sub):
-    from codesign.metric.sampling import MAX_N_RAW
     p = sub.add_parser("solve", help="solve a declared design problem (TOML) with IPOPT")
     p.add_argument("problem", help="problem file, e.g. problems/default.toml")
     p.add_argument("--out", help="output directory (default results/<problem name>)")
@@ -33,8 +36,6 @@ def add_parser(sub):
 def load_with_overrides(args):
     """The problem file with the command line's overrides applied, and the record of them (the
     `overrides` of result.json: only what was given)."""
-    import dataclasses
-    from pathlib import Path
     from codesign.problem.loader import load_problem
     over, record = {}, {}
     if args.arm:
@@ -65,7 +66,6 @@ def load_with_overrides(args):
             **base_overrides(args.preset, args.readings_file)))
         record.update({k: v for k, v in (("preset", args.preset), ("readings_file", args.readings_file)) if v})
     if args.set:
-        from codesign.errors import InputError
         sets = _reading_dict(args.set)
         try:
             problem = dataclasses.replace(problem, readings=problem.readings.replace(**sets))
@@ -76,7 +76,6 @@ def load_with_overrides(args):
 
 
 def run(args):
-    from pathlib import Path
     from codesign.solve import solve
     problem, overrides = load_with_overrides(args)
     out = Path(args.out) if args.out else Path("results") / problem.name

@@ -1,13 +1,16 @@
 """`codesign sweep`: evaluate a design grid (checkpointed, resumable; local pool or Dask)."""
 from __future__ import annotations
 
+from pathlib import Path
+
 from codesign.cli.options import (_catalogue, _floats, _int_in, _reading_pairs, add_catalogue_option, add_placement_option,
                                   add_readings_file_options, add_sample_options)
 from codesign.errors import CodesignError
+from codesign.metric.sampling import SampleSpec
+from codesign.metric.workspace import DEFAULT_REGION
 
 
 def add_parser(sub):
-    from codesign.metric.workspace import DEFAULT_REGION
     p = sub.add_parser("sweep", help="evaluate a design grid (checkpointed, resumable; local pool or Dask)")
     p.add_argument("--tech", default="hd,gen1,gen2,gen3", help="comma-separated technologies")
     p.add_argument("--ratios", required=True, help="comma-separated global gearing ratios (-)")
@@ -30,8 +33,6 @@ def add_parser(sub):
 
 
 def run(args):
-    from pathlib import Path
-    from codesign.metric.sampling import SampleSpec
     from codesign.study.sweep import check_out, grid, run_sweep
     check_out(args.out)                     # before any work: a file, an unwritable place or foreign files
     spec = SampleSpec(n_raw=args.samples, seed=args.seed)

@@ -1,6 +1,13 @@
 """`codesign urdf-placement`: print (or write) a placement-file skeleton for a URDF arm."""
 from __future__ import annotations
 
+import sys
+import tempfile
+from pathlib import Path
+
+from codesign.errors import CodesignError
+from codesign.records.readings import Readings
+
 
 def add_parser(sub):
     p = sub.add_parser("urdf-placement", help="print a placement-file skeleton for a URDF arm (docs/data-files.md)")
@@ -30,14 +37,9 @@ def choose_structure(text: str) -> str:
     """The skeleton with `structure = "add_actuators"` when subtracting the calibration actuators would
     leave a link without positive mass (light URDF inertials, e.g. the Panda's), said on stderr and in
     the file; checked with the model's own calibration of the skeleton as written."""
-    import sys
-    import tempfile
-    from pathlib import Path
-    from codesign.errors import CodesignError
     from codesign.model.calibration import calibrate
     from codesign.records.arm import load_arm
     from codesign.records.catalogue import default_catalogue
-    from codesign.records.readings import Readings
     with tempfile.TemporaryDirectory() as d:
         path = Path(d) / "skeleton.placement.toml"
         path.write_text(text)
