@@ -3,6 +3,8 @@
 All quantities are SI (m, kg, s, rad, N, N m, kg m^2) unless a name says otherwise.
 The public API (docs/api.md) is importable from here; heavy modules load on first use.
 """
+import importlib
+
 from codesign.errors import CodesignError, DataError, InputError  # noqa: F401
 
 __version__ = "0.2.0"
@@ -30,6 +32,5 @@ __all__ = ["CodesignError", "DataError", "InputError", "__version__", *_API]
 
 def __getattr__(name):
     if name in _API:
-        import importlib
         return getattr(importlib.import_module(_API[name]), name)
     raise AttributeError(f"module 'codesign' has no attribute {name!r}")

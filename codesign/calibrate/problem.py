@@ -29,6 +29,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from codesign.errors import DataError, InputError
+from codesign.infra.files import decode_text, read_input
 from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED, SampleSpec
 from codesign.records.arm import load_arm
 from codesign.records.catalogue import Catalogue, listed_catalogue
@@ -217,7 +218,6 @@ def _target(tf: Fields, i, n, path, catalogue) -> Target:
 def load_calibration_problem(path, extra_catalogues=()) -> CalibrationProblem:
     """Read and validate a calibration-problem TOML file (schema: docs/calibration.md);
     extra_catalogues: catalogue files merged over the file's own (`codesign calibrate --catalogue`)."""
-    from codesign.infra.files import decode_text, read_input
     p = Path(path)
     data = read_input(p, "calibration-problem file")      # size-limited, named errors
     try:

@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 from codesign.errors import CodesignError
 from codesign.infra.atomic import atomic_write
@@ -286,7 +287,6 @@ def ptr(a):
 def row_map(lib: ctypes.CDLL, f: str, width: int):
     """The driver's cs_<f>_map (codegen/c/map.c.in) as a function: rows x (float64, C order) ->
     rows x width outputs (width 1: a vector)."""
-    import numpy as np
     fn = getattr(lib, f"cs_{f}_map")
     fn.restype = ctypes.c_longlong
 

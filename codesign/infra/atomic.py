@@ -1,6 +1,7 @@
 """Atomic file writes: a reader sees the old file or the new one, never half of either."""
 from __future__ import annotations
 
+import io
 import os
 import tempfile
 from pathlib import Path
@@ -36,7 +37,6 @@ def atomic_write_bytes(path, data: bytes, mode: int = 0o644):
 
 def atomic_savefig(fig, path, **savefig_kw):
     """Save a matplotlib figure to path atomically (rendered to memory, then written)."""
-    import io
     buf = io.BytesIO()
     fmt = savefig_kw.pop("format", Path(path).suffix.lstrip(".") or "png")
     fig.savefig(buf, format=fmt, **savefig_kw)

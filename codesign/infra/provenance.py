@@ -9,6 +9,8 @@ import sys
 from functools import lru_cache
 from pathlib import Path
 
+from codesign import __version__
+
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent
 
 # Packages whose versions change numbers or files; read from the installed distributions, so
@@ -18,7 +20,6 @@ _DISTRIBUTIONS = ("casadi", "numpy", "scipy", "pandas", "matplotlib")
 
 def versions() -> dict:
     """Versions of codesign, Python and the numerical packages (those installed)."""
-    from codesign import __version__
     out = {"codesign": __version__, "python": platform.python_version()}
     found = _folder_versions(_DISTRIBUTIONS)
     for d in _DISTRIBUTIONS:

@@ -20,6 +20,8 @@ from __future__ import annotations
 import copy
 from functools import cached_property
 import ctypes
+import hashlib
+import math
 
 import casadi as ca
 import numpy as np
@@ -27,9 +29,11 @@ import numpy as np
 from codesign.codegen import build as codegen
 from codesign.codegen import drivers
 from codesign.errors import InputError
+from codesign.infra.cache import cached_arrays, cached_record, digest, store_record
+from codesign.infra.provenance import code_fingerprint
 from codesign.model.factored import CoefficientLayout, FactoredModel
 from codesign.model.speed_limits import joint_speed_limits, pose_speed_limits
-from codesign.metric.sampling import PoseSample
+from codesign.metric.sampling import PoseSample, arm_key, poses_sha256
 from codesign.metric import registry
 from codesign.metric.smoothing import K, dK, median_with_gradient, smooth_median
 
@@ -83,7 +87,6 @@ def translation_rates(J):
 
 def _payload(payload_kg, payload_com):
     """(kg, m or None) after checks: the payload of the pose_torque speed limits."""
-    import math
     if isinstance(payload_kg, bool) or not isinstance(payload_kg, (int, float, np.floating)) \
             or not math.isfinite(payload_kg) or payload_kg < 0:
         raise InputError(f"payload_kg: expected a finite number >= 0 (kg), got {payload_kg!r}")
@@ -145,7 +148,6 @@ class WorkspaceEvaluator:
         holds the design-side coefficient function, keyed by what decides the generated source
         (_inputs_key), so a warm start finds both without building the symbolic model or the C
         source. The library is verified as always (codegen.build); a bad one is rebuilt."""
-        from codesign.infra.cache import cached_record, store_record
         key = self._inputs_key(progs, flags)
         built = {}
 
@@ -168,9 +170,6 @@ class WorkspaceEvaluator:
         symbolic model: the arm's files, the technologies (the catalogue's content), the readings,
         the wrist, the region, the smoothing, the payload, the programs, the driver's C source,
         the package's code, CasADi's version, the compiler and the flags."""
-        from codesign.infra.cache import digest
-        from codesign.infra.provenance import code_fingerprint
-        from codesign.metric.sampling import arm_key
         m = self.model
         driver = _driver(progs)
         cc = codegen.find_compiler()
@@ -227,7 +226,6 @@ class WorkspaceEvaluator:
         speed = (ys, cs, outs_of["speed"]) if region is not None else None
         funcs.append(self._report_function(y, c, pose_outs, speed))
         _, entry = codegen.build_library(funcs, LIBRARY, _driver(progs), flags)
-        import hashlib
         return {"entry": entry.name, "library_key": entry.name[len(LIBRARY) + 1:], "n_y": F.n_y,
                 "n_terms": F.n_terms,
                 # the pose functions' own content: another technology shares the pose data
@@ -245,7 +243,6 @@ class WorkspaceEvaluator:
         if rows_of is not None:
             self.Y = rows_of.Y[:sample.n]
             return
-        from codesign.infra.cache import cached_arrays
         q = np.ascontiguousarray(sample.q, dtype=float)
         key = self._pose_data_key(q, sample.poses_digest())
         # an entry of another width (another column selection) is recomputed, never read as Y
@@ -256,9 +253,6 @@ class WorkspaceEvaluator:
     def _pose_data_key(self, q, poses_digest=None) -> str:
         """Content key of the pose data of poses q: the poses, the per-pose functions (their
         serialised expression graphs) and the choices that shape the rows."""
-        from codesign.infra.cache import digest
-        from codesign.infra.provenance import code_fingerprint
-        from codesign.metric.sampling import poses_sha256
         poses = poses_digest or poses_sha256(q)       # the sample's stored digest, if known
         return digest("pose_data", poses, q.shape, self._pose_data_funcs,
                       self.model.readings.motion, self.region is not None, self.pose_torque,

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 
-from codesign.metric.sampling import PoseSample, SampleSpec, arm_key
+from codesign.metric.sampling import PoseSample, SampleSpec, arm_key, draw
 from codesign.records.readings import Readings
 
 
@@ -88,7 +88,6 @@ def load_sample(arm, spec: SampleSpec) -> PoseSample:
 def _load_sample(arm, spec: SampleSpec, key: str) -> PoseSample:
     import numpy as np
     from codesign.infra.cache import cached_arrays, digest
-    from codesign.metric.sampling import draw
 
     def compute():                    # the symbolic model only when the sample is not kept
         from codesign.model.arm_model import ArmModel

@@ -8,10 +8,13 @@ Angles in rad.
 """
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 import numbers
+import sys
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from codesign.errors import InputError
 
@@ -103,7 +106,6 @@ def det_function(model) -> ca.Function:
 
 def _canonical(x):
     """A value's exact, hashable form: dataclasses by field, floats by their hex, arrays by their bytes."""
-    import dataclasses
     import numpy as np
     if dataclasses.is_dataclass(x) and not isinstance(x, type):
         return (type(x).__name__,) + tuple((f.name, _canonical(getattr(x, f.name))) for f in dataclasses.fields(x))
@@ -120,7 +122,6 @@ def arm_key(arm) -> str:
     """Content key of an arm record (ArmData): every field of the record (an arm changed in memory,
     e.g. dataclasses.replace of a link's mass, is another arm, although it was read from the same
     file), its files and the package's code fingerprint; what keys its sample and its evaluators."""
-    from pathlib import Path
     from codesign.infra.cache import digest
     from codesign.infra.provenance import code_fingerprint
     files = arm.files or (arm.path,)
@@ -202,7 +203,6 @@ def median_rank_error(n: int) -> float:
 
 def _warn_small(n, spec):
     import numpy as np
-    import sys
     if spec.key() in _warned:
         return
     _warned.add(spec.key())

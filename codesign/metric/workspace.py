@@ -9,6 +9,8 @@ from __future__ import annotations
 
 # Light imports only: `codesign --help` reads DEFAULT_REGION here without loading numpy,
 # casadi or the model (tests/test_cli_imports.py); the heavy ones are imported where used.
+import sys
+
 from codesign.records.readings import DEFAULT_READINGS, Readings
 from codesign.records.regions import DEFAULT_REGION  # noqa: F401  (public here too)
 from codesign.metric.sampling import SampleSpec, applied_threshold
@@ -24,7 +26,6 @@ def design_metrics(ev, p, M_ref: float, payload_kg: float = 0.0) -> dict:
     m, mrm = per_pose["m_max"], per_pose["mrm"]
     bad = int(np.count_nonzero(~np.isfinite(m)))
     if bad:     # kept in: the medians then say null in JSON rather than a number that hides them
-        import sys
         print(f"codesign: warning: the maximal reflected mass is not finite at {bad} of {m.size} poses of this "
               f"design; the metrics over the sample are then not finite (written null)", file=sys.stderr)
     M_gm = _median(m)

@@ -18,7 +18,7 @@ from codesign.records.arm import ArmData, load_arm
 from codesign.model.calibration import Calibration, calibrate  # noqa: F401
 from codesign.model.design import DesignLayout
 from codesign.model.bodies import Body, cylinder_inertia, link_parameters, spatial_inertia_world
-from codesign.model.published_bodies import scaled_inertia
+from codesign.model.published_bodies import scaled_inertia, structure_bodies
 from codesign.errors import InputError
 from codesign.model.kinematics import frames, link_jacobian, tool_point
 from codesign.model.linalg import inv3_sym, spd_inverse_quadratic, sym3_eig_max
@@ -195,7 +195,6 @@ class ArmModel:
     @cached_property
     def published_structure(self):
         """Structure bodies from the published link tensors (reading structure_model)."""
-        from codesign.model.published_bodies import structure_bodies
         return structure_bodies(self.arm, self.calibration.reference_actuator_masses)
 
     def _build(self):

@@ -35,6 +35,7 @@ from functools import cached_property
 
 import casadi as ca
 
+from codesign.errors import InputError
 from codesign.model import linalg
 from codesign.model.linalg import sym3_extreme_eigs
 
@@ -47,7 +48,6 @@ def right_inverse(J):
     orientation while it translates in every direction: refused."""
     n = J.shape[1]
     if n < 6:
-        from codesign.errors import InputError
         raise InputError(f"a task needs at least 6 joints (the tool translates without rotating), got {n}")
     return ca.solve(J, ca.SX.eye(6)) if n == 6 else J.T @ ca.solve(J @ J.T, ca.SX.eye(6))
 

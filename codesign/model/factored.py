@@ -41,8 +41,9 @@ from codesign.errors import InputError
 from codesign.records.arm import AXES
 from codesign.model.bodies import Body, link_parameters, spatial_inertia_world
 from codesign.model.kinematics import frames, link_jacobian, tool_point
-from codesign.model.linalg import inv3_sym, mean_reflected_mass, sym3_eig_max
+from codesign.model.linalg import inv3_sym, mean_reflected_mass, principal_eigvec3, sym3_eig_max
 from codesign.model.arm_model import operational_inverse
+from codesign.model.safety import safe_speed
 
 
 # The parts of A that a coefficient vector can keep alone (the paper's Figures 8a-8c).
@@ -291,8 +292,6 @@ class FactoredModel:
         factor (number of terms)^smoothing). payload_kg: in v_safe under the reading
         payload_in_effective_mass only.
         """
-        from codesign.model.safety import safe_speed
-        from codesign.model.linalg import principal_eigvec3
         y, c, m_max, _ = self.pose_expressions
         _, _, Lam = self._pose_core
         s2 = self.coef_layout.s2(c)

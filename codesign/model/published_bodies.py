@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
 from codesign.errors import InputError
@@ -89,7 +90,6 @@ def structure_bodies(arm: ArmData, reference_actuator_masses) -> tuple:
 
 def scaled_inertia(body: StructureBody, axis: str, s, e: float):
     """Inertia (kg m^2, CasADi) of the structure body at reach scale s (float or SX)."""
-    import casadi as ca
     I = body.inertia
     S = np.trace(I) / 2 * np.eye(3) - I                 # second moment of mass, sum m r r^T
     k = AXES.index(axis)

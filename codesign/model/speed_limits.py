@@ -27,13 +27,18 @@ nothing here reads the packaged records.
 """
 from __future__ import annotations
 
+import casadi as ca
+import numpy as np
+
+from ..errors import InputError
+from .linalg import smooth_abs
+from .motor_envelope import speed_at_fraction
+
 
 def pose_torque_fraction(gravity, torque):
     """Share (-) of the rated torque torque (N m, > 0) that holds a gravity torque gravity (N m;
     float or SX): min(1, sqrt(gravity^2 + delta^2) / torque), delta = linalg.SMOOTH_N_M (differentiable
     at gravity = 0). Clamped at 1 (a pose the joint cannot hold is counted at the base speed)."""
-    import casadi as ca
-    from .linalg import smooth_abs
     share = smooth_abs(gravity) / torque
     return ca.fmin(1.0, share) if isinstance(share, (ca.SX, ca.MX)) else min(1.0, float(share))
 
@@ -49,9 +54,6 @@ def joint_speed_limit(tech, ratio, arm_cap, speed_cap="conventional", *, catalog
     "pose_torque" (envelope speed at the share `fraction`, in [0, 1], float or SX: the pose's
     pose_torque_fraction; required for pose_torque, ignored otherwise).
     """
-    import casadi as ca
-    from .motor_envelope import speed_at_fraction
-    from ..errors import InputError
     motor = catalogue.motor_of(tech)
     r_p = tech.pre_clutch_ratio
     if speed_envelope == "no_load":
@@ -77,7 +79,6 @@ def joint_speed_limits(model, speed_envelope=None, fractions=None):
     """Joint speed limits (rad/s, SX in model.p) of every joint of an ArmModel, joint_speed_limit
     with the model's technologies, ratios, arm caps, catalogue and readings; speed_envelope
     overrides the reading; fractions (one per joint) are pose_torque's torque shares."""
-    import casadi as ca
     ratios = model.layout.split(model.p)[0]
     env = speed_envelope or model.readings.speed_envelope
     return ca.vertcat(*[joint_speed_limit(t, ratios[j], model.arm.joints[j].max_speed, model.readings.speed_cap,
@@ -99,7 +100,6 @@ def pose_speed_limits(model, payload_kg=0.0, payload_com=None):
 
 def capped_joints(model, p) -> list:
     """capped_joints_of for an ArmModel at the numeric design p."""
-    import numpy as np
     ratios = np.asarray(model.layout.split(np.asarray(p, dtype=float))[0], dtype=float).ravel()
     return capped_joints_of(model.arm, model.technology_records, ratios, model.readings, model.catalogue)
 

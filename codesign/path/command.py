@@ -5,6 +5,8 @@ import sys
 from pathlib import Path
 
 from codesign.cli.exit_codes import EXIT_NOT_CONVERGED
+from codesign.cli.options import _strict_json
+from codesign.errors import CodesignError
 
 
 def add_path_options(p):
@@ -20,7 +22,6 @@ def add_path_options(p):
 
 
 def run_path(args, readings, catalogue, techs):
-    from codesign.errors import CodesignError
     from codesign.infra.transaction import check_writable
     from codesign.path.cycle import NotConverged, evaluate_path
     from codesign.path.outputs import PATH_FILES, write_path_result
@@ -38,7 +39,6 @@ def run_path(args, readings, catalogue, techs):
         return EXIT_NOT_CONVERGED
     write_path_result(out, res, table, f"{Path(args.path).name}: {', '.join(dict.fromkeys(res['technologies']))}")
     if args.json:
-        from codesign.cli.options import _strict_json
         print(_strict_json(res))
         return 0
     print(format_path_result(res))

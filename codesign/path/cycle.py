@@ -9,14 +9,19 @@ the per-point program's Jacobian. `evaluate_path` is the Python API of `codesign
 """
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from codesign.errors import InputError
 from codesign.infra import interrupt
+from codesign.model.arm_model import ArmModel
 from codesign.path.geometry import segment_grids
 from codesign.path.pointwise import PathProgram
 from codesign.path.profile import profile_table, segment_summary
+from codesign.path.spec import load_path_file
 from codesign.path.topp import ToppNLP
+from codesign.records.readings import DEFAULT_READINGS
 
 
 class NotConverged(InputError):
@@ -124,9 +129,6 @@ def evaluate_path(path_file, technologies="hd", *, ratio=None, ratios=None, torq
     the cycle time (s), per-segment times and limiting constraints, the prices of the
     requirements, the grid-convergence check and, with compare_hd, the cycle time of HD 100:1 on
     the same path with the relative gain ("x % shorter cycle")."""
-    from codesign.model.arm_model import ArmModel
-    from codesign.path.spec import load_path_file
-    from codesign.records.readings import DEFAULT_READINGS
     readings = readings or DEFAULT_READINGS
     model = ArmModel(arm, technologies, readings, wrist_position is not None, catalogue=catalogue)
     spec = load_path_file(path_file, model.n, model.catalogue)
@@ -157,7 +159,6 @@ def hd_100_yardstick(model, spec, grid_points, time_s):
     """The yardstick of a cycle answer: the cycle time (s) of HD 100:1 (the arm's rated torques, its
     own reach) on the same arm, readings, catalogue and path, on the same grid, and the answer's
     time as a ratio of it. Raises NotConverged if that profile does not converge."""
-    from codesign.model.arm_model import ArmModel
     hd = ArmModel(model.arm.path, "hd", model.readings, catalogue=model.catalogue)
     p_hd = hd.design(ratio=100.0)
     sol = PathCycle(hd, spec, p_hd, grid_points).solve(p_hd, warm=False)[0]
@@ -174,7 +175,6 @@ _CYCLES_KEPT = 4
 def cycle_for(model, spec, p_nominal):
     """The PathCycle of one model object and path, built once (the staged solve's sub-sample NLP
     shares its model with the full one); the bound max_cycle_time_s does not change the profile."""
-    import dataclasses
     key = (id(model), dataclasses.replace(spec, max_cycle_time_s=None))
     if key not in _CYCLES or _CYCLES[key].model is not model:
         while len(_CYCLES) >= _CYCLES_KEPT:

@@ -11,6 +11,8 @@ import numpy as np
 
 from codesign.infra.atomic import atomic_savefig, atomic_write
 from codesign.infra.jsonio import dumps
+from codesign.infra.provenance import versions
+from codesign.infra.transaction import output_transaction
 
 PATH_FILES = ("path.json", "profile.csv", "profile.png")
 
@@ -54,8 +56,6 @@ def profile_figure(file, table, title=""):
 
 def write_path_result(out, result, table, title=""):
     """Write out/path.json, out/profile.csv and out/profile.png (the folder replaced whole)."""
-    from codesign.infra.provenance import versions
-    from codesign.infra.transaction import output_transaction
     result = dict(result, versions=versions())
     with output_transaction(out, owned=PATH_FILES) as stage:
         stage = Path(stage)

@@ -31,6 +31,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from codesign.codegen import build as codegen
 from codesign.model.dynamics import Dynamics
 from codesign.model.safety import effective_mass
 from codesign.model.speed_limits import joint_speed_limits
@@ -122,7 +123,6 @@ class PathProgram:
         self.K = self.Q.shape[1]
         f, fj, d, dj = self.funcs.functions
         if compiled:
-            from codesign.codegen import build as codegen
             lib, _ = codegen.build_library(self.funcs.functions, "codesign_path")
             f, fj, d, dj = (ca.external(fn.name(), str(lib)) for fn in self.funcs.functions)
         self._map, self._map_jac = f.map(self.K), fj.map(self.K)

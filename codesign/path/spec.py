@@ -9,6 +9,7 @@ ISO/TS 15066 body region that may be hit along it.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,7 +50,6 @@ class PathSpec:
         return self.payload_kg, np.diag(self.payload_inertia_kg_m2), self.payload_com_m
 
     def with_grid(self, grid_points: int) -> "PathSpec":
-        import dataclasses
         return dataclasses.replace(self, grid_points=int(grid_points))
 
 

@@ -23,11 +23,15 @@ from codesign.records.catalogue import Catalogue, default_catalogue, listed_cata
 from codesign.records.arm import load_arm
 from codesign.records.fields import Fields, package_data_path
 from codesign.errors import DataError, InputError
+from codesign.infra.files import decode_text, read_input
 from codesign.records.readings import DEFAULT_READINGS, Readings
 from codesign.metric.registry import OBJECTIVE_KINDS
 from codesign.metric.sampling import DEFAULT_N_RAW, DEFAULT_SEED, SampleSpec
+from codesign.path.spec import check_problem_path, parse_path
 from codesign.records.regions import DEFAULT_REGION
 from codesign.records import ranges
+from codesign.records.readings_file import check_reading, load_readings_file, preset_path
+from codesign.records.urdf import arm_id
 
 VARIABLE_UNITS = {"gear_ratio": "-", "gear_ratios": "-", "reach": "m", "wrist_position": "-", "torques": "N m"}
 
@@ -223,7 +227,6 @@ def _problem_section(root: Fields, path: Path, extra_catalogues=()):
             arm = str(candidate)
     placement = _optional_string(pf, "placement", None)      # a URDF arm's placement file (records.urdf)
     if placement is not None:
-        from codesign.records.urdf import arm_id
         pl = Path(placement) if Path(placement).is_absolute() else path.parent / placement
         arm = arm_id(arm, pl)
     try:
@@ -314,7 +317,6 @@ def _readings(pf: Fields, path: Path) -> Readings:
     if not pf.has("readings"):
         pf.used.add("readings")
         return DEFAULT_READINGS
-    from codesign.records.readings_file import check_reading
     rf = pf.sub("readings")
     values = {key: check_reading(key, val, path, f"parameters.readings.{key}") for key, val in rf.table.items()}
     try:
@@ -326,7 +328,6 @@ def _readings(pf: Fields, path: Path) -> Readings:
 def _preset_readings(pf: Fields, path: Path, readings: Readings) -> Readings:
     """parameters.preset / parameters.readings_file (a packaged preset, a readings file; docs/calibration.md)
     under the explicit [parameters.readings] values."""
-    from codesign.records.readings_file import load_readings_file, preset_path
     base = {}
     if pf.has("preset"):
         name = pf.string("preset")
@@ -491,7 +492,6 @@ def load_problem(path, extra_catalogues=(), overrides=None) -> Problem:
     (the command line's --catalogue); overrides: {"arm": name or file, "technology": name or
     list} replacing [problem] arm / technology before validation (a bad value is reported under
     the option's name, --arm / --tech)."""
-    from codesign.infra.files import decode_text, read_input
     p = Path(path)
     data = read_input(p, "problem file")          # size-limited, named errors
     sha = hashlib.sha256(data).hexdigest()
@@ -528,7 +528,6 @@ def load_problem(path, extra_catalogues=(), overrides=None) -> Problem:
     if task is not None and task.reach_m is not None:
         from codesign.problem.task import check_requirement      # the check `pareto --values` uses too
         check_requirement("reach_m", task.reach_m, variables, fixed, arm, source=p)
-    from codesign.path.spec import check_problem_path, parse_path
     task_path = parse_path(root, p, n, catalogue)
     check_problem_path(task_path, objective, p)
     return Problem(str(p), sha, name, description, arm, techs, wrist, variables, fixed, readings,

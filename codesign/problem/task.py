@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 from codesign.errors import DataError
 from codesign.records import quantities
+from codesign.records.arm import load_arm
 
 DEFAULT_TASK_POSES = 32
 DEFAULT_SHARE = 0.95
@@ -100,7 +101,6 @@ def check_requirement(name, value, variables, fixed, arm, option=None, source=No
         if v is not None and x > v.upper[0]:
             quantities.fail(f"at most variables.reach.upper = {v.upper[0]:g} m", value, **where)
         if v is None:
-            from codesign.records.arm import load_arm
             reach = fixed.get("reach", None) or load_arm(arm).reach
             if reach < x:
                 quantities.fail(f"at most the fixed reach {reach:g} m (or make reach a variable)", value, **where)

@@ -14,6 +14,7 @@ from codesign.records.arm_data import (AXES, ActuatorMount, ArmData, ArmSampling
                                        Joint, Link, Wrist, parse_cylinder)
 from codesign.records.fields import Fields, load_toml, package_data_path
 from codesign.errors import DataError, InputError
+from codesign.records.ros_frames import ros_to_dh, tensor_matrix
 
 def _cylinder(f: Fields) -> Cylinder:
     c = parse_cylinder(f)
@@ -29,7 +30,6 @@ ROS_COM_TOLERANCE = 1e-6
 def _link_inertia(lf: Fields, path, joint: Joint, mass, com):
     """The published inertia about the COM (DH axes, kg m^2) from `inertia` (DH axes) or
     `ros_inertial` (ROS link frame, mapped by records.ros_frames), or None."""
-    from codesign.records.ros_frames import ros_to_dh, tensor_matrix
     if lf.has("inertia") and lf.has("ros_inertial"):
         raise DataError(path, f"{lf.prefix}.inertia", "either inertia or ros_inertial, not both")
     if not (lf.has("inertia") or lf.has("ros_inertial")):

@@ -8,6 +8,9 @@ the canonical (file) spelling.
 """
 from __future__ import annotations
 
+import hashlib
+import math
+import sys
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
 from pathlib import Path
@@ -44,7 +47,6 @@ class Catalogue:
     def key(self) -> str:
         """Content hash: equal catalogues have equal keys (used for caches and checkpoints);
         computed once (the records are frozen), as caches and dict lookups ask for it often."""
-        import hashlib
         blob = repr((self.laws, sorted(self.technologies.items()), sorted(self.motors.items()),
                      sorted(self.regions.items())))
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
@@ -120,7 +122,6 @@ PLAUSIBLE = {
 
 def implausible(what: str, name: str, entry) -> list:
     """Phrases naming each value of a technology or motor record far outside PLAUSIBLE, with the range."""
-    import math
     if what == "technologies":
         values = {f"{tab}.{k}": v for tab in ("mass", "inertia") for k, v in getattr(entry, tab).items()}
     elif what == "motors":
@@ -161,7 +162,6 @@ def load_catalogue(*paths, base: Catalogue | None = None, notes=None) -> Catalog
     stderr). The result's `sources` lists "packaged" and then the files. Every technology's
     motor must be in the merged motors.
     """
-    import sys
     base = base or default_catalogue()
     if not paths:
         return base

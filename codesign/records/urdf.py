@@ -18,6 +18,7 @@ into it. Units: m, rad, kg, kg m^2, N m, rad/s.
 """
 from __future__ import annotations
 
+import io
 import math
 from pathlib import Path
 
@@ -52,7 +53,7 @@ def is_urdf_arm(path) -> bool:
 
 def locate_distribution_file(dist: str, rel: str) -> Path:
     """The installed file of Python distribution `dist` whose path ends with `rel`."""
-    from importlib import metadata
+    from importlib import metadata      # lazy: importlib.metadata (~23 ms, the email parser), only for URDF arms
     try:
         files = metadata.distribution(dist).files or []
     except metadata.PackageNotFoundError:
@@ -93,7 +94,6 @@ def arm_id(urdf, placement) -> str:
 def _parse(urdf_path: Path):
     """The URDF's robot (yourdfpy), after a strict XML parse (yourdfpy alone recovers a truncated
     file silently) and the checks of the link tree (_check_tree)."""
-    import io
 
     import yourdfpy                    # here: it imports trimesh (~1 s)
     urdf_path = Path(urdf_path)

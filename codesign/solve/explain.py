@@ -10,7 +10,14 @@ is *tightened*: negative means tightening costs objective (for a maximised objec
 """
 from __future__ import annotations
 
+import dataclasses
+
+import casadi as ca
 import numpy as np
+
+from codesign.metric.baseline import comparison, reference_metrics, region_effect
+from codesign.model.speed_limits import cap_warning, capped_joints
+from codesign.solve.task_constraints import TaskRequirement
 
 ACTIVE_Z = 1e-6          # normalised distance to a variable bound counted as "on the bound"
 ACTIVE_G = 1e-6          # row distance to its bound counted as active
@@ -75,7 +82,6 @@ def explain(nlp, best, metrics) -> tuple[dict, list]:
     out = warnings(nlp, metrics, bounds)
     prob = nlp.problem
     if prob.constraints.motor_speed_limits or (prob.task is not None and prob.task.speed_m_s):
-        from codesign.model.speed_limits import cap_warning, capped_joints
         w = cap_warning(capped_joints(nlp.model, nlp.p_of_x(np.asarray(best.x))))
         out += [w] if w else []
     return expl, out
@@ -84,7 +90,6 @@ def explain(nlp, best, metrics) -> tuple[dict, list]:
 def baseline_of(nlp, metrics) -> tuple:
     """(baseline, region_effect) of a solved design (codesign.metric.baseline): the arm's reference
     design on the solve's own sample, readings, objective region and payload."""
-    from codesign.metric.baseline import comparison, reference_metrics, region_effect
     prob, ev = nlp.problem, nlp.ev
     ref = reference_metrics(nlp.model.arm.path, prob.readings, nlp.sample, nlp.region, nlp.model.catalogue,
                             ev.payload_kg, ev.payload_com)
@@ -105,8 +110,6 @@ def requirement_prices(nlp, sol, best) -> list:
     active set does not change. The payload's price is left out when the objective itself
     depends on the payload (a speed metric under speed_envelope = "pose_torque"): trace it with
     `codesign pareto` instead."""
-    import dataclasses
-    from codesign.solve.task_constraints import TaskRequirement
     task, rows = nlp.problem.task, nlp.transcription.block_slice("task")
     if task is None or rows is None:
         return []
@@ -176,7 +179,6 @@ def mass_expressions(model):
 def total_masses(nlp, p) -> dict:
     """Arm mass (kg): structure bodies plus every actuator, including those the reflected mass
     does not see (housed on the fixed base, e.g. the UR base actuator)."""
-    import casadi as ca
     m = nlp.model
     s_expr, a_expr = mass_expressions(m)
     structure, act = ca.Function("masses", [m.p], [s_expr, ca.vertcat(*a_expr)])(p)

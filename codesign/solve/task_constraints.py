@@ -46,6 +46,7 @@ a C compiler the rows run in CasADi's SX virtual machine (the former path), with
 """
 from __future__ import annotations
 
+import dataclasses
 import sys
 import weakref
 
@@ -54,9 +55,10 @@ import numpy as np
 
 from codesign.codegen.batch import BatchFunction
 from codesign.codegen.build import SERIAL_FLAGS, CompilerError
+from codesign.errors import InputError
 from codesign.infra.cache import digest
 from codesign.infra.provenance import code_fingerprint
-from codesign.metric.sampling import arm_key
+from codesign.metric.sampling import arm_key, draw
 from codesign.metric.smoothing import smooth_quantile_rows
 from codesign.solve.callbacks import VectorCallback
 from codesign.model.arm_model import TORQUE_POSES
@@ -83,9 +85,6 @@ def task_poses(task, sample, model=None) -> np.ndarray:
         return np.array(task.poses_rad, dtype=float)
     if model is None:
         return np.array(sample.q[:task.n_poses], dtype=float)
-    import dataclasses
-    from codesign.errors import InputError
-    from codesign.metric.sampling import draw
     n_raw = TASK_DRAW_FACTOR * task.n_poses
     for _ in range(8):               # a narrow workspace keeps fewer poses: draw more
         try:

@@ -18,13 +18,20 @@ import dataclasses
 import io
 import json
 import re
+import shutil
 
 import numpy as np
 
 from codesign.errors import InputError
 from codesign.infra.atomic import atomic_write
+from codesign.infra.provenance import code_fingerprint
 from codesign.infra.transaction import check_writable
+from codesign.metric.sampling import draw
+from codesign.model.arm_model import ArmKinematics
+from codesign.problem.task import check_requirement
+from codesign.records.quantities import check_values as distinct
 from codesign.solve.ipopt import CONVERGED
+from codesign.solve.multistart import solve
 
 QUANTITIES = {"payload_kg": "kg", "acceleration_m_s2": "m/s^2", "speed_m_s": "m/s", "reach_m": "m",
               "max_cycle_time_s": "s"}
@@ -53,8 +60,6 @@ def check_values(problem, quantity, values, option="--values") -> list:
     """The front's values as floats, each checked as the problem's own [task] requirement is
     (codesign.problem.task.check_requirement: finite, in range, a reach the design can
     have), none twice; an InputError names `option`."""
-    from codesign.problem.task import check_requirement
-    from codesign.records.quantities import check_values as distinct
     vals = distinct(quantity, values, option)
     return [check_requirement(quantity, v, problem.variables, problem.fixed, problem.arm, option=option)
             for v in vals]
@@ -69,10 +74,6 @@ def owned(name: str) -> bool:
 def trace(problem, quantity, values, out_dir, progress=print) -> list:
     """Solve `problem` at each value of the task requirement `quantity`; returns the front's rows.
     values: checked by check_values; out_dir: checked writable (and free of foreign files) first."""
-    from codesign.metric.sampling import draw
-    from codesign.model.arm_model import ArmKinematics
-    from codesign.infra.provenance import code_fingerprint
-    from codesign.solve.multistart import solve
     if quantity not in QUANTITIES:
         raise InputError(f"--quantity: expected one of {', '.join(QUANTITIES)}, got {quantity!r}")
     section = "[path]" if quantity in PATH_QUANTITIES else "[task]"
@@ -130,7 +131,6 @@ def trace(problem, quantity, values, out_dir, progress=print) -> list:
 def _remove_stale_points(out, n: int):
     """Delete point_KK/ folders of an earlier, longer front in `out` (K >= n), once the new front
     is complete: pareto.csv/json then describe every point folder beside them."""
-    import shutil
     for d in out.iterdir():
         m = re.fullmatch(r"point_(\d\d)", d.name)
         if m and int(m.group(1)) >= n and d.is_dir():

@@ -17,6 +17,7 @@ import itertools
 import json
 import multiprocessing
 import os
+import sys
 from dataclasses import asdict, dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -27,8 +28,15 @@ from codesign.infra.atomic import atomic_write
 from codesign.infra.jsonio import dumps
 from codesign.infra.provenance import code_fingerprint as fingerprint
 from codesign.errors import CodesignError
+from codesign.infra.transaction import check_writable
+from codesign.metric.evaluator_cache import EvaluatorCache
 from codesign.metric.sampling import SampleSpec
+from codesign.metric.workspace import design_metrics
+from codesign.records.arm import load_arm
+from codesign.records.catalogue import default_catalogue, load_catalogue
+from codesign.records.readings import Readings
 from codesign.records.regions import DEFAULT_REGION
+from codesign.records.urdf import is_urdf_arm
 
 
 
@@ -62,7 +70,6 @@ class SweepPoint:
     def key(self) -> str:
         """Checkpoint key: the point's fields, the readings resolved to every value, and a
         fingerprint of the package's code and data, so a changed model never reuses a result."""
-        from codesign.records.readings import Readings
         resolved = Readings().replace(**dict(self.readings)).as_dict()
         fields = {k: v for k, v in self._record().items() if k not in ("readings", "catalogue")}
         extra = (point_catalogue(self.catalogue).key,) if self.catalogue else ()   # by content, not path
@@ -92,17 +99,14 @@ class SweepPoint:
 @lru_cache(maxsize=8)
 def _arm_ranges(arm):
     """The sampled joint ranges (rad) of an arm with its own sampler data (URDF arms), else None."""
-    from codesign.records.urdf import is_urdf_arm
     if arm is None or not is_urdf_arm(arm):
         return None
-    from codesign.records.arm import load_arm
     return load_arm(arm).sampling.ranges
 
 
 @lru_cache(maxsize=8)
 def point_catalogue(files: tuple):
     """The catalogue of a point's files (notes about replaced entries are not repeated here)."""
-    from codesign.records.catalogue import load_catalogue
     return load_catalogue(*files, notes=lambda msg: None)
 
 
@@ -110,8 +114,6 @@ def point_catalogue(files: tuple):
 def worker_cache(catalogue: tuple):
     """This worker process's EvaluatorCache for the catalogue of a point's files (the worker owns
     its evaluators; points of one configuration reuse them)."""
-    from codesign.metric.evaluator_cache import EvaluatorCache
-    from codesign.records.catalogue import default_catalogue
     return EvaluatorCache(point_catalogue(catalogue) if catalogue else default_catalogue())
 
 
@@ -120,7 +122,6 @@ def worker_cache(catalogue: tuple):
 def code_fingerprint(arm="ur5e") -> str:
     """SHA-256 of everything a sweep point's numbers depend on: the records, model, metric
     and codegen subpackages, this module, the packaged data and the arm file."""
-    from codesign.records.arm import load_arm
     return fingerprint(("records", "model", "metric", "codegen", "data", "study/sweep.py"),
                        (str(load_arm(arm).path),))
 
@@ -143,9 +144,6 @@ def grid(technologies, ratios, *, reaches=(None,), wrist_positions=(None,), regi
 # ---- worker side ------------------------------------------------------------------------
 def evaluate_point(pt: SweepPoint) -> dict:
     """All sweep metrics of one point (runs in a worker; evaluators are cached per process)."""
-    from codesign.records.readings import Readings
-    from codesign.metric.workspace import design_metrics
-    from codesign.records.arm import load_arm
     arm = load_arm(pt.arm)
     readings = Readings().replace(**dict(pt.readings))
     n = arm.n
@@ -249,7 +247,6 @@ def load_points(out_dir) -> dict:
 
     A checkpoint that cannot be read or is malformed (a foreign file, a disk fault) is moved
     aside to points/corrupt/ with a one-line warning, and its point is recomputed."""
-    import sys
     d = Path(out_dir) / "points"
     out = {}
     if d.exists():
@@ -278,7 +275,6 @@ def owned(name: str) -> bool:
 def check_out(out_dir, option="--out") -> Path:
     """The sweep folder, checked before any work: a folder (or none yet) that can be written and
     holds nothing but a sweep's files (codesign.infra.transaction.check_writable)."""
-    from codesign.infra.transaction import check_writable
     return check_writable(out_dir, option, owned=owned)
 
 
@@ -300,7 +296,6 @@ def run_sweep(points, out_dir, scheduler=None, workers=None, progress=True, chun
     report's background sweeps).
     """
     points = list(dict.fromkeys(points))            # de-duplicate, keep order
-    from codesign.infra.transaction import check_writable
     out = check_writable(out_dir, "out_dir")        # the CLI also refuses foreign files (check_out)
     (out / "points").mkdir(parents=True, exist_ok=True)
     done = load_points(out)

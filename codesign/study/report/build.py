@@ -5,6 +5,7 @@ import time
 
 import pandas as pd
 
+from codesign.codegen.build import cache_root
 from codesign.metric.sampling import SampleSpec
 from codesign.study.report.comparison import paper_comparison
 from codesign.study.report.context import ReportContext
@@ -24,7 +25,6 @@ from codesign.study.report.wrist import wrist_at_elbow, wrist_points
 
 
 def _cache_entries():
-    from codesign.codegen.build import cache_root
     root = cache_root()
     return {p.name for p in root.iterdir()} if root.exists() else set()
 

@@ -8,7 +8,9 @@ argument.
 from __future__ import annotations
 
 import contextlib
+import json
 import os
+import platform
 import threading
 import time
 from pathlib import Path
@@ -16,7 +18,12 @@ from pathlib import Path
 import pandas as pd
 
 from codesign.infra.atomic import atomic_savefig, atomic_write
+from codesign.metric.evaluator import WorkspaceEvaluator
+from codesign.metric.evaluator_cache import load_sample
 from codesign.metric.sampling import SampleSpec
+from codesign.metric.workspace import design_metrics
+from codesign.model.arm_model import ArmModel
+from codesign.records.readings import Readings
 from codesign.study.report.grids import ARM, REGION, ReportGrid
 from codesign.study.report.parallel import partition_points, serial_openmp_in_this_thread
 from codesign.study.report.style import DPI
@@ -35,7 +42,6 @@ def _cpu_model() -> str:
                 return line.split(":", 1)[1].strip()
     except OSError:
         pass
-    import platform
     return platform.processor() or "unknown CPU"
 
 
@@ -107,7 +113,6 @@ class ReportContext:
         the last run of this output folder that did all its work (None if there was none).
         Fresh times are kept in OUT/timings_fresh.json per step, sample and grid, with the CPU
         model and load they were measured at."""
-        import json
         rec.setdefault("solves_computed", 0)
         rec.setdefault("solves_resumed", 0)
         rec["resumed"] = bool(rec["points_resumed"] or rec["solves_resumed"])
@@ -163,12 +168,10 @@ class ReportContext:
 
     def readings_obj(self, extra=()):
         """codesign.records.readings.Readings of the run (with `extra` on top)."""
-        from codesign.records.readings import Readings
         return Readings().replace(**dict(self.merged_readings(extra)))
 
     # -- sample and evaluators (this process)
     def sample(self, spec=None):
-        from codesign.metric.evaluator_cache import load_sample
         return load_sample(ARM, spec or self.spec)
 
     def evaluator(self, tech, wrist=False, readings=(), spec=None):
@@ -178,16 +181,12 @@ class ReportContext:
         readings = self.merged_readings(readings)
         key = (tech, bool(wrist), readings, spec)
         if key not in self._evs:
-            from codesign.metric.evaluator import WorkspaceEvaluator
-            from codesign.model.arm_model import ArmModel
-            from codesign.records.readings import Readings
             model = ArmModel(ARM, tech, Readings().replace(**dict(readings)), bool(wrist))
             self._evs[key] = WorkspaceEvaluator(model, self.sample(spec), model.catalogue.region(REGION))
         return self._evs[key]
 
     def point_metrics(self, ev, p, M_ref):
         """The sweep's metric set of one design (codesign.metric.workspace.design_metrics), here."""
-        from codesign.metric.workspace import design_metrics
         res = {k: v for k, v in design_metrics(ev, p, M_ref).items() if not isinstance(v, list)}
         res["n_poses"] = int(ev.n)
         return res

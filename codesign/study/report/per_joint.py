@@ -10,9 +10,13 @@ import numpy as np
 import pandas as pd
 
 from codesign.infra.atomic import atomic_write
+from codesign.infra.provenance import code_fingerprint
+from codesign.problem.loader import load_problem
 from codesign.records.fields import package_data_path
+from codesign.solve.multistart import solve
 from codesign.study.report.global_ratio import GlobalRatio
 from codesign.study.report.grids import TECHS, at_bound
+from codesign.study.sweep import code_fingerprint as model_fingerprint
 
 
 @dataclass(frozen=True, eq=False)
@@ -29,10 +33,6 @@ def problem_path(tech):
 def solve_per_joint(ctx) -> dict:
     """Solve each technology's per-joint problem (multistart reduced to the grid's) on the report's
     sample; results kept in OUT/solves/<problem>/ and reused on a rerun with the same key."""
-    from codesign.infra.provenance import code_fingerprint
-    from codesign.problem.loader import load_problem
-    from codesign.solve.multistart import solve
-    from codesign.study.sweep import code_fingerprint as model_fingerprint
     solves = {}
     for t in TECHS:
         prob = load_problem(problem_path(t))

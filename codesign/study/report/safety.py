@@ -7,6 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from codesign.model.safety import safe_speed
+from codesign.records.catalogue import default_catalogue
 from codesign.study.report.global_ratio import GlobalRatio
 from codesign.study.report.grids import LABEL, TECHS
 from codesign.study.report.style import COLOR, plain_log_axis, plt, styled
@@ -21,8 +23,6 @@ class SafeSpeeds:
 
 def safe_speeds(ctx, global_ratio: GlobalRatio) -> SafeSpeeds:
     """Transient contact; v_safe(M_gm) is the function (model.safety.safe_speed) the sweep applies."""
-    from codesign.model.safety import safe_speed
-    from codesign.records.catalogue import default_catalogue
     with ctx.timed("safe speed per body region"):
         designs = [("HD 100:1 (reference)" if ref else f"{LABEL[t]} at optimum", t, r, M)
                    for t, r, M, ref in global_ratio.designs()]

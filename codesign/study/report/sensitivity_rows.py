@@ -8,6 +8,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from codesign.metric.sampling import DEG, SampleSpec
+from codesign.model import actuator_laws as act
+from codesign.model.arm_model import calibrate
+from codesign.records.arm import load_arm
+from codesign.records.catalogue import default_catalogue
+from codesign.records.readings import Readings
 from codesign.study.report.grids import ARM
 
 
@@ -71,11 +76,6 @@ def model_signature(tech, readings: dict, reach=None):
     the structure calibration (HD 100:1 housings), the actuator mass and output inertia laws
     at rated torques over ratios 1-400, the Lambda form, the reflected-mass reading and, off the arm's reach, the
     structure-mass exponent. Equal signatures give the same m_max at every pose."""
-    from codesign.model import actuator_laws as act
-    from codesign.model.arm_model import calibrate
-    from codesign.records.arm import load_arm
-    from codesign.records.catalogue import default_catalogue
-    from codesign.records.readings import Readings
     R = Readings().replace(**readings)
     arm = load_arm(ARM)
     cat = default_catalogue()

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import functools
 
+import numpy as np
+
 COLOR = {"hd": "#444444", "gen1": "#1f77b4", "gen2": "#2ca02c", "gen3": "#d62728"}
 DPI = 110
 RC = {"font.size": 8.5, "axes.titlesize": 9, "axes.labelsize": 8.5, "legend.fontsize": 7.5, "axes.grid": True,
@@ -38,7 +40,6 @@ DECADE_SPAN = 10.0     # a panel whose positive values span more than this facto
 def spans_decades(values) -> bool:
     """True if the finite positive `values` span more than a decade (max/min > DECADE_SPAN): on a
     linear axis one outlier would then squash every other point against the origin."""
-    import numpy as np
     v = np.asarray(values, dtype=float)
     v = v[np.isfinite(v) & (v > 0)]
     return v.size > 1 and v.max() / v.min() > DECADE_SPAN

@@ -8,10 +8,16 @@ from dataclasses import dataclass
 
 import pandas as pd
 
+from codesign.infra.provenance import code_fingerprint
+from codesign.problem.loader import load_problem
 from codesign.records.fields import package_data_path
+from codesign.solve.multistart import solve
+from codesign.solve.staged import presolve_band
+from codesign.study.pareto import relative_axis, trace
 from codesign.study.report.grids import LABEL
 from codesign.study.report.per_joint import _cached, _solve
 from codesign.study.report.style import plt, styled
+from codesign.study.sweep import code_fingerprint as model_fingerprint
 
 TASK_TECHS = ("gen2", "gen3", "hd")
 FRONT_TECH = "gen2"
@@ -34,8 +40,6 @@ def problem_path(tech):
 
 
 def _problem(ctx, tech):
-    from codesign.problem.loader import load_problem
-    from codesign.solve.staged import presolve_band
     prob = load_problem(problem_path(tech))
     # on a smaller sample than the problem's own, the smooth median's band widens with it, as a staged
     # solve's sub-sample does (a band fit for 115,000 poses leaves IPOPT stepping between the order
@@ -52,9 +56,6 @@ def _problem(ctx, tech):
 def solve_tasks(ctx) -> dict:
     """Solve each task problem (multistart reduced to the grid's) on the report's sample; results
     in OUT/solves/<problem>/, reused on a rerun with the same problem, sample, starts and code."""
-    from codesign.infra.provenance import code_fingerprint
-    from codesign.solve.multistart import solve
-    from codesign.study.sweep import code_fingerprint as model_fingerprint
     solves = {}
     for t in TASK_TECHS:
         prob = _problem(ctx, t)
@@ -70,7 +71,6 @@ def solve_tasks(ctx) -> dict:
 
 
 def _front(ctx, prob) -> pd.DataFrame:
-    from codesign.study.pareto import trace
     shown = ctx.log if ctx.progress else (lambda *a: None)
     reused = []
 
@@ -126,7 +126,6 @@ def task_results(ctx, solves: dict | None = None) -> TaskResults:
 def _fig_front(ctx, front, reference=None, region="hands_and_fingers"):
     """The front with its context: the HD optimum of the same task drawn (`reference`, m/s) and a
     right-hand axis of the change from the first payload (%), on an axis spanning >= 10 %."""
-    from codesign.study.pareto import relative_axis
     ok = front[front.status == "converged"]
     fig, ax = plt().subplots(1, 1, figsize=(5.5, 3.6))
     ax.plot(ok.payload_kg, ok.objective, "o-", label="median achievable safe speed")
