@@ -17,6 +17,7 @@ from codesign.infra import interrupt
 def build_parser():
     # One module per command, each registering its subcommand; the modules are light (their
     # run functions import the model), so importing them all here keeps start-up fast.
+    # here: each command imports codesign.cli.options, i.e. this package (a cycle at import time)
     from codesign.cli import (actuator, arms, calibrate, codegen, evaluate, fit_actuator, init, pareto, report, solve,
                               sweep, urdf_placement)
     ap = argparse.ArgumentParser(prog="codesign", description=__doc__)

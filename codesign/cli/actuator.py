@@ -19,6 +19,7 @@ def add_parser(sub):
 
 
 def run(args):
+    # lazy: numpy/casadi, not for --help
     from codesign.model import actuator_laws as act
     cat = _catalogue(args)
     tech = cat.get(args.tech)

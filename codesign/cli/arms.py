@@ -14,6 +14,7 @@ def add_parser(sub):
 
 
 def run(args):
+    # lazy: numpy, not for --help
     from codesign.records.arm import load_arm
     arms = [load_arm(p.stem) for p in sorted(package_data_path("arms").glob("*.toml"))]
     rows = [{"name": _stem(a.path), "label": a.name, "reach_m": a.reach, "dof": a.n,

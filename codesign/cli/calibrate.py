@@ -24,6 +24,7 @@ def add_parser(sub):
 
 
 def run(args):
+    # lazy: numpy/casadi/scipy/pandas and modules --help does not load
     from codesign.calibrate.fit import fit
     from codesign.calibrate.problem import load_calibration_problem
     from codesign.calibrate.writer import OUTPUT_FILES, write

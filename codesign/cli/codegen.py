@@ -21,6 +21,7 @@ def add_parser(sub):
 
 
 def run(args):
+    # lazy: numpy/casadi and modules --help does not load
     from codesign.codegen.export import export
     from codesign.infra.transaction import check_writable, output_transaction
     from codesign.model.arm_model import ArmModel
@@ -35,6 +36,7 @@ def run(args):
                                wrist_position=args.wrist_position)
     payload = None
     if args.path is not None:            # validated, like every input, before anything is written
+        # lazy: not loaded by --help (+2 modules)
         from codesign.path.spec import load_path_file
         payload = load_path_file(args.path, model.n, catalogue).payload
     with output_transaction(args.out, owned=_codegen_file) as stage:

@@ -30,6 +30,7 @@ def add_parser(sub):
 
 
 def run(args):
+    # lazy: not loaded by --help (+1 module)
     from codesign.metric.evaluator_cache import EvaluatorCache, arm_record
     readings = _readings_of(args)
     if args.path is not None:                  # the safe cycle time along a path (codesign.path)
@@ -57,6 +58,7 @@ def run(args):
 def _add_baseline(res, args, arm, cache, spec, readings):
     """res['baseline'] (the arm's reference design on the same sample, region, readings and payload,
     compared metric by metric) and res['region_effect'] (codesign.metric.baseline)."""
+    # lazy: numpy, not for --help
     from codesign.metric.baseline import comparison, reference_metrics, region_effect
     catalogue = cache.catalogue
     region = catalogue.region(args.region)
@@ -68,6 +70,7 @@ def _add_baseline(res, args, arm, cache, spec, readings):
 
 def _add_cap_warning(res, arm, catalogue, readings):
     """res['warnings']: the arm's joint speed cap governing a motor (codesign.model.speed_limits)."""
+    # lazy: numpy/casadi, not for --help
     from codesign.model.speed_limits import cap_warning, capped_joints_of
     techs = [catalogue.technology(t) for t in res["technologies"]]
     w = cap_warning(capped_joints_of(arm, techs, res["design"]["gear_ratios"], readings, catalogue))
@@ -75,6 +78,7 @@ def _add_cap_warning(res, arm, catalogue, readings):
 
 
 def _print(res):
+    # lazy: numpy/casadi, not for --help
     from codesign.infra.display import fmt, fmt_list
     from codesign.metric.baseline import baseline_lines
     from codesign.solve.explain import MARGIN_TOL

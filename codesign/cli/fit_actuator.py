@@ -17,6 +17,7 @@ def add_parser(sub):
 
 
 def run(args):
+    # lazy: numpy/casadi and modules --help does not load
     from codesign.infra.atomic import atomic_write
     from codesign.infra.transaction import check_writable_file
     from codesign.study.fit_actuator import fit, load_fit_file, technology_toml

@@ -101,6 +101,7 @@ print_level = 0
 
 
 def run(args):
+    # lazy: numpy and modules --help does not load
     from codesign.infra.atomic import atomic_write
     from codesign.problem.loader import load_problem
     from codesign.records.arm import load_arm

@@ -35,6 +35,7 @@ def _quantity(name):
     """argparse type: a value of the quantity `name`, checked by codesign.records.quantities (the
     code that checks the same quantity in a problem file's [task] and in `pareto --values`)."""
     def parse(text):
+        # lazy: not loaded by --help (+2 modules)
         from codesign.records import quantities
         try:
             return quantities.check(name, text)
@@ -89,6 +90,7 @@ def _floats(text, option):
 
 def _strict_json(obj) -> str:
     """Strict JSON text: a non-finite value is written null, and named on stderr."""
+    # lazy: numpy, not for --help
     from codesign.infra.jsonio import dumps
     nulled = []
     text = dumps(obj, nulled, indent=2)
@@ -99,6 +101,7 @@ def _strict_json(obj) -> str:
 
 def _catalogue(args):
     """The packaged catalogue with the --catalogue files merged over it (in order)."""
+    # lazy: not loaded by --help (+35 modules)
     from codesign.records.catalogue import load_catalogue
     return load_catalogue(*(getattr(args, "catalogue", None) or ()))
 
@@ -131,6 +134,7 @@ def _reading_dict(items):
 
 def _readings_of(args):
     """Readings of a command: defaults, then --preset, then --readings-file, then --set."""
+    # lazy: not loaded by --help (+32 modules)
     from codesign.records.readings_file import resolve
     return resolve(getattr(args, "preset", None), getattr(args, "readings_file", None), _reading_dict(args.set))
 
@@ -168,6 +172,7 @@ def add_placement_option(p):
 def _urdf_arm(args):
     """--arm robot.urdf --placement p.toml -> the one arm identifier the package passes around."""
     if getattr(args, "placement", None):
+        # lazy: numpy, not for --help
         from codesign.records.urdf import arm_id
         if not args.arm:
             raise CodesignError("--placement: give the URDF with --arm robot.urdf")
@@ -184,6 +189,7 @@ def add_sample_options(p):
 def _techs(text, catalogue=None):
     """--tech names in their canonical spelling (HD -> hd), checked against `catalogue` (the packaged
     one merged with --catalogue files; the packaged one alone when None)."""
+    # lazy: not loaded by --help (+35 modules)
     from codesign.records.catalogue import default_catalogue
     cat = catalogue if catalogue is not None else default_catalogue()
     parts = [cat.technology(t.strip()).name for t in text.split(",")]     # canonical spelling (HD -> hd)

@@ -21,6 +21,7 @@ def add_parser(sub):
 
 
 def run(args):
+    # lazy: numpy/casadi, not for --help
     from codesign.problem.loader import load_problem
     from codesign.study.pareto import trace
     problem = load_problem(args.problem)
@@ -32,5 +33,6 @@ def run(args):
         obj = "-" if r["objective"] is None else f"{r['objective']:.5g} {r['objective_unit']}"
         print(f"  {args.quantity} = {r[args.quantity]:g}: {r['status']}, {r['objective_kind']} {obj}")
     print(f"  wrote {args.out}/pareto.csv, pareto.json, pareto.png")
+    # lazy: numpy/casadi, not for --help
     from codesign.solve.ipopt import CONVERGED
     return 0 if all(r["status"] == CONVERGED for r in rows) else EXIT_NOT_CONVERGED

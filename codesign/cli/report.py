@@ -24,11 +24,13 @@ def add_parser(sub):
 
 
 def run(args):
+    # lazy: not loaded by --help (+14 modules)
     from codesign.infra.transaction import check_writable, check_writable_file
     check_writable(args.out)                   # before any work: nothing is sampled, compiled or solved
     for option, target in (("--docs", args.docs), ("--fidelity", args.fidelity)):
         if target:
             check_writable_file(target, option=option)
+    # lazy: numpy/casadi/pandas, not for --help
     from codesign.study.report import build_report
     cmd = f"codesign report --out {args.out}"
     cmd += f" --samples {args.samples}" if args.samples != DEFAULT_N_RAW else ""
@@ -37,6 +39,7 @@ def run(args):
     cmd += f" --preset {args.preset}" if args.preset else ""
     cmd += f" --readings-file {args.readings_file}" if args.readings_file else ""
     cmd += f" --fidelity {args.fidelity}" if args.fidelity else ""
+    # lazy: not loaded by --help (+32 modules)
     from codesign.records.readings_file import base_overrides
     readings = base_overrides(args.preset, args.readings_file)
     spec = SampleSpec(n_raw=args.samples, seed=args.seed)
@@ -50,6 +53,7 @@ def run(args):
 def _report_fidelity(args, spec, cmd, readings, tables):
     """--fidelity FILE: the same report under the paper preset (OUT/preset_paper/), then the
     side-by-side page (codesign.study.report.fidelity)."""
+    # lazy: numpy/casadi/pandas and modules --help does not load
     from codesign.records.readings_file import base_overrides
     from codesign.study.report import build_report
     from codesign.study.report.fidelity import write_fidelity

@@ -36,6 +36,7 @@ def add_parser(sub):
 def load_with_overrides(args):
     """The problem file with the command line's overrides applied, and the record of them (the
     `overrides` of result.json: only what was given)."""
+    # lazy: numpy, not for --help
     from codesign.problem.loader import load_problem
     over, record = {}, {}
     if args.arm:
@@ -61,6 +62,7 @@ def load_with_overrides(args):
                                                                           presolve_poses=args.presolve_poses))
         record["presolve_poses"] = args.presolve_poses
     if args.preset or args.readings_file:
+        # lazy: not loaded by --help (+32 modules)
         from codesign.records.readings_file import base_overrides
         problem = dataclasses.replace(problem, readings=problem.readings.replace(
             **base_overrides(args.preset, args.readings_file)))
@@ -76,9 +78,11 @@ def load_with_overrides(args):
 
 
 def run(args):
+    # lazy: numpy/casadi, not for --help
     from codesign.solve import solve
     problem, overrides = load_with_overrides(args)
     out = Path(args.out) if args.out else Path("results") / problem.name
+    # lazy: numpy/casadi and modules --help does not load
     from codesign.infra.transaction import check_writable
     from codesign.solve.outputs import OUTPUT_FILES
     check_writable(out, owned=OUTPUT_FILES)     # before any work; a folder of other files is not replaced
@@ -88,6 +92,7 @@ def run(args):
         print(f"over the problem file: {', '.join(f'{k} = {v}' for k, v in overrides.items())}")
     res = solve(problem, out, progress=(lambda *a: None) if args.quiet else print, overrides=overrides)
     if res.success:
+        # lazy: numpy, not for --help
         from codesign.infra.display import fmt, fmt_list
         from codesign.metric.baseline import baseline_lines
         m = res.metrics
@@ -120,6 +125,7 @@ def run(args):
 
 def _print_explanation(res):
     """Masses, active bounds and constraints with their prices, and warnings (codesign.solve.explain)."""
+    # lazy: numpy, not for --help
     from codesign.infra.display import fmt
     e = res.explanation
     if e:

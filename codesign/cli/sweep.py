@@ -33,6 +33,7 @@ def add_parser(sub):
 
 
 def run(args):
+    # lazy: numpy/pandas, not for --help
     from codesign.study.sweep import check_out, grid, run_sweep
     check_out(args.out)                     # before any work: a file, an unwritable place or foreign files
     spec = SampleSpec(n_raw=args.samples, seed=args.seed)
@@ -42,6 +43,7 @@ def run(args):
         if any("=" not in kv for kv in pairs):
             raise CodesignError(f"--readings: expected 'name=value;name=value' or 'default', got {group!r}")
         readings.append(dict(kv.split("=", 1) for kv in pairs))
+    # lazy: not loaded by --help (+1 module)
     from codesign.records.readings_file import base_overrides
     base = {k: (tuple(v) if isinstance(v, list) else v)
             for k, v in base_overrides(args.preset, args.readings_file).items()}
@@ -57,6 +59,7 @@ def run(args):
     if args.wrist_position is not None:
         wrists = [None if w.strip() == "none" else _floats(w, "--wrist-position")[0]
                   for w in args.wrist_position.split(",")]
+    # lazy: not loaded by --help (+2 modules)
     from codesign.records.quantities import check
     ratios = [check("ratio", r, "--ratios") for r in _floats(args.ratios, "--ratios")]
     reaches = [None] if args.reach is None else [check("reach", r, "--reach") for r in _floats(args.reach, "--reach")]

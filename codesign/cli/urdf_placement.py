@@ -19,14 +19,17 @@ def add_parser(sub):
 
 
 def run(args):
+    # lazy: numpy, not for --help
     from codesign.records.urdf import placement_skeleton
     if args.out:
+        # lazy: not loaded by --help (+1 module)
         from codesign.infra.transaction import check_writable_file
         check_writable_file(args.out)       # before any work
     text = choose_structure(placement_skeleton(args.urdf, args.base_link, args.tool_link))
     if not args.out:
         print(text, end="")
         return 0
+    # lazy: not loaded by --help (+1 module)
     from codesign.infra.atomic import atomic_write
     atomic_write(args.out, text)
     print(f"wrote {args.out} (edit it, then --arm {args.urdf} --placement {args.out})")
@@ -37,6 +40,7 @@ def choose_structure(text: str) -> str:
     """The skeleton with `structure = "add_actuators"` when subtracting the calibration actuators would
     leave a link without positive mass (light URDF inertials, e.g. the Panda's), said on stderr and in
     the file; checked with the model's own calibration of the skeleton as written."""
+    # lazy: numpy/casadi and modules --help does not load
     from codesign.model.calibration import calibrate
     from codesign.records.arm import load_arm
     from codesign.records.catalogue import default_catalogue

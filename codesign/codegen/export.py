@@ -38,6 +38,7 @@ def export(model, region, out_dir, design=None, flags=codegen.DEFAULT_FLAGS, pat
     lib, _ = codegen.build_library(funcs, name, drivers.driver(name, metric=True), flags, out_dir)
     out = Path(out_dir)
     if path_payload is not None:
+        # lazy: the path programs (+32 codesign modules), only for a [path] export
         from codesign.path.pointwise import PathFunctions
         codegen.build_library(PathFunctions(model, path_payload).functions, "codesign_path", "", flags, out_dir)
     info = {"library": f"lib{name}.so", "header": f"{name}.h", "functions": [f.name() for f in funcs],

@@ -281,6 +281,7 @@ def _read_value(path: Path, key: str, valid, record: bool):
 
 
 def _write_value(path: Path, key: str, value):
+    # lazy: infra.atomic, which a warm evaluate (reading only) never loads
     from codesign.infra.atomic import atomic_write
     atomic_write(path, json.dumps({"key": key, "value": value, "sha256": _value_sha256(key, value)},
                                   allow_nan=False))

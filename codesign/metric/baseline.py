@@ -39,6 +39,7 @@ def reference_metrics(arm, readings, sample, region, catalogue, payload_kg: floa
     and the code, the readings, the poses, the region, the catalogue and the payload, so a warm
     run builds no evaluator for it; else the evaluator is built for this call and dropped (it
     holds the sample's pose data)."""
+    # lazy: modules a warm evaluate does not load
     from codesign.infra.cache import cached_record, digest
     from codesign.metric.evaluator_cache import arm_record
     from codesign.metric.sampling import arm_key
@@ -52,6 +53,7 @@ def reference_metrics(arm, readings, sample, region, catalogue, payload_kg: floa
 
 
 def _reference_metrics(arm, readings, sample, region, catalogue, payload_kg, payload_com) -> dict:
+    # lazy: numpy/casadi and modules a warm evaluate does not load
     from codesign.metric.evaluator import WorkspaceEvaluator
     from codesign.metric.workspace import design_metrics
     from codesign.model.arm_model import ArmModel
@@ -90,6 +92,7 @@ def region_effect(M_gm_kg: float, region, catalogue, readings) -> dict:
     """How much the body region leaves to the design: the safe speed's gain (fraction) if M_gm were
     halved, in `region` and in every region of the catalogue, and whether the region's effective
     mass caps the safe speed (gain below CAPPED_BELOW). Evaluated with the model's own safe_speed."""
+    # lazy: casadi, only when used
     from codesign.model.safety import safe_speed
 
     def gain(reg):
@@ -107,6 +110,7 @@ def region_effect(M_gm_kg: float, region, catalogue, readings) -> dict:
 def baseline_lines(baseline: dict, effect: dict | None) -> list[str]:
     """The console lines of the comparison and the region's effect (one shared wording for
     `solve` and `evaluate`)."""
+    # lazy: infra.display (+2 modules), not loaded by a warm evaluate
     from codesign.infra.display import fmt
     out = [f"  against the reference design ({baseline['description']}):"]
     for r in baseline["comparison"]:

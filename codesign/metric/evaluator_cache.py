@@ -16,6 +16,7 @@ from codesign.records.readings import Readings
 
 def arm_record(arm):
     """The ArmData of `arm` (an ArmData, a path, a packaged name or None: the UR5e)."""
+    # lazy: numpy, only when used
     from codesign.records.arm import ArmData, load_arm
     return arm if isinstance(arm, ArmData) else load_arm(arm)
 
@@ -54,6 +55,7 @@ class EvaluatorCache:
              None if payload_com is None else tuple(payload_com))
         ev = self._evaluators.get(k)
         if ev is None:
+            # lazy: numpy/casadi, only when used
             from codesign.metric.evaluator import WorkspaceEvaluator
             from codesign.model.arm_model import ArmModel
             model = ArmModel(arm, technologies, readings, wrist_delocalised, catalogue=self.catalogue)
@@ -69,6 +71,7 @@ class EvaluatorCache:
     def reference_M_gm(self, arm, readings: Readings, spec: SampleSpec) -> float:
         """M_gm (kg) of the reference arm: the calibration technology at its ratio, unit reach
         (Eq 54's M_gm,100:1,HD for the UR5e). Kept on disk like the sample."""
+        # lazy: numpy, only when used
         import numpy as np
         from codesign.infra.cache import cached_value, digest
 
@@ -86,10 +89,12 @@ def load_sample(arm, spec: SampleSpec) -> PoseSample:
 
 
 def _load_sample(arm, spec: SampleSpec, key: str) -> PoseSample:
+    # lazy: numpy, only when used
     import numpy as np
     from codesign.infra.cache import cached_arrays, digest
 
     def compute():                    # the symbolic model only when the sample is not kept
+        # lazy: numpy/casadi, only when used
         from codesign.model.arm_model import ArmModel
         s = draw(ArmModel.kinematics_of(arm), spec)     # the kinematics alone: no catalogue read
         return {"q": s.q, "det": s.det, "q_sha256": np.array(s.poses_digest())}

@@ -64,6 +64,7 @@ class SampleSpec:
 
 def poses_sha256(q) -> str:
     """SHA-256 of joint angles' bytes (C order, float64): the poses' identity in cache keys."""
+    # lazy: numpy ~0.15 s, not for --help
     import numpy as np
     return hashlib.sha256(np.ascontiguousarray(q, dtype=float).tobytes()).hexdigest()
 
@@ -96,6 +97,7 @@ def det_function(model) -> ca.Function:
     """|det J(q)| (m^3) of the 6x6 geometric Jacobian at reach_scale 1; for an arm of n != 6
     joints sqrt(det(J J^T)) (m^3 too, the product of J's singular values, = |det J| when
     n = 6), the manipulability measure of a redundant arm."""
+    # lazy: casadi (with numpy ~0.2 s), not for --help
     import casadi as ca
     p1 = ca.DM(model.design())
     J = ca.substitute(model.J, model.p, p1)
@@ -106,6 +108,7 @@ def det_function(model) -> ca.Function:
 
 def _canonical(x):
     """A value's exact, hashable form: dataclasses by field, floats by their hex, arrays by their bytes."""
+    # lazy: numpy ~0.15 s, not for --help
     import numpy as np
     if dataclasses.is_dataclass(x) and not isinstance(x, type):
         return (type(x).__name__,) + tuple((f.name, _canonical(getattr(x, f.name))) for f in dataclasses.fields(x))
@@ -122,6 +125,7 @@ def arm_key(arm) -> str:
     """Content key of an arm record (ArmData): every field of the record (an arm changed in memory,
     e.g. dataclasses.replace of a link's mass, is another arm, although it was read from the same
     file), its files and the package's code fingerprint; what keys its sample and its evaluators."""
+    # lazy: numpy and modules --help does not load
     from codesign.infra.cache import digest
     from codesign.infra.provenance import code_fingerprint
     files = arm.files or (arm.path,)
@@ -131,6 +135,7 @@ def arm_key(arm) -> str:
 
 def compiled_det(model):
     """|det J| of many poses (rows of q, rad) through compiled C."""
+    # lazy: numpy/casadi and modules --help does not load
     from codesign.codegen import build as codegen
     from codesign.codegen.drivers import driver
     lib_path, _ = codegen.build_library([det_function(model)], "cs_det", driver("cs_det", maps=("detJ",)))
@@ -145,6 +150,7 @@ def applied_threshold(spec: SampleSpec, reach: float) -> float:
 def draw_arm_sampling(model, spec: SampleSpec) -> np.ndarray:
     """The seeded Latin hypercube of an arm that gives its own sampler data (ArmData.sampling:
     URDF arms): its sampled joints over their ranges, the others fixed (rad)."""
+    # lazy: numpy/scipy.stats, not for --help
     import numpy as np
     from scipy.stats import qmc
     sm = model.arm.sampling
@@ -160,6 +166,7 @@ def draw(model, spec: SampleSpec = SampleSpec(), for_median: bool = True) -> Pos
     """Draw the seeded Latin hypercube and apply the determinant filter. for_median: warn when
     too few poses are kept for a median (False for poses that are not reduced to one, such as a
     task's poses)."""
+    # lazy: numpy ~0.15 s, not for --help
     import numpy as np
     if model.arm.sampling is not None:
         q = draw_arm_sampling(model, spec)
@@ -197,11 +204,13 @@ _warned: set = set()
 def median_rank_error(n: int) -> float:
     """95 % half-width, in quantile (0..1), of the rank of a sample median of n poses:
     the median's rank is Binomial(n, 1/2), sd sqrt(n)/2, so 1.96 sqrt(n)/2 ranks = 0.98/sqrt(n)."""
+    # lazy: numpy ~0.15 s, not for --help
     import numpy as np
     return 0.98 / np.sqrt(n)
 
 
 def _warn_small(n, spec):
+    # lazy: numpy ~0.15 s, not for --help
     import numpy as np
     if spec.key() in _warned:
         return

@@ -19,6 +19,7 @@ from codesign.metric.sampling import SampleSpec, applied_threshold
 def design_metrics(ev, p, M_ref: float, payload_kg: float = 0.0) -> dict:
     """The reported metrics of design p (exact medians and fractions over ev's sample; ev a
     codesign.metric.evaluator.WorkspaceEvaluator)."""
+    # lazy: numpy/casadi, not for --help
     import numpy as np
     from codesign.model.safety import safe_speed
     model = ev.model
@@ -67,6 +68,7 @@ def _median(x) -> float:
     """np.median of the values x, bit for bit (the middle value, or the mean of the two middle
     values of an even count; NaN if any is NaN), without np.median's first-call import of
     numpy.ma (~20 ms of a warm `codesign evaluate`)."""
+    # lazy: numpy ~0.15 s, not for --help
     import numpy as np
     x = np.asarray(x, dtype=float).ravel()
     if x.size == 0 or np.isnan(x).any():
@@ -108,9 +110,11 @@ def evaluate(technologies="hd", ratio=None, ratios=None, reach=None, wrist_at_el
     "pose_torque", in the per-pose joint speed limits; cache: the caller's EvaluatorCache
     (a fresh one for this call if None).
     """
+    # lazy: modules --help does not load
     from codesign.infra.provenance import versions
     from codesign.metric.evaluator_cache import EvaluatorCache, arm_record
     if cache is None:
+        # lazy: not loaded by --help (+3 modules)
         from codesign.records.catalogue import default_catalogue
         cache = EvaluatorCache(catalogue or default_catalogue())
     cat = cache.catalogue

@@ -22,6 +22,7 @@ def add_path_options(p):
 
 
 def run_path(args, readings, catalogue, techs):
+    # lazy: numpy/casadi and modules --help does not load
     from codesign.infra.transaction import check_writable
     from codesign.path.cycle import NotConverged, evaluate_path
     from codesign.path.outputs import PATH_FILES, write_path_result

@@ -31,6 +31,7 @@ class SegmentGrid:
 
 def spline_segment(waypoints, N: int) -> SegmentGrid:
     """Natural cubic spline through waypoints (rad, (m+1, n)) in the chord-length parameter."""
+    # lazy: scipy.interpolate ~0.5 s
     from scipy.interpolate import CubicSpline
     W = np.asarray(waypoints, dtype=float)
     d = np.linalg.norm(np.diff(W, axis=0), axis=1)
@@ -74,6 +75,7 @@ class StraightLineIK:
         R = m.frames[m.n][:3, :3]
         self.f_pose = ca.Function("tool_pose", [m.q, m.p], [m.tool_position, R])
         self.f_J = m.f_J
+        # lazy: the dynamics model (+24 codesign modules), only for straight tool-point lines
         from codesign.model.dynamics import Dynamics
         self.f_drift = Dynamics(m).f_jacobian_drift
         xt, Rt = ca.SX.sym("x", 3), ca.SX.sym("R", 3, 3)

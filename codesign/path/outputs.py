@@ -20,8 +20,10 @@ PATH_FILES = ("path.json", "profile.csv", "profile.png")
 def profile_figure(file, table, title=""):
     """Tool speed against the permissible speed along the path, above the torque and motor-speed
     margins (1 - |tau|/limit, 1 - |q_dot|/limit; the smallest over the joints) at each point."""
+    # lazy: matplotlib ~0.2 s, only for figures
     import matplotlib
     matplotlib.use("Agg")
+    # lazy: matplotlib.pyplot ~0.5 s, only for figures
     import matplotlib.pyplot as plt
     n = sum(1 for c in table.columns if c.startswith("tau") and c.endswith("_limit_N_m"))
     fig, ax = plt.subplots(2, 1, figsize=(10, 6), sharex=True)

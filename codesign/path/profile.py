@@ -47,6 +47,7 @@ def point_limits(nlp, sol, on_line=None):
 
 def profile_table(cycle, sol, Y, D):
     """The profile as a pandas DataFrame (one row per grid point; SI units in the column names)."""
+    # lazy: pandas ~0.5 s
     import pandas as pd
     nlp, prog, n = cycle.nlp, cycle.program, cycle.model.n
     c = sol.c

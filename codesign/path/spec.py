@@ -46,6 +46,7 @@ class PathSpec:
     @property
     def payload(self):
         """(m kg, I 3 x 3 kg m^2, c m) as codesign.model.dynamics takes it."""
+        # lazy: numpy ~0.15 s
         import numpy as np
         return self.payload_kg, np.diag(self.payload_inertia_kg_m2), self.payload_com_m
 

@@ -54,6 +54,7 @@ def _captured_stdout():
 
 def _try(name, value):
     """None if IPOPT accepts name=value, else (kind, detail): kind 'name', 'type' or 'value'."""
+    # lazy: casadi (with numpy ~0.2 s), only to list IPOPT's options
     import casadi as ca
     x = ca.MX.sym("x")
     opts = {f"ipopt.{name}": value, "ipopt.sb": "yes", "print_time": False}

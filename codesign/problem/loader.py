@@ -474,6 +474,7 @@ def _solver_section(root: Fields, path: Path) -> SolverSettings:
     else:
         sf.used.add("ipopt")
     sf.reject_unknown()
+    # here: problem.ipopt_options imports problem.loader (a cycle)
     from codesign.problem.ipopt_options import validate
     ipopt = validate(ipopt, path)        # against IPOPT itself, before any work
     return SolverSettings(multistart, seed, ipopt, print_level, presolve)
@@ -520,12 +521,14 @@ def load_problem(path, extra_catalogues=(), overrides=None) -> Problem:
     constraints = _constraints_section(root, p, objective)
     sample = _sample_section(root, p)
     solver = _solver_section(root, p)
+    # here: problem.task imports problem.loader (a cycle)
     from codesign.problem.task import parse_task
     task = parse_task(root, p, n)
     if task is not None and n < 6:
         raise DataError(p, "task", "an arm of at least 6 joints (the tool translates without rotating in every "
                         "direction)", f"{n} joints")
     if task is not None and task.reach_m is not None:
+        # here: problem.task imports problem.loader (a cycle)
         from codesign.problem.task import check_requirement      # the check `pareto --values` uses too
         check_requirement("reach_m", task.reach_m, variables, fixed, arm, source=p)
     task_path = parse_path(root, p, n, catalogue)

@@ -21,6 +21,7 @@ def package_data_path(*parts: str) -> Path:
 def load_toml(path, what: str = "TOML file") -> dict:
     """The TOML document of a file, read with a size limit (codesign.infra.files; a UTF-8 BOM
     is accepted); DataError naming the file otherwise."""
+    # lazy: not loaded by --help (+2 modules)
     from codesign.infra.files import read_input_text
     path = Path(path)
     text = read_input_text(path, what)

@@ -113,6 +113,7 @@ def _parse(urdf_path: Path):
 def _strict_xml(data: bytes, where):
     """Refuse XML that is not well-formed, naming the element open where it breaks off (fed line
     by line so that the open elements are known when libxml2 stops)."""
+    # lazy: lxml, only for URDF files
     from lxml import etree
     parser, open_elements = etree.XMLPullParser(events=("start", "end")), []
     try:

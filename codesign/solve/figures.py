@@ -8,8 +8,10 @@ from codesign.infra.atomic import atomic_savefig
 
 def distribution_figure(out, nlp, x, result):
     """Write out/distribution.png for the design at variables x of nlp."""
+    # lazy: matplotlib ~0.2 s, only for figures
     import matplotlib
     matplotlib.use("Agg")
+    # lazy: matplotlib.pyplot ~0.5 s, only for figures
     import matplotlib.pyplot as plt
     p = nlp.p_of_x(x)
     m = nlp.ev.masses(p)

@@ -122,8 +122,10 @@ def _solve(problem, nlp, ipopt_log, progress, t0, t_setup, on_start=None) -> Sol
                              last_iterate={"design": nlp.design_dict(least.x), "objective": least.objective,
                                            "constraint_violation": least.constraint_violation}, **common)
     if converged:
+        # here: solve.explain imports solve.multistart (a cycle)
         from codesign.solve.explain import explain
         result.explanation, result.warnings = explain(nlp, best, result.metrics)
+        # here: solve.explain imports solve.multistart (a cycle)
         from codesign.solve.explain import baseline_of
         t_base = time.perf_counter()
         result.baseline, result.region_effect = baseline_of(nlp, result.metrics)

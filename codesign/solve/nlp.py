@@ -118,6 +118,7 @@ class DesignNLP:
                 self.lo[k] = max(self.lo[k], problem.task.reach_m)
                 self.x_init[k] = max(self.x_init[k], self.lo[k])
         if problem.task_path is not None:            # [path]: codesign.path (cycle_time, max_cycle_time_s)
+            # here: path.cycle imports solve.nlp (a cycle)
             from codesign.path.cycle import cycle_for
             self.path_cycle = cycle_for(m, problem.task_path, self.p_of_x(self.x_init))
         self.nx = len(names)
@@ -242,6 +243,7 @@ class DesignNLP:
         return self.built
 
     def _joint_profile(self, z, p_mx):
+        # here: path.joint imports solve.nlp (a cycle)
         from codesign.path.joint import JointProfile
         Mz = self.M * (self.hi - self.lo)[None, :]          # dp/dz
         return JointProfile(self.path_cycle, z, p_mx, Mz, self.p_of_x(self.x_init))
@@ -324,6 +326,7 @@ class DesignNLP:
         if prob.task_path is not None:
             out["path"] = self.path_cycle.report(p)[0]
             out["cycle_time_s"] = out["path"]["cycle_time_s"]
+            # here: path.cycle imports solve.nlp (a cycle)
             from codesign.path.cycle import hd_100_yardstick     # the cycle's yardstick: HD 100:1, same path
             out["path"].update(hd_100_yardstick(self.model, prob.task_path, self.path_cycle.N, out["cycle_time_s"]))
         if not prob.constraints.motor_speed_limits:

@@ -65,5 +65,6 @@ def write_result(result: SolveResult, out_dir, nlp=None):
     atomic_write(out / "starts.csv", _csv(rows))
     atomic_write(out / "solve.log", result.log)
     if result.success and nlp is not None:
+        # here: solve.figures imports solve.outputs (a cycle)
         from codesign.solve.figures import distribution_figure
         distribution_figure(out, nlp, np.asarray(result.x), result.as_dict())

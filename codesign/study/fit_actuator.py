@@ -119,6 +119,7 @@ def predict(tech: Technology, point: Point, quantity: str, laws, readings=DEFAUL
 
 def fit(spec: FitSpec, laws, readings=DEFAULT_READINGS) -> dict:
     """Least-squares fit; returns the fitted Technology, parameters, residuals and diagnostics."""
+    # lazy: scipy.optimize ~0.5 s
     from scipy.optimize import least_squares
     rows = [(p, q, v) for p in spec.points for q, v in p.values.items()]
     x0 = np.log([getattr(spec.base, k.split(".")[0])[k.split(".")[1]] for k in spec.fit])

@@ -170,8 +170,10 @@ def _write(out, quantity, rows, problem):
                                                  indent=2, default=float))
     ok = [r for r in rows if r["status"] == CONVERGED]
     if ok:
+        # lazy: matplotlib ~0.2 s, only for figures
         import matplotlib
         matplotlib.use("Agg")
+        # lazy: matplotlib.pyplot ~0.5 s, only for figures
         import matplotlib.pyplot as plt
         fig, ax = plt.subplots(figsize=(5.5, 3.8))
         y = [r["objective"] for r in ok]

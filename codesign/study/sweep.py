@@ -176,6 +176,7 @@ def _executor(scheduler, workers):
         # spawn, not fork: a forked child of a process that has run OpenMP hangs in libgomp
         ctx = multiprocessing.get_context("spawn")
         return cf.ProcessPoolExecutor(max_workers=workers or os.cpu_count(), mp_context=ctx), None
+    # lazy: distributed ~0.5 s
     from distributed import Client
     if isinstance(scheduler, Client):
         client = scheduler
@@ -309,6 +310,7 @@ def run_sweep(points, out_dir, scheduler=None, workers=None, progress=True, chun
         size = chunk or max(1, -(-len(pts) // n_workers))
         tasks.extend(pts[i:i + size] for i in range(0, len(pts), size))
     if tasks:
+        # lazy: tqdm ~0.04 s
         from tqdm import tqdm
         ex, own_client = _executor(scheduler, workers)
         futs = []

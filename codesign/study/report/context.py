@@ -155,6 +155,7 @@ class ReportContext:
             fn(self, *args)
 
     def figure(self, name, fig, caption):
+        # lazy: matplotlib.pyplot ~0.5 s, only for figures
         import matplotlib.pyplot as plt
         for ext in ("png", "pdf"):
             atomic_savefig(fig, self.out / "figures" / f"{name}.{ext}", dpi=DPI)

@@ -60,6 +60,7 @@ def _fig_histogram(ctx, data):
 
 @styled
 def _fig_map(ctx, designs, data, opt):
+    # lazy: matplotlib/scipy.stats, only when used
     from matplotlib.colors import LogNorm
     from scipy.stats import binned_statistic_2d
     q = ctx.sample().q

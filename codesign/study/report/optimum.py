@@ -42,6 +42,7 @@ def refine_optimum(ev, r, M, wrist=False, xatol=1e-4):
     around the grid minimum; the result is the better of Brent's point and the grid point
     (both evaluated with the same program), so it is never worse than any grid value.
     Returns dict(ratio, M_gm_kg, nfev, source)."""
+    # lazy: scipy.optimize ~0.5 s
     from scipy.optimize import minimize_scalar
     model = ev.model
     wp = 1.0 if wrist else None

@@ -58,6 +58,7 @@ def reach_map(ctx) -> Reach:
 
 @styled
 def _fig10(ctx, df, opt):
+    # lazy: matplotlib (~0.2 s), only for figures
     from matplotlib.colors import TwoSlopeNorm
     fig, axs = plt().subplots(1, 4, figsize=(13, 3.6), sharey=True)
     vals = df.R_100_HD.values               # Eq 54 factor; 1 = no change against the reference

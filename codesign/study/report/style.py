@@ -12,8 +12,10 @@ RC = {"font.size": 8.5, "axes.titlesize": 9, "axes.labelsize": 8.5, "legend.font
 
 
 def plt():
+    # lazy: matplotlib ~0.2 s, only for figures
     import matplotlib
     matplotlib.use("Agg")
+    # lazy: matplotlib.pyplot ~0.5 s, only for figures
     import matplotlib.pyplot as pyplot
     return pyplot
 
@@ -28,6 +30,7 @@ def styled(fn):
 
 
 def plain_log_axis(axis, ticks):
+    # lazy: matplotlib (~0.2 s), only for figures
     from matplotlib.ticker import FixedLocator, NullFormatter, ScalarFormatter
     axis.set_major_locator(FixedLocator(ticks))
     axis.set_major_formatter(ScalarFormatter())
