@@ -1,7 +1,10 @@
 """The import graph of codesign/: no cycles between modules and the stage layering that
 docs/architecture.md states. The graph is read with `ast` (no import runs), counting every
 import, at the top of a module or inside a function: a function-level import hides a cycle
-from Python, not from this test."""
+from Python, not from this test. A function-level import is deliberate or it is a mistake:
+each one says why it is there (a comment on its line, or on the line above its block of
+consecutive imports: "# lazy: pandas ~0.5 s", "# here: X imports this module"), and none
+imports a light stdlib module (LIGHT_STDLIB), which belongs at the top."""
 from __future__ import annotations
 
 import ast
@@ -25,6 +28,11 @@ ALLOWED = {
     "cli": None,                                            # the commands: anything
     "codesign": {"errors"},                                 # the package's lazy public names
 }
+
+
+# stdlib modules too light to be worth a function-level import (issue 18, item 4)
+LIGHT_STDLIB = {"dataclasses", "json", "os", "re", "time", "math", "pathlib", "sys", "subprocess", "textwrap",
+                "hashlib", "itertools"}
 
 
 def _modules() -> dict:
@@ -133,3 +141,79 @@ def test_the_stages_import_only_the_stages_before_them():
 
 def test_every_stage_is_declared():
     assert {_stage(m) for m in import_graph()} <= set(ALLOWED)
+
+
+def function_imports(tree) -> list:
+    """The Import/ImportFrom nodes inside a function (at any depth), in source order."""
+    found = []
+
+    def visit(node, in_function):
+        for ch in ast.iter_child_nodes(node):
+            if in_function and isinstance(ch, (ast.Import, ast.ImportFrom)):
+                found.append(ch)
+            visit(ch, in_function or isinstance(ch, (ast.FunctionDef, ast.AsyncFunctionDef)))
+    visit(tree, False)
+    return sorted(found, key=lambda n: n.lineno)
+
+
+def _has_comment(line: str) -> bool:
+    code, hash_, text = line.partition("#")      # an import line holds no string with a '#'
+    return bool(hash_) and bool(text.strip())
+
+
+def unexplained_imports(source: str) -> list:
+    """Line numbers of the function-level imports of `source` with no reason: no comment on
+    the import's own lines and none on the line directly above its block of consecutive imports."""
+    lines = source.splitlines()
+    bad, block_ok, prev_end = [], False, None
+    for n in function_imports(ast.parse(source)):
+        if n.lineno != (prev_end or 0) + 1:     # a new block: is the line above it a comment?
+            block_ok = n.lineno >= 2 and lines[n.lineno - 2].strip().startswith("#") \
+                and _has_comment(lines[n.lineno - 2])
+        own = any(_has_comment(lines[i - 1]) for i in range(n.lineno, n.end_lineno + 1))
+        if not (own or block_ok):
+            bad.append(n.lineno)
+        prev_end = n.end_lineno
+    return bad
+
+
+def light_stdlib_imports(source: str) -> list:
+    """Line numbers of the function-level imports of a LIGHT_STDLIB module in `source`."""
+    out = []
+    for n in function_imports(ast.parse(source)):
+        names = [a.name for a in n.names] if isinstance(n, ast.Import) else [n.module or ""]
+        if not getattr(n, "level", 0) and any(m.split(".")[0] in LIGHT_STDLIB for m in names):
+            out.append(n.lineno)
+    return out
+
+
+def test_the_checks_find_unexplained_and_light_imports():
+    src = (
+        "import json\n"                                      # module level: not counted
+        "def f():\n"
+        "    import numpy as np\n"                           # 3: no reason
+        "    # lazy: scipy ~1 s\n"
+        "    import scipy\n"                                 # 5, 6: one comment for the block
+        "    from scipy import stats\n"
+        "    x = 1\n"
+        "    import pandas as pd  # lazy: pandas ~0.5 s\n"   # 8: its own comment
+        "    from pandas import (DataFrame,\n"               # 9: a new block, no reason
+        "                        Series)\n"
+        "    import os\n"                                    # 11: light stdlib (and no reason)
+        "    from os import path  #\n"                       # 12: an empty comment is no reason
+        "    return np, scipy, stats, x, pd, DataFrame, Series, os, path\n")
+    assert unexplained_imports(src) == [3, 9, 11, 12]
+    assert light_stdlib_imports(src) == [11, 12]
+
+
+def test_every_function_level_import_says_why():
+    bad = [f"{p.relative_to(PKG.parent)}:{line}" for p in sorted(PKG.rglob("*.py"))
+           for line in unexplained_imports(p.read_text())]
+    assert bad == [], ("function-level imports without a reason comment (\"# lazy: ...\" or \"# here: ...\" on the "
+                       "line or above the block; or move them to the top):\n" + "\n".join(bad))
+
+
+def test_no_function_level_import_of_a_light_stdlib_module():
+    bad = [f"{p.relative_to(PKG.parent)}:{line}" for p in sorted(PKG.rglob("*.py"))
+           for line in light_stdlib_imports(p.read_text())]
+    assert bad == [], "light stdlib modules imported inside a function (import them at the top):\n" + "\n".join(bad)
