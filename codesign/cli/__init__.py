@@ -11,11 +11,13 @@ from codesign import __version__
 from codesign.cli.exit_codes import EXIT_BUG, EXIT_INPUT, EXIT_SIGINT, EXIT_SYSTEM
 from codesign.cli.options import _urdf_arm
 from codesign.errors import CodesignError
+from codesign.infra import interrupt
 
 
 def build_parser():
     # One module per command, each registering its subcommand; the modules are light (their
     # run functions import the model), so importing them all here keeps start-up fast.
+    # here: each command imports codesign.cli.options, i.e. this package (a cycle at import time)
     from codesign.cli import (actuator, arms, calibrate, codegen, evaluate, fit_actuator, init, pareto, report, solve,
                               sweep, urdf_placement)
     ap = argparse.ArgumentParser(prog="codesign", description=__doc__)
@@ -57,7 +59,6 @@ def main(argv=None):
 
 
 def _main(argv):
-    from codesign.infra import interrupt
     with interrupt.handling():
         try:
             ap = build_parser()         # imports the model: a signal during it is handled too

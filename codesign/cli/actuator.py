@@ -5,6 +5,7 @@ import math
 
 from codesign.cli.options import _catalogue, _ranged, _strict_json, add_catalogue_option
 from codesign.errors import CodesignError
+from codesign.records.readings import Readings
 
 
 def add_parser(sub):
@@ -18,8 +19,8 @@ def add_parser(sub):
 
 
 def run(args):
+    # lazy: numpy/casadi, not for --help
     from codesign.model import actuator_laws as act
-    from codesign.records.readings import Readings
     cat = _catalogue(args)
     tech = cat.get(args.tech)
     readings = Readings()

@@ -6,10 +6,12 @@ import sys
 from codesign.cli.options import (_catalogue, _payload_kg, _readings_of, _strict_json, _techs, _vector3, add_design_options,
                                   add_sample_options)
 from codesign.errors import CodesignError
+from codesign.metric.sampling import SampleSpec
+from codesign.metric.workspace import DEFAULT_REGION, evaluate
+from codesign.path.command import add_path_options, run_path
 
 
 def add_parser(sub):
-    from codesign.metric.workspace import DEFAULT_REGION
     p = sub.add_parser("evaluate", help="workspace metrics of one fixed design")
     add_design_options(p)
     p.add_argument("--region", default=DEFAULT_REGION, help=f"ISO/TS 15066 body region (default {DEFAULT_REGION})")
@@ -23,18 +25,15 @@ def add_parser(sub):
                    help="skip the arm's reference design (HD 100:1 for the UR arms) on the same sample "
                         "(the 'baseline' and 'region_effect' of the output)")
     p.add_argument("--json", action="store_true", help="print a JSON object")
-    from codesign.path.command import add_path_options
     add_path_options(p)
     p.set_defaults(func=run)
 
 
 def run(args):
+    # lazy: not loaded by --help (+1 module)
     from codesign.metric.evaluator_cache import EvaluatorCache, arm_record
-    from codesign.metric.sampling import SampleSpec
-    from codesign.metric.workspace import evaluate
     readings = _readings_of(args)
     if args.path is not None:                  # the safe cycle time along a path (codesign.path)
-        from codesign.path.command import run_path
         return run_path(args, readings, _catalogue(args), _techs(args.tech))
     catalogue = _catalogue(args)
     arm = arm_record(args.arm)                 # read once for the whole command
@@ -59,6 +58,7 @@ def run(args):
 def _add_baseline(res, args, arm, cache, spec, readings):
     """res['baseline'] (the arm's reference design on the same sample, region, readings and payload,
     compared metric by metric) and res['region_effect'] (codesign.metric.baseline)."""
+    # lazy: numpy, not for --help
     from codesign.metric.baseline import comparison, reference_metrics, region_effect
     catalogue = cache.catalogue
     region = catalogue.region(args.region)
@@ -70,6 +70,7 @@ def _add_baseline(res, args, arm, cache, spec, readings):
 
 def _add_cap_warning(res, arm, catalogue, readings):
     """res['warnings']: the arm's joint speed cap governing a motor (codesign.model.speed_limits)."""
+    # lazy: numpy/casadi, not for --help
     from codesign.model.speed_limits import cap_warning, capped_joints_of
     techs = [catalogue.technology(t) for t in res["technologies"]]
     w = cap_warning(capped_joints_of(arm, techs, res["design"]["gear_ratios"], readings, catalogue))
@@ -77,6 +78,7 @@ def _add_cap_warning(res, arm, catalogue, readings):
 
 
 def _print(res):
+    # lazy: numpy/casadi, not for --help
     from codesign.infra.display import fmt, fmt_list
     from codesign.metric.baseline import baseline_lines
     from codesign.solve.explain import MARGIN_TOL

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 from codesign.cli.options import _catalogue, _strict_json, add_catalogue_option
 
@@ -16,6 +17,7 @@ def add_parser(sub):
 
 
 def run(args):
+    # lazy: numpy/casadi and modules --help does not load
     from codesign.infra.atomic import atomic_write
     from codesign.infra.transaction import check_writable_file
     from codesign.study.fit_actuator import fit, load_fit_file, technology_toml
@@ -26,7 +28,6 @@ def run(args):
     res = fit(spec, cat.laws)
     snippet = technology_toml(res["technology"], f"fitted by codesign fit-actuator from {args.file}", res["motor"])
     if args.out:
-        from pathlib import Path
         atomic_write(Path(args.out), snippet)
     if args.json:
         out = {k: v for k, v in res.items() if k not in ("technology", "motor")}

@@ -1,14 +1,17 @@
 """`codesign solve`: solve a declared design problem, and print the explanation of its result."""
 from __future__ import annotations
 
+import dataclasses
 import sys
+from pathlib import Path
 
 from codesign.cli.exit_codes import EXIT_NOT_CONVERGED
 from codesign.cli.options import _int_in, _reading_dict, add_catalogue_option, add_readings_file_options
+from codesign.errors import InputError
+from codesign.metric.sampling import MAX_N_RAW
 
 
 def add_parser(sub):
-    from codesign.metric.sampling import MAX_N_RAW
     p = sub.add_parser("solve", help="solve a declared design problem (TOML) with IPOPT")
     p.add_argument("problem", help="problem file, e.g. problems/default.toml")
     p.add_argument("--out", help="output directory (default results/<problem name>)")
@@ -33,8 +36,7 @@ def add_parser(sub):
 def load_with_overrides(args):
     """The problem file with the command line's overrides applied, and the record of them (the
     `overrides` of result.json: only what was given)."""
-    import dataclasses
-    from pathlib import Path
+    # lazy: numpy, not for --help
     from codesign.problem.loader import load_problem
     over, record = {}, {}
     if args.arm:
@@ -60,12 +62,12 @@ def load_with_overrides(args):
                                                                           presolve_poses=args.presolve_poses))
         record["presolve_poses"] = args.presolve_poses
     if args.preset or args.readings_file:
+        # lazy: not loaded by --help (+32 modules)
         from codesign.records.readings_file import base_overrides
         problem = dataclasses.replace(problem, readings=problem.readings.replace(
             **base_overrides(args.preset, args.readings_file)))
         record.update({k: v for k, v in (("preset", args.preset), ("readings_file", args.readings_file)) if v})
     if args.set:
-        from codesign.errors import InputError
         sets = _reading_dict(args.set)
         try:
             problem = dataclasses.replace(problem, readings=problem.readings.replace(**sets))
@@ -76,10 +78,11 @@ def load_with_overrides(args):
 
 
 def run(args):
-    from pathlib import Path
+    # lazy: numpy/casadi, not for --help
     from codesign.solve import solve
     problem, overrides = load_with_overrides(args)
     out = Path(args.out) if args.out else Path("results") / problem.name
+    # lazy: numpy/casadi and modules --help does not load
     from codesign.infra.transaction import check_writable
     from codesign.solve.outputs import OUTPUT_FILES
     check_writable(out, owned=OUTPUT_FILES)     # before any work; a folder of other files is not replaced
@@ -89,6 +92,7 @@ def run(args):
         print(f"over the problem file: {', '.join(f'{k} = {v}' for k, v in overrides.items())}")
     res = solve(problem, out, progress=(lambda *a: None) if args.quiet else print, overrides=overrides)
     if res.success:
+        # lazy: numpy, not for --help
         from codesign.infra.display import fmt, fmt_list
         from codesign.metric.baseline import baseline_lines
         m = res.metrics
@@ -121,6 +125,7 @@ def run(args):
 
 def _print_explanation(res):
     """Masses, active bounds and constraints with their prices, and warnings (codesign.solve.explain)."""
+    # lazy: numpy, not for --help
     from codesign.infra.display import fmt
     e = res.explanation
     if e:

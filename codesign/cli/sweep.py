@@ -1,13 +1,16 @@
 """`codesign sweep`: evaluate a design grid (checkpointed, resumable; local pool or Dask)."""
 from __future__ import annotations
 
+from pathlib import Path
+
 from codesign.cli.options import (_catalogue, _floats, _int_in, _reading_pairs, add_catalogue_option, add_placement_option,
                                   add_readings_file_options, add_sample_options)
 from codesign.errors import CodesignError
+from codesign.metric.sampling import SampleSpec
+from codesign.metric.workspace import DEFAULT_REGION
 
 
 def add_parser(sub):
-    from codesign.metric.workspace import DEFAULT_REGION
     p = sub.add_parser("sweep", help="evaluate a design grid (checkpointed, resumable; local pool or Dask)")
     p.add_argument("--tech", default="hd,gen1,gen2,gen3", help="comma-separated technologies")
     p.add_argument("--ratios", required=True, help="comma-separated global gearing ratios (-)")
@@ -30,8 +33,7 @@ def add_parser(sub):
 
 
 def run(args):
-    from pathlib import Path
-    from codesign.metric.sampling import SampleSpec
+    # lazy: numpy/pandas, not for --help
     from codesign.study.sweep import check_out, grid, run_sweep
     check_out(args.out)                     # before any work: a file, an unwritable place or foreign files
     spec = SampleSpec(n_raw=args.samples, seed=args.seed)
@@ -41,6 +43,7 @@ def run(args):
         if any("=" not in kv for kv in pairs):
             raise CodesignError(f"--readings: expected 'name=value;name=value' or 'default', got {group!r}")
         readings.append(dict(kv.split("=", 1) for kv in pairs))
+    # lazy: not loaded by --help (+1 module)
     from codesign.records.readings_file import base_overrides
     base = {k: (tuple(v) if isinstance(v, list) else v)
             for k, v in base_overrides(args.preset, args.readings_file).items()}
@@ -56,6 +59,7 @@ def run(args):
     if args.wrist_position is not None:
         wrists = [None if w.strip() == "none" else _floats(w, "--wrist-position")[0]
                   for w in args.wrist_position.split(",")]
+    # lazy: not loaded by --help (+2 modules)
     from codesign.records.quantities import check
     ratios = [check("ratio", r, "--ratios") for r in _floats(args.ratios, "--ratios")]
     reaches = [None] if args.reach is None else [check("reach", r, "--reach") for r in _floats(args.reach, "--reach")]

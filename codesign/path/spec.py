@@ -9,6 +9,7 @@ ISO/TS 15066 body region that may be hit along it.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,11 +46,11 @@ class PathSpec:
     @property
     def payload(self):
         """(m kg, I 3 x 3 kg m^2, c m) as codesign.model.dynamics takes it."""
+        # lazy: numpy ~0.15 s
         import numpy as np
         return self.payload_kg, np.diag(self.payload_inertia_kg_m2), self.payload_com_m
 
     def with_grid(self, grid_points: int) -> "PathSpec":
-        import dataclasses
         return dataclasses.replace(self, grid_points=int(grid_points))
 
 

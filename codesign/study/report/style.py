@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import functools
 
+import numpy as np
+
 COLOR = {"hd": "#444444", "gen1": "#1f77b4", "gen2": "#2ca02c", "gen3": "#d62728"}
 DPI = 110
 RC = {"font.size": 8.5, "axes.titlesize": 9, "axes.labelsize": 8.5, "legend.fontsize": 7.5, "axes.grid": True,
@@ -10,8 +12,10 @@ RC = {"font.size": 8.5, "axes.titlesize": 9, "axes.labelsize": 8.5, "legend.font
 
 
 def plt():
+    # lazy: matplotlib ~0.2 s, only for figures
     import matplotlib
     matplotlib.use("Agg")
+    # lazy: matplotlib.pyplot ~0.5 s, only for figures
     import matplotlib.pyplot as pyplot
     return pyplot
 
@@ -26,6 +30,7 @@ def styled(fn):
 
 
 def plain_log_axis(axis, ticks):
+    # lazy: matplotlib (~0.2 s), only for figures
     from matplotlib.ticker import FixedLocator, NullFormatter, ScalarFormatter
     axis.set_major_locator(FixedLocator(ticks))
     axis.set_major_formatter(ScalarFormatter())
@@ -38,7 +43,6 @@ DECADE_SPAN = 10.0     # a panel whose positive values span more than this facto
 def spans_decades(values) -> bool:
     """True if the finite positive `values` span more than a decade (max/min > DECADE_SPAN): on a
     linear axis one outlier would then squash every other point against the origin."""
-    import numpy as np
     v = np.asarray(values, dtype=float)
     v = v[np.isfinite(v) & (v > 0)]
     return v.size > 1 and v.max() / v.min() > DECADE_SPAN
