@@ -27,33 +27,7 @@ PKG = Path(__file__).resolve().parent.parent / "codesign"
 Q = [0.1, -0.7, 1.2, 0.4, 0.9, 0.0]
 
 # A planetary-gearbox actuator (docs/data-files.md's worked example), known only to a user catalogue.
-PLANETARY = """
-[technologies.planetary]
-kind = "conventional"
-motor = "kollmorgen_kbm"
-[technologies.planetary.mass]
-tau_m_c_ref = 0.91
-T_m_c_ref = 2.70
-tau_c_ref = inf
-T_c_ref = 1.0
-tau_g_p_c = inf
-tau_g_m_c = inf
-tau_g_r_c = 60.0
-tau_f_c = 365.0
-OL_m = 0.93
-OL_g = 2.0
-r_p = 1.0
-r_r = 50.0
-N = 1
-[technologies.planetary.inertia]
-zeta_ref = 28977.0
-T_ref = 2.70
-k = 5e-6
-tau_g = 60.0
-OL_g = 2.0
-r_r = 1.0
-N = 1
-"""
+from test_catalogue import PLANETARY  # noqa: E402  (the catalogue tests' worked example)
 
 
 def _calls_of(path: Path, name: str) -> list:
@@ -89,8 +63,8 @@ def test_actuator_laws_take_the_record_and_the_laws():
 
 def test_joint_speed_limits_read_the_callers_motors(tmp_path):
     f = tmp_path / "fast.toml"
-    f.write_text('[motors.fast]\nmax_speed = 900.0\nbase_speed = 600.0\nmax_power = 400.0\nsource = "test"\n'
-                 + PLANETARY.replace('motor = "kollmorgen_kbm"', 'motor = "fast"'))
+    f.write_text(PLANETARY.replace('motor = "kollmorgen_kbm"', 'motor = "fast"')      # its top-level source first
+                 + '[motors.fast]\nmax_speed = 900.0\nbase_speed = 600.0\nmax_power = 400.0\nsource = "test"\n')
     cat = load_catalogue(f, notes=lambda msg: None)
     with pytest.raises(TypeError, match="catalogue"):
         joint_speed_limit(cat.technology("planetary"), 50.0, 10.0)                     # noqa
