@@ -134,14 +134,23 @@ def test_sigterm_leaves_an_earlier_result_intact(tmp_path):
     import sys
     import time
     path = tmp_path / "path.toml"
-    path.write_text(BASE)
+    # 600 intervals: some 30 s of work even with a warm cache, so the signal lands in the middle of it
+    path.write_text(BASE.replace('unit = "deg"', 'unit = "deg"\ngrid_points = 600'))
     out = tmp_path / "out"
     out.mkdir()
     (out / "path.json").write_text('{"earlier": true}')
     proc = subprocess.Popen([sys.executable, "-m", "codesign.cli", "evaluate", "--path", str(path), "--tech", "gen2",
                              "--out", str(out)], cwd=ROOT, env=os.environ.copy(),
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    time.sleep(8)
+    t = time.monotonic()
+    while time.monotonic() - t < 60:            # until the child catches SIGTERM (its handlers are installed)
+        status = Path(f"/proc/{proc.pid}/status").read_text()
+        if int(next(ln for ln in status.splitlines() if ln.startswith("SigCgt:")).split()[1], 16) & (
+                1 << (signal.SIGTERM - 1)):
+            break
+        time.sleep(0.05)
+    time.sleep(3)
+    assert proc.poll() is None, "the evaluation ended before the signal"
     proc.send_signal(signal.SIGTERM)
     assert proc.wait(timeout=300) == 143
     assert [p.name for p in out.iterdir()] == ["path.json"]

@@ -318,9 +318,9 @@ def test_requirement_price_predicts_a_resolve(tmp_path, field, old, new):
 def test_pareto_point_falls_back_to_cold_starts(tmp_path, monkeypatch):
     """A warm-started front point that does not converge is solved again from the problem's own
     starts, and the front records that result."""
-    import codesign.solve.multistart as ms
+    import codesign.study.pareto as pareto
     from codesign.study.pareto import trace
-    real, calls = ms.solve, []
+    real, calls = pareto.solve, []
 
     def flaky(prob, out, **kw):
         res = real(prob, out, **kw)
@@ -329,7 +329,7 @@ def test_pareto_point_falls_back_to_cold_starts(tmp_path, monkeypatch):
             import dataclasses
             res = dataclasses.replace(res, status="Maximum_Iterations_Exceeded", success=False)
         return res
-    monkeypatch.setattr(ms, "solve", flaky)
+    monkeypatch.setattr(pareto, "solve", flaky)                 # the name the front calls
     prob = _load(tmp_path, TASK, "fallback")
     lines = []
     rows = trace(prob, "payload_kg", [4.0, 5.0], tmp_path / "front", progress=lines.append)
