@@ -23,6 +23,7 @@ import numpy as np
 
 from codesign.infra.display import degrees
 from codesign.solve.callbacks import MetricCallback
+from codesign.solve.explain import mass_expressions
 
 
 @dataclass(frozen=True)
@@ -111,10 +112,9 @@ def task_rows(ctx: RowContext) -> RowBlock | None:
 
 def total_mass_rows(ctx: RowContext) -> RowBlock | None:
     """Structure plus every actuator at most max_total_mass_kg: (max - mass) / max >= 0."""
-    bound = getattr(ctx.problem.constraints, "max_total_mass_kg", None)
+    bound = ctx.problem.constraints.max_total_mass_kg
     if bound is None:
         return None
-    from codesign.solve.explain import mass_expressions     # explain imports this module
     s_expr, a_expr = mass_expressions(ctx.model)
     total = ca.Function("total_mass", [ctx.model.p], [s_expr + sum(a_expr)])
     return RowBlock("total_mass", (bound - total(ctx.p)) / bound,
