@@ -49,6 +49,23 @@ def _violation(g, lbg, ubg) -> float:
     return float(max(0.0, np.max(np.asarray(lbg) - g), np.max(g - np.asarray(ubg))))
 
 
+def design_map(layout, problem) -> tuple[np.ndarray, np.ndarray]:
+    """(p0, M) of a problem: its design vector p = p0 + M x, with x its variables in SI units, in
+    declaration order (each entry of a vector variable in turn), and p0 its fixed parameters."""
+    fixed = problem.fixed
+    p0 = layout.pack(ratios=fixed.get("gear_ratios"), torques=fixed.get("torques"),
+                     reach=fixed.get("reach"), wrist_position=fixed.get("wrist_position"))
+    cols = []
+    for v in problem.variables:
+        for k in range(v.size):
+            col = np.zeros(layout.size)
+            idx, factor = layout.entry(v.name, k)
+            col[idx] = factor
+            p0[idx] = 0.0
+            cols.append(col)
+    return p0, np.array(cols).T.reshape(layout.size, len(cols))
+
+
 @dataclass(frozen=True)
 class BuiltNLP:
     """What DesignNLP.build made: the solver, its rows, and the callbacks it calls."""
@@ -89,24 +106,13 @@ class DesignNLP:
                                          payload_com=task.payload_com_m if task is not None else None)
         self.eps = problem.objective.smoothing if eps is None else float(eps)
         # design vector p = p0 + M x (x in SI units of the variables)
-        fixed = problem.fixed
-        layout = m.layout
-        p0 = layout.pack(ratios=fixed.get("gear_ratios"), torques=fixed.get("torques"),
-                         reach=fixed.get("reach"), wrist_position=fixed.get("wrist_position"))
-        cols, lo, hi, x0, names = [], [], [], [], []
+        self.p0, self.M = design_map(m.layout, problem)
+        lo, hi, x0, names = [], [], [], []
         for v in problem.variables:
-            for k in range(v.size):
-                col = np.zeros(layout.size)
-                idx, factor = layout.entry(v.name, k)
-                col[idx] = factor
-                p0[idx] = 0.0
-                cols.append(col)
-                names.append(v.name if v.size == 1 else f"{v.name}[{k + 1}]")     # joints from 1, as printed
+            names += [v.name] if v.size == 1 else [f"{v.name}[{k + 1}]" for k in range(v.size)]  # joints from 1
             lo.extend(v.lower)
             hi.extend(v.upper)
             x0.extend(v.initial)
-        self.M = np.array(cols).T
-        self.p0 = p0
         self.lo, self.hi, self.x_init = np.array(lo), np.array(hi), np.array(x0)
         self.names = names
         self.task_requirement = self.task_poses = self.path_cycle = None

@@ -23,6 +23,7 @@ from codesign.path.cycle import PathCycle
 from codesign.problem.loader import load_problem
 from codesign.records.fields import package_data_path
 from codesign.solve.multistart import solve
+from codesign.solve.nlp import design_map
 from codesign.study.report.global_ratio import GlobalRatio
 from codesign.study.report.grids import LABEL
 from codesign.study.report.per_joint import _cached, _solve
@@ -89,15 +90,10 @@ def solve_cycle(ctx) -> dict | None:
 def design_vector(model, prob, values: dict) -> np.ndarray:
     """The design vector p of `prob`'s model from its fixed parameters and its variables' values
     (values: variable name -> SI value(s), as result.json's `design`; a missing one: its initial)."""
-    f = prob.fixed
-    p = model.layout.pack(ratios=f.get("gear_ratios"), torques=f.get("torques"), reach=f.get("reach"),
-                          wrist_position=f.get("wrist_position"))
-    for v in prob.variables:
-        x = np.atleast_1d(np.asarray(values.get(v.name, v.initial), dtype=float))
-        for k in range(v.size):
-            idx, factor = model.layout.entry(v.name, k)
-            p[idx] = factor * x[k]
-    return p
+    p0, M = design_map(model.layout, prob)
+    x = np.concatenate([np.atleast_1d(np.asarray(values.get(v.name, v.initial), dtype=float))
+                        for v in prob.variables]) if prob.variables else np.zeros(0)
+    return p0 + M @ x
 
 
 def limiting_shares(table: pd.DataFrame) -> dict:
