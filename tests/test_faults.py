@@ -902,9 +902,17 @@ def test_full_disk_names_the_file_of_a_single_file_output(ur5_urdf, tmp_path):
 
 
 # ---- 15. a signal during compilation (issue 20, item 7) -------------------------------------------
-def _compilers_in(folder: Path) -> list[int]:
-    """Live processes (cc, cc1, as, ...) whose working directory is inside folder."""
-    return live_processes(lambda d, fields: os.readlink(d / "cwd").startswith(str(folder)))
+COMPILER_COMMANDS = ("gcc", "cc", "cc1", "as", "collect2", "ld")
+
+
+def _compilers_in(folder: Path, command=None, entry="") -> list[int]:
+    """Live compiler processes (gcc, cc1, as, ...; or only `command`) whose working directory is inside
+    folder (and names `entry`): not the short check that loads a finished library in a child process,
+    which runs there too."""
+    names = COMPILER_COMMANDS if command is None else (command,)
+    return live_processes(lambda d, fields: os.readlink(d / "cwd").startswith(str(folder))
+                          and entry in os.readlink(d / "cwd")[len(str(folder)):]
+                          and (d / "comm").read_text().strip() in names)
 
 
 @pytest.mark.slow
@@ -914,9 +922,11 @@ def test_signal_during_compilation_ends_the_compiler_and_removes_its_files(sig, 
     tmpdir.mkdir()
     p = start(["evaluate", "--tech", "gen2", "--samples", SAMPLES], tmpdir, CODESIGN_CACHE=cache)
     t = time.monotonic()
-    while not _compilers_in(cache) and time.monotonic() - t < 120 and p.poll() is None:
+    # wait for cc1 on an evaluator library (over a second of work even at -O1), not the pose filter's
+    # small library: that one is done within 0.3 s, and a signal timed from it may find the run ending
+    while not _compilers_in(cache, "cc1", "cs_eval") and time.monotonic() - t < 120 and p.poll() is None:
         time.sleep(0.02)
-    if not _compilers_in(cache):
+    if not _compilers_in(cache, "cc1", "cs_eval"):
         p.kill()
         pytest.skip("no compiler was seen running")
     time.sleep(0.3)                                      # cc1 is compiling
