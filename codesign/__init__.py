@@ -25,6 +25,10 @@ _API = {
     "export": "codesign.codegen.export",
     "METRICS": "codesign.metric.registry",
     "evaluate_path": "codesign.path.cycle",
+    "DesignPoint": "codesign.records.design_point",
+    "Setup": "codesign.records.design_point",
+    "Payload": "codesign.records.design_point",
+    "GridShared": "codesign.study.sweep",
 }
 
 __all__ = ["CodesignError", "DataError", "InputError", "__version__", *_API]

@@ -198,9 +198,10 @@ def _fit(problem, progress) -> FitResult:
         if st.x:
             progress("    parameters " + ", ".join(f"{f.name}={v:.5g}" for f, v in zip(problem.free, st.x)))
     runs, best = [], None
+    output = ipopt.StartOutput(None, progress, parameters)
     t_loop = time.perf_counter()
     for i, z0 in enumerate(starts):
-        run, _ = ipopt.run_start(nlp, i, z0, None, f"start {i + 1}/{len(starts)}", progress, parameters,
+        run, _ = ipopt.run_start(nlp, i, z0, f"start {i + 1}/{len(starts)}", output,
                                  clock=(t_loop, i + 1, len(starts)))
         runs.append(run)
         if ipopt.converged(run, acceptable=True) and (best is None or run.objective < best[1]):

@@ -8,6 +8,7 @@ from codesign.cli.options import (_catalogue, _payload_kg, _readings_of, _strict
 from codesign.errors import CodesignError
 from codesign.metric.sampling import SampleSpec
 from codesign.metric.workspace import DEFAULT_REGION, evaluate
+from codesign.records.design_point import DesignPoint, Payload, Setup
 from codesign.path.command import add_path_options, run_path
 
 
@@ -42,9 +43,10 @@ def run(args):
                             f"got {len(args.ratios)}")
     cache = EvaluatorCache(catalogue)
     spec = SampleSpec(n_raw=args.samples, seed=args.seed)
-    res = evaluate(_techs(args.tech, catalogue), ratio=args.ratio, ratios=args.ratios, reach=args.reach,
-                   wrist_position=args.wrist_position, region=args.region, spec=spec, readings=readings, arm=arm,
-                   payload_kg=args.payload_kg, payload_com=args.payload_com, cache=cache)
+    design = DesignPoint(_techs(args.tech, catalogue), ratio=args.ratio, ratios=args.ratios, reach=args.reach,
+                         wrist_position=args.wrist_position)
+    res = evaluate(design, region=args.region, spec=spec, setup=Setup(arm, catalogue, readings),
+                   payload=Payload(args.payload_kg, args.payload_com), cache=cache)
     if not args.no_baseline:
         _add_baseline(res, args, arm, cache, spec, readings)
     _add_cap_warning(res, arm, catalogue, readings)

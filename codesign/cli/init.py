@@ -36,7 +36,7 @@ def add_parser(sub):
     p.set_defaults(func=run)
 
 
-def template(name, arm, arm_ref, tech, objective, region, catalogue_files=(), path="PROBLEM.toml") -> str:
+def template(arm, arm_ref, tech, *, name, objective, region, catalogue_files=(), path="PROBLEM.toml") -> str:
     """The text of a problem file (TOML with comments) for `arm` (an ArmData record, named `arm_ref` in the
     file: a packaged name or an absolute path), `tech` (a Technology), the objective kind and region."""
     lo, hi, x0 = RATIO_BOUNDS.get(tech.kind, RATIO_BOUNDS["mr"])
@@ -116,7 +116,8 @@ def run(args):
     arm = load_arm(args.arm)
     files = [str(Path(c).resolve()) for c in args.catalogue or ()]
     arm_ref = str(Path(args.arm).resolve()) if Path(args.arm).is_file() else args.arm
-    text = template(args.name or out.stem, arm, arm_ref, tech, args.objective, cat.region(args.region).name, files, out)
+    text = template(arm, arm_ref, tech, name=args.name or out.stem, objective=args.objective,
+                    region=cat.region(args.region).name, catalogue_files=files, path=out)
     # check that it loads as `codesign solve` loads it, beside its destination (relative paths resolve there)
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(suffix=".toml", dir=out.parent, prefix=".init-")

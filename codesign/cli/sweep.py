@@ -34,7 +34,7 @@ def add_parser(sub):
 
 def run(args):
     # lazy: numpy/pandas, not for --help
-    from codesign.study.sweep import check_out, grid, run_sweep
+    from codesign.study.sweep import GridShared, check_out, grid, run_sweep
     check_out(args.out)                     # before any work: a file, an unwritable place or foreign files
     spec = SampleSpec(n_raw=args.samples, seed=args.seed)
     readings = []
@@ -69,8 +69,9 @@ def run(args):
     cat = _catalogue(args)                  # read once, before any work (notes replacements)
     techs = [cat.technology(t.strip()).name for t in args.tech.split(",")]          # canonical spelling
     regions = [cat.region(r.strip()).name for r in args.region.split(",")]
+    shared = GridShared(args.arm or "ur5e", spec, tuple(str(Path(c).resolve()) for c in args.catalogue or ()))
     pts = grid(techs, ratios, reaches=reaches, wrist_positions=wrists or [None], regions=regions, readings=readings,
-               arm=args.arm or "ur5e", sample=spec, catalogue=tuple(str(Path(c).resolve()) for c in args.catalogue or ()))
+               shared=shared)
     df = run_sweep(pts, args.out, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet)
     print(f"{len(df)} points; table written to {args.out}/sweep.csv")
     return 0

@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections import OrderedDict
 
 from codesign.metric.sampling import PoseSample, SampleSpec, arm_key, draw
+from codesign.records.design_point import Payload
 from codesign.records.readings import Readings
 
 
@@ -47,12 +48,11 @@ class EvaluatorCache:
         return self._samples[k]
 
     def evaluator(self, arm, technologies: tuple, readings: Readings, wrist_delocalised: bool, spec: SampleSpec,
-                  region_name: str | None = None, payload_kg: float = 0.0, payload_com=None):
-        """The compiled WorkspaceEvaluator of one model configuration on one sample. payload_kg
-        (kg), payload_com (m, 3-tuple, flange axes from the tool point): the payload held against
-        gravity in the joint speed limits of the reading speed_envelope = "pose_torque"."""
-        k = (arm.path, tuple(technologies), readings, bool(wrist_delocalised), spec, region_name, float(payload_kg),
-             None if payload_com is None else tuple(payload_com))
+                  region_name: str | None = None, payload: Payload = Payload()):
+        """The compiled WorkspaceEvaluator of one model configuration on one sample. payload (kg, and
+        its centre in m, flange axes from the tool point): the payload held against gravity in the
+        joint speed limits of the reading speed_envelope = "pose_torque"."""
+        k = (arm.path, tuple(technologies), readings, bool(wrist_delocalised), spec, region_name, payload)
         ev = self._evaluators.get(k)
         if ev is None:
             # lazy: numpy/casadi, only when used
@@ -60,8 +60,8 @@ class EvaluatorCache:
             from codesign.model.arm_model import ArmModel
             model = ArmModel(arm, technologies, readings, wrist_delocalised, catalogue=self.catalogue)
             region = None if region_name is None else self.catalogue.region(region_name)
-            ev = WorkspaceEvaluator(model, self.sample(arm, spec), region, payload_kg=payload_kg,
-                                    payload_com=payload_com)
+            ev = WorkspaceEvaluator(model, self.sample(arm, spec), region, payload_kg=payload.mass_kg,
+                                    payload_com=payload.com_m)
             self._evaluators[k] = ev
             while len(self._evaluators) > self.max_evaluators:
                 self._evaluators.popitem(last=False)

@@ -11,7 +11,8 @@ from __future__ import annotations
 # casadi or the model (tests/test_cli_imports.py); the heavy ones are imported where used.
 import sys
 
-from codesign.records.readings import DEFAULT_READINGS, Readings
+from codesign.records.design_point import DesignPoint, Payload, Setup, gather
+from codesign.records.readings import Readings
 from codesign.records.regions import DEFAULT_REGION  # noqa: F401  (public here too)
 from codesign.metric.sampling import SampleSpec, applied_threshold
 
@@ -94,46 +95,43 @@ def payload_record(payload_kg: float, readings: Readings) -> dict:
     return {"task_payload_kg": float(payload_kg), "payload_in_effective_mass": inside, "payload_effect": words}
 
 
-def evaluate(technologies="hd", ratio=None, ratios=None, reach=None, wrist_at_elbow=False, wrist_position=None,
-             torques=None, region=DEFAULT_REGION, spec: SampleSpec = SampleSpec(),
-             readings: Readings = DEFAULT_READINGS, arm=None, catalogue=None, payload_kg: float = 0.0,
-             payload_com=None, cache=None) -> dict:
+def evaluate(design: DesignPoint | str | tuple = "hd", *, region=DEFAULT_REGION, spec: SampleSpec = SampleSpec(),
+             setup: Setup | None = None, payload: Payload | None = None, cache=None, **fields) -> dict:
     """Metrics of one fixed design on the pose sample.
 
-    technologies: one name or one per joint; ratio / ratios: gearing (-); reach: m
-    (default: the arm's own); wrist_at_elbow: delocalise the wrist actuators, placed at
-    wrist_position (default 1 = elbow); torques: N m per joint; region: ISO/TS 15066 body
-    region for the safe speed; arm: an ArmData, a path or a packaged name; catalogue: a
-    Catalogue (records.catalogue.load_catalogue), the cache's if a cache is given, else the
-    packaged one; payload_kg (kg) and payload_com (m, flange axes, from the tool point): a
-    payload held still in the holding-torque margin and, under the reading speed_envelope =
-    "pose_torque", in the per-pose joint speed limits; cache: the caller's EvaluatorCache
-    (a fresh one for this call if None).
+    design: a DesignPoint (technologies, gear ratio(s) -, torques N m, reach m, wrist position),
+    or the technologies alone (one name or one per joint); region: ISO/TS 15066 body region for
+    the safe speed; spec: the pose sample; setup: the arm, catalogue and readings (Setup; the
+    catalogue is the cache's if a cache is given, else the packaged one); payload: a payload
+    held still (Payload: kg, and its centre in m, flange axes from the tool point), in the
+    holding-torque margin and, under the reading speed_envelope = "pose_torque", in the
+    per-pose joint speed limits; cache: the caller's EvaluatorCache (a fresh one for this call
+    if None). fields: any field of the three objects as a keyword (ratio=, ratios=, torques=,
+    reach=, wrist_position=, wrist_at_elbow=, arm=, catalogue=, readings=, payload_kg=,
+    payload_com=), which replaces the object's.
     """
     # lazy: modules --help does not load
     from codesign.infra.provenance import versions
     from codesign.metric.evaluator_cache import EvaluatorCache, arm_record
+    design, setup, payload = gather("evaluate", design, setup, payload, fields)
     if cache is None:
         # lazy: not loaded by --help (+3 modules)
         from codesign.records.catalogue import default_catalogue
-        cache = EvaluatorCache(catalogue or default_catalogue())
-    cat = cache.catalogue
-    payload_com = None if payload_com is None else tuple(float(x) for x in payload_com)
-    wrist_at_elbow = bool(wrist_at_elbow or wrist_position is not None)
-    arm_data = arm_record(arm)
-    techs = (technologies,) * arm_data.n if isinstance(technologies, str) else tuple(technologies)
-    techs = tuple(cat.canonical(t) for t in techs)        # outputs use one spelling
+        cache = EvaluatorCache(setup.catalogue or default_catalogue())
+    cat, readings = cache.catalogue, setup.readings
+    arm_data = arm_record(setup.arm)
+    techs = tuple(cat.canonical(t) for t in design.per_joint(arm_data.n))        # outputs use one spelling
     reg = cat.region(region)
-    ev = cache.evaluator(arm_data, techs, readings, wrist_at_elbow, spec, reg.name, float(payload_kg), payload_com)
+    ev = cache.evaluator(arm_data, techs, readings, design.wrist_delocalised, spec, reg.name, payload)
     model = ev.model
-    p = model.layout.pack(ratio=ratio, ratios=ratios, torques=torques, reach=reach, wrist_position=wrist_position)
+    p = design.vector(model.layout)
     res = {
         "arm": model.arm.name,
         "technologies": list(techs),
         "design": model.layout.describe(p),
     }
-    res.update(design_metrics(ev, p, cache.reference_M_gm(arm_data, readings, spec), float(payload_kg)))
-    res["payload_com_m"] = list(payload_com) if payload_com is not None else [0.0, 0.0, 0.0]
+    res.update(design_metrics(ev, p, cache.reference_M_gm(arm_data, readings, spec), payload.mass_kg))
+    res["payload_com_m"] = list(payload.com_m) if payload.com_m is not None else [0.0, 0.0, 0.0]
     res.update({
         "n_poses": ev.n,
         "n_raw": ev.sample.n_raw,

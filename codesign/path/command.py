@@ -7,6 +7,7 @@ from pathlib import Path
 from codesign.cli.exit_codes import EXIT_NOT_CONVERGED
 from codesign.cli.options import _strict_json
 from codesign.errors import CodesignError
+from codesign.records.design_point import DesignPoint, Setup
 
 
 def add_path_options(p):
@@ -32,9 +33,10 @@ def run_path(args, readings, catalogue, techs):
     out = Path(args.out) if args.out else Path("results") / f"path-{Path(args.path).stem}-{label}"
     check_writable(out, owned=PATH_FILES)               # before any work
     try:
-        res, table = evaluate_path(args.path, techs, ratio=args.ratio, ratios=args.ratios, reach=args.reach,
-                                   wrist_position=args.wrist_position, readings=readings, arm=args.arm,
-                                   catalogue=catalogue, grid_points=args.grid_points)
+        design = DesignPoint(techs, ratio=args.ratio, ratios=args.ratios, reach=args.reach,
+                             wrist_position=args.wrist_position)
+        res, table = evaluate_path(args.path, design, setup=Setup(args.arm, catalogue, readings),
+                                   grid_points=args.grid_points)
     except NotConverged as exc:
         print(f"NOT CONVERGED: {exc}; nothing written", file=sys.stderr)
         return EXIT_NOT_CONVERGED

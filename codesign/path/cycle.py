@@ -21,7 +21,11 @@ from codesign.path.pointwise import PathProgram
 from codesign.path.profile import profile_table, segment_summary
 from codesign.path.spec import load_path_file
 from codesign.path.topp import ToppNLP
-from codesign.records.readings import DEFAULT_READINGS
+from codesign.records.design_point import DesignPoint, Setup, gather
+
+# the keywords of evaluate_path: a design's and a setup's fields (the payload is the path file's)
+PATH_FIELDS = ("technologies", "ratio", "ratios", "torques", "reach", "wrist_position", "wrist_at_elbow", "arm",
+               "catalogue", "readings")
 
 
 class NotConverged(InputError):
@@ -120,19 +124,22 @@ def grid_convergence(cycle, p, time_N=None, tolerance=None):
             "tolerance": tol, "passed": bool(rel <= tol)}
 
 
-def evaluate_path(path_file, technologies="hd", *, ratio=None, ratios=None, torques=None, reach=None,
-                  wrist_position=None, readings=None, arm=None, catalogue=None, grid_points=None,
-                  compare_hd=True, convergence=True):
+def evaluate_path(path_file, design: DesignPoint | str | tuple = "hd", *, setup: Setup | None = None,
+                  grid_points=None, compare_hd=True, convergence=True, **fields):
     """The safe cycle time of the path in path_file (a TOML file with a [path] table, docs/path.md)
-    at one fixed design (the arguments of codesign.evaluate: technologies, gear ratio(s) -, torques
-    N m, reach m, wrist position -). Returns (result dict, profile DataFrame). The result holds
-    the cycle time (s), per-segment times and limiting constraints, the prices of the
-    requirements, the grid-convergence check and, with compare_hd, the cycle time of HD 100:1 on
-    the same path with the relative gain ("x % shorter cycle")."""
-    readings = readings or DEFAULT_READINGS
-    model = ArmModel(arm, technologies, readings, wrist_position is not None, catalogue=catalogue)
+    at one fixed design. design: a DesignPoint (technologies, gear ratio(s) -, torques N m, reach
+    m, wrist position -) or the technologies alone; setup: the arm, catalogue and readings
+    (Setup); fields: any field of the two as a keyword (ratio=, ratios=, torques=, reach=,
+    wrist_position=, arm=, catalogue=, readings=), as codesign.evaluate takes them; the payload
+    is the path file's. grid_points: intervals per segment (default: the file's). Returns (result
+    dict, profile DataFrame). The result holds the cycle time (s), per-segment times and limiting
+    constraints, the prices of the requirements, the grid-convergence check and, with compare_hd,
+    the cycle time of HD 100:1 on the same path with the relative gain ("x % shorter cycle")."""
+    design, setup, _ = gather("evaluate_path", design, setup, None, fields, accepted=PATH_FIELDS)
+    arm, catalogue, readings = setup.arm, setup.catalogue, setup.readings
+    model = ArmModel(arm, design.technologies, readings, design.wrist_delocalised, catalogue=catalogue)
     spec = load_path_file(path_file, model.n, model.catalogue)
-    p = model.design(ratio=ratio, ratios=ratios, torques=torques, reach=reach, wrist_position=wrist_position)
+    p = design.vector(model.layout)
     cycle = PathCycle(model, spec, p, grid_points)
     sol, _, _ = cycle.solve(p, warm=False)
     if not sol.converged:
@@ -145,7 +152,7 @@ def evaluate_path(path_file, technologies="hd", *, ratio=None, ratios=None, torq
         res["grid_convergence"] = grid_convergence(cycle, p, sol.time_s)
     if compare_hd:
         hd = ArmModel(arm, "hd", readings, catalogue=catalogue)
-        p_hd = hd.design(ratio=100.0, reach=reach)
+        p_hd = hd.design(ratio=100.0, reach=design.reach)
         same = set(model.technologies) == {"hd"} and np.allclose(p_hd, p) and not model.wrist_delocalised
         s_hd = sol if same else PathCycle(hd, spec, p_hd, cycle.N).solve(p_hd, warm=False)[0]
         if not s_hd.converged:

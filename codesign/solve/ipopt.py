@@ -15,6 +15,8 @@ asks (`converged(start, acceptable=True)`).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -90,11 +92,22 @@ def eta_text(t_start, done, total) -> str:
     return f"elapsed {duration(elapsed)}" + (f", about {duration(left)} left" if done < total else "")
 
 
-def run_start(nlp, k, z0, ipopt_log, label, progress, on_start, clock=None, **solve_kw) -> tuple:
+@dataclass(frozen=True)
+class StartOutput:
+    """Where a driver's starts report. ipopt_log: the file IPOPT appends to (a Path; None: no
+    log); progress: prints one line; on_start(start, log text): called after each start (None:
+    nothing)."""
+    ipopt_log: object
+    progress: Callable
+    on_start: Callable | None = None
+
+
+def run_start(nlp, k, z0, label, output: StartOutput, clock=None, **solve_kw) -> tuple:
     """One start: solve, cut its part out of IPOPT's log, report; returns (Start, log text).
-    ipopt_log: the file IPOPT writes (None: no log); clock: (t_start, starts done after this one,
-    total) for the elapsed time and the time left;
+    label: the start's name in the progress lines and the log; output: where it reports;
+    clock: (t_start, starts done after this one, total) for the elapsed time and the time left;
     solve_kw: the NLP's solve_from keywords (a warm start's multipliers, the stage)."""
+    ipopt_log, progress, on_start = output.ipopt_log, output.progress, output.on_start
     logged = ipopt_log is not None and ipopt_log.exists()
     offset = ipopt_log.stat().st_size if logged else 0
     try:

@@ -18,7 +18,7 @@ from codesign.infra import interrupt
 from codesign.infra.provenance import versions
 from codesign.infra.transaction import check_writable, output_transaction
 from codesign.problem import Problem
-from codesign.solve.ipopt import iteration_reporter, run_start
+from codesign.solve.ipopt import StartOutput, iteration_reporter, run_start
 from codesign.solve.nlp import DesignNLP
 from codesign.solve.outputs import append_start, write_result
 from codesign.solve.result import SolveResult
@@ -82,10 +82,10 @@ def _solve(problem, nlp, ipopt_log, progress, t0, t_setup, on_start=None) -> Sol
     else:
         nlp.build(ipopt_log, progress=iteration_reporter(progress, "start"))
         starts, log_lines = [], []
+        output = StartOutput(ipopt_log, progress, on_start)
         t_loop = time.perf_counter()
         for k, z0 in enumerate(zs):
-            st, text = run_start(nlp, k, z0, ipopt_log, f"start {k + 1}/{len(zs)}", progress, on_start,
-                                 clock=(t_loop, k + 1, len(zs)))
+            st, text = run_start(nlp, k, z0, f"start {k + 1}/{len(zs)}", output, clock=(t_loop, k + 1, len(zs)))
             starts.append(st)
             log_lines.append(text)
         converged = [s for s in starts if ipopt.converged(s)]

@@ -26,7 +26,7 @@ import time
 import numpy as np
 
 from codesign.metric.sampling import PoseSample
-from codesign.solve.ipopt import ACCEPTABLE, converged, iteration_reporter, run_start
+from codesign.solve.ipopt import ACCEPTABLE, converged, StartOutput, iteration_reporter, run_start
 from codesign.solve.nlp import DesignNLP
 
 PRESOLVE_FRACTION = 0.02   # the sub-sample: this share of the sample's poses, at least [solver] presolve_poses ...
@@ -156,9 +156,10 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
     sub.build(ipopt_log, progress=iteration_reporter(progress, "presolve"), options=PRESOLVE_OPTIONS,
               stop=dominance)
     starts, logs, presolved = [], [], []
+    output = StartOutput(ipopt_log, progress)    # on_start is called here, after a start is marked dropped
     t_stage = time.perf_counter()            # the start lines' elapsed time and time left count from here
     for k, z0 in enumerate(zs):
-        st, text = run_start(sub, k, z0, ipopt_log, f"start {k + 1}/{len(zs)} ({n_sub} poses)", progress, None,
+        st, text = run_start(sub, k, z0, f"start {k + 1}/{len(zs)} ({n_sub} poses)", output,
                              clock=(t_stage, k + 1, len(zs)), stage="presolve")
         if st.return_status == "User_Requested_Stop":   # (a signal raised in run_start)
             st = dataclasses.replace(st, status="dropped")   # trailing the best finished start: not refined
@@ -178,7 +179,7 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
         tried.append(st0.index)
         label = f"refine start {st0.index + 1} ({nlp.sample.n} poses)"
         # the start point reported is the whole chain's
-        st, text = run_start(nlp, st0.index, sol["x"], ipopt_log, label, progress, None, clock=(t_stage, 1, 1),
+        st, text = run_start(nlp, st0.index, sol["x"], label, output, clock=(t_stage, 1, 1),
                              lam_x0=sol["lam_x"], lam_g0=sol["lam_g"], stage="refine", x0_reported=st0.x0)
         starts.append(st)
         logs.append(text)

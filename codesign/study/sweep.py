@@ -12,6 +12,7 @@ Client) -- the same code path for both.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import dataclasses
 import hashlib
 import itertools
 import json
@@ -126,18 +127,34 @@ def code_fingerprint(arm="ur5e") -> str:
                        (str(load_arm(arm).path),))
 
 
+@dataclass(frozen=True)
+class GridShared:
+    """What every point of a grid shares: arm (a packaged name or a path), sample (the pose
+    sample), catalogue (user catalogue files, merged over the packaged records)."""
+    arm: str = "ur5e"
+    sample: SampleSpec = field(default_factory=SampleSpec)
+    catalogue: tuple = ()
+
+
 def grid(technologies, ratios, *, reaches=(None,), wrist_positions=(None,), regions=(DEFAULT_REGION,),
-         readings=({},), arm="ur5e", sample: SampleSpec = SampleSpec(), catalogue: tuple = (), wrists=None):
-    """The Cartesian product of the given axes as SweepPoints (readings: list of dicts;
-    catalogue: user catalogue files, the same for every point). wrists: the former name of
-    wrist_positions, still accepted."""
-    if wrists is not None:
-        wrist_positions = wrists
+         readings=({},), shared: GridShared | None = None, **fields):
+    """The Cartesian product of the given axes as SweepPoints: technologies (names), ratios (-),
+    reaches (m; None: the arm's own), wrist_positions (-; None: at the wrist), regions (ISO/TS
+    15066 body regions), readings (dicts of reading overrides). shared: the GridShared part of
+    every point; fields: its fields as keywords (arm=, sample=, catalogue=), which replace its
+    own, and wrists=, the former name of wrist_positions, still accepted."""
+    if "wrists" in fields:
+        wrist_positions = fields.pop("wrists")
+    unknown = set(fields) - {"arm", "sample", "catalogue"}
+    if unknown:
+        raise TypeError(f"grid() got an unexpected keyword argument {sorted(unknown)[0]!r}; expected the fields "
+                        f"arm, sample, catalogue (GridShared) or wrists")
+    shared = dataclasses.replace(shared or GridShared(), **fields)
     pts = []
     for tech, r, reach, w, reg, rd in itertools.product(technologies, ratios, reaches, wrist_positions, regions,
                                                         readings):
-        pts.append(SweepPoint(tech, float(r), None, reach, w, reg, tuple(sorted(dict(rd).items())), arm, sample,
-                              tuple(catalogue)))
+        pts.append(SweepPoint(tech, float(r), None, reach, w, reg, tuple(sorted(dict(rd).items())), shared.arm,
+                              shared.sample, tuple(shared.catalogue)))
     return pts
 
 
