@@ -252,3 +252,44 @@ def test_cycle_limiting_shares_and_the_codesign(run):
     page = (out / "results.md").read_text()
     assert "## 11 Safe cycle time on a task path" in page and "(figures/cycle_speed_profile.png)" in page
     assert f"HD 100:1 takes {d.cycle_time_s[HD_100]:.3f} s" in page
+
+
+FRONT_FILE = ROOT / "problems" / "ur5e_cycle_pareto_gen2.toml"
+
+
+def test_cycle_front_is_a_front_within_its_bounds(run, run_cli, tmp_path):
+    """The cycle-time Pareto front (table cycle_pareto): its bounds are the grid's fractions of HD
+    100:1's cycle time, which `codesign evaluate --path` finds again; the lowest M_gm does not rise
+    as the bound loosens; each converged point's cycle, re-solved by codesign.evaluate_path at its
+    design, is within its bound; the cycle co-design (the fastest cycle, same path, grid and
+    constraints) is feasible for every bound it meets, so no front point there has a higher M_gm."""
+    out, _, T, _ = run
+    f = T["cycle_pareto"]
+    assert list(f.bound_fraction_of_hd_100) == list(GRID.cycle_front) and (f.grid_points == GRID.cycle_grid_points).all()
+    hd = _evaluate_path(run_cli, tmp_path / "hd", "hd", 100.0)     # the same path as ur5e_cycle_gen2's
+    assert f.hd_100_cycle_time_s.iloc[0] == pytest.approx(hd["cycle_time_s"], rel=1e-9)
+    assert np.allclose(f.max_cycle_time_s, f.bound_fraction_of_hd_100 * hd["cycle_time_s"], rtol=1e-12)
+    ref = T["global_ratio_sweep"]
+    ref = ref[(ref.technology == "hd") & np.isclose(ref.ratio, 100.0)].M_gm_kg.iloc[0]
+    assert (f.hd_100_M_gm_kg == ref).all()
+    ok = f[f.status == "converged"].sort_values("max_cycle_time_s")
+    assert len(ok) >= 3, f[["max_cycle_time_s", "status"]]
+    assert (np.diff(ok.M_gm_smooth_kg) <= 1e-4 * ok.M_gm_smooth_kg.iloc[:-1]).all(), ok.M_gm_smooth_kg
+    assert np.allclose(ok.R_100_HD, ref / ok.M_gm_kg)
+    assert (ok.total_arm_mass_kg <= 20.6 * (1 + 1e-6)).all()           # the file's max_total_mass_kg
+    for r in ok.itertuples():
+        ev, _ = codesign.evaluate_path(FRONT_FILE, "gen2", ratios=[getattr(r, f"ratio_j{j}") for j in range(1, 7)],
+                                       torques=[getattr(r, f"torque_j{j}_N_m") for j in range(1, 7)],
+                                       grid_points=GRID.cycle_grid_points, convergence=False, compare_hd=False)
+        assert ev["cycle_time_s"] == pytest.approx(r.cycle_time_s, rel=1e-6)
+        assert ev["cycle_time_s"] <= r.max_cycle_time_s * (1 + 1e-3)   # the one NLP's b floor: 0.01 % above
+    cd = T["cycle_designs"].set_index("design").loc[CODESIGN]
+    assert (f.max_cycle_time_s >= cd.cycle_time_s * (1 - 1e-3)).all()   # no bound tighter than the fastest cycle
+    meets = ok[ok.max_cycle_time_s >= cd.cycle_time_s]
+    assert len(meets) and (meets.M_gm_kg <= ref / cd.R_100_HD * (1 + 1e-2)).all()
+    page = (out / "results.md").read_text()
+    assert "**The cycle-time Pareto front.**" in page and "Table `cycle_pareto`" in page
+    assert "(figures/cycle_pareto_gen2.png)" in page and "*cycle_pareto_gen2: Pareto front of" in page
+    assert f"| {ok.max_cycle_time_s.iloc[0]:.3f} |" in page
+    for r in f[f.status != "converged"].itertuples():
+        assert f"{r.max_cycle_time_s:.3f} s ({r.status})" in page

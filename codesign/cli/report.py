@@ -31,7 +31,7 @@ def run(args):
         if target:
             check_writable_file(target, option=option)
     # lazy: numpy/casadi/pandas, not for --help
-    from codesign.study.report import build_report
+    from codesign.study.report import ReportRun, build_report
     cmd = f"codesign report --out {args.out}"
     cmd += f" --samples {args.samples}" if args.samples != DEFAULT_N_RAW else ""
     cmd += f" --seed {args.seed}" if args.seed != DEFAULT_SEED else ""
@@ -43,8 +43,9 @@ def run(args):
     from codesign.records.readings_file import base_overrides
     readings = base_overrides(args.preset, args.readings_file)
     spec = SampleSpec(n_raw=args.samples, seed=args.seed)
-    tables = build_report(args.out, spec, docs_page=args.docs, scheduler=args.scheduler, workers=args.workers,
-                          progress=not args.quiet, command=cmd, readings=readings)
+    tables = build_report(args.out, ReportRun(sample=spec, docs_page=args.docs, scheduler=args.scheduler,
+                                              workers=args.workers, progress=not args.quiet, command=cmd,
+                                              readings=readings))
     if args.fidelity:
         _report_fidelity(args, spec, cmd, readings, tables)
     return 0
@@ -55,15 +56,16 @@ def _report_fidelity(args, spec, cmd, readings, tables):
     side-by-side page (codesign.study.report.fidelity)."""
     # lazy: numpy/casadi/pandas and modules --help does not load
     from codesign.records.readings_file import base_overrides
-    from codesign.study.report import build_report
+    from codesign.study.report import ReportRun, build_report
     from codesign.study.report.fidelity import write_fidelity
     if readings:
         raise InputError("--fidelity compares the default model with the paper preset: give it without "
                          "--preset/--readings-file")
     preset = base_overrides("paper")
     out2 = Path(args.out) / "preset_paper"
-    t2 = build_report(out2, spec, scheduler=args.scheduler, workers=args.workers, progress=not args.quiet,
-                      command=cmd + "   (second run: --preset paper, into OUT/preset_paper)", readings=preset)
+    t2 = build_report(out2, ReportRun(sample=spec, scheduler=args.scheduler, workers=args.workers,
+                                      progress=not args.quiet, readings=preset,
+                                      command=cmd + "   (second run: --preset paper, into OUT/preset_paper)"))
     write_fidelity(args.fidelity, tables, t2, preset, cmd, Path(args.out) / "fidelity.md")
     if not args.quiet:
         print(f"wrote {args.fidelity}")

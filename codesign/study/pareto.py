@@ -85,6 +85,7 @@ def trace(problem, quantity, values, out_dir, progress=print) -> list:
     out.mkdir(parents=True, exist_ok=True)
     sample = draw(ArmKinematics(problem.arm), problem.sample)     # the kinematics alone: no catalogue read
     rows, x_prev = [], None
+    code_path = ("path",) if problem.task_path is not None else ()     # the profile's code is in the solve too
     for k, value in enumerate(values):
         prob = _with_value(problem, quantity, value, x_prev, None if x_prev is None else 1)
         pdir = out / f"point_{k:02d}"
@@ -92,7 +93,9 @@ def trace(problem, quantity, values, out_dir, progress=print) -> list:
         key = {"problem_sha256": problem.sha256, "quantity": quantity, "value": float(value),
                "sample": problem.sample.key(), "warm": x_prev is not None,
                "readings": problem.readings.as_dict(),
-               "code": code_fingerprint(("records", "model", "metric", "data", "solve", "problem"))}
+               "code": code_fingerprint(("records", "model", "metric", "data", "solve", "problem") + code_path)}
+        if problem.task_path is not None:          # a caller may change the file's grid (the report does)
+            key["path_grid_points"] = problem.task_path.grid_points
         res = None
         if (pdir / "pareto_key.json").exists() and (pdir / "result.json").exists():
             try:

@@ -1,7 +1,12 @@
-"""build_report: every analysis in an order that overlaps the sweeps with this process's work."""
+"""build_report: every analysis in an order that overlaps the sweeps with this process's work;
+ReportRun: how a report is run (sample, grid, workers, readings, ...)."""
 from __future__ import annotations
 
+import dataclasses
 import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
 
 import pandas as pd
 
@@ -10,6 +15,7 @@ from codesign.metric.sampling import SampleSpec
 from codesign.study.report.comparison import paper_comparison
 from codesign.study.report.context import ReportContext
 from codesign.study.report.cycle import cycle_results, solve_cycle
+from codesign.study.report.cycle_front import solve_cycle_front
 from codesign.study.report.distribution import distribution
 from codesign.study.report.global_ratio import global_points, global_ratio
 from codesign.study.report.grids import GRIDS, TECHS, ReportGrid
@@ -29,26 +35,74 @@ def _cache_entries():
     return {p.name for p in root.iterdir()} if root.exists() else set()
 
 
-def build_report(out_dir, sample: SampleSpec = SampleSpec(), docs_page=None, scheduler=None, workers=None,
-                 progress=True, grid: ReportGrid = ReportGrid(), command=None, readings=None) -> dict:
+@dataclass(frozen=True)
+class ReportRun:
+    """How one report is run (everything build_report needs but its output folder).
+
+    sample: the pose sample of every analysis (codesign.metric.sampling.SampleSpec);
+    docs_page: also write the page to this file (its PNGs to that folder's figures/), None: not;
+    scheduler: a Dask scheduler address for the sweeps, None: a local process pool;
+    workers: local worker processes, None: the CPU count (as codesign.study.sweep.run_sweep);
+    progress: print progress lines and the timing breakdown;
+    grid: grid sizes, starts and the cycle front's bounds (ReportGrid);
+    command: the command line recorded on the page, None: the equivalent Python call;
+    readings: overrides (reading name -> value in its own unit, e.g.
+    codesign.records.readings_file.base_overrides("paper")) applied to every analysis, None: none.
+    """
+    sample: SampleSpec = SampleSpec()
+    docs_page: str | Path | None = None
+    scheduler: str | None = None
+    workers: int | None = None
+    progress: bool = True
+    grid: ReportGrid = ReportGrid()
+    command: str | None = None
+    readings: Mapping | None = None
+
+
+def as_run(run: ReportRun | SampleSpec = ReportRun(), **fields) -> ReportRun:
+    """build_report's run: `run` (a SampleSpec: ReportRun(sample=run)) with `fields` (ReportRun's
+    field names) over it; an unknown field is a TypeError naming it."""
+    run = ReportRun(sample=run) if isinstance(run, SampleSpec) else run
+    if not isinstance(run, ReportRun):
+        raise TypeError(f"build_report: run: expected a ReportRun or a SampleSpec, got {type(run).__name__}")
+    unknown = set(fields) - {f.name for f in dataclasses.fields(ReportRun)}
+    if unknown:
+        raise TypeError(f"build_report: unknown keyword {', '.join(sorted(unknown))} (ReportRun's fields: "
+                        f"{', '.join(f.name for f in dataclasses.fields(ReportRun))})")
+    return dataclasses.replace(run, **fields) if fields else run
+
+
+def _python_call(out_dir, run: ReportRun) -> str:
+    """The Python call that repeats this run (the page's command when none is given)."""
+    fields = [f"sample=SampleSpec(n_raw={run.sample.n_raw}, seed={run.sample.seed})"]
+    fields += [f"docs_page={str(run.docs_page)!r}"] if run.docs_page else []
+    fields += [f"grid={run.grid!r}"] if run.grid != ReportGrid() else []
+    fields += [f"readings={dict(run.readings)!r}"] if run.readings else []
+    return (f"python -c \"from codesign.study.report import ReportGrid, ReportRun, build_report; "
+            f"from codesign.metric.sampling import SampleSpec; "
+            f"build_report({str(out_dir)!r}, ReportRun({', '.join(fields)}))\"")
+
+
+def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -> dict:
     """Run every analysis, write figures, tables and the results page; return the tables.
 
-    out_dir: output folder (figures/, tables/, sweeps/, solves/, results.md); sample: the pose
-    sample of every analysis; docs_page: also write the page there (PNGs to its figures/ folder);
-    scheduler/workers: as codesign.study.sweep.run_sweep; grid: grid sizes; command: the command
-    line recorded on the page; readings: overrides (name -> value, e.g.
-    codesign.records.readings_file.base_overrides("paper")) applied to every analysis.
+    out_dir: output folder (figures/, tables/, sweeps/, solves/, results.md); run: how (ReportRun).
+    The keywords of earlier releases still work: `fields` are ReportRun's fields over `run`, and a
+    SampleSpec as `run` is ReportRun(sample=...), so build_report(out, SampleSpec(n_raw=3000),
+    grid=g) is build_report(out, ReportRun(sample=SampleSpec(n_raw=3000), grid=g)).
 
     Order: the grids of the global-ratio, wrist and reach analyses run as one background sweep
     while this process builds its evaluators and solves the per-joint, task and cycle problems; the
     sensitivity windows (which need the optima) run as a second background sweep while this
     process draws the figures and does the analytic analyses.
     """
+    run = as_run(run, **fields)
+    sample, grid, docs_page, progress = run.sample, run.grid, run.docs_page, run.progress
     t0 = time.perf_counter()
     before = _cache_entries()
-    ctx = ReportContext(out_dir, sample, grid, scheduler, workers, progress, readings)
+    ctx = ReportContext(out_dir, sample, grid, run.scheduler, run.workers, progress, run.readings)
     ctx.defer_figures = True
-    with one_thread_per_worker(scheduler is None), ctx.backgrounds_stopped_on_error():
+    with one_thread_per_worker(run.scheduler is None), ctx.backgrounds_stopped_on_error():
         with ctx.timed("setup: pose sample"):
             s = ctx.sample()
             ctx.log(f"sample: {s.n:,} poses of {s.n_raw:,} ({100 * s.filtered_fraction:.2f} % filtered)")
@@ -66,6 +120,8 @@ def build_report(out_dir, sample: SampleSpec = SampleSpec(), docs_page=None, sch
                 task_solves = solve_tasks(ctx)
             with ctx.timed("cycle co-design (IPOPT solve of the task path)"):
                 cycle_solve = solve_cycle(ctx)
+            with ctx.timed("cycle-time Pareto front (IPOPT solves along the front)"):
+                cycle_front = solve_cycle_front(ctx)
             bg.result()
         gr = global_ratio(ctx)
         wr = wrist_at_elbow(ctx, gr)
@@ -78,7 +134,7 @@ def build_report(out_dir, sample: SampleSpec = SampleSpec(), docs_page=None, sch
             rf = reachable(ctx, gr)
             tk = task_results(ctx, task_solves)
             dist = distribution(ctx, gr)
-            cy = cycle_results(ctx, gr, cycle_solve)
+            cy = cycle_results(ctx, gr, cycle_solve, cycle_front)
             with ctx.timed("figures (PNG + PDF)"):
                 ctx.draw_deferred()
             bg.result()
@@ -91,11 +147,7 @@ def build_report(out_dir, sample: SampleSpec = SampleSpec(), docs_page=None, sch
         {"analysis": "total (wall, before writing the page)", "time_s": total,
          "points_computed": len(ctx.computed_keys),
          "points_resumed": len(ctx.found_keys - ctx.computed_keys)}]))
-    if command is None:
-        command = (f"python -c \"from codesign.study.report import build_report; "
-                   f"from codesign.metric.sampling import SampleSpec; "
-                   f"build_report({str(out_dir)!r}, SampleSpec(n_raw={sample.n_raw}, seed={sample.seed})"
-                   f"{', docs_page=' + repr(str(docs_page)) if docs_page else ''})\"")
+    command = run.command if run.command is not None else _python_call(out_dir, run)
     t_page = time.perf_counter()
     write_page(ctx, PageInputs(command, global_ratio=gr, reach=rm, wrist=wr, per_joint=pj, safe_speeds=ss,
                                reachable=rf, distribution=dist, sensitivity=sens, comparison=pc, timing=tm,

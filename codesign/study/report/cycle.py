@@ -1,7 +1,8 @@
 """Safe cycle time on the shipped task path (issue 16): the [path] of ur5e_cycle_gen2.toml at fixed
 designs (HD 100:1 and each technology at its optimal global ratio of section 1), each against HD
 100:1 on the same path ("x % shorter cycle"), which constraint limits how much of the path, and the
-co-designed cycle (the problem solved by codesign.solve, its start design beside it).
+co-designed cycle (the problem solved by codesign.solve, its start design beside it), and the
+Pareto front of M_gm against the cycle time (cycle_front).
 
 Every cycle time is the fixed-design time-optimal profile of codesign.path (PathCycle, the same
 solve as `codesign evaluate --path FILE`), on one grid for every row: the problem's path.grid_points
@@ -24,6 +25,7 @@ from codesign.problem.loader import load_problem
 from codesign.records.fields import package_data_path
 from codesign.solve.multistart import solve
 from codesign.solve.nlp import design_map
+from codesign.study.report.cycle_front import CycleFront, fig_front, front_table
 from codesign.study.report.global_ratio import GlobalRatio
 from codesign.study.report.grids import LABEL
 from codesign.study.report.per_joint import _cached, _solve
@@ -52,6 +54,8 @@ class CycleResults:
     problem: object                # the cycle problem as solved (codesign.problem.loader.Problem), for the page
     best: str                      # `design` label of the fastest design
     solve: dict | None = None      # the co-design's result.json record (None: not solved, ReportGrid.cycle_codesign)
+    front: pd.DataFrame | None = None   # table cycle_pareto (None: no front, ReportGrid.cycle_front = ())
+    front_problem: object = None   # the front's problem (ur5e_cycle_pareto_gen2 as solved), for the page
 
 
 def problem_path():
@@ -145,8 +149,10 @@ class _Cycles:
         return row, table
 
 
-def cycle_results(ctx, global_ratio: GlobalRatio, solved: dict | None = None) -> CycleResults:
-    """The section's tables and figure. solved: solve_cycle's record (None: no co-design rows)."""
+def cycle_results(ctx, global_ratio: GlobalRatio, solved: dict | None = None,
+                  front: CycleFront | None = None) -> CycleResults:
+    """The section's tables and figures. solved: solve_cycle's record (None: no co-design rows);
+    front: solve_cycle_front's (None: no Pareto front)."""
     with ctx.timed("safe cycle time on the task path"):
         prob = cycle_problem(ctx)
         N = prob.task_path.grid_points
@@ -188,7 +194,11 @@ def cycle_results(ctx, global_ratio: GlobalRatio, solved: dict | None = None) ->
         profiles = ctx.table("cycle_profiles", pd.concat(
             [tables[d].assign(design=d)[PROFILE_COLUMNS] for d in shown], ignore_index=True))
         ctx.draw(_fig_profile, profiles, designs, shown, prob)
-    return CycleResults(designs, profiles, prob, best, solved)
+        pareto = None
+        if front is not None:
+            pareto = ctx.table("cycle_pareto", front_table(front, M_ref))
+            ctx.draw(fig_front, pareto, front.problem)
+    return CycleResults(designs, profiles, prob, best, solved, pareto, None if front is None else front.problem)
 
 
 @styled

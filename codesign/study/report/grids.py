@@ -19,12 +19,12 @@ GRIDS = "grids"                    # one sweep folder for every grid, so coincid
 
 FIGURES = ("fig8_global_ratio", "fig9_R_global_ratio", "fig10_reach_map", "fig11_wrist_at_elbow",
            "safe_speed_regions", "reachable_fraction", "distribution_histogram", "distribution_map",
-           "sensitivity", "pareto_payload_gen2", "cycle_speed_profile")
+           "sensitivity", "pareto_payload_gen2", "cycle_speed_profile", "cycle_pareto_gen2")
 TABLES = ("global_ratio_sweep", "global_ratio_optima", "wrist_sweep", "wrist_optima", "reach_map",
           "reach_optima", "table3_per_joint_ratios", "table4_R_one_vs_six", "safe_speed_regions",
           "reachable_fraction", "distribution_summary", "sensitivity", "sensitivity_summary",
           "paper_comparison", "task_designs", "task_constraints", "pareto_payload", "cycle_designs",
-          "cycle_profiles", "timing")
+          "cycle_profiles", "cycle_pareto", "timing")
 
 
 @dataclass(frozen=True)
@@ -40,8 +40,12 @@ class ReportGrid:
     max_extensions: int = 4
     multistart: int = 2                # per-joint solves (Table 3)
     sensitivity_reach: float = 0.6     # m, reach of the structure-mass-exponent rows
-    cycle_grid_points: int | None = None   # cycle section: intervals per path segment (None: the problem's, 50)
+    cycle_grid_points: int | None = None   # cycle section: intervals per path segment (None: each problem's own: 50, the front's 20)
     cycle_codesign: bool = True        # cycle section: also solve the cycle co-design (ReportGrid.multistart starts)
+    # cycle section: the bounds of the cycle-time Pareto front, as fractions of HD 100:1's cycle time
+    # on the same path and grid, tightest first (the first point gets ReportGrid.multistart starts,
+    # each later one a warm start); (): no front
+    cycle_front: tuple = (0.88, 0.92, 0.96, 1.0)
 
 
 def ratio_grid(tech, n):

@@ -127,7 +127,8 @@ def _header(a, ctx, command, global_ratio):
       f"{g.n_reach_ratios} ratios (HD also 100:1); sensitivity windows of {g.window_points} points over "
       f"[r/{g.window_factor:g}, r x {g.window_factor:g}] around the default optimum r; per-joint solves with "
       f"{g.multistart} IPOPT starts (also the task and cycle problems); the task path of section 11 on "
-      f"{cycle_grid} intervals per segment{'' if g.cycle_codesign else ', without the co-design'}. "
+      f"{cycle_grid} intervals per segment{'' if g.cycle_codesign else ', without the co-design'}"
+      f"{f', its cycle-time Pareto front at {len(g.cycle_front)} bounds' if g.cycle_front else ', without the cycle-time front'}. "
       f"Every grid ran through `codesign.study.sweep.run_sweep` (checkpoints in "
       f"`OUT/sweeps/`). Tables: `OUT/tables/*.csv`; figures: `OUT/figures/*.png|pdf`.")
     a("")
@@ -494,6 +495,50 @@ def _cycle(a, cycle, fig):
             a(f" The co-design did not converge ({row.status}); no co-designed cycle is reported.")
     a("")
     fig("cycle_speed_profile")
+    if cycle.front is not None:
+        _cycle_front(a, cycle.front, cycle.front_problem, fig)
+
+
+def _cycle_front(a, front, prob, fig):
+    ok = front[front.status == "converged"]
+    hd = front.iloc[0]
+    fractions = ", ".join(f"{f:g}" for f in front.bound_fraction_of_hd_100)
+    a(f"**The cycle-time Pareto front.** `problems/{prob.name}.toml`, the reverse problem on the same path: the "
+      f"lowest M_gm (hands and fingers) of the Gen2 arm, gearing and torques free under the same total-mass bound, "
+      f"whose time-optimal safe cycle takes at most `path.max_cycle_time_s`. The bounds are {fractions} times HD "
+      f"100:1's cycle time on this path at {prob.task_path.grid_points} intervals per segment "
+      f"({hd.hd_100_cycle_time_s:.3f} s; `ReportGrid.cycle_front`, `ReportGrid.cycle_grid_points`, the file's own "
+      f"grid: 20), tightest first, on this sample, by an epsilon-constraint sweep (`codesign pareto "
+      f"problems/{prob.name}.toml --quantity max_cycle_time_s`; the first point with {prob.solver.multistart} starts, "
+      f"each later one warm from the previous optimum). `cycle reached` is the fixed-design time-optimal cycle at "
+      f"each optimum (as `codesign evaluate --path`); R is HD 100:1's M_gm on this sample "
+      f"({hd.hd_100_M_gm_kg:.3f} kg) over the point's; the arm and actuator masses include the actuators on the "
+      f"base (HD 100:1: {hd.hd_100_total_arm_mass_kg:.2f} kg and {hd.hd_100_actuator_mass_kg:.2f} kg). A point that "
+      f"did not converge is listed with its status and no numbers. Table `cycle_pareto`:")
+    a("")
+    a(md_table(front, ["max_cycle_time_s", "bound_fraction_of_hd_100", "status", "M_gm_kg", "R_100_HD", "cycle_time_s",
+                       "shorter_cycle_than_hd_100", "total_arm_mass_kg", "actuator_mass_kg", "objective_per_unit"],
+               {"max_cycle_time_s": ".3f", "bound_fraction_of_hd_100": ".3g", "M_gm_kg": ".4f", "R_100_HD": FACTOR,
+                "cycle_time_s": ".4f", "shorter_cycle_than_hd_100": PCT1, "total_arm_mass_kg": ".2f",
+                "actuator_mass_kg": ".2f", "objective_per_unit": ".3g"},
+               {"max_cycle_time_s": "cycle-time bound (s)", "bound_fraction_of_hd_100": "bound / HD 100:1 cycle",
+                "M_gm_kg": "lowest M_gm (kg)", "R_100_HD": "R_100:1,HD", "cycle_time_s": "cycle reached (s)",
+                "shorter_cycle_than_hd_100": "shorter than HD 100:1 (%)", "total_arm_mass_kg": "arm mass (kg)",
+                "actuator_mass_kg": "actuators (kg)", "objective_per_unit": "dM_gm/dbound (kg/s)"}))
+    a("")
+    bad = front[front.status != "converged"]
+    if len(ok) >= 2:
+        lo, hi = ok.loc[ok.max_cycle_time_s.idxmin()], ok.loc[ok.max_cycle_time_s.idxmax()]
+        a(f"From a bound of {hi.max_cycle_time_s:.3f} s to {lo.max_cycle_time_s:.3f} s "
+          f"({100 * (1 - lo.max_cycle_time_s / hi.max_cycle_time_s):.1f} % shorter) the lowest M_gm rises from "
+          f"{hi.M_gm_kg:.3f} kg to {lo.M_gm_kg:.3f} kg ({100 * (lo.M_gm_kg / hi.M_gm_kg - 1):+.1f} %) and the actuators "
+          f"from {hi.actuator_mass_kg:.2f} kg to {lo.actuator_mass_kg:.2f} kg; at the tightest bound the cycle is "
+          f"{100 * lo.shorter_cycle_than_hd_100:.1f} % shorter than HD 100:1's at R = {lo.R_100_HD:.2f}.")
+    if len(bad):
+        a(" Not converged (no result shown): " + ", ".join(
+            f"{r.max_cycle_time_s:.3f} s ({r.status})" for r in bad.itertuples()) + ".")
+    a("")
+    fig("cycle_pareto_gen2")
 
 
 def _count(df, col) -> int:
