@@ -39,7 +39,7 @@ TABLE_COLUMNS = ["bound_fraction_of_hd_100", "max_cycle_time_s", "status", "M_gm
 class CycleFront:
     """The front as solved (solve_cycle_front), before the section's table is made of it."""
     rows: list                     # codesign.study.pareto.trace's rows (with each optimum's `design`)
-    problem: object                # the front's problem (codesign.problem.loader.Problem), bound of the last point
+    problem: object                # the front's problem (codesign.problem.loader.Problem; the file's own bound)
     hd_100: dict                   # HD 100:1 on the same path and grid: cycle_time_s (s), masses (kg)
 
 
@@ -62,7 +62,8 @@ def front_problem(ctx):
     if ctx.spec.n_raw < prob.sample.n_raw:
         eps = presolve_band(eps, prob.sample.n_raw, ctx.spec.n_raw)
     # on a larger sample, staged: an iteration's work is then the poses' more than the profile's
-    # (164,000 raw poses, grid 20: a warm point 62 s staged against 117 s whole, the same optimum)
+    # (the default 164,000 raw poses, grid 20: the front 243 s staged against 545 s whole, the same
+    # optima; docs/path.md)
     staged = STAGED_POSES if ctx.spec.n_raw > prob.sample.n_raw else prob.solver.presolve_poses
     solver = dataclasses.replace(prob.solver, multistart=g.multistart, presolve_poses=staged)
     return dataclasses.replace(prob, sample=ctx.spec, readings=prob.readings.replace(**dict(ctx.readings)),

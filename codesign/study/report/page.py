@@ -508,10 +508,10 @@ def _cycle_front(a, front, prob, fig):
       f"whose time-optimal safe cycle takes at most `path.max_cycle_time_s`. The bounds are {fractions} times HD "
       f"100:1's cycle time on this path at {prob.task_path.grid_points} intervals per segment "
       f"({hd.hd_100_cycle_time_s:.3f} s; `ReportGrid.cycle_front`, `ReportGrid.cycle_grid_points`, the file's own "
-      f"grid: 20), tightest first, on this sample, by an epsilon-constraint sweep (`codesign pareto "
-      f"problems/{prob.name}.toml --quantity max_cycle_time_s`; the first point with {prob.solver.multistart} starts, "
+      f"grid: 20), tightest first, on this sample, by an epsilon-constraint sweep (as `codesign pareto` traces it "
+      f"with `--quantity max_cycle_time_s`; the first point with {prob.solver.multistart} starts, "
       f"each later one warm from the previous optimum). `cycle reached` is the fixed-design time-optimal cycle at "
-      f"each optimum (as `codesign evaluate --path`); R is HD 100:1's M_gm on this sample "
+      f"each optimum (as `codesign evaluate --path FILE`); R is HD 100:1's M_gm on this sample "
       f"({hd.hd_100_M_gm_kg:.3f} kg) over the point's; the arm and actuator masses include the actuators on the "
       f"base (HD 100:1: {hd.hd_100_total_arm_mass_kg:.2f} kg and {hd.hd_100_actuator_mass_kg:.2f} kg). A point that "
       f"did not converge is listed with its status and no numbers. Table `cycle_pareto`:")
