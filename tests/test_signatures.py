@@ -36,5 +36,4 @@ def test_no_function_takes_a_long_parameter_list():
     found = []
     for path in sorted(PKG.rglob("*.py")):
         found += long_signatures(ast.parse(path.read_text()), str(path.relative_to(PKG.parent)))
-    found = [f for f in found if "build_report()" not in f]
     assert not found, "give these a parameter object:\n  " + "\n  ".join(found)
