@@ -25,9 +25,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 os.environ.setdefault("CODESIGN_CACHE", str(Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
                                             / "codesign-test"))
-# -O1 rather than -O3: every library of the suite compiles in about half the time (CI compiles each
-# once, on a cold cache); the flags are part of every cache key, and no test depends on -O3's speed.
-os.environ.setdefault("CODESIGN_CFLAGS", "-O1 -fPIC -shared -fopenmp -fno-math-errno")
+# The package's own compiler flags (codesign.codegen.build: -O1, and -Og for the [task] rows), so
+# the suite builds the libraries users get; CODESIGN_CFLAGS, if set, applies to both here too.
 
 
 def pytest_collection_modifyitems(config, items):

@@ -32,13 +32,16 @@ class CompilerError(CodesignError):
 
 
 def _default_flags() -> tuple:
-    """The compiler flags of every library: -O3 and the rest, or the whitespace-separated
-    CODESIGN_CFLAGS (e.g. "-O1 -fPIC -shared -fopenmp -fno-math-errno": about half the compile
-    time of -O3 for a slower library; the test suite uses it, CI compiles every library once).
-    The flags are part of every cache key, so libraries of other flags are never mixed up."""
+    """The compiler flags of every library: -O1 and the rest, or the whitespace-separated
+    CODESIGN_CFLAGS (e.g. "-O3 -fPIC -shared -fopenmp -fno-math-errno"). -O1, not -O3: on the
+    pose programs -O3 buys nothing and costs compile time (gen2 with a region, 115,232 poses:
+    an objective and a report pass 408 ms at -O3, 411 ms at -O1, bit-identical values and
+    gradients; compile and load 8.6 s against 6.4 s; AMD EPYC, load 2.2;
+    `python benchmarks/bench_compile_flags.py`). The flags are part of every cache key, so
+    libraries of other flags are never mixed up."""
     env = os.environ.get("CODESIGN_CFLAGS")
     if env is None:
-        return ("-O3", "-fPIC", "-shared", "-fopenmp", "-fno-math-errno")
+        return ("-O1", "-fPIC", "-shared", "-fopenmp", "-fno-math-errno")
     flags = tuple(env.split())
     if not {"-fPIC", "-shared"} <= set(flags):
         raise CompilerError(f"CODESIGN_CFLAGS: expected compiler flags that include -fPIC and -shared (a shared "
@@ -47,10 +50,12 @@ def _default_flags() -> tuple:
 
 
 DEFAULT_FLAGS = _default_flags()
-# A few-row function of one long expression (the [task] rows: ~80,000 instructions, called on 32
-# poses): gcc's -O3 takes 44 s on it and -O1 27 s, for 1.3 against 1.8 ms a design (AMD EPYC, load
-# 0; -O0: 3 s, 3.6 ms). -O1 unless CODESIGN_CFLAGS says otherwise; serial, so no -fopenmp.
-SERIAL_FLAGS = DEFAULT_FLAGS if "CODESIGN_CFLAGS" in os.environ else ("-O1", "-fPIC", "-shared", "-fno-math-errno")
+# A few-row function of one long expression (the [task] rows of problems/default.toml: 2 MB of C,
+# called on 32 poses): compiled at -O1 in 62 s, at -Og in 10 s and at -O0 in 7 s, for 2.1, 2.0 and
+# 5.5 ms per pass with the same output (AMD EPYC, load 1.7-2.5; benchmarks/bench_compile_flags.py). -Og
+# unless CODESIGN_CFLAGS says otherwise: a cold solve of a [task] problem waited most of a minute
+# for -O1. Serial, so no -fopenmp.
+SERIAL_FLAGS = DEFAULT_FLAGS if "CODESIGN_CFLAGS" in os.environ else ("-Og", "-fPIC", "-shared", "-fno-math-errno")
 
 
 def find_compiler() -> str:

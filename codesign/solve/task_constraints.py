@@ -41,7 +41,7 @@ Evaluation: the NLP's rows run as compiled C (TaskRequirement.compiled_rows: the
 their Jacobian in p, generated from the same SX expressions, with the task's numbers (payload,
 acceleration, speed) and the references as inputs, so one library per model serves every task
 and every point of a Pareto front; content-keyed in $CODESIGN_CACHE, codesign.codegen.batch).
-The first build costs a compile (57 to 78 s at -O3 on 2 cores for the UR5e with a speed); without
+The first build costs a compile (9 s at -Og for problems/default.toml on 2 cores; codegen.build.SERIAL_FLAGS); without
 a C compiler the rows run in CasADi's SX virtual machine (the former path), with a warning.
 """
 from __future__ import annotations
