@@ -15,8 +15,15 @@ acceleration a_k = (b_{k+1} - b_k) / (2 ds) (b is linear in s on the interval). 
   the segment's region at the reflected mass in the direction of motion;
 * continuous torque over the whole cycle, one row per joint: the RMS torque (trapezoid over
   each interval's end values, gravity during the dwells) within T_j / OL_j:
-  sum tau^2 dt + sum g^2 t_dwell - (T_j / OL_j)^2 T_cycle, through lifted running sums (a row
-  touching every grid point would make the Jacobian's coloring cost a sweep per grid point).
+  sum tau^2 dt + sum g^2 t_dwell - (T_j / OL_j)^2 T_cycle.
+
+What IPOPT solves is smaller than this row list (its KKT system, not the function evaluations,
+was the cost): the motor-speed and safety rows are linear in c, so they enter as upper bounds
+on c (the smallest of c <= -row(0) / (d row / dc) at each point, derived from the rows
+themselves), and the RMS rows are written directly over the grid (each touches every speed,
+but its Hessian stays tridiagonal). `f_rows` still gives every row in the family layout above,
+with lifted running sums r of the RMS sums (the `lift` rows, 0 at `lifted`), for the per-point
+report; the bound multipliers are folded back into the rows' multipliers and into dT/dP.
 
 Objective: the cycle time T = sum_k 2 ds / (c_k + c_{k+1}) + the dwells. In b the problem is
 Verscheure's convex one except the RMS row; the speed variable c keeps the time's derivatives
@@ -54,9 +61,9 @@ class ToppSolution:
     segment_times_s: np.ndarray   # traversal time of each segment (s), dwells excluded
     status: str                   # IPOPT's return status
     converged: bool
-    lam_p: np.ndarray             # IPOPT's parameter multipliers (ToppNLP.sensitivity: dT/dP)
-    lam_g: np.ndarray
-    g: np.ndarray                 # the rows at the solution
+    lam_p: np.ndarray             # parameter multipliers, the bounds' included (ToppNLP.sensitivity: dT/dP)
+    lam_g: np.ndarray             # multipliers of the rows of f_rows (ToppNLP.family_slices layout)
+    g: np.ndarray                 # the rows of f_rows at the solution (family_slices layout)
     iterations: int
     seconds: float
 
@@ -105,9 +112,8 @@ class ToppNLP:
         rows, nd = point_size(n), design_size(n)
         fi, fp = _interval_function(n), _point_function(n)
         c = ca.SX.sym("c", K)
-        # lifted running sums r[:, k] = (sum (tau_j/T_j)^2 dt (n), elapsed time) up to point k: the RMS
-        # rows then touch a few variables each instead of every grid point (a dense row would make the
-        # Jacobian's coloring, and so building the NLP, cost as many sweeps as there are grid points)
+        # lifted running sums r[:, k] = (sum (tau_j/T_j)^2 dt (n), elapsed time) up to point k: only for
+        # the family layout of f_rows (the solved NLP sums over the grid directly)
         r = ca.SX.sym("r", n + 1, K)
         P = ca.SX.sym("P", rows * K + nd)
         Y = ca.reshape(P[:rows * K], rows, K)
@@ -137,10 +143,13 @@ class ToppNLP:
             i0 += N + 1
         T_cycle = sum(seg_times) + float(self.dwells.sum())
         inc = ca.horzcat(*incs)                          # (n+1, K): K-1 steps, then the last dwell
+
+        def rms_rows(total):
+            # sum (tau/T)^2 dt - (T_j/OL_j / T_j)^2 T_cycle <= 0: the RMS torque over the cycle within T_j/OL_j
+            return (total[:n] - (Tc / T_ref) ** 2 * total[n]) / RMS_TIME_SCALE_S
+
         lift = ca.vec(r[:, 1:] - r[:, :-1] - inc[:, :-1])
-        total = r[:, -1] + inc[:, -1]
-        # sum (tau/T)^2 dt - (T_j/OL_j / T_j)^2 T_cycle <= 0: the RMS torque over the cycle within T_j/OL_j
-        rms = (total[:n] - (Tc / T_ref) ** 2 * total[n]) / RMS_TIME_SCALE_S
+        rms = rms_rows(r[:, -1] + inc[:, -1])
         parts, self.family_slices, pos = [], {}, 0
         for f in FAMILIES:
             e = ca.vertcat(*blocks[f])
@@ -160,21 +169,45 @@ class ToppNLP:
         self.nx = x.shape[0]
         self.f_time = ca.Function("topp_time", [c, P], [T_cycle, ca.vertcat(*seg_times)])
         self.f_lift = ca.Function("topp_lift", [c, P], [ca.cumsum(inc[:, :-1].T).T])
-        g = ca.vertcat(*parts)
+        self.f_rows = ca.Function("rows", [x, P], [ca.vertcat(*parts)])
+
+        # The solved NLP: torque rows, and the RMS rows over block sums R_b = sum of the increments
+        # of about sqrt(K) consecutive columns (equality rows R_b - sum = 0). Few variables and rows,
+        # yet no row touches more than a block of speeds: the Jacobian's coloring (CasADi's cost of
+        # building the NLP) stays a block's width of sweeps, not a sweep per grid point.
+        width = max(1, int(np.ceil(np.sqrt(K))))
+        starts = list(range(0, K, width))
+        blocks_sum = ca.horzcat(*[ca.sum2(inc[:, b:min(b + width, K)]) for b in starts])
+        R = ca.SX.sym("R", n + 1, len(starts))
+        self.f_blocks = ca.Function("topp_blocks", [c, P], [blocks_sum])
+        g = ca.vertcat(parts[0], rms_rows(ca.sum2(R)), ca.vec(R - blocks_sum))
+        self._n_block_rows = R.numel()
+        self._solved_rows = (self.family_slices["torque"], self.family_slices["rms"])
+        # the speed-type rows (linear in c, as index["motor_speed"] then index["safety"]) as upper
+        # bounds on c: row = slope c + row(0) <= 0, so c <= -row(0) / slope where slope > 0
+        speed_rows = ca.vertcat(parts[1], parts[2])
+        pts = np.array([k for _, k in self.index["motor_speed"] + self.index["safety"]])
+        self._speed_points = pts
+        jac = ca.jacobian(speed_rows, c)                 # one nonzero per row, at its point
+        slope = ca.mtimes(jac, ca.DM.ones(K))
+        row0 = ca.substitute(speed_rows, c, ca.DM.zeros(K))
+        cap = -row0 / slope                              # inf where the row does not depend on c
+        self.f_caps = ca.Function("topp_caps", [P], [cap, slope])
+        self.f_caps_jac = ca.Function("topp_caps_jac", [P], [ca.jacobian(cap, P)])
+        t_sum = ca.SX.sym("total", n + 1)
+        self.f_rms_total = ca.Function("topp_rms_total", [P], [ca.jacobian(rms_rows(t_sum), t_sum)])
         # one Function for both solvers (cold and warm): CasADi keeps its derivatives on it
-        self._nlp = ca.Function("topp_nlp", [x, P], [T_cycle, g], ["x", "p"], ["f", "g"])
+        self._nlp = ca.Function("topp_nlp", [ca.vertcat(c, ca.vec(R)), P], [T_cycle, g], ["x", "p"], ["f", "g"])
         self._opts = dict(IPOPT_OPTIONS)
         self._opts.update(options or {})
         self.solver = ca.nlpsol("topp", "ipopt", self._nlp, self._opts)
         self._warm_solver = None
-        self.f_rows = ca.Function("rows", [x, P], [g])
-        self.lbx, self.ubx = np.zeros(self.nx), np.full(self.nx, np.inf)
-        self.lbx[K:] = -np.inf
+        self._rest = np.zeros(K, bool)
         for sl in self.segment_slices:
-            self.ubx[sl.start] = self.ubx[sl.stop - 1] = 0.0                # rest at both ends of every segment
-        self.lbx[K:K + n + 1] = self.ubx[K:K + n + 1] = 0.0                 # the running sums start at 0
-        self.lbg = np.full(self.ng, -np.inf)
-        self.lbg[self.family_slices["lift"]] = 0.0
+            self._rest[sl.start] = self._rest[sl.stop - 1] = True         # rest at both ends of every segment
+        self.lbg = np.full(g.shape[0], -np.inf)
+        self.ubg = np.zeros(g.shape[0])
+        self.lbg[g.shape[0] - self._n_block_rows:] = 0.0                  # the block sums: equalities
         self._warm = None
 
     def lifted(self, c, P):
@@ -187,17 +220,23 @@ class ToppNLP:
 
     def initial_guess(self, Y, D):
         """A slow profile below the speed-type bounds: 30 % of the smallest of the motor-speed and
-        safety speeds at each point, tapered to rest at the segment ends."""
-        n = self.n
-        dqa, pn, vp = Y[3 * n + 4:], Y[3 * n], Y[3 * n + 2]
-        w = D[2 * n:3 * n]
-        with np.errstate(divide="ignore"):
-            cap = np.minimum(np.min(w[:, None] / np.maximum(dqa, 1e-12), axis=0), vp / np.maximum(pn, 1e-12))
+        safety speeds at each point (the bounds of `bounds`), tapered to rest at the segment ends."""
+        cap = np.full(self.K, np.inf)
+        np.minimum.at(cap, self._speed_points, np.array(self.f_caps(self.parameters(Y, D))[0]).ravel())
         c0 = np.zeros(self.K)
         for sl in self.segment_slices:
             s = np.linspace(0, 1, sl.stop - sl.start)
             c0[sl] = 0.3 * np.minimum(cap[sl], np.min(cap[sl])) * np.sqrt(np.maximum(np.sin(np.pi * s), 0.0))
         return np.maximum(c0, 0.0)
+
+    def bounds(self, P):
+        """(upper bounds of c (K,) at parameters P, 0 at the segment ends; each speed-type row's cap
+        and slope, in index["motor_speed"] then index["safety"] order, 1/s and s)."""
+        cap, slope = (np.array(v).ravel() for v in self.f_caps(P))
+        ub = np.full(self.K, np.inf)
+        np.minimum.at(ub, self._speed_points, cap)
+        ub[self._rest] = 0.0
+        return ub, cap, slope
 
     def solve(self, Y, D, warm=True) -> ToppSolution:
         """The time-optimal profile at the per-point values Y and design limits D (pointwise).
@@ -205,36 +244,71 @@ class ToppNLP:
         iterations), falling back to a cold start if that does not converge."""
         P = self.parameters(Y, D)
         t = time.perf_counter()
+        ub, cap, slope = self.bounds(P)
+        nR = self._n_block_rows
+        lbx, ubx = np.r_[np.zeros(self.K), np.full(nR, -np.inf)], np.r_[ub, np.full(nR, np.inf)]
         sol, st = None, {}
         if warm and self._warm is not None:
             if self._warm_solver is None:
                 self._warm_solver = ca.nlpsol("topp_warm", "ipopt", self._nlp, {**self._opts, **WARM_OPTIONS})
             x0, lam_x0, lam_g0 = self._warm
-            sol = self._warm_solver(x0=x0, lam_x0=lam_x0, lam_g0=lam_g0, p=P, lbx=self.lbx, ubx=self.ubx,
-                                    lbg=self.lbg, ubg=0.0)
+            sol = self._warm_solver(x0=np.minimum(x0, ubx), lam_x0=lam_x0, lam_g0=lam_g0, p=P, lbx=lbx, ubx=ubx,
+                                    lbg=self.lbg, ubg=self.ubg)
             st = self._warm_solver.stats()
             iters = int(st.get("iter_count", 0))
         if sol is None or st.get("return_status") != "Solve_Succeeded":
             iters = int(st.get("iter_count", 0)) if sol is not None else 0
-            x0 = self.lifted(self.initial_guess(Y, D), P)
-            sol = self.solver(x0=x0, p=P, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=0.0)
+            c0 = np.minimum(self.initial_guess(Y, D), ub)
+            x0 = np.r_[c0, np.array(self.f_blocks(c0, P)).ravel(order="F")]
+            sol = self.solver(x0=x0, p=P, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
             st = self.solver.stats()
             iters += int(st.get("iter_count", 0))
         dt = time.perf_counter() - t
         x = np.array(sol["x"]).ravel()
+        lam_x, lam_g = np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel()
         c = np.maximum(x[:self.K], 0.0)
         status = st.get("return_status", "unknown")
         ok = status == "Solve_Succeeded"
         if ok:
-            self._warm = (x.copy(), np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel())
+            self._warm = (x.copy(), lam_x, lam_g)
         T, seg = self.f_time(c, P)
-        return ToppSolution(c, float(T), np.array(seg).ravel(), status, ok, np.array(sol["lam_p"]).ravel(),
-                            np.array(sol["lam_g"]).ravel(), np.array(sol["g"]).ravel(),
-                            iters, dt)
+        xl = self.lifted(c, P)
+        lam_rows, lam_p = self._row_multipliers(P, lam_x, lam_g, cap, slope, np.array(sol["lam_p"]).ravel())
+        return ToppSolution(c, float(T), np.array(seg).ravel(), status, ok, lam_p, lam_rows,
+                            np.array(self.f_rows(xl, P)).ravel(), iters, dt)
+
+    def _row_multipliers(self, P, lam_x, lam_g, cap, slope, lam_p):
+        """(multipliers of f_rows' rows, lam_p) of the lifted NLP from the solved one's: a bound
+        c_k <= cap of a speed-type row with multiplier nu is that row with multiplier nu / slope
+        (its row is slope (c - cap)), and it adds -nu dcap/dP to dT/dP (so +nu dcap/dP to lam_p,
+        which has the opposite sign); each lift row carries its sum's share of the RMS rows'."""
+        out = np.zeros(self.ng)
+        sl_t, sl_r = self._solved_rows
+        out[sl_t] = lam_g[:sl_t.stop - sl_t.start]
+        lam_rms = lam_g[sl_t.stop - sl_t.start:sl_t.stop - sl_t.start + self.n]
+        out[sl_r] = lam_rms
+        # the lift rows r_k+1 - r_k - inc_k = 0: stationarity in r gives every row of a sum the
+        # multiplier -(d rms / d total)^T lam_rms
+        J = np.array(self.f_rms_total(P))
+        mu = -(lam_rms @ J)
+        out[self.family_slices["lift"]] = np.tile(mu, self.K - 1)
+        nu = np.where(self._rest, 0.0, np.maximum(lam_x[:self.K], 0.0))
+        act = np.flatnonzero(nu > 0)
+        if act.size:
+            # the active row of each bounded point: the one of its rows with the smallest cap
+            order = np.lexsort((cap, self._speed_points))
+            pts = self._speed_points[order]
+            first_of = order[np.r_[True, pts[1:] != pts[:-1]]]      # per point, in point order
+            idx = first_of[np.searchsorted(np.unique(pts), act)]
+            out[self.family_slices["motor_speed"].start + idx] = nu[act] / slope[idx]
+            dcap = self.f_caps_jac(P).sparse().tocsr()[idx, :]
+            lam_p = lam_p + dcap.T @ nu[act]
+        return out, lam_p
 
     def sensitivity(self, sol):
         """dT/dP at a solution, split as (dT/dY (rows, K), dT/dD (5n,)): minus IPOPT's parameter
-        multipliers (CasADi's lam_p is the gradient of the Lagrangian with the opposite sign)."""
+        multipliers (CasADi's lam_p is the gradient of the Lagrangian with the opposite sign), the
+        bound multipliers of the speed-type rows folded in (solve)."""
         rows = point_size(self.n)
         d = -np.asarray(sol.lam_p)
         return d[:self._Ysize].reshape(rows, self.K, order="F"), d[self._Ysize:]
