@@ -81,14 +81,18 @@ def _interval_function(n):
     # the motor envelope (codesign.model.motor_envelope, its soft minimum) in joint rates: the line
     # (w_0 - w) / (w_0 - w_base) is the same whether read in motor or in joint speeds
     joint_envelope = SimpleNamespace(max_speed=w0, base_speed=wb)
-    torque, sq = [], 0
+    torque, paired, sq = [], [], 0
     for c, y in ((c0, y0), (c1, y1)):
         tau = y[0:n] * a + y[n:2 * n] * c * c + y[2 * n:3 * n]
         lim = T * torque_fraction(joint_envelope, y[3 * n + 4:4 * n + 4] * c)
         for sign in (1, -1):
             torque.append((sign * tau - lim) / T_ref)
+        # both signs in one row, |tau| <= lim as tau^2 <= lim^2: the same set wherever lim >= 0,
+        # which the joint speed bound keeps (it is at most the envelope's zero-torque speed w_0)
+        paired.append((tau * tau - lim * lim) / (T_ref * T_ref))
         sq = sq + tau * tau * dt / 2                   # trapezoid: half at each end
-    return ca.Function("topp_interval", [c0, c1, y0, y1, D, ds], [ca.vertcat(*torque), dt, sq])
+    return ca.Function("topp_interval", [c0, c1, y0, y1, D, ds],
+                       [ca.vertcat(*torque), dt, sq, ca.vertcat(*paired)])
 
 
 def _point_function(n):
@@ -121,15 +125,16 @@ class ToppNLP:
         Tc, T_ref = D[n:2 * n], ca.fmax(D[0:n], 1e-6)
         blocks = {f: [] for f in FAMILIES}
         self.index = {f: [] for f in FAMILIES}        # per row: (joint 0-based or -1, grid point k)
-        incs, seg_times, self.segment_slices = [], [], []
+        incs, seg_times, self.segment_slices, paired = [], [], [], []
         i0 = 0
         for si, N in enumerate(sizes):
             ks = np.arange(i0, i0 + N + 1)
             self.segment_slices.append(slice(i0, i0 + N + 1))
             cs = c[i0:i0 + N + 1]
             Ys = Y[:, i0:i0 + N + 1]
-            tq, dt, sqs = fi.map(N)(cs[:-1].T, cs[1:].T, Ys[:, :-1], Ys[:, 1:], ca.repmat(D, 1, N), 1.0 / N)
+            tq, dt, sqs, pq = fi.map(N)(cs[:-1].T, cs[1:].T, Ys[:, :-1], Ys[:, 1:], ca.repmat(D, 1, N), 1.0 / N)
             blocks["torque"].append(ca.vec(tq))       # per interval: start +, start -, end +, end - (n each)
+            paired.append(ca.vec(pq))                 # per interval: start, end (n each)
             self.index["torque"] += [(j, int(ks[i] + e)) for i in range(N) for e in (0, 0, 1, 1) for j in range(n)]
             seg_times.append(ca.sum2(dt))
             incs.append(ca.vertcat(sqs / ca.repmat(T_ref ** 2, 1, N), dt))
@@ -180,7 +185,7 @@ class ToppNLP:
         blocks_sum = ca.horzcat(*[ca.sum2(inc[:, b:min(b + width, K)]) for b in starts])
         R = ca.SX.sym("R", n + 1, len(starts))
         self.f_blocks = ca.Function("topp_blocks", [c, P], [blocks_sum])
-        g = ca.vertcat(parts[0], rms_rows(ca.sum2(R)), ca.vec(R - blocks_sum))
+        g = ca.vertcat(*paired, rms_rows(ca.sum2(R)), ca.vec(R - blocks_sum))
         self._n_block_rows = R.numel()
         self._solved_rows = (self.family_slices["torque"], self.family_slices["rms"])
         # the speed-type rows (linear in c, as index["motor_speed"] then index["safety"]) as upper
@@ -272,20 +277,29 @@ class ToppNLP:
         if ok:
             self._warm = (x.copy(), lam_x, lam_g)
         T, seg = self.f_time(c, P)
-        xl = self.lifted(c, P)
-        lam_rows, lam_p = self._row_multipliers(P, lam_x, lam_g, cap, slope, np.array(sol["lam_p"]).ravel())
-        return ToppSolution(c, float(T), np.array(seg).ravel(), status, ok, lam_p, lam_rows,
-                            np.array(self.f_rows(xl, P)).ravel(), iters, dt)
+        rows = np.array(self.f_rows(self.lifted(c, P), P)).ravel()
+        lam_rows, lam_p = self._row_multipliers(P, rows, lam_x, lam_g, cap, slope, np.array(sol["lam_p"]).ravel())
+        return ToppSolution(c, float(T), np.array(seg).ravel(), status, ok, lam_p, lam_rows, rows, iters, dt)
 
-    def _row_multipliers(self, P, lam_x, lam_g, cap, slope, lam_p):
+    def _row_multipliers(self, P, rows, lam_x, lam_g, cap, slope, lam_p):
         """(multipliers of f_rows' rows, lam_p) of the lifted NLP from the solved one's: a bound
         c_k <= cap of a speed-type row with multiplier nu is that row with multiplier nu / slope
         (its row is slope (c - cap)), and it adds -nu dcap/dP to dT/dP (so +nu dcap/dP to lam_p,
         which has the opposite sign); each lift row carries its sum's share of the RMS rows'."""
         out = np.zeros(self.ng)
         sl_t, sl_r = self._solved_rows
-        out[sl_t] = lam_g[:sl_t.stop - sl_t.start]
-        lam_rms = lam_g[sl_t.stop - sl_t.start:sl_t.stop - sl_t.start + self.n]
+        n_pair = (sl_t.stop - sl_t.start) // 2
+        # a paired row h = (tau^2 - lim^2) / T^2 with multiplier lam, at tau >= 0, is the + row
+        # (tau - lim) / T times (tau + lim) / T = -(the - row): lam_+ = -lam row_-; at tau < 0 the
+        # mirror image. Rows (per interval, n each): +, - at the start, +, - at the end.
+        lam_pair = lam_g[:n_pair].reshape(-1, 2, self.n)
+        rows_t = rows[sl_t].reshape(-1, 2, 2, self.n)
+        plus = rows_t[:, :, 0] >= rows_t[:, :, 1]           # tau >= 0: the + row is the closer one
+        lam_t = np.zeros_like(rows_t)
+        lam_t[:, :, 0] = np.where(plus, -lam_pair * rows_t[:, :, 1], 0.0)
+        lam_t[:, :, 1] = np.where(plus, 0.0, -lam_pair * rows_t[:, :, 0])
+        out[sl_t] = lam_t.ravel()
+        lam_rms = lam_g[n_pair:n_pair + self.n]
         out[sl_r] = lam_rms
         # the lift rows r_k+1 - r_k - inc_k = 0: stationarity in r gives every row of a sum the
         # multiplier -(d rms / d total)^T lam_rms
