@@ -247,6 +247,10 @@ class ToppNLP:
         """The time-optimal profile at the per-point values Y and design limits D (pointwise).
         warm: start from the last converged solution and its multipliers (a nearby design: a few
         iterations), falling back to a cold start if that does not converge."""
+        n = self.n
+        if np.any(D[2 * n:3 * n] > D[3 * n:4 * n] * (1 + 1e-9)):
+            # the paired torque rows tau^2 <= lim^2 hold |tau| <= lim only where lim >= 0
+            raise ValueError("path: a joint speed limit exceeds its motor envelope's zero-torque speed w_0")
         P = self.parameters(Y, D)
         t = time.perf_counter()
         ub, cap, slope = self.bounds(P)
