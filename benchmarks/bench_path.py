@@ -27,13 +27,16 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
 
 
-def _timed(fun, repeat):
-    best_cpu, best_wall, out = np.inf, np.inf, None
+def _timed(funs, repeat):
+    """Per function: (its last result, best CPU s, best wall s) over repeat rounds; the functions
+    take turns within each round, so that a change of the machine's load hits all of them alike."""
+    best = [[None, np.inf, np.inf] for _ in funs]
     for _ in range(repeat):
-        c, w = time.process_time(), time.perf_counter()
-        out = fun()
-        best_cpu, best_wall = min(best_cpu, time.process_time() - c), min(best_wall, time.perf_counter() - w)
-    return out, best_cpu, best_wall
+        for b, fun in zip(best, funs):
+            c, w = time.process_time(), time.perf_counter()
+            b[0] = fun()
+            b[1], b[2] = min(b[1], time.process_time() - c), min(b[2], time.perf_counter() - w)
+    return best
 
 
 def fixed_design(repeat, N=200):
@@ -52,8 +55,6 @@ def fixed_design(repeat, N=200):
     t = time.perf_counter()
     cyc = PathCycle(model, spec, p)
     build = time.perf_counter() - t
-    sol, cpu_cs, wall_cs = _timed(lambda: cyc.solve(p, warm=False)[0], repeat)
-    assert sol.converged, sol.status
     Y, D = cyc.program.values(p)
     n, gr = model.n, cyc.grids[0]
     pm, fid = build_pinocchio(model, p)
@@ -75,7 +76,9 @@ def fixed_design(repeat, N=200):
                                       gridpoints=np.linspace(0, 1, N + 1))
         sd = alg.compute_parameterization(0, 0, return_data=True)[1]
         return float(np.sum(2 / N / (sd[:-1] + sd[1:])))
-    t_tp, cpu_tp, wall_tp = _timed(run_toppra, repeat)
+    (sol, cpu_cs, wall_cs), (t_tp, cpu_tp, wall_tp) = _timed([lambda: cyc.solve(p, warm=False)[0], run_toppra],
+                                                              repeat)
+    assert sol.converged, sol.status
     print(f"6-joint path, {N} grid intervals, HD 100:1, 2 kg payload, chest")
     print(f"  codesign.path  time {sol.time_s:.5f} s  ({sol.iterations} IPOPT iterations)  CPU {cpu_cs:.3f} s  "
           f"wall {wall_cs:.3f} s  (+ NLP construction once per path layout: {build:.2f} s wall)")

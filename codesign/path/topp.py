@@ -50,8 +50,11 @@ WARM_OPTIONS = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-7, "ip
                 "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.warm_start_slack_bound_push": 1e-9,
                 "ipopt.warm_start_bound_frac": 1e-9, "ipopt.warm_start_slack_bound_frac": 1e-9}
 FAMILIES = ("torque", "motor_speed", "safety")   # per-point constraint families, and "rms"
+# MUMPS without its matrix scaling: the rows are already relative (the same iterations and
+# optimum, 15-25 % less time per factorisation on the test_path_topp_rows cases)
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
-                 "ipopt.acceptable_tol": 1e-8, "ipopt.max_iter": 3000}
+                 "ipopt.acceptable_tol": 1e-8, "ipopt.max_iter": 3000, "ipopt.mumps_scaling": 0,
+                 "ipopt.mumps_permuting_scaling": 0}
 
 
 @dataclass
