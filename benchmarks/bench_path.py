@@ -6,8 +6,11 @@ Part 1: one joint-space segment of the UR5e through a via point (natural cubic s
 motor envelope, joint speed, ISO/TS 15066 safety, RMS torque); toppra (TOPP-RA, seidel solver)
 gets the same joint speed and torque limits, the same per-point path-speed bound from the
 safety row, and Pinocchio's RNEA for the torques. Printed: the times found, and the CPU
-(process) and wall time of each, best of --repeat, with the ratio. codesign's one-time NLP
+(process) and wall time of each, best of --repeat rounds (each round runs both, in turn), with
+the ratio. codesign's time includes the per-point model on the grid; its one-time NLP
 construction (the CasADi derivatives, once per path layout) is printed separately.
+Measured (AMD EPYC, 2 cores shared, `uptime` load 2.3): codesign 0.26 s CPU (18 IPOPT
+iterations) against toppra 0.076 s, 3.4x; construction 3.3 s wall (docs/path.md).
 
 Part 2 (--codesign): `codesign solve` of the cycle problem's NLP with 14 design variables
 (per-joint gearing and torques, reach, wrist position) and 3 starts, wall time.

@@ -15,7 +15,7 @@ interval k the acceleration a_k = (b_{k+1} - b_k) / (2 ds) is constant. Rows, al
 * motor speed at every point: (|q'_j|^2 b - w_j^2) / w_j^2 (linear in b);
 * safety at every point: (|p'|^2 b - v_perm^2) / v_perm^2, v_perm the ISO/TS 15066 permissible
   speed of the segment's region at the reflected mass in the direction of motion;
-* the RMS torque over the cycle within T_j / OL_j, through lifted running sums as in topp.py.
+* the RMS torque over the cycle within T_j / OL_j, through lifted running sums as in topp.py's f_rows.
 
 The per-point values (m, c, g, |p'|, m_u, v_perm, |q'|) are the symbolic model's own functions
 (codesign.path.pointwise.PathFunctions, the design's actuator inertias included), mapped over

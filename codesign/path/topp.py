@@ -17,13 +17,17 @@ acceleration a_k = (b_{k+1} - b_k) / (2 ds) (b is linear in s on the interval). 
   each interval's end values, gravity during the dwells) within T_j / OL_j:
   sum tau^2 dt + sum g^2 t_dwell - (T_j / OL_j)^2 T_cycle.
 
-What IPOPT solves is smaller than this row list (its KKT system, not the function evaluations,
-was the cost): the motor-speed and safety rows are linear in c, so they enter as upper bounds
-on c (the smallest of c <= -row(0) / (d row / dc) at each point, derived from the rows
-themselves), and the RMS rows are written directly over the grid (each touches every speed,
-but its Hessian stays tridiagonal). `f_rows` still gives every row in the family layout above,
-with lifted running sums r of the RMS sums (the `lift` rows, 0 at `lifted`), for the per-point
-report; the bound multipliers are folded back into the rows' multipliers and into dT/dP.
+What IPOPT solves is smaller than this row list, as the linear algebra of its iterations, not
+the function evaluations, was the cost (a KKT system of 15k dimensions on 200 intervals): the
+motor-speed and safety rows are linear in c, so they enter as upper bounds on c (at each point
+the smallest of c <= -row(0) / (d row / dc), derived from the rows themselves); a joint's two
+torque rows at an interval end, |tau| <= lim, are one row tau^2 <= lim^2 (the same set where
+lim >= 0, which the joint speed bound keeps: it is at most the envelope's zero-torque speed);
+the RMS rows sum over blocks of about sqrt(K) increments (a row over the whole grid fills MUMPS's
+factor and costs a Jacobian sweep per grid point to build). `f_rows` still gives every row in the
+family layout above, with lifted running sums r of the RMS sums (the `lift` rows, 0 at
+`lifted`), for the per-point report; the multipliers are mapped back to those rows and the
+bounds' are folded into dT/dP.
 
 Objective: the cycle time T = sum_k 2 ds / (c_k + c_{k+1}) + the dwells. In b the problem is
 Verscheure's convex one except the RMS row; the speed variable c keeps the time's derivatives
