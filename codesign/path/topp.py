@@ -183,10 +183,10 @@ class ToppNLP:
         self.f_lift = ca.Function("topp_lift", [c, P], [ca.cumsum(inc[:, :-1].T).T])
         self.f_rows = ca.Function("rows", [x, P], [ca.vertcat(*parts)])
 
-        # The solved NLP: torque rows, and the RMS rows over block sums R_b = sum of the increments
-        # of about sqrt(K) consecutive columns (equality rows R_b - sum = 0). Few variables and rows,
-        # yet no row touches more than a block of speeds: the Jacobian's coloring (CasADi's cost of
-        # building the NLP) stays a block's width of sweeps, not a sweep per grid point.
+        # The solved NLP: the paired torque rows, and the RMS rows over block sums R_b = the sum of the
+        # increments of about sqrt(K) consecutive columns (equality rows R_b - sum = 0): few variables
+        # and rows (the 1400 lifted sums of 200 intervals cost MUMPS more), yet no row over the whole
+        # grid (one made the factor denser: 0.6 s a solve against 0.34 s, and slower to build).
         width = max(1, int(np.ceil(np.sqrt(K))))
         starts = list(range(0, K, width))
         blocks_sum = ca.horzcat(*[ca.sum2(inc[:, b:min(b + width, K)]) for b in starts])
