@@ -6,8 +6,11 @@ Part 1: one joint-space segment of the UR5e through a via point (natural cubic s
 motor envelope, joint speed, ISO/TS 15066 safety, RMS torque); toppra (TOPP-RA, seidel solver)
 gets the same joint speed and torque limits, the same per-point path-speed bound from the
 safety row, and Pinocchio's RNEA for the torques. Printed: the times found, and the CPU
-(process) and wall time of each, best of --repeat, with the ratio. codesign's one-time NLP
+(process) and wall time of each, best of --repeat rounds (each round runs both, in turn), with
+the ratio. codesign's time includes the per-point model on the grid; its one-time NLP
 construction (the CasADi derivatives, once per path layout) is printed separately.
+Measured (AMD EPYC, 2 cores shared, `uptime` load 2.3): codesign 0.26 s CPU (18 IPOPT
+iterations) against toppra 0.076 s, 3.4x; construction 3.3 s wall (docs/path.md).
 
 Part 2 (--codesign): `codesign solve` of the cycle problem's NLP with 14 design variables
 (per-joint gearing and torques, reach, wrist position) and 3 starts, wall time.
@@ -27,13 +30,16 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tests"))
 
 
-def _timed(fun, repeat):
-    best_cpu, best_wall, out = np.inf, np.inf, None
+def _timed(funs, repeat):
+    """Per function: (its last result, best CPU s, best wall s) over repeat rounds; the functions
+    take turns within each round, so that a change of the machine's load hits all of them alike."""
+    best = [[None, np.inf, np.inf] for _ in funs]
     for _ in range(repeat):
-        c, w = time.process_time(), time.perf_counter()
-        out = fun()
-        best_cpu, best_wall = min(best_cpu, time.process_time() - c), min(best_wall, time.perf_counter() - w)
-    return out, best_cpu, best_wall
+        for b, fun in zip(best, funs):
+            c, w = time.process_time(), time.perf_counter()
+            b[0] = fun()
+            b[1], b[2] = min(b[1], time.process_time() - c), min(b[2], time.perf_counter() - w)
+    return best
 
 
 def fixed_design(repeat, N=200):
@@ -52,8 +58,6 @@ def fixed_design(repeat, N=200):
     t = time.perf_counter()
     cyc = PathCycle(model, spec, p)
     build = time.perf_counter() - t
-    sol, cpu_cs, wall_cs = _timed(lambda: cyc.solve(p, warm=False)[0], repeat)
-    assert sol.converged, sol.status
     Y, D = cyc.program.values(p)
     n, gr = model.n, cyc.grids[0]
     pm, fid = build_pinocchio(model, p)
@@ -75,7 +79,9 @@ def fixed_design(repeat, N=200):
                                       gridpoints=np.linspace(0, 1, N + 1))
         sd = alg.compute_parameterization(0, 0, return_data=True)[1]
         return float(np.sum(2 / N / (sd[:-1] + sd[1:])))
-    t_tp, cpu_tp, wall_tp = _timed(run_toppra, repeat)
+    (sol, cpu_cs, wall_cs), (t_tp, cpu_tp, wall_tp) = _timed([lambda: cyc.solve(p, warm=False)[0], run_toppra],
+                                                              repeat)
+    assert sol.converged, sol.status
     print(f"6-joint path, {N} grid intervals, HD 100:1, 2 kg payload, chest")
     print(f"  codesign.path  time {sol.time_s:.5f} s  ({sol.iterations} IPOPT iterations)  CPU {cpu_cs:.3f} s  "
           f"wall {wall_cs:.3f} s  (+ NLP construction once per path layout: {build:.2f} s wall)")

@@ -15,8 +15,19 @@ acceleration a_k = (b_{k+1} - b_k) / (2 ds) (b is linear in s on the interval). 
   the segment's region at the reflected mass in the direction of motion;
 * continuous torque over the whole cycle, one row per joint: the RMS torque (trapezoid over
   each interval's end values, gravity during the dwells) within T_j / OL_j:
-  sum tau^2 dt + sum g^2 t_dwell - (T_j / OL_j)^2 T_cycle, through lifted running sums (a row
-  touching every grid point would make the Jacobian's coloring cost a sweep per grid point).
+  sum tau^2 dt + sum g^2 t_dwell - (T_j / OL_j)^2 T_cycle.
+
+What IPOPT solves is smaller than this row list, as the linear algebra of its iterations, not
+the function evaluations, was the cost (a KKT system of 15k dimensions on 200 intervals): the
+motor-speed and safety rows are linear in c, so they enter as upper bounds on c (at each point
+the smallest of c <= -row(0) / (d row / dc), derived from the rows themselves); a joint's two
+torque rows at an interval end, |tau| <= lim, are one row tau^2 <= lim^2 (the same set where
+lim >= 0, which the joint speed bound keeps: it is at most the envelope's zero-torque speed);
+the RMS rows sum over blocks of about sqrt(K) increments (a row over the whole grid fills MUMPS's
+factor and costs a Jacobian sweep per grid point to build). `f_rows` still gives every row in the
+family layout above, with lifted running sums r of the RMS sums (the `lift` rows, 0 at
+`lifted`), for the per-point report; the multipliers are mapped back to those rows and the
+bounds' are folded into dT/dP.
 
 Objective: the cycle time T = sum_k 2 ds / (c_k + c_{k+1}) + the dwells. In b the problem is
 Verscheure's convex one except the RMS row; the speed variable c keeps the time's derivatives
@@ -43,8 +54,11 @@ WARM_OPTIONS = {"ipopt.warm_start_init_point": "yes", "ipopt.mu_init": 1e-7, "ip
                 "ipopt.warm_start_mult_bound_push": 1e-9, "ipopt.warm_start_slack_bound_push": 1e-9,
                 "ipopt.warm_start_bound_frac": 1e-9, "ipopt.warm_start_slack_bound_frac": 1e-9}
 FAMILIES = ("torque", "motor_speed", "safety")   # per-point constraint families, and "rms"
+# MUMPS without its matrix scaling: the rows are already relative (the same iterations and
+# optimum, 15-25 % less time per factorisation on the test_path_topp_rows cases)
 IPOPT_OPTIONS = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
-                 "ipopt.acceptable_tol": 1e-8, "ipopt.max_iter": 3000}
+                 "ipopt.acceptable_tol": 1e-8, "ipopt.max_iter": 3000, "ipopt.mumps_scaling": 0,
+                 "ipopt.mumps_permuting_scaling": 0}
 
 
 @dataclass
@@ -54,9 +68,9 @@ class ToppSolution:
     segment_times_s: np.ndarray   # traversal time of each segment (s), dwells excluded
     status: str                   # IPOPT's return status
     converged: bool
-    lam_p: np.ndarray             # IPOPT's parameter multipliers (ToppNLP.sensitivity: dT/dP)
-    lam_g: np.ndarray
-    g: np.ndarray                 # the rows at the solution
+    lam_p: np.ndarray             # parameter multipliers, the bounds' included (ToppNLP.sensitivity: dT/dP)
+    lam_g: np.ndarray             # multipliers of the rows of f_rows (ToppNLP.family_slices layout)
+    g: np.ndarray                 # the rows of f_rows at the solution (family_slices layout)
     iterations: int
     seconds: float
 
@@ -74,14 +88,18 @@ def _interval_function(n):
     # the motor envelope (codesign.model.motor_envelope, its soft minimum) in joint rates: the line
     # (w_0 - w) / (w_0 - w_base) is the same whether read in motor or in joint speeds
     joint_envelope = SimpleNamespace(max_speed=w0, base_speed=wb)
-    torque, sq = [], 0
+    torque, paired, sq = [], [], 0
     for c, y in ((c0, y0), (c1, y1)):
         tau = y[0:n] * a + y[n:2 * n] * c * c + y[2 * n:3 * n]
         lim = T * torque_fraction(joint_envelope, y[3 * n + 4:4 * n + 4] * c)
         for sign in (1, -1):
             torque.append((sign * tau - lim) / T_ref)
+        # both signs in one row, |tau| <= lim as tau^2 <= lim^2: the same set wherever lim >= 0,
+        # which the joint speed bound keeps (it is at most the envelope's zero-torque speed w_0)
+        paired.append((tau * tau - lim * lim) / (T_ref * T_ref))
         sq = sq + tau * tau * dt / 2                   # trapezoid: half at each end
-    return ca.Function("topp_interval", [c0, c1, y0, y1, D, ds], [ca.vertcat(*torque), dt, sq])
+    return ca.Function("topp_interval", [c0, c1, y0, y1, D, ds],
+                       [ca.vertcat(*torque), dt, sq, ca.vertcat(*paired)])
 
 
 def _point_function(n):
@@ -105,9 +123,8 @@ class ToppNLP:
         rows, nd = point_size(n), design_size(n)
         fi, fp = _interval_function(n), _point_function(n)
         c = ca.SX.sym("c", K)
-        # lifted running sums r[:, k] = (sum (tau_j/T_j)^2 dt (n), elapsed time) up to point k: the RMS
-        # rows then touch a few variables each instead of every grid point (a dense row would make the
-        # Jacobian's coloring, and so building the NLP, cost as many sweeps as there are grid points)
+        # lifted running sums r[:, k] = (sum (tau_j/T_j)^2 dt (n), elapsed time) up to point k: only for
+        # the family layout of f_rows (the solved NLP sums over the grid directly)
         r = ca.SX.sym("r", n + 1, K)
         P = ca.SX.sym("P", rows * K + nd)
         Y = ca.reshape(P[:rows * K], rows, K)
@@ -115,15 +132,16 @@ class ToppNLP:
         Tc, T_ref = D[n:2 * n], ca.fmax(D[0:n], 1e-6)
         blocks = {f: [] for f in FAMILIES}
         self.index = {f: [] for f in FAMILIES}        # per row: (joint 0-based or -1, grid point k)
-        incs, seg_times, self.segment_slices = [], [], []
+        incs, seg_times, self.segment_slices, paired = [], [], [], []
         i0 = 0
         for si, N in enumerate(sizes):
             ks = np.arange(i0, i0 + N + 1)
             self.segment_slices.append(slice(i0, i0 + N + 1))
             cs = c[i0:i0 + N + 1]
             Ys = Y[:, i0:i0 + N + 1]
-            tq, dt, sqs = fi.map(N)(cs[:-1].T, cs[1:].T, Ys[:, :-1], Ys[:, 1:], ca.repmat(D, 1, N), 1.0 / N)
+            tq, dt, sqs, pq = fi.map(N)(cs[:-1].T, cs[1:].T, Ys[:, :-1], Ys[:, 1:], ca.repmat(D, 1, N), 1.0 / N)
             blocks["torque"].append(ca.vec(tq))       # per interval: start +, start -, end +, end - (n each)
+            paired.append(ca.vec(pq))                 # per interval: start, end (n each)
             self.index["torque"] += [(j, int(ks[i] + e)) for i in range(N) for e in (0, 0, 1, 1) for j in range(n)]
             seg_times.append(ca.sum2(dt))
             incs.append(ca.vertcat(sqs / ca.repmat(T_ref ** 2, 1, N), dt))
@@ -137,10 +155,13 @@ class ToppNLP:
             i0 += N + 1
         T_cycle = sum(seg_times) + float(self.dwells.sum())
         inc = ca.horzcat(*incs)                          # (n+1, K): K-1 steps, then the last dwell
+
+        def rms_rows(total):
+            # sum (tau/T)^2 dt - (T_j/OL_j / T_j)^2 T_cycle <= 0: the RMS torque over the cycle within T_j/OL_j
+            return (total[:n] - (Tc / T_ref) ** 2 * total[n]) / RMS_TIME_SCALE_S
+
         lift = ca.vec(r[:, 1:] - r[:, :-1] - inc[:, :-1])
-        total = r[:, -1] + inc[:, -1]
-        # sum (tau/T)^2 dt - (T_j/OL_j / T_j)^2 T_cycle <= 0: the RMS torque over the cycle within T_j/OL_j
-        rms = (total[:n] - (Tc / T_ref) ** 2 * total[n]) / RMS_TIME_SCALE_S
+        rms = rms_rows(r[:, -1] + inc[:, -1])
         parts, self.family_slices, pos = [], {}, 0
         for f in FAMILIES:
             e = ca.vertcat(*blocks[f])
@@ -160,21 +181,45 @@ class ToppNLP:
         self.nx = x.shape[0]
         self.f_time = ca.Function("topp_time", [c, P], [T_cycle, ca.vertcat(*seg_times)])
         self.f_lift = ca.Function("topp_lift", [c, P], [ca.cumsum(inc[:, :-1].T).T])
-        g = ca.vertcat(*parts)
+        self.f_rows = ca.Function("rows", [x, P], [ca.vertcat(*parts)])
+
+        # The solved NLP: the paired torque rows, and the RMS rows over block sums R_b = the sum of the
+        # increments of about sqrt(K) consecutive columns (equality rows R_b - sum = 0): few variables
+        # and rows (the 1400 lifted sums of 200 intervals cost MUMPS more), yet no row over the whole
+        # grid (one made the factor denser: 0.6 s a solve against 0.34 s, and slower to build).
+        width = max(1, int(np.ceil(np.sqrt(K))))
+        starts = list(range(0, K, width))
+        blocks_sum = ca.horzcat(*[ca.sum2(inc[:, b:min(b + width, K)]) for b in starts])
+        R = ca.SX.sym("R", n + 1, len(starts))
+        self.f_blocks = ca.Function("topp_blocks", [c, P], [blocks_sum])
+        g = ca.vertcat(*paired, rms_rows(ca.sum2(R)), ca.vec(R - blocks_sum))
+        self._n_block_rows = R.numel()
+        self._solved_rows = (self.family_slices["torque"], self.family_slices["rms"])
+        # the speed-type rows (linear in c, as index["motor_speed"] then index["safety"]) as upper
+        # bounds on c: row = slope c + row(0) <= 0, so c <= -row(0) / slope where slope > 0
+        speed_rows = ca.vertcat(parts[1], parts[2])
+        pts = np.array([k for _, k in self.index["motor_speed"] + self.index["safety"]])
+        self._speed_points = pts
+        jac = ca.jacobian(speed_rows, c)                 # one nonzero per row, at its point
+        slope = ca.mtimes(jac, ca.DM.ones(K))
+        row0 = ca.substitute(speed_rows, c, ca.DM.zeros(K))
+        cap = -row0 / slope                              # inf where the row does not depend on c
+        self.f_caps = ca.Function("topp_caps", [P], [cap, slope])
+        self.f_caps_jac = ca.Function("topp_caps_jac", [P], [ca.jacobian(cap, P)])
+        t_sum = ca.SX.sym("total", n + 1)
+        self.f_rms_total = ca.Function("topp_rms_total", [P], [ca.jacobian(rms_rows(t_sum), t_sum)])
         # one Function for both solvers (cold and warm): CasADi keeps its derivatives on it
-        self._nlp = ca.Function("topp_nlp", [x, P], [T_cycle, g], ["x", "p"], ["f", "g"])
+        self._nlp = ca.Function("topp_nlp", [ca.vertcat(c, ca.vec(R)), P], [T_cycle, g], ["x", "p"], ["f", "g"])
         self._opts = dict(IPOPT_OPTIONS)
         self._opts.update(options or {})
         self.solver = ca.nlpsol("topp", "ipopt", self._nlp, self._opts)
         self._warm_solver = None
-        self.f_rows = ca.Function("rows", [x, P], [g])
-        self.lbx, self.ubx = np.zeros(self.nx), np.full(self.nx, np.inf)
-        self.lbx[K:] = -np.inf
+        self._rest = np.zeros(K, bool)
         for sl in self.segment_slices:
-            self.ubx[sl.start] = self.ubx[sl.stop - 1] = 0.0                # rest at both ends of every segment
-        self.lbx[K:K + n + 1] = self.ubx[K:K + n + 1] = 0.0                 # the running sums start at 0
-        self.lbg = np.full(self.ng, -np.inf)
-        self.lbg[self.family_slices["lift"]] = 0.0
+            self._rest[sl.start] = self._rest[sl.stop - 1] = True         # rest at both ends of every segment
+        self.lbg = np.full(g.shape[0], -np.inf)
+        self.ubg = np.zeros(g.shape[0])
+        self.lbg[g.shape[0] - self._n_block_rows:] = 0.0                  # the block sums: equalities
         self._warm = None
 
     def lifted(self, c, P):
@@ -187,54 +232,108 @@ class ToppNLP:
 
     def initial_guess(self, Y, D):
         """A slow profile below the speed-type bounds: 30 % of the smallest of the motor-speed and
-        safety speeds at each point, tapered to rest at the segment ends."""
-        n = self.n
-        dqa, pn, vp = Y[3 * n + 4:], Y[3 * n], Y[3 * n + 2]
-        w = D[2 * n:3 * n]
-        with np.errstate(divide="ignore"):
-            cap = np.minimum(np.min(w[:, None] / np.maximum(dqa, 1e-12), axis=0), vp / np.maximum(pn, 1e-12))
+        safety speeds at each point (the bounds of `bounds`), tapered to rest at the segment ends."""
+        cap = np.full(self.K, np.inf)
+        np.minimum.at(cap, self._speed_points, np.array(self.f_caps(self.parameters(Y, D))[0]).ravel())
         c0 = np.zeros(self.K)
         for sl in self.segment_slices:
             s = np.linspace(0, 1, sl.stop - sl.start)
             c0[sl] = 0.3 * np.minimum(cap[sl], np.min(cap[sl])) * np.sqrt(np.maximum(np.sin(np.pi * s), 0.0))
         return np.maximum(c0, 0.0)
 
+    def bounds(self, P):
+        """(upper bounds of c (K,) at parameters P, 0 at the segment ends; each speed-type row's cap
+        and slope, in index["motor_speed"] then index["safety"] order, 1/s and s)."""
+        cap, slope = (np.array(v).ravel() for v in self.f_caps(P))
+        ub = np.full(self.K, np.inf)
+        np.minimum.at(ub, self._speed_points, cap)
+        ub[self._rest] = 0.0
+        return ub, cap, slope
+
     def solve(self, Y, D, warm=True) -> ToppSolution:
         """The time-optimal profile at the per-point values Y and design limits D (pointwise).
         warm: start from the last converged solution and its multipliers (a nearby design: a few
         iterations), falling back to a cold start if that does not converge."""
+        n = self.n
+        if np.any(D[2 * n:3 * n] > D[3 * n:4 * n] * (1 + 1e-9)):
+            # the paired torque rows tau^2 <= lim^2 hold |tau| <= lim only where lim >= 0
+            raise ValueError("path: a joint speed limit exceeds its motor envelope's zero-torque speed w_0")
         P = self.parameters(Y, D)
         t = time.perf_counter()
+        ub, cap, slope = self.bounds(P)
+        nR = self._n_block_rows
+        lbx, ubx = np.r_[np.zeros(self.K), np.full(nR, -np.inf)], np.r_[ub, np.full(nR, np.inf)]
         sol, st = None, {}
         if warm and self._warm is not None:
             if self._warm_solver is None:
                 self._warm_solver = ca.nlpsol("topp_warm", "ipopt", self._nlp, {**self._opts, **WARM_OPTIONS})
             x0, lam_x0, lam_g0 = self._warm
-            sol = self._warm_solver(x0=x0, lam_x0=lam_x0, lam_g0=lam_g0, p=P, lbx=self.lbx, ubx=self.ubx,
-                                    lbg=self.lbg, ubg=0.0)
+            sol = self._warm_solver(x0=np.minimum(x0, ubx), lam_x0=lam_x0, lam_g0=lam_g0, p=P, lbx=lbx, ubx=ubx,
+                                    lbg=self.lbg, ubg=self.ubg)
             st = self._warm_solver.stats()
             iters = int(st.get("iter_count", 0))
         if sol is None or st.get("return_status") != "Solve_Succeeded":
             iters = int(st.get("iter_count", 0)) if sol is not None else 0
-            x0 = self.lifted(self.initial_guess(Y, D), P)
-            sol = self.solver(x0=x0, p=P, lbx=self.lbx, ubx=self.ubx, lbg=self.lbg, ubg=0.0)
+            c0 = np.minimum(self.initial_guess(Y, D), ub)
+            x0 = np.r_[c0, np.array(self.f_blocks(c0, P)).ravel(order="F")]
+            sol = self.solver(x0=x0, p=P, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
             st = self.solver.stats()
             iters += int(st.get("iter_count", 0))
         dt = time.perf_counter() - t
         x = np.array(sol["x"]).ravel()
+        lam_x, lam_g = np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel()
         c = np.maximum(x[:self.K], 0.0)
         status = st.get("return_status", "unknown")
         ok = status == "Solve_Succeeded"
         if ok:
-            self._warm = (x.copy(), np.array(sol["lam_x"]).ravel(), np.array(sol["lam_g"]).ravel())
+            self._warm = (x.copy(), lam_x, lam_g)
         T, seg = self.f_time(c, P)
-        return ToppSolution(c, float(T), np.array(seg).ravel(), status, ok, np.array(sol["lam_p"]).ravel(),
-                            np.array(sol["lam_g"]).ravel(), np.array(sol["g"]).ravel(),
-                            iters, dt)
+        rows = np.array(self.f_rows(self.lifted(c, P), P)).ravel()
+        lam_rows, lam_p = self._row_multipliers(P, rows, lam_x, lam_g, cap, slope, np.array(sol["lam_p"]).ravel())
+        return ToppSolution(c, float(T), np.array(seg).ravel(), status, ok, lam_p, lam_rows, rows, iters, dt)
+
+    def _row_multipliers(self, P, rows, lam_x, lam_g, cap, slope, lam_p):
+        """(multipliers of f_rows' rows, lam_p) of the lifted NLP from the solved one's: a bound
+        c_k <= cap of a speed-type row with multiplier nu is that row with multiplier nu / slope
+        (its row is slope (c - cap)), and it adds -nu dcap/dP to dT/dP (so +nu dcap/dP to lam_p,
+        which has the opposite sign); each lift row carries its sum's share of the RMS rows'."""
+        out = np.zeros(self.ng)
+        sl_t, sl_r = self._solved_rows
+        n_pair = (sl_t.stop - sl_t.start) // 2
+        # a paired row h = (tau^2 - lim^2) / T^2 with multiplier lam, at tau >= 0, is the + row
+        # (tau - lim) / T times (tau + lim) / T = -(the - row): lam_+ = -lam row_-; at tau < 0 the
+        # mirror image. Rows (per interval, n each): +, - at the start, +, - at the end.
+        lam_pair = lam_g[:n_pair].reshape(-1, 2, self.n)
+        rows_t = rows[sl_t].reshape(-1, 2, 2, self.n)
+        plus = rows_t[:, :, 0] >= rows_t[:, :, 1]           # tau >= 0: the + row is the closer one
+        lam_t = np.zeros_like(rows_t)
+        lam_t[:, :, 0] = np.where(plus, -lam_pair * rows_t[:, :, 1], 0.0)
+        lam_t[:, :, 1] = np.where(plus, 0.0, -lam_pair * rows_t[:, :, 0])
+        out[sl_t] = lam_t.ravel()
+        lam_rms = lam_g[n_pair:n_pair + self.n]
+        out[sl_r] = lam_rms
+        # the lift rows r_k+1 - r_k - inc_k = 0: stationarity in r gives every row of a sum the
+        # multiplier -(d rms / d total)^T lam_rms
+        J = np.array(self.f_rms_total(P))
+        mu = -(lam_rms @ J)
+        out[self.family_slices["lift"]] = np.tile(mu, self.K - 1)
+        nu = np.where(self._rest, 0.0, np.maximum(lam_x[:self.K], 0.0))
+        act = np.flatnonzero(nu > 0)
+        if act.size:
+            # the active row of each bounded point: the one of its rows with the smallest cap
+            order = np.lexsort((cap, self._speed_points))
+            pts = self._speed_points[order]
+            first_of = order[np.r_[True, pts[1:] != pts[:-1]]]      # per point, in point order
+            idx = first_of[np.searchsorted(np.unique(pts), act)]
+            out[self.family_slices["motor_speed"].start + idx] = nu[act] / slope[idx]
+            dcap = self.f_caps_jac(P).sparse().tocsr()[idx, :]
+            lam_p = lam_p + dcap.T @ nu[act]
+        return out, lam_p
 
     def sensitivity(self, sol):
         """dT/dP at a solution, split as (dT/dY (rows, K), dT/dD (5n,)): minus IPOPT's parameter
-        multipliers (CasADi's lam_p is the gradient of the Lagrangian with the opposite sign)."""
+        multipliers (CasADi's lam_p is the gradient of the Lagrangian with the opposite sign), the
+        bound multipliers of the speed-type rows folded in (solve)."""
         rows = point_size(self.n)
         d = -np.asarray(sol.lam_p)
         return d[:self._Ysize].reshape(rows, self.K, order="F"), d[self._Ysize:]
