@@ -600,13 +600,16 @@ def test_interrupted_codegen_keeps_the_earlier_output(tmp_path):
     rc, _, err = cli(["codegen", "--tech", "gen2", "--out", str(out)], tmp_path)
     assert rc == 0, err
     before = snapshot(out)
-    p = start(["codegen", "--tech", "gen3", "--out", str(out)], tmp_path)
+    # an empty cache of its own, so that gen3's libraries must compile (the suite's cache has them,
+    # and a warm codegen is done before a signal timed by a sleep); the signal comes while cc1 runs
+    p = start(["codegen", "--tech", "gen3", "--out", str(out)], tmp_path, CODESIGN_CACHE=tmp_path / "cache")
     wait_for_handlers(p.pid)
-    time.sleep(0.5)
+    t = time.monotonic()
+    while not _compilers_in(tmp_path, "cc1") and time.monotonic() - t < 120 and p.poll() is None:
+        time.sleep(0.02)
+    assert _compilers_in(tmp_path, "cc1"), "codegen compiled nothing on an empty cache"
     os.kill(p.pid, signal.SIGTERM)
     _, err = p.communicate(timeout=30)
-    if p.returncode == 0:
-        pytest.skip("codegen finished before the signal")
     assert p.returncode == 143, err
     assert snapshot(out) == before and strays(tmp_path) == []
     assert_no_process_left(p.pid)
