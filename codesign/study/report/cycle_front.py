@@ -22,7 +22,8 @@ from codesign.problem.loader import load_problem
 from codesign.records.fields import package_data_path
 from codesign.solve.explain import mass_expressions
 from codesign.solve.staged import presolve_band
-from codesign.study.pareto import relative_axis, trace
+from codesign.study.pareto import relative_axis
+from codesign.study.report.task import trace_front
 from codesign.study.report.grids import LABEL
 from codesign.study.report.style import COLOR, plt, styled
 
@@ -95,17 +96,8 @@ def solve_cycle_front(ctx) -> CycleFront | None:
     prob = front_problem(ctx)
     hd = hd_100_on_path(prob)
     bounds = [f * hd["cycle_time_s"] for f in fractions]
-    shown = ctx.log if ctx.progress else (lambda *a: None)
-    reused = []
-
-    def log(msg):
-        if ": reused " in str(msg):                # trace's line for a point found from an earlier run
-            reused.append(msg)
-        shown(msg)
     out = ctx.out / "solves" / f"pareto_cycle_time_N{prob.task_path.grid_points}"
-    rows = trace(prob, QUANTITY, bounds, out, progress=log)
-    ctx.count_solve(resumed=True, n=len(reused))
-    ctx.count_solve(resumed=False, n=len(rows) - len(reused))
+    rows = trace_front(ctx, prob, QUANTITY, bounds, out)
     for f, r in zip(fractions, rows):
         r["bound_fraction_of_hd_100"] = f
     return CycleFront(rows, prob, hd)

@@ -70,7 +70,9 @@ def solve_tasks(ctx) -> dict:
     return solves
 
 
-def _front(ctx, prob) -> pd.DataFrame:
+def trace_front(ctx, prob, quantity: str, values, out) -> list:
+    """codesign.study.pareto.trace of prob over quantity's values (points kept in out), with the
+    report's progress lines, counting the points solved and those reused from an earlier run."""
     shown = ctx.log if ctx.progress else (lambda *a: None)
     reused = []
 
@@ -78,9 +80,14 @@ def _front(ctx, prob) -> pd.DataFrame:
         if ": reused " in str(msg):                # trace's line for a point found from an earlier run
             reused.append(msg)
         shown(msg)
-    rows = trace(prob, "payload_kg", FRONT_PAYLOADS, ctx.out / "solves" / f"pareto_payload_{FRONT_TECH}", progress=log)
+    rows = trace(prob, quantity, values, out, progress=log)
     ctx.count_solve(resumed=True, n=len(reused))
     ctx.count_solve(resumed=False, n=len(rows) - len(reused))
+    return rows
+
+
+def _front(ctx, prob) -> pd.DataFrame:
+    rows = trace_front(ctx, prob, "payload_kg", FRONT_PAYLOADS, ctx.out / "solves" / f"pareto_payload_{FRONT_TECH}")
     return pd.DataFrame([{k: v for k, v in r.items() if k != "design"} for r in rows])
 
 
