@@ -230,25 +230,36 @@ class ToppNLP:
     def parameters(self, Y, D):
         return np.concatenate([np.asarray(Y).ravel(order="F"), np.asarray(D).ravel()])
 
-    def initial_guess(self, Y, D):
+    def initial_guess(self, Y, D, point_caps=None):
         """A slow profile below the speed-type bounds: 30 % of the smallest of the motor-speed and
-        safety speeds at each point (the bounds of `bounds`), tapered to rest at the segment ends."""
-        cap = np.full(self.K, np.inf)
-        np.minimum.at(cap, self._speed_points, np.array(self.f_caps(self.parameters(Y, D))[0]).ravel())
+        safety speeds at each point (the bounds of `bounds`), tapered to rest at the segment ends.
+        point_caps: those smallest caps if already computed (_point_caps)."""
+        cap = self._point_caps(self.parameters(Y, D))[0] if point_caps is None else point_caps
         c0 = np.zeros(self.K)
         for sl in self.segment_slices:
             s = np.linspace(0, 1, sl.stop - sl.start)
             c0[sl] = 0.3 * np.minimum(cap[sl], np.min(cap[sl])) * np.sqrt(np.maximum(np.sin(np.pi * s), 0.0))
         return np.maximum(c0, 0.0)
 
+    def _point_caps(self, P):
+        """(the smallest speed-type cap of c at each point (K,; inf where no row bounds it); each
+        speed-type row's cap and slope, in index["motor_speed"] then index["safety"] order, 1/s and s)."""
+        cap, slope = (np.array(v).ravel() for v in self.f_caps(P))
+        point = np.full(self.K, np.inf)
+        np.minimum.at(point, self._speed_points, cap)
+        return point, cap, slope
+
+    def _at_rest(self, point_caps):
+        """The upper bounds of c: the points' caps, 0 at the segment ends."""
+        ub = point_caps.copy()
+        ub[self._rest] = 0.0
+        return ub
+
     def bounds(self, P):
         """(upper bounds of c (K,) at parameters P, 0 at the segment ends; each speed-type row's cap
         and slope, in index["motor_speed"] then index["safety"] order, 1/s and s)."""
-        cap, slope = (np.array(v).ravel() for v in self.f_caps(P))
-        ub = np.full(self.K, np.inf)
-        np.minimum.at(ub, self._speed_points, cap)
-        ub[self._rest] = 0.0
-        return ub, cap, slope
+        point, cap, slope = self._point_caps(P)
+        return self._at_rest(point), cap, slope
 
     def solve(self, Y, D, warm=True) -> ToppSolution:
         """The time-optimal profile at the per-point values Y and design limits D (pointwise).
@@ -260,7 +271,8 @@ class ToppNLP:
             raise ValueError("path: a joint speed limit exceeds its motor envelope's zero-torque speed w_0")
         P = self.parameters(Y, D)
         t = time.perf_counter()
-        ub, cap, slope = self.bounds(P)
+        point, cap, slope = self._point_caps(P)          # once: the bounds and the cold start's guess
+        ub = self._at_rest(point)
         nR = self._n_block_rows
         lbx, ubx = np.r_[np.zeros(self.K), np.full(nR, -np.inf)], np.r_[ub, np.full(nR, np.inf)]
         sol, st = None, {}
@@ -274,7 +286,7 @@ class ToppNLP:
             iters = int(st.get("iter_count", 0))
         if sol is None or st.get("return_status") != "Solve_Succeeded":
             iters = int(st.get("iter_count", 0)) if sol is not None else 0
-            c0 = np.minimum(self.initial_guess(Y, D), ub)
+            c0 = np.minimum(self.initial_guess(Y, D, point), ub)
             x0 = np.r_[c0, np.array(self.f_blocks(c0, P)).ravel(order="F")]
             sol = self.solver(x0=x0, p=P, lbx=lbx, ubx=ubx, lbg=self.lbg, ubg=self.ubg)
             st = self.solver.stats()
