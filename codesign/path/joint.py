@@ -99,8 +99,8 @@ class ProfileRows:
         self.n, self.K, self.sizes, self.dwells = nlp.n, nlp.K, nlp.sizes, nlp.dwells
         self.segment_slices = nlp.segment_slices
         prog = cycle.program
-        f = prog.funcs.f_point
-        self._f_map = f.map(self.K)             # one mapped call over the grid, symbolic in p
+        # one mapped call over the grid, symbolic in p (JointProfile's lifting rows: differentiable)
+        self._f_map = prog.mapped("path_point", differentiable=True)
         self._f_design = prog.funcs.f_design
         self._grid = (ca.DM(prog.Q), ca.DM(prog.dQ), ca.DM(prog.ddQ), ca.DM(prog.R))
         self.nw = self.K + (self.n + 1) * self.K
@@ -211,7 +211,7 @@ class JointProfile:
     with equality rows Y = F(p): each row of the profile then touches a few variables, and the
     Hessian of the Lagrangian is assembled from two cheap parts (`hessian`): CasADi's own of the
     profile, design-limit and other symbolic rows, and the per-point model's second derivatives in
-    p as one mapped SX Hessian, weighted by the equality rows' multipliers (CasADi's generic route
+    p as one mapped Hessian (compiled, PathProgram), weighted by the equality rows' multipliers (CasADi's generic route
     through the mapped model took 3.8 s per Hessian against 0.2 s on the 14-variable cycle)."""
 
     def __init__(self, cycle, z, p_of_z, Mz, p_start):
@@ -243,13 +243,10 @@ class JointProfile:
         self.lbg = np.concatenate([lbg, np.zeros(self.n_eq)])
         self.ubg = np.concatenate([ubg, np.zeros(self.n_eq)])
         self.x = ca.vertcat(self.w, self.y)
-        # the per-point model's Hessian in p, weighted: sum_k d2(mu_k^T F_k)/dp2, one mapped SX function
-        f = prog_f = cycle.program.funcs.f_point
-        ins = prog_f.sx_in()
-        mu = ca.SX.sym("mu", nrow)
-        H = ca.hessian(ca.dot(mu, f(*ins)), ins[4])[0]
-        self._f_hess = ca.Function("path_point_hess", ins + [mu], [H]).map(K)
-        self._f_jac = cycle.program.funcs.f_point_jac.map(K)
+        # the per-point model's Hessian in p, weighted: sum_k d2(mu_k^T F_k)/dp2, and its Jacobian,
+        # each one mapped call (compiled: codesign.path.pointwise.PathProgram)
+        self._f_hess = cycle.program.mapped("path_point_hess")
+        self._f_jac = cycle.program.mapped("path_point_jac")
         self._grid = pr._grid
 
     def warm_start(self, p, c=None):

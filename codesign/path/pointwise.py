@@ -22,16 +22,19 @@ arm's cap), and the joint rates at which the motor envelope's voltage-limited li
 reaches zero torque: w_base_j = base_speed / (r_p i_j), w_0,j = max_speed / (r_p i_j)
 (codesign.model.motor_envelope).
 
-`PathProgram` evaluates them on a whole grid (one mapped call, optionally from a compiled
-library built like the workspace programs, codesign.codegen.build) with exact Jacobians in p.
+`PathProgram` evaluates them on a whole grid (one mapped call) with exact Jacobians in p, from C
+libraries of the same expressions (codesign.codegen.build, cached; CasADi's SX virtual machine
+without a compiler): the per-point values dominate a cycle co-design's iteration.
 """
 from __future__ import annotations
 
+import sys
 
 import casadi as ca
 import numpy as np
 
 from codesign.codegen import build as codegen
+from codesign.infra.cache import cached_record, digest, store_record
 from codesign.model.dynamics import Dynamics
 from codesign.model.safety import effective_mass
 from codesign.model.speed_limits import joint_speed_limits
@@ -39,6 +42,9 @@ from codesign.solve.task_constraints import overload_factors
 
 DIRECTION_EPS = 1e-12        # m^2, regularises m_u where the tool point does not translate
 POINT_ROWS = ("m", "c", "g")  # blocks of n rows each, then pnorm, m_u, v_perm, v_alt, |q'| (n)
+POINT_FUNCTIONS = ("path_point", "path_point_jac", "path_point_hess")
+_UNCOMPILED_WARNED = []      # the no-compiler warning is printed once per process
+_LOADED = {}                 # library key -> its loaded external (once per process)
 
 
 def point_size(n):
@@ -97,8 +103,21 @@ class PathFunctions:
 
     @property
     def functions(self):
-        """The functions `codegen` exports and PathProgram compiles."""
+        """The functions `codegen` exports."""
         return [self.f_point, self.f_point_jac, self.f_design, self.f_design_jac]
+
+    def point_function(self, name: str) -> ca.Function:
+        """The per-point function `name` (POINT_FUNCTIONS); path_point_hess (q, dq, ddq, region, p,
+        mu) -> d2(mu^T y)/dp2, the per-point values' Hessian in p weighted by mu (one per row of y),
+        is built on first use (the one-NLP cycle co-design needs it, a fixed design does not)."""
+        if name == "path_point_hess" and not hasattr(self, "f_point_hess"):
+            ins = self.f_point.sx_in()
+            mu = ca.SX.sym("mu", self.f_point.size1_out(0))
+            H = ca.hessian(ca.dot(mu, self.f_point(*ins)), ins[4])[0]
+            self.f_point_hess = ca.Function("path_point_hess", ins + [mu], [H],
+                                            self.f_point.name_in() + ["mu"], ["d2y_dp2"])
+        return {"path_point": self.f_point, "path_point_jac": self.f_point_jac,
+                "path_point_hess": getattr(self, "f_point_hess", None)}[name]
 
 
 def region_vector(region, readings):
@@ -109,10 +128,12 @@ def region_vector(region, readings):
 class PathProgram:
     """The per-point quantities of a gridded path, evaluated at designs p (numeric)."""
 
-    def __init__(self, model, payload, grids, regions, compiled=False):
-        """grids: SegmentGrid per segment; regions: the BodyRegion of each segment; compiled: build
-        and load a C library of the functions (codesign.codegen.build, cached) instead of the
-        CasADi virtual machine."""
+    def __init__(self, model, payload, grids, regions, compiled=None):
+        """grids: SegmentGrid per segment; regions: the BodyRegion of each segment; compiled: the
+        per-point functions from C libraries (codesign.codegen.build at PATH_FLAGS, content-keyed in
+        the compile cache, each built on first use) or CasADi's SX virtual machine (False); None:
+        compiled where a C compiler works, else the virtual machine with a one-line warning; True:
+        compiled or a CompilerError. The values are the same either way (the same expression graph)."""
         self.model, self.grids = model, grids
         self.funcs = PathFunctions(model, payload)
         self.Q = np.vstack([gr.q for gr in grids]).T
@@ -121,12 +142,29 @@ class PathProgram:
         self.R = np.hstack([np.tile(region_vector(r, model.readings)[:, None], (1, len(gr.s)))
                             for gr, r in zip(grids, regions)])
         self.K = self.Q.shape[1]
-        f, fj, d, dj = self.funcs.functions
-        if compiled:
-            lib, _ = codegen.build_library(self.funcs.functions, "codesign_path")
-            f, fj, d, dj = (ca.external(fn.name(), str(lib)) for fn in self.funcs.functions)
-        self._map, self._map_jac = f.map(self.K), fj.map(self.K)
-        self._design, self._design_jac = d, dj
+        self.compiled = compiled
+        self._point, self._maps = {}, {}
+        self._design, self._design_jac = self.funcs.f_design, self.funcs.f_design_jac   # a few SX nodes
+
+    def point_function(self, name: str, differentiable: bool = False) -> ca.Function:
+        """The per-point function `name` (POINT_FUNCTIONS) of one grid point, compiled or SX (see
+        __init__); a Function of MX or numbers alike, to be mapped over the grid. differentiable:
+        CasADi can differentiate it (compiled: its library also holds the exact Jacobian, which
+        an NLP's construction asks for; 11 s more to compile path_point, so only where needed)."""
+        key = (name, differentiable)
+        if key not in self._point:
+            f = self.funcs.point_function(name)
+            self._point[key] = f if self.compiled is False else \
+                _compiled(f, required=self.compiled is True, differentiable=differentiable)
+        return self._point[key]
+
+    def mapped(self, name: str, differentiable: bool = False) -> ca.Function:
+        """point_function(name, differentiable) mapped over the K grid points (inputs and outputs K
+        columns wide)."""
+        key = (name, differentiable)
+        if key not in self._maps:
+            self._maps[key] = self.point_function(name, differentiable).map(self.K)
+        return self._maps[key]
 
     @property
     def n_rows(self):
@@ -134,14 +172,56 @@ class PathProgram:
 
     def values(self, p):
         """(Y (4n+4, K), D (5n,)) at numeric design p: the stacked per-point rows and the design limits."""
-        Y = np.array(self._map(self.Q, self.dQ, self.ddQ, self.R, p))
+        Y = np.array(self.mapped("path_point")(self.Q, self.dQ, self.ddQ, self.R, p))
         return Y, np.array(self._design(p)).ravel()
 
     def jacobians(self, p):
         """(Y, dY/dp (4n+4, K, n_p), D, dD/dp (5n, n_p)) at numeric design p."""
-        Y, J = self._map_jac(self.Q, self.dQ, self.ddQ, self.R, p)
+        Y, J = self.mapped("path_point_jac")(self.Q, self.dQ, self.ddQ, self.R, p)
         Y, J = np.array(Y), np.array(J)
         npar = self.model.n_design
         J = J.reshape(Y.shape[0], self.K, npar)
         D, DJ = self._design_jac(p)
         return Y, J, np.array(D).ravel(), np.array(DJ)
+
+
+def _compiled(f: ca.Function, required: bool, differentiable: bool = False) -> ca.Function:
+    """f from its C library as a casadi external; differentiable: the library also holds
+    jac_<name>, f's exact Jacobian, which the external then offers to CasADi's AD. Without a
+    usable compiler, f itself (SX) unless required.
+
+    The library is found through a record keyed by f's serialised expression graph (0.03 to 0.1 s,
+    against 0.07 to 0.8 s to generate its C and Jacobian), the compiler and PATH_FLAGS, and loaded
+    once per process; the library itself is verified on load (codegen.build.cached_library)."""
+    name = f.name() + ("_ad" if differentiable else "")
+    try:
+        cc = codegen.find_compiler()
+        key = digest("path_point_library", name, f.serialize(), ca.__version__, codegen.compiler_identity(cc),
+                     tuple(codegen.PATH_FLAGS))
+        if key not in _LOADED:
+            _LOADED[key] = ca.external(f.name(), str(_library(f, name, key, differentiable)))
+        return _LOADED[key]
+    except codegen.CompilerError as exc:
+        if required:
+            raise
+        if not _UNCOMPILED_WARNED:
+            _UNCOMPILED_WARNED.append(True)
+            print(f"codesign: warning: the path's per-point functions run uncompiled (slower): {exc}".splitlines()[0],
+                  file=sys.stderr)
+        return f
+
+
+def _library(f, name, key, differentiable):
+    """The verified library of `name` (record `path_point_library/<key>.json`); built, or built again
+    if the recorded one is damaged or gone."""
+    def compile_now():
+        funcs = [f, f.jacobian()] if differentiable else [f]
+        _, entry = codegen.build_library(funcs, name, flags=codegen.PATH_FLAGS)
+        return {"entry": entry.name, "library_key": entry.name[len(name) + 1:]}
+    record = cached_record("path_point_library", key, compile_now, valid=lambda r: {"entry", "library_key"} <= set(r))
+    lib = codegen.cached_library(record["entry"], record["library_key"], name)
+    if lib is None:
+        record = compile_now()
+        store_record("path_point_library", key, record)
+        lib = codegen.cached_library(record["entry"], record["library_key"], name)
+    return lib

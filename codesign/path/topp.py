@@ -38,6 +38,7 @@ dT/dp for the co-design (codesign.path.cycle).
 """
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import dataclass
 from types import SimpleNamespace
@@ -110,6 +111,10 @@ def _point_function(n):
     vp = y[3 * n + 2]
     safety = (y[3 * n] * c - vp) / ca.fmax(vp, 1e-6)
     return ca.Function("topp_point", [c, y, D], [speed, safety])
+
+
+SHARED_LAYOUTS = 8          # ToppNLP.shared: built layouts kept per process
+_SHARED = {}                # layout key -> its built ToppNLP
 
 
 class ToppNLP:
@@ -213,7 +218,7 @@ class ToppNLP:
         self._opts = dict(IPOPT_OPTIONS)
         self._opts.update(options or {})
         self.solver = ca.nlpsol("topp", "ipopt", self._nlp, self._opts)
-        self._warm_solver = None
+        self._shared = {"warm_solver": None}           # built on the first warm start, shared by copies
         self._rest = np.zeros(K, bool)
         for sl in self.segment_slices:
             self._rest[sl.start] = self._rest[sl.stop - 1] = True         # rest at both ends of every segment
@@ -221,6 +226,21 @@ class ToppNLP:
         self.ubg = np.zeros(g.shape[0])
         self.lbg[g.shape[0] - self._n_block_rows:] = 0.0                  # the block sums: equalities
         self._warm = None
+
+    @classmethod
+    def shared(cls, n, sizes, dwells, options=None) -> "ToppNLP":
+        """A ToppNLP of this layout whose symbolic NLP and IPOPT solvers are built once per process
+        (3.3 s for the shipped cycle's 6 segments of 50 intervals) and shared by every PathCycle of
+        the layout, whatever its model or design (those are parameters P); each gets its own warm
+        start. The last SHARED_LAYOUTS layouts are kept."""
+        key = (int(n), tuple(int(N) for N in sizes), tuple(float(d) for d in dwells), repr(sorted((options or {}).items())))
+        base = _SHARED.pop(key, None) or cls(n, sizes, dwells, options)
+        _SHARED[key] = base                                   # most recently used last
+        while len(_SHARED) > SHARED_LAYOUTS:
+            _SHARED.pop(next(iter(_SHARED)))
+        own = copy.copy(base)
+        own._warm = None
+        return own
 
     def lifted(self, c, P):
         """x = (c, the running sums of c's profile): a consistent start point."""
@@ -277,12 +297,14 @@ class ToppNLP:
         lbx, ubx = np.r_[np.zeros(self.K), np.full(nR, -np.inf)], np.r_[ub, np.full(nR, np.inf)]
         sol, st = None, {}
         if warm and self._warm is not None:
-            if self._warm_solver is None:
-                self._warm_solver = ca.nlpsol("topp_warm", "ipopt", self._nlp, {**self._opts, **WARM_OPTIONS})
+            warm_solver = self._shared["warm_solver"]
+            if warm_solver is None:
+                warm_solver = self._shared["warm_solver"] = \
+                    ca.nlpsol("topp_warm", "ipopt", self._nlp, {**self._opts, **WARM_OPTIONS})
             x0, lam_x0, lam_g0 = self._warm
-            sol = self._warm_solver(x0=np.minimum(x0, ubx), lam_x0=lam_x0, lam_g0=lam_g0, p=P, lbx=lbx, ubx=ubx,
-                                    lbg=self.lbg, ubg=self.ubg)
-            st = self._warm_solver.stats()
+            sol = warm_solver(x0=np.minimum(x0, ubx), lam_x0=lam_x0, lam_g0=lam_g0, p=P, lbx=lbx, ubx=ubx,
+                              lbg=self.lbg, ubg=self.ubg)
+            st = warm_solver.stats()
             iters = int(st.get("iter_count", 0))
         if sol is None or st.get("return_status") != "Solve_Succeeded":
             iters = int(st.get("iter_count", 0)) if sol is not None else 0
