@@ -15,10 +15,11 @@ from codesign.metric.sampling import SampleSpec
 from codesign.study.report.comparison import paper_comparison
 from codesign.study.report.context import ReportContext
 from codesign.study.report.cycle import cycle_results, solve_cycle
-from codesign.study.report.cycle_front import solve_cycle_front
+from codesign.study.report.cycle_front import as_front, front_record
 from codesign.study.report.distribution import distribution
 from codesign.study.report.global_ratio import global_points, global_ratio
 from codesign.study.report.grids import GRIDS, TECHS, ReportGrid
+from codesign.study.report.lane import Lane
 from codesign.study.report.page import PageInputs, write_page
 from codesign.study.report.parallel import one_thread_per_worker, serial_openmp_in_this_thread
 from codesign.study.report.per_joint import per_joint, solve_per_joint
@@ -26,7 +27,7 @@ from codesign.study.report.reach import reach_map, reach_points
 from codesign.study.report.reachable import reachable
 from codesign.study.report.safety import safe_speeds
 from codesign.study.report.sensitivity import SENS, sensitivity, sensitivity_points
-from codesign.study.report.task import solve_tasks, task_results
+from codesign.study.report.task import solve_task_front, solve_tasks, task_results
 from codesign.study.report.wrist import wrist_at_elbow, wrist_points
 
 
@@ -91,8 +92,9 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
     SampleSpec as `run` is ReportRun(sample=...), so build_report(out, SampleSpec(n_raw=3000),
     grid=g) is build_report(out, ReportRun(sample=SampleSpec(n_raw=3000), grid=g)).
 
-    Order: the grids of the global-ratio, wrist and reach analyses run as one background sweep
-    while this process builds its evaluators and solves the per-joint, task and cycle problems; the
+    Order: the grids of the global-ratio, wrist and reach analyses run as one background sweep,
+    and the cycle co-design and its Pareto front in a lane (a worker process), while this process
+    builds its evaluators and solves the per-joint and task problems and the payload front; the
     sensitivity windows (which need the optima) run as a second background sweep while this
     process draws the figures and does the analytic analyses.
     """
@@ -109,6 +111,10 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
         # one task per model configuration: each worker builds a configuration once
         bg = ctx.sweep_background(GRIDS, global_points(ctx) + wrist_points(ctx) + reach_points(ctx), chunk=10 ** 6,
                                   label="global ratio, wrist and reach grids")
+        # the cycle's solves (the longest chain of solves) in a process of their own beside this one's
+        lane = Lane(ctx, "cycle co-design and its Pareto front",
+                    [("cycle co-design (IPOPT solve of the task path)", solve_cycle),
+                     ("cycle-time Pareto front (IPOPT solves along the front)", front_record)])
         with serial_openmp_in_this_thread():       # the workers have both cores
             with ctx.timed("setup: evaluators of this process (8 configurations)"):
                 for t in TECHS:
@@ -116,12 +122,12 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
                     ctx.evaluator(t, wrist=True)
             with ctx.timed("per-joint IPOPT solves (Table 3)"):
                 solves = solve_per_joint(ctx)
-            with ctx.timed("task problems (IPOPT solves and the payload front)"):
+            with ctx.timed("task problems (IPOPT solves)"):
                 task_solves = solve_tasks(ctx)
-            with ctx.timed("cycle co-design (IPOPT solve of the task path)"):
-                cycle_solve = solve_cycle(ctx)
-            with ctx.timed("cycle-time Pareto front (IPOPT solves along the front)"):
-                cycle_front = solve_cycle_front(ctx)
+            with ctx.timed("payload Pareto front (IPOPT solves along the front)"):
+                task_front = solve_task_front(ctx)
+            cycle_solve, cycle_front = lane.result()
+            cycle_front = as_front(ctx, cycle_front)
             bg.result()
         gr = global_ratio(ctx)
         wr = wrist_at_elbow(ctx, gr)
@@ -132,7 +138,7 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
             pj = per_joint(ctx, gr, solves)
             ss = safe_speeds(ctx, gr)
             rf = reachable(ctx, gr)
-            tk = task_results(ctx, task_solves)
+            tk = task_results(ctx, task_solves, task_front)
             dist = distribution(ctx, gr)
             cy = cycle_results(ctx, gr, cycle_solve, cycle_front)
             with ctx.timed("figures (PNG + PDF)"):

@@ -72,12 +72,14 @@ class ReportContext:
         self._evs = {}
         self.computed_keys, self.found_keys = set(), set()
         self._cur = None
-        self.backgrounds: list = []                  # background sweeps started (stop_backgrounds)
+        self.backgrounds: list = []                  # background sweeps and lanes started (stop_backgrounds)
+        self.log_prefix = "[report]"                 # a lane's process prints its own (codesign.study.report.lane)
+        self.keep_fresh_times = True                 # False in a lane: the report's process keeps them
 
     # -- bookkeeping
     def log(self, msg):
         if self.progress:
-            print(f"[report] {msg}", flush=True)
+            print(f"{self.log_prefix} {msg}", flush=True)
 
     @contextlib.contextmanager
     def timed(self, name):
@@ -116,6 +118,8 @@ class ReportContext:
         rec.setdefault("solves_computed", 0)
         rec.setdefault("solves_resumed", 0)
         rec["resumed"] = bool(rec["points_resumed"] or rec["solves_resumed"])
+        if not self.keep_fresh_times:
+            return
         path = self.out / "timings_fresh.json"
         try:
             store = json.loads(path.read_text()) if path.exists() else {}
@@ -264,6 +268,7 @@ class Background:
                        "time_s": 0.0, "points_computed": todo, "points_resumed": earlier}
         ctx.timings.append(self.record)         # listed where it starts; time_s set when it ends
         self.t0 = time.perf_counter()
+        self.finished = []                      # s after the start at which each thread's sweep ended
         self._stop = threading.Event()
         self.threads = [threading.Thread(target=self._run, args=(pts, w, chunk), daemon=True) for pts, w in jobs]
         for th in self.threads:
@@ -275,6 +280,8 @@ class Background:
                                                stop=self._stop))
         except BaseException as exc:          # re-raised in result()
             self.errors.append(exc)
+        finally:
+            self.finished.append(time.perf_counter() - self.t0)
 
     def stop(self, timeout_s=STOP_WAIT_S):
         """Stop the sweep's workers (their finished points stay checkpointed) and wait for its threads."""
@@ -286,9 +293,12 @@ class Background:
         for th in self.threads:
             th.join()
         self.record["time_s"] = time.perf_counter() - self.t0
+        # when its own work ended (the row's time runs until this process needed the result)
+        self.record["sweep_ended_s"] = max(self.finished, default=self.record["time_s"])
         self.ctx.close_timing(self.record)
-        self.ctx.log(f"{self.record['analysis']}: {self.record['time_s']:.1f} s, "
-                     f"{self.record['points_computed']} points computed, {self.record['points_resumed']} resumed")
+        self.ctx.log(f"{self.record['analysis']}: {self.record['time_s']:.1f} s (its workers done after "
+                     f"{self.record['sweep_ended_s']:.1f} s), {self.record['points_computed']} points computed, "
+                     f"{self.record['points_resumed']} resumed")
         if self.errors:
             raise self.errors[0]
         return pd.concat(self.dfs, ignore_index=True) if self.dfs else pd.DataFrame()

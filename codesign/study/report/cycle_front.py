@@ -103,6 +103,18 @@ def solve_cycle_front(ctx) -> CycleFront | None:
     return CycleFront(rows, prob, hd)
 
 
+def front_record(ctx) -> dict | None:
+    """solve_cycle_front as a picklable record (its rows and HD 100:1's yardstick; None: no front),
+    for a report lane; as_front makes the CycleFront of it again."""
+    front = solve_cycle_front(ctx)
+    return None if front is None else {"rows": front.rows, "hd_100": front.hd_100}
+
+
+def as_front(ctx, record: dict | None) -> CycleFront | None:
+    """The CycleFront of front_record's record (its problem set up again: a Problem does not pickle)."""
+    return None if record is None else CycleFront(record["rows"], front_problem(ctx), record["hd_100"])
+
+
 def front_table(front: CycleFront, M_gm_hd_100: float) -> pd.DataFrame:
     """Table cycle_pareto: one row per bound, in the order solved; a point that did not converge
     keeps its status and no numbers. M_gm_hd_100: HD 100:1's M_gm (kg) on the report's sample."""

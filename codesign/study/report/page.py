@@ -574,10 +574,12 @@ def _timing(a, timing, compiled, machine):
     else:
         a(f"**A fresh run** ({done}): every time below is real work.")
     a("")
-    a(f"Per step: wall time, and the work done (computed in this run / resumed). The two background sweeps run in "
-      f"worker processes while this process does the steps listed after them, so their times overlap those rows; "
-      f"the total is the wall time. {compiled} compiled libraries were built during the run (0 = warm compile "
-      f"cache). Measured on {machine}.")
+    a(f"Per step: wall time, and the work done (computed in this run / resumed). The two background sweeps and the "
+      f"lane (the cycle's solves, its steps marked 'in the lane') run in worker processes while this process does the "
+      f"steps listed after them, so their times overlap those rows; a background sweep's time runs until this "
+      f"process needed its result (when its workers finished: `sweep_ended_s` of table `timing`); the total is the "
+      f"wall time. {compiled} compiled libraries were built during the run (0 = warm compile cache). Measured on "
+      f"{machine}.")
     a("")
     t = timing.copy()
     t["work"] = [_work(r) for r in t.to_dict("records")]

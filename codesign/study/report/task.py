@@ -91,7 +91,15 @@ def _front(ctx, prob) -> pd.DataFrame:
     return pd.DataFrame([{k: v for k, v in r.items() if k != "design"} for r in rows])
 
 
-def task_results(ctx, solves: dict | None = None) -> TaskResults:
+def solve_task_front(ctx) -> pd.DataFrame:
+    """The payload front of FRONT_TECH's task problem on the report's sample (the table
+    pareto_payload's rows; points kept in OUT/solves/pareto_payload_<tech>/ and reused on a rerun)."""
+    return _front(ctx, _problem(ctx, FRONT_TECH))
+
+
+def task_results(ctx, solves: dict | None = None, front: pd.DataFrame | None = None) -> TaskResults:
+    """The section's tables and figure; solves: solve_tasks's, front: solve_task_front's (each
+    solved here if None)."""
     with ctx.timed("task problems and the payload front"):
         solves = solves if solves is not None else solve_tasks(ctx)
         rows, cons, warns = [], [], {}
@@ -121,7 +129,7 @@ def task_results(ctx, solves: dict | None = None) -> TaskResults:
         constraints = ctx.table("task_constraints", pd.DataFrame(
             cons, columns=["technology", "what", "price_per_unit", "price_unit"]))
         front_problem = _problem(ctx, FRONT_TECH)
-        front = ctx.table("pareto_payload", _front(ctx, front_problem))
+        front = ctx.table("pareto_payload", front if front is not None else _front(ctx, front_problem))
         hd = solves.get("hd") or {}
         reference = hd.get("objective") if hd.get("status") == "converged" else None
         region = front_problem.objective.region

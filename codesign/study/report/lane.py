@@ -1,0 +1,67 @@
+"""A lane of the report: a few of its steps in one worker process of their own, beside this
+process's steps and the background sweeps (the machine's cores are shared by all three).
+
+The lane's steps are module-level functions step(ctx) -> a picklable record (JSON-like: a
+result.json record, a front's rows), run in a spawned process (as the sweeps' workers: a forked
+child of a process that has run OpenMP hangs in libgomp) on a ReportContext of the same output
+folder, sample, grid and readings. Their timing rows come back with the records and take the
+lane's place in this run's timing table. A lane is stopped like a background sweep
+(ReportContext.stop_backgrounds: an error or a signal here ends its process, whose solves then
+leave their earlier results as they were).
+"""
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import time
+
+from codesign.study.report.context import ReportContext
+from codesign.study.report.parallel import serial_openmp_in_this_thread
+from codesign.study.sweep import _stop
+
+
+def _run_steps(out_dir, spec, grid, readings, progress, steps) -> dict:
+    """In the lane's process: each (label, step) timed on a context of the report's output folder."""
+    ctx = ReportContext(out_dir, spec, grid, None, None, progress, dict(readings))
+    ctx.log_prefix = "[report lane]"
+    ctx.keep_fresh_times = False                  # the report's own process records them (one writer)
+    records = []
+    with serial_openmp_in_this_thread():          # one core's share: the other processes have the rest
+        for label, step in steps:
+            with ctx.timed(label):
+                records.append(step(ctx))
+    return {"records": records, "timings": ctx.timings}
+
+
+class Lane:
+    """steps (label, step) run in one worker process from now on; result() waits for their records."""
+
+    def __init__(self, ctx: ReportContext, label: str, steps):
+        self.ctx, self.steps = ctx, list(steps)
+        self.record = {"analysis": f"lane: {label} (a worker process; overlaps the rows below it)",
+                       "time_s": 0.0, "points_computed": 0, "points_resumed": 0}
+        ctx.timings.append(self.record)            # listed where it starts; its steps follow it
+        self.t0 = time.perf_counter()
+        self.ex = cf.ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+        self.future = self.ex.submit(_run_steps, ctx.out, ctx.spec, ctx.grid, ctx.readings, ctx.progress, self.steps)
+        ctx.backgrounds.append(self)
+
+    def stop(self, timeout_s=None):
+        """End the lane's process now (the run is ending on an error or a signal)."""
+        if not self.future.done():
+            _stop(self.ex, [self.future])
+        self.ex.shutdown(wait=True)
+
+    def result(self) -> list:
+        """The steps' records, in order (an error of a step is raised here)."""
+        out = self.future.result()
+        self.ex.shutdown(wait=True)
+        self.record["time_s"] = time.perf_counter() - self.t0
+        self.ctx.close_timing(self.record)
+        at = self.ctx.timings.index(self.record) + 1
+        for k, rec in enumerate(out["timings"]):
+            rec["analysis"] = f"{rec['analysis']} (in the lane)"
+            self.ctx.close_timing(rec)
+            self.ctx.timings.insert(at + k, rec)
+        self.ctx.log(f"{self.record['analysis']}: {self.record['time_s']:.1f} s")
+        return out["records"]
