@@ -11,6 +11,7 @@ import contextlib
 import json
 import os
 import platform
+import sys
 import threading
 import time
 from pathlib import Path
@@ -242,10 +243,15 @@ class ReportContext:
             raise
 
     def stop_backgrounds(self):
-        """Stop every background sweep still running (the run is ending on an error or a signal:
-        no sweep worker may outlive it) and wait for their threads."""
+        """Stop every background sweep and lane still running (the run is ending on an error or a
+        signal: no worker may outlive it) and wait for their threads. A failure to stop one (its
+        pool already broken) does not keep the others running, nor replace the run's own error."""
         for bg in self.backgrounds:
-            bg.stop()
+            try:
+                bg.stop()
+            except Exception as exc:          # noqa: BLE001 -- cleanup on the way out
+                print(f"codesign: warning: stopping {type(bg).__name__.lower()} workers: {type(exc).__name__}: {exc}",
+                      file=sys.stderr)
 
 
 class Background:
