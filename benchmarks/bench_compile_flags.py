@@ -9,10 +9,14 @@ Part 2, the [task] rows (codesign.solve.task_constraints, codegen.build.SERIAL_F
 compiled rows of PROBLEM (default problems/default.toml) at each of --row-flags, the median
 time of one pass over the task poses, and whether the output equals the first flag's.
 
+Part 3, the per-point functions of a [path] (codesign.path.pointwise, codegen.build.PATH_FLAGS):
+the values, Jacobian and weighted Hessian of --cycle's path in CasADi's SX virtual machine and at
+each of --path-flags, one mapped call over the grid each (--path: this part alone).
+
 Each compile is timed from the symbolic model to the loaded library (codesign's own build path,
 content-keyed, so a flag never reuses another's library). The CPU model and load are printed.
 
-    python benchmarks/bench_compile_flags.py [PROBLEM] [--samples 164000] [--repeat 5]
+    python benchmarks/bench_compile_flags.py [PROBLEM] [--samples 164000] [--repeat 5] [--path]
 """
 from __future__ import annotations
 
@@ -102,6 +106,57 @@ def task_rows(problem_file, levels, repeat):
               f"same as {levels[0]}: {bool(np.array_equal(out, first, equal_nan=True))}")
 
 
+def path_functions(problem_file, levels, repeat):
+    """Part 3: the per-point functions of a [path] (codesign.path.pointwise, codegen.build.PATH_FLAGS):
+    CasADi's SX virtual machine, then each flag's library (compiled and loaded), one mapped call over
+    the path's grid each, and whether the output equals the virtual machine's bit for bit."""
+    import casadi as ca
+    import numpy as np
+
+    from codesign.codegen import build
+    from codesign.model import ArmModel
+    from codesign.path.geometry import segment_grids
+    from codesign.path.pointwise import POINT_FUNCTIONS, PathFunctions
+    from codesign.path.spec import load_path_file
+    from codesign.problem.loader import load_problem
+    prob = load_problem(problem_file)
+    model = ArmModel(prob.arm, prob.technologies, prob.readings, prob.wrist_delocalised, catalogue=prob.catalogue)
+    spec = load_path_file(problem_file, model.n, model.catalogue)
+    funcs = PathFunctions(model, spec.payload)
+    grids = segment_grids(spec, model, model.design(), spec.grid_points)
+    Q, dQ, ddQ = (np.vstack([getattr(g, a) for g in grids]).T for a in ("q", "dq", "ddq"))
+    K = Q.shape[1]
+    R = np.tile(np.array([[75e3], [0.6], [140.0]]), (1, K))
+    P = np.tile(np.asarray(model.design()).reshape(-1, 1), (1, K))
+    mu = np.random.default_rng(0).normal(size=(funcs.f_point.size1_out(0), K))
+    print(f"path per-point functions of {Path(problem_file).name}: {K} grid points, one mapped call each")
+
+    def run(f):
+        args = [Q, dQ, ddQ, R, P] + ([mu] if f.n_in() == 6 else [])
+        m = f.map(K)
+        out = m(*args)
+        times = []
+        for _ in range(repeat):
+            t = time.perf_counter()
+            m(*args)
+            times.append(time.perf_counter() - t)
+        out = out if isinstance(out, tuple) else (out,)
+        return 1e3 * statistics.median(times), [np.array(o) for o in out]
+    for name in POINT_FUNCTIONS:
+        f = funcs.point_function(name)
+        ms, ref = run(f)
+        line = [f"  {name:16s} SX {ms:7.1f} ms"]
+        for level in levels:
+            t = time.perf_counter()
+            lib, _ = build.build_library([f], f"{name}_{level.strip('-')}", flags=(level, *COMMON))
+            ext = ca.external(name, str(lib))
+            built = time.perf_counter() - t
+            ms, out = run(ext)
+            same = all(np.array_equal(a, b) for a, b in zip(out, ref))
+            line.append(f"{level} {ms:6.1f} ms (compile {built:5.1f} s, same: {same})")
+        print("   ".join(line))
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("problem", nargs="?", default=str(ROOT / "problems" / "default.toml"))
@@ -109,13 +164,18 @@ def main():
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--pose-flags", default="-O3,-O1,-Og")
     ap.add_argument("--row-flags", default="-O1,-Og,-O0")
+    ap.add_argument("--path", action="store_true", help="only part 3, the per-point functions of CYCLE's [path]")
+    ap.add_argument("--cycle", default=str(ROOT / "problems" / "ur5e_cycle_gen2.toml"))
+    ap.add_argument("--path-flags", default="-O0,-Og")
     a = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix="codesign-flags-") as cache:
         os.environ["CODESIGN_CACHE"] = cache             # every library compiled here, none reused
         os.environ.pop("CODESIGN_CFLAGS", None)
         print(_cpu())
-        pose_programs(a.pose_flags.split(","), a.samples, a.repeat)
-        task_rows(a.problem, a.row_flags.split(","), a.repeat)
+        if not a.path:
+            pose_programs(a.pose_flags.split(","), a.samples, a.repeat)
+            task_rows(a.problem, a.row_flags.split(","), a.repeat)
+        path_functions(a.cycle, a.path_flags.split(","), a.repeat)
         print(_cpu())
 
 

@@ -93,7 +93,7 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
     grid=g) is build_report(out, ReportRun(sample=SampleSpec(n_raw=3000), grid=g)).
 
     Order: the grids of the global-ratio, wrist and reach analyses run as one background sweep,
-    and the cycle co-design and its Pareto front in a lane (a worker process), while this process
+    and the cycle co-design and its Pareto front each in a lane (a worker process), while this process
     builds its evaluators and solves the per-joint and task problems and the payload front; the
     sensitivity windows (which need the optima) run as a second background sweep while this
     process draws the figures and does the analytic analyses.
@@ -111,10 +111,11 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
         # one task per model configuration: each worker builds a configuration once
         bg = ctx.sweep_background(GRIDS, global_points(ctx) + wrist_points(ctx) + reach_points(ctx), chunk=10 ** 6,
                                   label="global ratio, wrist and reach grids")
-        # the cycle's solves (the longest chain of solves) in a process of their own beside this one's
-        lane = Lane(ctx, "cycle co-design and its Pareto front",
-                    [("cycle co-design (IPOPT solve of the task path)", solve_cycle),
-                     ("cycle-time Pareto front (IPOPT solves along the front)", front_record)])
+        # the cycle's solves (the longest chains of solves) in processes of their own beside this one's:
+        # the co-design and the front are independent, and one lane for both left a core idle
+        lanes = [Lane(ctx, "cycle co-design", [("cycle co-design (IPOPT solve of the task path)", solve_cycle)]),
+                 Lane(ctx, "cycle-time Pareto front", [("cycle-time Pareto front (IPOPT solves along the front)",
+                                                        front_record)])]
         with serial_openmp_in_this_thread():       # the workers have both cores
             with ctx.timed("setup: evaluators of this process (8 configurations)"):
                 for t in TECHS:
@@ -126,7 +127,7 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
                 task_solves = solve_tasks(ctx)
             with ctx.timed("payload Pareto front (IPOPT solves along the front)"):
                 task_front = solve_task_front(ctx)
-            cycle_solve, cycle_front = lane.result()
+            (cycle_solve,), (cycle_front,) = (lane.result() for lane in lanes)
             cycle_front = as_front(ctx, cycle_front)
             bg.result()
         gr = global_ratio(ctx)
