@@ -57,10 +57,11 @@ DEFAULT_FLAGS = _default_flags()
 # for -O1. Serial, so no -fopenmp.
 SERIAL_FLAGS = DEFAULT_FLAGS if "CODESIGN_CFLAGS" in os.environ else ("-Og", "-fPIC", "-shared", "-fno-math-errno")
 # The per-point functions of a path (codesign.path.pointwise: the model's per-point values, their
-# Jacobian and weighted Hessian in p, 0.6 to 2.1 MB of C each for the UR5e): at -O0 compiled in
-# 1 to 4 s each and evaluated 6x faster than CasADi's SX virtual machine; -Og is 3x faster again
-# but costs 45 s to compile (AMD EPYC, load 1; benchmarks/bench_compile_flags.py --path). -O0, since
-# a cycle problem pays the compile on its first cold solve. Serial, so no -fopenmp.
+# Jacobian and weighted Hessian in p, 0.6 to 2.1 MB of C each for the UR5e), one mapped call over the
+# shipped cycle's 306 points: in CasADi's SX virtual machine 51.7, 148 and 164 ms; at -O0 8.2, 23.4
+# and 32.3 ms, compiled in 1.0, 3.2 and 3.4 s; at -Og 2.4, 6.2 and 10.5 ms, compiled in 3.2, 14.4 and
+# 42 s; the same output bit for bit (AMD EPYC, load 1; benchmarks/bench_compile_flags.py --path).
+# -O0, since a cycle problem pays the compile on its first cold solve. Serial, so no -fopenmp.
 PATH_FLAGS = DEFAULT_FLAGS if "CODESIGN_CFLAGS" in os.environ else ("-O0", "-fPIC", "-shared", "-fno-math-errno")
 
 
