@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 
-from codesign.metric.sampling import PoseSample, SampleSpec, arm_key, draw
+from codesign.metric.sampling import PoseSample, SampleSpec, arm_key, draw, warn_if_small
 from codesign.records.design_point import Payload
 from codesign.records.readings import Readings
 
@@ -100,4 +100,5 @@ def _load_sample(arm, spec: SampleSpec, key: str) -> PoseSample:
         return {"q": s.q, "det": s.det, "q_sha256": np.array(s.poses_digest())}
     a = cached_arrays("samples", digest(key, spec.key()), compute, large=True,
                       valid=lambda a: all(np.isfinite(a[k]).all() for k in ("q", "det")) and a["q_sha256"].ndim == 0)
+    warn_if_small(len(a["q"]), spec)          # a kept sample warns as a drawn one does (once per process)
     return PoseSample(a["q"], spec, int(spec.n_raw), a["det"], str(a["q_sha256"]))

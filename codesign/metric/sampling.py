@@ -192,9 +192,16 @@ def _filter(model, spec: SampleSpec, q, for_median=True) -> PoseSample:
         raise InputError(f"pose sample is empty after the filter |det J| >= {threshold:.6g} m^3: "
                          f"all {spec.n_raw} poses removed; lower det_threshold or widen the joint ranges")
     n = int(keep.sum())
-    if n < SMALL_SAMPLE and for_median:
-        _warn_small(n, spec)
+    if for_median:
+        warn_if_small(n, spec)
     return PoseSample(q[keep], spec, int(spec.n_raw), det[keep])
+
+
+def warn_if_small(n: int, spec: SampleSpec):
+    """The one-line warning (once per sample and process) when a median over n kept poses of spec
+    is uncertain by several percentile points (n < SMALL_SAMPLE)."""
+    if n < SMALL_SAMPLE:
+        _warn_small(n, spec)
 
 
 SMALL_SAMPLE = 1000              # below this many kept poses a metric's sampling error is several %

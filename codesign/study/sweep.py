@@ -25,6 +25,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from codesign.infra import interrupt
 from codesign.infra.atomic import atomic_write
 from codesign.infra.jsonio import dumps
 from codesign.infra.provenance import code_fingerprint as fingerprint
@@ -178,10 +179,13 @@ def run_task(points, points_dir: str):
     """Evaluate a group of same-configuration points, checkpointing each one as it finishes."""
     d = Path(points_dir)
     done = []
-    for pt in points:
-        res = evaluate_point(pt)
-        atomic_write(d / f"{pt.key()}.json", dumps({"point": pt.record(), "result": res}))
-        done.append(pt.key())
+    # SIGTERM (the driver stopping its pool) raises Interrupted in this worker, so that a compiler
+    # it started is ended with it (codegen.build.run_compiler) rather than left running
+    with interrupt.handling():
+        for pt in points:
+            res = evaluate_point(pt)
+            atomic_write(d / f"{pt.key()}.json", dumps({"point": pt.record(), "result": res}))
+            done.append(pt.key())
     return done
 
 

@@ -15,6 +15,7 @@ import concurrent.futures as cf
 import multiprocessing
 import time
 
+from codesign.infra import interrupt
 from codesign.study.report.context import ReportContext
 from codesign.study.report.parallel import serial_openmp_in_this_thread
 from codesign.study.sweep import _stop
@@ -26,7 +27,9 @@ def _run_steps(out_dir, spec, grid, readings, progress, steps) -> dict:
     ctx.log_prefix = "[report lane]"
     ctx.keep_fresh_times = False                  # the report's own process records them (one writer)
     records = []
-    with serial_openmp_in_this_thread():          # one core's share: the other processes have the rest
+    # SIGTERM (the report stopping its lanes) raises here too, outside a solve: a compiler this
+    # process started is then ended with it (codegen.build.run_compiler), not left running
+    with interrupt.handling(), serial_openmp_in_this_thread():   # one core's share: the others have the rest
         for label, step in steps:
             with ctx.timed(label):
                 records.append(step(ctx))
