@@ -49,6 +49,11 @@ def problem_path():
     return package_data_path("problems", f"{FRONT_PROBLEM}.toml")
 
 
+def file_grid_points(prob) -> int:
+    """Intervals per segment of the [path] in prob's own file (the report may solve on another grid)."""
+    return load_problem(prob.path).task_path.grid_points
+
+
 def front_problem(ctx):
     """The front's problem on the report's sample, readings (the run's over the problem's), starts
     (ReportGrid.multistart) and grid (ReportGrid.cycle_grid_points, else the file's own); staged

@@ -13,6 +13,7 @@ import pandas as pd
 from codesign.infra.atomic import atomic_write, atomic_write_bytes
 from codesign.infra.provenance import versions
 from codesign.study.report.comparison import PaperComparison
+from codesign.study.report.cycle_front import file_grid_points
 from codesign.study.report.cycle import (
     CODESIGN,
     CODESIGN_START,
@@ -508,7 +509,7 @@ def _cycle_front(a, front, prob, fig):
       f"whose time-optimal safe cycle takes at most `path.max_cycle_time_s`. The bounds are {fractions} times HD "
       f"100:1's cycle time on this path at {prob.task_path.grid_points} intervals per segment "
       f"({hd.hd_100_cycle_time_s:.3f} s; `ReportGrid.cycle_front`, `ReportGrid.cycle_grid_points`, the file's own "
-      f"grid: 20), tightest first, on this sample, by an epsilon-constraint sweep (as `codesign pareto` traces it "
+      f"grid: {file_grid_points(prob)}), tightest first, on this sample, by an epsilon-constraint sweep (as `codesign pareto` traces it "
       f"with `--quantity max_cycle_time_s`; the first point with {prob.solver.multistart} starts, "
       f"each later one warm from the previous optimum). `cycle reached` is the fixed-design time-optimal cycle at "
       f"each optimum (as `codesign evaluate --path FILE`); R is HD 100:1's M_gm on this sample "
