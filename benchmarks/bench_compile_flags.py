@@ -116,23 +116,22 @@ def path_functions(problem_file, levels, repeat):
     from codesign.codegen import build
     from codesign.model import ArmModel
     from codesign.path.geometry import segment_grids
-    from codesign.path.pointwise import POINT_FUNCTIONS, PathFunctions
+    from codesign.path.pointwise import POINT_FUNCTIONS, PathProgram
     from codesign.path.spec import load_path_file
     from codesign.problem.loader import load_problem
     prob = load_problem(problem_file)
     model = ArmModel(prob.arm, prob.technologies, prob.readings, prob.wrist_delocalised, catalogue=prob.catalogue)
     spec = load_path_file(problem_file, model.n, model.catalogue)
-    funcs = PathFunctions(model, spec.payload)
-    grids = segment_grids(spec, model, model.design(), spec.grid_points)
-    Q, dQ, ddQ = (np.vstack([getattr(g, a) for g in grids]).T for a in ("q", "dq", "ddq"))
-    K = Q.shape[1]
-    R = np.tile(np.array([[75e3], [0.6], [140.0]]), (1, K))
+    # the path's grid and regions as the solves have them; its SX functions are the baseline
+    prog = PathProgram(model, spec.payload, segment_grids(spec, model, model.design(), spec.grid_points),
+                       [model.catalogue.region(seg.region) for seg in spec.segments], compiled=False)
+    K = prog.K
     P = np.tile(np.asarray(model.design()).reshape(-1, 1), (1, K))
-    mu = np.random.default_rng(0).normal(size=(funcs.f_point.size1_out(0), K))
+    mu = np.random.default_rng(0).normal(size=(prog.n_rows, K))
     print(f"path per-point functions of {Path(problem_file).name}: {K} grid points, one mapped call each")
 
     def run(f):
-        args = [Q, dQ, ddQ, R, P] + ([mu] if f.n_in() == 6 else [])
+        args = [prog.Q, prog.dQ, prog.ddQ, prog.R, P] + ([mu] if f.n_in() == 6 else [])
         m = f.map(K)
         out = m(*args)
         times = []
@@ -143,7 +142,7 @@ def path_functions(problem_file, levels, repeat):
         out = out if isinstance(out, tuple) else (out,)
         return 1e3 * statistics.median(times), [np.array(o) for o in out]
     for name in POINT_FUNCTIONS:
-        f = funcs.point_function(name)
+        f = prog.point_function(name)
         ms, ref = run(f)
         line = [f"  {name:16s} SX {ms:7.1f} ms"]
         for level in levels:

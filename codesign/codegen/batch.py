@@ -15,7 +15,7 @@ import casadi as ca
 import numpy as np
 
 from codesign.codegen import build, drivers
-from codesign.infra.cache import cached_record, digest, store_record
+from codesign.infra.cache import digest
 
 _ptr = build.ptr
 
@@ -47,19 +47,12 @@ class BatchFunction:
         cc = build.find_compiler()
         key = digest("batch", name, inputs_key, driver, ca.__version__, build.compiler_identity(cc), tuple(flags))
 
-        def compile_now():
+        def functions():
             f = make()
             if f.name() != name:
                 raise ValueError(f"BatchFunction {name}: make() returned the function {f.name()!r}")
-            _, entry = build.build_library([f], name, driver, flags)
-            return {"entry": entry.name, "library_key": entry.name[len(name) + 1:]}
-        record = cached_record("batch", key, compile_now, valid=lambda r: {"entry", "library_key"} <= set(r))
-        lib = build.cached_library(record["entry"], record["library_key"], name)
-        if lib is None:                                  # damaged or deleted since: compile again
-            record = compile_now()
-            store_record("batch", key, record)
-            lib = build.cached_library(record["entry"], record["library_key"], name)
-        return cls(lib, name)
+            return [f]
+        return cls(build.recorded_library("batch", key, name, functions, flags, driver), name)
 
     def __call__(self, Y, c) -> np.ndarray:
         """(rows of Y) x n_out: f at every row of Y (float64, rows of n_y) with the one c (n_c)."""

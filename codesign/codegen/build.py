@@ -25,7 +25,7 @@ import numpy as np
 
 from codesign.errors import CodesignError
 from codesign.infra.atomic import atomic_write
-from codesign.infra.cache import cache_root
+from codesign.infra.cache import cache_root, cached_record, store_record
 
 class CompilerError(CodesignError):
     """No usable C compiler, or compilation failed."""
@@ -172,6 +172,24 @@ def cached_library(entry_name: str, key: str, name: str) -> Path | None:
     entry = cache_root() / entry_name
     lib = entry / f"lib{name}.so"
     return lib if _usable_entry(entry, key, lib) else None
+
+
+def recorded_library(kind: str, key: str, name: str, functions, flags, driver: str = "") -> Path:
+    """The verified library `name` of functions() (-> a list of ca.Function), found through the
+    record KIND/KEY.json (its cache entry's name and key) without building the functions or
+    generating their C, which a caller's `key` (a digest of everything they depend on) stands
+    for; built with build_library at `flags` when the record is missing, and again when its
+    library is damaged or gone (cached_library discards a bad entry)."""
+    def compile_now():
+        _, entry = build_library(functions(), name, driver, flags)
+        return {"entry": entry.name, "library_key": entry.name[len(name) + 1:]}
+    record = cached_record(kind, key, compile_now, valid=lambda r: {"entry", "library_key"} <= set(r))
+    lib = cached_library(record["entry"], record["library_key"], name)
+    if lib is None:
+        record = compile_now()
+        store_record(kind, key, record)
+        lib = cached_library(record["entry"], record["library_key"], name)
+    return lib
 
 
 def generate_source(functions, name: str) -> tuple[str, str]:

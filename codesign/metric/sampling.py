@@ -197,12 +197,6 @@ def _filter(model, spec: SampleSpec, q, for_median=True) -> PoseSample:
     return PoseSample(q[keep], spec, int(spec.n_raw), det[keep])
 
 
-def warn_if_small(n: int, spec: SampleSpec):
-    """The one-line warning (once per sample and process) when a median over n kept poses of spec
-    is uncertain by several percentile points (n < SMALL_SAMPLE)."""
-    if n < SMALL_SAMPLE:
-        _warn_small(n, spec)
-
 
 SMALL_SAMPLE = 1000              # below this many kept poses a metric's sampling error is several %
 _warned: set = set()
@@ -216,10 +210,12 @@ def median_rank_error(n: int) -> float:
     return 0.98 / np.sqrt(n)
 
 
-def _warn_small(n, spec):
+def warn_if_small(n: int, spec: SampleSpec):
+    """The one-line warning (once per sample and process) when a median over n kept poses of spec
+    is uncertain by several percentile points (n < SMALL_SAMPLE): for a drawn sample and a kept one."""
     # lazy: numpy ~0.15 s, not for --help
     import numpy as np
-    if spec.key() in _warned:
+    if n >= SMALL_SAMPLE or spec.key() in _warned:
         return
     _warned.add(spec.key())
     print(f"codesign: warning: only {n} poses kept of {spec.n_raw} sampled: a median over them is uncertain by "

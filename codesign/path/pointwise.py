@@ -34,7 +34,7 @@ import casadi as ca
 import numpy as np
 
 from codesign.codegen import build as codegen
-from codesign.infra.cache import cached_record, digest, store_record
+from codesign.infra.cache import digest
 from codesign.model.dynamics import Dynamics
 from codesign.model.safety import effective_mass
 from codesign.model.speed_limits import joint_speed_limits
@@ -88,6 +88,7 @@ class PathFunctions:
         ins, names = [m.q, dq, ddq, reg, m.p], ["q", "dq", "ddq", "region", "p"]
         self.f_point = ca.Function("path_point", ins, [out], names, ["y"])
         self.f_point_jac = ca.Function("path_point_jac", ins, [out, ca.jacobian(out, m.p)], names, ["y", "dy_dp"])
+        self.f_point_hess = None                # point_function("path_point_hess") builds it on first use
         ratios, torques, _, _ = m.layout.split(m.p)
         OL = overload_factors(m)
         w_lim = joint_speed_limits(m, "no_load")
@@ -110,14 +111,14 @@ class PathFunctions:
         """The per-point function `name` (POINT_FUNCTIONS); path_point_hess (q, dq, ddq, region, p,
         mu) -> d2(mu^T y)/dp2, the per-point values' Hessian in p weighted by mu (one per row of y),
         is built on first use (the one-NLP cycle co-design needs it, a fixed design does not)."""
-        if name == "path_point_hess" and not hasattr(self, "f_point_hess"):
+        if name == "path_point_hess" and self.f_point_hess is None:
             ins = self.f_point.sx_in()
             mu = ca.SX.sym("mu", self.f_point.size1_out(0))
             H = ca.hessian(ca.dot(mu, self.f_point(*ins)), ins[4])[0]
             self.f_point_hess = ca.Function("path_point_hess", ins + [mu], [H],
                                             self.f_point.name_in() + ["mu"], ["d2y_dp2"])
         return {"path_point": self.f_point, "path_point_jac": self.f_point_jac,
-                "path_point_hess": getattr(self, "f_point_hess", None)}[name]
+                "path_point_hess": self.f_point_hess}[name]
 
 
 def region_vector(region, readings):
@@ -199,7 +200,9 @@ def _compiled(f: ca.Function, required: bool, differentiable: bool = False) -> c
         key = digest("path_point_library", name, f.serialize(), ca.__version__, codegen.compiler_identity(cc),
                      tuple(codegen.PATH_FLAGS))
         if key not in _LOADED:
-            _LOADED[key] = ca.external(f.name(), str(_library(f, name, key, differentiable)))
+            lib = codegen.recorded_library("path_point_library", key, name,
+                                           lambda: [f, f.jacobian()] if differentiable else [f], codegen.PATH_FLAGS)
+            _LOADED[key] = ca.external(f.name(), str(lib))
         return _LOADED[key]
     except codegen.CompilerError as exc:
         if required:
@@ -210,18 +213,3 @@ def _compiled(f: ca.Function, required: bool, differentiable: bool = False) -> c
                   file=sys.stderr)
         return f
 
-
-def _library(f, name, key, differentiable):
-    """The verified library of `name` (record `path_point_library/<key>.json`); built, or built again
-    if the recorded one is damaged or gone."""
-    def compile_now():
-        funcs = [f, f.jacobian()] if differentiable else [f]
-        _, entry = codegen.build_library(funcs, name, flags=codegen.PATH_FLAGS)
-        return {"entry": entry.name, "library_key": entry.name[len(name) + 1:]}
-    record = cached_record("path_point_library", key, compile_now, valid=lambda r: {"entry", "library_key"} <= set(r))
-    lib = codegen.cached_library(record["entry"], record["library_key"], name)
-    if lib is None:
-        record = compile_now()
-        store_record("path_point_library", key, record)
-        lib = codegen.cached_library(record["entry"], record["library_key"], name)
-    return lib
