@@ -49,7 +49,7 @@ class Lane:
         self.future = self.ex.submit(_run_steps, ctx.out, ctx.spec, ctx.grid, ctx.readings, ctx.progress, self.steps)
         ctx.backgrounds.append(self)
 
-    def stop(self, timeout_s=None):
+    def stop(self):
         """End the lane's process now (the run is ending on an error or a signal)."""
         if not self.future.done():
             _stop(self.ex, [self.future])
