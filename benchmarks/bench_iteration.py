@@ -8,7 +8,10 @@ solve's sub-sample), the script times:
              (WorkspaceEvaluator.objective: the compiled batch pass, the reduction and the
              weighted reverse pass), median of --passes;
   iteration  the wall time of IPOPT from the problem's initial guess over --iterations
-             iterations, divided by the iterations, split into the time inside the metric
+             iterations, with the IPOPT options of the staged solve's stage that runs that many
+             poses (its sub-sample starts', or its refine's on the full sample; --options default:
+             DesignNLP's own), divided by the iterations (the median of --repeat runs), split
+             into the time inside the metric
              callbacks (objective and metric constraints, pose work included), inside the task
              rows' callback (the margins over the task poses, their Jacobian, the smooth
              quantiles) and the rest (IPOPT itself, CasADi's symbolic rows, glue);
@@ -51,11 +54,20 @@ def _timed_callbacks(nlp):
         return timed
     task_cbs = task.callbacks if task is not None else ()
     for cb in nlp.callbacks:
-        cb.cached.fun = wrap(cb.cached.fun, 1 if cb in task_cbs else 0)
+        # a Cached (value and gradient together) or a CachedParts (each when asked: its two Cached)
+        for cached in (cb.cached._value, cb.cached._gradient) if hasattr(cb.cached, "_value") else (cb.cached,):
+            cached.fun = wrap(cached.fun, 1 if cb in task_cbs else 0)
     return spent
 
 
-def measure(nlp, iterations, passes, profile=False):
+def stage_options(full: bool) -> dict:
+    """The IPOPT options the staged solve runs this many poses with: its refine's on the full sample,
+    its sub-sample starts' otherwise (codesign.solve.staged)."""
+    from codesign.solve.staged import PRESOLVE_OPTIONS, REFINE_OPTIONS
+    return dict(REFINE_OPTIONS if full else PRESOLVE_OPTIONS)
+
+
+def measure(nlp, iterations, passes, profile=False, options=None, repeat=3):
     from codesign.solve.ipopt import iteration_reporter  # noqa: F401  (the solve's own import path)
     p = nlp.p_of_x(nlp.x_init)
     t_pass = []
@@ -64,7 +76,9 @@ def measure(nlp, iterations, passes, profile=False):
         t = time.perf_counter()
         nlp.ev.objective(p * (1 + 1e-9 * k), nlp.metric, nlp.eps)
         t_pass.append(time.perf_counter() - t)
-    nlp.build(None, options={"ipopt.max_iter": iterations, "ipopt.tol": 1e-14, "ipopt.acceptable_iter": 0})
+    # the stage's options, run for exactly `iterations` iterations (no convergence test can end it)
+    nlp.build(None, options={**(options or {}), "ipopt.max_iter": iterations, "ipopt.tol": 1e-14,
+                             "ipopt.acceptable_iter": 0})
     spent = _timed_callbacks(nlp)
     z0 = np.clip((nlp.x_init - nlp.lo) / np.where(nlp.hi > nlp.lo, nlp.hi - nlp.lo, 1.0), 0, 1)
     prof = None
@@ -72,14 +86,19 @@ def measure(nlp, iterations, passes, profile=False):
         from pyinstrument import Profiler
         prof = Profiler(interval=0.001)
         prof.start()
-    t = time.perf_counter()
-    st = nlp.solve_from(0, z0)
-    wall = time.perf_counter() - t
+    runs = []                              # (wall, metric callbacks, task rows) per iteration, per run
+    for _ in range(repeat):
+        spent[0] = spent[1] = 0.0
+        t = time.perf_counter()
+        st = nlp.solve_from(0, z0)
+        wall = time.perf_counter() - t
+        it = max(st.iterations, 1)
+        runs.append((wall / it, spent[0] / it, spent[1] / it))
     if prof is not None:
         prof.stop()
         print(prof.output_text(unicode=False, color=False))
-    it = max(st.iterations, 1)
-    return statistics.median(t_pass), wall / it, spent[0] / it, spent[1] / it, it, nlp.objective_evaluations
+    t_it, t_cb, t_task = sorted(runs)[len(runs) // 2]          # the median run
+    return statistics.median(t_pass), t_it, t_cb, t_task, it, nlp.objective_evaluations / repeat
 
 
 def main(argv=None):
@@ -88,6 +107,10 @@ def main(argv=None):
     ap.add_argument("--poses", type=int, nargs="+", default=[2000, 0], help="sample sizes (0: the full sample)")
     ap.add_argument("--iterations", type=int, default=20)
     ap.add_argument("--passes", type=int, default=7)
+    ap.add_argument("--repeat", type=int, default=3, help="IPOPT runs per figure (the median run's is printed)")
+    ap.add_argument("--options", choices=["stage", "default"], default="stage",
+                    help="IPOPT options: the staged solve's for the stage that runs this many poses (sub-sample "
+                         "starts, or the refine on the full sample), or DesignNLP's defaults")
     ap.add_argument("--profile", action="store_true", help="print a pyinstrument tree of each run")
     a = ap.parse_args(argv)
     from codesign.problem.loader import load_problem
@@ -101,7 +124,8 @@ def main(argv=None):
             n = full.sample.n if n <= 0 or n >= full.sample.n else n
             nlp = full if n == full.sample.n else DesignNLP(problem, evaluator=full.ev.for_sample(
                 subsample(full.sample, n)), f_scale=full.f_scale)
-            t_pass, t_it, t_cb, t_task, it, calls = measure(nlp, a.iterations, a.passes, a.profile)
+            opts = stage_options(n == full.sample.n) if a.options == "stage" else {}
+            t_pass, t_it, t_cb, t_task, it, calls = measure(nlp, a.iterations, a.passes, a.profile, opts, a.repeat)
             mib = nlp.ev.Y.nbytes / 2 ** 20              # the pose data: the memory that grows with the poses
             print(f"  {problem.name:<22s} {n:7d} poses ({mib:6.0f} MiB pose data): pass {1e3 * t_pass:8.2f} ms; "
                   f"iteration {1e3 * t_it:8.2f} ms (metric callbacks {1e3 * t_cb:8.2f} ms, task rows "

@@ -244,6 +244,41 @@ def test_signal_stops_a_report_and_its_background_sweep(sig, tmp_path):
     assert not (out / "results.md").exists()                           # nothing claims a result
 
 
+@pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)], ids=["SIGTERM", "SIGINT"])
+def test_an_error_after_a_signal_is_that_signal(sig, code, monkeypatch, capsys):
+    """A signal that a C library swallowed and turned into its own error (CasADi's RuntimeError
+    from an IPOPT callback, a worker stopped mid-write): the run ends with the signal's exit code
+    and says it was interrupted, not "internal error" (exit 1); without a signal the same error
+    is a bug (exit 1)."""
+    import argparse
+    import codesign.cli as cli_module
+    from codesign.infra import interrupt
+
+    def failing(args):
+        if args.signalled:
+            interrupt._received.append(sig)      # what the handler records when the signal comes
+        raise RuntimeError("Error in Function::call for 'design' [IpoptInterface]")
+
+    def parser():
+        ap = argparse.ArgumentParser(prog="codesign")
+        sp = ap.add_subparsers(dest="command", required=True).add_parser("fail")
+        sp.add_argument("--signalled", action="store_true")
+        sp.set_defaults(func=failing)
+        return ap
+    monkeypatch.setattr(cli_module, "build_parser", parser)
+    monkeypatch.delenv("CODESIGN_DEBUG", raising=False)
+    interrupt.reset()
+    try:
+        assert cli_module.main(["fail", "--signalled"]) == code
+        err = capsys.readouterr().err
+        assert f"interrupted by {signal.Signals(sig).name}" in err and "RuntimeError" in err
+        assert "internal error" not in err
+    finally:
+        interrupt.reset()
+    assert cli_module.main(["fail"]) == 1
+    assert "internal error: RuntimeError" in capsys.readouterr().err
+
+
 # ---- 2-3. cache -------------------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def private_cache(tmp_path_factory):

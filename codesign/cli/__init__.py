@@ -78,25 +78,32 @@ def _main(argv):
             if debug:
                 raise
             return code
-        except CodesignError as exc:
-            if debug:
-                raise
-            print(f"codesign: error: {exc}", file=sys.stderr)
-            return EXIT_INPUT
-        except MemoryError:
-            if debug:
-                raise
-            print("codesign: error: out of memory (use a smaller --samples or fewer --workers)", file=sys.stderr)
-            return EXIT_SYSTEM
-        except OSError as exc:
-            if debug:
-                raise
-            msg, code = _os_error(exc)
-            print(f"codesign: error: {msg}", file=sys.stderr)
-            return code
         except Exception as exc:
             if debug:
                 raise
-            print(f"codesign: internal error: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''} "
-                  f"(a bug: rerun with --debug or CODESIGN_DEBUG=1 and report the traceback)", file=sys.stderr)
-            return EXIT_BUG
+            signum = interrupt.received()
+            if signum is None:
+                return _error_exit(exc)
+            # A signal came first: whatever failed after it (a C library that turned the signal
+            # into an error of its own, a worker stopped mid-write) is that interruption, not a bug
+            why = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+            print(f"codesign: {interrupt.Interrupted(signum)} (then {why}); nothing was written that claims "
+                  f"a result (earlier results are as they were)", file=sys.stderr)
+            return interrupt.Interrupted(signum).exit_code
+
+
+def _error_exit(exc: Exception) -> int:
+    """Print the one-line message of a command's error; its exit code (docs/reliability.md)."""
+    if isinstance(exc, CodesignError):
+        print(f"codesign: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    if isinstance(exc, MemoryError):
+        print("codesign: error: out of memory (use a smaller --samples or fewer --workers)", file=sys.stderr)
+        return EXIT_SYSTEM
+    if isinstance(exc, OSError):
+        msg, code = _os_error(exc)
+        print(f"codesign: error: {msg}", file=sys.stderr)
+        return code
+    print(f"codesign: internal error: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''} "
+          f"(a bug: rerun with --debug or CODESIGN_DEBUG=1 and report the traceback)", file=sys.stderr)
+    return EXIT_BUG

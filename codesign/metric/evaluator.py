@@ -302,7 +302,21 @@ class WorkspaceEvaluator:
     # ---- design-side --------------------------------------------------------------
     def coefficients(self, p, speed=False):
         """Design-side program input and its Jacobian wrt p: c (and, speed=True, the joint speed
-        limits w in rad/s, or p itself under pose_torque, with the identity as Jacobian)."""
+        limits w in rad/s, or p itself under pose_torque, with the identity as Jacobian). The last
+        design's are kept (an objective and a metric row ask at the same design)."""
+        p = np.asarray(p, dtype=float)
+        key = p.tobytes()
+        memo = self.__dict__.setdefault("_memo", {})
+        kept = memo.get(("coefficients", bool(speed)))
+        if kept is not None and kept[0] == key:
+            return kept[1]
+        out = self._coefficients(p, speed)
+        for a in out:
+            a.setflags(write=False)                  # shared by every caller at this design
+        memo[("coefficients", bool(speed))] = (key, out)
+        return out
+
+    def _coefficients(self, p, speed):
         c, dc = self._coef_jac(np.asarray(p, dtype=float))
         c, dc = np.asarray(c, dtype=float).ravel(), np.asarray(dc, dtype=float)
         if speed and self.pose_torque:
@@ -398,13 +412,34 @@ class WorkspaceEvaluator:
         """(value, gradient wrt p) of a registered workspace metric (codesign.metric.registry),
         by name or alias ('median', 'median_smooth', 'mrm', 'mean'). eps: relative band of the
         smooth median, or the band of the smoothed fraction."""
+        spec, c, dc, O, val, w = self._reduced(p, metric, eps)
+        W = np.zeros((self.n, O.shape[1]))
+        W[:, spec.column] = w
+        return val, self._wsum(spec.program, c, dc, W)
+
+    def objective_value(self, p, metric="M_gm_smooth", eps=0.02) -> float:
+        """The value of objective(p, metric, eps) alone: the pass over the poses and its reduction,
+        without the gradient's reverse pass (a line search's trial points). The pass is kept, so
+        objective() at the same design then costs the reverse pass only."""
+        return self._reduced(p, metric, eps)[4]
+
+    def _reduced(self, p, metric, eps):
+        """(metric spec, c, dc/dp, the program's per-pose outputs, the metric's value, its weights
+        on the poses' values of the metric's column)."""
         spec = registry.metric(metric)
         if spec.needs_region:
             self._need_speed()
+        p = np.asarray(p, dtype=float)
+        # IPOPT asks for the value at a trial point, then for the gradient at the accepted one: the
+        # last design's coefficients, pass and reduction are kept (as _run keeps the pass)
+        key = (float(eps), p.tobytes())
+        memo = self.__dict__.setdefault("_memo", {})
+        kept = memo.get(("reduced", spec.name))          # one per metric: an objective and a metric row alternate
+        if kept is not None and kept[0] == key:
+            return kept[1]
         c, dc = self.coefficients(p, speed=spec.needs_region)
         O = self._run(spec.program, c)
-        col = spec.column
-        x = O[:, col]
+        x = O[:, spec.column]
         n = self.n
         if spec.reduction == "median":
             val, w = median_with_gradient(x)
@@ -415,6 +450,6 @@ class WorkspaceEvaluator:
             val, w = float(x.mean()), np.full(n, 1.0 / n)
         else:                                                   # smooth_fraction
             val, w = float(K(x / eps).mean()), dK(x / eps) / (eps * n)
-        W = np.zeros((n, O.shape[1]))
-        W[:, col] = w
-        return float(val), self._wsum(spec.program, c, dc, W)
+        out = (spec, c, dc, O, float(val), w)
+        memo[("reduced", spec.name)] = (key, out)
+        return out

@@ -360,7 +360,7 @@ class _FDHessian(ca.Callback):
 
     def __init__(self, callback, n):
         ca.Callback.__init__(self)
-        self.fun, self.n = callback.cached.fun, n
+        self.gradient, self.n = callback.cached.gradient, n
         self.construct(f"fd_hessian_{callback.name()}", {})
 
     def get_n_in(self): return 1
@@ -370,10 +370,10 @@ class _FDHessian(ca.Callback):
 
     def eval(self, arg):
         z = np.array(arg[0]).ravel()
-        g0 = np.asarray(self.fun(z)[1], dtype=float).ravel()
+        g0 = np.asarray(self.gradient(z), dtype=float).ravel()
         H = np.zeros((self.n, self.n))
         for k in range(self.n):
             dz = np.zeros(self.n)
             dz[k] = self.STEP if z[k] + self.STEP <= 1.0 else -self.STEP
-            H[:, k] = (np.asarray(self.fun(z + dz)[1], dtype=float).ravel() - g0) / dz[k]
+            H[:, k] = (np.asarray(self.gradient(z + dz), dtype=float).ravel() - g0) / dz[k]
         return [ca.DM(0.5 * (H + H.T))]

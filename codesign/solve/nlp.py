@@ -149,6 +149,13 @@ class DesignNLP:
         val, g = self.ev.objective(self.p_of_x(x), metric or self.metric, eps or self.eps)
         return val, g @ self.M
 
+    def metric_value_only(self, x, metric=None, eps=None) -> float:
+        """metric_value(x, metric, eps)[0] without the gradient's reverse pass (a trial point of
+        IPOPT's line search that it then rejects needs no gradient)."""
+        if (metric or self.metric) == "cycle_time":
+            return self.metric_value(x, metric)[0]
+        return self.ev.objective_value(self.p_of_x(x), metric or self.metric, eps or self.eps)
+
     # ---- NLP --------------------------------------------------------------------------
     def build(self, log_file=None, progress=None, warm=False, options=None, stop=None):
         """The IPOPT solver of this NLP. progress: called as progress(iteration, objective
@@ -163,11 +170,16 @@ class DesignNLP:
         span = self.hi - self.lo
         z = ca.MX.sym("z", nx)
 
-        def obj(zv):
-            v, g = self.metric_value(self.x_of_z(zv))
-            return self.sign * self.f_scale * v, self.sign * self.f_scale * g * span
+        def obj_value(zv):
+            return self.sign * self.f_scale * self.metric_value_only(self.x_of_z(zv))
 
-        objective = MetricCallback("objective", obj, nx)
+        def obj_gradient(zv):
+            _, g = self.metric_value(self.x_of_z(zv))
+            return self.sign * self.f_scale * g * span
+
+        # value and gradient each when IPOPT asks: the gradient at the accepted trial point reuses
+        # that point's pass over the poses (WorkspaceEvaluator keeps it)
+        objective = MetricCallback("objective", None, nx, parts=(obj_value, obj_gradient))
         f = objective(z)
         x_mx = ca.DM(self.lo) + z * ca.DM(span)
         p_mx = ca.DM(self.p0) + ca.mtimes(ca.DM(self.M), x_mx)
@@ -176,7 +188,8 @@ class DesignNLP:
         if joint is not None and self.metric == "cycle_time":
             f = self.sign * self.f_scale * joint.time
         ctx = RowContext(prob, self.model, z, p_mx, span, self.metric_value, self.x_of_z,
-                         self.p_of_x(self.x_init), self.task_requirement, self.task_poses, joint)
+                         self.p_of_x(self.x_init), self.task_requirement, self.task_poses, joint,
+                         self.metric_value_only)
         blocks = [build_rows(ctx) for build_rows in BUILDERS]
         tr = transcribe(blocks + ([profile_block(joint)] if joint is not None else []))
         nlp = {"x": z, "f": f}

@@ -64,16 +64,21 @@ class RowContext:
     task_requirement: object = None    # codesign.solve.task_constraints.TaskRequirement, with [task]
     task_poses: object = None
     joint: object = None       # codesign.path.joint.JointProfile, with [path]
+    metric_only: Callable = None   # metric_only(x, name) -> the value alone (default: metric's)
 
 
 def _metric_block(ctx, kind, metric, scale, lower, upper, row):
     """A block of one workspace-metric row (value / scale within [lower, upper]), as a callback."""
     span = ctx.span
+    only = ctx.metric_only or (lambda x, name: ctx.metric(x, name)[0])
 
-    def fun(zv):
-        v, g = ctx.metric(ctx.x_of_z(zv), metric)
-        return v / scale, g * span / scale
-    cb = MetricCallback(kind, fun, len(span))
+    def value(zv):
+        return only(ctx.x_of_z(zv), metric) / scale
+
+    def gradient(zv):
+        return ctx.metric(ctx.x_of_z(zv), metric)[1] * span / scale
+    # each when IPOPT asks: its rejected trial points need no gradient
+    cb = MetricCallback(kind, None, len(span), parts=(value, gradient))
     return RowBlock(kind, cb(ctx.z), (row,), (cb,))
 
 

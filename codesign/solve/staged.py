@@ -50,9 +50,17 @@ DROP_VIOLATION = 1e-6
 # variables; with 20 its quasi-Newton Hessian spans them all, and a refine of
 # codesign_gen2_speed takes 22 full-sample iterations instead of 76 (same optimum).
 HISTORY = {"ipopt.limited_memory_max_history": 20}
+# limited_memory_aug_solver extended: the quasi-Newton update enters IPOPT's linear system as extra
+# rows, one factorisation per iteration, instead of 2 x 20 extra back-solves (Sherman-Morrison):
+# at 2,000 poses those back-solves cost IPOPT 1.6 ms of an 8 ms iteration of ur5e_task_gen2, the
+# extended system 0.5 ms (print_timing_statistics; AMD EPYC). The steps are the same in exact
+# arithmetic; the starts of codesign_gen2_speed take 28 to 56 iterations against 28 to 46, those of
+# ur5e_task_gen2 46 to 60 against 46 to 56, to the same optima. The refine keeps Sherman-Morrison:
+# there the poses' pass dominates, and its 17-iteration path from the sub-sample optimum is kept.
 PRESOLVE_OPTIONS = {**HISTORY, "ipopt.tol": 3e-3, "ipopt.constr_viol_tol": 1e-6, "ipopt.max_iter": 200,
                     "ipopt.mu_strategy": "monotone", "ipopt.acceptable_tol": 1e-2,
-                    "ipopt.acceptable_obj_change_tol": 1e-5, "ipopt.acceptable_iter": 5}
+                    "ipopt.acceptable_obj_change_tol": 1e-5, "ipopt.acceptable_iter": 5,
+                    "ipopt.limited_memory_aug_solver": "extended"}
 # The refine: tol 1e-4 on the scaled objective (~1) with the constraints held to 1e-8;
 # the objective then agrees with that of tol 1e-6 well within the metric's sampling error
 # (benchmarks/bench_joint_solve.py), at about half the full-sample iterations. IPOPT's own
