@@ -1,4 +1,4 @@
-"""One per-pose CasADi function f(y, c) -> o compiled with a serial driver, found again from its inputs.
+"""One per-pose CasADi function f(y, c) -> o compiled with a serial or an OpenMP driver, found again from its inputs.
 
 `BatchFunction.find(name, inputs_key, make)` returns the compiled function of the record
 `batch/<key>.json` (the library entry's name and key), keyed by what decides the generated C
@@ -47,7 +47,7 @@ class BatchFunction:
         """The library `name` of the function make() -> ca.Function (dense inputs y, c; one dense
         output), keyed by inputs_key (a digest of everything make() depends on). parallel: its
         rows shared among OpenMP threads (-fopenmp is added to the flags)."""
-        driver = drivers.driver(name, serial=(name,), batches=(name,) if parallel else ())
+        driver = drivers.driver(name, serial=() if parallel else (name,), batches=(name,) if parallel else ())
         flags = tuple(flags) + (("-fopenmp",) if parallel and "-fopenmp" not in flags else ())
         cc = build.find_compiler()
         key = digest("batch", name, inputs_key, driver, ca.__version__, build.compiler_identity(cc), tuple(flags))
