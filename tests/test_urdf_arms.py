@@ -375,3 +375,25 @@ def test_placement_names_its_urdf_relative_to_itself(tmp_path):
     pl.write_text('urdf = "missing.urdf"\n' + UR5_PLACEMENT)
     with pytest.raises(InputError, match="missing.urdf"):
         load_arm(str(pl))
+
+
+def test_benchmark_chain_arm_against_pinocchio(tmp_path):
+    """benchmarks/chain_arm.py's 10-joint arm (bench_scaling's 21-variable problem): its mass matrix
+    and Jacobian are Pinocchio's on the same URDF, its problem declares 21 variables, and every
+    joint but the first (about the vertical) holds a gravity torque in some reference pose."""
+    import sys
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+    import chain_arm
+    from codesign.problem import load_problem
+    problem_file = chain_arm.write(tmp_path)
+    arm = arm_id(tmp_path / "chain10.urdf", tmp_path / "chain10.toml")
+    model = ArmModel(arm, "gen2")
+    assert model.n == 10
+    rng = np.random.default_rng(3)
+    worst_errors(model, tmp_path / "chain10.urdf", "tool", random_design(model, rng, 1.1), rng)
+    problem = load_problem(problem_file)
+    assert sum(v.size for v in problem.variables) == 21
+    p = model.design(ratio=50.0)
+    tau = ca.Function("tau", [model.p], [ca.horzcat(*[model.gravity_torque(q, 3.0) for q in model.torque_poses])])
+    holding = np.abs(np.array(tau(p))).max(axis=1)           # N m, worst reference pose per joint
+    assert holding[0] < 1e-9 and np.all(holding[1:] > 0.5), holding
