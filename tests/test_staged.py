@@ -100,12 +100,12 @@ def test_starts_are_written_as_each_start_ends(problem, tmp_path, monkeypatch):
 
 def test_presolve_size_follows_the_sample(problem):
     # problem's floor 1500: a fixed share of the sample above it, at most a quarter of the
-    # sample, off only when a quarter is below MIN_POSES (500)
-    assert staged.MIN_POSES == 500
+    # sample, off only when a quarter is below MIN_POSES (1000)
+    assert staged.MIN_POSES == 1000
     assert presolve_size(problem, 8000) == 1500
-    assert presolve_size(problem, 4000) == 1000              # a small sample: a quarter of it
-    assert presolve_size(problem, 2000) == 500
-    assert presolve_size(problem, 1999) == 0                 # too small to stage: solved whole
+    assert presolve_size(problem, 5000) == 1250              # a small sample: a quarter of it
+    assert presolve_size(problem, 4000) == 1000
+    assert presolve_size(problem, 3999) == 0                 # too small to stage: solved whole
     assert presolve_size(problem, 10000, presolve_poses=4000) == 2500   # a quarter: 10000 // 4
     assert presolve_size(problem, 100_000) == 2000           # 2 % of the sample, above the floor 1500
     assert presolve_size(problem, 10 ** 6) == 20000          # 2 % of 10^6 exceeds the floor
@@ -115,7 +115,7 @@ def test_presolve_size_follows_the_sample(problem):
     assert presolve_size(off, 10 ** 6) == 0
     n, why = presolve_plan(problem, 10000, presolve_poses=4000)
     assert "quarter" in why and "16000" in why            # the reason names what the floor needed
-    assert "fewer than 4 x 500" in presolve_plan(problem, 1999)[1]
+    assert "fewer than 4 x 1000" in presolve_plan(problem, 3999)[1]
     nlp = DesignNLP(problem)
     sub = subsample(nlp.sample, 1000)
     assert sub.n == 1000 and np.array_equal(sub.q, nlp.sample.q[:1000])

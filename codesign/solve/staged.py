@@ -14,7 +14,9 @@ problem's `presolve_poses` as the floor, at most a quarter of the sample; only a
 than 4 x MIN_POSES poses is solved whole. A small sample gains as much as a large one: the
 sub-sample starts stop at a loose tolerance after some 30 to 60 iterations, where a start on
 the whole sample at the refine's tolerance takes 100 to 250 (codesign_gen2_speed at 4,993
-poses: 33 s whole, docs/solving.md). Its smoothing band widens as the
+poses: 13.9 s whole, 1.9 s staged, docs/solving.md). Not below 1,000 poses a start: on
+sub-samples of 525 poses (samples of 2,100) the refines of three of the test suite's problems
+landed on other local optima than the whole sample's multistart. Its smoothing band widens as the
 sub-sample shrinks, as a kernel quantile estimator's bandwidth does (n^(-1/3)), so the
 sub-sample's smooth median is as smooth as the full sample's and its starts end by
 IPOPT's convergence test instead of the iteration cap. A start whose objective, feasible
@@ -34,7 +36,7 @@ from codesign.solve.nlp import DesignNLP
 
 PRESOLVE_FRACTION = 0.02   # the sub-sample: this share of the sample's poses, at least [solver] presolve_poses ...
 MIN_RATIO = 4              # ... and at most a quarter of the sample ...
-MIN_POSES = 500            # ... staged whenever a quarter of the sample is at least this many poses
+MIN_POSES = 1000           # ... staged whenever a quarter of the sample is at least this many poses
 BAND_EXPONENT = 1.0 / 3.0  # sub-sample band = problem's band * (full poses / sub-sample poses)^BAND_EXPONENT
 REFINE_MAX = 1          # refine until this many distinct sub-sample optima converged on the full sample ...
 REFINE_TRIES = 3        # ... trying at most this many, best first ...
