@@ -1,4 +1,5 @@
-"""One per-pose CasADi function f(y, c) -> o compiled with a serial or an OpenMP driver, found again from its inputs.
+"""One per-pose CasADi function f(y, c) -> o, compiled with a serial or an OpenMP driver, found
+again from its inputs.
 
 `BatchFunction.find(name, inputs_key, make)` returns the compiled function of the record
 `batch/<key>.json` (the library entry's name and key), keyed by what decides the generated C

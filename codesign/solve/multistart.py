@@ -34,9 +34,9 @@ def solve(problem: Problem, out_dir=None, progress=print, sample=None, overrides
     violation every codesign.solve.ipopt.PROGRESS_EVERY_S while a start runs); sample: a PoseSample to use
     instead of drawing the problem's own; overrides: what the command line changed over the
     problem file (recorded as result.json `overrides`). With `[solver] presolve_poses` > 0 and a
-    sample of at least 4 x 1000 poses (staged.MIN_POSES), the starts run on a sub-sample and the best is refined on
-    the full sample (codesign.solve.staged.presolve_plan; result.solver["path"] says which
-    path was taken and why).
+    sample of at least 4 x staged.MIN_POSES poses, the starts run on a sub-sample and the best is
+    refined on the full sample (codesign.solve.staged.presolve_plan; result.solver["path"] says
+    which path was taken and why).
 
     out_dir is a transaction (codesign.infra.transaction): checked writable before any work,
     written in a fresh folder beside it (where starts.csv and solve.log grow as each start
