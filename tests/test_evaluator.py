@@ -187,3 +187,54 @@ def test_narrowed_programs_do_the_arithmetic_of_the_full_regressors(reflected_ma
         out[name] = [np.asarray(x) for x in F.f_pose_mass_grad.map(q.shape[1])(Y, ca.repmat(c, 1, q.shape[1]))]
     for a, b in zip(out["narrow"], out["wide"]):
         np.testing.assert_allclose(a, b, rtol=1e-13, atol=1e-13 * np.abs(b).max())
+
+
+def test_value_alone_is_the_objectives_value_and_skips_the_reverse_pass(small_sample, monkeypatch):
+    """objective_value: objective()'s value bit for bit without the weighted reverse pass; the kept
+    pass, coefficients and reduction are per design, metric and band (a changed one is
+    recomputed), and the gradient at the kept design costs one reverse pass and no pose pass."""
+    model = ArmModel(technologies="gen2", wrist_delocalised=True)
+    ev = WorkspaceEvaluator(model, small_sample)
+    calls = {"pass": 0, "wsum": 0}
+    run, wsum = ev._run_uncached, ev._wsum
+    monkeypatch.setattr(ev, "_run_uncached", lambda *a: (calls.__setitem__("pass", calls["pass"] + 1), run(*a))[1])
+    monkeypatch.setattr(ev, "_wsum", lambda *a: (calls.__setitem__("wsum", calls["wsum"] + 1), wsum(*a))[1])
+    p = model.design(ratios=[40, 60, 80, 50, 70, 30], reach_scale=0.9, wrist_position=0.4)
+    v = ev.objective_value(p, "median_smooth", eps=0.05)
+    assert calls == {"pass": 1, "wsum": 0}
+    f, g = ev.objective(p, "median_smooth", eps=0.05)
+    assert calls == {"pass": 1, "wsum": 1} and f == v
+    q = p.copy()
+    q[0] *= 1.01                                                   # another design: a new pass
+    assert ev.objective_value(q, "median_smooth", eps=0.05) != v and calls["pass"] == 2
+    # another band or metric at the same design: its own reduction of the kept pass
+    assert ev.objective_value(q, "median_smooth", eps=0.02) != ev.objective_value(q, "mean", eps=0.05)
+    fresh = WorkspaceEvaluator(model, small_sample)
+    for metric, eps in (("median_smooth", 0.02), ("mean", 0.05), ("median_smooth", 0.05)):
+        assert ev.objective_value(q, metric, eps) == fresh.objective(q, metric, eps)[0]
+    np.testing.assert_array_equal(ev.objective(p, "median_smooth", eps=0.05)[1], g)
+
+
+def test_ipopt_gets_values_without_gradients_at_rejected_points(small_sample, monkeypatch):
+    """In a solve, the objective's reverse pass runs once per point where IPOPT asks for the
+    gradient (an accepted iterate), not at every trial point of its line search; the start ends
+    at the same point as with value and gradient computed together."""
+    from pathlib import Path
+    from codesign.problem.loader import load_problem
+    from codesign.solve.nlp import DesignNLP
+    problem = load_problem(Path(__file__).resolve().parent.parent / "problems" / "ur5e_per_joint_gen2.toml")
+    opts = {"ipopt.print_level": 0, "ipopt.max_iter": 25, "ipopt.mu_strategy": "monotone"}
+    nlp = DesignNLP(problem, sample=small_sample)
+    nlp.build(None, options=opts)
+    wsums = []
+    wsum = nlp.ev._wsum
+    monkeypatch.setattr(nlp.ev, "_wsum", lambda *a: (wsums.append(1), wsum(*a))[1])
+    z0 = np.full(nlp.nx, 0.5)          # a start whose line search rejects some trial points
+    st = nlp.solve_from(0, z0)
+    parts = nlp.built.objective.cached
+    values, gradients = parts._value.calls, parts._gradient.calls      # distinct points of each
+    assert len(wsums) == gradients < values, (len(wsums), gradients, values)   # rejected points: no gradient
+    together = DesignNLP(problem, sample=small_sample)
+    together.metric_value_only = lambda x, metric=None, eps=None: together.metric_value(x, metric, eps)[0]
+    together.build(None, options=opts)
+    assert together.solve_from(0, z0).x == st.x
