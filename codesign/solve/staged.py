@@ -60,8 +60,10 @@ HISTORY = {"ipopt.limited_memory_max_history": 20}
 # at 2,000 poses those back-solves cost IPOPT 1.6 ms of an 8 ms iteration of ur5e_task_gen2, the
 # extended system 0.5 ms (print_timing_statistics; AMD EPYC). The steps are the same in exact
 # arithmetic; the starts of codesign_gen2_speed take 28 to 56 iterations against 28 to 46, those of
-# ur5e_task_gen2 46 to 60 against 46 to 56, to the same optima. The refine keeps Sherman-Morrison:
-# there the poses' pass dominates, and its 17-iteration path from the sub-sample optimum is kept.
+# ur5e_task_gen2 46 to 60 against 46 to 56, to the same optima. Whole solves take about as long
+# either way (which sub-sample optimum the refine starts from decides its length: 17 or 27
+# iterations on codesign_gen2_speed's full sample). The refine keeps Sherman-Morrison: there the
+# pass over all the poses is most of an iteration.
 PRESOLVE_OPTIONS = {**HISTORY, "ipopt.tol": 3e-3, "ipopt.constr_viol_tol": 1e-6, "ipopt.max_iter": 200,
                     "ipopt.mu_strategy": "monotone", "ipopt.acceptable_tol": 1e-2,
                     "ipopt.acceptable_obj_change_tol": 1e-5, "ipopt.acceptable_iter": 5,
