@@ -1,5 +1,5 @@
-"""One per-pose CasADi function f(y, c) -> o, compiled with a serial or an OpenMP driver, found
-again from its inputs.
+"""One per-pose CasADi function f(y, c) -> o, compiled with an OpenMP driver, found again from its
+inputs.
 
 `BatchFunction.find(name, inputs_key, make)` returns the compiled function of the record
 `batch/<key>.json` (the library entry's name and key), keyed by what decides the generated C
@@ -29,27 +29,25 @@ def input_rows(lib: ctypes.CDLL, f: str, i: int) -> int:
 
 
 class BatchFunction:
-    """o_k = f(y_k, c) for the rows y_k of Y, through cs_<f>_serial (codegen/c/serial.c.in: in the
-    calling thread, for a few rows) or, parallel, cs_<f>_batch (codegen/c/batch.c.in: the rows
-    shared among OpenMP threads, for a few rows of much work each, such as the task rows' 32
-    task poses of 50 to 70 microseconds each)."""
+    """o_k = f(y_k, c) for the rows y_k of Y, through cs_<f>_batch (codegen/c/batch.c.in: the rows
+    shared among OpenMP threads; for a few rows of much work each, such as the task rows' 32 task
+    poses of 50 to 70 microseconds each)."""
 
-    def __init__(self, lib_path, f: str, parallel: bool = False):
-        self.lib_path, self.parallel = lib_path, parallel
+    def __init__(self, lib_path, f: str):
+        self.lib_path = lib_path
         lib = build.load(lib_path)
-        self._batch = getattr(lib, f"cs_{f}_batch" if parallel else f"cs_{f}_serial")
+        self._batch = getattr(lib, f"cs_{f}_batch")
         self._batch.restype = ctypes.c_longlong
         self.n_y, self.n_c, self.n_out = input_rows(lib, f, 0), input_rows(lib, f, 1), build.output_rows(lib, f)
         self._lib = lib                                  # kept loaded with the function
 
     @classmethod
-    def find(cls, name: str, inputs_key: str, make, flags=build.DEFAULT_FLAGS, parallel: bool = False
-             ) -> "BatchFunction":
+    def find(cls, name: str, inputs_key: str, make, flags=build.DEFAULT_FLAGS) -> "BatchFunction":
         """The library `name` of the function make() -> ca.Function (dense inputs y, c; one dense
-        output), keyed by inputs_key (a digest of everything make() depends on). parallel: its
-        rows shared among OpenMP threads (-fopenmp is added to the flags)."""
-        driver = drivers.driver(name, serial=() if parallel else (name,), batches=(name,) if parallel else ())
-        flags = tuple(flags) + (("-fopenmp",) if parallel and "-fopenmp" not in flags else ())
+        output), keyed by inputs_key (a digest of everything make() depends on); -fopenmp is
+        added to the flags if they lack it."""
+        driver = drivers.driver(name, batches=(name,))
+        flags = tuple(flags) + (() if "-fopenmp" in flags else ("-fopenmp",))
         cc = build.find_compiler()
         key = digest("batch", name, inputs_key, driver, ca.__version__, build.compiler_identity(cc), tuple(flags))
 
@@ -58,7 +56,7 @@ class BatchFunction:
             if f.name() != name:
                 raise ValueError(f"BatchFunction {name}: make() returned the function {f.name()!r}")
             return [f]
-        return cls(build.recorded_library("batch", key, name, functions, flags, driver), name, parallel)
+        return cls(build.recorded_library("batch", key, name, functions, flags, driver), name)
 
     def __call__(self, Y, c) -> np.ndarray:
         """(rows of Y) x n_out: f at every row of Y (float64, rows of n_y) with the one c (n_c)."""

@@ -54,7 +54,7 @@ DEFAULT_FLAGS = _default_flags()
 # called on 32 poses): compiled at -O1 in 62 s, at -Og in 10 s and at -O0 in 7 s, for 2.1, 2.0 and
 # 5.5 ms per pass with the same output (AMD EPYC, load 1.7-2.5; benchmarks/bench_compile_flags.py). -Og
 # unless CODESIGN_CFLAGS says otherwise: a cold solve of a [task] problem waited most of a minute
-# for -O1. Serial, so no -fopenmp.
+# for -O1. codegen.batch.BatchFunction adds -fopenmp (its rows shared among threads).
 SERIAL_FLAGS = DEFAULT_FLAGS if "CODESIGN_CFLAGS" in os.environ else ("-Og", "-fPIC", "-shared", "-fno-math-errno")
 # The per-point functions of a path (codesign.path.pointwise: the model's per-point values, their
 # Jacobian and weighted Hessian in p, 0.6 to 2.1 MB of C each for the UR5e), one mapped call over the

@@ -17,20 +17,18 @@ def _source(name: str) -> str:
     return resources.files("codesign.codegen").joinpath("c", name).read_text()
 
 
-def driver(header: str, maps=(), programs=(), metric: bool = False, batches=(), serial=()) -> str:
+def driver(header: str, maps=(), programs=(), metric: bool = False, batches=()) -> str:
     """The driver source for a library whose generated header is `header`.h.
 
     maps: functions f(x) -> y to apply row by row (cs_<f>_map);
     programs: (f, g) pairs of a per-pose program f(y, c) -> o and its vector-Jacobian product
     g(y, c, w) -> w . do/dc (cs_<f>_batch, cs_<g>_wsum);
     batches: per-pose programs f(y, c) -> o without a gradient (cs_<f>_batch only);
-    serial: per-pose programs f(y, c) -> o run in the calling thread (cs_<f>_serial: a few poses);
     metric: add codesign_metric, the sample median/mean driver of `codesign codegen`."""
     parts = [HEAD, f'#include "{header}.h"\n', _source("cs_work.h")]
     parts += [_source("map.c.in").replace("@F@", f) for f in maps]
     parts += [_source("batch.c.in").replace("@F@", f) + _source("wsum.c.in").replace("@G@", g) for f, g in programs]
     parts += [_source("batch.c.in").replace("@F@", f) for f in batches]
-    parts += [_source("serial.c.in").replace("@F@", f) for f in serial]
     if metric:
         parts.append(_source("metric.c"))
     return "\n".join(parts)

@@ -210,7 +210,7 @@ class TaskRequirement:
         if kind not in shared:
             try:
                 shared[kind] = BatchFunction.find("task_rows", self._rows_key(), self._rows_function,
-                                                  flags=SERIAL_FLAGS, parallel=True)
+                                                  flags=SERIAL_FLAGS)
             except CompilerError as exc:
                 print(f"codesign: warning: the [task] rows run uncompiled (slower): {exc}".splitlines()[0],
                       file=sys.stderr)
