@@ -98,6 +98,13 @@ def _payload(payload_kg, payload_com):
     return float(payload_kg), tuple(float(x) for x in com.ravel())
 
 
+def _frozen(*arrays):
+    """The arrays, made read-only: kept results are shared by every caller at their design."""
+    for a in arrays:
+        a.setflags(write=False)
+    return arrays
+
+
 class WorkspaceEvaluator:
     """Metrics of designs of one ArmModel on one PoseSample, through compiled C.
 
@@ -305,16 +312,17 @@ class WorkspaceEvaluator:
         limits w in rad/s, or p itself under pose_torque, with the identity as Jacobian). The last
         design's are kept (an objective and a metric row ask at the same design)."""
         p = np.asarray(p, dtype=float)
-        key = p.tobytes()
+        return self._kept(("coefficients", bool(speed)), p.tobytes(), lambda: _frozen(*self._coefficients(p, speed)))
+
+    def _kept(self, slot, key, compute):
+        """compute() for `key`, kept in `slot` until another key is asked there: the objective and
+        the constraints of an NLP iterate, and IPOPT's value then gradient requests, evaluate the
+        same design (one slot per kind of work, the last design each)."""
         memo = self.__dict__.setdefault("_memo", {})
-        kept = memo.get(("coefficients", bool(speed)))
-        if kept is not None and kept[0] == key:
-            return kept[1]
-        out = self._coefficients(p, speed)
-        for a in out:
-            a.setflags(write=False)                  # shared by every caller at this design
-        memo[("coefficients", bool(speed))] = (key, out)
-        return out
+        kept = memo.get(slot)
+        if kept is None or kept[0] != key:
+            kept = memo[slot] = (key, compute())
+        return kept[1]
 
     def _coefficients(self, p, speed):
         c, dc = self._coef_jac(np.asarray(p, dtype=float))
@@ -330,16 +338,8 @@ class WorkspaceEvaluator:
         return c, dc
 
     def _run(self, prog, c):
-        # The objective and the constraints of an NLP iterate evaluate the same design:
-        # the last pass of each program is kept and reused.
-        key = (prog, c.tobytes())
-        memo = self.__dict__.setdefault("_memo", {})
-        if memo.get(prog, (None,))[0] == key:
-            return memo[prog][1]
-        O = self._run_uncached(prog, c)
-        O.setflags(write=False)
-        memo[prog] = (key, O)
-        return O
+        """The per-pose outputs of program prog at c (the last pass of each program kept)."""
+        return self._kept(prog, c.tobytes(), lambda: _frozen(self._run_uncached(prog, c))[0])
 
     def _run_uncached(self, prog, c):
         pr = self.programs[prog]
@@ -430,13 +430,11 @@ class WorkspaceEvaluator:
         if spec.needs_region:
             self._need_speed()
         p = np.asarray(p, dtype=float)
-        # IPOPT asks for the value at a trial point, then for the gradient at the accepted one: the
-        # last design's coefficients, pass and reduction are kept (as _run keeps the pass)
-        key = (float(eps), p.tobytes())
-        memo = self.__dict__.setdefault("_memo", {})
-        kept = memo.get(("reduced", spec.name))          # one per metric: an objective and a metric row alternate
-        if kept is not None and kept[0] == key:
-            return kept[1]
+        # IPOPT asks for the value at a trial point, then for the gradient at the accepted one; one
+        # slot per metric: an objective and a metric row alternate
+        return self._kept(("reduced", spec.name), (float(eps), p.tobytes()), lambda: self._reduce(spec, p, eps))
+
+    def _reduce(self, spec, p, eps):
         c, dc = self.coefficients(p, speed=spec.needs_region)
         O = self._run(spec.program, c)
         x = O[:, spec.column]
@@ -450,6 +448,4 @@ class WorkspaceEvaluator:
             val, w = float(x.mean()), np.full(n, 1.0 / n)
         else:                                                   # smooth_fraction
             val, w = float(K(x / eps).mean()), dK(x / eps) / (eps * n)
-        out = (spec, c, dc, O, float(val), w)
-        memo[("reduced", spec.name)] = (key, out)
-        return out
+        return spec, c, dc, O, float(val), w
