@@ -54,8 +54,7 @@ def _timed_callbacks(nlp):
         return timed
     task_cbs = task.callbacks if task is not None else ()
     for cb in nlp.callbacks:
-        # a Cached (value and gradient together) or a CachedParts (each when asked: its two Cached)
-        for cached in (cb.cached._value, cb.cached._gradient) if hasattr(cb.cached, "_value") else (cb.cached,):
+        for cached in cb.cached.caches:        # a Cached's one, a CachedParts' value and gradient
             cached.fun = wrap(cached.fun, 1 if cb in task_cbs else 0)
     return spent
 

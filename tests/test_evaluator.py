@@ -232,7 +232,7 @@ def test_ipopt_gets_values_without_gradients_at_rejected_points(small_sample, mo
     z0 = np.full(nlp.nx, 0.5)          # a start whose line search rejects some trial points
     st = nlp.solve_from(0, z0)
     parts = nlp.built.objective.cached
-    values, gradients = parts._value.calls, parts._gradient.calls      # distinct points of each
+    values, gradients = parts.calls, parts.gradient_calls                # distinct points of each
     assert len(wsums) == gradients < values, (len(wsums), gradients, values)   # rejected points: no gradient
     together = DesignNLP(problem, sample=small_sample)
     together.metric_value_only = lambda x, metric=None, eps=None: together.metric_value(x, metric, eps)[0]

@@ -4,8 +4,10 @@ has one, a second derivative for IPOPT's exact-Hessian mode. The one family of c
 `solve`, `calibrate` and the cycle co-design.
 
 IPOPT asks for the value and the gradient at the same x in separate calls; `Cached`
-computes both once per x, as scipy's MemoizeJac does. Where the gradient costs much more
-than the value (finite differences: calibration), `CachedParts` computes each only when asked.
+computes both once per x, as scipy's MemoizeJac does. Where the value costs less alone (a
+workspace metric without its reverse pass; a calibration cost without its finite-difference
+gradient) and IPOPT asks for it at trial points it then rejects, `CachedParts` computes each
+only when asked.
 """
 from __future__ import annotations
 
@@ -19,6 +21,11 @@ class Cached:
     def __init__(self, fun):
         self.fun, self.x, self.val = fun, None, None
         self.calls = 0
+
+    @property
+    def caches(self) -> tuple:
+        """The Cached objects that call the functions (this one): what a benchmark times."""
+        return (self,)
 
     def __call__(self, x):
         x = np.asarray(x, dtype=float).ravel()
@@ -37,27 +44,31 @@ class Cached:
 
 class CachedParts:
     """Value and gradient of a scalar function of x from two functions, each computed only when
-    asked and once per x (a line search's trial points need no gradient). `fun(x)` gives both,
-    as Cached's does, for code that reads value and gradient together (codesign.path.joint)."""
+    asked and once per x (a line search's trial points need no gradient)."""
 
     def __init__(self, value, gradient):
         self._value, self._gradient = Cached(lambda x: (value(x), None)), Cached(lambda x: (gradient(x), None))
 
     @property
     def calls(self) -> int:
+        """Distinct points where the value was computed."""
         return self._value.calls
+
+    @property
+    def gradient_calls(self) -> int:
+        """Distinct points where the gradient was computed."""
+        return self._gradient.calls
+
+    @property
+    def caches(self) -> tuple:
+        """The Cached objects that call the two functions (value, gradient): what a benchmark times."""
+        return self._value, self._gradient
 
     def value(self, x):
         return self._value(x)[0]
 
     def gradient(self, x):
         return self._gradient(x)[0]
-
-    def fun(self, x):
-        return self.value(x), self.gradient(x)
-
-    def __call__(self, x):
-        return self.fun(x)
 
 
 class _Hessian(ca.Callback):

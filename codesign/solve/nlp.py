@@ -187,9 +187,8 @@ class DesignNLP:
         joint = None if prob.task_path is None else self._joint_profile(z, p_mx)
         if joint is not None and self.metric == "cycle_time":
             f = self.sign * self.f_scale * joint.time
-        ctx = RowContext(prob, self.model, z, p_mx, span, self.metric_value, self.x_of_z,
-                         self.p_of_x(self.x_init), self.task_requirement, self.task_poses, joint,
-                         self.metric_value_only)
+        ctx = RowContext(prob, self.model, z, p_mx, span, self.metric_value, self.metric_value_only, self.x_of_z,
+                         self.p_of_x(self.x_init), self.task_requirement, self.task_poses, joint)
         blocks = [build_rows(ctx) for build_rows in BUILDERS]
         tr = transcribe(blocks + ([profile_block(joint)] if joint is not None else []))
         nlp = {"x": z, "f": f}

@@ -59,21 +59,20 @@ class RowContext:
     p: object                  # MX, the design vector p(z)
     span: np.ndarray           # hi - lo of the variables (SI): dx/dz
     metric: Callable           # metric(x, name) -> (value, gradient wrt x) of a metric at SI variables x
+    metric_only: Callable      # metric_only(x, name) -> its value alone (no reverse pass)
     x_of_z: Callable
     p_init: np.ndarray         # the design vector at the initial guess (scales of the task rows)
     task_requirement: object = None    # codesign.solve.task_constraints.TaskRequirement, with [task]
     task_poses: object = None
     joint: object = None       # codesign.path.joint.JointProfile, with [path]
-    metric_only: Callable = None   # metric_only(x, name) -> the value alone (default: metric's)
 
 
 def _metric_block(ctx, kind, metric, scale, lower, upper, row):
     """A block of one workspace-metric row (value / scale within [lower, upper]), as a callback."""
     span = ctx.span
-    only = ctx.metric_only or (lambda x, name: ctx.metric(x, name)[0])
 
     def value(zv):
-        return only(ctx.x_of_z(zv), metric) / scale
+        return ctx.metric_only(ctx.x_of_z(zv), metric) / scale
 
     def gradient(zv):
         return ctx.metric(ctx.x_of_z(zv), metric)[1] * span / scale
