@@ -197,7 +197,6 @@ def _filter(model, spec: SampleSpec, q, for_median=True) -> PoseSample:
     return PoseSample(q[keep], spec, int(spec.n_raw), det[keep])
 
 
-
 SMALL_SAMPLE = 1000              # below this many kept poses a metric's sampling error is several %
 _warned: set = set()
 

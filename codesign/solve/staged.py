@@ -11,13 +11,13 @@ subset, and the compiled evaluator is reused (`for_sample`).
 
 The sub-sample follows the sample (`presolve_plan`): a share of its poses with the
 problem's `presolve_poses` as the floor, at most a quarter of the sample; only a sample of fewer
-than 4 x MIN_POSES poses is solved whole. A small sample gains as much as a large one: the
-sub-sample starts stop at a loose tolerance after some 30 to 60 iterations, where a start on
+than 4 x MIN_POSES poses is solved whole. A small sample gains too (7 to 10x, against 15 to 20x at
+the default sample): the sub-sample starts stop at a loose tolerance after 30 to 60 iterations, where a start on
 the whole sample at the refine's tolerance takes 100 to 250 (codesign_gen2_speed at 4,993
-poses: 13.9 s whole, 1.9 s staged, docs/solving.md). Not below 1,000 poses a start: on
-sub-samples of 525 poses (samples of 2,100) the refines of three of the test suite's problems
-landed on other local optima than the whole sample's multistart. Its smoothing band widens as the
-sub-sample shrinks, as a kernel quantile estimator's bandwidth does (n^(-1/3)), so the
+poses: 13.9 s whole, 1.9 s staged, docs/solving.md). No start runs on fewer than 1,000 poses:
+on sub-samples of 525 poses (samples of 2,100) the refines of three of the test suite's problems
+landed on other local optima than the whole sample's multistart. The sub-sample's smoothing band
+widens as it shrinks, as a kernel quantile estimator's bandwidth does (n^(-1/3)), so the
 sub-sample's smooth median is as smooth as the full sample's and its starts end by
 IPOPT's convergence test instead of the iteration cap. A start whose objective, feasible
 and past DROP_AFTER iterations, trails the best finished start by more than DROP_MARGIN is
