@@ -199,3 +199,43 @@ def test_staged_solve_with_a_path_reaches_the_full_sample_optimum(tmp_path):
     assert staged.fun == pytest.approx(full.fun, rel=1e-4)          # kg of M_gm, the same sample
     assert staged.metrics["cycle_time_s"] <= prob.task_path.max_cycle_time_s * (1 + 1e-3)
     assert np.allclose(staged.x, full.x, rtol=2e-2, atol=1e-2 * (np.abs(full.x).max()))
+
+
+def test_rebuilds_share_the_profiles_derivatives_and_solve_alike(tmp_path, monkeypatch):
+    """A second build of the same NLP (a staged solve's refine, a rebuild) takes the SX Jacobian and
+    Hessian of the profile's cheap parts from the first (codesign.path.joint._derived, keyed by the
+    expressions' content) instead of deriving them again; its solve is bit-identical to one that
+    derives its own; another start design (other scale constants in the expressions) derives anew."""
+    from codesign.path import joint
+    from codesign.solve.nlp import DesignNLP
+    prob = _problem(tmp_path, PARETO.read_text(), grid_points=4, n_raw=3000, multistart=1, max_cycle_time_s=3.3,
+                    max_iter=12)                           # 12 iterations tell bit-identity apart
+    made = []
+
+    def counted(f, kind, make):
+        return original(f, kind, lambda: made.append(kind) or make())
+    original = joint._derived
+    monkeypatch.setattr(joint, "_derived", counted)
+    joint._DERIVED.clear()
+
+    def solved():
+        nlp = DesignNLP(prob)
+        nlp.build()
+        return nlp, nlp.solve_from(0, nlp.starts()[0])
+    _, first = solved()
+    assert sorted(made) == ["hessian", "jacobian"]
+    _, again = solved()
+    assert sorted(made) == ["hessian", "jacobian"]        # nothing derived for the rebuild
+    monkeypatch.setattr(joint, "DERIVED_KEPT", 0)          # nothing kept: every build derives its own
+    joint._DERIVED.clear()
+    _, own = solved()
+    assert len(made) == 4 and not joint._DERIVED
+    for a in (again, own):
+        assert a.return_status == first.return_status and a.iterations == first.iterations == 12
+        assert a.x == first.x and a.objective == first.objective
+    monkeypatch.setattr(joint, "DERIVED_KEPT", 4)
+    import dataclasses
+    moved = tuple(dataclasses.replace(v, initial=np.clip(np.asarray(v.initial) * 1.1, v.lower, v.upper))
+                  for v in prob.variables)
+    DesignNLP(dataclasses.replace(prob, variables=moved)).build()
+    assert len(made) == 6                                  # other constants: derived, not shared

@@ -297,6 +297,42 @@ def test_task_rows_jacobian_matches_finite_differences(tmp_path):
         assert np.allclose(J[:, i], fd, rtol=1e-5, atol=1e-6), m.design_names[i]
 
 
+def test_nlps_of_one_model_and_task_share_its_requirement(tmp_path):
+    """A staged solve's sub-sample NLP (the full one's model, through its evaluator) reuses the full
+    NLP's TaskRequirement; another task on that model, or another model, gets its own."""
+    import dataclasses
+    prob = _load(tmp_path, TASK, "shared")
+    full = DesignNLP(prob)
+    from codesign.solve.staged import subsample
+    sub = DesignNLP(prob, evaluator=full.ev.for_sample(subsample(full.sample, 500)))
+    assert sub.ev.n == 500
+    assert sub.model is full.model and sub.task_requirement is full.task_requirement
+    other = DesignNLP(dataclasses.replace(prob, task=dataclasses.replace(prob.task, payload_kg=4.0)), evaluator=full.ev)
+    assert other.task_requirement is not full.task_requirement
+    assert other.task_requirement.theta_values[0] == 4.0 and full.task_requirement.theta_values[0] == 5.0
+    assert DesignNLP(prob).task_requirement is not full.task_requirement      # a model of its own
+
+
+@pytest.mark.parametrize("share", [1.0, 0.8])
+def test_rows_of_a_moved_task_equal_a_new_requirements(tmp_path, share):
+    """row_values(task=...) (the prices' rows: the same expressions with the task's numbers as
+    inputs) against a TaskRequirement built for the moved task (its numbers substituted when it is
+    built), every requirement moved and at an off-start design; a task of other kinds of rows is refused."""
+    import dataclasses
+    text = TASK.replace("[task]", f"[task]\nshare = {share}\npayload_com_m = [0.02, 0.01, 0.05]")
+    nlp = DesignNLP(_load(tmp_path, text, "moved"))
+    req, task, p_init = nlp.task_requirement, nlp.problem.task, nlp.p_of_x(nlp.x_init)
+    p = np.asarray(p_init, dtype=float) * 1.04
+    moved = dataclasses.replace(task, payload_kg=6.5, acceleration_m_s2=3.1, speed_m_s=0.62,
+                                payload_com_m=(0.0, 0.03, 0.08))
+    got = req.row_values(p, nlp.task_poses, p_init, moved)
+    want = TaskRequirement(nlp.model, moved).row_values(p, nlp.task_poses, p_init)
+    assert np.allclose(got, want, rtol=1e-12, atol=1e-12)
+    assert not np.allclose(got, req.row_values(p, nlp.task_poses, p_init), atol=1e-6)   # the move shows
+    with pytest.raises(ValueError, match="other kinds"):
+        req.row_values(p, nlp.task_poses, p_init, dataclasses.replace(task, speed_m_s=None))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("field,old,new", [("payload_kg", "5.0", "5.2"), ("acceleration_m_s2", "4.0", "4.2"),
                                            ("speed_m_s", "0.5", "0.52")])

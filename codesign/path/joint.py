@@ -28,6 +28,8 @@ cycle time of a design is always the independent fixed-design TOPP's (codesign.p
 """
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
 from types import SimpleNamespace
 
 import casadi as ca
@@ -38,6 +40,27 @@ from codesign.path.pointwise import design_size, point_size
 
 B_FLOOR = 1e-6          # 1/s^2: sqrt(b + B_FLOOR) in the time and the joint rates (s_dot floor 1e-3 1/s)
 RMS_TIME_SCALE_S = 1.0  # s, scale of the RMS rows, as in topp.py
+DERIVED_KEPT = 4        # derivative functions kept by _derived (each a few MB)
+
+# The SX Jacobian and Hessian of the expanded cheap parts (JointProfile.jacobian, .hessian), by the
+# content of what they differentiate: a staged solve's sub-sample and refine NLPs, and every rebuild
+# of a problem at the same start design, differentiate the same expressions (1 to 3 s each, against
+# 0.1 s to serialise and hash them)
+_DERIVED: OrderedDict = OrderedDict()
+
+
+def _derived(f, kind, make):
+    """make() (a ca.Function deriving f), or the one made for an identical f in this process:
+    keyed by kind and the SHA-256 of f's serialisation (its whole expression graph, constants
+    included), so only the same expressions share a derivative."""
+    key = (kind, hashlib.sha256(f.serialize().encode()).hexdigest())
+    fn = _DERIVED.pop(key, None)
+    if fn is None:
+        fn = make()
+    _DERIVED[key] = fn                      # the newest last; the oldest go beyond DERIVED_KEPT
+    while len(_DERIVED) > DERIVED_KEPT:
+        _DERIVED.popitem(last=False)
+    return fn
 
 
 def _sqrt(b):
@@ -284,9 +307,11 @@ class JointProfile:
         gamma = lam_f * f_cheap + ca.dot(lam_g, ca.vertcat(*g_cheap))
         # the cheap part has only SX functions inside: expanded, its Hessian builds in seconds, not minutes
         f_gamma = ca.Function("gamma", [x_all, lam_f, lam_g], [gamma]).expand()
-        xs, lfs, lgs = ca.SX.sym("x", x_all.shape[0]), ca.SX.sym("lf"), ca.SX.sym("lg", ng)
-        H_sx = ca.Function("hess_cheap", [xs, lfs, lgs], [ca.hessian(f_gamma(xs, lfs, lgs), xs)[0]])
-        H = H_sx(x_all, lam_f, lam_g)
+
+        def make():
+            xs, lfs, lgs = ca.SX.sym("x", x_all.shape[0]), ca.SX.sym("lf"), ca.SX.sym("lg", ng)
+            return ca.Function("hess_cheap", [xs, lfs, lgs], [ca.hessian(f_gamma(xs, lfs, lgs), xs)[0]])
+        H = _derived(f_gamma, "hessian", make)(x_all, lam_f, lam_g)
         n_p = self.Mz.shape[0]
         nrow, K = self.y_scale.shape
         # gamma's term -lam^T F(p) / y_scale: weights mu = -lam / y_scale on the per-point model
@@ -311,8 +336,11 @@ class JointProfile:
         # expanded to SX where no callback is inside (fast to evaluate); a callback's row keeps its own
         smooth = [e for e in pieces if not _is_callback_expr(e)]
         f_s = ca.Function("rows_cheap", [x_all], [ca.vertcat(*smooth)]).expand()
-        xs = ca.SX.sym("x", x_all.shape[0])
-        J_s = ca.Function("jac_cheap", [xs], [ca.jacobian(f_s(xs), xs)])(x_all)
+
+        def make():
+            xs = ca.SX.sym("x", x_all.shape[0])
+            return ca.Function("jac_cheap", [xs], [ca.jacobian(f_s(xs), xs)])
+        J_s = _derived(f_s, "jacobian", make)(x_all)
         blocks, pos = [], 0
         for e in pieces:
             if _is_callback_expr(e):

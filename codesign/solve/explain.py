@@ -17,7 +17,6 @@ import numpy as np
 
 from codesign.metric.baseline import comparison, reference_metrics, region_effect
 from codesign.model.speed_limits import cap_warning, capped_joints
-from codesign.solve.task_constraints import TaskRequirement
 
 ACTIVE_Z = 1e-6          # normalised distance to a variable bound counted as "on the bound"
 ACTIVE_G = 1e-6          # row distance to its bound counted as active
@@ -126,7 +125,7 @@ def requirement_prices(nlp, sol, best) -> list:
         lo, hi = max(value - h, 0.0), value + h
         if name == "speed_m_s":
             lo = max(lo, 1e-9)
-        g = [TaskRequirement(nlp.model, dataclasses.replace(task, **{name: v})).row_values(p, nlp.task_poses, p_init)
+        g = [nlp.task_requirement.row_values(p, nlp.task_poses, p_init, dataclasses.replace(task, **{name: v}))
              for v in (lo, hi)]
         dg = (g[1] - g[0]) / (hi - lo)
         price = float(lam @ dg) / (nlp.sign * nlp.f_scale)

@@ -17,14 +17,17 @@ def distribution_figure(out, nlp, x, result):
     m = nlp.ev.masses(p)
     sp = nlp.ev.speeds(p)
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.8))
-    ax[0].hist(m, bins=np.linspace(0, np.quantile(m, 0.99), 120), color="0.4")
-    ax[0].axvline(np.median(m), color="C3", label=f"M_gm = {np.median(m):.3f} kg")
+    # filled steps of np.histogram's counts: what ax.hist draws, as one artist instead of 120 bars
+    # (a third of the figure's time, drawn for every solve)
+    _histogram(ax[0], m, np.linspace(0, np.quantile(m, 0.99), 120), color="0.4")
+    M_gm = np.median(m)
+    ax[0].axvline(M_gm, color="C3", label=f"M_gm = {M_gm:.3f} kg")
     ax[0].set_xlabel("maximal reflected mass (kg)")
     ax[0].set_ylabel("poses per bin")
     ax[0].legend()
     vb = np.linspace(0, np.quantile(sp["v_safe"], 0.99), 120)
-    ax[1].hist(sp["v_safe"], bins=vb, alpha=0.6, label="ISO safe speed")
-    ax[1].hist(sp["achievable"], bins=vb, alpha=0.6, label="achievable (motor limits)")
+    _histogram(ax[1], sp["v_safe"], vb, alpha=0.6, label="ISO safe speed")
+    _histogram(ax[1], sp["achievable"], vb, alpha=0.6, label="achievable (motor limits)")
     ax[1].set_xlabel(f"speed (m/s), {nlp.region.name}")
     ax[1].set_ylabel("poses per bin")
     ax[1].legend()
@@ -32,3 +35,9 @@ def distribution_figure(out, nlp, x, result):
     fig.tight_layout()
     atomic_savefig(fig, out / "distribution.png", dpi=120)
     plt.close(fig)
+
+
+def _histogram(ax, values, edges, **style):
+    """Counts of values per bin of edges, drawn as filled steps (as ax.hist's bars)."""
+    counts, _ = np.histogram(values, bins=edges)
+    ax.stairs(counts, edges, fill=True, **style)

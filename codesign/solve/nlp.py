@@ -26,7 +26,7 @@ import codesign.solve.ipopt as ipopt
 from codesign.solve.callbacks import IterationProgress, MetricCallback
 from codesign.solve.result import Start
 from codesign.solve.rows import BUILDERS, RowContext, Transcription, profile_block, transcribe
-from codesign.solve.task_constraints import TaskRequirement, task_poses
+from codesign.solve.task_constraints import task_poses, task_requirement
 
 
 # The design NLP's IPOPT defaults: a quasi-Newton Hessian (the workspace metrics come with
@@ -117,7 +117,7 @@ class DesignNLP:
         self.names = names
         self.task_requirement = self.task_poses = self.path_cycle = None
         if problem.task is not None:
-            self.task_requirement = TaskRequirement(m, problem.task)
+            self.task_requirement = task_requirement(m, problem.task)
             self.task_poses = task_poses(problem.task, self.sample, m)
             if problem.task.reach_m is not None and "reach" in names:   # the reach the task keeps
                 k = names.index("reach")

@@ -98,6 +98,26 @@ def task_poses(task, sample, model=None) -> np.ndarray:
                      f"{task.n_poses} needed; declare task.poses_deg or lower sample.det_threshold")
 
 
+_REQUIREMENTS = weakref.WeakKeyDictionary()   # model -> {repr(task): TaskRequirement}
+
+
+def task_requirement(model, task) -> "TaskRequirement":
+    """The TaskRequirement of a model and task, one per pair in this process: a staged solve's
+    sub-sample and full-sample NLPs share one model and task (building one takes a quarter second)."""
+    shared = _REQUIREMENTS.setdefault(model, {})
+    key = repr(task)
+    if key not in shared:
+        shared[key] = TaskRequirement(model, task)
+    return shared[key]
+
+
+def theta_values(task) -> np.ndarray:
+    """The task's numbers in TaskRequirement.theta's order: payload (kg), its principal inertia
+    (kg m^2), its centre (m), the acceleration (m/s^2) and, with a speed requirement, the speed (m/s)."""
+    return np.array([task.payload_kg, *task.payload_inertia_kg_m2, *task.payload_com_m, task.acceleration_m_s2,
+                     *([] if task.speed_m_s is None else [task.speed_m_s])], dtype=float)
+
+
 class TaskRequirement:
     """Per-pose requirement functions of one model and task (SX in q and p)."""
 
@@ -105,7 +125,7 @@ class TaskRequirement:
         self.model, self.task = model, task
         dyn = Dynamics(model)
         m = model
-        a, v = task.acceleration_m_s2, task.speed_m_s
+        v = task.speed_m_s
         # Every expression is built once with the task's numbers as symbols (theta: payload mass kg,
         # principal inertia kg m^2, centre m, acceleration m/s^2, speed m/s), so that the compiled rows
         # take them as inputs (one library for every task on a model: a Pareto front varies them);
@@ -113,8 +133,7 @@ class TaskRequirement:
         I_diag, a_s = ca.SX.sym("I_diag", 3), ca.SX.sym("a")
         v_s = None if v is None else ca.SX.sym("v")
         self.theta = ca.vertcat(dyn.m_pl, I_diag, dyn.c_pl, a_s, *([] if v is None else [v_s]))
-        self.theta_values = np.array([task.payload_kg, *task.payload_inertia_kg_m2, *task.payload_com_m, a,
-                                      *([] if v is None else [v])], dtype=float)
+        self.theta_values = theta_values(task)
         r, g, Q = dyn.task_terms(velocity=v is not None)
         peak, _, _ = Dynamics.requirement(a_s, None, r, g, Q)
         cont = smooth_abs(g)
@@ -160,6 +179,8 @@ class TaskRequirement:
         # the payload's inertia about its centre is diagonal in flange axes (its principal moments)
         exprs = ca.substitute(exprs, [ca.vec(dyn.I_pl)], [ca.vec(ca.densify(ca.diag(I_diag)))])
         self._margin_theta = exprs[-1]                 # the compiled rows' source (task numbers symbolic)
+        self._cont_theta = exprs[1]
+        self._f_rows_theta = None                      # row_values of another task's numbers: built on first use
         need, cont, frac, stack, self._margin = ca.substitute(exprs, [self.theta], [ca.DM(self.theta_values)])
         self.f = ca.Function("task_need", [m.q, m.p], ca.vertsplit(need, [k * m.n for k in range(len(outs) + 1)]),
                              ["q", "p"], names)
@@ -265,17 +286,45 @@ class TaskRequirement:
         M, n = self.margin_matrix(p, poses, p_init), self.model.n
         return {kind: M[i * n:(i + 1) * n, :] for i, kind in enumerate(self.kinds)}
 
-    def row_values(self, p, poses, p_init) -> np.ndarray:
-        """The rows of rows() at a numeric design p (their NLP values)."""
+    def row_values(self, p, poses, p_init, task=None) -> np.ndarray:
+        """The rows of rows() at a numeric design p (their NLP values). task: another task of the
+        same kinds of rows (this one's with a requirement moved, as explain's prices move it): its
+        rows from the same expressions with its numbers as inputs, as a TaskRequirement of it
+        would give them, without building one (a quarter of a second each)."""
         p = np.asarray(p, dtype=float)
-        M = self.margin_matrix(ca.DM(p), poses, p_init)
-        if self.task.share < 1:
-            t, _ = smooth_quantile_rows(M, 1.0 - self.task.share, SHARE_BANDWIDTH)
+        if task is None:
+            M = self.margin_matrix(ca.DM(p), poses, p_init)
+            st = np.array(ca.Function("st", [self.model.p], [self._stretched_rows(self.model.p)[0]])(p)).ravel()
+        else:
+            if (task.speed_m_s is None) != (self.task.speed_m_s is None):
+                raise ValueError("row_values: the task's rows are of other kinds (a speed requirement added or removed)")
+            margin, stretched = self._rows_theta()
+            theta = ca.DM(theta_values(task))
+            Q = ca.DM(np.asarray(poses, dtype=float).T)
+            M = np.array(margin.map(len(poses))(Q, p, ca.DM(self.inv_reference(p_init)), theta))
+            st = np.array(stretched(p, theta)).ravel()
+        share = self.task.share if task is None else task.share
+        if share < 1:
+            t, _ = smooth_quantile_rows(M, 1.0 - share, SHARE_BANDWIDTH)
             vals = t - SHARE_BANDWIDTH
         else:
             vals = M.T.ravel()                        # pose-major, as the rows' labels
-        st = np.array(ca.Function("st", [self.model.p], [self._stretched_rows(self.model.p)[0]])(p)).ravel()
         return np.concatenate([vals, st])
+
+    def _rows_theta(self):
+        """(margins (q, p, inv_ref, theta), stretched rows (p, theta)): the rows with the task's
+        numbers theta as inputs, built once."""
+        if self._f_rows_theta is None:
+            m = self.model
+            T, _ = self.f_design(m.p)
+            T_ref = ca.DM(np.maximum(np.array(m.arm.rated_torques, dtype=float), 1.0))
+            f_cont = ca.Function("task_gravity_theta", [m.q, m.p, self.theta], [self._cont_theta])
+            st = ca.vertcat(*[(T / self.OL - f_cont(ca.DM(np.asarray(qr)), m.p, self.theta)) / T_ref
+                              for qr in TORQUE_POSES])
+            self._f_rows_theta = (ca.Function("task_margin_theta", [m.q, m.p, self._inv_ref, self.theta],
+                                              [self._margin_theta]),
+                                  ca.Function("task_stretched_theta", [m.p, self.theta], [st]))
+        return self._f_rows_theta
 
     def row_info(self, labels, p_init):
         """(name, unit, scale) of each row of rows(): margin in its unit = row value * scale."""

@@ -107,6 +107,13 @@ def _arm_ranges(arm):
 
 
 @lru_cache(maxsize=8)
+def point_arm(arm: str):
+    """The arm record of a point (read and validated once per worker, not per point: 10 % of a
+    point's time on the UR5e's file)."""
+    return load_arm(arm)
+
+
+@lru_cache(maxsize=8)
 def point_catalogue(files: tuple):
     """The catalogue of a point's files (notes about replaced entries are not repeated here)."""
     return load_catalogue(*files, notes=lambda msg: None)
@@ -162,7 +169,7 @@ def grid(technologies, ratios, *, reaches=(None,), wrist_positions=(None,), regi
 # ---- worker side ------------------------------------------------------------------------
 def evaluate_point(pt: SweepPoint) -> dict:
     """All sweep metrics of one point (runs in a worker; evaluators are cached per process)."""
-    arm = load_arm(pt.arm)
+    arm = point_arm(pt.arm)
     readings = Readings().replace(**dict(pt.readings))
     n = arm.n
     cache = worker_cache(pt.catalogue)
