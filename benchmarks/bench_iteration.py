@@ -16,7 +16,7 @@ solve's sub-sample), the script times:
              rows' callback (the margins over the task poses, their Jacobian, the smooth
              quantiles) and the rest (IPOPT itself, CasADi's symbolic rows, glue);
 
-and prints iteration / pass. --profile prints a pyinstrument tree of one run. The CPU model
+and prints iteration / pass. --profile prints cProfile's top functions (by own time) of the runs. The CPU model
 and the load average are printed with the figures (a shared machine: compare ratios).
 
     python benchmarks/bench_iteration.py [PROBLEM ...] [--poses 2000 0] [--iterations 20]
@@ -81,10 +81,10 @@ def measure(nlp, iterations, passes, profile=False, options=None, repeat=3):
     spent = _timed_callbacks(nlp)
     z0 = np.clip((nlp.x_init - nlp.lo) / np.where(nlp.hi > nlp.lo, nlp.hi - nlp.lo, 1.0), 0, 1)
     prof = None
-    if profile:
-        from pyinstrument import Profiler
-        prof = Profiler(interval=0.001)
-        prof.start()
+    if profile:                            # the standard library's profiler: no extra dependency
+        import cProfile
+        prof = cProfile.Profile()
+        prof.enable()
     runs = []                              # (wall, metric callbacks, task rows) per iteration, per run
     for _ in range(repeat):
         spent[0] = spent[1] = 0.0
@@ -94,8 +94,9 @@ def measure(nlp, iterations, passes, profile=False, options=None, repeat=3):
         it = max(st.iterations, 1)
         runs.append((wall / it, spent[0] / it, spent[1] / it))
     if prof is not None:
-        prof.stop()
-        print(prof.output_text(unicode=False, color=False))
+        import pstats
+        prof.disable()
+        pstats.Stats(prof, stream=sys.stdout).sort_stats("tottime").print_stats(25)
     t_it, t_cb, t_task = sorted(runs)[len(runs) // 2]          # the median run
     return statistics.median(t_pass), t_it, t_cb, t_task, it, nlp.objective_evaluations / repeat
 
@@ -110,7 +111,7 @@ def main(argv=None):
     ap.add_argument("--options", choices=["stage", "default"], default="stage",
                     help="IPOPT options: the staged solve's for the stage that runs this many poses (sub-sample "
                          "starts, or the refine on the full sample), or DesignNLP's defaults")
-    ap.add_argument("--profile", action="store_true", help="print a pyinstrument tree of each run")
+    ap.add_argument("--profile", action="store_true", help="print cProfile's top functions of the runs (by own time)")
     a = ap.parse_args(argv)
     from codesign.problem.loader import load_problem
     from codesign.solve.nlp import DesignNLP

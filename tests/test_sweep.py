@@ -108,3 +108,23 @@ def test_checkpoint_key_depends_on_resolved_readings_and_code():
     c = SweepPoint("gen2", 50.0, readings=(("clutch_mass_exponent", 0.54),))
     assert a.key() == b.key() != c.key()
     assert len(code_fingerprint()) == 64
+
+
+def test_a_mass_point_is_the_full_points_M_gm_from_the_mass_program(tmp_path):
+    """metrics = "mass" (the report's reach map and sensitivity windows): the same M_gm, R and safe
+    speed as the full metric set, bit for bit, without the keys that need the other per-pose values;
+    a checkpoint of its own (another key), in one table with full points; an unknown set is refused."""
+    import dataclasses
+    from codesign.study.sweep import SweepPoint
+    spec = SampleSpec(n_raw=3000, seed=3)
+    full = grid(["gen2"], [45.0], wrist_positions=[0.5], regions=["chest"], sample=spec)[0]
+    mass = dataclasses.replace(full, metrics="mass")
+    assert mass.key() != full.key() and mass.config() == full.config()
+    df = run_sweep([full, mass], tmp_path, workers=1, progress=False)
+    a, b = df[df.metrics.isna()].iloc[0], df[df.metrics == "mass"].iloc[0]
+    for col in ("M_gm_kg", "R_100_HD", "safe_speed_m_s", "mean_max_reflected_mass_kg", "torque_margin_min"):
+        assert a[col] == b[col], col
+    for col in ("M_gm_structure_kg", "MRM_kg", "reachable_fraction", "median_achievable_safe_speed_m_s"):
+        assert np.isfinite(a[col]) and np.isnan(b[col]), col
+    with pytest.raises(ValueError, match="metrics"):
+        SweepPoint("gen2", 50.0, metrics="speed")

@@ -17,15 +17,27 @@ from codesign.records.regions import DEFAULT_REGION  # noqa: F401  (public here 
 from codesign.metric.sampling import SampleSpec, applied_threshold
 
 
-def design_metrics(ev, p, M_ref: float, payload_kg: float = 0.0) -> dict:
+METRIC_SETS = ("all", "mass")
+
+
+def design_metrics(ev, p, M_ref: float, payload_kg: float = 0.0, metrics: str = "all") -> dict:
     """The reported metrics of design p (exact medians and fractions over ev's sample; ev a
-    codesign.metric.evaluator.WorkspaceEvaluator)."""
+    codesign.metric.evaluator.WorkspaceEvaluator). metrics: "all", or "mass": M_gm and what follows
+    from it (R_100:1,HD, the safe speed at M_gm), the mean of the maximal reflected mass and the
+    design's own figures, from the mass program alone (a quarter of the report pass's time): no
+    structure-only and actuator-only M_gm, no MRM, no per-pose speeds (reachable fraction, median
+    speeds). The keys it leaves out are absent, not null."""
     # lazy: numpy/casadi, not for --help
     import numpy as np
     from codesign.model.safety import safe_speed
+    if metrics not in METRIC_SETS:
+        raise ValueError(f"design_metrics: metrics: expected one of {', '.join(METRIC_SETS)}, got {metrics!r}")
     model = ev.model
-    per_pose = ev.report(p)                # every per-pose value below, one pass over the poses
-    m, mrm = per_pose["m_max"], per_pose["mrm"]
+    if metrics == "mass":                  # the same m_max column as the report's (the same expression)
+        per_pose = {"m_max": ev.masses(p)}
+    else:
+        per_pose = ev.report(p)            # every per-pose value below, one pass over the poses
+    m = per_pose["m_max"]
     bad = int(np.count_nonzero(~np.isfinite(m)))
     if bad:     # kept in: the medians then say null in JSON rather than a number that hides them
         print(f"codesign: warning: the maximal reflected mass is not finite at {bad} of {m.size} poses of this "
@@ -33,11 +45,11 @@ def design_metrics(ev, p, M_ref: float, payload_kg: float = 0.0) -> dict:
     M_gm = _median(m)
     hold = model.holding_torques(p, payload_kg)
     torques = np.asarray(p[model.layout.torques], dtype=float)
-    out = {
-        "M_gm_kg": M_gm,
-        "M_gm_structure_kg": _median(per_pose["m_max_structure"]),
-        "M_gm_actuator_kg": _median(per_pose["m_max_actuator"]),
-        "MRM_kg": float(mrm.mean()),
+    out = {"M_gm_kg": M_gm}
+    if metrics == "all":
+        out.update({"M_gm_structure_kg": _median(per_pose["m_max_structure"]),
+                    "M_gm_actuator_kg": _median(per_pose["m_max_actuator"]), "MRM_kg": float(per_pose["mrm"].mean())})
+    out.update({
         "mean_max_reflected_mass_kg": float(m.mean()),
         "M_gm_reference_kg": M_ref,
         # Eq 54: R_100:1,HD = M_gm,100:1,HD / M_gm, an improvement factor (> 1: less reflected
@@ -52,16 +64,17 @@ def design_metrics(ev, p, M_ref: float, payload_kg: float = 0.0) -> dict:
         "torque_margin_min": float(np.min((torques - hold) / torques)),
         "nonfinite_poses": bad,
         **payload_record(ev.payload_kg, model.readings),
-    }
+    })
     if ev.region is not None:
         sp = per_pose
-        out.update({
-            "region": ev.region.name,
-            "safe_speed_m_s": float(safe_speed(M_gm, ev.region, model.readings, ev.payload_kg)),
-            "reachable_fraction": float(np.mean(sp["v_reach"] >= sp["v_safe"])),
-            "median_reachable_speed_m_s": _median(sp["v_reach"]),
-            "median_achievable_safe_speed_m_s": _median(sp["achievable"]),
-        })
+        out.update({"region": ev.region.name,
+                    "safe_speed_m_s": float(safe_speed(M_gm, ev.region, model.readings, ev.payload_kg))})
+        if metrics == "all":
+            out.update({
+                "reachable_fraction": float(np.mean(sp["v_reach"] >= sp["v_safe"])),
+                "median_reachable_speed_m_s": _median(sp["v_reach"]),
+                "median_achievable_safe_speed_m_s": _median(sp["achievable"]),
+            })
     return out
 
 

@@ -33,7 +33,7 @@ from codesign.errors import CodesignError
 from codesign.infra.transaction import check_writable
 from codesign.metric.evaluator_cache import EvaluatorCache
 from codesign.metric.sampling import SampleSpec
-from codesign.metric.workspace import design_metrics
+from codesign.metric.workspace import METRIC_SETS, design_metrics
 from codesign.records.arm import load_arm
 from codesign.records.catalogue import default_catalogue, load_catalogue
 from codesign.records.readings import Readings
@@ -51,7 +51,9 @@ class SweepPoint:
     None for actuators at their joints, else the wrist delocalisation in [0, 1] (1 = at the elbow);
     region: ISO/TS 15066 body region; readings: sorted tuple of (name, value) overrides
     of codesign.readings.Readings; arm: arm name or path; sample: the pose sample;
-    catalogue: user catalogue files (absolute paths) merged over the packaged records.
+    catalogue: user catalogue files (absolute paths) merged over the packaged records;
+    metrics: the metric set of codesign.metric.workspace.design_metrics: "all", or "mass" (M_gm
+    and what follows from it, at a quarter of the time: a grid that reads nothing else).
     """
     technology: str
     ratio: float = 100.0
@@ -63,6 +65,11 @@ class SweepPoint:
     arm: str = "ur5e"
     sample: SampleSpec = field(default_factory=SampleSpec)
     catalogue: tuple = ()
+    metrics: str = "all"
+
+    def __post_init__(self):
+        if self.metrics not in METRIC_SETS:
+            raise ValueError(f"SweepPoint: metrics: expected one of {', '.join(METRIC_SETS)}, got {self.metrics!r}")
 
     def config(self):
         """What decides the compiled evaluator (points with equal config share a worker task)."""
@@ -74,6 +81,8 @@ class SweepPoint:
         fingerprint of the package's code and data, so a changed model never reuses a result."""
         resolved = Readings().replace(**dict(self.readings)).as_dict()
         fields = {k: v for k, v in self._record().items() if k not in ("readings", "catalogue")}
+        if self.metrics == "all":          # the keys of every point of earlier releases stay as they were
+            fields.pop("metrics")
         extra = (point_catalogue(self.catalogue).key,) if self.catalogue else ()   # by content, not path
         blob = repr((fields, sorted(resolved.items()), code_fingerprint(self.arm)) + extra)
         return hashlib.sha256(blob.encode()).hexdigest()[:20]
@@ -95,6 +104,8 @@ class SweepPoint:
              "joint_ranges": repr(_arm_ranges(self.arm) or self.sample.ranges)}
         if self.catalogue:
             d["catalogue"] = ";".join(self.catalogue)
+        if self.metrics != "all":
+            d["metrics"] = self.metrics
         return d
 
 
@@ -176,7 +187,7 @@ def evaluate_point(pt: SweepPoint) -> dict:
     ev = cache.evaluator(arm, (pt.technology,) * n, readings, pt.wrist_position is not None, pt.sample, pt.region)
     model = ev.model
     p = model.layout.pack(ratio=pt.ratio, ratios=pt.ratios, reach=pt.reach, wrist_position=pt.wrist_position)
-    res = design_metrics(ev, p, cache.reference_M_gm(arm, readings, pt.sample))
+    res = design_metrics(ev, p, cache.reference_M_gm(arm, readings, pt.sample), metrics=pt.metrics)
     res = {k: v for k, v in res.items() if not isinstance(v, list)}
     res.update(n_poses=int(ev.n), filtered_fraction=float(ev.sample.filtered_fraction))
     return res

@@ -53,10 +53,12 @@ def ratio_grid(tech, n):
     return np.geomspace(lo, hi, n)
 
 
-def point(tech, ratio, spec, reach=None, wrist_position=None, readings=()):
-    """One sweep point of the report (its arm and region)."""
+def point(tech, ratio, spec, reach=None, wrist_position=None, readings=(), metrics="all"):
+    """One sweep point of the report (its arm and region); metrics: SweepPoint's metric set ("mass"
+    for a grid that reads only M_gm)."""
     return SweepPoint(tech, float(ratio), None, None if reach is None else float(reach),
-                      None if wrist_position is None else float(wrist_position), REGION, tuple(readings), ARM, spec)
+                      None if wrist_position is None else float(wrist_position), REGION, tuple(readings), ARM, spec,
+                      metrics=metrics)
 
 
 def at_bound(tech, ratio, rel=5e-3):

@@ -131,7 +131,9 @@ def _header(a, ctx, command, global_ratio):
       f"{cycle_grid} intervals per segment{'' if g.cycle_codesign else ', without the co-design'}"
       f"{f', its cycle-time Pareto front at {len(g.cycle_front)} bounds' if g.cycle_front else ', without the cycle-time front'}. "
       f"Every grid ran through `codesign.study.sweep.run_sweep` (checkpoints in "
-      f"`OUT/sweeps/`). Tables: `OUT/tables/*.csv`; figures: `OUT/figures/*.png|pdf`.")
+      f"`OUT/sweeps/`); the reach map and the sensitivity windows, which read only M_gm, with the metric set "
+      f"`mass` (no structure-only, actuator-only or speed columns in their tables). Tables: `OUT/tables/*.csv`; "
+      f"figures: `OUT/figures/*.png|pdf`.")
     a("")
     a("Contents: [1 Global ratio](#1-global-gearing-ratio-figures-8-and-9) · [2 Reach](#2-reach-figure-10) · "
       "[3 Wrist at the elbow](#3-wrist-actuators-at-the-elbow-figure-11) · [4 Per-joint ratios]"

@@ -22,7 +22,9 @@ def reach_points(ctx):
     pts = []
     for t in TECHS:
         rs = sorted(list(ratio_grid(t, ctx.grid.n_reach_ratios)) + ([REFERENCE_RATIO] if t == "hd" else []))
-        pts += [point(t, r, ctx.spec, reach=R, readings=ctx.readings) for R in ctx.grid.reaches for r in rs]
+        # M_gm alone (the map and its optima read nothing else): the mass program, not the report pass
+        pts += [point(t, r, ctx.spec, reach=R, readings=ctx.readings, metrics="mass")
+                for R in ctx.grid.reaches for r in rs]
     return pts
 
 

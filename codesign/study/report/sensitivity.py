@@ -85,7 +85,9 @@ def _plan(ctx, global_ratio: GlobalRatio, reach: Reach) -> _Plan:
 
 def _points(ctx, plan: _Plan):
     rows = plan.by_name
-    return [point(t, r, plan.spec(n, ctx.spec), reach=rows[n].reach, readings=ctx.merged_readings(rows[n].readings))
+    # M_gm alone (a row's optimum, its R and safe speed follow from it): the mass program
+    return [point(t, r, plan.spec(n, ctx.spec), reach=rows[n].reach, readings=ctx.merged_readings(rows[n].readings),
+                  metrics="mass")
             for (n, t), rs in plan.windows.items() for r in rs]
 
 
