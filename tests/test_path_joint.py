@@ -201,15 +201,19 @@ def test_staged_solve_with_a_path_reaches_the_full_sample_optimum(tmp_path):
     assert np.allclose(staged.x, full.x, rtol=2e-2, atol=1e-2 * (np.abs(full.x).max()))
 
 
+@pytest.mark.slow
 def test_rebuilds_share_the_profiles_derivatives_and_solve_alike(tmp_path, monkeypatch):
-    """A second build of the same NLP (a staged solve's refine, a rebuild) takes the SX Jacobian and
-    Hessian of the profile's cheap parts from the first (codesign.path.joint._derived, keyed by the
-    expressions' content) instead of deriving them again; its solve is bit-identical to one that
-    derives its own; another start design (other scale constants in the expressions) derives anew."""
+    """A second build of the same NLP (a staged solve's refine, a rebuild), and a build from another
+    start design or at another cycle-time bound (a Pareto front's next point: other scales and
+    numbers, which are the NLP's parameters), take the SX Jacobian and Hessian of the profile's cheap
+    parts from the first (codesign.path.joint._derived, keyed by the expressions' content) instead of
+    deriving them again; a solve with them is bit-identical to one that derives its own; another grid
+    (other expressions) derives anew."""
+    import dataclasses
     from codesign.path import joint
     from codesign.solve.nlp import DesignNLP
     prob = _problem(tmp_path, PARETO.read_text(), grid_points=4, n_raw=3000, multistart=1, max_cycle_time_s=3.3,
-                    max_iter=12)                           # 12 iterations tell bit-identity apart
+                    max_iter=6)                            # 6 iterations tell bit-identity apart
     made = []
 
     def counted(f, kind, make):
@@ -218,24 +222,26 @@ def test_rebuilds_share_the_profiles_derivatives_and_solve_alike(tmp_path, monke
     monkeypatch.setattr(joint, "_derived", counted)
     joint._DERIVED.clear()
 
-    def solved():
-        nlp = DesignNLP(prob)
+    def solved(problem):
+        nlp = DesignNLP(problem)
         nlp.build()
-        return nlp, nlp.solve_from(0, nlp.starts()[0])
-    _, first = solved()
-    assert sorted(made) == ["hessian", "jacobian"]
-    _, again = solved()
-    assert sorted(made) == ["hessian", "jacobian"]        # nothing derived for the rebuild
+        return nlp.solve_from(0, nlp.starts()[0])
+    moved = dataclasses.replace(prob, task_path=dataclasses.replace(prob.task_path, max_cycle_time_s=3.4),
+                                variables=tuple(dataclasses.replace(v, initial=np.clip(np.asarray(v.initial) * 1.1,
+                                                                                       v.lower, v.upper))
+                                                for v in prob.variables))
+    first, first_moved = solved(prob), solved(moved)
+    again = solved(prob)
+    assert sorted(made) == ["hessian", "jacobian"]          # derived once for all three
     monkeypatch.setattr(joint, "DERIVED_KEPT", 0)          # nothing kept: every build derives its own
     joint._DERIVED.clear()
-    _, own = solved()
-    assert len(made) == 4 and not joint._DERIVED
-    for a in (again, own):
-        assert a.return_status == first.return_status and a.iterations == first.iterations == 12
-        assert a.x == first.x and a.objective == first.objective
+    own, own_moved = solved(prob), solved(moved)
+    assert len(made) == 6 and not joint._DERIVED
+    for a, b in ((again, first), (own, first), (own_moved, first_moved)):
+        assert a.return_status == b.return_status and a.iterations == b.iterations == 6
+        assert a.x == b.x and a.objective == b.objective
+    assert first_moved.x != first.x                        # the moved start is another solve
     monkeypatch.setattr(joint, "DERIVED_KEPT", 4)
-    import dataclasses
-    moved = tuple(dataclasses.replace(v, initial=np.clip(np.asarray(v.initial) * 1.1, v.lower, v.upper))
-                  for v in prob.variables)
-    DesignNLP(dataclasses.replace(prob, variables=moved)).build()
-    assert len(made) == 6                                  # other constants: derived, not shared
+    DesignNLP(prob).build()
+    DesignNLP(dataclasses.replace(prob, task_path=dataclasses.replace(prob.task_path, grid_points=5))).build()
+    assert len(made) == 10                                 # the first again, then the other grid's own

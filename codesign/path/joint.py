@@ -139,11 +139,12 @@ class ProfileRows:
         Y = self._f_map(*self._grid, ca.repmat(p, 1, self.K))
         return Y, self._f_design(p)
 
-    def expressions(self, w, Y, D):
+    def expressions(self, w, Y, D, b_ref=None):
         """(T (s), rows (all <= 0 but `lift` == 0), family slices) of the scaled profile w =
-        (b / b_ref (K), running sums (n+1, K) column-major) at per-point values Y and design limits D."""
+        (b / b_ref (K), running sums (n+1, K) column-major) at per-point values Y and design limits D.
+        b_ref: the scales as an expression (JointProfile: symbols, its NLP's parameters), default self.b_ref."""
         n, K = self.n, self.K
-        b = w[:K] * ca.DM(self.b_ref)
+        b = w[:K] * (ca.DM(self.b_ref) if b_ref is None else b_ref)
         r = ca.reshape(w[K:], n + 1, K)
         Tc, T_ref = D[n:2 * n], ca.fmax(D[0:n], 1e-6)
         blocks = {f: [] for f in ("torque", "motor_speed", "safety")}
@@ -251,12 +252,18 @@ class JointProfile:
         self.y_scale = np.maximum(np.abs(np.asarray(Y0)), 1e-3)       # per entry, in its own unit
         self.w = ca.MX.sym("w", pr.nw)
         self.y = ca.MX.sym("y", nrow * K)
-        Ys = ca.DM(self.y_scale.ravel(order="F"))
-        Y = ca.reshape(self.y * Ys, nrow, K)
+        # The scales (y_scale, b_ref) and the numbers `parameter` hands out are the NLP's parameters
+        # (self.p, values parameter_values()), not constants in its expressions: the expressions, and
+        # the derivatives _derived keeps for them, are then the same for every start design and every
+        # bound of a Pareto front, and one derivation serves them all
+        self.p = ca.MX.sym("scales", nrow * K + K + len(self.PARAMETERS))
+        self._p_values = np.concatenate([self.y_scale.ravel(order="F"), pr.b_ref, np.ones(len(self.PARAMETERS))])
+        self._Ys = self.p[:nrow * K]
+        Y = ca.reshape(self.y * self._Ys, nrow, K)
         D = pr._f_design(p_of_z)
-        self.time, g_prof, self.slices = pr.expressions(self.w, Y, D)
+        self.time, g_prof, self.slices = pr.expressions(self.w, Y, D, b_ref=self.p[nrow * K:nrow * K + K])
         F = pr.values(p_of_z)[0]
-        self.g_eq = self.y - ca.vec(F) / Ys          # == 0: the lifted per-point values
+        self.g_eq = self.y - ca.vec(F) / self._Ys    # == 0: the lifted per-point values
         self.g_prof_cheap = g_prof
         self.g = ca.vertcat(g_prof, self.g_eq)
         self.n_prof, self.n_eq = g_prof.shape[0], self.g_eq.shape[0]
@@ -272,6 +279,21 @@ class JointProfile:
         self._f_jac = cycle.program.mapped("path_point_jac")
         self._grid = pr._grid
 
+    # numbers of rows and objectives that are NLP parameters (parameter()): the cycle-time bound
+    # (s, rows.cycle_time_block) and the cycle-time objective's scale (1/s, DesignNLP.build)
+    PARAMETERS = ("max_cycle_time_s", "objective_scale")
+
+    def parameter(self, name, value):
+        """The NLP parameter `name` (one of PARAMETERS) set to value: a number of a row or of the
+        objective that the expressions then do not hold as a constant (see self.p)."""
+        k = self.p.shape[0] - len(self.PARAMETERS) + self.PARAMETERS.index(name)
+        self._p_values[k] = float(value)
+        return self.p[k]
+
+    def parameter_values(self) -> np.ndarray:
+        """The values of self.p: y_scale (column-major), b_ref, then PARAMETERS (1 where unset)."""
+        return self._p_values.copy()
+
     def warm_start(self, p, c=None):
         """(w, y) at the numeric design p: its fixed-design TOPP profile and its per-point values."""
         pr = self.rows
@@ -283,8 +305,8 @@ class JointProfile:
         return np.concatenate([pr.warm_start(p, c), (np.asarray(Y) / self.y_scale).ravel(order="F")])
 
     def hessian(self, x_all, f, design_rows, callbacks=()):
-        """The hess_lag Function (x, p, lam_f, lam_g) -> upper triangle of the Lagrangian's Hessian of
-        the NLP {x_all, f, g = vertcat(*design_rows, self.g)}. An objective or a design row that is a
+        """The hess_lag Function (x, p = self.p, lam_f, lam_g) -> upper triangle of the Lagrangian's
+        Hessian of the NLP {x_all, p, f, g = vertcat(*design_rows, self.g)}. An objective or a design row that is a
         call of a ca.Callback (a compiled workspace metric, first derivatives only; `callbacks` the
         MetricCallback objects) adds the forward differences of its exact gradient in z."""
         ng = sum(e.shape[0] for e in design_rows) + self.g.shape[0]
@@ -306,26 +328,27 @@ class JointProfile:
         g_cheap += [self.g_prof_cheap, self.y]          # the lifting without F(p): its curvature follows
         gamma = lam_f * f_cheap + ca.dot(lam_g, ca.vertcat(*g_cheap))
         # the cheap part has only SX functions inside: expanded, its Hessian builds in seconds, not minutes
-        f_gamma = ca.Function("gamma", [x_all, lam_f, lam_g], [gamma]).expand()
+        f_gamma = ca.Function("gamma", [x_all, lam_f, lam_g, self.p], [gamma]).expand()
 
         def make():
             xs, lfs, lgs = ca.SX.sym("x", x_all.shape[0]), ca.SX.sym("lf"), ca.SX.sym("lg", ng)
-            return ca.Function("hess_cheap", [xs, lfs, lgs], [ca.hessian(f_gamma(xs, lfs, lgs), xs)[0]])
-        H = _derived(f_gamma, "hessian", make)(x_all, lam_f, lam_g)
+            ps = ca.SX.sym("p", self.p.shape[0])
+            return ca.Function("hess_cheap", [xs, lfs, lgs, ps], [ca.hessian(f_gamma(xs, lfs, lgs, ps), xs)[0]])
+        H = _derived(f_gamma, "hessian", make)(x_all, lam_f, lam_g, self.p)
         n_p = self.Mz.shape[0]
         nrow, K = self.y_scale.shape
         # gamma's term -lam^T F(p) / y_scale: weights mu = -lam / y_scale on the per-point model
-        mu = -ca.reshape(lam_g[ng - self.n_eq:], nrow, K) / ca.DM(self.y_scale)
+        mu = -ca.reshape(lam_g[ng - self.n_eq:], nrow, K) / ca.reshape(self._Ys, nrow, K)
         Hk = self._f_hess(*self._grid, ca.repmat(self.p_of_z, 1, K), mu)       # (n_p, n_p K)
         Hpp = ca.mtimes(Hk, ca.DM(np.tile(np.eye(n_p), (K, 1))))
         Hz = ca.mtimes([ca.DM(self.Mz).T, Hpp, ca.DM(self.Mz)]) + H_cb
         nx = x_all.shape[0]
         Hfull = H + ca.diagcat(Hz, ca.MX(nx - nz, nx - nz))
-        return ca.Function("nlp_hess_l", [x_all, ca.MX.sym("p", 0), lam_f, lam_g], [ca.triu(Hfull)],
+        return ca.Function("nlp_hess_l", [x_all, self.p, lam_f, lam_g], [ca.triu(Hfull)],
                            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
 
     def jacobian(self, x_all, design_rows):
-        """The jac_g Function (x, p) -> (g, dg/dx) of the NLP {x_all, g = vertcat(*design_rows, self.g)}:
+        """The jac_g Function (x, p = self.p) -> (g, dg/dx) of the NLP {x_all, p, g = vertcat(*design_rows, self.g)}:
         CasADi's own Jacobian of every row but the lifting's model part, whose block -dF/dp dp/dz
         / y_scale comes from the per-point model's mapped Jacobian in one call (CasADi's generic
         route seeds the mapped model once per color of the whole Jacobian)."""
@@ -335,12 +358,12 @@ class JointProfile:
         g_cheap = ca.vertcat(*pieces)
         # expanded to SX where no callback is inside (fast to evaluate); a callback's row keeps its own
         smooth = [e for e in pieces if not _is_callback_expr(e)]
-        f_s = ca.Function("rows_cheap", [x_all], [ca.vertcat(*smooth)]).expand()
+        f_s = ca.Function("rows_cheap", [x_all, self.p], [ca.vertcat(*smooth)]).expand()
 
         def make():
-            xs = ca.SX.sym("x", x_all.shape[0])
-            return ca.Function("jac_cheap", [xs], [ca.jacobian(f_s(xs), xs)])
-        J_s = _derived(f_s, "jacobian", make)(x_all)
+            xs, ps = ca.SX.sym("x", x_all.shape[0]), ca.SX.sym("p", self.p.shape[0])
+            return ca.Function("jac_cheap", [xs, ps], [ca.jacobian(f_s(xs, ps), xs)])
+        J_s = _derived(f_s, "jacobian", make)(x_all, self.p)
         blocks, pos = [], 0
         for e in pieces:
             if _is_callback_expr(e):
@@ -351,11 +374,11 @@ class JointProfile:
         J = ca.vertcat(*blocks)
         _, JF = self._f_jac(*self._grid, ca.repmat(self.p_of_z, 1, K))        # (nrow, n_p K)
         JF = ca.vertcat(*ca.horzsplit(JF, n_p))                                 # (nrow K, n_p), vec order
-        JFz = -ca.mtimes(JF, ca.DM(self.Mz)) / ca.repmat(ca.DM(self.y_scale.ravel(order="F")), 1, nz)
+        JFz = -ca.mtimes(JF, ca.DM(self.Mz)) / ca.repmat(self._Ys, 1, nz)
         ng, nx = g_cheap.shape[0], x_all.shape[0]
         J = J + ca.vertcat(ca.MX(ng - self.n_eq, nx), ca.horzcat(JFz, ca.MX(self.n_eq, nx - nz)))
         g = ca.vertcat(*design_rows, self.g)
-        return ca.Function("nlp_jac_g", [x_all, ca.MX.sym("p", 0)], [g, J], ["x", "p"], ["g", "jac_g_x"])
+        return ca.Function("nlp_jac_g", [x_all, self.p], [g, J], ["x", "p"], ["g", "jac_g_x"])
 
 
 def _called(e):
