@@ -172,3 +172,44 @@ def test_cli_presolve_poses_overrides_the_problem(problem, tmp_path):
     rec = json.loads((out / "result.json").read_text())
     assert rec["solver"]["path"] == {"kind": "full", "presolve_poses": 0, "reason": "presolve_poses = 0"}
     assert {s["stage"] for s in rec["solver"]["starts"]} == {"full"}
+
+
+def test_a_middle_stage_between_the_sub_sample_and_the_full_sample(problem, tmp_path):
+    """A sample MIDDLE_RATIO times the sub-sample's: the picked start is refined on the middle sample
+    (the geometric mean of the two sizes) and then on all poses, to the full-sample multistart's
+    optimum (how many full-sample iterations it saves is benchmarks/bench_joint_solve.py's); the
+    stages, starts.csv and the solver record say so; a smaller sample or a [path] problem (an
+    iteration there is the profile's work) has no middle stage."""
+    big = dataclasses.replace(problem, sample=dataclasses.replace(problem.sample, n_raw=40000),
+                              solver=dataclasses.replace(problem.solver, presolve_poses=1000))
+    n = DesignNLP(big).sample.n
+    n_sub = presolve_size(big, n)
+    assert n >= staged.MIDDLE_RATIO * n_sub
+    n_mid = staged.middle_size(big, n, n_sub)
+    assert n_mid == round((n * n_sub) ** 0.5) and n_sub < n_mid < n
+    assert staged.middle_size(big, staged.MIDDLE_RATIO * n_sub - 1, n_sub) == 0
+    from pathlib import Path
+    cycle = load_problem(Path(__file__).resolve().parent.parent / "problems" / "ur5e_cycle_pareto_gen2.toml")
+    assert cycle.task_path is not None and staged.middle_size(cycle, 10 ** 6, 1000) == 0
+    res = solve(big, tmp_path / "m", progress=lambda *a: None)
+    full = solve(dataclasses.replace(big, solver=dataclasses.replace(big.solver, presolve_poses=0)),
+                 progress=lambda *a: None)
+    assert res.success and full.success
+    stages = [s.stage for s in res.starts]
+    assert stages == ["presolve"] * 3 + ["middle", "refine"]
+    assert [r["stage"] for r in csv.DictReader(open(tmp_path / "m" / "starts.csv"))] == stages
+    assert res["solver"]["middle"]["poses"] == n_mid and res["solver"]["middle"]["n_converged"] == 1
+    assert res.fun == pytest.approx(full.fun, rel=1e-5)
+    # a flat optimum: joint 2's ratio within a few % (44.4 and 45.6) at the same M_gm to 1e-5
+    assert np.allclose(res.x, full.x, rtol=5e-2, atol=1e-3)
+    middle, refine = res.starts[3], res.starts[4]
+    assert middle.index == refine.index and middle.x0 == refine.x0 == res.starts[middle.index].x0
+    # with the ratio out of reach, the sub-sample optimum goes straight to the full-sample refine
+    orig = staged.MIDDLE_RATIO
+    try:
+        staged.MIDDLE_RATIO = 10 ** 9
+        direct = solve(big, progress=lambda *a: None)
+    finally:
+        staged.MIDDLE_RATIO = orig
+    assert [s.stage for s in direct.starts][-1] == "refine" and "middle" not in [s.stage for s in direct.starts]
+    assert direct["solver"]["middle"] is None and direct.fun == pytest.approx(res.fun, rel=1e-5)

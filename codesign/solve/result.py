@@ -25,8 +25,9 @@ class Start:
     iterations: int
     time_s: float
     constraint_violation: float
-    stage: str = "full"        # full: on the full sample; presolve: on the sub-sample; refine: a presolve
-                               # optimum refined on the full sample (codesign.solve.staged)
+    stage: str = "full"        # full: on the full sample; presolve: on the sub-sample; middle: a presolve
+                               # optimum refined on a middle sample; refine: refined on the full sample
+                               # (codesign.solve.staged)
     solution: dict | None = field(default=None, repr=False, compare=False)
 
     def record(self) -> dict:

@@ -21,7 +21,10 @@ widens as it shrinks, as a kernel quantile estimator's bandwidth does (n^(-1/3))
 sub-sample's smooth median is as smooth as the full sample's and its starts end by
 IPOPT's convergence test instead of the iteration cap. A start whose objective, feasible
 and past DROP_AFTER iterations, trails the best finished start by more than DROP_MARGIN is
-stopped there (`dropped`): it cannot be the one refined.
+stopped there (`dropped`): it cannot be the one refined. On a sample at least MIDDLE_RATIO times
+the sub-sample (the default sample: 50 times), the refine first runs on a middle sample (the
+geometric mean of the two sizes), so that the full-sample refine starts closer (8 full-sample
+iterations instead of 27 on codesign_gen2_speed).
 """
 from __future__ import annotations
 
@@ -74,6 +77,15 @@ PRESOLVE_OPTIONS = {**HISTORY, "ipopt.tol": 3e-3, "ipopt.constr_viol_tol": 1e-6,
 # barrier update here: started at mu_init = 1e-6 (WARM_START_OPTIONS), a monotone one waits
 # out a whole barrier subproblem at that mu.
 REFINE_OPTIONS = {**HISTORY, "ipopt.tol": 1e-4, "ipopt.constr_viol_tol": 1e-8}
+# A middle stage: with the full sample at least MIDDLE_RATIO times the sub-sample, a refine first
+# runs on the geometric mean of the two sizes (its band widened as the sub-sample's), warm from the
+# sub-sample optimum, and the full-sample refine then warm from its optimum. Its iterations cost a
+# seventh of a full-sample one at the default sample, and the full-sample refine then starts within
+# the middle sample's sampling error: codesign_gen2_speed (115,232 poses; sub-sample 2,305, middle
+# 16,298) took 20 middle and 8 full-sample iterations against 27 full-sample ones, its whole solve
+# 6.5 and 7.4 s against 7.6 and 8.5 s, M_gm's speed 1.4081883 against 1.4081881 m/s (docs/solving.md).
+# Not with a [path]: there an iteration costs the speed profile's work more than the poses'.
+MIDDLE_RATIO = 16
 
 
 def presolve_plan(problem, n_poses: int, presolve_poses: int | None = None) -> tuple[int, str]:
@@ -103,6 +115,14 @@ def presolve_plan(problem, n_poses: int, presolve_poses: int | None = None) -> t
 def presolve_size(problem, n_poses: int, presolve_poses: int | None = None) -> int:
     """Poses of the sub-sample of a staged solve, or 0 for a plain full-sample multistart."""
     return presolve_plan(problem, n_poses, presolve_poses)[0]
+
+
+def middle_size(problem, n_poses: int, n_sub: int) -> int:
+    """Poses of the middle stage (MIDDLE_RATIO), or 0 for none: the geometric mean of the
+    sub-sample's and the sample's sizes."""
+    if problem.task_path is not None or n_sub <= 0 or n_poses < MIDDLE_RATIO * n_sub:
+        return 0
+    return int(round((n_sub * n_poses) ** 0.5))
 
 
 def presolve_band(eps: float, n_poses: int, n_sub: int) -> float:
@@ -186,12 +206,29 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
         if on_start is not None:
             on_start(st, text)
     picked = _pick(nlp, presolved)
+    n_mid = middle_size(nlp.problem, nlp.sample.n, n_sub)
+    mid = None
+    if n_mid and picked:
+        mid = DesignNLP(nlp.problem, evaluator=nlp.ev.for_sample(subsample(nlp.sample, n_mid)), f_scale=nlp.f_scale,
+                        eps=presolve_band(nlp.eps, nlp.sample.n, n_mid))
+        mid.build(ipopt_log, progress=iteration_reporter(progress, "middle"), warm=True, options=REFINE_OPTIONS)
     nlp.build(ipopt_log, progress=iteration_reporter(progress, "refine"), warm=True, options=REFINE_OPTIONS)
-    refined, tried = [], []
+    refined, tried, middles = [], [], []
     for st0, sol in picked:
         if len(refined) == REFINE_MAX:
             break
         tried.append(st0.index)
+        if mid is not None:        # the middle stage; the refine from its optimum, else from the sub-sample's
+            st, text = run_start(mid, st0.index, sol["x"], f"middle start {st0.index + 1} ({n_mid} poses)", output,
+                                 clock=(t_stage, 1, 1), lam_x0=sol["lam_x"], lam_g0=sol["lam_g"], stage="middle",
+                                 x0_reported=st0.x0)
+            starts.append(st)
+            logs.append(text)
+            middles.append(st)
+            if on_start is not None:
+                on_start(st, text)
+            if converged(st):
+                sol = st.solution
         label = f"refine start {st0.index + 1} ({nlp.sample.n} poses)"
         # the start point reported is the whole chain's
         st, text = run_start(nlp, st0.index, sol["x"], label, output, clock=(t_stage, 1, 1),
@@ -220,6 +257,9 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
     extra = {"presolve": {"poses": n_sub, "smoothing": sub.eps, "n_converged": n_pre, "n_acceptable": n_acc,
                           "n_dropped": n_drop, "n_iteration_limit": n_cap, "refined": tried,
                           "objective_evaluations": sub.objective_evaluations},
+             "middle": None if mid is None else {"poses": n_mid, "smoothing": mid.eps,
+                                                 "n_converged": sum(converged(s) for s in middles),
+                                                 "objective_evaluations": mid.objective_evaluations},
              "n_converged": n_pre, "refine_converged": len(refined), "message": message}
     return starts, logs, refined, extra
 
