@@ -157,7 +157,7 @@ def test_the_solve_states_its_path(problem):
     res = solve(dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, presolve_poses=0)),
                 progress=lines.append)
     assert any(ln.strip() == "path: full-sample multistart (presolve_poses = 0)" for ln in lines)
-    assert res["solver"]["path"] == {"kind": "full", "presolve_poses": 0, "reason": "presolve_poses = 0"}
+    assert res["solver"]["path"] == {"kind": "full", "presolve_poses": 0, "middle_poses": 0, "reason": "presolve_poses = 0"}
 
 
 @pytest.mark.slow
@@ -170,7 +170,7 @@ def test_cli_presolve_poses_overrides_the_problem(problem, tmp_path):
     out = tmp_path / "cli"
     assert main(["solve", str(problem.path), "--presolve-poses", "0", "--out", str(out), "--quiet"]) == 0
     rec = json.loads((out / "result.json").read_text())
-    assert rec["solver"]["path"] == {"kind": "full", "presolve_poses": 0, "reason": "presolve_poses = 0"}
+    assert rec["solver"]["path"] == {"kind": "full", "presolve_poses": 0, "middle_poses": 0, "reason": "presolve_poses = 0"}
     assert {s["stage"] for s in rec["solver"]["starts"]} == {"full"}
 
 
@@ -191,7 +191,11 @@ def test_a_middle_stage_between_the_sub_sample_and_the_full_sample(problem, tmp_
     from pathlib import Path
     cycle = load_problem(Path(__file__).resolve().parent.parent / "problems" / "ur5e_cycle_pareto_gen2.toml")
     assert cycle.task_path is not None and staged.middle_size(cycle, 10 ** 6, 1000) == 0
-    res = solve(big, tmp_path / "m", progress=lambda *a: None)
+    lines = []
+    res = solve(big, tmp_path / "m", progress=lines.append)
+    assert any(ln.strip() == f"path: staged, every start on {n_sub} poses (presolve_poses = 1000 (above 2 % of the "
+               f"sample)), the best refined on {n_mid} poses, then on all {n}" for ln in lines), lines[:3]
+    assert res["solver"]["path"]["middle_poses"] == n_mid
     full = solve(dataclasses.replace(big, solver=dataclasses.replace(big.solver, presolve_poses=0)),
                  progress=lambda *a: None)
     assert res.success and full.success

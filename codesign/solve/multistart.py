@@ -22,7 +22,7 @@ from codesign.solve.ipopt import StartOutput, iteration_reporter, run_start
 from codesign.solve.nlp import DesignNLP
 from codesign.solve.outputs import append_start, write_result
 from codesign.solve.result import SolveResult
-from codesign.solve.staged import presolve_plan, solve_staged
+from codesign.solve.staged import middle_size, presolve_plan, solve_staged
 
 
 def solve(problem: Problem, out_dir=None, progress=print, sample=None, overrides=None) -> SolveResult:
@@ -73,8 +73,10 @@ def _solve(problem, nlp, ipopt_log, progress, t0, t_setup, on_start=None) -> Sol
     n_sub, why = presolve_plan(problem, nlp.sample.n)
     progress(f"{problem.name}: {nlp.sample.n} poses, {nlp.nx} variables, {len(zs)} starts "
              f"(setup {t_setup:.1f} s)")
-    path = {"kind": "staged" if n_sub else "full", "presolve_poses": n_sub, "reason": why}
-    progress(f"  path: staged, every start on {n_sub} poses ({why}), the best refined on all {nlp.sample.n}"
+    n_mid = middle_size(problem, nlp.sample.n, n_sub)
+    path = {"kind": "staged" if n_sub else "full", "presolve_poses": n_sub, "middle_poses": n_mid, "reason": why}
+    middle = f" on {n_mid} poses, then" if n_mid else ""
+    progress(f"  path: staged, every start on {n_sub} poses ({why}), the best refined{middle} on all {nlp.sample.n}"
              if n_sub else f"  path: full-sample multistart ({why})")
     extra = {}
     if n_sub:
