@@ -43,9 +43,10 @@ RMS_TIME_SCALE_S = 1.0  # s, scale of the RMS rows, as in topp.py
 DERIVED_KEPT = 4        # derivative functions kept by _derived (each a few MB)
 
 # The SX Jacobian and Hessian of the expanded cheap parts (JointProfile.jacobian, .hessian), by the
-# content of what they differentiate: a staged solve's sub-sample and refine NLPs, and every rebuild
-# of a problem at the same start design, differentiate the same expressions (1 to 3 s each, against
-# 0.1 s to serialise and hash them)
+# content of what they differentiate: a staged solve's sub-sample and refine NLPs, every start and
+# every point of a cycle-time front differentiate the same expressions, since what differs between
+# them is the NLP's parameters (JointProfile.p) (1 to 3 s to derive, against 0.1 s to serialise and
+# hash them)
 _DERIVED: OrderedDict = OrderedDict()
 
 
