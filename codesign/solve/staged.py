@@ -82,8 +82,9 @@ REFINE_OPTIONS = {**HISTORY, "ipopt.tol": 1e-4, "ipopt.constr_viol_tol": 1e-8}
 # sub-sample optimum, and the full-sample refine then warm from its optimum. Its iterations cost a
 # seventh of a full-sample one at the default sample, and the full-sample refine then starts within
 # the middle sample's sampling error: codesign_gen2_speed (115,232 poses; sub-sample 2,305, middle
-# 16,298) took 20 middle and 8 full-sample iterations against 27 full-sample ones, its whole solve
-# 6.5 and 7.4 s against 7.6 and 8.5 s, M_gm's speed 1.4081883 against 1.4081881 m/s (docs/solving.md).
+# 16,298) took 20 middle and 8 full-sample iterations against 27 full-sample ones, its staged solve
+# 5.0 to 5.2 s against 7.6 to 8.0 s, the same optimum within 1e-6 m/s (docs/solving.md,
+# benchmarks/bench_joint_solve.py).
 # Not with a [path]: there an iteration costs the speed profile's work more than the poses'.
 MIDDLE_RATIO = 16
 
