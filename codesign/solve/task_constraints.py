@@ -271,13 +271,15 @@ class TaskRequirement:
         out_st, labels_st = self._stretched_rows(p)
         return ca.vertcat(cb.callback(p), out_st), labels + labels_st, (cb.callback,)
 
-    def _stretched_rows(self, p):
-        """Holding the payload stretched out (TORQUE_POSES, singular: gravity only), exact rows."""
+    def _stretched_rows(self, p, gravity=None):
+        """Holding the payload stretched out (TORQUE_POSES, singular: gravity only), exact rows.
+        gravity(q, p): the continuous torque at pose q (default self.f_gravity, the task's numbers in it)."""
+        gravity = gravity or self.f_gravity
         T, _ = self.f_design(p)
         T_ref = np.maximum(np.array(self.model.arm.rated_torques, dtype=float), 1.0)
         out, labels = [], []
         for k, qr in enumerate(TORQUE_POSES):
-            out.append((T / self.OL - self.f_gravity(ca.DM(np.asarray(qr)), p)) / T_ref)
+            out.append((T / self.OL - gravity(ca.DM(np.asarray(qr)), p)) / T_ref)
             labels += [("continuous_torque", j + 1, f"stretched{k}") for j in range(self.model.n)]
         return ca.vertcat(*out), labels
 
@@ -316,11 +318,8 @@ class TaskRequirement:
         numbers theta as inputs, built once."""
         if self._f_rows_theta is None:
             m = self.model
-            T, _ = self.f_design(m.p)
-            T_ref = ca.DM(np.maximum(np.array(m.arm.rated_torques, dtype=float), 1.0))
             f_cont = ca.Function("task_gravity_theta", [m.q, m.p, self.theta], [self._cont_theta])
-            st = ca.vertcat(*[(T / self.OL - f_cont(ca.DM(np.asarray(qr)), m.p, self.theta)) / T_ref
-                              for qr in TORQUE_POSES])
+            st, _ = self._stretched_rows(m.p, lambda q, p: f_cont(q, p, self.theta))
             self._f_rows_theta = (ca.Function("task_margin_theta", [m.q, m.p, self._inv_ref, self.theta],
                                               [self._margin_theta]),
                                   ca.Function("task_stretched_theta", [m.p, self.theta], [st]))
