@@ -110,18 +110,18 @@ class SweepPoint:
 
 
 @lru_cache(maxsize=8)
-def _arm_ranges(arm):
-    """The sampled joint ranges (rad) of an arm with its own sampler data (URDF arms), else None."""
-    if arm is None or not is_urdf_arm(arm):
-        return None
-    return load_arm(arm).sampling.ranges
-
-
-@lru_cache(maxsize=8)
 def point_arm(arm: str):
     """The arm record of a point (read and validated once per worker, not per point: 10 % of a
     point's time on the UR5e's file)."""
     return load_arm(arm)
+
+
+@lru_cache(maxsize=8)
+def _arm_ranges(arm):
+    """The sampled joint ranges (rad) of an arm with its own sampler data (URDF arms), else None."""
+    if arm is None or not is_urdf_arm(arm):
+        return None
+    return point_arm(arm).sampling.ranges
 
 
 @lru_cache(maxsize=8)
@@ -143,7 +143,7 @@ def code_fingerprint(arm="ur5e") -> str:
     """SHA-256 of everything a sweep point's numbers depend on: the records, model, metric
     and codegen subpackages, this module, the packaged data and the arm file."""
     return fingerprint(("records", "model", "metric", "codegen", "data", "study/sweep.py"),
-                       (str(load_arm(arm).path),))
+                       (str(point_arm(arm).path),))
 
 
 @dataclass(frozen=True)
