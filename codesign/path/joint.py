@@ -45,7 +45,7 @@ DERIVED_KEPT = 4        # derivative functions kept by _derived (each a few MB)
 # The SX Jacobian and Hessian of the expanded cheap parts (JointProfile.jacobian, .hessian), by the
 # content of what they differentiate: a staged solve's sub-sample and refine NLPs, every start and
 # every point of a cycle-time front differentiate the same expressions, since what differs between
-# them is the NLP's parameters (JointProfile.p) (1 to 3 s to derive, against 0.1 s to serialise and
+# them is the NLP's parameters (JointProfile.params) (1 to 3 s to derive, against 0.1 s to serialise and
 # hash them)
 _DERIVED: OrderedDict = OrderedDict()
 
@@ -254,15 +254,15 @@ class JointProfile:
         self.w = ca.MX.sym("w", pr.nw)
         self.y = ca.MX.sym("y", nrow * K)
         # The scales (y_scale, b_ref) and the numbers `parameter` hands out are the NLP's parameters
-        # (self.p, values parameter_values()), not constants in its expressions: the expressions, and
+        # (self.params, values parameter_values()), not constants in its expressions: the expressions, and
         # the derivatives _derived keeps for them, are then the same for every start design and every
         # bound of a Pareto front, and one derivation serves them all
-        self.p = ca.MX.sym("scales", nrow * K + K + len(self.PARAMETERS))
+        self.params = ca.MX.sym("params", nrow * K + K + len(self.PARAMETERS))
         self._p_values = np.concatenate([self.y_scale.ravel(order="F"), pr.b_ref, np.ones(len(self.PARAMETERS))])
-        self._Ys = self.p[:nrow * K]
+        self._Ys = self.params[:nrow * K]
         Y = ca.reshape(self.y * self._Ys, nrow, K)
         D = pr._f_design(p_of_z)
-        self.time, g_prof, self.slices = pr.expressions(self.w, Y, D, b_ref=self.p[nrow * K:nrow * K + K])
+        self.time, g_prof, self.slices = pr.expressions(self.w, Y, D, b_ref=self.params[nrow * K:nrow * K + K])
         F = pr.values(p_of_z)[0]
         self.g_eq = self.y - ca.vec(F) / self._Ys    # == 0: the lifted per-point values
         self.g_prof_cheap = g_prof
@@ -286,13 +286,13 @@ class JointProfile:
 
     def parameter(self, name, value):
         """The NLP parameter `name` (one of PARAMETERS) set to value: a number of a row or of the
-        objective that the expressions then do not hold as a constant (see self.p)."""
-        k = self.p.shape[0] - len(self.PARAMETERS) + self.PARAMETERS.index(name)
+        objective that the expressions then do not hold as a constant (see self.params)."""
+        k = self.params.shape[0] - len(self.PARAMETERS) + self.PARAMETERS.index(name)
         self._p_values[k] = float(value)
-        return self.p[k]
+        return self.params[k]
 
     def parameter_values(self) -> np.ndarray:
-        """The values of self.p: y_scale (column-major), b_ref, then PARAMETERS (1 where unset)."""
+        """The values of self.params: y_scale (column-major), b_ref, then PARAMETERS (1 where unset)."""
         return self._p_values.copy()
 
     def warm_start(self, p, c=None):
@@ -306,7 +306,7 @@ class JointProfile:
         return np.concatenate([pr.warm_start(p, c), (np.asarray(Y) / self.y_scale).ravel(order="F")])
 
     def hessian(self, x_all, f, design_rows, callbacks=()):
-        """The hess_lag Function (x, p = self.p, lam_f, lam_g) -> upper triangle of the Lagrangian's
+        """The hess_lag Function (x, p = self.params, lam_f, lam_g) -> upper triangle of the Lagrangian's
         Hessian of the NLP {x_all, p, f, g = vertcat(*design_rows, self.g)}. An objective or a design row that is a
         call of a ca.Callback (a compiled workspace metric, first derivatives only; `callbacks` the
         MetricCallback objects) adds the forward differences of its exact gradient in z."""
@@ -329,13 +329,13 @@ class JointProfile:
         g_cheap += [self.g_prof_cheap, self.y]          # the lifting without F(p): its curvature follows
         gamma = lam_f * f_cheap + ca.dot(lam_g, ca.vertcat(*g_cheap))
         # the cheap part has only SX functions inside: expanded, its Hessian builds in seconds, not minutes
-        f_gamma = ca.Function("gamma", [x_all, lam_f, lam_g, self.p], [gamma]).expand()
+        f_gamma = ca.Function("gamma", [x_all, lam_f, lam_g, self.params], [gamma]).expand()
 
         def make():
             xs, lfs, lgs = ca.SX.sym("x", x_all.shape[0]), ca.SX.sym("lf"), ca.SX.sym("lg", ng)
-            ps = ca.SX.sym("p", self.p.shape[0])
+            ps = ca.SX.sym("p", self.params.shape[0])
             return ca.Function("hess_cheap", [xs, lfs, lgs, ps], [ca.hessian(f_gamma(xs, lfs, lgs, ps), xs)[0]])
-        H = _derived(f_gamma, "hessian", make)(x_all, lam_f, lam_g, self.p)
+        H = _derived(f_gamma, "hessian", make)(x_all, lam_f, lam_g, self.params)
         n_p = self.Mz.shape[0]
         nrow, K = self.y_scale.shape
         # gamma's term -lam^T F(p) / y_scale: weights mu = -lam / y_scale on the per-point model
@@ -345,11 +345,11 @@ class JointProfile:
         Hz = ca.mtimes([ca.DM(self.Mz).T, Hpp, ca.DM(self.Mz)]) + H_cb
         nx = x_all.shape[0]
         Hfull = H + ca.diagcat(Hz, ca.MX(nx - nz, nx - nz))
-        return ca.Function("nlp_hess_l", [x_all, self.p, lam_f, lam_g], [ca.triu(Hfull)],
+        return ca.Function("nlp_hess_l", [x_all, self.params, lam_f, lam_g], [ca.triu(Hfull)],
                            ["x", "p", "lam_f", "lam_g"], ["triu_hess_gamma_x_x"])
 
     def jacobian(self, x_all, design_rows):
-        """The jac_g Function (x, p = self.p) -> (g, dg/dx) of the NLP {x_all, p, g = vertcat(*design_rows, self.g)}:
+        """The jac_g Function (x, p = self.params) -> (g, dg/dx) of the NLP {x_all, p, g = vertcat(*design_rows, self.g)}:
         CasADi's own Jacobian of every row but the lifting's model part, whose block -dF/dp dp/dz
         / y_scale comes from the per-point model's mapped Jacobian in one call (CasADi's generic
         route seeds the mapped model once per color of the whole Jacobian)."""
@@ -359,12 +359,12 @@ class JointProfile:
         g_cheap = ca.vertcat(*pieces)
         # expanded to SX where no callback is inside (fast to evaluate); a callback's row keeps its own
         smooth = [e for e in pieces if not _is_callback_expr(e)]
-        f_s = ca.Function("rows_cheap", [x_all, self.p], [ca.vertcat(*smooth)]).expand()
+        f_s = ca.Function("rows_cheap", [x_all, self.params], [ca.vertcat(*smooth)]).expand()
 
         def make():
-            xs, ps = ca.SX.sym("x", x_all.shape[0]), ca.SX.sym("p", self.p.shape[0])
+            xs, ps = ca.SX.sym("x", x_all.shape[0]), ca.SX.sym("p", self.params.shape[0])
             return ca.Function("jac_cheap", [xs, ps], [ca.jacobian(f_s(xs, ps), xs)])
-        J_s = _derived(f_s, "jacobian", make)(x_all, self.p)
+        J_s = _derived(f_s, "jacobian", make)(x_all, self.params)
         blocks, pos = [], 0
         for e in pieces:
             if _is_callback_expr(e):
@@ -379,7 +379,7 @@ class JointProfile:
         ng, nx = g_cheap.shape[0], x_all.shape[0]
         J = J + ca.vertcat(ca.MX(ng - self.n_eq, nx), ca.horzcat(JFz, ca.MX(self.n_eq, nx - nz)))
         g = ca.vertcat(*design_rows, self.g)
-        return ca.Function("nlp_jac_g", [x_all, self.p], [g, J], ["x", "p"], ["g", "jac_g_x"])
+        return ca.Function("nlp_jac_g", [x_all, self.params], [g, J], ["x", "p"], ["g", "jac_g_x"])
 
 
 def _called(e):

@@ -185,7 +185,7 @@ class DesignNLP:
         p_mx = ca.DM(self.p0) + ca.mtimes(ca.DM(self.M), x_mx)
         # [path]: the speed profile's variables beside the design's, one smooth NLP (codesign.path.joint)
         joint = None if prob.task_path is None else self._joint_profile(z, p_mx)
-        if joint is not None and self.metric == "cycle_time":     # its scale a parameter (JointProfile.p)
+        if joint is not None and self.metric == "cycle_time":     # its scale a parameter (JointProfile.params)
             f = joint.parameter("objective_scale", self.sign * self.f_scale) * joint.time
         ctx = RowContext(prob, self.model, z, p_mx, span, self.metric_value, self.metric_value_only, self.x_of_z,
                          self.p_of_x(self.x_init), self.task_requirement, self.task_poses, joint)
@@ -194,7 +194,7 @@ class DesignNLP:
         nlp = {"x": z, "f": f}
         exact = {}
         if joint is not None:       # exact second derivatives, assembled cheaply (codesign.path.joint)
-            nlp["x"], nlp["p"] = ca.vertcat(z, joint.x), joint.p
+            nlp["x"], nlp["p"] = ca.vertcat(z, joint.x), joint.params
             metric_cbs = [objective] + [cb for cb in tr.callbacks if isinstance(cb, MetricCallback)]
             design = tr.design_expressions
             exact = {"ipopt.hessian_approximation": "exact", "hess_lag": joint.hessian(nlp["x"], f, design, metric_cbs),
@@ -294,7 +294,7 @@ class DesignNLP:
             kw["lam_g0"] = lam_g0
         lbx, ubx, x0 = 0.0, 1.0, z0
         if joint is not None:     # the profile: the start design's own TOPP; a warm start's multipliers
-            kw["p"] = joint.parameter_values()          # its scales and numbers (JointProfile.p)
+            kw["p"] = joint.parameter_values()          # its scales and numbers (JointProfile.params)
             lbx, ubx = np.r_[np.zeros(self.nx), joint.lbx], np.r_[np.ones(self.nx), joint.ubx]
             x0 = np.r_[z0, joint.warm_start(self.p_of_x(self.x_of_z(z0)))]
             for key, size in (("lam_x0", len(x0)), ("lam_g0", len(lbg))):    # of the design part only

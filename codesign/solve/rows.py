@@ -153,7 +153,7 @@ def cycle_time_rows(ctx: RowContext) -> RowBlock | None:
     bound = path.max_cycle_time_s
     row = Row("max_cycle_time_s", "s", bound, -math.inf, 1.0, price_per="s of max_cycle_time_s")
     if ctx.joint is not None:
-        # the bound a parameter of the NLP: a Pareto front's points share its expressions (JointProfile.p)
+        # the bound a parameter of the NLP: a Pareto front's points share its expressions (JointProfile.params)
         return RowBlock("cycle_time", ctx.joint.time / ctx.joint.parameter("max_cycle_time_s", bound), (row,))
     return _metric_block(ctx, "cycle_time", "cycle_time", bound, -math.inf, 1.0, row)
 
