@@ -61,7 +61,7 @@ def main(argv=None):
             print(f"  {ev.n} poses, {label:18s}: all {1e3 * t_all:7.1f} ms, mass {1e3 * t_mass:7.1f} ms; "
                   f"all / mass = {t_all / t_mass:.2f}  ({load()})")
         p = model.design(ratio=57.0)
-        full, mass = design_metrics(ev, p, 14.0), design_metrics(ev, model.design(ratio=57.0), 14.0, metrics="mass")
+        full, mass = design_metrics(ev, p, 14.0), design_metrics(ev, p, 14.0, metrics="mass")
         same = all(full[k] == mass[k] for k in mass)
         print(f"  the mass set's {len(mass)} keys equal the full set's bit for bit: {same}; left out: "
               f"{', '.join(sorted(set(full) - set(mass)))}")
