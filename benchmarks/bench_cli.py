@@ -2,9 +2,11 @@
 
 Times, as subprocesses run back to back (median of --repeat runs each): `python -c 'import
 casadi, numpy'` (the floor: any command needs both), `codesign --help` (the parser alone),
-and a warm `codesign evaluate --tech gen2 --ratio 57 --json` (cache filled: compiled library,
-pose sample, pose data, reference metrics); then the ratio of the warm evaluate to the
-import floor (issue 17's target: at most 2x), and, with --cold, one evaluate on an empty cache
+a warm `codesign evaluate --tech gen2 --ratio 57 --json` (cache filled: compiled library,
+pose sample, pose data, reference metrics, and the evaluation itself, stored by the run before:
+codesign.cli.stored_evaluations) and the same evaluate with --recompute (the store not read: the
+pose data read and the pass over the poses, as for a design not evaluated before); then the ratio
+of each to the import floor (issue 17's target: at most 2x), and, with --cold, one evaluate on an empty cache
 (a fresh $CODESIGN_CACHE: it compiles the library and draws the sample). Prints the CPU model
 and the load average before and after, each command's median CPU time (user + system of the
 process and its threads) beside its wall time, and for an evaluate the median time from its
@@ -20,7 +22,7 @@ With --baseline DIR (a checkout of an earlier commit, e.g. `git archive COMMIT |
 DIR`), the warm evaluate of that checkout is timed too, in the same interleaved runs. With
 --checks, instead, the damage checks of the cache's largest pose-data entry are timed in this
 process (best and median of 7, the arrays in memory): the quick check it carries, zlib's
-CRC-32 and SHA-256 of the same bytes. With --phases, instead, --repeat warm evaluates run in
+CRC-32 and SHA-256 of the same bytes. With --phases, instead, --repeat warm evaluates (--recompute) run in
 child processes with timers around the steps of PHASES (cumulative, so nested steps are part of
 their callers), and each step's median is printed.
 
@@ -49,6 +51,7 @@ from codesign.infra import cache
 EVALUATE = ["-m", "codesign.cli", "evaluate", "--tech", "gen2", "--ratio", "57", "--json"]
 FLOOR = "python -c 'import casadi, numpy'"
 WARM = "codesign evaluate --tech gen2 --ratio 57 --json (warm)"
+ANEW = "the same, evaluated anew (warm, --recompute)"
 TARGET = 2.0                                   # issue 17: a warm evaluate at most this many floors
 
 
@@ -135,7 +138,7 @@ print(json.dumps(T))
 
 def time_phases(repeat, env):
     """Median time (ms) of each step of PHASES over `repeat` warm evaluates in child processes."""
-    code = f"PHASES = {PHASES!r}\nARGS = {EVALUATE[2:]!r}\n" + _PHASE_CHILD
+    code = f"PHASES = {PHASES!r}\nARGS = {EVALUATE[2:] + ['--recompute']!r}\n" + _PHASE_CHILD
     runs = []
     for _ in range(repeat):
         out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True,
@@ -172,7 +175,7 @@ def main(argv=None):
     timed(EVALUATE, env)                       # fills the cache (and the OS page cache)
     cases = {FLOOR: ["-c", "import casadi, numpy"],
              "codesign --help": ["-m", "codesign.cli", "--help"],
-             WARM: EVALUATE}
+             WARM: EVALUATE, ANEW: EVALUATE + ["--recompute"]}
     envs, cwds = {k: env for k in cases}, {k: ROOT for k in cases}
     if a.baseline:
         k = f"the same evaluate from {a.baseline} (warm)"
@@ -187,12 +190,13 @@ def main(argv=None):
     for k, v in runs.items():
         print(f"  {k:<58s} median {med[k]:6.2f} s, CPU {cpu[k]:5.2f} s  (runs {', '.join(f'{w:.2f}' for w, _, _ in v)})")
     for k, v in runs.items():
-        if cases[k] is EVALUATE:
+        if cases[k][:len(EVALUATE)] == EVALUATE:
             print(f"  {k}: from its last line of output to its end, median "
                   f"{1e3 * statistics.median(x for _, _, x in v):.0f} ms")
     floor, warm = med[FLOOR], med[WARM]
-    print(f"  warm evaluate / import floor = {warm / floor:.1f}x (CPU time {cpu[WARM] / cpu[FLOOR]:.1f}x); "
-          f"target at most {TARGET:g}x: {'met' if warm / floor <= TARGET else 'not met'}")
+    for k, what in ((WARM, "warm evaluate (its result stored)"), (ANEW, "warm evaluate anew (pass over the poses)")):
+        print(f"  {what} / import floor = {med[k] / floor:.1f}x (CPU time {cpu[k] / cpu[FLOOR]:.1f}x); "
+              f"target at most {TARGET:g}x: {'met' if med[k] / floor <= TARGET else 'not met'}")
     if a.baseline:
         k = f"the same evaluate from {a.baseline} (warm)"
         print(f"  baseline warm evaluate / import floor = {med[k] / floor:.1f}x (CPU time {cpu[k] / cpu[FLOOR]:.1f}x); "

@@ -296,7 +296,7 @@ def test_corrupt_cached_library_is_rebuilt(damage, private_cache, tmp_path):
     src, M_gm = private_cache
     cache = tmp_path / "cache"
     shutil.copytree(src, cache)
-    for kept in ("samples", "reference_M_gm"):          # so the run loads every library (cs_det too)
+    for kept in ("samples", "reference_M_gm", "evaluations"):    # so the run loads every library (cs_det too)
         shutil.rmtree(cache / kept, ignore_errors=True)
     entries = sorted(cache.glob("cs_det-*")) if damage != "truncated" else sorted(cache.glob("cs_*-*"))
     for e in entries:
@@ -324,7 +324,7 @@ def test_garbage_cache_manifest_is_rebuilt(private_cache, tmp_path):
     src, M_gm = private_cache
     cache = tmp_path / "cache"
     shutil.copytree(src, cache)
-    for kept in ("samples", "reference_M_gm"):          # so the run loads every library (cs_det too)
+    for kept in ("samples", "reference_M_gm", "evaluations"):    # so the run loads every library (cs_det too)
         shutil.rmtree(cache / kept, ignore_errors=True)
     entry = next(cache.glob("cs_det-*"))
     (entry / "manifest.json").write_text("{not json")
@@ -1054,6 +1054,7 @@ def test_value_caches_carry_a_content_hash(private_cache, tmp_path):
         arrays = {k: z[k] for k in z.files}
     arrays["q"] = arrays["q"][::-1].copy()                           # a loadable archive with other poses
     np.savez(smp, **arrays)
+    shutil.rmtree(cache / "evaluations")                             # so the run reads both entries
     rc, out, err = cli(args, tmp_path, CODESIGN_CACHE=cache)
     assert rc == 0, err
     d = json.loads(out)

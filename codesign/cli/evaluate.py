@@ -6,7 +6,7 @@ import sys
 from codesign.cli.options import (_catalogue, _payload_kg, _readings_of, _strict_json, _techs, _vector3, add_design_options,
                                   add_sample_options)
 from codesign.errors import CodesignError
-from codesign.metric.sampling import SampleSpec
+from codesign.metric.sampling import SampleSpec, warn_if_small
 from codesign.metric.workspace import DEFAULT_REGION, evaluate
 from codesign.records.design_point import DesignPoint, Payload, Setup
 from codesign.path.command import add_path_options, run_path
@@ -26,6 +26,9 @@ def add_parser(sub):
                    help="skip the arm's reference design (HD 100:1 for the UR arms) on the same sample "
                         "(the 'baseline' and 'region_effect' of the output)")
     p.add_argument("--json", action="store_true", help="print a JSON object")
+    p.add_argument("--recompute", action="store_true",
+                   help="evaluate anew, although this exact evaluation is stored in the cache "
+                        "($CODESIGN_CACHE/evaluations; see docs/reliability.md)")
     add_path_options(p)
     p.set_defaults(func=run)
 
@@ -33,6 +36,7 @@ def add_parser(sub):
 def run(args):
     # lazy: not loaded by --help (+1 module)
     from codesign.metric.evaluator_cache import EvaluatorCache, arm_record
+    from codesign.cli.stored_evaluations import stored_evaluation
     readings = _readings_of(args)
     if args.path is not None:                  # the safe cycle time along a path (codesign.path)
         return run_path(args, readings, _catalogue(args), _techs(args.tech))
@@ -41,15 +45,21 @@ def run(args):
     if args.ratios is not None and len(args.ratios) != arm.n:
         raise CodesignError(f"--ratios: expected {arm.n} comma-separated ratios (one per joint), "
                             f"got {len(args.ratios)}")
-    cache = EvaluatorCache(catalogue)
     spec = SampleSpec(n_raw=args.samples, seed=args.seed)
     design = DesignPoint(_techs(args.tech, catalogue), ratio=args.ratio, ratios=args.ratios, reach=args.reach,
                          wrist_position=args.wrist_position)
-    res = evaluate(design, region=args.region, spec=spec, setup=Setup(arm, catalogue, readings),
-                   payload=Payload(args.payload_kg, args.payload_com), cache=cache)
-    if not args.no_baseline:
-        _add_baseline(res, args, arm, cache, spec, readings)
-    _add_cap_warning(res, arm, catalogue, readings)
+    stored = stored_evaluation(args, arm, catalogue, readings, spec)
+    res = None if args.recompute else stored.read()
+    if res is None:
+        cache = EvaluatorCache(catalogue)
+        res = evaluate(design, region=args.region, spec=spec, setup=Setup(arm, catalogue, readings),
+                       payload=Payload(args.payload_kg, args.payload_com), cache=cache)
+        if not args.no_baseline:
+            _add_baseline(res, args, arm, cache, spec, readings)
+        _add_cap_warning(res, arm, catalogue, readings)
+        stored.write(res)
+    else:                                      # the warning a small sample gives when drawn or read
+        warn_if_small(res["n_poses"], spec)
     if args.json:
         print(_strict_json(res))
         return 0

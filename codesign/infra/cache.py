@@ -307,6 +307,19 @@ def store_record(kind: str, key: str, value: dict):
             pass
 
 
+def read_record(kind: str, key: str, valid=None) -> dict | None:
+    """The record store_record (or cached_record) keeps as KIND/KEY.json, or None: none is kept,
+    or the one kept is damaged (then quarantined, as every bad entry is)."""
+    d = _store(kind)
+    path = None if d is None else d / f"{key}.json"
+    if path is None or not path.exists():
+        return None
+    value, why = _read_value(path, key, valid, True)
+    if why is not None:
+        _quarantine(path, why)
+    return value
+
+
 def cached_record(kind: str, key: str, compute, valid=None) -> dict:
     """compute() -> a dict of strict JSON (numbers, strings, lists, dicts), stored as KIND/KEY.json
     with its key and a content hash over its canonical JSON; valid(record) -> bool: checked on
