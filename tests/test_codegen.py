@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from codesign.codegen import build as codegen
+from codesign.codegen import compiler
 from codesign.cli import main
 from codesign.records.catalogue import default_catalogue
 
@@ -163,9 +164,9 @@ def test_cli_codegen_path_file_is_checked_before_anything_is_written(tmp_path, c
 
 def test_compiler_flags_come_from_codesign_cflags_and_must_build_a_shared_library(monkeypatch):
     monkeypatch.delenv("CODESIGN_CFLAGS", raising=False)
-    assert codegen._default_flags() == ("-O1", "-fPIC", "-shared", "-fopenmp", "-fno-math-errno")
+    assert compiler._default_flags() == ("-O1", "-fPIC", "-shared", "-fopenmp", "-fno-math-errno")
     monkeypatch.setenv("CODESIGN_CFLAGS", " -O3  -fPIC -shared ")
-    assert codegen._default_flags() == ("-O3", "-fPIC", "-shared")
+    assert compiler._default_flags() == ("-O3", "-fPIC", "-shared")
     monkeypatch.setenv("CODESIGN_CFLAGS", "-O2")
     with pytest.raises(codegen.CompilerError, match="CODESIGN_CFLAGS.*-fPIC and -shared"):
-        codegen._default_flags()
+        compiler._default_flags()

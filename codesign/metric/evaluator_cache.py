@@ -82,13 +82,16 @@ class EvaluatorCache:
         return cached_value("reference_M_gm", key, compute, valid=lambda m: m > 0)      # a mass (kg)
 
 
-def load_sample(arm, spec: SampleSpec) -> PoseSample:
-    """The pose sample of an arm (ArmData, path or name), from the disk cache or drawn and kept."""
+def load_sample(arm, spec: SampleSpec, for_median: bool = True) -> PoseSample:
+    """The pose sample of an arm (ArmData, path or name), from the disk cache or drawn and kept:
+    the same poses as sampling.draw on any model of the arm (its kinematics decide them), without
+    loading scipy.stats once kept. for_median: warn when too few poses are kept for a median
+    (False for poses that are not reduced to one, such as a task's poses)."""
     arm = arm_record(arm)
-    return _load_sample(arm, spec, arm_key(arm))
+    return _load_sample(arm, spec, arm_key(arm), for_median)
 
 
-def _load_sample(arm, spec: SampleSpec, key: str) -> PoseSample:
+def _load_sample(arm, spec: SampleSpec, key: str, for_median: bool = True) -> PoseSample:
     # lazy: numpy, only when used
     import numpy as np
     from codesign.infra.cache import cached_arrays, digest
@@ -96,9 +99,10 @@ def _load_sample(arm, spec: SampleSpec, key: str) -> PoseSample:
     def compute():                    # the symbolic model only when the sample is not kept
         # lazy: numpy/casadi, only when used
         from codesign.model.arm_model import ArmModel
-        s = draw(ArmModel.kinematics_of(arm), spec)     # the kinematics alone: no catalogue read
+        s = draw(ArmModel.kinematics_of(arm), spec, for_median=False)     # the kinematics alone: no catalogue read
         return {"q": s.q, "det": s.det, "q_sha256": np.array(s.poses_digest())}
     a = cached_arrays("samples", digest(key, spec.key()), compute, large=True,
                       valid=lambda a: all(np.isfinite(a[k]).all() for k in ("q", "det")) and a["q_sha256"].ndim == 0)
-    warn_if_small(len(a["q"]), spec)          # a kept sample warns as a drawn one does (once per process)
+    if for_median:
+        warn_if_small(len(a["q"]), spec)      # a kept sample warns as a drawn one does (once per process)
     return PoseSample(a["q"], spec, int(spec.n_raw), a["det"], str(a["q_sha256"]))

@@ -21,7 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from codesign.infra import interrupt
+from codesign.infra.cache import cached_arrays, digest
 from codesign.infra.display import duration
+from codesign.infra.provenance import versions
 
 PROGRESS_EVERY_S = 2.0     # an iteration line at most this often while a start runs
 
@@ -61,11 +63,22 @@ def converged(start, acceptable=False) -> bool:
 def start_points(z_first, count: int, seed: int) -> list:
     """count start points in the unit box: z_first, then count - 1 rows of a Latin hypercube
     seeded by seed (each variable's range cut in count - 1 strata, one point in each)."""
-    from scipy.stats import qmc     # imported here: scipy.stats costs ~1 s to import
     z0 = [np.asarray(z_first, dtype=float)]
     if count > 1:
-        z0.extend(qmc.LatinHypercube(d=len(z0[0]), seed=np.random.default_rng(seed)).random(count - 1))
+        z0.extend(_latin_hypercube(len(z0[0]), count - 1, seed))
     return z0
+
+
+def _latin_hypercube(d: int, n: int, seed: int) -> np.ndarray:
+    """n rows of scipy's seeded Latin hypercube in d dimensions, kept in the cache (`start_points`,
+    keyed by d, n, seed and SciPy's version): importing scipy.stats costs about a second, most
+    of a warm solve's set-up at small samples."""
+    def compute():
+        from scipy.stats import qmc     # imported here: scipy.stats costs ~1 s to import
+        return {"z": qmc.LatinHypercube(d=d, seed=np.random.default_rng(seed)).random(n)}
+    key = digest("start_points", d, n, seed, versions().get("scipy"))
+    return cached_arrays("start_points", key, compute,
+                         valid=lambda a: a["z"].shape == (n, d) and bool(np.all((a["z"] >= 0) & (a["z"] <= 1))))["z"]
 
 
 def iteration_reporter(progress, label, every_s=None):

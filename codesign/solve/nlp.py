@@ -17,8 +17,7 @@ import numpy as np
 
 from codesign.metric import registry
 from codesign.metric.evaluator import WorkspaceEvaluator
-from codesign.metric.sampling import draw
-from codesign.metric.evaluator_cache import EvaluatorCache
+from codesign.metric.evaluator_cache import EvaluatorCache, load_sample
 from codesign.metric.workspace import design_metrics
 from codesign.model.arm_model import ArmModel
 from codesign.problem import Problem
@@ -93,7 +92,8 @@ class DesignNLP:
         else:
             self.model = ArmModel(problem.arm, problem.technologies, problem.readings, problem.wrist_delocalised,
                                   catalogue=problem.catalogue)
-            self.sample = sample if sample is not None else draw(self.model, problem.sample)
+            # the sample kept in the cache (sampling.draw's poses, drawn once per arm and settings)
+            self.sample = sample if sample is not None else load_sample(self.model.arm, problem.sample)
         m = self.model
         self.region = self.model.catalogue.region(problem.objective.region)
         if evaluator is None:
@@ -131,7 +131,8 @@ class DesignNLP:
         self.objective_metric = registry.metric(problem.objective.kind)
         self.metric = self.objective_metric.name
         self.sign = self.objective_metric.sign
-        self.f_scale = (1.0 / max(abs(self.metric_value(self.x_init)[0]), 1e-12) if f_scale is None
+        # the value alone: a staged solve never asks the full sample's gradient at the initial guess
+        self.f_scale = (1.0 / max(abs(self.metric_value_only(self.x_init)), 1e-12) if f_scale is None
                         else float(f_scale))
 
     # ---- maps ---------------------------------------------------------------------

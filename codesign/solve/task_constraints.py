@@ -58,7 +58,8 @@ from codesign.codegen.build import SERIAL_FLAGS, CompilerError
 from codesign.errors import InputError
 from codesign.infra.cache import digest
 from codesign.infra.provenance import code_fingerprint
-from codesign.metric.sampling import arm_key, draw
+from codesign.metric.evaluator_cache import load_sample
+from codesign.metric.sampling import arm_key
 from codesign.metric.smoothing import smooth_quantile_rows
 from codesign.solve.callbacks import VectorCallback
 from codesign.model.arm_model import TORQUE_POSES
@@ -88,7 +89,7 @@ def task_poses(task, sample, model=None) -> np.ndarray:
     n_raw = TASK_DRAW_FACTOR * task.n_poses
     for _ in range(8):               # a narrow workspace keeps fewer poses: draw more
         try:
-            q = draw(model, dataclasses.replace(sample.spec, n_raw=n_raw), for_median=False).q
+            q = load_sample(model.arm, dataclasses.replace(sample.spec, n_raw=n_raw), for_median=False).q
         except InputError:
             q = np.empty((0, model.n))
         if q.shape[0] >= task.n_poses:
