@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
+from functools import lru_cache
 
 from codesign.errors import CodesignError
 
@@ -56,6 +57,7 @@ def find_compiler() -> str:
     return path
 
 
+@lru_cache(maxsize=8)          # one probe per compiler and process: every cache key names it
 def compiler_identity(cc: str) -> str:
     try:
         out = subprocess.run([cc, "--version"], capture_output=True, text=True, check=True, timeout=60).stdout
