@@ -15,6 +15,15 @@ import casadi as ca
 import numpy as np
 
 
+def _vector(x) -> np.ndarray:
+    """x (a CasADi DM, as a callback's input arrives, or an array) as a flat float array; a dense
+    vector DM through its nonzeros (2 us for 14 numbers, against 16 us through numpy's array
+    protocol; a matrix's nonzeros are column-major, so a matrix takes numpy's row-major path)."""
+    if isinstance(x, ca.DM) and x.is_dense() and x.is_vector():
+        return np.array(x.nonzeros(), dtype=float)
+    return np.asarray(x, dtype=float).ravel()
+
+
 class Cached:
     """Value and gradient of one scalar function of x, fun(x) -> (value, gradient), once per x."""
 
@@ -28,7 +37,7 @@ class Cached:
         return (self,)
 
     def __call__(self, x):
-        x = np.asarray(x, dtype=float).ravel()
+        x = _vector(x)
         if self.x is None or not np.array_equal(x, self.x):
             self.val = self.fun(x)
             self.x = x.copy()
@@ -90,7 +99,7 @@ class _Hessian(ca.Callback):
         return ca.Sparsity.dense(self.nx, self.nx) if i == 0 else ca.Sparsity.dense(self.nx, 1)
 
     def eval(self, arg):
-        return [ca.DM(self.hessian(np.array(arg[0]).ravel())), ca.DM.zeros(self.nx, 1)]
+        return [ca.DM(self.hessian(_vector(arg[0]))), ca.DM.zeros(self.nx, 1)]
 
 
 class _Jacobian(ca.Callback):
@@ -207,7 +216,7 @@ class IterationProgress(ca.Callback):
     def eval(self, arg):
         names = [ca.nlpsol_out(i) for i in range(ca.nlpsol_n_out())]
         d = dict(zip(names, arg))
-        f, g = float(d["f"]), np.array(d["g"]).ravel()
+        f, g = float(d["f"]), _vector(d["g"])
         if self.report is not None:
             self.report(self.iteration, f, g)
         stop = self.stop is not None and bool(self.stop(self.iteration, f, g))
