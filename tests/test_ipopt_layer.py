@@ -1,6 +1,12 @@
 """codesign.solve.ipopt: the one IPOPT layer of solve, calibrate and pareto."""
 from __future__ import annotations
 
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -47,3 +53,39 @@ def test_a_start_record_leaves_out_the_raw_solution():
     rec = st.record()
     assert rec["start"] == 1 and "index" not in rec and "solution" not in rec
     assert list(rec)[:3] == ["start", "x0", "status"]
+
+
+# ---- every solver built here, with CasADi's bundled OpenBLAS on one thread ----------------------------
+ROOT = Path(__file__).resolve().parents[1]
+PKG = ROOT / "codesign"
+
+_CHILD = """
+import ctypes, os
+from pathlib import Path
+import casadi as ca
+import codesign.solve.ipopt as ipopt
+x = ca.MX.sym("x")
+ipopt.nlpsol("t", {"x": x, "f": (x - 1) ** 2}, {"print_time": False, "ipopt.sb": "yes", "ipopt.print_level": 0})
+lib = ctypes.CDLL(str(Path(ca.__file__).parent / "libcasadi-tp-openblas.so.0"), mode=os.RTLD_NOLOAD)
+print(lib.openblas_get_num_threads())
+"""
+
+
+def test_every_solver_is_built_by_the_ipopt_layer():
+    allowed = {PKG / "solve" / "ipopt.py", PKG / "problem" / "ipopt_options.py"}   # the layer; the option check
+    direct = [f"{p.relative_to(ROOT)}:{i + 1}" for p in sorted(PKG.rglob("*.py")) if p not in allowed
+              for i, line in enumerate(p.read_text().splitlines()) if re.search(r"\bca\.nlpsol\(", line)]
+    assert direct == []
+
+
+@pytest.mark.subprocess
+@pytest.mark.parametrize("env,want", [({}, "1"), ({"OPENBLAS_NUM_THREADS": "2"}, "2")])
+def test_the_bundled_blas_runs_one_thread_unless_the_user_says(env, want, tmp_path):
+    if not (Path(__import__("casadi").__file__).parent / "libcasadi-tp-openblas.so.0").exists():
+        pytest.skip("this CasADi build bundles no OpenBLAS")
+    full = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
+    full.update(env, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
+    r = subprocess.run([sys.executable, "-c", _CHILD], capture_output=True, text=True, env=full, cwd=tmp_path,
+                       timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == want

@@ -135,7 +135,7 @@ class _CalibrationNLP:
                               hessian=self._gauss_newton)
         z = ca.MX.sym("z", n)
         self.callback = cost                      # kept alive with the solver
-        self.solver = ca.nlpsol("calibration", "ipopt", {"x": z, "f": cost(z)}, options)
+        self.solver = ipopt.nlpsol("calibration", {"x": z, "f": cost(z)}, options)
 
     def _cost(self, z):
         r, _ = self.res(z)

@@ -37,6 +37,7 @@ import numpy as np
 
 from codesign.model.motor_envelope import torque_fraction
 from codesign.path.pointwise import design_size, point_size
+import codesign.solve.ipopt as ipopt
 
 B_FLOOR = 1e-6          # 1/s^2: sqrt(b + B_FLOOR) in the time and the joint rates (s_dot floor 1e-3 1/s)
 RMS_TIME_SCALE_S = 1.0  # s, scale of the RMS rows, as in topp.py
@@ -212,7 +213,7 @@ class FixedDesignProfile:
         T, g, self.slices = pr.expressions(w, ca.reshape(P[:rows * pr.K], rows, pr.K), P[rows * pr.K:])
         opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.tol": 1e-10,
                 "ipopt.max_iter": 3000, **(options or {})}
-        self.solver = ca.nlpsol("cycle_fixed", "ipopt", {"x": w, "p": P, "f": T, "g": g}, opts)
+        self.solver = ipopt.nlpsol("cycle_fixed", {"x": w, "p": P, "f": T, "g": g}, opts)
 
     def solve(self, p, b0=None):
         """(cycle time s, b (K,) 1/s^2, IPOPT status) at numeric design p. b0: the start profile

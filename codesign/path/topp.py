@@ -48,6 +48,7 @@ import numpy as np
 
 from codesign.model.motor_envelope import torque_fraction
 from codesign.path.pointwise import design_size, point_size
+import codesign.solve.ipopt as ipopt
 
 RMS_TIME_SCALE_S = 1.0     # s, scale of the RMS rows (sum tau^2 dt in units of T_j^2 x 1 s)
 # re-solving near the last solution: keep its point and multipliers, start the barrier small
@@ -217,7 +218,7 @@ class ToppNLP:
         self._nlp = ca.Function("topp_nlp", [ca.vertcat(c, ca.vec(R)), P], [T_cycle, g], ["x", "p"], ["f", "g"])
         self._opts = dict(IPOPT_OPTIONS)
         self._opts.update(options or {})
-        self.solver = ca.nlpsol("topp", "ipopt", self._nlp, self._opts)
+        self.solver = ipopt.nlpsol("topp", self._nlp, self._opts)
         self._shared = {"warm_solver": None}           # built on the first warm start, shared by copies
         self._rest = np.zeros(K, bool)
         for sl in self.segment_slices:
@@ -300,7 +301,7 @@ class ToppNLP:
             warm_solver = self._shared["warm_solver"]
             if warm_solver is None:
                 warm_solver = self._shared["warm_solver"] = \
-                    ca.nlpsol("topp_warm", "ipopt", self._nlp, {**self._opts, **WARM_OPTIONS})
+                    ipopt.nlpsol("topp_warm", self._nlp, {**self._opts, **WARM_OPTIONS})
             x0, lam_x0, lam_g0 = self._warm
             sol = warm_solver(x0=np.minimum(x0, ubx), lam_x0=lam_x0, lam_g0=lam_g0, p=P, lbx=lbx, ubx=ubx,
                               lbg=self.lbg, ubg=self.ubg)

@@ -14,9 +14,12 @@ asks (`converged(start, acceptable=True)`).
 """
 from __future__ import annotations
 
+import ctypes
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -35,6 +38,38 @@ ACCEPTABLE = "Solved_To_Acceptable_Level"    # IPOPT's acceptable-level test: no
 # IPOPT's return status -> the status a start reports (any other is reported verbatim)
 STATUS = {SUCCESS: "converged", "Infeasible_Problem_Detected": "infeasible"}
 CONVERGED = STATUS[SUCCESS]
+
+
+def nlpsol(name: str, nlp: dict, opts: dict):
+    """ca.nlpsol(name, "ipopt", nlp, opts), every solver of the package built here, with CasADi's
+    bundled OpenBLAS (the BLAS of IPOPT's linear solver, MUMPS) on one thread."""
+    # lazy: casadi, which the start points and status helpers here do not need
+    import casadi as ca
+    solver = ca.nlpsol(name, "ipopt", nlp, opts)
+    _one_blas_thread()                    # after nlpsol: the IPOPT plugin has loaded the library
+    return solver
+
+
+_BLAS_SET: list = []
+
+
+def _one_blas_thread():
+    """CasADi's OpenBLAS on one thread, once per process, unless OPENBLAS_NUM_THREADS says otherwise.
+    Its second thread buys IPOPT nothing on these problems and costs CPU spinning: one start of
+    ur5e_cycle_gen2 (49 iterations) took 8.0 to 8.8 s wall for 13.5 to 14.6 CPU-s (4.1 to 4.3 s of
+    it system time) with the default two threads, and 8.4 and 8.5 s wall for 8.4 and 8.5 CPU-s on
+    one (AMD EPYC, 2 cores, load 1.2). Where processes share the cores (the report's lanes and
+    sweeps beside its own solves) the spin is other processes' lost time."""
+    if _BLAS_SET or "OPENBLAS_NUM_THREADS" in os.environ:
+        return
+    _BLAS_SET.append(True)
+    import casadi as ca                   # lazy: as in nlpsol
+    lib = Path(ca.__file__).parent / "libcasadi-tp-openblas.so.0"
+    try:                                   # only a library already loaded (RTLD_NOLOAD): never load one
+        blas = ctypes.CDLL(str(lib), mode=getattr(os, "RTLD_NOLOAD", 4))
+        blas.openblas_set_num_threads(1)
+    except (OSError, AttributeError):     # another CasADi build: no such library or symbol
+        pass
 
 
 def options(*layers, user=None) -> dict:

@@ -213,7 +213,7 @@ class DesignNLP:
             halt = None if stop is None else (lambda it, f, g: stop(it, f, _violation(g, lbg, ubg)))
             iteration = IterationProgress(nlp["x"].shape[0], len(lbg), report, stop=halt)
             opts["iteration_callback"] = iteration
-        solver = ca.nlpsol("design", "ipopt", nlp, opts)
+        solver = ipopt.nlpsol("design", nlp, opts)
         self.built = BuiltNLP(solver, tr, objective, joint, iteration,
                               {k: v for k, v in opts.items() if k.startswith("ipopt.") and "output_file" not in k})
         return solver
