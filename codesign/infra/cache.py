@@ -218,17 +218,26 @@ def _read_arrays(path: Path, key: str, valid, large: bool = False, quick: bool =
     return arrays, None
 
 
-def _cached(kind: str, key: str, suffix: str, read, write, compute):
-    """The one read-check-recompute-store path of every entry: read(path) -> (value, None) or
-    (None, why); a bad entry is quarantined and recomputed; write(path, value) may fail
-    (full or read-only disk: the computed value is still good)."""
+def _read_entry(kind: str, key: str, suffix: str, read):
+    """(path or None: no usable store, value or None) of the entry KIND/KEY+suffix: read(path) ->
+    (value, None) or (None, why); a bad entry is quarantined (the one read-and-check path of every
+    entry)."""
     d = _store(kind)
     path = None if d is None else d / f"{key}{suffix}"
     if path is not None and path.exists():
         value, why = read(path)
         if why is None:
-            return value
+            return path, value
         _quarantine(path, why)
+    return path, None
+
+
+def _cached(kind: str, key: str, suffix: str, read, write, compute):
+    """The one read-check-recompute-store path of every entry (_read_entry, then compute); write(path,
+    value) may fail (full or read-only disk: the computed value is still good)."""
+    path, value = _read_entry(kind, key, suffix, read)
+    if value is not None:
+        return value
     value = compute()
     if path is not None:
         try:
@@ -310,14 +319,7 @@ def store_record(kind: str, key: str, value: dict):
 def read_record(kind: str, key: str, valid=None) -> dict | None:
     """The record store_record (or cached_record) keeps as KIND/KEY.json, or None: none is kept,
     or the one kept is damaged (then quarantined, as every bad entry is)."""
-    d = _store(kind)
-    path = None if d is None else d / f"{key}.json"
-    if path is None or not path.exists():
-        return None
-    value, why = _read_value(path, key, valid, True)
-    if why is not None:
-        _quarantine(path, why)
-    return value
+    return _read_entry(kind, key, ".json", lambda path: _read_value(path, key, valid, True))[1]
 
 
 def cached_record(kind: str, key: str, compute, valid=None) -> dict:
