@@ -185,13 +185,24 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
     """Run the starts zs (normalised variables) of nlp on its first n_sub poses and refine the best
     on all. Returns (starts, log texts, converged refine starts, extra solver-record entries:
     n_converged counts the starts converged on the sub-sample, refine_converged the refines)."""
-    # one objective scale, so the multipliers carry over; the sub-sample's wider band
-    sub = DesignNLP(nlp.problem, evaluator=nlp.ev.for_sample(subsample(nlp.sample, n_sub)), f_scale=nlp.f_scale,
-                    eps=presolve_band(nlp.eps, nlp.sample.n, n_sub))
+    starts, logs, presolved = [], [], []
+
+    def on_fewer(n):
+        # the NLP on the sample's first n poses: one objective scale, so the multipliers carry over;
+        # the smaller sample's wider band
+        return DesignNLP(nlp.problem, evaluator=nlp.ev.for_sample(subsample(nlp.sample, n)), f_scale=nlp.f_scale,
+                         eps=presolve_band(nlp.eps, nlp.sample.n, n))
+
+    def record(st, text):
+        starts.append(st)
+        logs.append(text)
+        if on_start is not None:
+            on_start(st, text)
+
+    sub = on_fewer(n_sub)
     dominance = _Dominance()
     sub.build(ipopt_log, progress=iteration_reporter(progress, "presolve"), options=PRESOLVE_OPTIONS,
               stop=dominance)
-    starts, logs, presolved = [], [], []
     output = StartOutput(ipopt_log, progress)    # on_start is called here, after a start is marked dropped
     t_stage = time.perf_counter()            # the start lines' elapsed time and time left count from here
     for k, z0 in enumerate(zs):
@@ -202,16 +213,12 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
         presolved.append((st, st.solution))
         if _usable(st):
             dominance.finished(nlp.sign * nlp.f_scale * st.objective)
-        starts.append(st)
-        logs.append(text)
-        if on_start is not None:
-            on_start(st, text)
+        record(st, text)
     picked = _pick(nlp, presolved)
     n_mid = middle_size(nlp.problem, nlp.sample.n, n_sub)
     mid = None
     if n_mid and picked:
-        mid = DesignNLP(nlp.problem, evaluator=nlp.ev.for_sample(subsample(nlp.sample, n_mid)), f_scale=nlp.f_scale,
-                        eps=presolve_band(nlp.eps, nlp.sample.n, n_mid))
+        mid = on_fewer(n_mid)
         mid.build(ipopt_log, progress=iteration_reporter(progress, "middle"), warm=True, options=REFINE_OPTIONS)
     nlp.build(ipopt_log, progress=iteration_reporter(progress, "refine"), warm=True, options=REFINE_OPTIONS)
     refined, tried, middles = [], [], []
@@ -223,21 +230,15 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
             st, text = run_start(mid, st0.index, sol["x"], f"middle start {st0.index + 1} ({n_mid} poses)", output,
                                  clock=(t_stage, 1, 1), lam_x0=sol["lam_x"], lam_g0=sol["lam_g"], stage="middle",
                                  x0_reported=st0.x0)
-            starts.append(st)
-            logs.append(text)
+            record(st, text)
             middles.append(st)
-            if on_start is not None:
-                on_start(st, text)
             if converged(st):
                 sol = st.solution
         label = f"refine start {st0.index + 1} ({nlp.sample.n} poses)"
         # the start point reported is the whole chain's
         st, text = run_start(nlp, st0.index, sol["x"], label, output, clock=(t_stage, 1, 1),
                              lam_x0=sol["lam_x"], lam_g0=sol["lam_g"], stage="refine", x0_reported=st0.x0)
-        starts.append(st)
-        logs.append(text)
-        if on_start is not None:
-            on_start(st, text)
+        record(st, text)
         if converged(st):
             refined.append(st)
     pre = [s for s, _ in presolved]
