@@ -15,6 +15,7 @@ asks (`converged(start, acceptable=True)`).
 from __future__ import annotations
 
 import ctypes
+import functools
 import os
 import time
 from collections.abc import Callable
@@ -50,19 +51,16 @@ def nlpsol(name: str, nlp: dict, opts: dict):
     return solver
 
 
-_BLAS_SET: list = []
-
-
+@functools.cache                         # once per process
 def _one_blas_thread():
-    """CasADi's OpenBLAS on one thread, once per process, unless OPENBLAS_NUM_THREADS says otherwise.
+    """CasADi's OpenBLAS on one thread, unless OPENBLAS_NUM_THREADS says otherwise.
     Its second thread buys IPOPT nothing on these problems and costs CPU spinning: one start of
     ur5e_cycle_gen2 (49 iterations) took 8.0 to 8.8 s wall for 13.5 to 14.6 CPU-s (4.1 to 4.3 s of
     it system time) with the default two threads, and 8.4 and 8.5 s wall for 8.4 and 8.5 CPU-s on
     one (AMD EPYC, 2 cores, load 1.2). Where processes share the cores (the report's lanes and
     sweeps beside its own solves) the spin is other processes' lost time."""
-    if _BLAS_SET or "OPENBLAS_NUM_THREADS" in os.environ:
+    if "OPENBLAS_NUM_THREADS" in os.environ:
         return
-    _BLAS_SET.append(True)
     import casadi as ca                   # lazy: as in nlpsol
     lib = Path(ca.__file__).parent / "libcasadi-tp-openblas.so.0"
     try:                                   # only a library already loaded (RTLD_NOLOAD): never load one
