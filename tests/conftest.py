@@ -68,15 +68,35 @@ def run_cli(capsys):
     return run
 
 
+def _child_env(env=None) -> dict:
+    """This process's environment with this checkout first on the path, then env (a value None
+    removes that variable)."""
+    full = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    for k, v in (env or {}).items():
+        if v is None:
+            full.pop(k, None)
+        else:
+            full[k] = v
+    return full
+
+
 @pytest.fixture
 def run_cli_subprocess(tmp_path):
     """codesign in a child process (a user's shell): run_cli_subprocess("solve", f, timeout=300,
     env={"X": "1"}) -> CompletedProcess (text), with this checkout first on the path."""
     def run(*args, timeout=300, env=None):
-        full = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]),
-                **(env or {})}
         return subprocess.run([sys.executable, "-m", "codesign.cli", *map(str, args)], capture_output=True,
-                              text=True, timeout=timeout, env=full, cwd=tmp_path)
+                              text=True, timeout=timeout, env=_child_env(env), cwd=tmp_path)
+    return run
+
+
+@pytest.fixture
+def run_python_subprocess(tmp_path):
+    """Python code in a child process (a fresh interpreter): run_python_subprocess(code, timeout=300,
+    env={"X": "1", "Y": None}) -> CompletedProcess (text), with this checkout first on the path."""
+    def run(code, timeout=300, env=None):
+        return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=timeout,
+                              env=_child_env(env), cwd=tmp_path)
     return run
 
 

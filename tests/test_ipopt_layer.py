@@ -1,10 +1,7 @@
 """codesign.solve.ipopt: the one IPOPT layer of solve, calibrate and pareto."""
 from __future__ import annotations
 
-import os
 import re
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -80,12 +77,10 @@ def test_every_solver_is_built_by_the_ipopt_layer():
 
 @pytest.mark.subprocess
 @pytest.mark.parametrize("env,want", [({}, "1"), ({"OPENBLAS_NUM_THREADS": "2"}, "2")])
-def test_the_bundled_blas_runs_one_thread_unless_the_user_says(env, want, tmp_path):
+def test_the_bundled_blas_runs_one_thread_unless_the_user_says(env, want, run_python_subprocess):
     if not (Path(__import__("casadi").__file__).parent / "libcasadi-tp-openblas.so.0").exists():
         pytest.skip("this CasADi build bundles no OpenBLAS")
-    full = {k: v for k, v in os.environ.items() if k not in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")}
-    full.update(env, PYTHONPATH=os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]))
-    r = subprocess.run([sys.executable, "-c", _CHILD], capture_output=True, text=True, env=full, cwd=tmp_path,
-                       timeout=120)
+    r = run_python_subprocess(_CHILD, timeout=120,
+                              env={"OPENBLAS_NUM_THREADS": None, "OMP_NUM_THREADS": None, **env})
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip().splitlines()[-1] == want

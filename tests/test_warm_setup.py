@@ -2,9 +2,6 @@
 multistart's Latin hypercube) instead of drawing again: the same numbers as a fresh draw, and
 no scipy.stats (about a second to import) in a warm solve."""
 import dataclasses
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -52,7 +49,7 @@ def test_start_points_are_scipys_latin_hypercube_and_survive_a_damaged_entry(cap
 
 
 @pytest.mark.subprocess
-def test_a_warm_solves_set_up_does_not_import_scipy_stats(tmp_path):
+def test_a_warm_solves_set_up_does_not_import_scipy_stats(run_python_subprocess):
     code = ("import sys, dataclasses\n"
             "from codesign.problem import load_problem\n"
             "from codesign.solve.nlp import DesignNLP\n"
@@ -61,9 +58,7 @@ def test_a_warm_solves_set_up_does_not_import_scipy_stats(tmp_path):
             "nlp = DesignNLP(p)\n"
             "nlp.starts()\n"
             "print('scipy.stats' in sys.modules)\n")
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
-    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=tmp_path,
-                           timeout=300) for _ in range(2)]
+    runs = [run_python_subprocess(code) for _ in range(2)]
     for r in runs:
         assert r.returncode == 0, r.stderr
     assert runs[1].stdout.strip() == "False"                 # warm: the cache holds every draw
