@@ -177,6 +177,12 @@ def test_a_callback_objective_is_found_and_its_curvature_differenced():
     assert _called(cb(z)) == "objective" and _called(2 * z) is None
     H = np.array(_FDHessian(cb, 3)(np.array([0.2, 0.5, 1.0])))     # z[2] on its upper bound: a step back
     assert np.allclose(H, A, atol=1e-6)
+    # another gradient (the metric on a sub-sample) differenced in its place: its curvature, and the
+    # callback's own gradient is never called
+    B = np.diag([1.0, 4.0, 9.0])
+    calls = cb.cached.calls
+    H = np.array(_FDHessian(cb, 3, gradient=lambda z: B @ z)(np.array([0.2, 0.5, 1.0])))
+    assert np.allclose(H, B, atol=1e-6) and cb.cached.calls == calls
 
 
 PARETO = ROOT / "problems" / "ur5e_cycle_pareto_gen2.toml"
@@ -199,6 +205,34 @@ def test_staged_solve_with_a_path_reaches_the_full_sample_optimum(tmp_path):
     assert staged.fun == pytest.approx(full.fun, rel=1e-4)          # kg of M_gm, the same sample
     assert staged.metrics["cycle_time_s"] <= prob.task_path.max_cycle_time_s * (1 + 1e-3)
     assert np.allclose(staged.x, full.x, rtol=2e-2, atol=1e-2 * (np.abs(full.x).max()))
+
+
+@pytest.mark.slow
+def test_a_refine_takes_the_metrics_curvature_from_the_sub_sample(tmp_path):
+    """A staged refine with a [path] (exact Hessian) differences the metric's gradient on the
+    sub-sample NLP (curvature_from), not on its own sample: its own gradient is computed once per
+    iterate, the sub-sample's once per variable and iterate; the optimum is the one with its own
+    curvature, within the refine's tolerance."""
+    from codesign.solve.nlp import DesignNLP
+    from codesign.solve.staged import presolve_band, subsample
+    prob = _problem(tmp_path, PARETO.read_text(), grid_points=10, n_raw=8000, multistart=1, max_cycle_time_s=3.3,
+                    convergence_tolerance=0.2)
+    own = DesignNLP(prob)
+    own.build()
+    z0 = own.starts()[0]
+    ref = own.solve_from(0, z0)
+    nlp = DesignNLP(prob, evaluator=own.ev)
+    sub = DesignNLP(prob, evaluator=nlp.ev.for_sample(subsample(nlp.sample, 1500)), f_scale=nlp.f_scale,
+                    eps=presolve_band(nlp.eps, nlp.sample.n, 1500))
+    sub.build()
+    nlp.build(curvature_from=sub)
+    st = nlp.solve_from(0, z0)
+    assert ref.return_status == st.return_status == "Solve_Succeeded"
+    mine, theirs = nlp.built.objective.cached, sub.built.objective.cached
+    assert mine.gradient_calls <= st.iterations + 3               # one gradient per iterate
+    assert theirs.gradient_calls >= nlp.nx * st.iterations        # the differences: n per Hessian
+    assert st.objective == pytest.approx(ref.objective, rel=1e-5)
+    assert np.allclose(st.x, ref.x, atol=1e-3 * np.abs(ref.x).max())
 
 
 @pytest.mark.slow

@@ -197,6 +197,9 @@ def test_speed_codesign_respects_its_constraints(tmp_path):
 def test_failed_solve_leaves_no_stale_files(tmp_path):
     ok = _problem(tmp_path, GLOBAL.format(tech="gen2", lo=5.0, hi=200.0, x0=30.0), "ok")
     out = tmp_path / "same"
+    solve(ok, out, progress=lambda *a: None, figure=False)        # the report's solves: no figure
+    assert json.loads((out / "result.json").read_text())["status"] == "converged"
+    assert not (out / "distribution.png").exists()
     solve(ok, out, progress=lambda *a: None)
     assert (out / "distribution.png").exists()
     path = tmp_path / "inf.toml"

@@ -135,6 +135,10 @@ def test_pareto_front_is_monotone_and_resumable(tmp_path):
     again = trace(prob, "payload_kg", [0.0, 4.0, 8.0], tmp_path / "front", progress=lines.append)
     assert [r["objective"] for r in again] == obj
     assert sum("reused" in ln for ln in lines) == 3
+    # without figures (the report's fronts): the same rows, and no figure of an earlier run left beside them
+    bare = trace(prob, "payload_kg", [0.0, 4.0, 8.0], tmp_path / "front", progress=lines.append, figures=False)
+    assert [r["objective"] for r in bare] == obj
+    assert not (tmp_path / "front" / "pareto.png").exists() and (tmp_path / "front" / "pareto.csv").exists()
 
 
 @pytest.mark.slow

@@ -306,11 +306,13 @@ class JointProfile:
             c = sol.c if sol.converged else pr.cycle.nlp.initial_guess(Y, D)
         return np.concatenate([pr.warm_start(p, c), (np.asarray(Y) / self.y_scale).ravel(order="F")])
 
-    def hessian(self, x_all, f, design_rows, callbacks=()):
+    def hessian(self, x_all, f, design_rows, callbacks=(), curvature=None):
         """The hess_lag Function (x, p = self.params, lam_f, lam_g) -> upper triangle of the Lagrangian's
         Hessian of the NLP {x_all, p, f, g = vertcat(*design_rows, self.g)}. An objective or a design row that is a
         call of a ca.Callback (a compiled workspace metric, first derivatives only; `callbacks` the
-        MetricCallback objects) adds the forward differences of its exact gradient in z."""
+        MetricCallback objects) adds the forward differences of its exact gradient in z, or of
+        curvature[name](z), a gradient of the same function on fewer poses (the curvature only: the
+        first derivatives stay the callback's own)."""
         ng = sum(e.shape[0] for e in design_rows) + self.g.shape[0]
         lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", ng)
         by_name = {cb.name(): cb for cb in callbacks}
@@ -322,7 +324,7 @@ class JointProfile:
                 weight, pos = lam_g[pos], pos + e.shape[0]
             name = _called(e)
             if e.shape[0] == 1 and name in by_name:
-                fd = _FDHessian(by_name[name], nz)
+                fd = _FDHessian(by_name[name], nz, (curvature or {}).get(name))
                 self._fd = getattr(self, "_fd", []) + [fd]          # kept alive with the solver
                 H_cb = H_cb + weight * fd(self.z)
         f_cheap = 0 if _is_callback_expr(f) else f
@@ -407,13 +409,15 @@ def _is_callback_expr(e):
 class _FDHessian(ca.Callback):
     """The Hessian (n x n, symmetrised) of a MetricCallback's value in z by forward differences of its
     exact gradient: the curvature of a compiled workspace metric in the one-NLP cycle co-design
-    (without it, an M_gm objective's steps have no curvature and IPOPT crawls)."""
+    (without it, an M_gm objective's steps have no curvature and IPOPT crawls). gradient: another
+    gradient function of z to difference instead (the metric on a sub-sample: n + 1 passes over its
+    poses rather than over the whole sample's)."""
 
     STEP = 1e-6          # in the normalised variables z in [0, 1]
 
-    def __init__(self, callback, n):
+    def __init__(self, callback, n, gradient=None):
         ca.Callback.__init__(self)
-        self.gradient, self.n = callback.cached.gradient, n
+        self.gradient, self.n = gradient or callback.cached.gradient, n
         self.construct(f"fd_hessian_{callback.name()}", {})
 
     def get_n_in(self): return 1

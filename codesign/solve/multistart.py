@@ -25,7 +25,7 @@ from codesign.solve.result import SolveResult
 from codesign.solve.staged import middle_size, presolve_plan, solve_staged
 
 
-def solve(problem: Problem, out_dir=None, progress=print, sample=None, overrides=None) -> SolveResult:
+def solve(problem: Problem, out_dir=None, progress=print, sample=None, overrides=None, figure=True) -> SolveResult:
     """Solve a declared problem by IPOPT multistart and return a SolveResult.
 
     out_dir: if given, the result's files are also written there (codesign.solve.outputs),
@@ -33,7 +33,8 @@ def solve(problem: Problem, out_dir=None, progress=print, sample=None, overrides
     line of text per event (each start, and IPOPT's iteration, objective and constraint
     violation every codesign.solve.ipopt.PROGRESS_EVERY_S while a start runs); sample: a PoseSample to use
     instead of drawing the problem's own; overrides: what the command line changed over the
-    problem file (recorded as result.json `overrides`). With `[solver] presolve_poses` > 0 and a
+    problem file (recorded as result.json `overrides`); figure: also write out_dir/distribution.png
+    (False: the report's own solves, whose page draws its own figures: about a second each). With `[solver] presolve_poses` > 0 and a
     sample of at least 4 x staged.MIN_POSES poses, the starts run on a sub-sample and the best is
     refined on the full sample (codesign.solve.staged.presolve_plan; result.solver["path"] says
     which path was taken and why).
@@ -62,7 +63,7 @@ def solve(problem: Problem, out_dir=None, progress=print, sample=None, overrides
                     on_start = lambda st, log: append_start(stage, st, nlp.names, log)  # noqa: E731
                     result = _solve(problem, nlp, log_dir / "ipopt.log", progress, t0, t_setup, on_start)
                     result.overrides = dict(overrides or {})
-                    write_result(result, stage, nlp)
+                    write_result(result, stage, nlp, figure=figure)
         finally:
             shutil.rmtree(log_dir, ignore_errors=True)
     return result

@@ -158,13 +158,16 @@ class DesignNLP:
         return self.ev.objective_value(self.p_of_x(x), metric or self.metric, eps or self.eps)
 
     # ---- NLP --------------------------------------------------------------------------
-    def build(self, log_file=None, progress=None, warm=False, options=None, stop=None):
+    def build(self, log_file=None, progress=None, warm=False, options=None, stop=None, curvature_from=None):
         """The IPOPT solver of this NLP. progress: called as progress(iteration, objective
         (objective's unit), constraint violation) from IPOPT's iteration callback; stop: called
         as stop(iteration, scaled objective (minimised), constraint violation), a true answer
         ends the start (User_Requested_Stop); warm: IPOPT
         options for a warm start near a known optimum (solve_from's lam_x0 / lam_g0); options:
-        IPOPT options ({"ipopt.tol": ...}) over the defaults (the problem's [solver.ipopt] wins).
+        IPOPT options ({"ipopt.tol": ...}) over the defaults (the problem's [solver.ipopt] wins);
+        curvature_from: a built DesignNLP of the same problem on fewer poses (a staged solve's
+        sub-sample NLP) whose metric gradients give the finite-difference curvature of this one's
+        metric callbacks in a [path]'s exact Hessian (values and gradients stay this NLP's).
         The rows are the declared blocks of codesign.solve.rows, stacked by its transcribe()."""
         prob = self.problem
         nx = self.nx
@@ -198,7 +201,12 @@ class DesignNLP:
             nlp["x"], nlp["p"] = ca.vertcat(z, joint.x), joint.params
             metric_cbs = [objective] + [cb for cb in tr.callbacks if isinstance(cb, MetricCallback)]
             design = tr.design_expressions
-            exact = {"ipopt.hessian_approximation": "exact", "hess_lag": joint.hessian(nlp["x"], f, design, metric_cbs),
+            # the curvature of a metric on the sub-sample: n + 1 gradient passes per Hessian over its poses
+            # instead of the whole sample's (80 % of a refine of ur5e_cycle_pareto_gen2 on 115,232 poses)
+            curvature = None if curvature_from is None else {
+                cb.name(): cb.cached.gradient for cb in curvature_from.callbacks if isinstance(cb, MetricCallback)}
+            exact = {"ipopt.hessian_approximation": "exact",
+                     "hess_lag": joint.hessian(nlp["x"], f, design, metric_cbs, curvature),
                      "jac_g": joint.jacobian(nlp["x"], design)}
         if tr.g is not None:
             nlp["g"] = tr.g

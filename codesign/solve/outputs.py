@@ -44,9 +44,9 @@ def append_start(out_dir, start, names, log_text=""):
             fh.write(log_text + "\n")
 
 
-def write_result(result: SolveResult, out_dir, nlp=None):
+def write_result(result: SolveResult, out_dir, nlp=None, figure=True):
     """Write the result's files into out_dir (created). The figure needs the NLP (its sample
-    and evaluator: result.nlp unless given); without it the figure is skipped. Files of an
+    and evaluator: result.nlp unless given); without it, or with figure=False, it is skipped. Files of an
     earlier run that this run does not produce are removed, so a folder never mixes two runs."""
     nlp = nlp if nlp is not None else result.nlp
     out = Path(out_dir)
@@ -64,7 +64,7 @@ def write_result(result: SolveResult, out_dir, nlp=None):
     rows = [_start_header(names)] + [_start_row(s) for s in result.starts]
     atomic_write(out / "starts.csv", _csv(rows))
     atomic_write(out / "solve.log", result.log)
-    if result.success and nlp is not None:
+    if figure and result.success and nlp is not None:
         # here: solve.figures imports solve.outputs (a cycle)
         from codesign.solve.figures import distribution_figure
         distribution_figure(out, nlp, np.asarray(result.x), result.as_dict())

@@ -87,6 +87,13 @@ REFINE_OPTIONS = {**HISTORY, "ipopt.tol": 1e-4, "ipopt.constr_viol_tol": 1e-8}
 # benchmarks/bench_joint_solve.py).
 # Not with a [path]: there an iteration costs the speed profile's work more than the poses'.
 MIDDLE_RATIO = 16
+# With a [path] the NLP has an exact Hessian, and a metric's part of it is the forward differences of
+# its gradient (codesign.path.joint._FDHessian): n + 1 passes over the poses per iteration. In the
+# refine they run on the sub-sample: its curvature is the full sample's within sampling error, the
+# refine's values and gradients stay the full sample's (so its optimum and its KKT test are), and a
+# refine of ur5e_cycle_pareto_gen2 (12 variables, 115,232 poses) took 2.4 s instead of 9.7 s, 14
+# iterations instead of 13, the same M_gm within 1e-9 kg (docs/path.md).
+CURVATURE_FROM_SUBSAMPLE = True
 
 
 def presolve_plan(problem, n_poses: int, presolve_poses: int | None = None) -> tuple[int, str]:
@@ -220,7 +227,9 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
     if n_mid and picked:
         mid = on_fewer(n_mid)
         mid.build(ipopt_log, progress=iteration_reporter(progress, "middle"), warm=True, options=REFINE_OPTIONS)
-    nlp.build(ipopt_log, progress=iteration_reporter(progress, "refine"), warm=True, options=REFINE_OPTIONS)
+    # with a [path] (exact Hessian), the metrics' curvature from the sub-sample (CURVATURE_FROM_SUBSAMPLE)
+    nlp.build(ipopt_log, progress=iteration_reporter(progress, "refine"), warm=True, options=REFINE_OPTIONS,
+              curvature_from=sub if CURVATURE_FROM_SUBSAMPLE else None)
     refined, tried, middles = [], [], []
     for st0, sol in picked:
         if len(refined) == REFINE_MAX:

@@ -26,8 +26,7 @@ from codesign.errors import InputError
 from codesign.infra.atomic import atomic_write
 from codesign.infra.provenance import code_fingerprint
 from codesign.infra.transaction import check_writable
-from codesign.metric.sampling import draw
-from codesign.model.arm_model import ArmKinematics
+from codesign.metric.evaluator_cache import load_sample
 from codesign.problem.task import check_requirement
 from codesign.records.quantities import check_values as distinct
 from codesign.solve.ipopt import CONVERGED
@@ -71,9 +70,10 @@ def owned(name: str) -> bool:
             or re.fullmatch(r"\.?point_\d\d(\..*)?", name) is not None)
 
 
-def trace(problem, quantity, values, out_dir, progress=print) -> list:
+def trace(problem, quantity, values, out_dir, progress=print, figures=True) -> list:
     """Solve `problem` at each value of the task requirement `quantity`; returns the front's rows.
-    values: checked by check_values; out_dir: checked writable (and free of foreign files) first."""
+    values: checked by check_values; out_dir: checked writable (and free of foreign files) first;
+    figures: each point's distribution.png (codesign.solve.multistart.solve's figure)."""
     if quantity not in QUANTITIES:
         raise InputError(f"--quantity: expected one of {', '.join(QUANTITIES)}, got {quantity!r}")
     section = "[path]" if quantity in PATH_QUANTITIES else "[task]"
@@ -83,7 +83,7 @@ def trace(problem, quantity, values, out_dir, progress=print) -> list:
     values = check_values(problem, quantity, values)
     out = check_writable(out_dir, owned=owned)           # before any work (nothing sampled or solved)
     out.mkdir(parents=True, exist_ok=True)
-    sample = draw(ArmKinematics(problem.arm), problem.sample)     # the kinematics alone: no catalogue read
+    sample = load_sample(problem.arm, problem.sample)     # sampling.draw's poses, kept in the cache
     rows, x_prev = [], None
     code_path = ("path",) if problem.task_path is not None else ()     # the profile's code is in the solve too
     for k, value in enumerate(values):
@@ -106,12 +106,13 @@ def trace(problem, quantity, values, out_dir, progress=print) -> list:
                 res = None
         if res is None:
             progress(f"{quantity} = {value:g} {QUANTITIES[quantity]}")
-            res = solve(prob, pdir, progress=progress, sample=sample).as_dict()
+            res = solve(prob, pdir, progress=progress, sample=sample, figure=figures).as_dict()
             if x_prev is not None and res["status"] != CONVERGED:
                 # a warm start can stall where the active set changes: the problem's own starts instead
                 progress(f"{quantity} = {value:g}: the warm start ended {res['status']}; "
                          f"{problem.solver.multistart} cold starts")
-                res = solve(_with_value(problem, quantity, value), pdir, progress=progress, sample=sample).as_dict()
+                res = solve(_with_value(problem, quantity, value), pdir, progress=progress, sample=sample,
+                            figure=figures).as_dict()
             atomic_write(pdir / "pareto_key.json", json.dumps(key))
         row = {quantity: float(value), "status": res["status"], "objective": res["objective"],
                "objective_kind": res["objective_kind"], "objective_unit": res["objective_unit"]}
@@ -126,7 +127,7 @@ def trace(problem, quantity, values, out_dir, progress=print) -> list:
             x_prev = np.concatenate([np.atleast_1d(np.asarray(v, dtype=float)) for v in res["design"].values()])
         rows.append(row)
         _marginal_prices(rows, quantity)
-        _write(out, quantity, rows, problem)
+        _write(out, quantity, rows, problem, figures)
     _remove_stale_points(out, len(rows))
     return rows
 
@@ -157,7 +158,9 @@ def _marginal_prices(rows, quantity):
             r["objective_per_unit"] = (rows[b]["objective"] - rows[a]["objective"]) / dx
 
 
-def _write(out, quantity, rows, problem):
+def _write(out, quantity, rows, problem, figure=True):
+    """pareto.csv, pareto.json and (figure) pareto.png of the front so far; without the figure an
+    earlier run's is removed, so the folder never mixes two runs."""
     cols = [quantity, "status", "objective", "objective_unit", "objective_per_unit", "M_gm_kg", "safe_speed_m_s",
             "reachable_fraction",
             "median_achievable_safe_speed_m_s", "total_arm_mass_kg", "actuator_mass_kg", "cycle_time_s"]
@@ -172,7 +175,9 @@ def _write(out, quantity, rows, problem):
                                                   "unit": QUANTITIES[quantity], "points": rows},
                                                  indent=2, default=float))
     ok = [r for r in rows if r["status"] == CONVERGED]
-    if ok:
+    if not figure:
+        (out / "pareto.png").unlink(missing_ok=True)
+    elif ok:
         # lazy: matplotlib ~0.2 s, only for figures
         import matplotlib
         matplotlib.use("Agg")

@@ -61,7 +61,8 @@ def _cached(out, marker):
 
 def _solve(ctx, solve, prob, out, marker):
     log = (lambda *a: ctx.log(" ".join(map(str, a)))) if ctx.progress else (lambda *a: None)
-    res = solve(prob, out, progress=log, sample=ctx.sample())
+    # no distribution.png per solve: the page draws its own figures (about a second each)
+    res = solve(prob, out, progress=log, sample=ctx.sample(), figure=False)
     atomic_write(out / "report_key.json", json.dumps(marker))
     return res
 

@@ -80,7 +80,7 @@ def trace_front(ctx, prob, quantity: str, values, out) -> list:
         if ": reused " in str(msg):                # trace's line for a point found from an earlier run
             reused.append(msg)
         shown(msg)
-    rows = trace(prob, quantity, values, out, progress=log)
+    rows = trace(prob, quantity, values, out, progress=log, figures=False)     # the page draws its own
     ctx.count_solve(resumed=True, n=len(reused))
     ctx.count_solve(resumed=False, n=len(rows) - len(reused))
     return rows
