@@ -236,6 +236,37 @@ def test_a_refine_takes_the_metrics_curvature_from_the_sub_sample(tmp_path):
 
 
 @pytest.mark.slow
+def test_a_whole_solve_takes_the_objectives_curvature_from_a_sub_sample(tmp_path, monkeypatch):
+    """A [path] NLP solved whole on a sample of at least 4 x 2,000 poses differences its objective's
+    gradient on a 2,000-pose sub-sample for the Hessian (DesignNLP._subsample_curvature): its own
+    gradient once per iterate; the optimum is the one with its own curvature within the tolerance;
+    a smaller sample, or CURVATURE_FROM_SUBSAMPLE off, keeps its own."""
+    from codesign.solve import staged
+    from codesign.solve.nlp import DesignNLP
+    prob = _problem(tmp_path, PARETO.read_text(), grid_points=10, n_raw=13000, multistart=1, max_cycle_time_s=3.3,
+                    convergence_tolerance=0.2)
+
+    def solved(nlp):
+        nlp.build()
+        return nlp.solve_from(0, nlp.starts()[0]), nlp.built.objective.cached
+    nlp = DesignNLP(prob)
+    assert nlp.sample.n >= staged.MIN_RATIO * staged.CURVATURE_POSES
+    assert nlp._subsample_curvature() is not None
+    st, mine = solved(nlp)
+    assert mine.gradient_calls <= st.iterations + 3
+    monkeypatch.setattr(staged, "CURVATURE_FROM_SUBSAMPLE", False)
+    own = DesignNLP(prob, evaluator=nlp.ev)
+    assert own._subsample_curvature() is None
+    ref, theirs = solved(own)
+    assert theirs.gradient_calls >= own.nx * ref.iterations
+    assert st.return_status == ref.return_status == "Solve_Succeeded"
+    assert st.objective == pytest.approx(ref.objective, rel=1e-5)
+    monkeypatch.setattr(staged, "CURVATURE_FROM_SUBSAMPLE", True)
+    small = DesignNLP(prob, evaluator=nlp.ev.for_sample(staged.subsample(nlp.sample, 7000)))
+    assert small._subsample_curvature() is None               # 7,000 < 4 x 2,000 poses
+
+
+@pytest.mark.slow
 def test_rebuilds_share_the_profiles_derivatives_and_solve_alike(tmp_path, monkeypatch):
     """A second build of the same NLP (a staged solve's refine, a rebuild), and a build from another
     start design or at another cycle-time bound (a Pareto front's next point: other scales and

@@ -34,10 +34,11 @@ def solve(problem: Problem, out_dir=None, progress=print, sample=None, overrides
     violation every codesign.solve.ipopt.PROGRESS_EVERY_S while a start runs); sample: a PoseSample to use
     instead of drawing the problem's own; overrides: what the command line changed over the
     problem file (recorded as result.json `overrides`); figure: also write out_dir/distribution.png
-    (False: the report's own solves, whose page draws its own figures: about a second each). With `[solver] presolve_poses` > 0 and a
-    sample of at least 4 x staged.MIN_POSES poses, the starts run on a sub-sample and the best is
-    refined on the full sample (codesign.solve.staged.presolve_plan; result.solver["path"] says
-    which path was taken and why).
+    (False: the report's own solves, whose page draws its own figures: 0.25 s each, the first of a
+    process 0.8 s with matplotlib's import). With
+    `[solver] presolve_poses` > 0 and a sample of at least 4 x staged.MIN_POSES poses, the starts
+    run on a sub-sample and the best is refined on the full sample
+    (codesign.solve.staged.presolve_plan; result.solver["path"] says which path was taken and why).
 
     out_dir is a transaction (codesign.infra.transaction): checked writable before any work,
     written in a fresh folder beside it (where starts.csv and solve.log grow as each start

@@ -92,8 +92,12 @@ MIDDLE_RATIO = 16
 # refine they run on the sub-sample: its curvature is the full sample's within sampling error, the
 # refine's values and gradients stay the full sample's (so its optimum and its KKT test are), and a
 # refine of ur5e_cycle_pareto_gen2 (12 variables, 115,232 poses) took 2.4 s instead of 9.7 s, 14
-# iterations instead of 13, the same M_gm within 1e-9 kg (docs/path.md).
+# iterations instead of 13, the same M_gm within 1e-9 kg (docs/path.md). A [path] NLP solved whole on
+# a sample of at least MIN_RATIO x the sub-sample takes its objective's curvature from such a
+# sub-sample too (DesignNLP._subsample_curvature): PRESOLVE_FRACTION of its poses, at least
+# CURVATURE_POSES (the shipped problems' presolve_poses).
 CURVATURE_FROM_SUBSAMPLE = True
+CURVATURE_POSES = 2000
 
 
 def presolve_plan(problem, n_poses: int, presolve_poses: int | None = None) -> tuple[int, str]:

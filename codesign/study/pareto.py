@@ -73,7 +73,8 @@ def owned(name: str) -> bool:
 def trace(problem, quantity, values, out_dir, progress=print, figures=True) -> list:
     """Solve `problem` at each value of the task requirement `quantity`; returns the front's rows.
     values: checked by check_values; out_dir: checked writable (and free of foreign files) first;
-    figures: each point's distribution.png (codesign.solve.multistart.solve's figure)."""
+    figures: the front's pareto.png and each point's distribution.png (False: neither, and an
+    earlier run's pareto.png is removed; the report draws its own)."""
     if quantity not in QUANTITIES:
         raise InputError(f"--quantity: expected one of {', '.join(QUANTITIES)}, got {quantity!r}")
     section = "[path]" if quantity in PATH_QUANTITIES else "[task]"

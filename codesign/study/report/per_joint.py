@@ -61,7 +61,7 @@ def _cached(out, marker):
 
 def _solve(ctx, solve, prob, out, marker):
     log = (lambda *a: ctx.log(" ".join(map(str, a)))) if ctx.progress else (lambda *a: None)
-    # no distribution.png per solve: the page draws its own figures (about a second each)
+    # no distribution.png per solve: the page draws its own figures (0.25 s each, 0.8 s for a process's first)
     res = solve(prob, out, progress=log, sample=ctx.sample(), figure=False)
     atomic_write(out / "report_key.json", json.dumps(marker))
     return res
