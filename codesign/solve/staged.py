@@ -91,8 +91,9 @@ MIDDLE_RATIO = 16
 # its gradient (codesign.path.joint._FDHessian): n + 1 passes over the poses per iteration. In the
 # refine they run on the sub-sample: its curvature is the full sample's within sampling error, the
 # refine's values and gradients stay the full sample's (so its optimum and its KKT test are), and a
-# refine of ur5e_cycle_pareto_gen2 (12 variables, 115,232 poses) took 2.4 s instead of 9.7 s, 14
-# iterations instead of 13, the same M_gm within 1e-9 kg (docs/path.md). A [path] NLP solved whole on
+# refine of ur5e_cycle_pareto_gen2 (12 variables, 115,232 poses) took 1.65 to 2.0 s instead of 5.1 to
+# 6.5 s, 13 iterations instead of 12, the same M_gm within 2e-10 kg (docs/path.md,
+# benchmarks/bench_refine_curvature.py). A [path] NLP solved whole on
 # a sample of at least MIN_RATIO x the sub-sample takes its objective's curvature from such a
 # sub-sample too (DesignNLP._subsample_curvature): PRESOLVE_FRACTION of its poses, at least
 # CURVATURE_POSES (the shipped problems' presolve_poses).
