@@ -237,33 +237,33 @@ def test_a_refine_takes_the_metrics_curvature_from_the_sub_sample(tmp_path):
 
 @pytest.mark.slow
 def test_a_whole_solve_takes_the_objectives_curvature_from_a_sub_sample(tmp_path, monkeypatch):
-    """A [path] NLP solved whole on a sample of at least 4 x 2,000 poses differences its objective's
-    gradient on a 2,000-pose sub-sample for the Hessian (DesignNLP._subsample_curvature): its own
-    gradient once per iterate; the optimum is the one with its own curvature within the tolerance;
-    a smaller sample, or CURVATURE_FROM_SUBSAMPLE off, keeps its own."""
+    """A [path] problem solved whole on a sample of at least 4 x 2,000 poses differences its
+    objective's gradient on a 2,000-pose sub-sample for the Hessian (staged.subsample_curvature, which
+    codesign.solve.multistart passes to the build): its own gradient once per iterate; the optimum
+    is the one with its own curvature within the tolerance; a smaller sample, or
+    CURVATURE_FROM_SUBSAMPLE off, keeps its own."""
     from codesign.solve import staged
+    from codesign.solve.multistart import solve
     from codesign.solve.nlp import DesignNLP
     prob = _problem(tmp_path, PARETO.read_text(), grid_points=10, n_raw=13000, multistart=1, max_cycle_time_s=3.3,
                     convergence_tolerance=0.2)
-
-    def solved(nlp):
-        nlp.build()
-        return nlp.solve_from(0, nlp.starts()[0]), nlp.built.objective.cached
-    nlp = DesignNLP(prob)
+    res = solve(prob, progress=lambda s: None)
+    assert res.success and res.solver["path"]["kind"] == "full"
+    nlp = res.nlp
     assert nlp.sample.n >= staged.MIN_RATIO * staged.CURVATURE_POSES
-    assert nlp._subsample_curvature() is not None
-    st, mine = solved(nlp)
-    assert mine.gradient_calls <= st.iterations + 3
+    assert nlp.built.objective.cached.gradient_calls <= res.starts[0].iterations + 3     # once per iterate
     monkeypatch.setattr(staged, "CURVATURE_FROM_SUBSAMPLE", False)
+    assert staged.subsample_curvature(nlp) is None
     own = DesignNLP(prob, evaluator=nlp.ev)
-    assert own._subsample_curvature() is None
-    ref, theirs = solved(own)
-    assert theirs.gradient_calls >= own.nx * ref.iterations
-    assert st.return_status == ref.return_status == "Solve_Succeeded"
-    assert st.objective == pytest.approx(ref.objective, rel=1e-5)
+    own.build()
+    ref = own.solve_from(0, own.starts()[0])
+    assert own.built.objective.cached.gradient_calls >= own.nx * ref.iterations      # n per Hessian
+    assert ref.return_status == "Solve_Succeeded"
+    assert res.fun == pytest.approx(ref.objective, rel=1e-5)
     monkeypatch.setattr(staged, "CURVATURE_FROM_SUBSAMPLE", True)
     small = DesignNLP(prob, evaluator=nlp.ev.for_sample(staged.subsample(nlp.sample, 7000)))
-    assert small._subsample_curvature() is None               # 7,000 < 4 x 2,000 poses
+    assert staged.subsample_curvature(small) is None          # 7,000 < 4 x 2,000 poses
+    assert set(staged.subsample_curvature(nlp)) == {"objective"}
 
 
 @pytest.mark.slow

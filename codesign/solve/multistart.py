@@ -22,7 +22,7 @@ from codesign.solve.ipopt import StartOutput, iteration_reporter, run_start
 from codesign.solve.nlp import DesignNLP
 from codesign.solve.outputs import append_start, write_result
 from codesign.solve.result import SolveResult
-from codesign.solve.staged import middle_size, presolve_plan, solve_staged
+from codesign.solve.staged import middle_size, presolve_plan, solve_staged, subsample_curvature
 
 
 def solve(problem: Problem, out_dir=None, progress=print, sample=None, overrides=None, figure=True) -> SolveResult:
@@ -84,7 +84,8 @@ def _solve(problem, nlp, ipopt_log, progress, t0, t_setup, on_start=None) -> Sol
     if n_sub:
         starts, log_lines, converged, extra = solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start)
     else:
-        nlp.build(ipopt_log, progress=iteration_reporter(progress, "start"))
+        # a [path] NLP's metric curvature from a sub-sample (staged.subsample_curvature)
+        nlp.build(ipopt_log, progress=iteration_reporter(progress, "start"), curvature_from=subsample_curvature(nlp))
         starts, log_lines = [], []
         output = StartOutput(ipopt_log, progress, on_start)
         t_loop = time.perf_counter()

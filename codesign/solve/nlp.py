@@ -167,7 +167,8 @@ class DesignNLP:
         IPOPT options ({"ipopt.tol": ...}) over the defaults (the problem's [solver.ipopt] wins);
         curvature_from: a built DesignNLP of the same problem on fewer poses (a staged solve's
         sub-sample NLP) whose metric gradients give the finite-difference curvature of this one's
-        metric callbacks in a [path]'s exact Hessian (values and gradients stay this NLP's).
+        metric callbacks in a [path]'s exact Hessian, or {callback name: gradient function of z}
+        (codesign.solve.staged.subsample_curvature); values and gradients stay this NLP's.
         The rows are the declared blocks of codesign.solve.rows, stacked by its transcribe()."""
         prob = self.problem
         nx = self.nx
@@ -203,7 +204,7 @@ class DesignNLP:
             design = tr.design_expressions
             # the curvature of a metric on the sub-sample: n + 1 gradient passes per Hessian over its poses
             # instead of the whole sample's (80 % of a refine of ur5e_cycle_pareto_gen2 on 115,232 poses)
-            curvature = self._subsample_curvature() if curvature_from is None else {
+            curvature = curvature_from if curvature_from is None or isinstance(curvature_from, dict) else {
                 cb.name(): cb.cached.gradient for cb in curvature_from.callbacks if isinstance(cb, MetricCallback)}
             exact = {"ipopt.hessian_approximation": "exact",
                      "hess_lag": joint.hessian(nlp["x"], f, design, metric_cbs, curvature),
@@ -268,26 +269,6 @@ class DesignNLP:
         if self.built is None:
             raise RuntimeError("DesignNLP.build() has not run")
         return self.built
-
-    def _subsample_curvature(self) -> dict | None:
-        """{"objective": gradient in z of the objective metric on a sub-sample of this NLP's poses}, for
-        the finite-difference curvature of a [path] NLP solved whole (not staged), as a staged solve's
-        sub-sample (codesign.solve.staged: PRESOLVE_FRACTION of the poses, at least CURVATURE_POSES,
-        its band widened); None where that is more than a quarter of the sample, the objective is
-        the cycle time, or CURVATURE_FROM_SUBSAMPLE is off."""
-        # here: solve.staged imports solve.nlp (a cycle)
-        from codesign.solve import staged
-        n = self.sample.n
-        n_c = max(staged.CURVATURE_POSES, int(round(staged.PRESOLVE_FRACTION * n)))
-        if not staged.CURVATURE_FROM_SUBSAMPLE or self.metric == "cycle_time" or n < staged.MIN_RATIO * n_c:
-            return None
-        ev, eps = self.ev.for_sample(staged.subsample(self.sample, n_c)), staged.presolve_band(self.eps, n, n_c)
-        span = self.hi - self.lo
-
-        def gradient(z):
-            _, g = ev.objective(self.p_of_x(self.x_of_z(z)), self.metric, eps)
-            return self.sign * self.f_scale * (g @ self.M) * span
-        return {"objective": gradient}
 
     def _joint_profile(self, z, p_mx):
         # here: path.joint imports solve.nlp (a cycle)

@@ -95,8 +95,8 @@ MIDDLE_RATIO = 16
 # 6.5 s, 13 iterations instead of 12, the same M_gm within 2e-10 kg (docs/path.md,
 # benchmarks/bench_refine_curvature.py). A [path] NLP solved whole on
 # a sample of at least MIN_RATIO x the sub-sample takes its objective's curvature from such a
-# sub-sample too (DesignNLP._subsample_curvature): PRESOLVE_FRACTION of its poses, at least
-# CURVATURE_POSES (the shipped problems' presolve_poses).
+# sub-sample too (subsample_curvature): PRESOLVE_FRACTION of its poses, at least CURVATURE_POSES
+# (the shipped problems' presolve_poses).
 CURVATURE_FROM_SUBSAMPLE = True
 CURVATURE_POSES = 2000
 
@@ -128,6 +128,26 @@ def presolve_plan(problem, n_poses: int, presolve_poses: int | None = None) -> t
 def presolve_size(problem, n_poses: int, presolve_poses: int | None = None) -> int:
     """Poses of the sub-sample of a staged solve, or 0 for a plain full-sample multistart."""
     return presolve_plan(problem, n_poses, presolve_poses)[0]
+
+
+def subsample_curvature(nlp) -> dict | None:
+    """{"objective": gradient in z of nlp's objective metric on a sub-sample of its poses}, the
+    `curvature_from` of DesignNLP.build for a [path] NLP solved whole (not staged): the sub-sample
+    and band of a staged solve (PRESOLVE_FRACTION of the poses, at least CURVATURE_POSES, the band
+    widened by presolve_band). None where that is more than a quarter of the sample, where the
+    problem has no [path] or its objective is the cycle time, or with CURVATURE_FROM_SUBSAMPLE off."""
+    n = nlp.sample.n
+    n_c = max(CURVATURE_POSES, int(round(PRESOLVE_FRACTION * n)))
+    if (not CURVATURE_FROM_SUBSAMPLE or nlp.problem.task_path is None or nlp.metric == "cycle_time"
+            or n < MIN_RATIO * n_c):
+        return None
+    ev, eps = nlp.ev.for_sample(subsample(nlp.sample, n_c)), presolve_band(nlp.eps, n, n_c)
+    span = nlp.hi - nlp.lo
+
+    def gradient(z):
+        _, g = ev.objective(nlp.p_of_x(nlp.x_of_z(z)), nlp.metric, eps)
+        return nlp.sign * nlp.f_scale * (g @ nlp.M) * span
+    return {"objective": gradient}
 
 
 def middle_size(problem, n_poses: int, n_sub: int) -> int:
