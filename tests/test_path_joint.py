@@ -210,7 +210,7 @@ def test_staged_solve_with_a_path_reaches_the_full_sample_optimum(tmp_path):
 @pytest.mark.slow
 def test_a_refine_takes_the_metrics_curvature_from_the_sub_sample(tmp_path):
     """A staged refine with a [path] (exact Hessian) differences the metric's gradient on the
-    sub-sample NLP (curvature_from), not on its own sample: its own gradient is computed once per
+    sub-sample NLP (curvature_from = its metric_gradients), not on its own sample: its own gradient is computed once per
     iterate, the sub-sample's once per variable and iterate; the optimum is the one with its own
     curvature, within the refine's tolerance."""
     from codesign.solve.nlp import DesignNLP
@@ -225,7 +225,7 @@ def test_a_refine_takes_the_metrics_curvature_from_the_sub_sample(tmp_path):
     sub = DesignNLP(prob, evaluator=nlp.ev.for_sample(subsample(nlp.sample, 1500)), f_scale=nlp.f_scale,
                     eps=presolve_band(nlp.eps, nlp.sample.n, 1500))
     sub.build()
-    nlp.build(curvature_from=sub)
+    nlp.build(curvature_from=sub.metric_gradients)
     st = nlp.solve_from(0, z0)
     assert ref.return_status == st.return_status == "Solve_Succeeded"
     mine, theirs = nlp.built.objective.cached, sub.built.objective.cached

@@ -142,13 +142,26 @@ class DesignNLP:
     def x_of_z(self, z):
         return self.lo + np.asarray(z) * (self.hi - self.lo)
 
-    def metric_value(self, x, metric=None, eps=None):
-        """(value, gradient wrt x) of a workspace metric (or the [path]'s cycle_time) at x."""
+    def metric_value(self, x, metric=None, eps=None, evaluator=None):
+        """(value, gradient wrt x) of a workspace metric (or the [path]'s cycle_time) at x;
+        evaluator: another WorkspaceEvaluator of this model (a sub-sample's) instead of this NLP's."""
         if (metric or self.metric) == "cycle_time":
             val, g = self.path_cycle.time_and_gradient_or_nan(self.p_of_x(x))
             return val, g @ self.M
-        val, g = self.ev.objective(self.p_of_x(x), metric or self.metric, eps or self.eps)
+        val, g = (evaluator or self.ev).objective(self.p_of_x(x), metric or self.metric, eps or self.eps)
         return val, g @ self.M
+
+    def objective_gradient(self, z, eps=None, evaluator=None) -> np.ndarray:
+        """Gradient in the normalised variables z of the objective as IPOPT sees it (scaled by f_scale,
+        minimised); eps, evaluator: as metric_value's (a sub-sample's band and evaluator)."""
+        _, g = self.metric_value(self.x_of_z(z), eps=eps, evaluator=evaluator)
+        return self.sign * self.f_scale * g * (self.hi - self.lo)
+
+    @property
+    def metric_gradients(self) -> dict:
+        """{name: gradient function of z} of the built NLP's metric callbacks (objective and rows):
+        the `curvature_from` of another NLP of the same problem on more poses (a staged refine)."""
+        return {cb.name(): cb.cached.gradient for cb in self.callbacks if isinstance(cb, MetricCallback)}
 
     def metric_value_only(self, x, metric=None, eps=None) -> float:
         """metric_value(x, metric, eps)[0] without the gradient's reverse pass (a trial point of
@@ -165,10 +178,10 @@ class DesignNLP:
         ends the start (User_Requested_Stop); warm: IPOPT
         options for a warm start near a known optimum (solve_from's lam_x0 / lam_g0); options:
         IPOPT options ({"ipopt.tol": ...}) over the defaults (the problem's [solver.ipopt] wins);
-        curvature_from: a built DesignNLP of the same problem on fewer poses (a staged solve's
-        sub-sample NLP) whose metric gradients give the finite-difference curvature of this one's
-        metric callbacks in a [path]'s exact Hessian, or {callback name: gradient function of z}
-        (codesign.solve.staged.subsample_curvature); values and gradients stay this NLP's.
+        curvature_from: {metric callback name: gradient function of z} on fewer poses (a staged
+        solve's sub-sample NLP's `metric_gradients`, or codesign.solve.staged.subsample_curvature)
+        whose forward differences give those callbacks' curvature in a [path]'s exact Hessian;
+        values and gradients stay this NLP's.
         The rows are the declared blocks of codesign.solve.rows, stacked by its transcribe()."""
         prob = self.problem
         nx = self.nx
@@ -178,13 +191,9 @@ class DesignNLP:
         def obj_value(zv):
             return self.sign * self.f_scale * self.metric_value_only(self.x_of_z(zv))
 
-        def obj_gradient(zv):
-            _, g = self.metric_value(self.x_of_z(zv))
-            return self.sign * self.f_scale * g * span
-
         # value and gradient each when IPOPT asks: the gradient at the accepted trial point reuses
         # that point's pass over the poses (WorkspaceEvaluator keeps it)
-        objective = MetricCallback("objective", None, nx, parts=(obj_value, obj_gradient))
+        objective = MetricCallback("objective", None, nx, parts=(obj_value, self.objective_gradient))
         f = objective(z)
         x_mx = ca.DM(self.lo) + z * ca.DM(span)
         p_mx = ca.DM(self.p0) + ca.mtimes(ca.DM(self.M), x_mx)
@@ -204,10 +213,8 @@ class DesignNLP:
             design = tr.design_expressions
             # the curvature of a metric on the sub-sample: n + 1 gradient passes per Hessian over its poses
             # instead of the whole sample's (80 % of a refine of ur5e_cycle_pareto_gen2 on 115,232 poses)
-            curvature = curvature_from if curvature_from is None or isinstance(curvature_from, dict) else {
-                cb.name(): cb.cached.gradient for cb in curvature_from.callbacks if isinstance(cb, MetricCallback)}
             exact = {"ipopt.hessian_approximation": "exact",
-                     "hess_lag": joint.hessian(nlp["x"], f, design, metric_cbs, curvature),
+                     "hess_lag": joint.hessian(nlp["x"], f, design, metric_cbs, curvature_from),
                      "jac_g": joint.jacobian(nlp["x"], design)}
         if tr.g is not None:
             nlp["g"] = tr.g

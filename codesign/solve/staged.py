@@ -142,12 +142,7 @@ def subsample_curvature(nlp) -> dict | None:
             or n < MIN_RATIO * n_c):
         return None
     ev, eps = nlp.ev.for_sample(subsample(nlp.sample, n_c)), presolve_band(nlp.eps, n, n_c)
-    span = nlp.hi - nlp.lo
-
-    def gradient(z):
-        _, g = ev.objective(nlp.p_of_x(nlp.x_of_z(z)), nlp.metric, eps)
-        return nlp.sign * nlp.f_scale * (g @ nlp.M) * span
-    return {"objective": gradient}
+    return {"objective": lambda z: nlp.objective_gradient(z, eps=eps, evaluator=ev)}
 
 
 def middle_size(problem, n_poses: int, n_sub: int) -> int:
@@ -254,7 +249,7 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
         mid.build(ipopt_log, progress=iteration_reporter(progress, "middle"), warm=True, options=REFINE_OPTIONS)
     # with a [path] (exact Hessian), the metrics' curvature from the sub-sample (CURVATURE_FROM_SUBSAMPLE)
     nlp.build(ipopt_log, progress=iteration_reporter(progress, "refine"), warm=True, options=REFINE_OPTIONS,
-              curvature_from=sub if CURVATURE_FROM_SUBSAMPLE else None)
+              curvature_from=sub.metric_gradients if CURVATURE_FROM_SUBSAMPLE else None)
     refined, tried, middles = [], [], []
     for st0, sol in picked:
         if len(refined) == REFINE_MAX:
