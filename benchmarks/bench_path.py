@@ -15,7 +15,10 @@ iterations) against toppra 0.076 s, 3.4x; construction 3.3 s wall (docs/path.md)
 Part 2 (--codesign): `codesign solve` of the cycle problem's NLP with 14 design variables
 (per-joint gearing and torques, reach, wrist position) and 3 starts, wall time.
 
-    python benchmarks/bench_path.py [--repeat 3] [--codesign]
+Part 3 (--build, alone): the warm-start solver of the cycle problem's profile NLP built with
+nlpsol's own derivatives against the cold solver's (codesign.path.topp.ToppNLP.solve).
+
+    python benchmarks/bench_path.py [--repeat 3] [--codesign] [--build]
 """
 from __future__ import annotations
 
@@ -105,15 +108,63 @@ def codesign_run():
           f"cycle time {obj} (starts: {ends}), wall {wall:.1f} s")
 
 
+def warm_solver_build(repeat):
+    """The warm-start solver of the shipped cycle's profile NLP (ur5e_cycle_gen2's path layout, HD
+    100:1): built with nlpsol deriving its own Jacobian and Hessian, against built from the cold
+    solver's (what ToppNLP.solve does), in turn --repeat times; both warm-start the same re-solve."""
+    import casadi as ca
+
+    from codesign.model import ArmModel
+    from codesign.path.cycle import PathCycle
+    from codesign.path.spec import load_path_file
+    from codesign.path.topp import DERIVATIVES, WARM_OPTIONS
+    from codesign.problem.loader import load_problem
+    file = ROOT / "problems" / "ur5e_cycle_gen2.toml"
+    prob = load_problem(file)
+    model = ArmModel(prob.arm, "hd", prob.readings)
+    spec = load_path_file(file, model.n, model.catalogue)
+    p = model.design(ratio=100.0)
+    t = time.perf_counter()
+    cyc = PathCycle(model, spec, p)
+    nlp = cyc.nlp
+    build = time.perf_counter() - t
+    sol, Y, D = cyc.solve(p, warm=False)
+    assert sol.converged, sol.status
+    opts = {**nlp._opts, **WARM_OPTIONS}
+
+    def own():
+        return ca.nlpsol("warm_own", "ipopt", nlp._nlp, opts)
+
+    def given():
+        return ca.nlpsol("warm_given", "ipopt", nlp._nlp,
+                         {**opts, **{o: nlp.solver.get_function(f) for o, f in DERIVATIVES.items()}})
+    (s_own, cpu_own, wall_own), (s_given, cpu_given, wall_given) = _timed([own, given], repeat)
+    times = []
+    for solver in (s_own, s_given):          # the same warm re-solve at the cold solution
+        nlp._shared["warm_solver"] = solver
+        times.append(nlp.solve(Y, D, warm=True))
+    print(f"warm-start solver of {file.name}'s profile NLP ({len(spec.segments)} segments of {cyc.N} intervals; "
+          f"the cold solver's construction {build:.2f} s wall)")
+    print(f"  nlpsol's own derivatives   CPU {cpu_own:.2f} s  wall {wall_own:.2f} s")
+    print(f"  the cold solver's          CPU {cpu_given:.2f} s  wall {wall_given:.2f} s  "
+          f"({cpu_own / cpu_given:.1f}x less CPU)")
+    print(f"  warm re-solve: {times[0].time_s:.9f} s in {times[0].iterations} iterations against "
+          f"{times[1].time_s:.9f} s in {times[1].iterations}")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--codesign", action="store_true")
+    ap.add_argument("--build", action="store_true", help="only the warm-start solver's construction")
     args = ap.parse_args()
     import os
     import subprocess
     cpu = subprocess.run(["grep", "-m1", "model name", "/proc/cpuinfo"], capture_output=True, text=True).stdout.strip()
     print(f"{cpu}; load {os.getloadavg()[0]:.2f} (1 min)")
+    if args.build:
+        warm_solver_build(args.repeat)
+        return
     fixed_design(args.repeat)
     if args.codesign:
         codesign_run()

@@ -16,7 +16,7 @@ from codesign.study.report import BOUNDS, FIGURES, TABLES, TECHS, ReportGrid, bu
 from codesign.metric.sampling import SampleSpec
 from codesign.path.spec import load_path_file
 from codesign.records.catalogue import default_catalogue
-from codesign.study.report.cycle import CODESIGN, CODESIGN_START, FAMILIES, HD_100
+from codesign.study.report.cycle import CHECKS_STEP, CODESIGN, CODESIGN_START, FAMILIES, HD_100
 from codesign.study.report.grids import LABEL
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -135,6 +135,10 @@ def test_results_page_mentions_every_figure_and_the_command(run):
     steps = T["timing"].iloc[:-1]
     assert not steps.resumed.any() and (steps.fresh_time_s == steps.time_s).all()
     assert steps.solves_computed.sum() >= 8 and steps.solves_resumed.sum() == 0   # 4 per-joint, 3 task, 1 cycle
+    # every step once (a rerun looks its fresh time up by name); the cycle section's fixed-design
+    # profiles come from the co-design's lane
+    assert not steps.analysis.duplicated().any(), list(steps.analysis[steps.analysis.duplicated()])
+    assert f"{CHECKS_STEP} (in the lane)" in set(steps.analysis)
 
 
 def test_second_run_resumes_without_new_sweep_points(run):

@@ -59,6 +59,26 @@ def test_steps_run_in_another_process_on_the_same_run_and_their_rows_follow_the_
     assert "count (in the lane)" in (ctx.out / "timings_fresh.json").read_text()
 
 
+def test_then_runs_more_steps_in_the_same_process_listed_as_a_lane_of_their_own(tmp_path):
+    ctx = _ctx(tmp_path)
+    lane = Lane(ctx, "first", [("where", _where)])
+    (first,) = lane.result(keep=True)
+    with pytest.raises(RuntimeError, match="have not been collected"):
+        lane.then("second", [("count", _count)]).then("third", [("where", _where)])
+    (seven,) = lane.result()
+    assert seven == 7
+    names = [r["analysis"] for r in ctx.timings]
+    assert names[0].startswith("lane: first") and names[1] == "where (in the lane)"
+    assert names[2].startswith("lane: second") and names[3] == "count (in the lane)"
+    # the process is kept for then() and ended by the last result(): a later then() has no process
+    lane2 = Lane(ctx, "again", [("where", _where)])
+    (a,) = lane2.result(keep=True)
+    (b,) = lane2.then("again, then", [("where", _where)]).result()
+    assert a["pid"] == b["pid"] != os.getpid() and first["pid"] != os.getpid()
+    with pytest.raises(RuntimeError, match="process has ended"):
+        lane2.then("after the end", [("where", _where)])
+
+
 def test_an_error_in_a_step_is_raised_by_result(tmp_path):
     ctx = _ctx(tmp_path)
     lane = Lane(ctx, "failing", [("fail", _fail)])

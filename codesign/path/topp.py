@@ -114,6 +114,8 @@ def _point_function(n):
     return ca.Function("topp_point", [c, y, D], [speed, safety])
 
 
+# nlpsol's options for given derivatives, and the names its solver keeps them under (get_function)
+DERIVATIVES = {"jac_g": "nlp_jac_g", "hess_lag": "nlp_hess_l", "grad_f": "nlp_grad_f"}
 SHARED_LAYOUTS = 8          # ToppNLP.shared: built layouts kept per process
 _SHARED = {}                # layout key -> its built ToppNLP
 
@@ -300,8 +302,11 @@ class ToppNLP:
         if warm and self._warm is not None:
             warm_solver = self._shared["warm_solver"]
             if warm_solver is None:
+                # the cold solver's derivatives, not new ones: nlpsol derives its own otherwise (2.5 s
+                # for the shipped cycle's layout against 0.6 s; `python benchmarks/bench_path.py --build`)
+                derived = {opt: self.solver.get_function(name) for opt, name in DERIVATIVES.items()}
                 warm_solver = self._shared["warm_solver"] = \
-                    ipopt.nlpsol("topp_warm", self._nlp, {**self._opts, **WARM_OPTIONS})
+                    ipopt.nlpsol("topp_warm", self._nlp, {**self._opts, **WARM_OPTIONS, **derived})
             x0, lam_x0, lam_g0 = self._warm
             sol = warm_solver(x0=np.minimum(x0, ubx), lam_x0=lam_x0, lam_g0=lam_g0, p=P, lbx=lbx, ubx=ubx,
                               lbg=self.lbg, ubg=self.ubg)

@@ -3,6 +3,7 @@ ReportRun: how a report is run (sample, grid, workers, readings, ...)."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -14,7 +15,7 @@ from codesign.codegen.build import cache_root
 from codesign.metric.sampling import SampleSpec
 from codesign.study.report.comparison import paper_comparison
 from codesign.study.report.context import ReportContext
-from codesign.study.report.cycle import cycle_results, solve_cycle
+from codesign.study.report.cycle import CHECKS_STEP, cycle_checks, cycle_results, solve_cycle
 from codesign.study.report.cycle_front import as_front, front_record
 from codesign.study.report.distribution import distribution
 from codesign.study.report.global_ratio import global_points, global_ratio
@@ -95,8 +96,9 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
     Order: the grids of the global-ratio, wrist and reach analyses run as one background sweep,
     and the cycle co-design and its Pareto front each in a lane (a worker process), while this process
     builds its evaluators and solves the per-joint and task problems and the payload front; the
-    sensitivity windows (which need the optima) run as a second background sweep while this
-    process draws the figures and does the analytic analyses.
+    sensitivity windows (which need the optima) run as a second background sweep, and the cycle
+    section's fixed-design profiles in the co-design's lane, while this process draws the figures
+    and does the analytic analyses.
     """
     run = as_run(run, **fields)
     sample, grid, docs_page, progress = run.sample, run.grid, run.docs_page, run.progress
@@ -127,10 +129,16 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
                 task_solves = solve_tasks(ctx)
             with ctx.timed("payload Pareto front (IPOPT solves along the front)"):
                 task_front = solve_task_front(ctx)
-            (cycle_solve,), (cycle_front,) = (lane.result() for lane in lanes)
+            (cycle_solve,) = lanes[0].result(keep=True)
+            (cycle_front,) = lanes[1].result()
             cycle_front = as_front(ctx, cycle_front)
             bg.result()
         gr = global_ratio(ctx)
+        # the cycle section's fixed-design profiles (the section-1 optima, so only now) in the co-design's
+        # lane, whose process has the path's NLP built, while this process does the rest and draws
+        checks = lanes[0].then("safe cycle time: fixed designs", [
+            (CHECKS_STEP,
+             functools.partial(cycle_checks, designs=gr.designs(), solved=cycle_solve))])
         wr = wrist_at_elbow(ctx, gr)
         rm = reach_map(ctx)
         bg = ctx.sweep_background(SENS, sensitivity_points(ctx, gr, rm), chunk=2 * grid.window_points,
@@ -141,8 +149,11 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
             rf = reachable(ctx, gr)
             tk = task_results(ctx, task_solves, task_front)
             dist = distribution(ctx, gr)
-            cy = cycle_results(ctx, gr, cycle_solve, cycle_front)
             with ctx.timed("figures (PNG + PDF)"):
+                ctx.draw_deferred()
+            (cycle_checked,) = checks.result()
+            cy = cycle_results(ctx, gr, cycle_solve, cycle_front, cycle_checked)
+            with ctx.timed("figures of the safe cycle time (PNG + PDF)"):
                 ctx.draw_deferred()
             bg.result()
         ctx.defer_figures = False

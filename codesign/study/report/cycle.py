@@ -45,6 +45,7 @@ PROFILE_COLUMNS = ["design", "segment", "s", "t_s", "tool_speed_m_s", "permissib
 HD_100 = "HD 100:1 (reference)"
 CODESIGN = "co-design"
 CODESIGN_START = "co-design start"
+CHECKS_STEP = "safe cycle time: fixed-design profiles at N and 2N"    # cycle_checks' timing row
 
 
 @dataclass(frozen=True, eq=False)
@@ -149,36 +150,52 @@ class _Cycles:
         return row, table
 
 
+def cycle_checks(ctx, designs, solved: dict | None = None) -> dict:
+    """The fixed-design time-optimal profiles of the section, at N and 2N intervals per segment:
+    {"rows": one dict per design (table cycle_designs' columns but the comparisons with HD 100:1),
+    "tables": design label -> its profile table at N (None where it did not converge)}. designs:
+    GlobalRatio.designs(); solved: solve_cycle's record (None: no co-design rows). The heavy part of
+    cycle_results (14 cold profile solves, two NLP layouts), a lane's step in build_report."""
+    prob = cycle_problem(ctx)
+    cycles = _Cycles(prob)
+    rows, tables = [], {}
+    M_ref = next(M for _, _, M, ref in designs if ref)
+    for t, r, M, ref in designs:
+        label = HD_100 if ref else f"{LABEL[t]} {r:.3g}:1 (global-ratio optimum)"
+        m = cycles.model(t)
+        row, tables[label] = cycles.evaluate(m, m.design(ratio=r))
+        rows.append({"design": label, "technology": t, "source": "reference" if ref else "section 1 optimum",
+                     "ratio": r, "R_100_HD": M_ref / M, **row})
+    if solved is not None:
+        m = cycles.model(prob.technologies, prob.wrist_delocalised)
+        tech = "+".join(dict.fromkeys(prob.technologies))
+        starts = f"{solved['solver']['n_converged']}/{solved['solver']['multistart']}"
+        row, tables[CODESIGN_START] = cycles.evaluate(m, design_vector(m, prob, {}))
+        rows.append({"design": CODESIGN_START, "technology": tech, "source": f"{prob.name} initial design", **row})
+        if solved["status"] == "converged":
+            row, tables[CODESIGN] = cycles.evaluate(m, design_vector(m, prob, solved["design"]))
+            row["solve_cycle_time_s"] = solved["metrics"]["cycle_time_s"]
+            row["R_100_HD"] = solved["metrics"].get("R_100_HD", np.nan)     # on the report's sample
+        else:
+            row = {"status": solved["status"]}
+        rows.append({"design": CODESIGN, "technology": tech, "source": f"{prob.name} solved", **row,
+                     "converged_starts": starts, "solve_time_s": solved["solver"].get("total_time_s")})
+    return {"rows": rows, "tables": tables}
+
+
 def cycle_results(ctx, global_ratio: GlobalRatio, solved: dict | None = None,
-                  front: CycleFront | None = None) -> CycleResults:
+                  front: CycleFront | None = None, checks: dict | None = None) -> CycleResults:
     """The section's tables and figures. solved: solve_cycle's record (None: no co-design rows);
-    front: solve_cycle_front's (None: no Pareto front)."""
+    front: solve_cycle_front's (None: no Pareto front); checks: cycle_checks' record of the same
+    designs and solved (computed here if None)."""
+    if checks is None:
+        with ctx.timed(CHECKS_STEP):
+            checks = cycle_checks(ctx, global_ratio.designs(), solved)
     with ctx.timed("safe cycle time on the task path"):
         prob = cycle_problem(ctx)
         N = prob.task_path.grid_points
-        cycles = _Cycles(prob)
-        rows, tables = [], {}
         M_ref = float(global_ratio.reference.M_gm_kg)
-        for t, r, M, ref in global_ratio.designs():
-            label = HD_100 if ref else f"{LABEL[t]} {r:.3g}:1 (global-ratio optimum)"
-            m = cycles.model(t)
-            row, tables[label] = cycles.evaluate(m, m.design(ratio=r))
-            rows.append({"design": label, "technology": t, "source": "reference" if ref else "section 1 optimum",
-                         "ratio": r, "R_100_HD": M_ref / M, **row})
-        if solved is not None:
-            m = cycles.model(prob.technologies, prob.wrist_delocalised)
-            tech = "+".join(dict.fromkeys(prob.technologies))
-            starts = f"{solved['solver']['n_converged']}/{solved['solver']['multistart']}"
-            row, tables[CODESIGN_START] = cycles.evaluate(m, design_vector(m, prob, {}))
-            rows.append({"design": CODESIGN_START, "technology": tech, "source": f"{prob.name} initial design", **row})
-            if solved["status"] == "converged":
-                row, tables[CODESIGN] = cycles.evaluate(m, design_vector(m, prob, solved["design"]))
-                row["solve_cycle_time_s"] = solved["metrics"]["cycle_time_s"]
-                row["R_100_HD"] = solved["metrics"].get("R_100_HD", np.nan)     # on the report's sample
-            else:
-                row = {"status": solved["status"]}
-            rows.append({"design": CODESIGN, "technology": tech, "source": f"{prob.name} solved", **row,
-                         "converged_starts": starts, "solve_time_s": solved["solver"].get("total_time_s")})
+        rows, tables = checks["rows"], checks["tables"]
         df = pd.DataFrame(rows)
         for c in ("cycle_time_s", "cycle_time_2N_s"):       # present even if no profile converged
             df[c] = df.get(c, np.nan)

@@ -37,28 +37,51 @@ def _run_steps(out_dir, spec, grid, readings, progress, steps) -> dict:
 
 
 class Lane:
-    """steps (label, step) run in one worker process from now on; result() waits for their records."""
+    """steps (label, step) run in one worker process from now on; result() waits for their records;
+    then() gives the same process more steps."""
 
     def __init__(self, ctx: ReportContext, label: str, steps):
-        self.ctx, self.steps = ctx, list(steps)
+        self.ctx = ctx
+        self.ex = cf.ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
+        self.future, self._ended = None, False
+        self._submit(label, steps)
+        ctx.backgrounds.append(self)
+
+    def _submit(self, label, steps):
+        ctx = self.ctx
+        self.steps = list(steps)
         self.record = {"analysis": f"lane: {label} (a worker process; overlaps the rows below it)",
                        "time_s": 0.0, "points_computed": 0, "points_resumed": 0}
         ctx.timings.append(self.record)            # listed where it starts; its steps follow it
         self.t0 = time.perf_counter()
-        self.ex = cf.ProcessPoolExecutor(max_workers=1, mp_context=multiprocessing.get_context("spawn"))
         self.future = self.ex.submit(_run_steps, ctx.out, ctx.spec, ctx.grid, ctx.readings, ctx.progress, self.steps)
-        ctx.backgrounds.append(self)
+
+    def then(self, label: str, steps) -> "Lane":
+        """More steps in this lane's process, after result(keep=True): its imports, loaded libraries
+        and built NLPs (codesign.path.topp.ToppNLP.shared) serve them. The timing table lists them as
+        a lane of their own, from now on."""
+        if self.future is not None or self._ended:
+            raise RuntimeError("Lane.then: the lane's earlier steps have not been collected (result(keep=True))"
+                               if not self._ended else "Lane.then: the lane's process has ended (result() without keep)")
+        self._submit(label, steps)
+        return self
 
     def stop(self):
         """End the lane's process now (the run is ending on an error or a signal)."""
-        if not self.future.done():
+        if self.future is not None and not self.future.done():
             _stop(self.ex, [self.future])
         self.ex.shutdown(wait=True)
 
-    def result(self) -> list:
-        """The steps' records, in order (an error of a step is raised here)."""
-        out = self.future.result()
-        self.ex.shutdown(wait=True)
+    def result(self, keep: bool = False) -> list:
+        """The steps' records, in order (an error of a step is raised here). keep: the process stays
+        for then()'s steps (an idle process until then; stop() or the last result() ends it)."""
+        try:
+            out = self.future.result()
+        finally:
+            self.future = None
+            if not keep:
+                self.ex.shutdown(wait=True)
+                self._ended = True
         self.record["time_s"] = time.perf_counter() - self.t0
         self.ctx.close_timing(self.record)
         at = self.ctx.timings.index(self.record) + 1
