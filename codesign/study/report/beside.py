@@ -15,6 +15,7 @@ import concurrent.futures as cf
 import multiprocessing
 
 from codesign.infra import interrupt
+from codesign.study.sweep import _stop
 
 STOP_WAIT_S = 60.0      # s for a stopped worker to end its own workers before it is killed
 
@@ -46,13 +47,6 @@ class ReportBeside:
 
     def stop(self):
         """End the worker now (this process's report failed or was interrupted)."""
-        procs = list((getattr(self.ex, "_processes", None) or {}).values())   # no public API before 3.14
         if not self.future.done():
-            for p in procs:
-                if p.is_alive():
-                    p.terminate()
-            for p in procs:
-                p.join(timeout=STOP_WAIT_S)
-                if p.is_alive():
-                    p.kill()
-        self.ex.shutdown(wait=False)          # the pool is broken now (sweep._stop: no futures cancelled)
+            _stop(self.ex, [self.future], wait_s=STOP_WAIT_S)
+        self.ex.shutdown(wait=True)
