@@ -9,7 +9,9 @@ stops there rather than carry on with the next.
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
+import sys
 import threading
 
 EXIT_CODES = {signal.SIGINT: 130, signal.SIGTERM: 143}       # 128 + signal number, the shell's convention
@@ -57,6 +59,21 @@ def handling():
     finally:
         for s, h in old.items():
             signal.signal(s, h if h is not None else signal.SIG_DFL)
+
+
+@contextlib.contextmanager
+def ends_worker():
+    """handling() for the task of a worker process (a report's lane, --fidelity's second report): once
+    the block has unwound on Interrupted (its finally blocks have stopped the workers it started), the
+    process ends with the signal's exit code, instead of waiting in its pool for another task while
+    the process that stops it waits for it to end."""
+    try:
+        with handling():
+            yield
+    except Interrupted as exc:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(exc.exit_code)
 
 
 def received() -> int | None:

@@ -24,7 +24,7 @@ def _run_report(out_dir, run):
     """build_report(out_dir, run) in the worker; SIGINT and SIGTERM raise Interrupted in it."""
     # lazy: the worker's own import of the report (this module is imported by the CLI before it)
     from codesign.study.report.build import build_report
-    with interrupt.handling():
+    with interrupt.ends_worker():
         return build_report(out_dir, run)
 
 

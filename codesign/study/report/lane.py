@@ -29,7 +29,7 @@ def _run_steps(out_dir, spec, grid, readings, progress, steps) -> dict:
     records = []
     # SIGTERM (the report stopping its lanes) raises here too, outside a solve: a compiler this
     # process started is then ended with it (codegen.build.run_compiler), not left running
-    with interrupt.handling(), serial_openmp_in_this_thread():   # one core's share: the others have the rest
+    with interrupt.ends_worker(), serial_openmp_in_this_thread():   # one core's share: the others have the rest
         for label, step in steps:
             with ctx.timed(label):
                 records.append(step(ctx))
