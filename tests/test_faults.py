@@ -244,29 +244,6 @@ def test_signal_stops_a_report_and_its_background_sweep(sig, tmp_path):
     assert not (out / "results.md").exists()                           # nothing claims a result
 
 
-@pytest.mark.slow
-def test_a_signal_stops_a_fidelity_report_and_the_preset_report_beside_it(tmp_path):
-    """`report --fidelity` runs the paper preset's report in a worker process beside the default one
-    (codesign.study.report.beside), each with its own sweeps and lanes: SIGTERM to the parent ends
-    both reports, with no process left and no fidelity page."""
-    out, page = tmp_path / "report", tmp_path / "fidelity.md"
-    p = start(["report", "--out", str(out), "--samples", "3000", "--workers", "2", "--fidelity", str(page)], tmp_path)
-    wait_for_line(p, "starts.csv and solve.log grow", timeout=300)      # the default report's solves
-    # both reports' lanes and sweeps are up (the preset's beside them)
-    deadline = time.monotonic() + 120
-    while len(group_members(p.pid)) < 8 and time.monotonic() < deadline:
-        time.sleep(0.5)
-    assert len(group_members(p.pid)) >= 8
-    os.kill(p.pid, signal.SIGTERM)
-    t = time.monotonic()
-    _, err = p.communicate(timeout=90)
-    assert time.monotonic() - t < 60, "the report took too long to end"
-    assert p.returncode == 143, err
-    assert "Traceback" not in err and "interrupted" in err
-    assert_no_process_left(p.pid)
-    assert not page.exists() and not (out / "results.md").exists()
-
-
 @pytest.mark.parametrize("sig, code", [(signal.SIGTERM, 143), (signal.SIGINT, 130)], ids=["SIGTERM", "SIGINT"])
 def test_an_error_after_a_signal_is_that_signal(sig, code, monkeypatch, capsys):
     """A signal that a C library swallowed and turned into its own error (CasADi's RuntimeError

@@ -42,48 +42,30 @@ def run(args):
     # lazy: not loaded by --help (+32 modules)
     from codesign.records.readings_file import base_overrides
     readings = base_overrides(args.preset, args.readings_file)
-    if args.fidelity and readings:
-        raise InputError("--fidelity compares the default model with the paper preset: give it without "
-                         "--preset/--readings-file")
     spec = SampleSpec(n_raw=args.samples, seed=args.seed)
-    beside = _start_preset_report(args, spec, cmd) if args.fidelity else None
-    try:
-        tables = build_report(args.out, ReportRun(sample=spec, docs_page=args.docs, scheduler=args.scheduler,
-                                                  workers=args.workers, progress=not args.quiet, command=cmd,
-                                                  readings=readings))
-        if beside is not None:
-            _write_fidelity(args, cmd, tables, beside)
-    except BaseException:
-        if beside is not None:     # an error or a signal here: the preset's report ends with this one
-            beside.stop()
-        raise
+    tables = build_report(args.out, ReportRun(sample=spec, docs_page=args.docs, scheduler=args.scheduler,
+                                              workers=args.workers, progress=not args.quiet, command=cmd,
+                                              readings=readings))
+    if args.fidelity:
+        _report_fidelity(args, spec, cmd, readings, tables)
     return 0
 
 
-def _start_preset_report(args, spec, cmd):
-    """--fidelity FILE: the same report under the paper preset (into OUT/preset_paper/), started now
-    in a worker process beside this one's default report (codesign.study.report.beside)."""
+def _report_fidelity(args, spec, cmd, readings, tables):
+    """--fidelity FILE: the same report under the paper preset (OUT/preset_paper/), then the
+    side-by-side page (codesign.study.report.fidelity)."""
     # lazy: numpy/casadi/pandas and modules --help does not load
     from codesign.records.readings_file import base_overrides
-    from codesign.study.report import ReportRun
-    from codesign.study.report.beside import ReportBeside
-    out2 = Path(args.out) / "preset_paper"
-    if not args.quiet:
-        print(f"[fidelity] the paper preset's report runs beside this one, in a worker process, into {out2} "
-              f"(its page: {out2}/results.md)")
-    return ReportBeside(out2, ReportRun(sample=spec, scheduler=args.scheduler, workers=args.workers, progress=False,
-                                        readings=base_overrides("paper"),
-                                        command=cmd + "   (second run: --preset paper, into OUT/preset_paper)"))
-
-
-def _write_fidelity(args, cmd, tables, beside):
-    """The side-by-side page (codesign.study.report.fidelity) from the two reports' tables."""
-    # lazy: pandas and modules --help does not load
-    from codesign.records.readings_file import base_overrides
+    from codesign.study.report import ReportRun, build_report
     from codesign.study.report.fidelity import write_fidelity
-    if not args.quiet:
-        print("[fidelity] waiting for the paper preset's report")
-    t2 = beside.result()
-    write_fidelity(args.fidelity, tables, t2, base_overrides("paper"), cmd, Path(args.out) / "fidelity.md")
+    if readings:
+        raise InputError("--fidelity compares the default model with the paper preset: give it without "
+                         "--preset/--readings-file")
+    preset = base_overrides("paper")
+    out2 = Path(args.out) / "preset_paper"
+    t2 = build_report(out2, ReportRun(sample=spec, scheduler=args.scheduler, workers=args.workers,
+                                      progress=not args.quiet, readings=preset,
+                                      command=cmd + "   (second run: --preset paper, into OUT/preset_paper)"))
+    write_fidelity(args.fidelity, tables, t2, preset, cmd, Path(args.out) / "fidelity.md")
     if not args.quiet:
         print(f"wrote {args.fidelity}")

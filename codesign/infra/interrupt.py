@@ -63,7 +63,7 @@ def handling():
 
 @contextlib.contextmanager
 def ends_worker():
-    """handling() for the task of a worker process (a report's lane, --fidelity's second report): once
+    """handling() for the task of a worker process (a report's lane): once
     the block has unwound on Interrupted (its finally blocks have stopped the workers it started), the
     process ends with the signal's exit code, instead of waiting in its pool for another task while
     the process that stops it waits for it to end."""

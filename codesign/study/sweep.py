@@ -263,11 +263,10 @@ def _checkpoint_problem(f: Path):
     return None
 
 
-def _stop(ex, futs, wait_s=5.0):
-    """For the local pool, terminate its worker processes (SIGTERM), killing any still alive after
-    wait_s seconds; else cancel every task. (The local pool's futures are not cancelled first:
-    Python 3.11's pool then fails on the cancelled ones, with a traceback from its manager thread,
-    when it marks the pending tasks broken.)"""
+def _stop(ex, futs):
+    """For the local pool, terminate its worker processes; else cancel every task. (The local
+    pool's futures are not cancelled first: Python 3.11's pool then fails on the cancelled ones,
+    with a traceback from its manager thread, when it marks the pending tasks broken.)"""
     if not isinstance(ex, cf.ProcessPoolExecutor):
         for f in futs:
             f.cancel()
@@ -277,7 +276,7 @@ def _stop(ex, futs, wait_s=5.0):
             if p.is_alive():
                 p.terminate()
         for p in procs:
-            p.join(timeout=wait_s)
+            p.join(timeout=5)
             if p.is_alive():
                 p.kill()
         ex.shutdown(wait=False)          # the pool is broken now: its pending tasks fail, none runs
