@@ -16,7 +16,7 @@ Part 2 (--codesign): `codesign solve` of the cycle problem's NLP with 14 design 
 (per-joint gearing and torques, reach, wrist position) and 3 starts, wall time.
 
 Part 3 (--build, alone): the warm-start solver of the cycle problem's profile NLP built with
-nlpsol's own derivatives against the cold solver's (codesign.path.topp.ToppNLP.solve).
+nlpsol's own derivatives against the cold solver's (codesign.path.topp.ToppNLP.warm_solver).
 
     python benchmarks/bench_path.py [--repeat 3] [--codesign] [--build]
 """
@@ -111,13 +111,13 @@ def codesign_run():
 def warm_solver_build(repeat):
     """The warm-start solver of the shipped cycle's profile NLP (ur5e_cycle_gen2's path layout, HD
     100:1): built with nlpsol deriving its own Jacobian and Hessian, against built from the cold
-    solver's (what ToppNLP.solve does), in turn --repeat times; both warm-start the same re-solve."""
+    solver's (ToppNLP.warm_solver, what ToppNLP.solve uses), in turn --repeat times; both warm-start the same re-solve."""
     import casadi as ca
 
     from codesign.model import ArmModel
     from codesign.path.cycle import PathCycle
     from codesign.path.spec import load_path_file
-    from codesign.path.topp import DERIVATIVES, WARM_OPTIONS
+    from codesign.path.topp import WARM_OPTIONS
     from codesign.problem.loader import load_problem
     file = ROOT / "problems" / "ur5e_cycle_gen2.toml"
     prob = load_problem(file)
@@ -130,15 +130,9 @@ def warm_solver_build(repeat):
     build = time.perf_counter() - t
     sol, Y, D = cyc.solve(p, warm=False)
     assert sol.converged, sol.status
-    opts = {**nlp._opts, **WARM_OPTIONS}
-
-    def own():
-        return ca.nlpsol("warm_own", "ipopt", nlp._nlp, opts)
-
-    def given():
-        return ca.nlpsol("warm_given", "ipopt", nlp._nlp,
-                         {**opts, **{o: nlp.solver.get_function(f) for o, f in DERIVATIVES.items()}})
-    (s_own, cpu_own, wall_own), (s_given, cpu_given, wall_given) = _timed([own, given], repeat)
+    def own():       # as before: nlpsol derives the warm solver's Jacobian and Hessian itself
+        return ca.nlpsol("warm_own", "ipopt", nlp._nlp, {**nlp._opts, **WARM_OPTIONS})
+    (s_own, cpu_own, wall_own), (s_given, cpu_given, wall_given) = _timed([own, nlp.warm_solver], repeat)
     times = []
     for solver in (s_own, s_given):          # the same warm re-solve at the cold solution
         nlp._shared["warm_solver"] = solver

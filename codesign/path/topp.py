@@ -284,6 +284,13 @@ class ToppNLP:
         point, cap, slope = self._point_caps(P)
         return self._at_rest(point), cap, slope
 
+    def warm_solver(self):
+        """The IPOPT solver of a warm start (WARM_OPTIONS), with the cold solver's derivatives, not new
+        ones: nlpsol derives its own otherwise (2.5 s of CPU for the shipped cycle's layout against 0.6 s;
+        `python benchmarks/bench_path.py --build`)."""
+        derived = {opt: self.solver.get_function(name) for opt, name in DERIVATIVES.items()}
+        return ipopt.nlpsol("topp_warm", self._nlp, {**self._opts, **WARM_OPTIONS, **derived})
+
     def solve(self, Y, D, warm=True) -> ToppSolution:
         """The time-optimal profile at the per-point values Y and design limits D (pointwise).
         warm: start from the last converged solution and its multipliers (a nearby design: a few
@@ -302,11 +309,7 @@ class ToppNLP:
         if warm and self._warm is not None:
             warm_solver = self._shared["warm_solver"]
             if warm_solver is None:
-                # the cold solver's derivatives, not new ones: nlpsol derives its own otherwise (2.5 s
-                # for the shipped cycle's layout against 0.6 s; `python benchmarks/bench_path.py --build`)
-                derived = {opt: self.solver.get_function(name) for opt, name in DERIVATIVES.items()}
-                warm_solver = self._shared["warm_solver"] = \
-                    ipopt.nlpsol("topp_warm", self._nlp, {**self._opts, **WARM_OPTIONS, **derived})
+                warm_solver = self._shared["warm_solver"] = self.warm_solver()
             x0, lam_x0, lam_g0 = self._warm
             sol = warm_solver(x0=np.minimum(x0, ubx), lam_x0=lam_x0, lam_g0=lam_g0, p=P, lbx=lbx, ubx=ubx,
                               lbg=self.lbg, ubg=self.ubg)

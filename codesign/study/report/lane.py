@@ -49,20 +49,20 @@ class Lane:
 
     def _submit(self, label, steps):
         ctx = self.ctx
-        self.steps = list(steps)
         self.record = {"analysis": f"lane: {label} (a worker process; overlaps the rows below it)",
                        "time_s": 0.0, "points_computed": 0, "points_resumed": 0}
         ctx.timings.append(self.record)            # listed where it starts; its steps follow it
         self.t0 = time.perf_counter()
-        self.future = self.ex.submit(_run_steps, ctx.out, ctx.spec, ctx.grid, ctx.readings, ctx.progress, self.steps)
+        self.future = self.ex.submit(_run_steps, ctx.out, ctx.spec, ctx.grid, ctx.readings, ctx.progress, list(steps))
 
     def then(self, label: str, steps) -> "Lane":
         """More steps in this lane's process, after result(keep=True): its imports, loaded libraries
         and built NLPs (codesign.path.topp.ToppNLP.shared) serve them. The timing table lists them as
         a lane of their own, from now on."""
-        if self.future is not None or self._ended:
-            raise RuntimeError("Lane.then: the lane's earlier steps have not been collected (result(keep=True))"
-                               if not self._ended else "Lane.then: the lane's process has ended (result() without keep)")
+        if self._ended:
+            raise RuntimeError("Lane.then: the lane's process has ended (result() without keep)")
+        if self.future is not None:
+            raise RuntimeError("Lane.then: the lane's earlier steps have not been collected (result(keep=True))")
         self._submit(label, steps)
         return self
 
