@@ -11,7 +11,9 @@ time of one pass over the task poses, and whether the output equals the first fl
 
 Part 3, the per-point functions of a [path] (codesign.path.pointwise, codegen.build.PATH_FLAGS):
 the values, Jacobian and weighted Hessian of --cycle's path in CasADi's SX virtual machine and at
-each of --path-flags, one mapped call over the grid each (--path: this part alone).
+each of --path-flags, each compiled whole and with its long bodies cut into chunk functions
+(codegen.split, as the package compiles them; a body too short to cut is the same library),
+one mapped call over the grid each (--path: this part alone).
 
 Each compile is timed from the symbolic model to the loaded library (codesign's own build path,
 content-keyed, so a flag never reuses another's library). The CPU model and load are printed.
@@ -146,14 +148,16 @@ def path_functions(problem_file, levels, repeat):
         ms, ref = run(f)
         line = [f"  {name:16s} SX {ms:7.1f} ms"]
         for level in levels:
-            t = time.perf_counter()
-            lib, _ = build.build_library([f], f"{name}_{level.strip('-')}", flags=(level, *COMMON))
-            ext = ca.external(name, str(lib))
-            built = time.perf_counter() - t
-            ms, out = run(ext)
-            same = all(np.array_equal(a, b) for a, b in zip(out, ref))
-            line.append(f"{level} {ms:6.1f} ms (compile {built:5.1f} s, same: {same})")
-        print("   ".join(line))
+            for split in (False, True):
+                t = time.perf_counter()
+                lib, _ = build.build_library([f], f"{name}_{level.strip('-')}_{'cut' if split else 'whole'}",
+                                             flags=(level, *COMMON, "-ffp-contract=off"), split=split)
+                ext = ca.external(name, str(lib))
+                built = time.perf_counter() - t
+                ms, out = run(ext)
+                same = all(np.array_equal(a, b) for a, b in zip(out, ref))
+                line.append(f"{level} {'cut' if split else 'whole'} {ms:6.1f} ms (compile {built:5.1f} s, same: {same})")
+        print("\n      ".join(line), flush=True)
 
 
 def main():

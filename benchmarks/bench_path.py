@@ -18,7 +18,14 @@ Part 2 (--codesign): `codesign solve` of the cycle problem's NLP with 14 design 
 Part 3 (--build, alone): the warm-start solver of the cycle problem's profile NLP built with
 nlpsol's own derivatives against the cold solver's (codesign.path.topp.ToppNLP.warm_solver).
 
-    python benchmarks/bench_path.py [--repeat 3] [--codesign] [--build]
+Part 4 (--flags, alone): one start of the cycle co-design (problems/ur5e_cycle_gen2.toml, its
+initial guess) with the per-point libraries of the earlier flags (-O0, bodies whole) against the
+package's (codegen.build.PATH_FLAGS, long bodies cut: codesign.codegen.split), in turn --repeat
+times after a first round that compiles what the cache lacks (its times printed apart, with each
+library's generation and compile: on an empty CODESIGN_CACHE, both flag sets'): wall and CPU of the NLP's
+construction and of the solve, iterations, and whether the optima are equal to the last bit.
+
+    python benchmarks/bench_path.py [--repeat 3] [--codesign] [--build] [--flags]
 """
 from __future__ import annotations
 
@@ -146,11 +153,67 @@ def warm_solver_build(repeat):
           f"{times[1].time_s:.9f} s in {times[1].iterations}")
 
 
+def per_point_flags(repeat):
+    """Part 4: the cycle co-design's start with the per-point libraries of two flag sets, in turn."""
+    import statistics
+
+    import codesign.codegen.build as build
+    from codesign.path import pointwise
+    from codesign.problem.loader import load_problem
+    from codesign.solve.nlp import DesignNLP
+    prob = load_problem(ROOT / "problems" / "ur5e_cycle_gen2.toml")
+    variants = {"-O0, whole bodies (before)": (("-O0", "-fPIC", "-shared", "-fno-math-errno"), False),
+                f"{' '.join(build.PATH_FLAGS)}, long bodies cut": (build.PATH_FLAGS, True)}
+    flags0, split0, build0 = build.PATH_FLAGS, pointwise.SPLIT, build.build_library
+    times = {k: [] for k in variants}
+    ends = {}
+    compiled = []                      # (library, s) built in this round: the first round's compiles
+
+    def timed_build(functions, name, *args, **kw):
+        t = time.perf_counter()
+        try:
+            return build0(functions, name, *args, **kw)
+        finally:
+            compiled.append((name, time.perf_counter() - t))
+    build.build_library = timed_build
+    try:
+        for r in range(repeat + 1):
+            for name, (flags, split) in variants.items():
+                build.PATH_FLAGS, pointwise.SPLIT = flags, split
+                c, t = time.process_time(), time.perf_counter()
+                nlp = DesignNLP(prob)
+                nlp.build(None)
+                c1, t1 = time.process_time(), time.perf_counter()
+                z0 = np.clip((nlp.x_init - nlp.lo) / (nlp.hi - nlp.lo), 0, 1)
+                st = nlp.solve_from(0, z0)
+                c2, t2 = time.process_time(), time.perf_counter()
+                row = (t1 - t, c1 - c, t2 - t1, c2 - c1, st.iterations)
+                if r == 0:
+                    libs = ", ".join(f"{lib} {s:.1f} s" for lib, s in compiled) or "none"
+                    print(f"  first round {name}: construction {row[0]:.1f} s wall, solve {row[2]:.2f} s wall; "
+                          f"libraries generated and compiled in it: {libs}", flush=True)
+                else:
+                    times[name].append(row)
+                compiled.clear()
+                ends[name] = (st.status, st.objective, tuple(st.x))
+    finally:
+        build.PATH_FLAGS, pointwise.SPLIT, build.build_library = flags0, split0, build0
+    for name, rows in times.items():
+        med = [statistics.median(col) for col in zip(*rows)]
+        print(f"  {name:45s} construction {med[0]:6.2f} s wall {med[1]:6.2f} s CPU; one start {med[2]:6.2f} s "
+              f"wall {med[3]:6.2f} s CPU, {int(med[4])} iterations, {ends[name][0]}, cycle time {ends[name][1]!r} s "
+              f"(medians of {len(rows)})")
+    a, b = (times[k] for k in variants)
+    print(f"  solve ratio (before / now, medians of wall): {statistics.median(r[2] for r in a) / statistics.median(r[2] for r in b):.2f}; "
+          f"the same optimum to the last bit: {len(set(ends.values())) == 1}")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--codesign", action="store_true")
     ap.add_argument("--build", action="store_true", help="only the warm-start solver's construction")
+    ap.add_argument("--flags", action="store_true", help="only the per-point libraries' flags, in a co-design start")
     args = ap.parse_args()
     import os
     import subprocess
@@ -158,6 +221,9 @@ def main():
     print(f"{cpu}; load {os.getloadavg()[0]:.2f} (1 min)")
     if args.build:
         warm_solver_build(args.repeat)
+        return
+    if args.flags:
+        per_point_flags(args.repeat)
         return
     fixed_design(args.repeat)
     if args.codesign:

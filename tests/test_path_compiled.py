@@ -56,7 +56,8 @@ def test_values_jacobian_and_hessian_equal_the_virtual_machine(programs, ratio):
         for x, y in zip(a if isinstance(a, tuple) else [a], b if isinstance(b, tuple) else [b]):
             x, y = np.array(x), np.array(y)
             assert x.shape == y.shape and np.all(np.isfinite(x))
-            np.testing.assert_allclose(x, y, rtol=1e-13, atol=1e-13 * max(1.0, np.abs(y).max()))
+            # the same expressions in the same order (a cut body too, codegen.split): the same bits
+            assert np.array_equal(x, y), name
     # the program's own numeric entry points agree too
     np.testing.assert_allclose(fast.values(p)[0], slow.values(p)[0], rtol=1e-13, atol=1e-12)
     for x, y in zip(fast.jacobians(p), slow.jacobians(p)):

@@ -23,12 +23,18 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from codesign.codegen.split import split_units
 # the compiler and the flags live in codegen.compiler (no CasADi); their names stay here too
-from codesign.codegen.compiler import (DEFAULT_FLAGS, PATH_FLAGS, SERIAL_FLAGS, CompilerError,  # noqa: F401
-                                       compiler_identity, find_compiler)
+from codesign.codegen.compiler import (DEFAULT_FLAGS, PATH_AD_FLAGS, PATH_FLAGS, SERIAL_FLAGS,  # noqa: F401
+                                       CompilerError, compiler_identity, find_compiler)
 from codesign.errors import CodesignError
 from codesign.infra.atomic import atomic_write
 from codesign.infra.cache import cache_root, cached_record, store_record
+
+
+# A cut library (build_library's split) is compiled as this many translation units side by side (two
+# cores' worth; the same number on every machine, since the sources are the key).
+COMPILE_UNITS = 2
 
 
 class CacheError(CodesignError):
@@ -121,14 +127,15 @@ def cached_library(entry_name: str, key: str, name: str) -> Path | None:
     return lib if _usable_entry(entry, key, lib) else None
 
 
-def recorded_library(kind: str, key: str, name: str, functions, flags, driver: str = "") -> Path:
+def recorded_library(kind: str, key: str, name: str, functions, flags, driver: str = "", split: bool = False) -> Path:
     """The verified library `name` of functions() (-> a list of ca.Function), found through the
     record KIND/KEY.json (its cache entry's name and key) without building the functions or
     generating their C, which a caller's `key` (a digest of everything they depend on) stands
     for; built with build_library at `flags` when the record is missing, and again when its
-    library is damaged or gone (cached_library discards a bad entry)."""
+    library is damaged or gone (cached_library discards a bad entry). split: as build_library's (the
+    caller's key must then name it, and the splitter's code)."""
     def compile_now():
-        _, entry = build_library(functions(), name, driver, flags)
+        _, entry = build_library(functions(), name, driver, flags, split=split)
         return {"entry": entry.name, "library_key": entry.name[len(name) + 1:]}
     record = cached_record(kind, key, compile_now, valid=lambda r: {"entry", "library_key"} <= set(r))
     lib = cached_library(record["entry"], record["library_key"], name)
@@ -154,14 +161,23 @@ def run_compiler(cmd, cwd: Path) -> tuple[int, str]:
     (TMPDIR), which the caller deletes. If this process is stopped meanwhile (a signal, any
     exception) the whole group is ended, not only the driver: cc1 and as would outlive it.
     Returns (exit status, stderr)."""
-    proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=dict(os.environ, TMPDIR=str(cwd)), start_new_session=True)
+    return run_compilers([cmd], cwd)[0]
+
+
+def run_compilers(cmds, cwd: Path) -> list[tuple[int, str]]:
+    """run_compiler's of several commands at once, each in its own process group; if this process
+    is stopped meanwhile, every group is ended. Returns [(exit status, stderr)] in cmds' order."""
+    procs = []
     try:
-        _, err = proc.communicate()
+        for cmd in cmds:
+            procs.append(subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                          env=dict(os.environ, TMPDIR=str(cwd)), start_new_session=True))
+        errs = [proc.communicate()[1] for proc in procs]     # a unit's errors are short: no pipe fills
+        return [(proc.returncode, err) for proc, err in zip(procs, errs)]
     except BaseException:
-        end_process_group(proc)
+        for proc in procs:
+            end_process_group(proc)
         raise
-    return proc.returncode, err
 
 
 def end_process_group(proc, grace_s: float = 2.0):
@@ -189,13 +205,19 @@ def end_process_group(proc, grace_s: float = 2.0):
         pass
 
 
-def build_library(functions, name: str, driver: str = "", flags=DEFAULT_FLAGS, out_dir: str | Path | None = None):
+def build_library(functions, name: str, driver: str = "", flags=DEFAULT_FLAGS, out_dir: str | Path | None = None,
+                  split: bool = False):
     """Generate, compile (or reuse from the cache) and return (library path, source dir).
 
     out_dir: where the sources and the library are also written for the user (optional).
+    split: cut the long function bodies into chunk functions (codesign.codegen.split), which an
+    optimising compiler compiles in linear time; the output is the same bit for bit.
     """
     cc = find_compiler()
     src, hdr = generate_source(functions, name)
+    # cut, as COMPILE_UNITS translation units compiled side by side (the same on every machine: the key)
+    units = split_units(src, COMPILE_UNITS) if split else [src]
+    src = "\0".join(units)
     ident = compiler_identity(cc)
     key = hashlib.sha256("\0".join([src, hdr, driver, ident, " ".join(flags)]).encode()).hexdigest()[:24]
     entry = cache_root() / f"{name}-{key}"
@@ -208,16 +230,26 @@ def build_library(functions, name: str, driver: str = "", flags=DEFAULT_FLAGS, o
             raise CacheError(f"compile cache {entry.parent} cannot be written ({exc.strerror}): set CODESIGN_CACHE "
                              f"to a writable folder") from None
         try:
-            (tmp / f"{name}.c").write_text(src)
+            files = [f"{name}.c"] + [f"{name}_unit{k}.c" for k in range(1, len(units))]
+            for file, text in zip(files, units):
+                (tmp / file).write_text(text)
             (tmp / f"{name}.h").write_text(hdr)
-            sources = [f"{name}.c"]
+            sources = list(files)
             if driver:
                 (tmp / f"{name}_driver.c").write_text(driver)
                 sources.append(f"{name}_driver.c")
+            if len(units) > 1:            # the units to objects side by side, then one link
+                steps = [[cc, *flags, "-c", file, "-o", f"{file[:-2]}.o"] for file in files]
+                for step, (returncode, stderr) in zip(steps, run_compilers(steps, tmp)):
+                    if returncode != 0:
+                        raise CompilerError(f"compiling {name} failed ({' '.join(step)}):\n{stderr[-2000:]}")
+                sources = [f"{file[:-2]}.o" for file in files] + sources[len(files):]
             cmd = [cc, *flags, *sources, "-o", f"lib{name}.so", "-lm"]
             returncode, stderr = run_compiler(cmd, tmp)
             if returncode != 0:
                 raise CompilerError(f"compiling {name} failed ({' '.join(cmd)}):\n{stderr[-2000:]}")
+            for obj in tmp.glob("*.o"):           # linked in: not kept in the cache
+                obj.unlink()
             built = tmp / f"lib{name}.so"
             if not built.is_file():
                 raise CompilerError(f"'{cc}' produced no library for {name} ({' '.join(cmd)}): is it a C compiler?")

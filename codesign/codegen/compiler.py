@@ -44,9 +44,19 @@ SERIAL_FLAGS = DEFAULT_FLAGS if "CODESIGN_CFLAGS" in os.environ else ("-Og", "-f
 # Jacobian and weighted Hessian in p, 0.6 to 2.1 MB of C each for the UR5e), one mapped call over the
 # shipped cycle's 306 points: in CasADi's SX virtual machine 51.7, 148 and 164 ms; at -O0 8.2, 23.4
 # and 32.3 ms, compiled in 1.0, 3.2 and 3.4 s; at -Og 2.4, 6.2 and 10.5 ms, compiled in 3.2, 14.4 and
-# 42 s; the same output bit for bit (AMD EPYC, load 1; benchmarks/bench_compile_flags.py --path).
-# -O0, since a cycle problem pays the compile on its first cold solve. Serial, so no -fopenmp.
-PATH_FLAGS = DEFAULT_FLAGS if "CODESIGN_CFLAGS" in os.environ else ("-O0", "-fPIC", "-shared", "-fno-math-errno")
+# 42 s, most of it register allocation in the long bodies (-ftime-report). With the Jacobian's and the
+# Hessian's bodies cut into chunk functions (codegen.split, the path's compile asks for it) and
+# compiled as two units side by side, -Og built them in 6.5 and 6.9 s and ran them in 10 to 12 and
+# 12.5 ms (AMD EPYC, load 0.9 to 1.3); the same output bit for bit (benchmarks/bench_compile_flags.py
+# --path, benchmarks/bench_path.py --flags). -ffp-contract=off: no fused
+# multiply-add where the target has one, so that the libraries' output stays the SX virtual
+# machine's on every machine. Serial, so no -fopenmp. The values with their exact Jacobian of every
+# input, which CasADi needs to build the cycle co-design's NLP (PATH_AD_FLAGS; the Jacobian is 280,000
+# statements), stay at -O0: 13.1 s to build cut in two units, 16.2 s whole.
+PATH_FLAGS = DEFAULT_FLAGS if "CODESIGN_CFLAGS" in os.environ else ("-Og", "-fPIC", "-shared", "-fno-math-errno",
+                                                                   "-ffp-contract=off")
+PATH_AD_FLAGS = DEFAULT_FLAGS if "CODESIGN_CFLAGS" in os.environ else ("-O0", "-fPIC", "-shared", "-fno-math-errno",
+                                                                      "-ffp-contract=off")
 
 
 def find_compiler() -> str:

@@ -35,10 +35,16 @@ import numpy as np
 
 from codesign.codegen import build as codegen
 from codesign.infra.cache import digest
+from codesign.infra.provenance import code_fingerprint
 from codesign.model.dynamics import Dynamics
 from codesign.model.safety import effective_mass
 from codesign.model.speed_limits import joint_speed_limits
 from codesign.solve.task_constraints import overload_factors
+
+# The long per-point bodies (Jacobian, Hessian) cut into chunk functions before compiling them
+# (codesign.codegen.split; compiler.py's PATH_FLAGS): benchmarks/bench_path.py --flags turns it off
+# to time the whole-body libraries of the same flags.
+SPLIT = True
 
 DIRECTION_EPS = 1e-12        # m^2, regularises m_u where the tool point does not translate
 POINT_ROWS = ("m", "c", "g")  # blocks of n rows each, then pnorm, m_u, v_perm, v_alt, |q'| (n)
@@ -192,16 +198,21 @@ def _compiled(f: ca.Function, required: bool, differentiable: bool = False) -> c
     usable compiler, f itself (SX) unless required.
 
     The library is found through a record keyed by f's serialised expression graph (0.03 to 0.1 s,
-    against 0.07 to 0.8 s to generate its C and Jacobian), the compiler and PATH_FLAGS, and loaded
+    against 0.07 to 0.8 s to generate its C and Jacobian), the compiler and the flags (PATH_FLAGS, or
+    PATH_AD_FLAGS for the differentiable one), and loaded
     once per process; the library itself is verified on load (codegen.build.cached_library)."""
     name = f.name() + ("_ad" if differentiable else "")
     try:
         cc = codegen.find_compiler()
+        # the long bodies cut into chunks (codegen.split): -Og compiles them in seconds, not a minute;
+        # the differentiable library (values and their Jacobian of every input) at -O0 (compiler.py)
+        flags = codegen.PATH_AD_FLAGS if differentiable else codegen.PATH_FLAGS
         key = digest("path_point_library", name, f.serialize(), ca.__version__, codegen.compiler_identity(cc),
-                     tuple(codegen.PATH_FLAGS))
+                     tuple(flags), SPLIT and code_fingerprint(("codegen/split.py",)))
         if key not in _LOADED:
             lib = codegen.recorded_library("path_point_library", key, name,
-                                           lambda: [f, f.jacobian()] if differentiable else [f], codegen.PATH_FLAGS)
+                                           lambda: [f, f.jacobian()] if differentiable else [f], flags,
+                                           split=SPLIT)
             _LOADED[key] = ca.external(f.name(), str(lib))
         return _LOADED[key]
     except codegen.CompilerError as exc:
