@@ -85,6 +85,7 @@ def test_the_paths_long_libraries_are_cut(tmp_path):
     for name in ("path_point_jac", "path_point_hess"):
         src, _ = codegen.generate_source([funcs.point_function(name)], name)
         assert split_source(src) != src, name
+        assert len(split_units(src, codegen.COMPILE_UNITS)) == 1 + codegen.COMPILE_UNITS, name   # side by side
     src, _ = codegen.generate_source([funcs.point_function("path_point")], "path_point")
     assert split_source(src) == src          # short enough for gcc whole (faster uncut)
 
@@ -103,6 +104,9 @@ def test_the_units_share_the_chunks_out_and_declare_what_they_call():
     for p in parts:                                           # a unit calls the file's helpers by declaration
         assert "casadi_real casadi_sq(casadi_real x);" in p and "#define casadi_sq" in p
     assert split_units(src, 2, size=50, above=10**6) == [src]   # nothing cut: one unit
+    # a chunk calling a function the head does not declare (a static helper): one unit, cut
+    static = src.replace("casadi_real casadi_sq(casadi_real x) {", "static casadi_real casadi_sq(casadi_real x) {")
+    assert static != src and split_units(static, 2, size=50, above=100) == [split_source(static, 50, 100)]
 
 
 @pytest.mark.subprocess

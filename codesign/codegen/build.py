@@ -32,8 +32,8 @@ from codesign.infra.atomic import atomic_write
 from codesign.infra.cache import cache_root, cached_record, store_record
 
 
-# A cut library (build_library's split) is compiled as this many translation units side by side (two
-# cores' worth; the same number on every machine, since the sources are the key).
+# A cut library (build_library's split): its chunk functions in this many translation units, compiled
+# side by side with the main one (two cores' worth).
 COMPILE_UNITS = 2
 
 
@@ -215,7 +215,8 @@ def build_library(functions, name: str, driver: str = "", flags=DEFAULT_FLAGS, o
     """
     cc = find_compiler()
     src, hdr = generate_source(functions, name)
-    # cut, as COMPILE_UNITS translation units compiled side by side (the same on every machine: the key)
+    # cut: the chunks in COMPILE_UNITS translation units beside the main one, compiled side by side
+    # (the same number on every machine, since the sources are the key)
     units = split_units(src, COMPILE_UNITS) if split else [src]
     src = "\0".join(units)
     ident = compiler_identity(cc)

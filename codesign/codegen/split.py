@@ -132,21 +132,20 @@ def split_source(src: str, size: int = CHUNK_STATEMENTS, above: int = SPLIT_ABOV
 
 
 def split_units(src: str, units: int, size: int = CHUNK_STATEMENTS, above: int = SPLIT_ABOVE) -> list[str]:
-    """split_source(src) as `units` C translation units, to compile side by side and link into one
-    library: the first is the whole file but the chunk functions, which it declares; the others
-    share the chunks out, each after the file's preprocessor lines and the declarations of its
-    helper functions (casadi_sq, ...). [src] when nothing is cut, or when the file's head has a
-    shape this does not know (a static helper, which another unit could not call)."""
+    """split_source(src) as C translation units to compile side by side and link into one library:
+    the first is the whole file but the chunk functions, which it declares; `units` more share the
+    chunks out, each after the file's preprocessor lines and the declarations of its helper
+    functions (casadi_sq, ...). [cut source] alone when nothing is cut, or when a chunk calls a
+    function (or reads an array) of the file that the others could not reach."""
     cut = split_source(src, size, above)
-    if cut == src or units < 2:
+    if cut == src or units < 1:
         return [cut]
     lines = cut.split("\n")
     first_def = next(i for i, ln in enumerate(lines) if ln.startswith(("static ", "CASADI_SYMBOL_EXPORT")))
     head = lines[:first_def]
-    if any(ln.startswith("static") and "(" in ln for ln in head):
-        return [cut]
+    helpers = [m for m in map(_HELPER.match, head) if m]
     prelude = [ln for ln in head if ln.lstrip().startswith("#")]
-    prelude += [f"{m.group(1)} {m.group(2)}({m.group(3)});" for m in map(_HELPER.match, head) if m]
+    prelude += [f"{m.group(1)} {m.group(2)}({m.group(3)});" for m in helpers]
     # the chunk functions: each from its head to its closing brace
     parts, main, i = [], [], 0
     while i < len(lines):
@@ -161,8 +160,12 @@ def split_units(src: str, units: int, size: int = CHUNK_STATEMENTS, above: int =
         parts.append(body)
         main.append(body[0].rstrip(" {") + ";")          # its declaration where it stood
         i = j + 1
-    if any(re.search(r"\bcasadi_[a-z]+\d", ln) for body in parts for ln in body[1:]):
-        return [cut]                      # a statement reads one of the file's own arrays: keep one unit
+    # every function a chunk calls by a casadi_ name must be a helper declared in the prelude (not a
+    # static one, which another unit cannot call), and no statement reads one of the file's arrays
+    declared = {m.group(2) for m in helpers}
+    used = {name for body in parts for ln in body[1:] for name in re.findall(r"\b(casadi_\w+)\s*[(\[]", ln)}
+    if not used <= declared:
+        return [cut]
     units = min(units, len(parts))
     per = -(-len(parts) // units)
     out = ["\n".join(main)]
