@@ -3,7 +3,7 @@
 CasADi writes an SX function as one C function: some thousand local doubles (a0000, a0001,
 ...) and a straight line of assignments to them, then the outputs. An optimising compiler's
 register allocation grows faster than linearly with such a body: gcc -Og spent 44 of its 51 s
-on the cycle's per-point Hessian (2.1 MB of C, 80,000 statements) in register allocation
+on the cycle's per-point Hessian (2.1 MB of C, 92,000 statements) in register allocation
 (`-ftime-report`), so the per-point functions were compiled at -O0, three times slower to run.
 
 `split_source` keeps every statement, in order, and moves consecutive runs of them into
@@ -18,10 +18,10 @@ from __future__ import annotations
 
 import re
 
-# Measured on the cycle's per-point functions at -Og (AMD EPYC; python benchmarks/bench_compile_flags.py
-# --path): 400-statement chunks compiled the Jacobian (81,000 statements) in 7.9 s and ran it in 10 to
-# 12 ms, 2,000-statement ones in 11.6 s and 11 ms, 8,000 in 17.5 s and 20 ms, the whole body in 16.8 s
-# and 16.6 ms. A body's values held across a cut are stored and loaded again, which costs more than it
+# Chosen by hand on the cycle's per-point Jacobian (81,000 statements) at -Og in one translation unit
+# (AMD EPYC, load about 1; the whole body and the package's cut: benchmarks/bench_compile_flags.py
+# --path): 400-statement chunks compiled it in 7.0 to 7.9 s and ran it in 10 to 12 ms, 2,000-statement
+# ones in 11.6 s and 11 ms, 8,000 in 17.5 s and 20 ms, the whole body in 16.8 s and 16.6 ms. A body's values held across a cut are stored and loaded again, which costs more than it
 # saves in a body gcc handles whole in seconds: the per-point values (27,000 statements) ran in 2.4 ms
 # unsplit and 6.3 ms cut, so only longer bodies are cut.
 CHUNK_STATEMENTS = 400
