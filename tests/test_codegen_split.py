@@ -76,6 +76,7 @@ def test_short_bodies_and_other_shapes_are_left_as_they_are():
     assert split_source(odd, size=50, above=100) == odd
 
 
+@pytest.mark.slow                  # the path's symbolic functions and their C: seconds
 def test_the_paths_long_libraries_are_cut(tmp_path):
     """The cycle's per-point Jacobian and Hessian are compiled cut (their -Og compile in seconds);
     their numbers are checked against the virtual machine in test_path_compiled.py."""
