@@ -12,6 +12,10 @@ from codesign.infra.cache import cache_root
 from codesign.metric.evaluator_cache import EvaluatorCache, arm_record
 from codesign.metric.sampling import SampleSpec
 
+# The tests share ARGS' one record of the shared cache, and one damages it on purpose: one worker runs
+# them in turn (two at once raced in a fresh-clone .ci/run: one read the other's damaged record)
+pytestmark = pytest.mark.xdist_group("stored_evaluations")
+
 ARGS = ("evaluate", "--tech", "gen2", "--ratio", "57", "--samples", "3000", "--seed", "4", "--json")
 
 
