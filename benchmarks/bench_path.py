@@ -183,8 +183,8 @@ def per_point_flags(repeat):
                 c, t = time.process_time(), time.perf_counter()
                 nlp = DesignNLP(prob)
                 nlp.build(None)
+                z0 = nlp.starts()[0]                              # the problem's initial guess
                 c1, t1 = time.process_time(), time.perf_counter()
-                z0 = np.clip((nlp.x_init - nlp.lo) / (nlp.hi - nlp.lo), 0, 1)
                 st = nlp.solve_from(0, z0)
                 c2, t2 = time.process_time(), time.perf_counter()
                 row = (t1 - t, c1 - c, t2 - t1, c2 - c1, st.iterations)

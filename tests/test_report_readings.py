@@ -60,3 +60,12 @@ def test_cli_report_readings_options():
     assert (a.preset, a.readings_file, a.fidelity) == ("paper", None, "f.md")
     a = build_parser().parse_args(["report", "--out", "x", "--readings-file", "r.toml"])
     assert (a.preset, a.readings_file, a.fidelity) == (None, "r.toml", None)
+
+
+def test_report_fidelity_with_a_preset_is_refused_before_any_work(run_cli, tmp_path):
+    """--fidelity compares the default model with the paper preset: with --preset it is an input error
+    at once, before the default report's minutes of work (nothing drawn, solved or written)."""
+    out, page = tmp_path / "out", tmp_path / "f.md"
+    rc, _, err = run_cli("report", "--out", out, "--preset", "paper", "--fidelity", page, "--quiet")
+    assert rc == 2 and "--fidelity" in err and "--preset" in err
+    assert not out.exists() and not page.exists()

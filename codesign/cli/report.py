@@ -42,25 +42,25 @@ def run(args):
     # lazy: not loaded by --help (+32 modules)
     from codesign.records.readings_file import base_overrides
     readings = base_overrides(args.preset, args.readings_file)
+    if args.fidelity and readings:     # before the default report, not after its minutes of work
+        raise InputError("--fidelity compares the default model with the paper preset: give it without "
+                         "--preset/--readings-file")
     spec = SampleSpec(n_raw=args.samples, seed=args.seed)
     tables = build_report(args.out, ReportRun(sample=spec, docs_page=args.docs, scheduler=args.scheduler,
                                               workers=args.workers, progress=not args.quiet, command=cmd,
                                               readings=readings))
     if args.fidelity:
-        _report_fidelity(args, spec, cmd, readings, tables)
+        _report_fidelity(args, spec, cmd, tables)
     return 0
 
 
-def _report_fidelity(args, spec, cmd, readings, tables):
+def _report_fidelity(args, spec, cmd, tables):
     """--fidelity FILE: the same report under the paper preset (OUT/preset_paper/), then the
     side-by-side page (codesign.study.report.fidelity)."""
     # lazy: numpy/casadi/pandas and modules --help does not load
     from codesign.records.readings_file import base_overrides
     from codesign.study.report import ReportRun, build_report
     from codesign.study.report.fidelity import write_fidelity
-    if readings:
-        raise InputError("--fidelity compares the default model with the paper preset: give it without "
-                         "--preset/--readings-file")
     preset = base_overrides("paper")
     out2 = Path(args.out) / "preset_paper"
     t2 = build_report(out2, ReportRun(sample=spec, scheduler=args.scheduler, workers=args.workers,
