@@ -6,7 +6,8 @@ solve's sub-sample), the script times:
 
   pass       one value-and-gradient pass of the objective's pose program over the poses
              (WorkspaceEvaluator.objective: the compiled batch pass, the reduction and the
-             weighted reverse pass), median of --passes;
+             weighted reverse pass), the median of --repeat blocks of --passes, a block before
+             each IPOPT run (the two figures under the same state of a shared machine);
   iteration  the wall time of IPOPT from the problem's initial guess over --iterations
              iterations, with the IPOPT options of the staged solve's stage that runs that many
              poses (its sub-sample starts', or its refine's on the full sample; --options default:
@@ -19,7 +20,7 @@ solve's sub-sample), the script times:
 and prints iteration / pass. --profile prints cProfile's top functions (by own time) of the runs. The CPU model
 and the load average are printed with the figures (a shared machine: compare ratios).
 
-    python benchmarks/bench_iteration.py [PROBLEM ...] [--poses 2000 0] [--iterations 20]
+    python benchmarks/bench_iteration.py [PROBLEM ...] [--poses 2000 0] [--iterations 20] [--starts]
 """
 from __future__ import annotations
 
@@ -66,39 +67,53 @@ def stage_options(full: bool) -> dict:
     return dict(REFINE_OPTIONS if full else PRESOLVE_OPTIONS)
 
 
-def measure(nlp, iterations, passes, profile=False, options=None, repeat=3):
+def measure(nlp, iterations, passes, profile=False, options=None, repeat=3, starts=None):
+    """(pass, iteration, metric callbacks, task rows per iteration (s), iterations, objective
+    evaluations per run). The passes are timed in blocks of `passes`, one block before each IPOPT
+    run, so that both figures are taken under the same state of a shared machine (its load and
+    clock drift over a minute): the pass is the median of all blocks, the iteration the median run's.
+    starts: normalised start points, each solved to the stage's own convergence test in every run
+    (the run's figure: its time over its iterations) instead of `iterations` iterations from the
+    problem's initial guess, so that no one start's line search decides the figure."""
     from codesign.solve.ipopt import iteration_reporter  # noqa: F401  (the solve's own import path)
     p = nlp.p_of_x(nlp.x_init)
-    t_pass = []
-    for k in range(passes):
-        nlp.ev._memo = {}                                 # a fresh design pass, not the kept one
-        t = time.perf_counter()
-        nlp.ev.objective(p * (1 + 1e-9 * k), nlp.metric, nlp.eps)
-        t_pass.append(time.perf_counter() - t)
     # the stage's options, run for exactly `iterations` iterations (no convergence test can end it)
-    nlp.build(None, options={**(options or {}), "ipopt.max_iter": iterations, "ipopt.tol": 1e-14,
-                             "ipopt.acceptable_iter": 0})
+    fixed = {} if starts is not None else {"ipopt.max_iter": iterations, "ipopt.tol": 1e-14, "ipopt.acceptable_iter": 0}
+    nlp.build(None, options={**(options or {}), **fixed})
     spent = _timed_callbacks(nlp)
     z0 = np.clip((nlp.x_init - nlp.lo) / np.where(nlp.hi > nlp.lo, nlp.hi - nlp.lo, 1.0), 0, 1)
+    zs = [z0] if starts is None else list(starts)
     prof = None
     if profile:                            # the standard library's profiler: no extra dependency
         import cProfile
         prof = cProfile.Profile()
-        prof.enable()
-    runs = []                              # (wall, metric callbacks, task rows) per iteration, per run
-    for _ in range(repeat):
+    t_pass, runs = [], []                  # runs: (wall, metric callbacks, task rows) per iteration, per run
+    calls = 0
+    for r in range(repeat):
+        memo = nlp.ev.__dict__.get("_memo")
+        for k in range(passes):
+            nlp.ev._memo = {}                             # a fresh design pass, not the kept one
+            t = time.perf_counter()
+            nlp.ev.objective(p * (1 + 1e-9 * (k + r * passes)), nlp.metric, nlp.eps)
+            t_pass.append(time.perf_counter() - t)
+        nlp.ev._memo = memo if memo is not None else {}
         spent[0] = spent[1] = 0.0
+        before = nlp.objective_evaluations
+        if prof is not None:
+            prof.enable()
         t = time.perf_counter()
-        st = nlp.solve_from(0, z0)
+        it = sum(max(nlp.solve_from(k, z).iterations, 0) for k, z in enumerate(zs))
         wall = time.perf_counter() - t
-        it = max(st.iterations, 1)
+        if prof is not None:
+            prof.disable()
+        calls += nlp.objective_evaluations - before
+        it = max(it, 1)
         runs.append((wall / it, spent[0] / it, spent[1] / it))
     if prof is not None:
         import pstats
-        prof.disable()
         pstats.Stats(prof, stream=sys.stdout).sort_stats("tottime").print_stats(25)
     t_it, t_cb, t_task = sorted(runs)[len(runs) // 2]          # the median run
-    return statistics.median(t_pass), t_it, t_cb, t_task, it, nlp.objective_evaluations / repeat
+    return statistics.median(t_pass), t_it, t_cb, t_task, it, calls / repeat
 
 
 def main(argv=None):
@@ -107,10 +122,14 @@ def main(argv=None):
     ap.add_argument("--poses", type=int, nargs="+", default=[2000, 0], help="sample sizes (0: the full sample)")
     ap.add_argument("--iterations", type=int, default=20)
     ap.add_argument("--passes", type=int, default=7)
-    ap.add_argument("--repeat", type=int, default=3, help="IPOPT runs per figure (the median run's is printed)")
+    ap.add_argument("--repeat", type=int, default=5, help="IPOPT runs per figure (the median run's is printed), "
+                    "each after a block of --passes passes")
     ap.add_argument("--options", choices=["stage", "default"], default="stage",
                     help="IPOPT options: the staged solve's for the stage that runs this many poses (sub-sample "
                          "starts, or the refine on the full sample), or DesignNLP's defaults")
+    ap.add_argument("--starts", action="store_true",
+                    help="every start of the problem (its initial guess and Latin-hypercube points) to the stage's "
+                         "convergence in each run, instead of --iterations iterations from the initial guess")
     ap.add_argument("--profile", action="store_true", help="print cProfile's top functions of the runs (by own time)")
     a = ap.parse_args(argv)
     from codesign.problem.loader import load_problem
@@ -125,11 +144,13 @@ def main(argv=None):
             nlp = full if n == full.sample.n else DesignNLP(problem, evaluator=full.ev.for_sample(
                 subsample(full.sample, n)), f_scale=full.f_scale)
             opts = stage_options(n == full.sample.n) if a.options == "stage" else {}
-            t_pass, t_it, t_cb, t_task, it, calls = measure(nlp, a.iterations, a.passes, a.profile, opts, a.repeat)
+            t_pass, t_it, t_cb, t_task, it, calls = measure(nlp, a.iterations, a.passes, a.profile, opts, a.repeat,
+                                                            starts=full.starts() if a.starts else None)
             mib = nlp.ev.Y.nbytes / 2 ** 20              # the pose data: the memory that grows with the poses
             print(f"  {problem.name:<22s} {n:7d} poses ({mib:6.0f} MiB pose data): pass {1e3 * t_pass:8.2f} ms; "
                   f"iteration {1e3 * t_it:8.2f} ms (metric callbacks {1e3 * t_cb:8.2f} ms, task rows "
-                  f"{1e3 * t_task:7.2f} ms, IPOPT/glue {1e3 * (t_it - t_cb - t_task):7.2f} ms; {it} iterations, "
+                  f"{1e3 * t_task:7.2f} ms, IPOPT/glue {1e3 * (t_it - t_cb - t_task):7.2f} ms; {it} iterations"
+                  f"{' over all starts' if a.starts else ''}, "
                   f"{calls / it:.2f} objective evaluations each); iteration / pass = {t_it / t_pass:.2f}  ({load()})",
                   flush=True)
 

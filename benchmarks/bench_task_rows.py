@@ -9,7 +9,9 @@ virtual machine; "batched" (what the NLP does now): one callback
 and their Jacobian in p over the task poses (TaskRequirement.compiled_rows; the SX virtual machine
 without a C compiler), and the smooth quantiles of every row at once (smooth_quantile_rows). The script checks that both give the same rows and Jacobian and prints
 the time per design (rows and Jacobian at a new design, as IPOPT asks for them), the ratio, the
-CPU model and the load average.
+CPU model and the load average. Then the smooth quantiles alone on the problem's margins at
+--repeat designs near the initial guess: the numpy search (smoothing.smooth_quantile_rows) against the
+compiled one the rows use (codesign.metric.compiled_quantiles), their agreement and ratio.
 
     python benchmarks/bench_task_rows.py [PROBLEM] [--repeat 20]
 """
@@ -92,6 +94,36 @@ def main():
     dj = np.max(np.abs(res["per_row"][1] - res["batched"][1])) / max(1.0, np.max(np.abs(res["per_row"][1])))
     print(f"  ratio per_row / batched: {times['per_row'] / times['batched']:.2f}  "
           f"(rows equal to {dv:.1e}, Jacobians to {dj:.1e})")
+    quantiles(tr, poses, p0, p_init, max(args.repeat, 50))
+
+
+def quantiles(tr, poses, p0, p_init, repeat):
+    """The share rows' smooth quantiles at `repeat` designs: numpy's search against the compiled one."""
+    from codesign.metric import compiled_quantiles
+    from codesign.metric.smoothing import smooth_quantile_rows
+    from codesign.solve.task_constraints import SHARE_BANDWIDTH, _TaskRowsCallback
+    if not compiled_quantiles.available():
+        print("  smooth quantiles: no C compiler, the numpy search only")
+        return
+    rows = _TaskRowsCallback(tr, poses, p_init)
+    rng = np.random.default_rng(0)
+    Ms = [rows.margins_and_jacobian(p0 * (1 + 0.01 * rng.normal(size=p0.size)))[0] for _ in range(repeat)]
+    share = 1.0 - tr.task.share
+    times, worst = {}, 0.0
+    for name, fn in {"numpy": lambda M: smooth_quantile_rows(M, share, SHARE_BANDWIDTH),
+                     "compiled": lambda M: compiled_quantiles.smooth_quantile_rows(M, share, SHARE_BANDWIDTH,
+                                                                                  compiled=True)}.items():
+        fn(Ms[0])
+        t0 = time.perf_counter()
+        out = [fn(M) for M in Ms]
+        times[name] = (time.perf_counter() - t0) / repeat
+        if name == "numpy":
+            ref = out
+        else:
+            worst = max(float(np.max(np.abs(a[0] - b[0]))) for a, b in zip(out, ref))
+    print(f"  smooth quantiles of {Ms[0].shape[0]} rows x {Ms[0].shape[1]} task poses: numpy {1e3 * times['numpy']:.3f} ms, "
+          f"compiled {1e3 * times['compiled']:.3f} ms per design; ratio {times['numpy'] / times['compiled']:.1f} "
+          f"(roots equal to {worst:.1e}; {load()})")
 
 
 if __name__ == "__main__":

@@ -87,11 +87,14 @@ def _numpy_margins(tr, poses, p, p_init):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("share,envelope", [(0.8, "no_load"), (1.0, "no_load"), (0.8, "pose_torque")])
+@pytest.mark.parametrize("share,envelope", [(0.85, "no_load"), (1.0, "no_load"), (0.85, "pose_torque")])
 def test_batched_rows_equal_pose_by_pose_quantiles_and_finite_differences(tmp_path, share, envelope):
     """The NLP's task rows (the one callback, MX in p) and their Jacobian (CasADi through the
     callback) against the margins recomputed pose by pose and a per-row smooth quantile of each
-    requirement and joint, and against central finite differences."""
+    requirement and joint, and against central finite differences. 0.85 of 10 poses: 1.5 poses
+    below the quantile, not a whole number, where the count is flat around the root and the
+    compiled and the numpy searches may stop at different points of it
+    (tests/test_compiled_quantiles.py)."""
     import dataclasses
     text = TASK.replace("n_poses = 12", "n_poses = 10")
     prob = _load(tmp_path, text.replace("[task]", f"[task]\nshare = {share}"), "rows")

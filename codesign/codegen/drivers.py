@@ -32,3 +32,9 @@ def driver(header: str, maps=(), programs=(), metric: bool = False, batches=()) 
     if metric:
         parts.append(_source("metric.c"))
     return "\n".join(parts)
+
+
+def standalone(name: str) -> str:
+    """The C source codegen/c/<name> of a library without generated functions (it includes no
+    generated header): e.g. quantile.c, the compiled smooth quantiles."""
+    return _source(name)

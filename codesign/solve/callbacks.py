@@ -8,6 +8,11 @@ computes both once per x, as scipy's MemoizeJac does. Where the value costs less
 workspace metric without its reverse pass; a calibration cost without its finite-difference
 gradient) and IPOPT asks for it at trial points it then rejects, `CachedParts` computes each
 only when asked.
+
+Each callback also takes CasADi's copy-free interface (`eval_buffer`: the inputs and outputs as
+buffers of their nonzeros, column-major), which the NLP's evaluations use: a DM built from a numpy
+array and the DM inputs' conversions cost 30 to 70 microseconds a call, some six calls an IPOPT
+iteration (benchmarks/bench_iteration.py). `eval` stays for CasADi versions and uses without it.
 """
 from __future__ import annotations
 
@@ -22,6 +27,18 @@ def _vector(x) -> np.ndarray:
     if isinstance(x, ca.DM) and x.is_dense() and x.is_vector():
         return np.array(x.nonzeros(), dtype=float)
     return np.asarray(x, dtype=float).ravel()
+
+
+def _arg(buf) -> np.ndarray:
+    """An input buffer of eval_buffer as a flat float array of its own (the values are kept)."""
+    return np.frombuffer(buf, dtype=float).copy()
+
+
+def _put(buf, values):
+    """Write values (flat, column-major for a matrix) into an output buffer of eval_buffer; CasADi
+    passes none (or an empty one) for an output it does not need."""
+    if buf is not None and len(buf):
+        np.frombuffer(buf, dtype=float)[:] = values
 
 
 class Cached:
@@ -101,6 +118,13 @@ class _Hessian(ca.Callback):
     def eval(self, arg):
         return [ca.DM(self.hessian(_vector(arg[0]))), ca.DM.zeros(self.nx, 1)]
 
+    def has_eval_buffer(self): return True
+
+    def eval_buffer(self, arg, res):
+        _put(res[0], np.asarray(self.hessian(_arg(arg[0])), dtype=float).ravel(order="F"))
+        _put(res[1], 0.0)
+        return 0
+
 
 class _Jacobian(ca.Callback):
     def __init__(self, name, cached, nx, opts=None, hessian=None):
@@ -120,6 +144,12 @@ class _Jacobian(ca.Callback):
 
     def eval(self, arg):
         return [ca.DM(self.cached.gradient(arg[0])).T]
+
+    def has_eval_buffer(self): return True
+
+    def eval_buffer(self, arg, res):
+        _put(res[0], self.cached.gradient(_arg(arg[0])))
+        return 0
 
 
 class MetricCallback(ca.Callback):
@@ -146,6 +176,12 @@ class MetricCallback(ca.Callback):
     def eval(self, arg):
         return [self.cached.value(arg[0])]
 
+    def has_eval_buffer(self): return True
+
+    def eval_buffer(self, arg, res):
+        _put(res[0], self.cached.value(_arg(arg[0])))
+        return 0
+
 
 class _VectorJacobian(ca.Callback):
     def __init__(self, name, cached, nx, ny, opts=None):
@@ -160,6 +196,12 @@ class _VectorJacobian(ca.Callback):
 
     def eval(self, arg):
         return [ca.DM(self.cached(arg[0])[1])]
+
+    def has_eval_buffer(self): return True
+
+    def eval_buffer(self, arg, res):
+        _put(res[0], np.asarray(self.cached(_arg(arg[0]))[1], dtype=float).ravel(order="F"))
+        return 0
 
 
 class VectorCallback(ca.Callback):
@@ -183,6 +225,12 @@ class VectorCallback(ca.Callback):
 
     def eval(self, arg):
         return [ca.DM(self.cached(arg[0])[0])]
+
+    def has_eval_buffer(self): return True
+
+    def eval_buffer(self, arg, res):
+        _put(res[0], np.asarray(self.cached(_arg(arg[0]))[0], dtype=float).ravel(order="F"))
+        return 0
 
 
 class IterationProgress(ca.Callback):

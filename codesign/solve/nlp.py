@@ -335,7 +335,7 @@ class DesignNLP:
         viol = _violation(raw["g"], lbg, ubg)
         obj = self.sign * float(sol["f"]) / self.f_scale
         if not np.array_equal(z, z_ipopt):   # the objective of the reported (clipped) design, not IPOPT's
-            obj = float(self.metric_value(x)[0])
+            obj = float(self.metric_value_only(x))          # (its value: no reverse pass over the poses)
         x0_si = self.x_of_z(z0).tolist() if x0_reported is None else list(x0_reported)
         return Start(index, x0_si, ipopt.status_of(rs), rs, obj, x.tolist(), int(st.get("iter_count", -1)), dt,
                      viol, stage=stage, solution=raw)
@@ -356,7 +356,7 @@ class DesignNLP:
         prob = self.problem
         M_ref = EvaluatorCache(prob.catalogue).reference_M_gm(self.model.arm, prob.readings, prob.sample)
         out = design_metrics(self.ev, p, M_ref, prob.constraints.payload_kg or 0.0)
-        out[registry.metric("M_gm_smooth").result_key] = float(self.ev.objective(p, "M_gm_smooth", self.eps)[0])
+        out[registry.metric("M_gm_smooth").result_key] = float(self.ev.objective_value(p, "M_gm_smooth", self.eps))
         if prob.task is not None:
             out["task"] = self.task_requirement.report(p, self.task_poses)
         if prob.task_path is not None:

@@ -60,7 +60,7 @@ from codesign.infra.cache import digest
 from codesign.infra.provenance import code_fingerprint
 from codesign.metric.evaluator_cache import load_sample
 from codesign.metric.sampling import arm_key
-from codesign.metric.smoothing import smooth_quantile_rows
+from codesign.metric.compiled_quantiles import smooth_quantile_rows
 from codesign.solve.callbacks import VectorCallback
 from codesign.model.arm_model import TORQUE_POSES
 from codesign.model.dynamics import Dynamics, right_inverse, smooth_abs
