@@ -29,6 +29,7 @@ without a compiler): the per-point values dominate a cycle co-design's iteration
 from __future__ import annotations
 
 import sys
+from collections import OrderedDict
 
 import casadi as ca
 import numpy as np
@@ -36,6 +37,7 @@ import numpy as np
 from codesign.codegen import build as codegen
 from codesign.infra.cache import digest
 from codesign.infra.provenance import code_fingerprint
+from codesign.records.content_key import arm_key
 from codesign.model.dynamics import Dynamics
 from codesign.model.safety import effective_mass
 from codesign.model.speed_limits import joint_speed_limits
@@ -51,6 +53,8 @@ POINT_ROWS = ("m", "c", "g")  # blocks of n rows each, then pnorm, m_u, v_perm, 
 POINT_FUNCTIONS = ("path_point", "path_point_jac", "path_point_hess")
 _UNCOMPILED_WARNED = []      # the no-compiler warning is printed once per process
 _LOADED = {}                 # library key -> its loaded external (once per process)
+_FUNCTIONS: OrderedDict = OrderedDict()   # path_functions: content key -> PathFunctions, the newest last
+FUNCTIONS_KEPT = 4           # a few models' (each some MB of SX graphs)
 
 
 def point_size(n):
@@ -107,6 +111,7 @@ class PathFunctions:
         d = ca.vertcat(torques, torques / ca.DM(OL), w_lim, *w0, *wb)
         self.f_design = ca.Function("path_design", [m.p], [d], ["p"], ["d"])
         self.f_design_jac = ca.Function("path_design_jac", [m.p], [d, ca.jacobian(d, m.p)], ["p"], ["d", "dd_dp"])
+        self.library_keys = {}                  # _compiled's keys of these functions (serialising them costs)
 
     @property
     def functions(self):
@@ -127,6 +132,32 @@ class PathFunctions:
                 "path_point_hess": self.f_point_hess}[name]
 
 
+def functions_key(model, payload) -> str:
+    """What PathFunctions(model, payload) depends on, without the symbolic model: the arm's files,
+    the technologies (the catalogue's content), the readings, the wrist, the payload (kg; kg m^2;
+    m) and the code that builds the expressions (the key pattern of the evaluators' libraries)."""
+    m_pl, I_pl, c_pl = payload
+    return digest("path_functions", arm_key(model.arm), model.technologies, repr(model.technology_records),
+                  model.catalogue.key, repr(model.readings), model.wrist_delocalised, float(m_pl),
+                  np.asarray(I_pl, dtype=float).tolist(), np.asarray(c_pl, dtype=float).tolist(),
+                  code_fingerprint(("records", "model", "path/pointwise.py")))
+
+
+def path_functions(model, payload) -> PathFunctions:
+    """PathFunctions(model, payload), or the one this process built for a model of the same content
+    (functions_key): the points of a cycle-time front, a staged solve's NLPs and the report's
+    fixed-design profiles each build an ArmModel of their own, and the same per-point functions,
+    their derivatives and their compiled libraries' lookups cost some 0.3 s per PathProgram."""
+    key = functions_key(model, payload)
+    funcs = _FUNCTIONS.pop(key, None)
+    if funcs is None:
+        funcs = PathFunctions(model, payload)
+    _FUNCTIONS[key] = funcs                     # the newest last; the oldest go beyond FUNCTIONS_KEPT
+    while len(_FUNCTIONS) > FUNCTIONS_KEPT:
+        _FUNCTIONS.popitem(last=False)
+    return funcs
+
+
 def region_vector(region, readings):
     """(k N/m, m_H kg, permissible force N) of a BodyRegion under the reading `contact`."""
     return np.array([region.k, region.m_H, region.force_limit(readings.contact)])
@@ -142,7 +173,7 @@ class PathProgram:
         compiled where a C compiler works, else the virtual machine with a one-line warning; True:
         compiled or a CompilerError. The values are the same either way (the same expression graph)."""
         self.model, self.grids = model, grids
-        self.funcs = PathFunctions(model, payload)
+        self.funcs = path_functions(model, payload)
         self.Q = np.vstack([gr.q for gr in grids]).T
         self.dQ = np.vstack([gr.dq for gr in grids]).T
         self.ddQ = np.vstack([gr.ddq for gr in grids]).T
@@ -162,7 +193,7 @@ class PathProgram:
         if key not in self._point:
             f = self.funcs.point_function(name)
             self._point[key] = f if self.compiled is False else \
-                _compiled(f, required=self.compiled is True, differentiable=differentiable)
+                _compiled(f, required=self.compiled is True, differentiable=differentiable, keys=self.funcs.library_keys)
         return self._point[key]
 
     def mapped(self, name: str, differentiable: bool = False) -> ca.Function:
@@ -192,7 +223,7 @@ class PathProgram:
         return Y, J, np.array(D).ravel(), np.array(DJ)
 
 
-def _compiled(f: ca.Function, required: bool, differentiable: bool = False) -> ca.Function:
+def _compiled(f: ca.Function, required: bool, differentiable: bool = False, keys: dict | None = None) -> ca.Function:
     """f from its C library as a casadi external; differentiable: the library also holds
     jac_<name>, f's exact Jacobian, which the external then offers to CasADi's AD. Without a
     usable compiler, f itself (SX) unless required.
@@ -200,15 +231,21 @@ def _compiled(f: ca.Function, required: bool, differentiable: bool = False) -> c
     The library is found through a record keyed by f's serialised expression graph (0.03 to 0.1 s,
     against 0.07 to 0.8 s to generate its C and Jacobian), the compiler and the flags (PATH_FLAGS, or
     PATH_AD_FLAGS for the differentiable one), and loaded
-    once per process; the library itself is verified on load (codegen.build.cached_library)."""
+    once per process; the library itself is verified on load (codegen.build.cached_library). keys: where
+    the key is kept for the same f (its PathFunctions' library_keys: f's graph is serialised once)."""
     name = f.name() + ("_ad" if differentiable else "")
     try:
         cc = codegen.find_compiler()
         # the long bodies cut into chunks (codegen.split): -Og compiles them in seconds, not a minute;
         # the differentiable library (values and their Jacobian of every input) at -O0 (compiler.py)
         flags = codegen.PATH_AD_FLAGS if differentiable else codegen.PATH_FLAGS
-        key = digest("path_point_library", name, f.serialize(), ca.__version__, codegen.compiler_identity(cc),
-                     tuple(flags), SPLIT and code_fingerprint(("codegen/split.py",)))
+        slot = (name, cc, tuple(flags), SPLIT)
+        key = None if keys is None else keys.get(slot)
+        if key is None:
+            key = digest("path_point_library", name, f.serialize(), ca.__version__, codegen.compiler_identity(cc),
+                         tuple(flags), SPLIT and code_fingerprint(("codegen/split.py",)))
+            if keys is not None:
+                keys[slot] = key
         if key not in _LOADED:
             lib = codegen.recorded_library("path_point_library", key, name,
                                            lambda: [f, f.jacobian()] if differentiable else [f], flags,
