@@ -90,13 +90,11 @@ def measure(nlp, iterations, passes, profile=False, options=None, repeat=3, star
     t_pass, runs = [], []                  # runs: (wall, metric callbacks, task rows) per iteration, per run
     calls = 0
     for r in range(repeat):
-        memo = nlp.ev.__dict__.get("_memo")
         for k in range(passes):
             nlp.ev._memo = {}                             # a fresh design pass, not the kept one
             t = time.perf_counter()
             nlp.ev.objective(p * (1 + 1e-9 * (k + r * passes)), nlp.metric, nlp.eps)
             t_pass.append(time.perf_counter() - t)
-        nlp.ev._memo = memo if memo is not None else {}
         spent[0] = spent[1] = 0.0
         before = nlp.objective_evaluations
         if prof is not None:

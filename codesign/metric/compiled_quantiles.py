@@ -15,12 +15,9 @@ from __future__ import annotations
 import ctypes
 import os
 
-import casadi as ca
 import numpy as np
 
 from codesign.codegen import build, drivers
-from codesign.errors import InputError
-from codesign.infra.cache import digest
 from codesign.metric import smoothing
 
 NAME = "cs_quantile"
@@ -29,26 +26,24 @@ NAME = "cs_quantile"
 FLAGS = build.DEFAULT_FLAGS if "CODESIGN_CFLAGS" in os.environ else \
     ("-O2", "-fPIC", "-shared", "-fno-math-errno", "-ffp-contract=off")
 
-_LIB = {}            # flags -> the loaded function, or None: no usable compiler (one try per process)
+_LIB = {}            # "fn": the loaded function, or None: no usable compiler (one try per process)
 
 
-def _function(flags=FLAGS):
-    """cs_smooth_quantile_rows of the cached library (compiled on first use), or None without a
-    usable C compiler."""
-    if flags not in _LIB:
+def _function():
+    """cs_smooth_quantile_rows of the cached library (build_library: compiled on first use, keyed
+    and verified as every library), or None without a usable C compiler."""
+    if "fn" not in _LIB:
         try:
-            source = drivers.standalone("quantile.c")
-            cc = build.find_compiler()
-            key = digest("quantile", source, ca.__version__, build.compiler_identity(cc), tuple(flags))
-            fn = build.load(build.recorded_library("quantile", key, NAME, list, flags, source)).cs_smooth_quantile_rows
+            lib, _ = build.build_library([], NAME, drivers.standalone("quantile.c"), FLAGS)
         except build.CompilerError:
-            _LIB[flags] = None
+            _LIB["fn"] = None
             return None
+        fn = build.load(lib).cs_smooth_quantile_rows
         fn.restype = ctypes.c_longlong
         fn.argtypes = [ctypes.c_void_p, ctypes.c_longlong, ctypes.c_longlong, ctypes.c_double, ctypes.c_double,
                        ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
-        _LIB[flags] = fn
-    return _LIB[flags]
+        _LIB["fn"] = fn
+    return _LIB["fn"]
 
 
 def available() -> bool:
@@ -66,10 +61,7 @@ def smooth_quantile_rows(Y, share, h, compiled=None):
         if compiled:
             raise build.CompilerError("the compiled smooth quantiles need a C compiler")
         return smoothing.smooth_quantile_rows(Y, share, h)
-    Y = np.ascontiguousarray(Y, dtype=float)
-    if Y.ndim != 2 or Y.shape[1] < 1:
-        raise InputError(f"smooth quantile rows: expected a 2-D array with at least one column, got shape {Y.shape}")
-    smoothing._check_quantile_inputs(Y, share, h)
+    Y = np.ascontiguousarray(smoothing.quantile_rows_input(Y, share, h))     # rows in C order, as the loop reads them
     R, K = Y.shape
     t, G = np.empty(R), np.empty((R, K))
     flat = np.empty(R, dtype=np.int64)

@@ -103,6 +103,16 @@ def _check_quantile_inputs(values, share, h):
         raise InputError("smooth quantile: expected finite values")
 
 
+def quantile_rows_input(Y, share, h) -> np.ndarray:
+    """The rows of smooth_quantile_rows (and of its compiled twin) after checks: a 2-D float array
+    of finite values with at least one column, a share in (0, 1), a bandwidth h > 0."""
+    Y = np.asarray(Y, dtype=float)
+    if Y.ndim != 2 or Y.shape[1] < 1:
+        raise InputError(f"smooth quantile rows: expected a 2-D array with at least one column, got shape {Y.shape}")
+    _check_quantile_inputs(Y, share, h)
+    return Y
+
+
 def smooth_quantile(y, share, h):
     """(t, dt/dy): smooth lower `share`-quantile of real values y, absolute bandwidth h (y's unit).
 
@@ -184,10 +194,7 @@ def smooth_quantile_rows(Y, share, h):
     search (Newton steps in a shrinking bracket) vectorised over the rows: the task rows of an
     NLP need R of these per design, and one pass of array operations costs what one row did.
     A row whose root is an interval (no weight inside the band) takes smooth_quantile's path."""
-    Y = np.asarray(Y, dtype=float)
-    if Y.ndim != 2:
-        raise InputError(f"smooth quantile rows: expected a 2-D array, got shape {Y.shape}")
-    _check_quantile_inputs(Y, share, h)
+    Y = quantile_rows_input(Y, share, h)
     n = Y.shape[1]
     target, tol = share * n, 1e-13 * n
     # the bracket and the start of smooth_quantile, so that each row takes its very steps: where

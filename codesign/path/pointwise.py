@@ -133,14 +133,14 @@ class PathFunctions:
 
 
 def functions_key(model, payload) -> str:
-    """What PathFunctions(model, payload) depends on, without the symbolic model: the arm's files,
-    the technologies (the catalogue's content), the readings, the wrist, the payload (kg; kg m^2;
-    m) and the code that builds the expressions (the key pattern of the evaluators' libraries)."""
+    """What PathFunctions(model, payload) depends on, without the symbolic model: the arm's record
+    and files, the technologies (the catalogue's content), the readings, the wrist and the payload
+    (kg; kg m^2; m), as the evaluators' libraries are keyed. A key within one process (path_functions),
+    so the package's code, which cannot change there, is not part of it."""
     m_pl, I_pl, c_pl = payload
     return digest("path_functions", arm_key(model.arm), model.technologies, repr(model.technology_records),
                   model.catalogue.key, repr(model.readings), model.wrist_delocalised, float(m_pl),
-                  np.asarray(I_pl, dtype=float).tolist(), np.asarray(c_pl, dtype=float).tolist(),
-                  code_fingerprint(("records", "model", "path/pointwise.py")))
+                  np.asarray(I_pl, dtype=float).tolist(), np.asarray(c_pl, dtype=float).tolist())
 
 
 def path_functions(model, payload) -> PathFunctions:
