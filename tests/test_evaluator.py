@@ -2,6 +2,7 @@
 import numpy as np
 import pytest
 
+import codesign.metric.evaluator as evaluator_module
 from codesign.metric.evaluator import WorkspaceEvaluator
 from codesign.model import ArmModel
 
@@ -98,8 +99,21 @@ def test_pose_data_is_cached_by_content_and_recomputed_when_damaged(small_sample
     q2 = small_sample.q.copy()
     q2[0, 1] += 1e-9
     assert ev._pose_data_key(q2) != key
-    # a damaged entry is reported and recomputed, never trusted
+    # within a process, evaluators of the same poses and pose functions share one read-only array
+    # (without reading the cache again); once none is alive, it is gone
+    other = WorkspaceEvaluator(ArmModel(technologies="hd"), small_sample, region)
+    assert np.shares_memory(other.Y, ev.Y) and not other.Y.flags.writeable
+    import gc
+    few = PoseSample(small_sample.q[:50].copy(), small_sample.spec, 75, small_sample.det[:50].copy())
+    alone = WorkspaceEvaluator(model, few, region)
+    few_key = alone._pose_data_key(np.ascontiguousarray(few.q))
+    assert few_key in evaluator_module._LIVE_POSE_DATA
+    del alone
+    gc.collect()
+    assert few_key not in evaluator_module._LIVE_POSE_DATA
+    # a damaged entry is reported and recomputed, never trusted (in a new process: nothing shared)
     entry.write_bytes(b"not an npz")
+    evaluator_module._LIVE_POSE_DATA.clear()
     again = WorkspaceEvaluator(model, small_sample, region)
     assert "unreadable" in capsys.readouterr().err
     assert np.array_equal(again.Y, fresh)

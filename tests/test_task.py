@@ -142,6 +142,61 @@ def test_pareto_front_is_monotone_and_resumable(tmp_path):
 
 
 @pytest.mark.slow
+def test_pareto_front_runs_outward_from_an_anchor(tmp_path, monkeypatch):
+    """A point solved beforehand (the report: the task problem at its own payload) is that point's
+    result; the others are solved once each, warm from their neighbour towards the anchor, and end at
+    the optima of the plain front."""
+    import codesign.study.pareto as pareto
+    from codesign.errors import InputError
+    prob = _load(tmp_path, TASK, "front")         # its own payload: 5 kg
+    given = solve(prob, progress=lambda *a: None).as_dict()
+    assert given["status"] == "converged"
+    calls = []
+    real = pareto.solve
+
+    def recording(problem, *a, **k):
+        calls.append((problem.task.payload_kg, problem.solver.multistart,
+                      np.concatenate([np.atleast_1d(v.initial) for v in problem.variables])))
+        return real(problem, *a, **k)
+    monkeypatch.setattr(pareto, "solve", recording)
+    lines = []
+    values = [2.5, 5.0, 7.5, 8.0]
+    rows = pareto.trace(prob, "payload_kg", values, tmp_path / "anchored", progress=lines.append,
+                        figures=False, anchor=(5.0, given))
+    assert [r["payload_kg"] for r in rows] == values and all(r["status"] == "converged" for r in rows)
+    assert rows[1]["objective"] == given["objective"] and rows[1]["design"] == given["design"]
+    # one solve per other point, one start each: after the anchor in order, then the one before it
+    assert [c[0] for c in calls] == [7.5, 8.0, 2.5] and all(c[1] == 1 for c in calls)
+    x_given = np.concatenate([np.atleast_1d(np.asarray(v, dtype=float)) for v in given["design"].values()])
+    lo = np.concatenate([np.broadcast_to(v.lower, np.shape(v.initial)) for v in prob.variables])
+    hi = np.concatenate([np.broadcast_to(v.upper, np.shape(v.initial)) for v in prob.variables])
+    x_given = np.clip(x_given, lo, hi)
+    assert np.allclose(calls[0][2], x_given) and np.allclose(calls[2][2], x_given)      # warm from the anchor
+    x_75 = np.concatenate([np.atleast_1d(np.asarray(v, dtype=float)) for v in rows[2]["design"].values()])
+    assert np.allclose(calls[1][2], np.clip(x_75, lo, hi))                                # 8 kg warm from 7.5 kg
+    # the anchored point's folder holds the given record, and the front's rows are those of a plain front
+    import json
+    assert json.loads((tmp_path / "anchored" / "point_01" / "result.json").read_text())["objective"] == given["objective"]
+    monkeypatch.setattr(pareto, "solve", real)
+    plain = pareto.trace(prob, "payload_kg", values, tmp_path / "plain", progress=lines.append, figures=False)
+    assert [r["objective"] for r in rows] == pytest.approx([r["objective"] for r in plain], rel=1e-4)
+    # a rerun reuses the warm points (their keys name the anchor); another problem's record is refused
+    n = len(lines)
+    again = pareto.trace(prob, "payload_kg", values, tmp_path / "anchored", progress=lines.append,
+                         figures=False, anchor=(5.0, given))
+    assert [r["objective"] for r in again] == [r["objective"] for r in rows]
+    assert sum("reused" in ln for ln in lines[n:]) == 3
+    with pytest.raises(InputError, match="anchor"):
+        pareto.trace(prob, "payload_kg", values, tmp_path / "other", anchor=(5.0, {**given, "problem": "x"}))
+    # an anchor that did not converge, or at no value of the front, is not used: every point is solved
+    calls.clear()
+    monkeypatch.setattr(pareto, "solve", recording)
+    pareto.trace(prob, "payload_kg", [2.5, 7.5], tmp_path / "unused", progress=lines.append, figures=False,
+                 anchor=(5.0, given))
+    assert [c[0] for c in calls] == [2.5, 7.5] and calls[0][1] == prob.solver.multistart
+
+
+@pytest.mark.slow
 def test_total_mass_constraint_binds(tmp_path):
     free = solve(_load(tmp_path, TASK, "free"), progress=lambda *a: None)
     m_free = free.explanation["total_arm_mass_kg"]

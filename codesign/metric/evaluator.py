@@ -22,6 +22,7 @@ from functools import cached_property
 import ctypes
 import hashlib
 import math
+import weakref
 
 import casadi as ca
 import numpy as np
@@ -42,6 +43,11 @@ _ptr = codegen.ptr
 
 SPEED_OUTPUTS = registry.PROGRAM_OUTPUTS["speed"]
 LIBRARY = "cs_eval"
+# The pose data of this process's live evaluators, by content key (read-only arrays; weak: it keeps
+# none alive). Evaluators whose configurations differ only by technology or readings (a sweep's,
+# the report's) have the same pose data: one array in memory instead of one each (~150 MiB at the
+# default sample), and no second read from the cache (~60 ms: its bytes and their check).
+_LIVE_POSE_DATA: weakref.WeakValueDictionary = weakref.WeakValueDictionary()
 # Columns of the report program (registry.report_outputs): what design_metrics reads, in one pass
 # over the poses (the smooth forms of the speeds, costly powers, are left to the speed program)
 MASS_REPORT = registry.report_outputs(False).names
@@ -252,10 +258,15 @@ class WorkspaceEvaluator:
             return
         q = np.ascontiguousarray(sample.q, dtype=float)
         key = self._pose_data_key(q, sample.poses_digest())
-        # an entry of another width (another column selection) is recomputed, never read as Y
-        Y = cached_arrays("pose_data", key, lambda: {"Y": self._pose_data(q)}, large=True,
-                          valid=lambda a: a["Y"].shape == (q.shape[0], self._width()))["Y"]
-        self.Y = np.ascontiguousarray(Y, dtype=float)
+        Y = _LIVE_POSE_DATA.get(key)
+        if Y is None:
+            # an entry of another width (another column selection) is recomputed, never read as Y
+            Y = cached_arrays("pose_data", key, lambda: {"Y": self._pose_data(q)}, large=True,
+                              valid=lambda a: a["Y"].shape == (q.shape[0], self._width()))["Y"]
+            Y = np.ascontiguousarray(Y, dtype=float)
+            Y.setflags(write=False)            # shared by every evaluator of the same pose data
+            _LIVE_POSE_DATA[key] = Y
+        self.Y = Y
 
     def _pose_data_key(self, q, poses_digest=None) -> str:
         """Content key of the pose data of poses q: the poses, the per-pose functions (their

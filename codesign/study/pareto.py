@@ -5,7 +5,9 @@ acceleration_m_s2, speed_m_s or reach_m; or the `[path]` bound max_cycle_time_s)
 constraint of the solve, and the problem is solved for the best objective. The first
 point uses the problem's multistart; every later point starts from the previous optimum
 (one start, warm along the front), and falls back to the problem's own starts if that
-start does not converge. Each point's result goes to OUT/point_KK/ (the solve's
+start does not converge. A caller that has already solved the problem at one of the values
+(the report: the task problem at its own payload) passes it as the anchor: that point is
+taken as solved and the front runs outward from it, warm in both directions. Each point's result goes to OUT/point_KK/ (the solve's
 usual files) and the front to OUT/pareto.csv, pareto.json and pareto.png after every
 point; a rerun with the same problem, quantity, values and sample reuses the points it
 finds (resumable, like sweeps). OUT is checked before any work and may hold only these
@@ -25,7 +27,7 @@ import numpy as np
 from codesign.errors import InputError
 from codesign.infra.atomic import atomic_write
 from codesign.infra.provenance import code_fingerprint
-from codesign.infra.transaction import check_writable
+from codesign.infra.transaction import check_writable, output_transaction
 from codesign.metric.evaluator_cache import load_sample
 from codesign.problem.task import check_requirement
 from codesign.records.quantities import check_values as distinct
@@ -70,11 +72,16 @@ def owned(name: str) -> bool:
             or re.fullmatch(r"\.?point_\d\d(\..*)?", name) is not None)
 
 
-def trace(problem, quantity, values, out_dir, progress=print, figures=True) -> list:
+def trace(problem, quantity, values, out_dir, progress=print, figures=True, anchor=None) -> list:
     """Solve `problem` at each value of the task requirement `quantity`; returns the front's rows.
     values: checked by check_values; out_dir: checked writable (and free of foreign files) first;
     figures: the front's pareto.png and each point's distribution.png (False: neither, and an
-    earlier run's pareto.png is removed; the report draws its own)."""
+    earlier run's pareto.png is removed; the report draws its own).
+    anchor: (value, result) of a point the caller has already solved (`result`: the result.json
+    record of `problem` itself at that value of `quantity`, e.g. with more starts than a front
+    point gets): if it converged and value is one of `values`, it is that point's result, and the
+    front runs outward from it (the values after it, each warm from the one before; then those
+    before it, each warm from the one after), so no point needs the problem's cold starts."""
     if quantity not in QUANTITIES:
         raise InputError(f"--quantity: expected one of {', '.join(QUANTITIES)}, got {quantity!r}")
     section = "[path]" if quantity in PATH_QUANTITIES else "[task]"
@@ -82,21 +89,104 @@ def trace(problem, quantity, values, out_dir, progress=print, figures=True) -> l
         raise InputError(f"{problem.path}: pareto of {quantity} needs a {section} section (the swept requirement "
                          f"lives there)")
     values = check_values(problem, quantity, values)
+    a = _anchor_index(problem, quantity, values, anchor)
     out = check_writable(out_dir, owned=owned)           # before any work (nothing sampled or solved)
     out.mkdir(parents=True, exist_ok=True)
     sample = load_sample(problem.arm, problem.sample)     # sampling.draw's poses, kept in the cache
-    rows, x_prev = [], None
     code_path = ("path",) if problem.task_path is not None else ()     # the profile's code is in the solve too
-    for k, value in enumerate(values):
+    base_key = {"problem_sha256": problem.sha256, "quantity": quantity, "sample": problem.sample.key(),
+                "readings": problem.readings.as_dict(),
+                "code": code_fingerprint(("records", "model", "metric", "data", "solve", "problem") + code_path)}
+    if problem.task_path is not None:          # a caller may change the file's grid (the report does)
+        base_key["path_grid_points"] = problem.task_path.grid_points
+    if a is not None:
+        base_key["anchor"] = {"value": float(values[a]), "objective": float(anchor[1]["objective"])}
+    # the chains of warm starts: from the first value on, or outward from the anchor
+    chains = [list(range(len(values)))] if a is None else [list(range(a + 1, len(values))), list(range(a - 1, -1, -1))]
+    run = _Front(problem, quantity, out, sample, base_key, progress, figures)
+    rows = {}
+    if a is not None:
+        rows[a] = run.anchored(a, values[a], anchor[1])
+        _write(out, quantity, _done(rows, quantity), problem, figures)
+    for chain in chains:
+        x_prev = None if a is None else _design_vector(anchor[1])
+        for k in chain:
+            row = run.point(k, values[k], x_prev)
+            if row["status"] == CONVERGED:
+                x_prev = _design_vector(row)
+            rows[k] = row
+            _write(out, quantity, _done(rows, quantity), problem, figures)
+    _remove_stale_points(out, len(rows))
+    return _done(rows, quantity)
+
+
+def _anchor_index(problem, quantity, values, anchor) -> int | None:
+    """The index in values of a usable anchor (trace), or None: none given, not converged, or at
+    no value of the front; an anchor of another problem is refused."""
+    if anchor is None:
+        return None
+    value, res = anchor
+    if not isinstance(res, dict) or res.get("problem") != problem.name:
+        raise InputError(f"pareto anchor: expected a result of problem {problem.name!r}, got "
+                         f"{res.get('problem') if isinstance(res, dict) else type(res).__name__!r}")
+    hits = [k for k, v in enumerate(values) if v == float(value)]
+    return hits[0] if hits and res.get("status") == CONVERGED else None
+
+
+def _design_vector(res) -> np.ndarray:
+    """The variables' values of a converged result (or front row), in the problem's order: a warm start."""
+    return np.concatenate([np.atleast_1d(np.asarray(v, dtype=float)) for v in res["design"].values()])
+
+
+def _done(rows: dict, quantity) -> list:
+    """The rows solved so far, in the values' order, with their marginal prices."""
+    out = [rows[k] for k in sorted(rows)]
+    _marginal_prices(out, quantity)
+    return out
+
+
+def _row(quantity, value, res) -> dict:
+    row = {quantity: float(value), "status": res["status"], "objective": res["objective"],
+           "objective_kind": res["objective_kind"], "objective_unit": res["objective_unit"]}
+    if res["status"] == CONVERGED:
+        m, e = res["metrics"], res.get("explanation") or {}
+        row.update({"M_gm_kg": m["M_gm_kg"], "safe_speed_m_s": m.get("safe_speed_m_s"),
+                    "reachable_fraction": m.get("reachable_fraction"),
+                    "median_achievable_safe_speed_m_s": m.get("median_achievable_safe_speed_m_s"),
+                    "total_arm_mass_kg": e.get("total_arm_mass_kg"),
+                    "actuator_mass_kg": e.get("actuator_mass_kg"), "cycle_time_s": m.get("cycle_time_s"),
+                    "design": res["design"]})
+    return row
+
+
+@dataclasses.dataclass(frozen=True)
+class _Front:
+    """What every point of one trace shares: the problem, the swept quantity, the folder, the sample,
+    the points' common key, and where progress and figures go."""
+    problem: object
+    quantity: str
+    out: object
+    sample: object
+    key: dict
+    progress: object
+    figures: bool
+
+    def anchored(self, k, value, res) -> dict:
+        """The anchor's row; its record kept in point_KK/ as a point's (result.json, pareto_key.json)."""
+        self.progress(f"{self.quantity} = {value:g}: the given solve (objective {res['objective']:.6g})")
+        key = {**self.key, "value": float(value), "warm": False, "anchored": True}
+        with output_transaction(self.out / f"point_{k:02d}") as stage:   # whole: no file of an earlier point beside it
+            atomic_write(stage / "result.json", json.dumps(res, indent=2, default=float))
+            atomic_write(stage / "pareto_key.json", json.dumps(key))
+        return _row(self.quantity, value, res)
+
+    def point(self, k, value, x_prev) -> dict:
+        """Point k of the front (warm from x_prev, or the problem's own starts): reused from point_KK/
+        if an earlier run left it with the same key (problem, requirement, sample, readings, code, start)."""
+        problem, quantity, progress = self.problem, self.quantity, self.progress
+        pdir = self.out / f"point_{k:02d}"
+        key = {**self.key, "value": float(value), "warm": x_prev is not None}
         prob = _with_value(problem, quantity, value, x_prev, None if x_prev is None else 1)
-        pdir = out / f"point_{k:02d}"
-        # a point is reused only for the same problem, requirement, sample, readings and code
-        key = {"problem_sha256": problem.sha256, "quantity": quantity, "value": float(value),
-               "sample": problem.sample.key(), "warm": x_prev is not None,
-               "readings": problem.readings.as_dict(),
-               "code": code_fingerprint(("records", "model", "metric", "data", "solve", "problem") + code_path)}
-        if problem.task_path is not None:          # a caller may change the file's grid (the report does)
-            key["path_grid_points"] = problem.task_path.grid_points
         res = None
         if (pdir / "pareto_key.json").exists() and (pdir / "result.json").exists():
             try:
@@ -107,30 +197,15 @@ def trace(problem, quantity, values, out_dir, progress=print, figures=True) -> l
                 res = None
         if res is None:
             progress(f"{quantity} = {value:g} {QUANTITIES[quantity]}")
-            res = solve(prob, pdir, progress=progress, sample=sample, figure=figures).as_dict()
+            res = solve(prob, pdir, progress=progress, sample=self.sample, figure=self.figures).as_dict()
             if x_prev is not None and res["status"] != CONVERGED:
                 # a warm start can stall where the active set changes: the problem's own starts instead
                 progress(f"{quantity} = {value:g}: the warm start ended {res['status']}; "
                          f"{problem.solver.multistart} cold starts")
-                res = solve(_with_value(problem, quantity, value), pdir, progress=progress, sample=sample,
-                            figure=figures).as_dict()
+                res = solve(_with_value(problem, quantity, value), pdir, progress=progress, sample=self.sample,
+                            figure=self.figures).as_dict()
             atomic_write(pdir / "pareto_key.json", json.dumps(key))
-        row = {quantity: float(value), "status": res["status"], "objective": res["objective"],
-               "objective_kind": res["objective_kind"], "objective_unit": res["objective_unit"]}
-        if res["status"] == CONVERGED:
-            m, e = res["metrics"], res.get("explanation") or {}
-            row.update({"M_gm_kg": m["M_gm_kg"], "safe_speed_m_s": m.get("safe_speed_m_s"),
-                        "reachable_fraction": m.get("reachable_fraction"),
-                        "median_achievable_safe_speed_m_s": m.get("median_achievable_safe_speed_m_s"),
-                        "total_arm_mass_kg": e.get("total_arm_mass_kg"),
-                        "actuator_mass_kg": e.get("actuator_mass_kg"), "cycle_time_s": m.get("cycle_time_s"),
-                        "design": res["design"]})
-            x_prev = np.concatenate([np.atleast_1d(np.asarray(v, dtype=float)) for v in res["design"].values()])
-        rows.append(row)
-        _marginal_prices(rows, quantity)
-        _write(out, quantity, rows, problem, figures)
-    _remove_stale_points(out, len(rows))
-    return rows
+        return _row(quantity, value, res)
 
 
 def _remove_stale_points(out, n: int):

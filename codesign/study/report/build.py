@@ -128,7 +128,7 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
             with ctx.timed("task problems (IPOPT solves)"):
                 task_solves = solve_tasks(ctx)
             with ctx.timed("payload Pareto front (IPOPT solves along the front)"):
-                task_front = solve_task_front(ctx)
+                task_front = solve_task_front(ctx, task_solves)
             (cycle_solve,) = lanes[0].result(keep=True)
             (cycle_front,) = lanes[1].result()
             cycle_front = as_front(ctx, cycle_front)

@@ -164,6 +164,9 @@ class ReportContext:
         import matplotlib.pyplot as plt
         for ext in ("png", "pdf"):
             atomic_savefig(fig, self.out / "figures" / f"{name}.{ext}", dpi=DPI)
+            # the layout as the first format laid it out: constrained layout would lay the figure
+            # out again for the PDF (a third of its drawing time), to the same places
+            fig.set_layout_engine("none")
         plt.close(fig)
         self.figures[name] = caption
 

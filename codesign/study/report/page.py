@@ -417,7 +417,9 @@ def _task(a, g, task, fig):
     if any(task.warnings.values()):
         a("")
     a(f"Pareto front of `ur5e_task_{FRONT_TECH}.toml` against the payload ({', '.join(f'{x:g}' for x in FRONT_PAYLOADS)} "
-      f"kg; `codesign pareto`, warm starts along the front). Table `pareto_payload`:")
+      f"kg; `codesign pareto`, warm starts along the front): the point at the file's own payload is the task "
+      f"problem's solve above, and the front runs outward from it, each point warm from its neighbour. "
+      f"Table `pareto_payload`:")
     a("")
     f = task.front
     a(md_table(f, [c for c in ["payload_kg", "status", "objective", "objective_per_unit", "M_gm_kg", "safe_speed_m_s",

@@ -11,6 +11,7 @@ import pandas as pd
 from codesign.infra.provenance import code_fingerprint
 from codesign.problem.loader import load_problem
 from codesign.records.fields import package_data_path
+from codesign.solve.ipopt import CONVERGED
 from codesign.solve.multistart import solve
 from codesign.solve.staged import presolve_band
 from codesign.study.pareto import relative_axis, trace
@@ -70,9 +71,10 @@ def solve_tasks(ctx) -> dict:
     return solves
 
 
-def trace_front(ctx, prob, quantity: str, values, out) -> list:
+def trace_front(ctx, prob, quantity: str, values, out, anchor=None) -> list:
     """codesign.study.pareto.trace of prob over quantity's values (points kept in out), with the
-    report's progress lines, counting the points solved and those reused from an earlier run."""
+    report's progress lines, counting the points solved and those reused from an earlier run;
+    anchor: trace's (a point already solved, the front run outward from it)."""
     shown = ctx.log if ctx.progress else (lambda *a: None)
     reused = []
 
@@ -80,21 +82,29 @@ def trace_front(ctx, prob, quantity: str, values, out) -> list:
         if ": reused " in str(msg):                # trace's line for a point found from an earlier run
             reused.append(msg)
         shown(msg)
-    rows = trace(prob, quantity, values, out, progress=log, figures=False)     # the page draws its own
+    rows = trace(prob, quantity, values, out, progress=log, figures=False, anchor=anchor)   # the page draws its own
+    given = int(anchor is not None and any(r[quantity] == float(anchor[0]) for r in rows)
+                and anchor[1].get("status") == CONVERGED)       # counted where it was solved
     ctx.count_solve(resumed=True, n=len(reused))
-    ctx.count_solve(resumed=False, n=len(rows) - len(reused))
+    ctx.count_solve(resumed=False, n=len(rows) - len(reused) - given)
     return rows
 
 
-def _front(ctx, prob) -> pd.DataFrame:
-    rows = trace_front(ctx, prob, "payload_kg", FRONT_PAYLOADS, ctx.out / "solves" / f"pareto_payload_{FRONT_TECH}")
+def _front(ctx, prob, solves: dict | None = None) -> pd.DataFrame:
+    # the task problem's own solve (more starts) is the front's point at the file's payload, and the
+    # front runs outward from it: one solve fewer, and no point needs cold starts
+    anchor = None if not solves or FRONT_TECH not in solves else (prob.task.payload_kg, solves[FRONT_TECH])
+    rows = trace_front(ctx, prob, "payload_kg", FRONT_PAYLOADS, ctx.out / "solves" / f"pareto_payload_{FRONT_TECH}",
+                       anchor=anchor)
     return pd.DataFrame([{k: v for k, v in r.items() if k != "design"} for r in rows])
 
 
-def solve_task_front(ctx) -> pd.DataFrame:
+def solve_task_front(ctx, solves: dict | None = None) -> pd.DataFrame:
     """The payload front of FRONT_TECH's task problem on the report's sample (the table
-    pareto_payload's rows; points kept in OUT/solves/pareto_payload_<tech>/ and reused on a rerun)."""
-    return _front(ctx, _problem(ctx, FRONT_TECH))
+    pareto_payload's rows; points kept in OUT/solves/pareto_payload_<tech>/ and reused on a rerun).
+    solves: solve_tasks's record; its FRONT_TECH solve is the front's point at that problem's own
+    payload (codesign.study.pareto.trace's anchor). None: every point solved here."""
+    return _front(ctx, _problem(ctx, FRONT_TECH), solves)
 
 
 def task_results(ctx, solves: dict | None = None, front: pd.DataFrame | None = None) -> TaskResults:
@@ -129,7 +139,7 @@ def task_results(ctx, solves: dict | None = None, front: pd.DataFrame | None = N
         constraints = ctx.table("task_constraints", pd.DataFrame(
             cons, columns=["technology", "what", "price_per_unit", "price_unit"]))
         front_problem = _problem(ctx, FRONT_TECH)
-        front = ctx.table("pareto_payload", front if front is not None else _front(ctx, front_problem))
+        front = ctx.table("pareto_payload", front if front is not None else _front(ctx, front_problem, solves))
         hd = solves.get("hd") or {}
         reference = hd.get("objective") if hd.get("status") == "converged" else None
         region = front_problem.objective.region
@@ -162,6 +172,6 @@ def _fig_front(ctx, front, reference=None, region="hands_and_fingers"):
     ctx.figure(f"pareto_payload_{FRONT_TECH}", fig,
                f"Pareto front of problems/ur5e_task_{FRONT_TECH}.toml: the best median achievable safe speed "
                f"({region.replace('_', ' ')}) against the task's payload, by an epsilon-constraint sweep "
-               f"(codesign.study.pareto, warm starts along the front); dashed: the HD optimum of the same "
+               f"(codesign.study.pareto, warm starts outward from the task problem's own solve at its own payload); dashed: the HD optimum of the same "
                f"task's HD file (ur5e_task_hd.toml), right axis: the change from the first payload (%).")
 
