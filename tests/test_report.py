@@ -297,3 +297,24 @@ def test_cycle_front_is_a_front_within_its_bounds(run, run_cli, tmp_path):
     assert f"| {ok.max_cycle_time_s.iloc[0]:.3f} |" in page
     for r in f[f.status != "converged"].itertuples():
         assert f"{r.max_cycle_time_s:.3f} s ({r.status})" in page
+
+
+def test_paper_sections_only(tmp_path):
+    """ReportGrid.beyond_paper off (--fidelity's preset run): sections 1 to 9 and the timing, the same
+    paper analyses as the whole report's, no task problem, front or cycle solved, drawn or tabled."""
+    import dataclasses
+    out = tmp_path / "paper"
+    tables = build_report(out, SPEC, progress=False, grid=dataclasses.replace(GRID, beyond_paper=False))
+    beyond_tables = {"task_designs", "task_constraints", "pareto_payload", "cycle_designs", "cycle_profiles",
+                     "cycle_pareto"}
+    assert set(tables) == set(TABLES) - beyond_tables
+    beyond_figures = {"pareto_payload_gen2", "cycle_speed_profile", "cycle_pareto_gen2"}
+    written = {p.stem for p in (out / "figures").glob("*.png")}
+    assert written == set(FIGURES) - beyond_figures
+    assert not (out / "solves" / "ur5e_task_gen2").exists() and not (out / "solves" / "ur5e_cycle_gen2").exists()
+    page = (out / "results.md").read_text()
+    assert "## 9 Comparison" in page and "## 12 Timing" in page
+    assert "## 10 " not in page and "## 11 " not in page and "(#10-task-problems)" not in page
+    steps = set(tables["timing"].analysis)
+    assert not any(s.startswith(("lane:", "task problems", "payload Pareto", "safe cycle time")) for s in steps)
+    assert "per-joint IPOPT solves (Table 3)" in steps

@@ -104,3 +104,19 @@ def test_front_table_keeps_a_failed_point_without_numbers(tmp_path):
     assert ok.R_100_HD == pytest.approx(14.4 / 4.5) and ok.shorter_cycle_than_hd_100 == pytest.approx(1 - 3.2003 / 3.5)
     assert ok.M_gm_smooth_kg == pytest.approx(4.5 * 1.001) and ok.ratio_j1 == 10.0 and ok.torque_j6_N_m == 20.0
     assert (t.hd_100_cycle_time_s == 3.5).all() and (t.hd_100_M_gm_kg == 14.4).all()
+
+
+def test_cli_fidelity_runs_the_paper_sections_only_under_the_preset(monkeypatch, tmp_path, run_cli):
+    """--fidelity: the default report whole, then the preset's run without sections 10 and 11 (the
+    comparison page reads neither), both handed to the fidelity page."""
+    import codesign.study.report.fidelity as fidelity
+    seen, pages = [], []
+    monkeypatch.setattr(report_pkg, "build_report", lambda out, r: seen.append((out, r)) or {"run": len(seen)})
+    monkeypatch.setattr(fidelity, "write_fidelity", lambda path, d, p, readings, cmd, also: pages.append((d, p)))
+    rc, _, _ = run_cli("report", "--out", tmp_path / "rep", "--samples", "3000", "--quiet",
+                       "--fidelity", tmp_path / "f.md")
+    assert rc == 0 and len(seen) == 2 and pages == [({"run": 1}, {"run": 2})]
+    (_, default), (out2, preset) = seen
+    assert default.grid == ReportGrid() and default.grid.beyond_paper and not default.readings
+    assert preset.grid == ReportGrid(beyond_paper=False) and preset.readings
+    assert str(out2).endswith("preset_paper") and preset.sample == default.sample

@@ -18,8 +18,8 @@ def add_parser(sub):
     p.add_argument("--workers", type=_int_in(1, 1024), help="local worker processes (default: CPU count)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     add_readings_file_options(p)
-    p.add_argument("--fidelity", help="also run the report under the paper preset (into OUT/preset_paper) and "
-                   "write the default-vs-preset comparison page here (e.g. docs/fidelity.md)")
+    p.add_argument("--fidelity", help="also run the paper's analyses (sections 1 to 9) under the paper preset "
+                   "(into OUT/preset_paper) and write the default-vs-preset comparison page here (e.g. docs/fidelity.md)")
     p.set_defaults(func=run)
 
 
@@ -55,17 +55,19 @@ def run(args):
 
 
 def _report_fidelity(args, spec, cmd, tables):
-    """--fidelity FILE: the same report under the paper preset (OUT/preset_paper/), then the
-    side-by-side page (codesign.study.report.fidelity)."""
+    """--fidelity FILE: the paper's analyses (sections 1 to 9: all that the comparison reads) under
+    the paper preset (OUT/preset_paper/), then the side-by-side page (codesign.study.report.fidelity)."""
     # lazy: numpy/casadi/pandas and modules --help does not load
     from codesign.records.readings_file import base_overrides
-    from codesign.study.report import ReportRun, build_report
+    from codesign.study.report import ReportGrid, ReportRun, build_report
     from codesign.study.report.fidelity import write_fidelity
     preset = base_overrides("paper")
     out2 = Path(args.out) / "preset_paper"
+    # the paper's analyses only: the comparison reads no task or cycle table (ReportGrid.beyond_paper)
     t2 = build_report(out2, ReportRun(sample=spec, scheduler=args.scheduler, workers=args.workers,
-                                      progress=not args.quiet, readings=preset,
-                                      command=cmd + "   (second run: --preset paper, into OUT/preset_paper)"))
+                                      progress=not args.quiet, readings=preset, grid=ReportGrid(beyond_paper=False),
+                                      command=cmd + "   (second run: --preset paper, the paper's analyses "
+                                                    "(sections 1 to 9), into OUT/preset_paper)"))
     write_fidelity(args.fidelity, tables, t2, preset, cmd, Path(args.out) / "fidelity.md")
     if not args.quiet:
         print(f"wrote {args.fidelity}")

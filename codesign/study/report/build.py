@@ -93,6 +93,9 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
     SampleSpec as `run` is ReportRun(sample=...), so build_report(out, SampleSpec(n_raw=3000),
     grid=g) is build_report(out, ReportRun(sample=SampleSpec(n_raw=3000), grid=g)).
 
+    With grid.beyond_paper off, sections 10 and 11 (the task problems, the payload front and the
+    safe cycle time) are not run, and the page has sections 1 to 9 and the timing.
+
     Order: the grids of the global-ratio, wrist and reach analyses run as one background sweep,
     and the cycle co-design and its Pareto front each in a lane (a worker process), while this process
     builds its evaluators and solves the per-joint and task problems and the payload front; the
@@ -113,11 +116,12 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
         # one task per model configuration: each worker builds a configuration once
         bg = ctx.sweep_background(GRIDS, global_points(ctx) + wrist_points(ctx) + reach_points(ctx), chunk=10 ** 6,
                                   label="global ratio, wrist and reach grids")
+        beyond = grid.beyond_paper
         # the cycle's solves (the longest chains of solves) in processes of their own beside this one's:
         # the co-design and the front are independent, and one lane for both left a core idle
         lanes = [Lane(ctx, "cycle co-design", [("cycle co-design (IPOPT solve of the task path)", solve_cycle)]),
                  Lane(ctx, "cycle-time Pareto front", [("cycle-time Pareto front (IPOPT solves along the front)",
-                                                        front_record)])]
+                                                        front_record)])] if beyond else []
         with serial_openmp_in_this_thread():       # the workers have both cores
             with ctx.timed("setup: evaluators of this process (8 configurations)"):
                 for t in TECHS:
@@ -125,20 +129,21 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
                     ctx.evaluator(t, wrist=True)
             with ctx.timed("per-joint IPOPT solves (Table 3)"):
                 solves = solve_per_joint(ctx)
-            with ctx.timed("task problems (IPOPT solves)"):
-                task_solves = solve_tasks(ctx)
-            with ctx.timed("payload Pareto front (IPOPT solves along the front)"):
-                task_front = solve_task_front(ctx, task_solves)
-            (cycle_solve,) = lanes[0].result(keep=True)
-            (cycle_front,) = lanes[1].result()
-            cycle_front = as_front(ctx, cycle_front)
+            if beyond:
+                with ctx.timed("task problems (IPOPT solves)"):
+                    task_solves = solve_tasks(ctx)
+                with ctx.timed("payload Pareto front (IPOPT solves along the front)"):
+                    task_front = solve_task_front(ctx, task_solves)
+                (cycle_solve,) = lanes[0].result(keep=True)
+                (cycle_front,) = lanes[1].result()
+                cycle_front = as_front(ctx, cycle_front)
             bg.result()
         gr = global_ratio(ctx)
         # the cycle section's fixed-design profiles (the section-1 optima, so only now) in the co-design's
         # lane, whose process has the path's NLP built, while this process does the rest and draws
         checks = lanes[0].then("safe cycle time: fixed designs", [
             (CHECKS_STEP,
-             functools.partial(cycle_checks, designs=gr.designs(), solved=cycle_solve))])
+             functools.partial(cycle_checks, designs=gr.designs(), solved=cycle_solve))]) if beyond else None
         wr = wrist_at_elbow(ctx, gr)
         rm = reach_map(ctx)
         bg = ctx.sweep_background(SENS, sensitivity_points(ctx, gr, rm), chunk=2 * grid.window_points,
@@ -147,14 +152,16 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
             pj = per_joint(ctx, gr, solves)
             ss = safe_speeds(ctx, gr)
             rf = reachable(ctx, gr)
-            tk = task_results(ctx, task_solves, task_front)
+            tk = task_results(ctx, task_solves, task_front) if beyond else None
             dist = distribution(ctx, gr)
             with ctx.timed("figures (PNG + PDF)"):
                 ctx.draw_deferred()
-            (cycle_checked,) = checks.result()
-            cy = cycle_results(ctx, gr, cycle_solve, cycle_front, cycle_checked)
-            with ctx.timed("figures of the safe cycle time (PNG + PDF)"):
-                ctx.draw_deferred()
+            cy = None
+            if beyond:
+                (cycle_checked,) = checks.result()
+                cy = cycle_results(ctx, gr, cycle_solve, cycle_front, cycle_checked)
+                with ctx.timed("figures of the safe cycle time (PNG + PDF)"):
+                    ctx.draw_deferred()
             bg.result()
         ctx.defer_figures = False
         sens = sensitivity(ctx, gr, rm)

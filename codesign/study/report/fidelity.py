@@ -89,7 +89,8 @@ def fidelity_page(default: dict, preset: dict, preset_readings: dict, command: s
     a("")
     n = {k: int(T["global_ratio_sweep"].n_poses.iloc[0]) for k, T in runs.items()
          if "n_poses" in T["global_ratio_sweep"]}
-    a("Two runs of the same report (docs/results.md is the first): **default** = the readings of docs/model.md "
+    a("Two runs of the report's analyses of the paper (docs/results.md is the first, with every section; the "
+      "preset's run has sections 1 to 9, all that this page reads): **default** = the readings of docs/model.md "
       "(the published UR5e link masses); **preset** = `--preset paper` (docs/calibration.md), the readings "
       + ", ".join(f"`{k} = {v}`" for k, v in preset_readings.items()) + ", fitted to the paper's Table 4. "
       + (f"Both on the same sample ({n.get('default', 0):,} poses). " if n else "")

@@ -46,6 +46,10 @@ class ReportGrid:
     # on the same path and grid, tightest first (the first point gets ReportGrid.multistart starts,
     # each later one a warm start); (): no front
     cycle_front: tuple = (0.88, 0.92, 0.96, 1.0)
+    # sections 10 and 11 (the task problems with their payload front, the safe cycle time): the
+    # analyses beyond the paper's. Off for --fidelity's preset run, whose comparison page reads the
+    # paper's analyses only (`codesign report --out DIR --preset paper` gives the whole report under the preset)
+    beyond_paper: bool = True
 
 
 def ratio_grid(tech, n):
