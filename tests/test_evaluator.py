@@ -174,7 +174,9 @@ def test_a_pose_data_entry_of_another_width_is_recomputed(small_sample, tmp_path
     planted = cached_arrays("pose_data", ev._pose_data_key(q), lambda: {"Y": np.zeros((q.shape[0], ev.factored.n_y_full))},
                             large=True)
     assert planted["Y"].shape[1] != ev.n_y
+    evaluator_module._LIVE_POSE_DATA.clear()     # as in a new process: the pose data comes from the cache
     again = WorkspaceEvaluator(model, small_sample)               # the library is found again by its record
+    assert not np.shares_memory(again.Y, ev.Y)
     assert again.Y.shape == (q.shape[0], ev.n_y)
     assert np.array_equal(again.Y, ev.Y)
 

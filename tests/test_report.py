@@ -304,11 +304,17 @@ def test_paper_sections_only(tmp_path):
     paper analyses as the whole report's, no task problem, front or cycle solved, drawn or tabled."""
     import dataclasses
     out = tmp_path / "paper"
+    # an earlier whole report's section 10 and 11 files in the folder are not left beside the new page
+    for stale in (out / "tables" / "cycle_designs.csv", out / "figures" / "cycle_pareto_gen2.pdf"):
+        stale.parent.mkdir(parents=True, exist_ok=True)
+        stale.write_text("stale")
     tables = build_report(out, SPEC, progress=False, grid=dataclasses.replace(GRID, beyond_paper=False))
     beyond_tables = {"task_designs", "task_constraints", "pareto_payload", "cycle_designs", "cycle_profiles",
                      "cycle_pareto"}
     assert set(tables) == set(TABLES) - beyond_tables
+    assert {p.stem for p in (out / "tables").glob("*.csv")} == set(TABLES) - beyond_tables
     beyond_figures = {"pareto_payload_gen2", "cycle_speed_profile", "cycle_pareto_gen2"}
+    assert not any((out / "figures").glob("cycle_pareto_gen2.*"))
     written = {p.stem for p in (out / "figures").glob("*.png")}
     assert written == set(FIGURES) - beyond_figures
     assert not (out / "solves" / "ur5e_task_gen2").exists() and not (out / "solves" / "ur5e_cycle_gen2").exists()

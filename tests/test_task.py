@@ -188,12 +188,19 @@ def test_pareto_front_runs_outward_from_an_anchor(tmp_path, monkeypatch):
     assert sum("reused" in ln for ln in lines[n:]) == 3
     with pytest.raises(InputError, match="anchor"):
         pareto.trace(prob, "payload_kg", values, tmp_path / "other", anchor=(5.0, {**given, "problem": "x"}))
+    other_sample = {**given, "provenance": {**given["provenance"], "sample_n_raw": 2 * prob.sample.n_raw}}
+    with pytest.raises(InputError, match="sample_n_raw"):
+        pareto.trace(prob, "payload_kg", values, tmp_path / "other", anchor=(5.0, other_sample))
     # an anchor that did not converge, or at no value of the front, is not used: every point is solved
     calls.clear()
     monkeypatch.setattr(pareto, "solve", recording)
+    n = len(lines)
     pareto.trace(prob, "payload_kg", [2.5, 7.5], tmp_path / "unused", progress=lines.append, figures=False,
                  anchor=(5.0, given))
     assert [c[0] for c in calls] == [2.5, 7.5] and calls[0][1] == prob.solver.multistart
+    assert any("not used" in ln for ln in lines[n:])
+    # the anchored point's record is strict JSON, as a solve writes it
+    json.loads((tmp_path / "anchored" / "point_01" / "result.json").read_text(), parse_constant=pytest.fail)
 
 
 @pytest.mark.slow

@@ -25,6 +25,7 @@ import shutil
 import numpy as np
 
 from codesign.errors import InputError
+from codesign.infra import jsonio
 from codesign.infra.atomic import atomic_write
 from codesign.infra.provenance import code_fingerprint
 from codesign.infra.transaction import check_writable, output_transaction
@@ -90,12 +91,15 @@ def trace(problem, quantity, values, out_dir, progress=print, figures=True, anch
                          f"lives there)")
     values = check_values(problem, quantity, values)
     a = _anchor_index(problem, quantity, values, anchor)
+    if anchor is not None and a is None:
+        progress(f"{quantity} = {float(anchor[0]):g}: the given solve is not used (status "
+                 f"{anchor[1].get('status')!r}, or not a value of the front); every point is solved")
     out = check_writable(out_dir, owned=owned)           # before any work (nothing sampled or solved)
     out.mkdir(parents=True, exist_ok=True)
     sample = load_sample(problem.arm, problem.sample)     # sampling.draw's poses, kept in the cache
     code_path = ("path",) if problem.task_path is not None else ()     # the profile's code is in the solve too
     base_key = {"problem_sha256": problem.sha256, "quantity": quantity, "sample": problem.sample.key(),
-                "readings": problem.readings.as_dict(),
+                "readings": problem.readings.as_dict(), "multistart": problem.solver.multistart,
                 "code": code_fingerprint(("records", "model", "metric", "data", "solve", "problem") + code_path)}
     if problem.task_path is not None:          # a caller may change the file's grid (the report does)
         base_key["path_grid_points"] = problem.task_path.grid_points
@@ -129,6 +133,13 @@ def _anchor_index(problem, quantity, values, anchor) -> int | None:
     if not isinstance(res, dict) or res.get("problem") != problem.name:
         raise InputError(f"pareto anchor: expected a result of problem {problem.name!r}, got "
                          f"{res.get('problem') if isinstance(res, dict) else type(res).__name__!r}")
+    prov = res.get("provenance") or {}
+    own = {"sample_n_raw": problem.sample.n_raw, "seed": problem.sample.seed,
+           "readings": json.loads(json.dumps(problem.readings.as_dict(), default=float))}
+    got = {k: json.loads(json.dumps(prov.get(k), default=float)) for k in own}
+    if got != own:
+        bad = ", ".join(k for k in own if got[k] != own[k])
+        raise InputError(f"pareto anchor: the result of {problem.name!r} was solved with another {bad} than the front's")
     hits = [k for k, v in enumerate(values) if v == float(value)]
     return hits[0] if hits and res.get("status") == CONVERGED else None
 
@@ -176,7 +187,7 @@ class _Front:
         self.progress(f"{self.quantity} = {value:g}: the given solve (objective {res['objective']:.6g})")
         key = {**self.key, "value": float(value), "warm": False, "anchored": True}
         with output_transaction(self.out / f"point_{k:02d}") as stage:   # whole: no file of an earlier point beside it
-            atomic_write(stage / "result.json", json.dumps(res, indent=2, default=float))
+            atomic_write(stage / "result.json", jsonio.dumps(res, indent=2, default=float))   # as a solve writes it
             atomic_write(stage / "pareto_key.json", json.dumps(key))
         return _row(self.quantity, value, res)
 

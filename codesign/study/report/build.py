@@ -19,7 +19,7 @@ from codesign.study.report.cycle import CHECKS_STEP, cycle_checks, cycle_results
 from codesign.study.report.cycle_front import as_front, front_record
 from codesign.study.report.distribution import distribution
 from codesign.study.report.global_ratio import global_points, global_ratio
-from codesign.study.report.grids import GRIDS, TECHS, ReportGrid
+from codesign.study.report.grids import BEYOND_PAPER_FIGURES, BEYOND_PAPER_TABLES, GRIDS, TECHS, ReportGrid
 from codesign.study.report.lane import Lane
 from codesign.study.report.page import PageInputs, write_page
 from codesign.study.report.parallel import one_thread_per_worker, serial_openmp_in_this_thread
@@ -178,6 +178,12 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
                                reachable=rf, distribution=dist, sensitivity=sens, comparison=pc, timing=tm,
                                compiled=compiled, task=tk, cycle=cy, docs_page=docs_page))
     t_page = time.perf_counter() - t_page
+    if not grid.beyond_paper:       # an earlier whole report's sections 10 and 11 beside a page without them
+        for name in BEYOND_PAPER_TABLES:
+            (ctx.out / "tables" / f"{name}.csv").unlink(missing_ok=True)
+        for name in BEYOND_PAPER_FIGURES:
+            for ext in ("png", "pdf"):
+                (ctx.out / "figures" / f"{name}.{ext}").unlink(missing_ok=True)
     if progress:
         print("\ntiming breakdown (wall s; background sweeps overlap the rows after them):")
         for r in tm.itertuples():

@@ -419,10 +419,13 @@ def _task(a, g, task, fig):
             a(f"* **Warning ({t}):** {w}")
     if any(task.warnings.values()):
         a("")
+    st = task.designs.set_index("technology").status.get(FRONT_TECH)
+    how = ("the point at the file's own payload is the task problem's solve above, and the front runs outward "
+           "from it, each point warm from its neighbour" if st == "converged" else
+           f"the task problem's solve above ended {st}, so the front's first point has its own starts and each "
+           "later one a warm start from the one before")
     a(f"Pareto front of `ur5e_task_{FRONT_TECH}.toml` against the payload ({', '.join(f'{x:g}' for x in FRONT_PAYLOADS)} "
-      f"kg; `codesign pareto`, warm starts along the front): the point at the file's own payload is the task "
-      f"problem's solve above, and the front runs outward from it, each point warm from its neighbour. "
-      f"Table `pareto_payload`:")
+      f"kg; `codesign pareto`, warm starts along the front): {how}. Table `pareto_payload`:")
     a("")
     f = task.front
     a(md_table(f, [c for c in ["payload_kg", "status", "objective", "objective_per_unit", "M_gm_kg", "safe_speed_m_s",
