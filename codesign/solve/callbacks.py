@@ -35,10 +35,10 @@ def _arg(buf) -> np.ndarray:
 
 
 def _put(buf, values):
-    """Write values (flat, column-major for a matrix) into an output buffer of eval_buffer; CasADi
-    passes none (or an empty one) for an output it does not need."""
+    """Write values (a scalar, vector or matrix: its nonzeros column-major) into an output buffer of
+    eval_buffer; CasADi passes none (or an empty one) for an output it does not need."""
     if buf is not None and len(buf):
-        np.frombuffer(buf, dtype=float)[:] = values
+        np.frombuffer(buf, dtype=float)[:] = np.asarray(values, dtype=float).ravel(order="F")
 
 
 class Cached:
@@ -121,7 +121,7 @@ class _Hessian(ca.Callback):
     def has_eval_buffer(self): return True
 
     def eval_buffer(self, arg, res):
-        _put(res[0], np.asarray(self.hessian(_arg(arg[0])), dtype=float).ravel(order="F"))
+        _put(res[0], self.hessian(_arg(arg[0])))
         _put(res[1], 0.0)
         return 0
 
@@ -200,7 +200,7 @@ class _VectorJacobian(ca.Callback):
     def has_eval_buffer(self): return True
 
     def eval_buffer(self, arg, res):
-        _put(res[0], np.asarray(self.cached(_arg(arg[0]))[1], dtype=float).ravel(order="F"))
+        _put(res[0], self.cached(_arg(arg[0]))[1])
         return 0
 
 
@@ -229,7 +229,7 @@ class VectorCallback(ca.Callback):
     def has_eval_buffer(self): return True
 
     def eval_buffer(self, arg, res):
-        _put(res[0], np.asarray(self.cached(_arg(arg[0]))[0], dtype=float).ravel(order="F"))
+        _put(res[0], self.cached(_arg(arg[0]))[0])
         return 0
 
 

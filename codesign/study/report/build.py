@@ -178,7 +178,7 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
                                reachable=rf, distribution=dist, sensitivity=sens, comparison=pc, timing=tm,
                                compiled=compiled, task=tk, cycle=cy, docs_page=docs_page))
     t_page = time.perf_counter() - t_page
-    if not grid.beyond_paper:       # an earlier whole report's sections 10 and 11 beside a page without them
+    if not beyond:                  # an earlier whole report's sections 10 and 11 beside a page without them
         for name in BEYOND_PAPER_TABLES:
             (ctx.out / "tables" / f"{name}.csv").unlink(missing_ok=True)
         for name in BEYOND_PAPER_FIGURES:

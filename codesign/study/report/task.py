@@ -11,7 +11,6 @@ import pandas as pd
 from codesign.infra.provenance import code_fingerprint
 from codesign.problem.loader import load_problem
 from codesign.records.fields import package_data_path
-from codesign.solve.ipopt import CONVERGED
 from codesign.solve.multistart import solve
 from codesign.solve.staged import presolve_band
 from codesign.study.pareto import relative_axis, trace
@@ -76,17 +75,17 @@ def trace_front(ctx, prob, quantity: str, values, out, anchor=None) -> list:
     report's progress lines, counting the points solved and those reused from an earlier run;
     anchor: trace's (a point already solved, the front run outward from it)."""
     shown = ctx.log if ctx.progress else (lambda *a: None)
-    reused = []
+    reused, given = [], []
 
     def log(msg):
         if ": reused " in str(msg):                # trace's line for a point found from an earlier run
             reused.append(msg)
+        if ": the given solve " in str(msg):       # ... for the anchor's point (counted where it was solved)
+            given.append(msg)
         shown(msg)
     rows = trace(prob, quantity, values, out, progress=log, figures=False, anchor=anchor)   # the page draws its own
-    given = int(anchor is not None and any(r[quantity] == float(anchor[0]) for r in rows)
-                and anchor[1].get("status") == CONVERGED)       # counted where it was solved
     ctx.count_solve(resumed=True, n=len(reused))
-    ctx.count_solve(resumed=False, n=len(rows) - len(reused) - given)
+    ctx.count_solve(resumed=False, n=len(rows) - len(reused) - len(given))
     return rows
 
 
@@ -172,6 +171,6 @@ def _fig_front(ctx, front, reference=None, region="hands_and_fingers"):
     ctx.figure(f"pareto_payload_{FRONT_TECH}", fig,
                f"Pareto front of problems/ur5e_task_{FRONT_TECH}.toml: the best median achievable safe speed "
                f"({region.replace('_', ' ')}) against the task's payload, by an epsilon-constraint sweep "
-               f"(codesign.study.pareto, warm starts outward from the task problem's own solve at its own payload); dashed: the HD optimum of the same "
-               f"task's HD file (ur5e_task_hd.toml), right axis: the change from the first payload (%).")
+               f"(codesign.study.pareto, warm starts outward from the task problem's own solve at its own "
+               f"payload); dashed: the HD optimum of the same task's HD file (ur5e_task_hd.toml), right axis: the change from the first payload (%).")
 
