@@ -106,6 +106,19 @@ def test_front_table_keeps_a_failed_point_without_numbers(tmp_path):
     assert (t.hd_100_cycle_time_s == 3.5).all() and (t.hd_100_M_gm_kg == 14.4).all()
 
 
+def test_cli_paper_only_runs_sections_1_to_9(monkeypatch, tmp_path, run_cli):
+    """--paper-only: the report without sections 10 and 11 (ReportGrid.beyond_paper off), the flag in
+    the page's command; without it the whole report."""
+    seen = []
+    monkeypatch.setattr(report_pkg, "build_report", lambda out, r: seen.append(r) or {})
+    for flag in (["--paper-only"], []):
+        rc, _, _ = run_cli("report", "--out", tmp_path / "rep", "--samples", "3000", "--quiet", *flag)
+        assert rc == 0
+    only, whole = seen
+    assert only.grid == ReportGrid(beyond_paper=False) and only.command.endswith(" --paper-only")
+    assert whole.grid == ReportGrid() and "--paper-only" not in whole.command
+
+
 def test_cli_fidelity_runs_the_paper_sections_only_under_the_preset(monkeypatch, tmp_path, run_cli):
     """--fidelity: the default report whole, then the preset's run without sections 10 and 11 (the
     comparison page reads neither), both handed to the fidelity page."""

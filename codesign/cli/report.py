@@ -18,6 +18,9 @@ def add_parser(sub):
     p.add_argument("--workers", type=_int_in(1, 1024), help="local worker processes (default: CPU count)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     add_readings_file_options(p)
+    p.add_argument("--paper-only", action="store_true",
+                   help="only the paper's analyses (sections 1 to 9 and the timing; no task problems, payload "
+                        "front or safe cycle time)")
     p.add_argument("--fidelity", help="also run the paper's analyses (sections 1 to 9) under the paper preset "
                    "(into OUT/preset_paper) and write the default-vs-preset comparison page here (e.g. docs/fidelity.md)")
     p.set_defaults(func=run)
@@ -31,13 +34,14 @@ def run(args):
         if target:
             check_writable_file(target, option=option)
     # lazy: numpy/casadi/pandas, not for --help
-    from codesign.study.report import ReportRun, build_report
+    from codesign.study.report import ReportGrid, ReportRun, build_report
     cmd = f"codesign report --out {args.out}"
     cmd += f" --samples {args.samples}" if args.samples != DEFAULT_N_RAW else ""
     cmd += f" --seed {args.seed}" if args.seed != DEFAULT_SEED else ""
     cmd += f" --docs {args.docs}" if args.docs else ""
     cmd += f" --preset {args.preset}" if args.preset else ""
     cmd += f" --readings-file {args.readings_file}" if args.readings_file else ""
+    cmd += " --paper-only" if args.paper_only else ""
     cmd += f" --fidelity {args.fidelity}" if args.fidelity else ""
     # lazy: not loaded by --help (+32 modules)
     from codesign.records.readings_file import base_overrides
@@ -48,7 +52,7 @@ def run(args):
     spec = SampleSpec(n_raw=args.samples, seed=args.seed)
     tables = build_report(args.out, ReportRun(sample=spec, docs_page=args.docs, scheduler=args.scheduler,
                                               workers=args.workers, progress=not args.quiet, command=cmd,
-                                              readings=readings))
+                                              readings=readings, grid=ReportGrid(beyond_paper=not args.paper_only)))
     if args.fidelity:
         _report_fidelity(args, spec, cmd, tables)
     return 0
