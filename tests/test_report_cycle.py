@@ -40,3 +40,30 @@ def test_limiting_shares_count_points_by_family_without_segment_ends():
     shares = limiting_shares(pd.DataFrame({"limiting": labels}))
     assert list(shares) == list(FAMILIES)
     assert shares == pytest.approx({"safety": 3 / 7, "torque": 2 / 7, "motor_envelope": 1 / 7, "motor_speed": 1 / 7})
+
+
+def test_the_sections_profiles_solve_the_ik_once_per_grid_and_reach(monkeypatch):
+    """_Cycles solves the straight segments' IK once per grid and reach, for every technology: the
+    IK is the arm's (its kinematics and reach), so another model's grids are those it would solve itself."""
+    import dataclasses
+
+    import codesign.path.cycle as path_cycle
+    from codesign.path.geometry import segment_grids
+    from codesign.study.report.cycle import _Cycles
+    prob = load_problem(problem_path())
+    prob = dataclasses.replace(prob, task_path=dataclasses.replace(prob.task_path, grid_points=4))
+    calls = []
+    monkeypatch.setattr(path_cycle, "segment_grids", lambda *a: calls.append(a[3]) or segment_grids(*a))
+    cycles = _Cycles(prob)
+    models = [cycles.model("hd"), cycles.model("gen2")]
+    for m, r in zip(models, (100.0, 150.0)):
+        row, _ = cycles.evaluate(m, m.design(ratio=r))
+        assert row["status"] == "converged"
+    assert sorted(calls) == [4, 8]                        # N and 2N, once each
+    for N in (4, 8):
+        shared = {id(c.grids) for (_, n, _), c in cycles.cycles.items() if n == N}
+        assert len(shared) == 1
+        own = segment_grids(prob.task_path, models[1], models[1].design(ratio=150.0), N)
+        for a, b in zip(cycles.grids[(False, N, models[1].layout.reach_of(models[1].design()))], own):
+            for f in ("q", "dq", "ddq"):
+                assert np.allclose(getattr(a, f), getattr(b, f), rtol=0, atol=1e-12)

@@ -33,16 +33,17 @@ class NotConverged(InputError):
 
 
 class PathCycle:
-    def __init__(self, model, spec, p_nominal=None, grid_points=None, compiled=None, options=None):
+    def __init__(self, model, spec, p_nominal=None, grid_points=None, compiled=None, options=None, grids=None):
         """model: an ArmModel; spec: a PathSpec; p_nominal: the design at which straight segments are
         solved by IK (default the model's default design); grid_points: intervals per segment
         (default spec.grid_points); compiled: the per-point functions from C (True), CasADi's SX
         virtual machine (False) or C where a compiler works (None; PathProgram); options: IPOPT
-        options of the profile NLP."""
+        options of the profile NLP; grids: the segments' SegmentGrids if already solved (another
+        PathCycle's `grids` of the same kinematics, reach and grid: the IK depends on nothing else)."""
         self.model, self.spec = model, spec
         self.N = int(grid_points or spec.grid_points)
         p_nominal = model.design() if p_nominal is None else np.asarray(p_nominal, dtype=float)
-        self.grids = segment_grids(spec, model, p_nominal, self.N)
+        self.grids = segment_grids(spec, model, p_nominal, self.N) if grids is None else grids
         self.regions = [model.catalogue.region(s.region) for s in spec.segments]
         self.program = PathProgram(model, spec.payload, self.grids, self.regions, compiled)
         self.nlp = ToppNLP.shared(model.n, [self.N] * len(spec.segments), [s.dwell_s for s in spec.segments], options)

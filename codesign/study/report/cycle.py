@@ -114,6 +114,7 @@ class _Cycles:
 
     def __init__(self, prob):
         self.prob, self.models, self.cycles = prob, {}, {}
+        self.grids = {}             # (wrist, N, reach) -> the segments' grids: the IK is the arm's, not the actuators'
 
     def model(self, technologies, wrist=False):
         techs = tuple(np.atleast_1d(technologies))
@@ -125,9 +126,12 @@ class _Cycles:
         return self.models[key]
 
     def solve(self, model, p, N):
-        key = (id(model), N, float(model.layout.reach_of(p)))
+        reach = float(model.layout.reach_of(p))
+        key = (id(model), N, reach)
         if key not in self.cycles:
-            self.cycles[key] = PathCycle(model, self.prob.task_path, p, N)
+            where = (model.wrist_delocalised, N, reach)
+            self.cycles[key] = cyc = PathCycle(model, self.prob.task_path, p, N, grids=self.grids.get(where))
+            self.grids[where] = cyc.grids
         cyc = self.cycles[key]
         sol, Y, D = cyc.solve(p, warm=False)
         return sol, (cyc.table(sol, Y, D) if sol.converged else None)
