@@ -27,8 +27,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import resource
-import signal
 import statistics
 import subprocess
 import sys
@@ -37,14 +35,10 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+import timed_run  # noqa: E402
 from bench_joint_solve import machine  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
-
-
-def _children_cpu() -> float:
-    r = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return r.ru_utime + r.ru_stime
 
 
 def checkout(rev: str, into: Path) -> Path:
@@ -60,28 +54,13 @@ def checkout(rev: str, into: Path) -> Path:
 
 def run_report(code: Path, out: Path, args: list[str]) -> dict:
     """One `codesign report --out OUT` of the code in `code` (its own PYTHONPATH); wall and CPU seconds."""
-    env = {**os.environ, "PYTHONPATH": str(code)}
-    load0 = os.getloadavg()[0]
-    cpu0, t0 = _children_cpu(), time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-m", "codesign.cli", "report", "--out", str(out), "--quiet", *args],
-                            cwd=code, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            start_new_session=True)         # its own group: ended whole on Ctrl-C
-    try:
-        _, err = proc.communicate()
-    except BaseException:
-        os.killpg(proc.pid, signal.SIGTERM)
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
-        raise
-    wall, cpu = time.perf_counter() - t0, _children_cpu() - cpu0
-    if proc.returncode:
-        tail = err.decode(errors="replace").strip().splitlines()[-5:]
-        raise SystemExit(f"bench_report_sbs: the report of {code} failed (exit {proc.returncode}):\n  "
+    r = timed_run.run([sys.executable, "-m", "codesign.cli", "report", "--out", str(out), "--quiet", *args],
+                      cwd=code, env={**os.environ, "PYTHONPATH": str(code)})
+    if r["returncode"]:
+        tail = r["stderr"].strip().splitlines()[-5:]
+        raise SystemExit(f"bench_report_sbs: the report of {code} failed (exit {r['returncode']}):\n  "
                          + "\n  ".join(tail))
-    return {"wall_s": wall, "cpu_s": cpu, "load_start": load0, "load_end": os.getloadavg()[0]}
+    return r
 
 
 def main(argv=None):
@@ -97,8 +76,7 @@ def main(argv=None):
     a = ap.parse_args(argv)
     if a.rounds < 1:
         ap.error("--rounds: expected an integer >= 1")
-    # SIGTERM as Ctrl-C: the running report's group is ended and the folders removed (finally)
-    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    timed_run.sigterm_as_interrupt()       # the running report's group ended, the folders removed
     print(f"machine: {machine()}")
     with tempfile.TemporaryDirectory(prefix="bench_report_sbs_") as tmp:
         tmp = Path(tmp)
