@@ -76,7 +76,6 @@ def main(argv=None):
     a = ap.parse_args(argv)
     if a.rounds < 1:
         ap.error("--rounds: expected an integer >= 1")
-    timed_run.sigterm_as_interrupt()       # the running report's group ended, the folders removed
     print(f"machine: {machine()}")
     with tempfile.TemporaryDirectory(prefix="bench_report_sbs_") as tmp:
         tmp = Path(tmp)
@@ -109,7 +108,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    try:
-        main()
-    except KeyboardInterrupt:
-        sys.exit(130)
+    timed_run.run_main(main)

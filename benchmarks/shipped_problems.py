@@ -44,7 +44,6 @@ def main(argv=None):
     ap.add_argument("--samples", type=int, help="override every problem's sample size (codesign solve --samples)")
     a = ap.parse_args(argv)
     names = a.names or sorted(p.stem for p in (ROOT / "problems").glob("*.toml") if p.stem not in NOT_SOLVED)
-    timed_run.sigterm_as_interrupt()
     print(f"machine: {machine()}", flush=True)
     rows = []
     with tempfile.TemporaryDirectory(prefix="shipped_problems_") as tmp:
@@ -71,7 +70,4 @@ def main(argv=None):
 
 
 if __name__ == "__main__":
-    try:
-        main()
-    except KeyboardInterrupt:
-        sys.exit(130)
+    timed_run.run_main(main)

@@ -8,6 +8,7 @@ import os
 import resource
 import signal
 import subprocess
+import sys
 import time
 
 
@@ -16,12 +17,16 @@ def _children_cpu() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def sigterm_as_interrupt():
-    """SIGTERM raises KeyboardInterrupt in this process, so that run()'s cleanup and the caller's
-    `finally` (temporary folders) run as on Ctrl-C."""
+def run_main(main):
+    """A benchmark's entry point: main() with SIGTERM raising KeyboardInterrupt (so that run()'s
+    cleanup and main's `finally`, its temporary folders, run as on Ctrl-C); exit 130 on either."""
     def _raise(*_):
         raise KeyboardInterrupt
     signal.signal(signal.SIGTERM, _raise)
+    try:
+        main()
+    except KeyboardInterrupt:
+        sys.exit(130)
 
 
 def run(cmd: list[str], cwd=None, env=None) -> dict:
