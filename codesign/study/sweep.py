@@ -279,7 +279,14 @@ def _stop(ex, futs):
             p.join(timeout=5)
             if p.is_alive():
                 p.kill()
+        manager = getattr(ex, "_executor_manager_thread", None)
         ex.shutdown(wait=False)          # the pool is broken now: its pending tasks fail, none runs
+        # Its manager thread then closes the pool's wakeup pipe. Wait for it: Python 3.11's exit hook
+        # (concurrent.futures.process._python_exit) writes to that pipe without the pool's lock, and
+        # racing the close it prints "OSError: [Errno 9] Bad file descriptor" as the process ends
+        # (later Pythons take a lock there: CPython gh-125451)
+        if manager is not None:
+            manager.join(timeout=5)
 
 
 def load_points(out_dir) -> dict:
