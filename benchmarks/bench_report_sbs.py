@@ -79,13 +79,18 @@ def main(argv=None):
     print(f"machine: {machine()}")
     with tempfile.TemporaryDirectory(prefix="bench_report_sbs_") as tmp:
         tmp = Path(tmp)
-        code = {"baseline": checkout(a.baseline, tmp / "baseline"), "this": REPO, "this_paper": REPO}
-        flags = {"baseline": [], "this": [], "this_paper": ["--paper-only"]}
-        names = {"baseline": a.baseline, "this": "this checkout", "this_paper": "this --paper-only"}
+        # who -> (the code's folder, its report's own flags, its name in the output)
+        runner = {"baseline": (checkout(a.baseline, tmp / "baseline"), [], a.baseline),
+                  "this": (REPO, [], "this checkout"), "this_paper": (REPO, ["--paper-only"], "this --paper-only")}
+        names = {who: name for who, (_, _, name) in runner.items()}
+
+        def report(who, out):
+            code, flags, _ = runner[who]
+            return run_report(code, out, flags + extra)
         mine = {"all": ["this"], "paper": ["this_paper"], "both": ["this", "this_paper"]}[a.sections]
         if not a.no_warmup:                    # one run per code: --paper-only's caches are the whole run's
             for who in ("baseline", mine[0]):
-                r = run_report(code[who], tmp / f"warmup_{who}", flags[who] + extra)
+                r = report(who, tmp / f"warmup_{who}")
                 print(f"warm-up {names[who]:<18s} wall {r['wall_s']:7.1f} s  (not counted)", flush=True)
         order = []
         for k in range(a.rounds):              # baseline first, then last, then first, ...
@@ -94,7 +99,7 @@ def main(argv=None):
         print(f"{'code':<18s} {'start':>8s} {'wall (s)':>9s} {'CPU (s)':>9s}  load start -> end")
         for k, who in enumerate(order):
             start = time.strftime("%H:%M:%S")
-            r = run_report(code[who], tmp / f"run{k}_{who}", flags[who] + extra)
+            r = report(who, tmp / f"run{k}_{who}")
             runs[who].append(r)
             print(f"{names[who]:<18s} {start:>8s} {r['wall_s']:9.1f} {r['cpu_s']:9.1f}  "
                   f"{r['load_start']:.1f} -> {r['load_end']:.1f}", flush=True)
