@@ -9,14 +9,16 @@ baseline, ...), so that a drift of the machine's load hits both alike. One unmea
 of each code first fills the compile and pose-data caches under that code's keys (an edit of the
 evaluator changes the pose data's key: its first run also computes them, 40 s more).
 
-`--sections both` also times this checkout's `report --paper-only` (sections 1 to 9, the analyses
-1a16e8f's report has; sections 10 and 11, the task problems and the safe cycle time, came later).
+`--sections` names this checkout's reports to time, comma-separated: `all` (the whole report),
+`paper` (`report --paper-only`: sections 1 to 9, the analyses 1a16e8f's report has) and `no-cycle`
+(`report --no-cycle`: sections 1 to 10, the report as it stood when issue 17 was filed; section 11, the
+safe cycle time, came after); `both` is `all,paper`.
 
 Prints the CPU model, each run's wall and CPU time (user + system of the report and its worker
 processes) with the load average (1 min) at its start and end, the means and the ratios
 baseline / this. Report options (e.g. `--samples 40000` for a quick look) go after `--`.
 
-    python benchmarks/bench_report_sbs.py --baseline 1a16e8f [--rounds 2] [--sections all|paper|both]
+    python benchmarks/bench_report_sbs.py --baseline 1a16e8f [--rounds 2] [--sections all,paper,no-cycle]
         [--no-warmup] [-- --samples 40000]
 
 Needs a git clone (the baseline's code comes from its history) and the baseline's dependencies
@@ -63,6 +65,18 @@ def run_report(code: Path, out: Path, args: list[str]) -> dict:
     return r
 
 
+SECTIONS = {"all": ["this"], "paper": ["this_paper"], "no-cycle": ["this_no_cycle"], "both": ["this", "this_paper"]}
+
+
+def _sections(text: str) -> list[str]:
+    """--sections: comma-separated names of SECTIONS -> the runners, each once, in the order given."""
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    bad = [t for t in names if t not in SECTIONS]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"expected a comma-separated list of {', '.join(SECTIONS)}, got {text!r}")
+    return list(dict.fromkeys(who for t in names for who in SECTIONS[t]))
+
+
 def main(argv=None):
     argv = sys.argv[1:] if argv is None else argv
     extra = argv[argv.index("--") + 1:] if "--" in argv else []
@@ -70,8 +84,9 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--baseline", default="1a16e8f", help="the commit to compare with (default 1a16e8f)")
     ap.add_argument("--rounds", type=int, default=2, help="measured runs of each code (default 2)")
-    ap.add_argument("--sections", choices=("all", "paper", "both"), default="all",
-                    help="this checkout's report whole (all, the default), --paper-only (paper), or both")
+    ap.add_argument("--sections", type=_sections, default=["this"],
+                    help="this checkout's reports, comma-separated: all (the whole report, the default), paper "
+                         "(--paper-only), no-cycle (--no-cycle); both = all,paper")
     ap.add_argument("--no-warmup", action="store_true", help="skip the unmeasured first run of each code")
     a = ap.parse_args(argv)
     if a.rounds < 1:
@@ -81,13 +96,14 @@ def main(argv=None):
         tmp = Path(tmp)
         # who -> (the code's folder, its report's own flags, its name in the output)
         runner = {"baseline": (checkout(a.baseline, tmp / "baseline"), [], a.baseline),
-                  "this": (REPO, [], "this checkout"), "this_paper": (REPO, ["--paper-only"], "this --paper-only")}
+                  "this": (REPO, [], "this checkout"), "this_paper": (REPO, ["--paper-only"], "this --paper-only"),
+                  "this_no_cycle": (REPO, ["--no-cycle"], "this --no-cycle")}
         names = {who: name for who, (_, _, name) in runner.items()}
 
         def report(who, out):
             code, flags, _ = runner[who]
             return run_report(code, out, flags + extra)
-        mine = {"all": ["this"], "paper": ["this_paper"], "both": ["this", "this_paper"]}[a.sections]
+        mine = a.sections
         if not a.no_warmup:                    # one run per code: --paper-only's caches are the whole run's
             for who in ("baseline", mine[0]):
                 r = report(who, tmp / f"warmup_{who}")

@@ -324,3 +324,31 @@ def test_paper_sections_only(tmp_path):
     steps = set(tables["timing"].analysis)
     assert not any(s.startswith(("lane:", "task problems", "payload Pareto", "safe cycle time")) for s in steps)
     assert "per-joint IPOPT solves (Table 3)" in steps
+
+
+def test_no_cycle_runs_sections_1_to_10(tmp_path):
+    """ReportGrid.cycle_section off (--no-cycle): the paper's analyses and section 10 (the task problems
+    and their payload front), no cycle co-design, front or fixed-design profile solved, drawn or tabled;
+    an earlier whole report's section 11 files are not left beside the page."""
+    import dataclasses
+    from codesign.study.report.grids import CYCLE_FIGURES, CYCLE_TABLES
+    out = tmp_path / "no_cycle"
+    for stale in (out / "tables" / "cycle_profiles.csv", out / "figures" / "cycle_speed_profile.png"):
+        stale.parent.mkdir(parents=True, exist_ok=True)
+        stale.write_text("stale")
+    grid = dataclasses.replace(GRID, cycle_section=False)
+    assert grid.beyond_paper and not grid.cycle
+    tables = build_report(out, SPEC, progress=False, grid=grid)
+    assert set(tables) == set(TABLES) - set(CYCLE_TABLES)
+    assert {p.stem for p in (out / "tables").glob("*.csv")} == set(TABLES) - set(CYCLE_TABLES)
+    assert {p.stem for p in (out / "figures").glob("*.png")} == set(FIGURES) - set(CYCLE_FIGURES)
+    assert not any((out / "figures").glob("cycle_*"))
+    assert len(tables["task_designs"]) == 3 and len(tables["pareto_payload"]) > 0
+    assert (out / "solves" / "ur5e_task_gen2").exists() and not (out / "solves" / "ur5e_cycle_gen2").exists()
+    assert not any((out / "solves").glob("pareto_cycle_time*"))
+    page = (out / "results.md").read_text()
+    assert "## 10 Task problems" in page and "(#10-task-problems)" in page and "## 12 Timing" in page
+    assert "## 11 " not in page and "(#11-safe-cycle-time" not in page and "`--no-cycle`" in page
+    steps = set(tables["timing"].analysis)
+    assert {"task problems (IPOPT solves)", "payload Pareto front (IPOPT solves along the front)"} <= steps
+    assert not any(s.startswith(("lane:", "safe cycle time", "cycle")) for s in steps)

@@ -111,12 +111,26 @@ def test_cli_paper_only_runs_sections_1_to_9(monkeypatch, tmp_path, run_cli):
     the page's command; without it the whole report."""
     seen = []
     monkeypatch.setattr(report_pkg, "build_report", lambda out, r: seen.append(r) or {})
-    for flag in (["--paper-only"], []):
+    for flag in (["--paper-only"], ["--no-cycle"], []):
         rc, _, _ = run_cli("report", "--out", tmp_path / "rep", "--samples", "3000", "--quiet", *flag)
         assert rc == 0
-    only, whole = seen
+    only, no_cycle, whole = seen
     assert only.grid == ReportGrid(beyond_paper=False) and only.command.endswith(" --paper-only")
-    assert whole.grid == ReportGrid() and "--paper-only" not in whole.command
+    assert not only.grid.cycle
+    assert no_cycle.grid == ReportGrid(cycle_section=False) and no_cycle.command.endswith(" --no-cycle")
+    assert no_cycle.grid.beyond_paper and not no_cycle.grid.cycle
+    assert whole.grid == ReportGrid() and whole.grid.cycle
+    assert "--paper-only" not in whole.command and "--no-cycle" not in whole.command
+
+
+def test_cli_paper_only_and_no_cycle_exclude_each_other(monkeypatch, tmp_path, run_cli, capsys):
+    """--paper-only already leaves section 11 out: both together are a usage error naming them, before any work."""
+    monkeypatch.setattr(report_pkg, "build_report", lambda out, r: pytest.fail("the report ran"))
+    with pytest.raises(SystemExit) as exc:          # argparse's usage error
+        run_cli("report", "--out", tmp_path / "rep", "--paper-only", "--no-cycle")
+    err = capsys.readouterr().err
+    assert exc.value.code == 2 and "--no-cycle" in err and "--paper-only" in err
+    assert not (tmp_path / "rep").exists()
 
 
 def test_cli_fidelity_runs_the_paper_sections_only_under_the_preset(monkeypatch, tmp_path, run_cli):

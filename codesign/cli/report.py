@@ -18,9 +18,13 @@ def add_parser(sub):
     p.add_argument("--workers", type=_int_in(1, 1024), help="local worker processes (default: CPU count)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     add_readings_file_options(p)
-    p.add_argument("--paper-only", action="store_true",
-                   help="only the paper's analyses (sections 1 to 9 and the timing; no task problems, payload "
-                        "front or safe cycle time)")
+    which = p.add_mutually_exclusive_group()
+    which.add_argument("--paper-only", action="store_true",
+                       help="only the paper's analyses (sections 1 to 9 and the timing; no task problems, payload "
+                            "front or safe cycle time)")
+    which.add_argument("--no-cycle", action="store_true",
+                       help="sections 1 to 10 (the paper's analyses and the task problems with their payload front): "
+                            "no safe cycle time (section 11, most of the report's IPOPT work)")
     p.add_argument("--fidelity", help="also run the paper's analyses (sections 1 to 9) under the paper preset "
                    "(into OUT/preset_paper) and write the default-vs-preset comparison page here (e.g. docs/fidelity.md)")
     p.set_defaults(func=run)
@@ -42,6 +46,7 @@ def run(args):
     cmd += f" --preset {args.preset}" if args.preset else ""
     cmd += f" --readings-file {args.readings_file}" if args.readings_file else ""
     cmd += " --paper-only" if args.paper_only else ""
+    cmd += " --no-cycle" if args.no_cycle else ""
     cmd += f" --fidelity {args.fidelity}" if args.fidelity else ""
     # lazy: not loaded by --help (+32 modules)
     from codesign.records.readings_file import base_overrides
@@ -50,9 +55,10 @@ def run(args):
         raise InputError("--fidelity compares the default model with the paper preset: give it without "
                          "--preset/--readings-file")
     spec = SampleSpec(n_raw=args.samples, seed=args.seed)
+    grid = ReportGrid(beyond_paper=not args.paper_only, cycle_section=not args.no_cycle)
     tables = build_report(args.out, ReportRun(sample=spec, docs_page=args.docs, scheduler=args.scheduler,
                                               workers=args.workers, progress=not args.quiet, command=cmd,
-                                              readings=readings, grid=ReportGrid(beyond_paper=not args.paper_only)))
+                                              readings=readings, grid=grid))
     if args.fidelity:
         _report_fidelity(args, spec, cmd, tables)
     return 0

@@ -19,7 +19,8 @@ from codesign.study.report.cycle import CHECKS_STEP, cycle_checks, cycle_results
 from codesign.study.report.cycle_front import as_front, front_record
 from codesign.study.report.distribution import distribution
 from codesign.study.report.global_ratio import global_points, global_ratio
-from codesign.study.report.grids import BEYOND_PAPER_FIGURES, BEYOND_PAPER_TABLES, GRIDS, TECHS, ReportGrid
+from codesign.study.report.grids import (BEYOND_PAPER_FIGURES, BEYOND_PAPER_TABLES, CYCLE_FIGURES, CYCLE_TABLES, GRIDS,
+                                         TECHS, ReportGrid)
 from codesign.study.report.lane import Lane
 from codesign.study.report.page import PageInputs, write_page
 from codesign.study.report.parallel import one_thread_per_worker, serial_openmp_in_this_thread
@@ -94,7 +95,8 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
     grid=g) is build_report(out, ReportRun(sample=SampleSpec(n_raw=3000), grid=g)).
 
     With grid.beyond_paper off, sections 10 and 11 (the task problems, the payload front and the
-    safe cycle time) are not run, and the page has sections 1 to 9 and the timing.
+    safe cycle time) are not run, and the page has sections 1 to 9 and the timing; with
+    grid.cycle_section off, section 11 (the safe cycle time) is not run: sections 1 to 10.
 
     Order: the grids of the global-ratio, wrist and reach analyses run as one background sweep,
     and the cycle co-design and its Pareto front each in a lane (a worker process), while this process
@@ -116,12 +118,12 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
         # one task per model configuration: each worker builds a configuration once
         bg = ctx.sweep_background(GRIDS, global_points(ctx) + wrist_points(ctx) + reach_points(ctx), chunk=10 ** 6,
                                   label="global ratio, wrist and reach grids")
-        beyond = grid.beyond_paper
+        beyond, cycle = grid.beyond_paper, grid.cycle
         # the cycle's solves (the longest chains of solves) in processes of their own beside this one's:
         # the co-design and the front are independent, and one lane for both left a core idle
         lanes = [Lane(ctx, "cycle co-design", [("cycle co-design (IPOPT solve of the task path)", solve_cycle)]),
                  Lane(ctx, "cycle-time Pareto front", [("cycle-time Pareto front (IPOPT solves along the front)",
-                                                        front_record)])] if beyond else []
+                                                        front_record)])] if cycle else []
         with serial_openmp_in_this_thread():       # the workers have both cores
             with ctx.timed("setup: evaluators of this process (8 configurations)"):
                 for t in TECHS:
@@ -134,6 +136,7 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
                     task_solves = solve_tasks(ctx)
                 with ctx.timed("payload Pareto front (IPOPT solves along the front)"):
                     task_front = solve_task_front(ctx, task_solves)
+            if cycle:
                 (cycle_solve,) = lanes[0].result(keep=True)
                 (cycle_front,) = lanes[1].result()
                 cycle_front = as_front(ctx, cycle_front)
@@ -143,7 +146,7 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
         # lane, whose process has the path's NLP built, while this process does the rest and draws
         checks = lanes[0].then("safe cycle time: fixed designs", [
             (CHECKS_STEP,
-             functools.partial(cycle_checks, designs=gr.designs(), solved=cycle_solve))]) if beyond else None
+             functools.partial(cycle_checks, designs=gr.designs(), solved=cycle_solve))]) if cycle else None
         wr = wrist_at_elbow(ctx, gr)
         rm = reach_map(ctx)
         bg = ctx.sweep_background(SENS, sensitivity_points(ctx, gr, rm), chunk=2 * grid.window_points,
@@ -157,7 +160,7 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
             with ctx.timed("figures (PNG + PDF)"):
                 ctx.draw_deferred()
             cy = None
-            if beyond:
+            if cycle:
                 (cycle_checked,) = checks.result()
                 cy = cycle_results(ctx, gr, cycle_solve, cycle_front, cycle_checked)
                 with ctx.timed("figures of the safe cycle time (PNG + PDF)"):
@@ -178,12 +181,14 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
                                reachable=rf, distribution=dist, sensitivity=sens, comparison=pc, timing=tm,
                                compiled=compiled, task=tk, cycle=cy, docs_page=docs_page))
     t_page = time.perf_counter() - t_page
-    if not beyond:                  # an earlier whole report's sections 10 and 11 beside a page without them
-        for name in BEYOND_PAPER_TABLES:
-            (ctx.out / "tables" / f"{name}.csv").unlink(missing_ok=True)
-        for name in BEYOND_PAPER_FIGURES:
-            for ext in ("png", "pdf"):
-                (ctx.out / "figures" / f"{name}.{ext}").unlink(missing_ok=True)
+    # an earlier whole report's sections 10 and 11 (or 11) are not left beside a page without them
+    tables_off, figures_off = ((BEYOND_PAPER_TABLES, BEYOND_PAPER_FIGURES) if not beyond else
+                               (CYCLE_TABLES, CYCLE_FIGURES) if not cycle else ((), ()))
+    for name in tables_off:
+        (ctx.out / "tables" / f"{name}.csv").unlink(missing_ok=True)
+    for name in figures_off:
+        for ext in ("png", "pdf"):
+            (ctx.out / "figures" / f"{name}.{ext}").unlink(missing_ok=True)
     if progress:
         print("\ntiming breakdown (wall s; background sweeps overlap the rows after them):")
         for r in tm.itertuples():

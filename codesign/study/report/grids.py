@@ -26,9 +26,11 @@ TABLES = ("global_ratio_sweep", "global_ratio_optima", "wrist_sweep", "wrist_opt
           "paper_comparison", "task_designs", "task_constraints", "pareto_payload", "cycle_designs",
           "cycle_profiles", "cycle_pareto", "timing")
 # what sections 10 and 11 (beyond the paper's analyses; ReportGrid.beyond_paper) write
-BEYOND_PAPER_FIGURES = ("pareto_payload_gen2", "cycle_speed_profile", "cycle_pareto_gen2")
-BEYOND_PAPER_TABLES = ("task_designs", "task_constraints", "pareto_payload", "cycle_designs", "cycle_profiles",
-                       "cycle_pareto")
+# what section 11 (the safe cycle time; ReportGrid.cycle_section) writes
+CYCLE_FIGURES = ("cycle_speed_profile", "cycle_pareto_gen2")
+CYCLE_TABLES = ("cycle_designs", "cycle_profiles", "cycle_pareto")
+BEYOND_PAPER_FIGURES = ("pareto_payload_gen2",) + CYCLE_FIGURES
+BEYOND_PAPER_TABLES = ("task_designs", "task_constraints", "pareto_payload") + CYCLE_TABLES
 
 
 @dataclass(frozen=True)
@@ -54,6 +56,15 @@ class ReportGrid:
     # analyses beyond the paper's. Off for --fidelity's preset run, whose comparison page reads the
     # paper's analyses only (`codesign report --out DIR --preset paper` gives the whole report under the preset)
     beyond_paper: bool = True
+    # section 11 (the safe cycle time: the cycle co-design, its front and the fixed designs' profiles,
+    # most of the report's IPOPT work); off: sections 1 to 10 (`codesign report --no-cycle`). Read
+    # only with beyond_paper on
+    cycle_section: bool = True
+
+    @property
+    def cycle(self) -> bool:
+        """True if section 11 runs (beyond_paper and cycle_section)."""
+        return self.beyond_paper and self.cycle_section
 
 
 def ratio_grid(tech, n):

@@ -131,8 +131,9 @@ def _header(a, ctx, command, global_ratio):
           f" (also the task and cycle problems); the task path of section 11 on "
           f"{cycle_grid} intervals per segment{'' if g.cycle_codesign else ', without the co-design'}"
           f"{f', its cycle-time Pareto front at {len(g.cycle_front)} bounds' if g.cycle_front else ', without the cycle-time front'}. "
-          if g.beyond_paper else "; the paper's analyses only (`ReportGrid.beyond_paper` off: no task problems, no "
-          "safe cycle time). ") +
+          if g.cycle else " (also the task problems); no safe cycle time (`ReportGrid.cycle_section` off: "
+          "`--no-cycle`). " if g.beyond_paper else "; the paper's analyses only (`ReportGrid.beyond_paper` off: no "
+          "task problems, no safe cycle time). ") +
       "Every grid ran through `codesign.study.sweep.run_sweep` (checkpoints in "
       "`OUT/sweeps/`); the reach map and the sensitivity windows, which read only M_gm, with the metric set "
       "`mass` (no structure-only, actuator-only or speed columns in their tables). Tables: `OUT/tables/*.csv`; "
@@ -143,8 +144,8 @@ def _header(a, ctx, command, global_ratio):
       "(#4-per-joint-ratios-tables-3-and-4) · [5 Safe speed per body region](#5-safe-speed-per-body-region) · "
       "[6 Reachable safe speed](#6-reachable-safe-speed) · [7 Distribution](#7-distribution-of-the-maximal-reflected-mass) · "
       "[8 Sensitivity](#8-sensitivity) · [9 Comparison with the paper](#9-comparison-with-the-papers-qualitative-statements) · "
-      + ("[10 Task problems](#10-task-problems) · [11 Safe cycle time](#11-safe-cycle-time-on-a-task-path) · "
-         if g.beyond_paper else "") + "[12 Timing](#12-timing)")
+      + ("[10 Task problems](#10-task-problems) · " if g.beyond_paper else "")
+      + ("[11 Safe cycle time](#11-safe-cycle-time-on-a-task-path) · " if g.cycle else "") + "[12 Timing](#12-timing)")
     a("")
 
 
