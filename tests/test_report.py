@@ -349,6 +349,12 @@ def test_no_cycle_runs_sections_1_to_10(tmp_path):
     page = (out / "results.md").read_text()
     assert "## 10 Task problems" in page and "(#10-task-problems)" in page and "## 12 Timing" in page
     assert "## 11 " not in page and "(#11-safe-cycle-time" not in page and "`--no-cycle`" in page
-    steps = set(tables["timing"].analysis)
-    assert {"task problems (IPOPT solves)", "payload Pareto front (IPOPT solves along the front)"} <= steps
-    assert not any(s.startswith(("lane:", "safe cycle time", "cycle")) for s in steps)
+    timing = tables["timing"].set_index("analysis")
+    steps = set(timing.index)
+    # the task problems and their front in a lane of their own (the cycle's lanes are not started)
+    lanes = {s for s in steps if s.startswith("lane:")}
+    assert lanes == {"lane: task problems and the payload front (a worker process; overlaps the rows below it)"}
+    assert {"task problems (IPOPT solves) (in the lane)",
+            "payload Pareto front (IPOPT solves along the front) (in the lane)"} <= steps
+    assert timing.loc["task problems (IPOPT solves) (in the lane)", "solves_computed"] == 3
+    assert not any(s.startswith(("safe cycle time", "cycle")) for s in steps)

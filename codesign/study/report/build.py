@@ -29,8 +29,12 @@ from codesign.study.report.reach import reach_map, reach_points
 from codesign.study.report.reachable import reachable
 from codesign.study.report.safety import safe_speeds
 from codesign.study.report.sensitivity import SENS, sensitivity, sensitivity_points
-from codesign.study.report.task import solve_task_front, solve_tasks, task_results
+from codesign.study.report.task import solve_tasks, task_front_after_tasks, task_results
 from codesign.study.report.wrist import wrist_at_elbow, wrist_points
+
+
+TASKS_STEP = "task problems (IPOPT solves)"                       # timing rows
+TASK_FRONT_STEP = "payload Pareto front (IPOPT solves along the front)"
 
 
 def _cache_entries():
@@ -99,11 +103,11 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
     grid.cycle_section off, section 11 (the safe cycle time) is not run: sections 1 to 10.
 
     Order: the grids of the global-ratio, wrist and reach analyses run as one background sweep,
-    and the cycle co-design and its Pareto front each in a lane (a worker process), while this process
-    builds its evaluators and solves the per-joint and task problems and the payload front; the
-    sensitivity windows (which need the optima) run as a second background sweep, and the cycle
-    section's fixed-design profiles in the co-design's lane, while this process draws the figures
-    and does the analytic analyses.
+    and the cycle co-design, its Pareto front, and the task problems with their payload front each
+    in a lane (a worker process), while this process builds its evaluators and solves the per-joint
+    problems; the sensitivity windows (which need the optima) run as a second background sweep, and
+    the cycle section's fixed-design profiles in the co-design's lane, while this process draws the
+    figures and does the analytic analyses.
     """
     run = as_run(run, **fields)
     sample, grid, docs_page, progress = run.sample, run.grid, run.docs_page, run.progress
@@ -124,6 +128,12 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
         lanes = [Lane(ctx, "cycle co-design", [("cycle co-design (IPOPT solve of the task path)", solve_cycle)]),
                  Lane(ctx, "cycle-time Pareto front", [("cycle-time Pareto front (IPOPT solves along the front)",
                                                         front_record)])] if cycle else []
+        # the task problems and their payload front (one chain: the front starts from the Gen2 solve) in
+        # a lane too: solved here, they kept this process from the first sweep's analyses and from
+        # starting the second sweep, and without the cycle's lanes a core then idled (--no-cycle: 43.3 s
+        # against 39.0 s; the whole report 66 s against 64 s)
+        task_lane = Lane(ctx, "task problems and the payload front", [
+            (TASKS_STEP, solve_tasks), (TASK_FRONT_STEP, task_front_after_tasks)]) if beyond else None
         with serial_openmp_in_this_thread():       # the workers have both cores
             with ctx.timed("setup: evaluators of this process (8 configurations)"):
                 for t in TECHS:
@@ -131,11 +141,6 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
                     ctx.evaluator(t, wrist=True)
             with ctx.timed("per-joint IPOPT solves (Table 3)"):
                 solves = solve_per_joint(ctx)
-            if beyond:
-                with ctx.timed("task problems (IPOPT solves)"):
-                    task_solves = solve_tasks(ctx)
-                with ctx.timed("payload Pareto front (IPOPT solves along the front)"):
-                    task_front = solve_task_front(ctx, task_solves)
             if cycle:
                 (cycle_solve,) = lanes[0].result(keep=True)
                 (cycle_front,) = lanes[1].result()
@@ -155,10 +160,15 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
             pj = per_joint(ctx, gr, solves)
             ss = safe_speeds(ctx, gr)
             rf = reachable(ctx, gr)
-            tk = task_results(ctx, task_solves, task_front) if beyond else None
             dist = distribution(ctx, gr)
             with ctx.timed("figures (PNG + PDF)"):
                 ctx.draw_deferred()
+            tk = None
+            if beyond:                           # the figures above were drawn while the task lane solved
+                task_solves, task_front = task_lane.result()
+                tk = task_results(ctx, task_solves, task_front)
+                with ctx.timed("figure of the task problems (PNG + PDF)"):
+                    ctx.draw_deferred()
             cy = None
             if cycle:
                 (cycle_checked,) = checks.result()

@@ -2,7 +2,8 @@
 process's steps and the background sweeps (the machine's cores are shared by all three).
 
 The lane's steps are module-level functions step(ctx) -> a picklable record (JSON-like: a
-result.json record, a front's rows), run in a spawned process (as the sweeps' workers: a forked
+result.json record, a front's rows; a later step reads the earlier steps' records of its lane as
+ctx.lane_records), run in a spawned process (as the sweeps' workers: a forked
 child of a process that has run OpenMP hangs in libgomp) on a ReportContext of the same output
 folder, sample, grid and readings. Their timing rows come back with the records and take the
 lane's place in this run's timing table. A lane is stopped like a background sweep
@@ -26,7 +27,7 @@ def _run_steps(out_dir, spec, grid, readings, progress, steps) -> dict:
     ctx = ReportContext(out_dir, spec, grid, None, None, progress, dict(readings))
     ctx.log_prefix = "[report lane]"
     ctx.keep_fresh_times = False                  # the report's own process records them (one writer)
-    records = []
+    records = ctx.lane_records = []               # a later step may build on an earlier one's record
     # SIGTERM (the report stopping its lanes) raises here too, outside a solve: a compiler this
     # process started is then ended with it (codegen.build.run_compiler), not left running
     with interrupt.ends_worker(), serial_openmp_in_this_thread():   # one core's share: the others have the rest

@@ -587,7 +587,7 @@ def _timing(a, timing, compiled, machine):
         a(f"**A fresh run** ({done}): every time below is real work.")
     a("")
     a(f"Per step: wall time, and the work done (computed in this run / resumed). The two background sweeps and the "
-      f"lanes (the cycle's solves, their steps marked 'in the lane') run in worker processes while this process does the "
+      f"lanes (the task problems' and the cycle's solves, their steps marked 'in the lane') run in worker processes while this process does the "
       f"steps listed after them, so their times overlap those rows; a background sweep's time runs until this "
       f"process needed its result (when its workers finished: `sweep_ended_s` of table `timing`); the total is the "
       f"wall time. {compiled} compiled libraries were built during the run (0 = warm compile cache). Measured on "

@@ -106,6 +106,12 @@ def solve_task_front(ctx, solves: dict | None = None) -> pd.DataFrame:
     return _front(ctx, _problem(ctx, FRONT_TECH), solves)
 
 
+def task_front_after_tasks(ctx) -> pd.DataFrame:
+    """solve_task_front as a report lane's step after solve_tasks in the same lane (whose record,
+    ctx.lane_records[-1], anchors the front)."""
+    return solve_task_front(ctx, ctx.lane_records[-1])
+
+
 def task_results(ctx, solves: dict | None = None, front: pd.DataFrame | None = None) -> TaskResults:
     """The section's tables and figure; solves: solve_tasks's, front: solve_task_front's (each
     solved here if None)."""
