@@ -28,7 +28,8 @@ def _numpy_reach(model, q, p, limits):
         rates = np.linalg.solve(J, np.concatenate([u, np.zeros(3)]))
     else:
         rates = np.linalg.pinv(Jv) @ u
-    return ev[-1], np.min(limits / np.abs(rates))
+    with np.errstate(divide="ignore"):       # a joint the direction does not move (rate 0) limits nothing: inf
+        return ev[-1], np.min(limits / np.abs(rates))
 
 
 @pytest.mark.parametrize("techs,motion", [("gen2", "translation"), ("hd", "translation"),

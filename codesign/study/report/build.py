@@ -130,8 +130,8 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
                                                         front_record)])] if cycle else []
         # the task problems and their payload front (one chain: the front starts from the Gen2 solve) in
         # a lane too: solved here, they kept this process from the first sweep's analyses and from
-        # starting the second sweep, and without the cycle's lanes a core then idled (--no-cycle: 43.3 s
-        # against 39.0 s; the whole report 66 s against 64 s)
+        # starting the second sweep, and without the cycle's lanes a core then idled (--no-cycle, one run
+        # each: 43.3 s against 39.0 s)
         task_lane = Lane(ctx, "task problems and the payload front", [
             (TASKS_STEP, solve_tasks), (TASK_FRONT_STEP, task_front_after_tasks)]) if beyond else None
         with serial_openmp_in_this_thread():       # the workers have both cores
