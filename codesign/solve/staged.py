@@ -76,7 +76,13 @@ PRESOLVE_OPTIONS = {**HISTORY, "ipopt.tol": 3e-3, "ipopt.constr_viol_tol": 1e-6,
 # (benchmarks/bench_joint_solve.py), at about half the full-sample iterations. IPOPT's own
 # barrier update here: started at mu_init = 1e-6 (WARM_START_OPTIONS), a monotone one waits
 # out a whole barrier subproblem at that mu.
-REFINE_OPTIONS = {**HISTORY, "ipopt.tol": 1e-4, "ipopt.constr_viol_tol": 1e-8}
+# mu_max = mu_init: the adaptive update may lower the barrier but not raise it above the warm start's. A
+# warm start sits near its optimum, and a raised barrier walked it away and back: codesign_gen3_speed's
+# middle stage raised mu from 1e-11 to 1e-4 after 12 iterations and took 38 (20 with the cap). Staged
+# solves with and without the cap alternating in one process, three each: codesign_gen3_speed 3.78 s
+# against 4.46 s, codesign_gen2_speed 4.54 against 6.03 s, ur5e_task_gen2 4.68 against 5.29 s, the same
+# optima within 1e-6 (docs/solving.md, "A middle stage").
+REFINE_OPTIONS = {**HISTORY, "ipopt.tol": 1e-4, "ipopt.constr_viol_tol": 1e-8, "ipopt.mu_max": 1e-6}
 # A middle stage: with the full sample at least MIDDLE_RATIO times the sub-sample, a refine first
 # runs on the geometric mean of the two sizes (its band widened as the sub-sample's), warm from the
 # sub-sample optimum, and the full-sample refine then warm from its optimum. Its iterations cost a
