@@ -11,8 +11,8 @@ evaluator changes the pose data's key: its first run also computes them, 40 s mo
 
 `--sections` names this checkout's reports to time, comma-separated: `all` (the whole report),
 `paper` (`report --paper-only`: sections 1 to 9, the analyses 1a16e8f's report has) and `no-cycle`
-(`report --no-cycle`: sections 1 to 10, the report as it stood when issue 17 was filed; section 11, the
-safe cycle time, came after); `both` is `all,paper`.
+(`report --no-cycle`: sections 1 to 10, the report that issue 17's figures describe; section 11, the
+safe cycle time, came with issue 16); `both` is `all,paper`.
 
 Prints the CPU model, each run's wall and CPU time (user + system of the report and its worker
 processes) with the load average (1 min) at its start and end, the means and the ratios

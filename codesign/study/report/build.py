@@ -19,8 +19,8 @@ from codesign.study.report.cycle import CHECKS_STEP, cycle_checks, cycle_results
 from codesign.study.report.cycle_front import as_front, front_record
 from codesign.study.report.distribution import distribution
 from codesign.study.report.global_ratio import global_points, global_ratio
-from codesign.study.report.grids import (BEYOND_PAPER_FIGURES, BEYOND_PAPER_TABLES, CYCLE_FIGURES, CYCLE_TABLES, GRIDS,
-                                         TECHS, ReportGrid)
+from codesign.study.report.grids import (CYCLE_FIGURES, CYCLE_TABLES, GRIDS, TASK_FIGURES, TASK_TABLES, TECHS,
+                                         ReportGrid)
 from codesign.study.report.lane import Lane
 from codesign.study.report.page import PageInputs, write_page
 from codesign.study.report.parallel import one_thread_per_worker, serial_openmp_in_this_thread
@@ -191,9 +191,9 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
                                reachable=rf, distribution=dist, sensitivity=sens, comparison=pc, timing=tm,
                                compiled=compiled, task=tk, cycle=cy, docs_page=docs_page))
     t_page = time.perf_counter() - t_page
-    # an earlier whole report's sections 10 and 11 (or 11) are not left beside a page without them
-    tables_off, figures_off = ((BEYOND_PAPER_TABLES, BEYOND_PAPER_FIGURES) if not beyond else
-                               (CYCLE_TABLES, CYCLE_FIGURES) if not cycle else ((), ()))
+    # an earlier whole report's section 10 or 11 is not left beside a page without it
+    tables_off = (() if beyond else TASK_TABLES) + (() if cycle else CYCLE_TABLES)
+    figures_off = (() if beyond else TASK_FIGURES) + (() if cycle else CYCLE_FIGURES)
     for name in tables_off:
         (ctx.out / "tables" / f"{name}.csv").unlink(missing_ok=True)
     for name in figures_off:

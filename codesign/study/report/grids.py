@@ -25,12 +25,12 @@ TABLES = ("global_ratio_sweep", "global_ratio_optima", "wrist_sweep", "wrist_opt
           "reachable_fraction", "distribution_summary", "sensitivity", "sensitivity_summary",
           "paper_comparison", "task_designs", "task_constraints", "pareto_payload", "cycle_designs",
           "cycle_profiles", "cycle_pareto", "timing")
+# what section 10 (the task problems and their payload front) writes
+TASK_FIGURES = ("pareto_payload_gen2",)
+TASK_TABLES = ("task_designs", "task_constraints", "pareto_payload")
 # what section 11 (the safe cycle time; ReportGrid.cycle_section) writes
 CYCLE_FIGURES = ("cycle_speed_profile", "cycle_pareto_gen2")
 CYCLE_TABLES = ("cycle_designs", "cycle_profiles", "cycle_pareto")
-# what sections 10 and 11 (beyond the paper's analyses; ReportGrid.beyond_paper) write
-BEYOND_PAPER_FIGURES = ("pareto_payload_gen2",) + CYCLE_FIGURES
-BEYOND_PAPER_TABLES = ("task_designs", "task_constraints", "pareto_payload") + CYCLE_TABLES
 
 
 @dataclass(frozen=True)
