@@ -18,6 +18,10 @@ Part 2 (--codesign): `codesign solve` of the cycle problem's NLP with 14 design 
 Part 3 (--build, alone): the warm-start solver of the cycle problem's profile NLP built with
 nlpsol's own derivatives against the cold solver's (codesign.path.topp.ToppNLP.warm_solver).
 
+Part 5 (--topp-build, alone): the TOPP NLP of the cycle problem's layout at N and 2N built with the
+Jacobian and Hessian assembled from one interval's (codesign.path.topp_derivatives) against nlpsol's
+own of the whole graph, in turn; the cold solves of two designs on each, and whether they end alike.
+
 Part 4 (--flags, alone): one start of the cycle co-design (problems/ur5e_cycle_gen2.toml, its
 initial guess) with the per-point libraries of the earlier flags (-O0, bodies whole) against the
 package's (codegen.build.PATH_FLAGS, long bodies cut: codesign.codegen.split), in turn --repeat
@@ -25,7 +29,7 @@ times after a first round that compiles what the cache lacks (its times printed 
 library's generation and compile: on an empty CODESIGN_CACHE, both flag sets'): wall and CPU of the NLP's
 construction and of the solve, iterations, and whether the optima are equal to the last bit.
 
-    python benchmarks/bench_path.py [--repeat 3] [--codesign] [--build] [--flags]
+    python benchmarks/bench_path.py [--repeat 3] [--codesign] [--build] [--flags] [--topp-build]
 """
 from __future__ import annotations
 
@@ -153,6 +157,58 @@ def warm_solver_build(repeat):
           f"{times[1].time_s:.9f} s in {times[1].iterations}")
 
 
+def topp_build(repeat):
+    """Part 5: the TOPP NLP of the shipped cycle's layout at N and 2N (codesign.path.topp.ToppNLP, its
+    cold solver) built with the Jacobian and Hessian assembled from one interval's (the package's,
+    codesign.path.topp_derivatives) against nlpsol deriving them from the whole graph, in turn; then
+    the cold TOPP of HD 100:1 and of Gen2 57:1 on each, its time, iterations and cycle time."""
+    import statistics
+
+    from codesign.model import ArmModel
+    from codesign.path import topp
+    from codesign.path.cycle import PathCycle
+    from codesign.path.spec import load_path_file
+    from codesign.problem.loader import load_problem
+    file = ROOT / "problems" / "ur5e_cycle_gen2.toml"
+    prob = load_problem(file)
+    models = {"HD 100:1": ArmModel(prob.arm, "hd", prob.readings), "Gen2 57:1": ArmModel(prob.arm, "gen2", prob.readings)}
+    ratios = {"HD 100:1": 100.0, "Gen2 57:1": 57.0}
+    spec = load_path_file(file, 6, models["HD 100:1"].catalogue)
+    routes = {"assembled from an interval's (now)": True, "nlpsol's own of the whole graph (before)": False}
+    N0 = prob.task_path.grid_points
+    for N in (N0, 2 * N0):
+        cycles = {k: PathCycle(m, spec, m.design(ratio=ratios[k]), N) for k, m in models.items()}   # grids, programs
+        nlp0 = cycles["HD 100:1"].nlp
+        rows = {k: [] for k in routes}
+        ends = {}
+        for _ in range(repeat):
+            for name, flag in routes.items():
+                topp.DERIVATIVES_FROM_INTERVALS = flag
+                try:
+                    c, t = time.process_time(), time.perf_counter()
+                    nlp = topp.ToppNLP(nlp0.n, nlp0.sizes, nlp0.dwells)
+                    build = (time.perf_counter() - t, time.process_time() - c)
+                finally:
+                    topp.DERIVATIVES_FROM_INTERVALS = True
+                solves = []
+                for k, cyc in cycles.items():
+                    Y, D = (np.array(v) for v in cyc.program.values(cyc.model.design(ratio=ratios[k])))
+                    sol = nlp.solve(Y, D, warm=False)
+                    solves.append((k, sol.seconds, sol.iterations, sol.time_s, sol.status))
+                rows[name].append((build, solves))
+                ends[name] = [(k, it, T, st) for k, _, it, T, st in solves]
+        print(f"TOPP NLP of {file.name}'s path at {N} intervals per segment ({nlp0.K} grid points), "
+              f"medians of {repeat}:")
+        for name, rs in rows.items():
+            wall, cpu = (statistics.median(r[0][i] for r in rs) for i in (0, 1))
+            solve_txt = "; ".join(f"{k} {statistics.median(r[1][i][1] for r in rs):.3f} s, {it} it, {T:.9f} s {st}"
+                                  for i, (k, it, T, st) in enumerate(ends[name]))
+            print(f"  {name:42s} build {wall:5.2f} s wall {cpu:5.2f} s CPU; solves: {solve_txt}")
+        a, b = (statistics.median(r[0][0] for r in rows[k]) for k in routes)
+        print(f"  build ratio (before / now): {b / a:.1f}x; the same ends (iterations, cycle time to 9 digits): "
+              f"{ends[list(routes)[0]] == ends[list(routes)[1]]}")
+
+
 def per_point_flags(repeat):
     """Part 4: the cycle co-design's start with the per-point libraries of two flag sets, in turn."""
     import statistics
@@ -214,6 +270,7 @@ def main():
     ap.add_argument("--codesign", action="store_true")
     ap.add_argument("--build", action="store_true", help="only the warm-start solver's construction")
     ap.add_argument("--flags", action="store_true", help="only the per-point libraries' flags, in a co-design start")
+    ap.add_argument("--topp-build", action="store_true", help="only the TOPP NLP's construction, both derivative routes")
     args = ap.parse_args()
     import os
     import subprocess
@@ -224,6 +281,9 @@ def main():
         return
     if args.flags:
         per_point_flags(args.repeat)
+        return
+    if args.topp_build:
+        topp_build(args.repeat)
         return
     fixed_design(args.repeat)
     if args.codesign:

@@ -128,3 +128,31 @@ def test_dT_dP_of_the_limits_matches_finite_differences(cycle, name):
         Dd[i] *= 1 - h
         fd = (time_at(Y, Du) - time_at(Y, Dd)) / (2 * h)
         assert dD[i] * D[i] == pytest.approx(fd, rel=1e-4, abs=1e-8), i
+
+
+@pytest.mark.parametrize("n, sizes, dwells", [(2, (3, 4), (0.3, 0.0)), (6, (7, 1, 12), (0.0, 0.5, 0.2))])
+def test_assembled_derivatives_are_casadis_own(n, sizes, dwells):
+    """The solver's Jacobian and Lagrangian Hessian, assembled from one interval's derivatives
+    (codesign.path.topp_derivatives), against nlpsol's own derivatives of the whole NLP graph, at
+    random points, parameters and multipliers: the same values (blocks of the RMS sums that cut
+    through intervals and segments; a one-interval segment)."""
+    from codesign.path.topp import DERIVATIVES, IPOPT_OPTIONS, ToppNLP
+    nlp = ToppNLP(n, sizes, dwells)
+    assert any(sl.start % nlp.block_width for sl in nlp.segment_slices)    # a block spans two segments
+    ref = ca.nlpsol("ref", "ipopt", nlp._nlp, dict(IPOPT_OPTIONS))        # nlpsol derives them itself
+    mine = {k: nlp.solver.get_function(v) for k, v in DERIVATIVES.items()}
+    theirs = {k: ref.get_function(v) for k, v in DERIVATIVES.items()}
+    rng = np.random.default_rng(3)
+    nx, n_par, ng = nlp._nlp.size1_in(0), nlp._nlp.size1_in(1), nlp._nlp.size1_out(1)
+    for _ in range(3):
+        x, p = rng.uniform(0.1, 2.0, nx), rng.uniform(0.5, 2.0, n_par)
+        lam_f, lam_g = rng.uniform(0.1, 2.0), rng.normal(size=ng)
+        (g1, J1), (g2, J2) = mine["jac_g"](x, p), theirs["jac_g"](x, p)
+        np.testing.assert_array_equal(np.array(g1), np.array(g2))
+        J1, J2 = np.array(ca.densify(J1)), np.array(ca.densify(J2))
+        assert np.abs(J2).max() > 0 and np.count_nonzero(J2[:, :nlp.K]) > nlp.K
+        np.testing.assert_allclose(J1, J2, rtol=1e-12, atol=1e-12 * np.abs(J2).max())
+        H1 = np.array(ca.densify(mine["hess_lag"](x, p, lam_f, lam_g)))
+        H2 = np.array(ca.densify(theirs["hess_lag"](x, p, lam_f, lam_g)))
+        assert np.count_nonzero(np.diag(H2)) >= nlp.K - 2 * len(sizes) and np.count_nonzero(np.triu(H2, 1))
+        np.testing.assert_allclose(H1, H2, rtol=1e-12, atol=1e-12 * np.abs(H2).max())

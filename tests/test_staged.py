@@ -157,7 +157,8 @@ def test_the_solve_states_its_path(problem):
     res = solve(dataclasses.replace(problem, solver=dataclasses.replace(problem.solver, presolve_poses=0)),
                 progress=lines.append)
     assert any(ln.strip() == "path: full-sample multistart (presolve_poses = 0)" for ln in lines)
-    assert res["solver"]["path"] == {"kind": "full", "presolve_poses": 0, "middle_poses": 0, "reason": "presolve_poses = 0"}
+    assert res["solver"]["path"] == {"kind": "full", "presolve_poses": 0, "middle_poses": 0, "reason": "presolve_poses = 0",
+                                        "warm_start": False}
 
 
 @pytest.mark.slow
@@ -170,7 +171,8 @@ def test_cli_presolve_poses_overrides_the_problem(problem, tmp_path):
     out = tmp_path / "cli"
     assert main(["solve", str(problem.path), "--presolve-poses", "0", "--out", str(out), "--quiet"]) == 0
     rec = json.loads((out / "result.json").read_text())
-    assert rec["solver"]["path"] == {"kind": "full", "presolve_poses": 0, "middle_poses": 0, "reason": "presolve_poses = 0"}
+    assert rec["solver"]["path"] == {"kind": "full", "presolve_poses": 0, "middle_poses": 0, "reason": "presolve_poses = 0",
+                                        "warm_start": False}
     assert {s["stage"] for s in rec["solver"]["starts"]} == {"full"}
 
 

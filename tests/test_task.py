@@ -438,3 +438,53 @@ def test_pareto_point_falls_back_to_cold_starts(tmp_path, monkeypatch):
     assert calls == [prob.solver.multistart, 1, prob.solver.multistart]
     assert [r["status"] for r in rows] == ["converged", "converged"]
     assert any("cold starts" in ln for ln in lines)
+
+
+@pytest.mark.parametrize("staged", [False, True])
+def test_pareto_points_start_from_the_last_points_primal_dual_solution(tmp_path, monkeypatch, staged):
+    """Along a front each point after the first starts from the one before's IPOPT solution, its
+    multipliers included (SolveResult.warm_state): its first stage takes fewer iterations than the
+    same point started from the design alone, and it ends at the cold solve's optimum."""
+    import codesign.study.pareto as pareto
+    head = HEAD.replace("n_raw = 3000", "n_raw = 6000") + f"presolve_poses = {1000 if staged else 0}\n"
+    path = tmp_path / "warm.toml"
+    path.write_text(head + TASK)
+    prob = load_problem(path)
+    real, seen = pareto.solve, []
+
+    def recording(problem, *a, **k):
+        res = real(problem, *a, **k)
+        seen.append((k.get("warm"), res))
+        return res
+    monkeypatch.setattr(pareto, "solve", recording)
+    rows = pareto.trace(prob, "payload_kg", [4.0, 5.0], tmp_path / "front", progress=lambda *a: None, figures=False)
+    assert [r["status"] for r in rows] == ["converged", "converged"]
+    (w0, first), (w1, second) = seen
+    assert w0 is None and w1 is not None and w1 is first.warm_state()
+    assert second.solver["path"]["warm_start"] and second.solver["path"]["kind"] == ("staged" if staged else "full")
+    stage = "presolve" if staged else "full"
+    warm_start = [s for s in second.starts if s.stage == stage]
+    assert len(warm_start) == 1 and warm_start[0].status == "converged"
+    # the same point from the first point's design alone (as the front did before), and cold
+    x_prev = pareto._design_vector(rows[0])
+    design_only = real(pareto._with_value(prob, "payload_kg", 5.0, x_prev, 1), progress=lambda *a: None)
+    cold = real(pareto._with_value(prob, "payload_kg", 5.0), progress=lambda *a: None)
+    first_stage = [s for s in design_only.starts if s.stage == stage][0]
+    # (whole, this small NLP converges in as few from the design alone: no worse)
+    assert warm_start[0].iterations < first_stage.iterations if staged else \
+        warm_start[0].iterations <= first_stage.iterations
+    assert rows[1]["objective"] == pytest.approx(cold.fun, rel=1e-4)
+    assert rows[1]["objective"] == pytest.approx(design_only.fun, rel=1e-5)
+
+
+def test_a_warm_state_of_another_layout_leaves_the_starts_cold(tmp_path):
+    """A warm state whose sizes are not the NLP's (another problem's) is not used: the solve says so
+    and runs its own starts, to the same optimum."""
+    prob = _load(tmp_path, TASK, "other")
+    lines = []
+    alien = {"x": np.zeros(3), "lam_x": np.zeros(3), "lam_g": np.zeros(2)}
+    res = solve(prob, progress=lines.append, warm=alien)
+    plain = solve(prob, progress=lambda *a: None)
+    assert any("does not fit" in ln for ln in lines)
+    assert res.status == "converged" and res.fun == pytest.approx(plain.fun, rel=1e-9)
+    assert [s.stage for s in res.starts] == [s.stage for s in plain.starts]

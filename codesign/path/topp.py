@@ -27,7 +27,9 @@ the RMS rows sum over blocks of about sqrt(K) increments (a row over the whole g
 factor and costs a Jacobian sweep per grid point to build). `f_rows` still gives every row in the
 family layout above, with lifted running sums r of the RMS sums (the `lift` rows, 0 at
 `lifted`), for the per-point report; the multipliers are mapped back to those rows and the
-bounds' are folded into dT/dP.
+bounds' are folded into dT/dP. The solver's Jacobian and Hessian are assembled from one interval's
+derivatives (codesign.path.topp_derivatives): nlpsol's own, of the whole graph, took most of the
+NLP's build.
 
 Objective: the cycle time T = sum_k 2 ds / (c_k + c_{k+1}) + the dwells. In b the problem is
 Verscheure's convex one except the RMS row; the speed variable c keeps the time's derivatives
@@ -48,6 +50,7 @@ import numpy as np
 
 from codesign.model.motor_envelope import torque_fraction
 from codesign.path.pointwise import design_size, point_size
+from codesign.path.topp_derivatives import exact_derivatives
 import codesign.solve.ipopt as ipopt
 
 RMS_TIME_SCALE_S = 1.0     # s, scale of the RMS rows (sum tau^2 dt in units of T_j^2 x 1 s)
@@ -114,8 +117,20 @@ def _point_function(n):
     return ca.Function("topp_point", [c, y, D], [speed, safety])
 
 
+def _increments(n):
+    """inc_of(sq, dt, D): the RMS sums' increments of intervals (columns), (sum tau_j^2 dt / T_j^2 (n), dt)."""
+    def inc_of(sq, dt, D):
+        T_ref = ca.fmax(D[0:n], 1e-6)
+        return ca.vertcat(sq / ca.repmat(T_ref ** 2, 1, sq.shape[1]), dt)
+    return inc_of
+
+
+# The cold solver's Jacobian and Hessian assembled from the intervals' own (codesign.path.topp_derivatives),
+# not derived by nlpsol from the whole graph: benchmarks/bench_path.py --topp-build turns it off to time both.
+DERIVATIVES_FROM_INTERVALS = True
 # nlpsol's options for given derivatives, and the names its solver keeps them under (get_function)
 DERIVATIVES = {"jac_g": "nlp_jac_g", "hess_lag": "nlp_hess_l", "grad_f": "nlp_grad_f"}
+SHARED_FUNCTIONS = ("nlp_grad",)   # nlpsol's own functions a warm solver takes from the cold one (its `cache`)
 SHARED_LAYOUTS = 8          # ToppNLP.shared: built layouts kept per process
 _SHARED = {}                # layout key -> its built ToppNLP
 
@@ -130,6 +145,7 @@ class ToppNLP:
         self.K = K
         rows, nd = point_size(n), design_size(n)
         fi, fp = _interval_function(n), _point_function(n)
+        inc_of = _increments(n)
         c = ca.SX.sym("c", K)
         # lifted running sums r[:, k] = (sum (tau_j/T_j)^2 dt (n), elapsed time) up to point k: only for
         # the family layout of f_rows (the solved NLP sums over the grid directly)
@@ -152,7 +168,7 @@ class ToppNLP:
             paired.append(ca.vec(pq))                 # per interval: start, end (n each)
             self.index["torque"] += [(j, int(ks[i] + e)) for i in range(N) for e in (0, 0, 1, 1) for j in range(n)]
             seg_times.append(ca.sum2(dt))
-            incs.append(ca.vertcat(sqs / ca.repmat(T_ref ** 2, 1, N), dt))
+            incs.append(inc_of(sqs, dt, D))
             # the dwell at rest after the segment: holding torque g at its end pose
             incs.append(ca.vertcat((Ys[2 * n:3 * n, N] / T_ref) ** 2, 1.0) * float(self.dwells[si]))
             sp, sf = fp.map(N + 1)(cs.T, Ys, ca.repmat(D, 1, N + 1))
@@ -197,11 +213,13 @@ class ToppNLP:
         # grid (one made the factor denser: 0.6 s a solve against 0.34 s, and slower to build).
         width = max(1, int(np.ceil(np.sqrt(K))))
         starts = list(range(0, K, width))
+        self.block_starts, self.block_width = starts, width
         blocks_sum = ca.horzcat(*[ca.sum2(inc[:, b:min(b + width, K)]) for b in starts])
         R = ca.SX.sym("R", n + 1, len(starts))
         self.f_blocks = ca.Function("topp_blocks", [c, P], [blocks_sum])
         g = ca.vertcat(*paired, rms_rows(ca.sum2(R)), ca.vec(R - blocks_sum))
         self._n_block_rows = R.numel()
+        self.solved_rows = g
         self._solved_rows = (self.family_slices["torque"], self.family_slices["rms"])
         # the speed-type rows (linear in c, as index["motor_speed"] then index["safety"]) as upper
         # bounds on c: row = slope c + row(0) <= 0, so c <= -row(0) / slope where slope > 0
@@ -215,12 +233,16 @@ class ToppNLP:
         self.f_caps = ca.Function("topp_caps", [P], [cap, slope])
         self.f_caps_jac = ca.Function("topp_caps_jac", [P], [ca.jacobian(cap, P)])
         t_sum = ca.SX.sym("total", n + 1)
-        self.f_rms_total = ca.Function("topp_rms_total", [P], [ca.jacobian(rms_rows(t_sum), t_sum)])
+        J_rms = ca.jacobian(rms_rows(t_sum), t_sum)          # in P alone: the rows are linear in the sums
+        self.f_rms_total = ca.Function("topp_rms_total", [P], [J_rms])
         # one Function for both solvers (cold and warm): CasADi keeps its derivatives on it
         self._nlp = ca.Function("topp_nlp", [ca.vertcat(c, ca.vec(R)), P], [T_cycle, g], ["x", "p"], ["f", "g"])
         self._opts = dict(IPOPT_OPTIONS)
         self._opts.update(options or {})
-        self.solver = ipopt.nlpsol("topp", self._nlp, self._opts)
+        given = {}
+        if DERIVATIVES_FROM_INTERVALS:     # the same values as nlpsol's own, built in a fraction of the time
+            given = dict(zip(("jac_g", "hess_lag"), exact_derivatives(self, fi, inc_of, c, R, P, J_rms)))
+        self.solver = ipopt.nlpsol("topp", self._nlp, {**self._opts, **given})
         self._shared = {"warm_solver": None}           # built on the first warm start, shared by copies
         self._rest = np.zeros(K, bool)
         for sl in self.segment_slices:
@@ -233,7 +255,7 @@ class ToppNLP:
     @classmethod
     def shared(cls, n, sizes, dwells, options=None) -> "ToppNLP":
         """A ToppNLP of this layout whose symbolic NLP and IPOPT solvers are built once per process
-        (3.3 s for the shipped cycle's 6 segments of 50 intervals) and shared by every PathCycle of
+        (1.1 s for the shipped cycle's 6 segments of 50 intervals) and shared by every PathCycle of
         the layout, whatever its model or design (those are parameters P); each gets its own warm
         start. The last SHARED_LAYOUTS layouts are kept."""
         key = (int(n), tuple(int(N) for N in sizes), tuple(float(d) for d in dwells), repr(sorted((options or {}).items())))
@@ -286,10 +308,13 @@ class ToppNLP:
 
     def warm_solver(self):
         """The IPOPT solver of a warm start (WARM_OPTIONS), with the cold solver's derivatives, not new
-        ones: nlpsol derives its own otherwise (2.5 s of CPU for the shipped cycle's layout against 0.6 s;
+        ones: nlpsol derives its own otherwise (2.9 s of CPU for the shipped cycle's layout against 0.02 s;
         `python benchmarks/bench_path.py --build`)."""
         derived = {opt: self.solver.get_function(name) for opt, name in DERIVATIVES.items()}
-        return ipopt.nlpsol("topp_warm", self._nlp, {**self._opts, **WARM_OPTIONS, **derived})
+        # and its gradient of the Lagrangian in x and p (the parameter multipliers, dT/dP), which nlpsol
+        # otherwise derives anew by a reverse pass over the whole graph (1.3 s against 0.3 s at 2N)
+        shared = {"cache": {name: self.solver.get_function(name) for name in SHARED_FUNCTIONS}}
+        return ipopt.nlpsol("topp_warm", self._nlp, {**self._opts, **WARM_OPTIONS, **derived, **shared})
 
     def solve(self, Y, D, warm=True) -> ToppSolution:
         """The time-optimal profile at the per-point values Y and design limits D (pointwise).

@@ -22,10 +22,11 @@ from codesign.solve.ipopt import StartOutput, iteration_reporter, run_start
 from codesign.solve.nlp import DesignNLP
 from codesign.solve.outputs import append_start, write_result
 from codesign.solve.result import SolveResult
-from codesign.solve.staged import middle_size, presolve_plan, solve_staged, subsample_curvature
+from codesign.solve.staged import middle_size, presolve_plan, solve_staged, subsample_curvature, warm_start
 
 
-def solve(problem: Problem, out_dir=None, progress=print, sample=None, overrides=None, figure=True) -> SolveResult:
+def solve(problem: Problem, out_dir=None, progress=print, sample=None, overrides=None, figure=True,
+          warm=None) -> SolveResult:
     """Solve a declared problem by IPOPT multistart and return a SolveResult.
 
     out_dir: if given, the result's files are also written there (codesign.solve.outputs),
@@ -35,7 +36,11 @@ def solve(problem: Problem, out_dir=None, progress=print, sample=None, overrides
     instead of drawing the problem's own; overrides: what the command line changed over the
     problem file (recorded as result.json `overrides`); figure: also write out_dir/distribution.png
     (False: the report's own solves, whose page draws its own figures: 0.25 s each, the first of a
-    process 0.8 s with matplotlib's import). With
+    process 0.8 s with matplotlib's import); warm: IPOPT's primal-dual point of a nearby problem of the
+    same NLP layout (SolveResult.warm_state of the last point of a front, codesign.study.pareto) for
+    the first start (its first stage, with its multipliers and profile: a few iterations instead of a
+    cold start's tens); a warm start that does not fit the layout or does not converge leaves the
+    starts cold, as without it. With
     `[solver] presolve_poses` > 0 and a sample of at least 4 x staged.MIN_POSES poses, the starts
     run on a sub-sample and the best is refined on the full sample
     (codesign.solve.staged.presolve_plan; result.solver["path"] says which path was taken and why).
@@ -56,13 +61,13 @@ def solve(problem: Problem, out_dir=None, progress=print, sample=None, overrides
         log_dir = Path(tempfile.mkdtemp(prefix="codesign-ipopt-"))
         try:
             if out_dir is None:
-                result = _solve(problem, nlp, log_dir / "ipopt.log", progress, t0, t_setup)
+                result = _solve(problem, nlp, log_dir / "ipopt.log", progress, t0, t_setup, warm=warm)
                 result.overrides = dict(overrides or {})
             else:
                 with output_transaction(out_dir) as stage:
                     progress(f"  starts.csv and solve.log grow in {stage} while the solve runs")
                     on_start = lambda st, log: append_start(stage, st, nlp.names, log)  # noqa: E731
-                    result = _solve(problem, nlp, log_dir / "ipopt.log", progress, t0, t_setup, on_start)
+                    result = _solve(problem, nlp, log_dir / "ipopt.log", progress, t0, t_setup, on_start, warm)
                     result.overrides = dict(overrides or {})
                     write_result(result, stage, nlp, figure=figure)
         finally:
@@ -70,25 +75,40 @@ def solve(problem: Problem, out_dir=None, progress=print, sample=None, overrides
     return result
 
 
-def _solve(problem, nlp, ipopt_log, progress, t0, t_setup, on_start=None) -> SolveResult:
+def _solve(problem, nlp, ipopt_log, progress, t0, t_setup, on_start=None, warm=None) -> SolveResult:
     zs = nlp.starts()
     n_sub, why = presolve_plan(problem, nlp.sample.n)
     progress(f"{problem.name}: {nlp.sample.n} poses, {nlp.nx} variables, {len(zs)} starts "
              f"(setup {t_setup:.1f} s)")
     n_mid = middle_size(problem, nlp.sample.n, n_sub)
-    path = {"kind": "staged" if n_sub else "full", "presolve_poses": n_sub, "middle_poses": n_mid, "reason": why}
+    path = {"kind": "staged" if n_sub else "full", "presolve_poses": n_sub, "middle_poses": n_mid, "reason": why,
+            "warm_start": warm is not None}      # a nearby problem's primal-dual point for the first start
     middle = f" on {n_mid} poses, then" if n_mid else ""
     progress(f"  path: staged, every start on {n_sub} poses ({why}), the best refined{middle} on all {nlp.sample.n}"
              if n_sub else f"  path: full-sample multistart ({why})")
     extra = {}
     if n_sub:
-        starts, log_lines, converged, extra = solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start)
+        starts, log_lines, converged, extra = solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start, warm)
     else:
-        # a [path] NLP's metric curvature from a sub-sample (staged.subsample_curvature)
-        nlp.build(ipopt_log, progress=iteration_reporter(progress, "start"), curvature_from=subsample_curvature(nlp))
         starts, log_lines = [], []
         output = StartOutput(ipopt_log, progress, on_start)
         t_loop = time.perf_counter()
+        if warm is not None:
+            st_text = warm_start(nlp, zs[0], warm, f"warm start 1/{len(zs)}", output, (t_loop, 1, len(zs)),
+                                 curvature_from=subsample_curvature(nlp))
+            if st_text is not None:
+                starts.append(st_text[0])
+                log_lines.append(st_text[1])
+                if ipopt.converged(st_text[0]):
+                    zs = []                  # the warm start stands for the starts
+                else:
+                    progress(f"  the warm start ended {st_text[0].status}: cold starts")
+            else:
+                progress("  the warm start does not fit this problem's NLP (another layout): cold starts")
+        if zs:
+            # a [path] NLP's metric curvature from a sub-sample (staged.subsample_curvature)
+            nlp.build(ipopt_log, progress=iteration_reporter(progress, "start"),
+                      curvature_from=subsample_curvature(nlp))
         for k, z0 in enumerate(zs):
             st, text = run_start(nlp, k, z0, f"start {k + 1}/{len(zs)}", output, clock=(t_loop, k + 1, len(zs)))
             starts.append(st)

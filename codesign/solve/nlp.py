@@ -294,11 +294,15 @@ class DesignNLP:
         """Objective evaluations (distinct points) since the last build."""
         return self._built_or_raise().objective.cached.calls
 
-    def solve_from(self, index, z0, lam_x0=None, lam_g0=None, stage="full", x0_reported=None) -> Start:
+    def solve_from(self, index, z0, lam_x0=None, lam_g0=None, stage="full", x0_reported=None,
+                   profile0=None) -> Start:
         """One IPOPT run from z0 (normalised variables); lam_x0 / lam_g0: multipliers of a warm
         start (the .solution of another run's Start); stage: the Start's stage (full, presolve,
         refine); x0_reported: the start point the Start reports (SI; default x(z0): a refine
-        reports its chain's first point). IPOPT's raw solution is the Start's .solution."""
+        reports its chain's first point); profile0: with a [path], the profile's variables to start
+        from (an earlier solution's "x_with_profile" beyond the design part, with lam_x0 its
+        "lam_x_with_profile": a nearby NLP of the same layout, e.g. the next point of a front),
+        default the start design's own TOPP profile. IPOPT's raw solution is the Start's .solution."""
         built = self._built_or_raise()
         t = time.perf_counter()
         if built.iteration is not None:
@@ -313,7 +317,7 @@ class DesignNLP:
         if joint is not None:     # the profile: the start design's own TOPP; a warm start's multipliers
             kw["p"] = joint.parameter_values()          # its scales and numbers (JointProfile.params)
             lbx, ubx = np.r_[np.zeros(self.nx), joint.lbx], np.r_[np.ones(self.nx), joint.ubx]
-            x0 = np.r_[z0, joint.warm_start(self.p_of_x(self.x_of_z(z0)))]
+            x0 = np.r_[z0, joint.warm_start(self.p_of_x(self.x_of_z(z0))) if profile0 is None else profile0]
             for key, size in (("lam_x0", len(x0)), ("lam_g0", len(lbg))):    # of the design part only
                 if key in kw:
                     kw[key] = np.r_[np.ravel(kw[key]), np.zeros(size - np.size(kw[key]))][:size]

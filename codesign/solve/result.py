@@ -74,6 +74,18 @@ class SolveResult:
             raise ValueError(f"{self.problem}: no optimum ({self.status}); no value of {key!r}")
         return self.metrics[key]
 
+    def warm_state(self) -> dict | None:
+        """IPOPT's primal-dual solution (Start.solution) that a solve of a nearby problem of the same NLP
+        layout warm-starts from (multistart.solve's `warm`: the next point of a front): the first-stage
+        start of the best chain (its sub-sample optimum in a staged solve), None if none converged."""
+        if self.best_start is None:
+            return None
+        k = self.best_start - 1
+        stage = "presolve" if any(s.stage == "presolve" for s in self.starts) else "full"
+        first = [s for s in self.starts if s.index == k and s.stage == stage and s.solution is not None]
+        usable = first and (first[0].status == "converged" or first[0].return_status == "Solved_To_Acceptable_Level")
+        return first[0].solution if usable else None
+
     def as_dict(self) -> dict:
         """The JSON record written to result.json."""
         out = {"problem": self.problem, "problem_file": self.problem_file, "description": self.description,

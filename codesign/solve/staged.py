@@ -83,6 +83,9 @@ PRESOLVE_OPTIONS = {**HISTORY, "ipopt.tol": 3e-3, "ipopt.constr_viol_tol": 1e-6,
 # against 4.46 s, codesign_gen2_speed 4.54 against 6.03 s, ur5e_task_gen2 4.68 against 5.29 s, the same
 # optima within 1e-6 (docs/solving.md, "A middle stage").
 REFINE_OPTIONS = {**HISTORY, "ipopt.tol": 1e-4, "ipopt.constr_viol_tol": 1e-8, "ipopt.mu_max": 1e-6}
+# A sub-sample stage warm from a nearby problem's optimum (solve_staged's warm: the next point of a
+# front): the sub-sample's tolerances, the warm start's barrier held small (as REFINE_OPTIONS)
+WARM_PRESOLVE_OPTIONS = {**PRESOLVE_OPTIONS, "ipopt.mu_max": 1e-6}
 # A middle stage: with the full sample at least MIDDLE_RATIO times the sub-sample, a refine first
 # runs on the geometric mean of the two sizes (its band widened as the sub-sample's), warm from the
 # sub-sample optimum, and the full-sample refine then warm from its optimum. Its iterations cost a
@@ -214,10 +217,39 @@ class _Dominance:
                 and f_scaled > self.best + DROP_MARGIN * abs(self.best))
 
 
-def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
+def warm_fits(nlp, warm) -> bool:
+    """True if warm (an earlier solve's SolveResult.warm_state) is a primal-dual point of the built
+    nlp's layout: the same variables (the profile's with a [path]) and rows."""
+    joint = nlp.joint
+    nx = nlp.nx + (0 if joint is None else len(joint.lbx))
+    x = warm.get("x_with_profile" if joint is not None else "x")
+    lam_x = warm.get("lam_x_with_profile" if joint is not None else "lam_x")
+    return (x is not None and lam_x is not None and np.size(x) == nx and np.size(lam_x) == nx
+            and np.size(warm.get("lam_g")) == len(nlp.lbg))
+
+
+def warm_start(nlp, z0, warm, label, output, clock, stage="full", **build):
+    """(Start, log text) of nlp's start z0 from warm's primal-dual point (its multipliers and, with a
+    [path], its profile), nlp built for it (IPOPT's warm-start options; build: DesignNLP.build's
+    options and curvature_from); None if warm does not fit nlp's layout (warm_fits)."""
+    nlp.build(output.ipopt_log, progress=iteration_reporter(output.progress, stage), warm=True, **build)
+    if not warm_fits(nlp, warm):
+        return None
+    kw = {"lam_x0": warm["lam_x"], "lam_g0": warm["lam_g"]}
+    if nlp.joint is not None:
+        kw = {"lam_x0": warm["lam_x_with_profile"], "lam_g0": warm["lam_g"],
+              "profile0": np.asarray(warm["x_with_profile"])[nlp.nx:]}
+    return run_start(nlp, 0, z0, label, output, clock=clock, stage=stage, **kw)
+
+
+def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start, warm=None):
     """Run the starts zs (normalised variables) of nlp on its first n_sub poses and refine the best
     on all. Returns (starts, log texts, converged refine starts, extra solver-record entries:
-    n_converged counts the starts converged on the sub-sample, refine_converged the refines)."""
+    n_converged counts the starts converged on the sub-sample, refine_converged the refines).
+    warm: a primal-dual point of the same layout (SolveResult.warm_state of a nearby problem, e.g.
+    the last point of a front) for the first start, zs[0]: its sub-sample stage then starts from
+    it (a few iterations, not a cold start's tens); if that start does not converge, or warm does
+    not fit the layout, every start of zs runs cold as without it."""
     starts, logs, presolved = [], [], []
 
     def on_fewer(n):
@@ -233,11 +265,24 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start):
             on_start(st, text)
 
     sub = on_fewer(n_sub)
-    dominance = _Dominance()
-    sub.build(ipopt_log, progress=iteration_reporter(progress, "presolve"), options=PRESOLVE_OPTIONS,
-              stop=dominance)
     output = StartOutput(ipopt_log, progress)    # on_start is called here, after a start is marked dropped
     t_stage = time.perf_counter()            # the start lines' elapsed time and time left count from here
+    if warm is not None:
+        st_text = warm_start(sub, zs[0], warm, f"warm start 1/{len(zs)} ({n_sub} poses)", output,
+                             (t_stage, 1, len(zs)), stage="presolve", options=WARM_PRESOLVE_OPTIONS)
+        if st_text is None:
+            progress("  the warm start does not fit this problem's NLP (another layout): cold starts")
+        elif _usable(st_text[0]):
+            presolved.append((st_text[0], st_text[0].solution))
+            record(*st_text)
+            zs = []                          # the warm start stands for the starts
+        else:
+            record(*st_text)
+            progress(f"  the warm start ended {st_text[0].status}: cold starts")
+    dominance = _Dominance()
+    if zs:
+        sub.build(ipopt_log, progress=iteration_reporter(progress, "presolve"), options=PRESOLVE_OPTIONS,
+                  stop=dominance)
     for k, z0 in enumerate(zs):
         st, text = run_start(sub, k, z0, f"start {k + 1}/{len(zs)} ({n_sub} poses)", output,
                              clock=(t_stage, k + 1, len(zs)), stage="presolve")

@@ -113,11 +113,13 @@ def trace(problem, quantity, values, out_dir, progress=print, figures=True, anch
         rows[a] = run.anchored(a, values[a], anchor[1])
         _write(out, quantity, _done(rows, quantity), problem, figures)
     for chain in chains:
-        x_prev = None if a is None else _design_vector(anchor[1])
+        # each point warm from the one before: its design, and IPOPT's primal-dual point where that
+        # point was solved in this run (SolveResult.warm_state: a few iterations, not tens)
+        x_prev, warm = (None if a is None else _design_vector(anchor[1])), None
         for k in chain:
-            row = run.point(k, values[k], x_prev)
+            row, state = run.point(k, values[k], x_prev, warm)
             if row["status"] == CONVERGED:
-                x_prev = _design_vector(row)
+                x_prev, warm = _design_vector(row), state
             rows[k] = row
             _write(out, quantity, _done(rows, quantity), problem, figures)
     _remove_stale_points(out, len(rows))
@@ -191,14 +193,16 @@ class _Front:
             atomic_write(stage / "pareto_key.json", json.dumps(key))
         return _row(self.quantity, value, res)
 
-    def point(self, k, value, x_prev) -> dict:
-        """Point k of the front (warm from x_prev, or the problem's own starts): reused from point_KK/
-        if an earlier run left it with the same key (problem, requirement, sample, readings, code, start)."""
+    def point(self, k, value, x_prev, warm=None) -> tuple[dict, dict | None]:
+        """(row, warm state) of point k of the front (warm from x_prev, with warm the primal-dual point
+        of the solve it came from if known, or the problem's own starts): reused from point_KK/ if an
+        earlier run left it with the same key (problem, requirement, sample, readings, code, start),
+        then without a warm state (a record on disk keeps no multipliers)."""
         problem, quantity, progress = self.problem, self.quantity, self.progress
         pdir = self.out / f"point_{k:02d}"
         key = {**self.key, "value": float(value), "warm": x_prev is not None}
         prob = _with_value(problem, quantity, value, x_prev, None if x_prev is None else 1)
-        res = None
+        res, state = None, None
         if (pdir / "pareto_key.json").exists() and (pdir / "result.json").exists():
             try:
                 if json.loads((pdir / "pareto_key.json").read_text()) == key:
@@ -208,15 +212,17 @@ class _Front:
                 res = None
         if res is None:
             progress(f"{quantity} = {value:g} {QUANTITIES[quantity]}")
-            res = solve(prob, pdir, progress=progress, sample=self.sample, figure=self.figures).as_dict()
-            if x_prev is not None and res["status"] != CONVERGED:
+            solved = solve(prob, pdir, progress=progress, sample=self.sample, figure=self.figures,
+                           warm=None if x_prev is None else warm)
+            if x_prev is not None and solved.status != CONVERGED:
                 # a warm start can stall where the active set changes: the problem's own starts instead
-                progress(f"{quantity} = {value:g}: the warm start ended {res['status']}; "
+                progress(f"{quantity} = {value:g}: the warm start ended {solved.status}; "
                          f"{problem.solver.multistart} cold starts")
-                res = solve(_with_value(problem, quantity, value), pdir, progress=progress, sample=self.sample,
-                            figure=self.figures).as_dict()
+                solved = solve(_with_value(problem, quantity, value), pdir, progress=progress, sample=self.sample,
+                               figure=self.figures)
+            res, state = solved.as_dict(), solved.warm_state()
             atomic_write(pdir / "pareto_key.json", json.dumps(key))
-        return _row(quantity, value, res)
+        return _row(quantity, value, res), state
 
 
 def _remove_stale_points(out, n: int):
