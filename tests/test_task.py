@@ -488,3 +488,21 @@ def test_a_warm_state_of_another_layout_leaves_the_starts_cold(tmp_path):
     assert any("does not fit" in ln for ln in lines)
     assert res.status == "converged" and res.fun == pytest.approx(plain.fun, rel=1e-9)
     assert [s.stage for s in res.starts] == [s.stage for s in plain.starts]
+
+
+def test_a_warm_start_that_fails_leaves_the_starts_cold(tmp_path):
+    """A warm state of the right layout whose start does not converge (here: not a number in its
+    multipliers) is followed by the problem's own cold starts, which give the plain solve's optimum;
+    the solve's own warm state is then the cold start's."""
+    path = tmp_path / "fails.toml"
+    path.write_text(HEAD.replace("n_raw = 3000", "n_raw = 6000") + "presolve_poses = 1000\n" + TASK)
+    prob = load_problem(path)
+    plain = solve(prob, progress=lambda *a: None)
+    state = {k: np.array(v, dtype=float) for k, v in plain.warm_state().items()}
+    state["lam_g"][:] = np.nan
+    lines = []
+    res = solve(prob, progress=lines.append, warm=state)
+    assert any("warm start ended" in ln and "cold starts" in ln for ln in lines)
+    assert [s.stage for s in res.starts][0] == "presolve" and res.starts[0].status != "converged"
+    assert res.status == "converged" and res.fun == pytest.approx(plain.fun, rel=1e-9)
+    assert res.warm_state() is not None and np.all(np.isfinite(res.warm_state()["lam_g"]))

@@ -82,9 +82,10 @@ class SolveResult:
             return None
         k = self.best_start - 1
         stage = "presolve" if any(s.stage == "presolve" for s in self.starts) else "full"
+        # the last such start: a warm start that did not converge is followed by cold ones, numbered anew
         first = [s for s in self.starts if s.index == k and s.stage == stage and s.solution is not None]
-        usable = first and (first[0].status == "converged" or first[0].return_status == "Solved_To_Acceptable_Level")
-        return first[0].solution if usable else None
+        usable = first and (first[-1].status == "converged" or first[-1].return_status == "Solved_To_Acceptable_Level")
+        return first[-1].solution if usable else None
 
     def as_dict(self) -> dict:
         """The JSON record written to result.json."""
