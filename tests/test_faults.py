@@ -17,6 +17,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytestmark = pytest.mark.subprocess
@@ -189,9 +190,14 @@ def test_signal_stops_a_solve_and_keeps_the_earlier_result(sig, moment, problem,
     assert_no_process_left(p.pid)
 
 
-def _sweep_args(out, n=4):
-    ratios = ",".join(str(10 + 10 * i) for i in range(n))
-    return ["sweep", "--tech", "gen2,gen3", "--ratios", ratios, "--samples", SAMPLES, "--out", str(out),
+# long enough that a signal sent once the first point is checkpointed finds the workers still computing:
+# 8 points on 2,000 poses (3 ms a point) once ended between the first checkpoint and the signal
+SWEEP_RATIOS, SWEEP_SAMPLES = 100, "20000"
+
+
+def _sweep_args(out, n=SWEEP_RATIOS):
+    ratios = ",".join(f"{r:.6g}" for r in np.linspace(10.0, 200.0, n))
+    return ["sweep", "--tech", "gen2,gen3", "--ratios", ratios, "--samples", SWEEP_SAMPLES, "--out", str(out),
             "--workers", "2", "--quiet"]
 
 
@@ -206,7 +212,7 @@ def test_signal_stops_a_sweep_without_orphans_and_it_resumes(how, tmp_path):
     else:
         t = time.monotonic()
         while not list((out / "points").glob("*.json")) and time.monotonic() - t < 120:
-            time.sleep(0.2)
+            time.sleep(0.05)
     if how == "SIGINT-group":
         os.killpg(p.pid, signal.SIGINT)                 # Ctrl-C in a terminal reaches the whole group
     else:
@@ -219,7 +225,7 @@ def test_signal_stops_a_sweep_without_orphans_and_it_resumes(how, tmp_path):
         json.loads(f.read_text())                       # every checkpoint is whole
     rc, stdout, err = cli(_sweep_args(out), tmp_path)
     assert rc == 0, err
-    assert "8 points" in stdout
+    assert f"{2 * SWEEP_RATIOS} points" in stdout
     for name, mtime in done.items():                    # nothing checkpointed was recomputed
         assert (out / "points" / name).stat().st_mtime_ns == mtime
 

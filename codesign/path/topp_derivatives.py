@@ -4,13 +4,13 @@ Every row of the solved NLP is a sum of interval terms: an interval's paired tor
 increments inc = (sum tau_j^2 dt / T_j^2 (n), dt) depend on its two path speeds (c_k, c_k+1) alone; the
 objective sums the dt; a block row R_b - sum_{k in b} inc_k is linear in R; the RMS rows are linear in
 R. CasADi's generic route (nlpsol deriving the whole expanded graph) seeds it once per colour of the
-whole Jacobian, and the block sums of about sqrt(K) consecutive points need that many colours: 5.8 s
+whole Jacobian, and the block sums of about sqrt(K) consecutive points need that many colours: 5.4 s
 for the shipped cycle's layout at 2N (6 segments of 100 intervals), most of the NLP's build. Here the
 derivatives of one interval's terms in (c_k, c_k+1) are CasADi's own, of the same interval function,
 mapped over the grid and placed (summed where two intervals share a point) into the NLP's sparse
-Jacobian and Hessian: the same values, built in a fraction of the time
-(`python benchmarks/bench_path.py --build`). tests/test_path_topp_rows.py checks them against
-CasADi's derivatives of the whole NLP.
+Jacobian and Hessian: the same values, the NLP built in 2.3 s instead of 5.4 s at 2N and in 1.1 s
+instead of 2.2 s at N (`python benchmarks/bench_path.py --topp-build`, docs/path.md).
+tests/test_path_topp_rows.py checks them against CasADi's derivatives of the whole NLP.
 """
 from __future__ import annotations
 
