@@ -171,3 +171,38 @@ def test_pareto_sweeps_the_cycle_time_bound_of_the_path():
     assert moved.task_path.segments == prob.task_path.segments
     with pytest.raises(InputError, match=r"needs a \[path\]"):
         trace(load_problem(ROOT / "problems" / "ur5e_task_gen2.toml"), "max_cycle_time_s", [3.0], "unused")
+
+
+def test_hd_yardstick_is_kept_for_the_same_inputs_only(tmp_path, monkeypatch):
+    """hd_100_yardstick keeps HD 100:1's cycle time per arm, readings, catalogue, path and grid: the
+    same inputs (another bound max_cycle_time_s among them) solve no profile again and give the first
+    answer's time; another grid or other readings are solved anew, and the kept time is the one a
+    fresh solve gives."""
+    import dataclasses
+
+    import codesign.path.cycle as cycle
+    spec = _load(tmp_path, BASE)
+    model = ArmModel(None, "gen2")
+    built = []
+    real = cycle.PathCycle
+
+    class Counting(real):
+        def __init__(self, *a, **k):
+            built.append(a[3] if len(a) > 3 else k.get("grid_points"))
+            super().__init__(*a, **k)
+    monkeypatch.setattr(cycle, "PathCycle", Counting)
+    monkeypatch.setattr(cycle, "_YARDSTICKS", type(cycle._YARDSTICKS)())
+    first = cycle.hd_100_yardstick(model, spec, 12, 1.0)
+    again = cycle.hd_100_yardstick(model, dataclasses.replace(spec, max_cycle_time_s=9.0), 12, 2.0)
+    assert built == [12]                                            # kept: no second profile
+    assert again["hd_100_cycle_time_s"] == first["hd_100_cycle_time_s"] > 0
+    assert again["cycle_time_ratio_to_hd_100"] == pytest.approx(2.0 / first["hd_100_cycle_time_s"])
+    other_grid = cycle.hd_100_yardstick(model, spec, 16, 1.0)
+    other_readings = cycle.hd_100_yardstick(ArmModel(None, "gen2", model.readings.replace(contact="quasi_static")),
+                                            spec, 12, 1.0)
+    assert built == [12, 16, 12]
+    hd = ArmModel(None, "hd", model.readings)
+    fresh = real(hd, spec, hd.design(ratio=100.0), 12).solve(hd.design(ratio=100.0), warm=False)[0]
+    assert fresh.time_s == pytest.approx(first["hd_100_cycle_time_s"], rel=1e-9)
+    assert other_grid["hd_100_cycle_time_s"] != first["hd_100_cycle_time_s"]
+    assert other_readings["hd_100_cycle_time_s"] != first["hd_100_cycle_time_s"]

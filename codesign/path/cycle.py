@@ -10,6 +10,7 @@ the per-point program's Jacobian. `evaluate_path` is the Python API of `codesign
 from __future__ import annotations
 
 import dataclasses
+from collections import OrderedDict
 
 import numpy as np
 
@@ -21,6 +22,7 @@ from codesign.path.pointwise import PathProgram
 from codesign.path.profile import profile_table, segment_summary
 from codesign.path.spec import load_path_file
 from codesign.path.topp import ToppNLP
+from codesign.records.content_key import arm_key
 from codesign.records.design_point import DesignPoint, Setup, gather
 
 # the keywords of evaluate_path: a design's and a setup's fields (the payload is the path file's)
@@ -165,17 +167,31 @@ def evaluate_path(path_file, design: DesignPoint | str | tuple = "hd", *, setup:
     return res, table
 
 
+_YARDSTICKS: OrderedDict = OrderedDict()   # hd_100_yardstick: its cycle time per arm, readings, catalogue, path, grid
+YARDSTICKS_KEPT = 8
+
+
 def hd_100_yardstick(model, spec, grid_points, time_s):
     """The yardstick of a cycle answer: the cycle time (s) of HD 100:1 (the arm's rated torques, its
     own reach) on the same arm, readings, catalogue and path, on the same grid, and the answer's
-    time as a ratio of it. Raises NotConverged if that profile does not converge."""
-    hd = ArmModel(model.arm.path, "hd", model.readings, catalogue=model.catalogue)
-    p_hd = hd.design(ratio=100.0)
-    sol = PathCycle(hd, spec, p_hd, grid_points).solve(p_hd, warm=False)[0]
-    if not sol.converged:
-        raise NotConverged(f"path: the HD 100:1 profile did not converge ({sol.status})")
-    return {"hd_100_cycle_time_s": sol.time_s, "cycle_time_ratio_to_hd_100": time_s / sol.time_s,
-            "shorter_cycle_than_hd_100": 1.0 - time_s / sol.time_s}
+    time as a ratio of it. Raises NotConverged if that profile does not converge. Its time is kept
+    per process for the same inputs (the bound max_cycle_time_s aside): every point of a cycle-time
+    front asks for the same one."""
+    key = (arm_key(model.arm), model.readings, model.catalogue, dataclasses.replace(spec, max_cycle_time_s=None),
+           int(grid_points))
+    t_hd = _YARDSTICKS.pop(key, None)
+    if t_hd is None:
+        hd = ArmModel(model.arm.path, "hd", model.readings, catalogue=model.catalogue)
+        p_hd = hd.design(ratio=100.0)
+        sol = PathCycle(hd, spec, p_hd, grid_points).solve(p_hd, warm=False)[0]
+        if not sol.converged:
+            raise NotConverged(f"path: the HD 100:1 profile did not converge ({sol.status})")
+        t_hd = float(sol.time_s)
+    _YARDSTICKS[key] = t_hd                        # the newest last
+    while len(_YARDSTICKS) > YARDSTICKS_KEPT:
+        _YARDSTICKS.popitem(last=False)
+    return {"hd_100_cycle_time_s": t_hd, "cycle_time_ratio_to_hd_100": time_s / t_hd,
+            "shorter_cycle_than_hd_100": 1.0 - time_s / t_hd}
 
 
 _CYCLES = {}
