@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections import OrderedDict
 
+from codesign.infra.recent import kept_newest
 from codesign.metric.sampling import PoseSample, SampleSpec, arm_key, draw, warn_if_small
 from codesign.records.design_point import Payload
 from codesign.records.readings import Readings
@@ -53,20 +54,16 @@ class EvaluatorCache:
         its centre in m, flange axes from the tool point): the payload held against gravity in the
         joint speed limits of the reading speed_envelope = "pose_torque"."""
         k = (arm.path, tuple(technologies), readings, bool(wrist_delocalised), spec, region_name, payload)
-        ev = self._evaluators.get(k)
-        if ev is None:
+
+        def make():
             # lazy: numpy/casadi, only when used
             from codesign.metric.evaluator import WorkspaceEvaluator
             from codesign.model.arm_model import ArmModel
             model = ArmModel(arm, technologies, readings, wrist_delocalised, catalogue=self.catalogue)
             region = None if region_name is None else self.catalogue.region(region_name)
-            ev = WorkspaceEvaluator(model, self.sample(arm, spec), region, payload_kg=payload.mass_kg,
-                                    payload_com=payload.com_m)
-            self._evaluators[k] = ev
-            while len(self._evaluators) > self.max_evaluators:
-                self._evaluators.popitem(last=False)
-        self._evaluators.move_to_end(k)
-        return ev
+            return WorkspaceEvaluator(model, self.sample(arm, spec), region, payload_kg=payload.mass_kg,
+                                      payload_com=payload.com_m)
+        return kept_newest(self._evaluators, k, make, self.max_evaluators)
 
     def reference_M_gm(self, arm, readings: Readings, spec: SampleSpec) -> float:
         """M_gm (kg) of the reference arm: the calibration technology at its ratio, unit reach

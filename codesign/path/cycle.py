@@ -16,6 +16,7 @@ import numpy as np
 
 from codesign.errors import InputError
 from codesign.infra import interrupt
+from codesign.infra.recent import kept_newest
 from codesign.model.arm_model import ArmModel
 from codesign.path.geometry import segment_grids
 from codesign.path.pointwise import PathProgram
@@ -177,19 +178,16 @@ def hd_100_yardstick(model, spec, grid_points, time_s):
     time as a ratio of it. Raises NotConverged if that profile does not converge. Its time is kept
     per process for the same inputs (the bound max_cycle_time_s aside): every point of a cycle-time
     front asks for the same one."""
-    key = (arm_key(model.arm), model.readings, model.catalogue, dataclasses.replace(spec, max_cycle_time_s=None),
-           int(grid_points))
-    t_hd = _YARDSTICKS.pop(key, None)
-    if t_hd is None:
+    def solved():
         hd = ArmModel(model.arm.path, "hd", model.readings, catalogue=model.catalogue)
         p_hd = hd.design(ratio=100.0)
         sol = PathCycle(hd, spec, p_hd, grid_points).solve(p_hd, warm=False)[0]
         if not sol.converged:
             raise NotConverged(f"path: the HD 100:1 profile did not converge ({sol.status})")
-        t_hd = float(sol.time_s)
-    _YARDSTICKS[key] = t_hd                        # the newest last
-    while len(_YARDSTICKS) > YARDSTICKS_KEPT:
-        _YARDSTICKS.popitem(last=False)
+        return float(sol.time_s)
+    key = (arm_key(model.arm), model.readings, model.catalogue, dataclasses.replace(spec, max_cycle_time_s=None),
+           int(grid_points))
+    t_hd = kept_newest(_YARDSTICKS, key, solved, YARDSTICKS_KEPT)
     return {"hd_100_cycle_time_s": t_hd, "cycle_time_ratio_to_hd_100": time_s / t_hd,
             "shorter_cycle_than_hd_100": 1.0 - time_s / t_hd}
 

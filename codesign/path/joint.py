@@ -35,6 +35,7 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 
+from codesign.infra.recent import kept_newest
 from codesign.model.motor_envelope import torque_fraction
 from codesign.path.pointwise import design_size, point_size
 import codesign.solve.ipopt as ipopt
@@ -56,13 +57,7 @@ def _derived(f, kind, make):
     keyed by kind and the SHA-256 of f's serialisation (its whole expression graph, constants
     included), so only the same expressions share a derivative."""
     key = (kind, hashlib.sha256(f.serialize().encode()).hexdigest())
-    fn = _DERIVED.pop(key, None)
-    if fn is None:
-        fn = make()
-    _DERIVED[key] = fn                      # the newest last; the oldest go beyond DERIVED_KEPT
-    while len(_DERIVED) > DERIVED_KEPT:
-        _DERIVED.popitem(last=False)
-    return fn
+    return kept_newest(_DERIVED, key, make, DERIVED_KEPT)
 
 
 def _sqrt(b):

@@ -37,6 +37,7 @@ import numpy as np
 from codesign.codegen import build as codegen
 from codesign.infra.cache import digest
 from codesign.infra.provenance import code_fingerprint
+from codesign.infra.recent import kept_newest
 from codesign.records.content_key import arm_key
 from codesign.model.dynamics import Dynamics
 from codesign.model.safety import effective_mass
@@ -148,14 +149,8 @@ def path_functions(model, payload) -> PathFunctions:
     (functions_key): the points of a cycle-time front, a staged solve's NLPs and the report's
     fixed-design profiles each build an ArmModel of their own, and the same per-point functions,
     their derivatives and their compiled libraries' lookups cost some 0.3 s per PathProgram."""
-    key = functions_key(model, payload)
-    funcs = _FUNCTIONS.pop(key, None)
-    if funcs is None:
-        funcs = PathFunctions(model, payload)
-    _FUNCTIONS[key] = funcs                     # the newest last; the oldest go beyond FUNCTIONS_KEPT
-    while len(_FUNCTIONS) > FUNCTIONS_KEPT:
-        _FUNCTIONS.popitem(last=False)
-    return funcs
+    return kept_newest(_FUNCTIONS, functions_key(model, payload), lambda: PathFunctions(model, payload),
+                       FUNCTIONS_KEPT)
 
 
 def region_vector(region, readings):
