@@ -93,22 +93,17 @@ def _solve(problem, nlp, ipopt_log, progress, t0, t_setup, on_start=None, warm=N
         starts, log_lines = [], []
         output = StartOutput(ipopt_log, progress, on_start)
         t_loop = time.perf_counter()
+        curvature = subsample_curvature(nlp)      # a [path] NLP's metric curvature from a sub-sample
         if warm is not None:
             st_text = warm_start(nlp, zs[0], warm, f"warm start 1/{len(zs)}", output, (t_loop, 1, len(zs)),
-                                 curvature_from=subsample_curvature(nlp))
+                                 ipopt.converged, curvature_from=curvature)
             if st_text is not None:
                 starts.append(st_text[0])
                 log_lines.append(st_text[1])
                 if ipopt.converged(st_text[0]):
                     zs = []                  # the warm start stands for the starts
-                else:
-                    progress(f"  the warm start ended {st_text[0].status}: cold starts")
-            else:
-                progress("  the warm start does not fit this problem's NLP (another layout): cold starts")
         if zs:
-            # a [path] NLP's metric curvature from a sub-sample (staged.subsample_curvature)
-            nlp.build(ipopt_log, progress=iteration_reporter(progress, "start"),
-                      curvature_from=subsample_curvature(nlp))
+            nlp.build(ipopt_log, progress=iteration_reporter(progress, "start"), curvature_from=curvature)
         for k, z0 in enumerate(zs):
             st, text = run_start(nlp, k, z0, f"start {k + 1}/{len(zs)}", output, clock=(t_loop, k + 1, len(zs)))
             starts.append(st)

@@ -228,18 +228,23 @@ def warm_fits(nlp, warm) -> bool:
             and np.size(warm.get("lam_g")) == len(nlp.lbg))
 
 
-def warm_start(nlp, z0, warm, label, output, clock, stage="full", **build):
+def warm_start(nlp, z0, warm, label, output, clock, usable, stage="full", **build):
     """(Start, log text) of nlp's start z0 from warm's primal-dual point (its multipliers and, with a
     [path], its profile), nlp built for it (IPOPT's warm-start options; build: DesignNLP.build's
-    options and curvature_from); None if warm does not fit nlp's layout (warm_fits)."""
+    options and curvature_from); None if warm does not fit nlp's layout (warm_fits). Where the
+    starts then run cold (warm does not fit, or its start is not usable(start)), it says so."""
     nlp.build(output.ipopt_log, progress=iteration_reporter(output.progress, stage), warm=True, **build)
     if not warm_fits(nlp, warm):
+        output.progress("  the warm start does not fit this problem's NLP (another layout): cold starts")
         return None
     kw = {"lam_x0": warm["lam_x"], "lam_g0": warm["lam_g"]}
     if nlp.joint is not None:
         kw = {"lam_x0": warm["lam_x_with_profile"], "lam_g0": warm["lam_g"],
               "profile0": np.asarray(warm["x_with_profile"])[nlp.nx:]}
-    return run_start(nlp, 0, z0, label, output, clock=clock, stage=stage, **kw)
+    st, text = run_start(nlp, 0, z0, label, output, clock=clock, stage=stage, **kw)
+    if not usable(st):
+        output.progress(f"  the warm start ended {st.status}: cold starts")
+    return st, text
 
 
 def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start, warm=None):
@@ -269,16 +274,12 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start, warm=None):
     t_stage = time.perf_counter()            # the start lines' elapsed time and time left count from here
     if warm is not None:
         st_text = warm_start(sub, zs[0], warm, f"warm start 1/{len(zs)} ({n_sub} poses)", output,
-                             (t_stage, 1, len(zs)), stage="presolve", options=WARM_PRESOLVE_OPTIONS)
-        if st_text is None:
-            progress("  the warm start does not fit this problem's NLP (another layout): cold starts")
-        elif _usable(st_text[0]):
-            presolved.append((st_text[0], st_text[0].solution))
+                             (t_stage, 1, len(zs)), _usable, stage="presolve", options=WARM_PRESOLVE_OPTIONS)
+        if st_text is not None:
             record(*st_text)
-            zs = []                          # the warm start stands for the starts
-        else:
-            record(*st_text)
-            progress(f"  the warm start ended {st_text[0].status}: cold starts")
+            if _usable(st_text[0]):
+                presolved.append((st_text[0], st_text[0].solution))
+                zs = []                      # the warm start stands for the starts
     dominance = _Dominance()
     if zs:
         sub.build(ipopt_log, progress=iteration_reporter(progress, "presolve"), options=PRESOLVE_OPTIONS,
