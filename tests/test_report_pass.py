@@ -1,5 +1,6 @@
 """The evaluator's report program: every per-pose value of design_metrics in one pass, equal to
-the bit to the separate programs (the masked coefficient vectors are inputs of their own)."""
+the bit to the separate programs (the masked coefficient vectors are inputs of their own; the
+actuator-only column has the structure coefficients as the constant 0, the same numbers)."""
 from __future__ import annotations
 
 import numpy as np

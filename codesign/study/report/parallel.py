@@ -24,15 +24,19 @@ def one_thread_per_worker(active=True):
         yield
         return
     _libgomp(load=True)
-    old = os.environ.get("OMP_NUM_THREADS")
-    os.environ["OMP_NUM_THREADS"] = "1"
+    # numpy's OpenBLAS on one thread in the workers too, unless the user said otherwise: its
+    # second thread spins where six processes share two cores (see codesign.solve.ipopt._one_blas_thread)
+    values = {"OMP_NUM_THREADS": "1"} | ({} if "OPENBLAS_NUM_THREADS" in os.environ else {"OPENBLAS_NUM_THREADS": "1"})
+    old = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
     try:
         yield
     finally:
-        if old is None:
-            os.environ.pop("OMP_NUM_THREADS", None)
-        else:
-            os.environ["OMP_NUM_THREADS"] = old
+        for k, v in old.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
 
 
 @contextlib.contextmanager
