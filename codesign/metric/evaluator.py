@@ -198,8 +198,9 @@ class WorkspaceEvaluator:
         same number, as in the separate programs; but in the actuator-only column the structure
         coefficients, which the mask zeroes, are the constant 0, so CasADi drops the terms they
         multiply (A_a is diagonal): x + 0 y = x exactly for finite y, so the values are the masked
-        program's bit for bit (tests/test_report_pass.py), and the pass takes 15 % less time
-        (84.5 against 99.7 ms over 115,232 poses, one thread, AMD EPYC)."""
+        program's bit for bit (tests/test_report_pass.py), and an `all` design takes 12 % less time
+        (117 against 134 ms over 115,232 poses on one thread, `python benchmarks/bench_metric_sets.py`,
+        AMD EPYC, load 2.7)."""
         c_s, c_a = ca.SX.sym("c_s", c.shape[0]), ca.SX.sym("c_a", c.shape[0])
         c_a_only = ca.SX(c_a)
         c_a_only[self.factored.coef_layout.structure] = 0     # what CoefficientLayout.mask(..., "actuator") zeroes

@@ -219,8 +219,7 @@ class ToppNLP:
         self.f_blocks = ca.Function("topp_blocks", [c, P], [blocks_sum])
         g = ca.vertcat(*paired, rms_rows(ca.sum2(R)), ca.vec(R - blocks_sum))
         self._n_block_rows = R.numel()
-        self.solved_rows = g
-        self._solved_rows = (self.family_slices["torque"], self.family_slices["rms"])
+        self.solved_rows = g                  # the solver's g (paired torque rows, RMS rows, block rows)
         # the speed-type rows (linear in c, as index["motor_speed"] then index["safety"]) as upper
         # bounds on c: row = slope c + row(0) <= 0, so c <= -row(0) / slope where slope > 0
         speed_rows = ca.vertcat(parts[1], parts[2])
@@ -366,7 +365,7 @@ class ToppNLP:
         (its row is slope (c - cap)), and it adds -nu dcap/dP to dT/dP (so +nu dcap/dP to lam_p,
         which has the opposite sign); each lift row carries its sum's share of the RMS rows'."""
         out = np.zeros(self.ng)
-        sl_t, sl_r = self._solved_rows
+        sl_t, sl_r = self.family_slices["torque"], self.family_slices["rms"]
         n_pair = (sl_t.stop - sl_t.start) // 2
         # a paired row h = (tau^2 - lim^2) / T^2 with multiplier lam, at tau >= 0, is the + row
         # (tau - lim) / T times (tau + lim) / T = -(the - row): lam_+ = -lam row_-; at tau < 0 the

@@ -11,6 +11,8 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from codesign.solve.ipopt import converged
+
 
 @dataclass
 class Start:
@@ -84,8 +86,7 @@ class SolveResult:
         stage = "presolve" if any(s.stage == "presolve" for s in self.starts) else "full"
         # the last such start: a warm start that did not converge is followed by cold ones, numbered anew
         first = [s for s in self.starts if s.index == k and s.stage == stage and s.solution is not None]
-        usable = first and (first[-1].status == "converged" or first[-1].return_status == "Solved_To_Acceptable_Level")
-        return first[-1].solution if usable else None
+        return first[-1].solution if first and converged(first[-1], acceptable=True) else None
 
     def as_dict(self) -> dict:
         """The JSON record written to result.json."""
