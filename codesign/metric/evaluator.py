@@ -54,11 +54,14 @@ MASS_REPORT = registry.report_outputs(False).names
 SPEED_REPORT = registry.report_outputs(True).names[len(MASS_REPORT):]
 
 
-def _driver(progs) -> str:
+def _driver(progs, funcs=()) -> str:
     """The evaluator library's C driver: the row maps of the pose data, each program with its
-    gradient pass, and the report program (values only)."""
+    gradient pass, and the report program (values only); funcs: the library's functions, whose
+    programs then run a block of poses a call (codegen.simd; without them, the template that the
+    cache key reads)."""
+    names = [f"p_{k}" for k in progs] + [f"p_{k}_vjp" for k in progs] + ["p_report"]
     return drivers.driver(LIBRARY, maps=("pose_data", "pose_jac6"), programs=[(f"p_{k}", f"p_{k}_vjp") for k in progs],
-                          batches=("p_report",))
+                          batches=("p_report",), blocks={f.name(): f for f in funcs if f.name() in names})
 
 
 def _check_widths(lib, progs, with_region: bool, lib_path):
@@ -72,11 +75,24 @@ def _check_widths(lib, progs, with_region: bool, lib_path):
             raise RuntimeError(f"{lib_path}: {f} writes {got} values per pose, registry.PROGRAMS declares {n}")
 
 
+def _checked(n):
+    """A driver's return: its count, or -1 when a thread could not allocate its block rows."""
+    if n < 0:
+        raise MemoryError("the compiled evaluator could not allocate its work rows")
+    return n
+
+
 class _Program:
     def __init__(self, lib, f, g):
-        self.batch = getattr(lib, f"cs_{f}_batch")
-        self.wsum = getattr(lib, f"cs_{g}_wsum")
-        self.batch.restype = self.wsum.restype = ctypes.c_longlong
+        self._batch = getattr(lib, f"cs_{f}_batch")
+        self._wsum = getattr(lib, f"cs_{g}_wsum")
+        self._batch.restype = self._wsum.restype = ctypes.c_longlong
+
+    def batch(self, *args):
+        return _checked(self._batch(*args))
+
+    def wsum(self, *args):
+        return _checked(self._wsum(*args))
 
 
 def translation_rates(J):
@@ -188,7 +204,8 @@ class WorkspaceEvaluator:
         cc = codegen.find_compiler()
         return digest("evaluator", arm_key(m.arm), m.technologies, repr(m.technology_records), m.catalogue.key,
                       repr(m.readings), m.wrist_delocalised, repr(self.region), self.smoothing, self.payload_kg,
-                      self.payload_com, progs, driver, code_fingerprint(("records", "model", "metric", "codegen")),
+                      self.payload_com, progs, driver, drivers.block_templates(),
+                      code_fingerprint(("records", "model", "metric", "codegen")),
                       ca.__version__, codegen.compiler_identity(cc), tuple(flags))
 
     def _report_function(self, y, c, pose_outs, speed):
@@ -245,7 +262,7 @@ class WorkspaceEvaluator:
         funcs.append(jac6)
         speed = (ys, cs, outs_of["speed"]) if region is not None else None
         funcs.append(self._report_function(y, c, pose_outs, speed))
-        _, entry = codegen.build_library(funcs, LIBRARY, _driver(progs), flags)
+        _, entry = codegen.build_library(funcs, LIBRARY, _driver(progs, funcs), flags)
         return {"entry": entry.name, "library_key": entry.name[len(LIBRARY) + 1:], "n_y": F.n_y,
                 "n_terms": F.n_terms,
                 # the pose functions' own content: another technology shares the pose data
@@ -396,8 +413,8 @@ class WorkspaceEvaluator:
         c_all = np.ascontiguousarray(np.concatenate([c, lay.mask(base, "structure"), lay.mask(base, "actuator")]))
         outs = registry.report_outputs(self.region is not None)
         O = np.empty((self.n, len(outs)))
-        self._report_batch(_ptr(self.Y), ctypes.c_longlong(self.Y.shape[1]), ctypes.c_longlong(self.n), _ptr(c_all),
-                           _ptr(O))
+        _checked(self._report_batch(_ptr(self.Y), ctypes.c_longlong(self.Y.shape[1]), ctypes.c_longlong(self.n),
+                                    _ptr(c_all), _ptr(O)))
         return outs.columns(O)
 
     def speeds(self, p) -> dict:
