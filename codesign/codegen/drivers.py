@@ -52,8 +52,8 @@ def driver(header: str, maps=(), programs=(), metric: bool = False, batches=(), 
     if metric:
         parts.append(_source("metric.c"))
     if lanes:                     # last: cs_lanes.h's optimisation pragma holds to the end of the file
-        from codesign.codegen.simd import LANES    # here: CasADi only for the libraries that have blocks
-        parts.append(_source("cs_lanes.h").replace("@LANES@", str(LANES)))
+        from codesign.codegen.simd import header    # here: CasADi only for the libraries that have blocks
+        parts.append(header(_source("cs_lanes.h")))
         parts += lanes
     return "\n".join(parts)
 
@@ -61,7 +61,8 @@ def driver(header: str, maps=(), programs=(), metric: bool = False, batches=(), 
 def block_templates() -> str:
     """The sources a block driver is made of (for a cache key that is computed before the
     functions exist: with the functions' content, they decide the driver's text)."""
-    return "\0".join(_source(n) for n in ("cs_lanes.h", "batch_simd.c.in", "wsum_simd.c.in"))
+    from codesign.codegen.simd import target     # here: CasADi only for the libraries that have blocks
+    return "\0".join([_source(n) for n in ("cs_lanes.h", "batch_simd.c.in", "wsum_simd.c.in")] + [target()])
 
 
 def standalone(name: str) -> str:

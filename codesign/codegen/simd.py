@@ -122,17 +122,35 @@ def block_source(f: ca.Function, name: str) -> tuple[str, int]:
 
 
 def _definitions(f: ca.Function, name: str) -> tuple[str, int]:
-    """(cs_<name>_blk, on x86-64 also its AVX2 clone, and cs_<name>_pick choosing one; work rows)."""
+    """(cs_<name>_blk, work rows)."""
     body, n_work = block_source(f, name)
-    sig = ("(const double* restrict Yt, const double* restrict c, const double* restrict Wt, double* restrict Ot, "
-           "double* restrict w) {\n  (void)Wt;\n" + body + "\n}\n")
-    text = (f"/* {f.name()} at CS_LANES poses a call (codesign.codegen.simd) */\n"
-            f"static void cs_{name}_blk{sig}"
-            f"#if CS_X86_AVX2\nCS_AVX2 static void cs_{name}_blk_avx2{sig}#endif\n"
-            f"static cs_blk_t cs_{name}_pick(void) {{\n"
-            f"#if CS_X86_AVX2\n  __builtin_cpu_init();\n  if (__builtin_cpu_supports(\"avx2\")) return cs_{name}_blk_avx2;\n"
-            f"#endif\n  return cs_{name}_blk;\n}}\n")
-    return text, n_work
+    return (f"/* {f.name()} at CS_LANES poses a call (codesign.codegen.simd) */\n"
+            f"static void cs_{name}_blk(const double* restrict Yt, const double* restrict c, "
+            f"const double* restrict Wt, double* restrict Ot, double* restrict w) {{\n  (void)Wt;\n{body}\n}}\n"), n_work
+
+
+def target() -> str:
+    """The vector extension the block functions are compiled for: "avx2" on an x86-64 Linux
+    machine whose CPU has it (/proc/cpuinfo), else "" (the compiler's default: SSE2 on x86-64).
+    Part of the evaluators' cache key, so a cache shared with a machine without AVX2 is never
+    handed a library it cannot run."""
+    import platform
+    if platform.machine() not in ("x86_64", "AMD64"):
+        return ""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            flags = next((ln for ln in fh if ln.startswith("flags")), "")
+    except OSError:
+        return ""
+    return "avx2" if " avx2" in flags else ""
+
+
+def header(template: str) -> str:
+    """codegen/c/cs_lanes.h (template) for this machine's target()."""
+    t = target()
+    return (template.replace("@LANES@", str(LANES))
+            .replace("@TARGET@", f'#pragma GCC target ("{t}")' if t else "")
+            .replace("@TARGET_NOTE@", f"here {t}" if t else "here the compiler's default"))
 
 
 def batch_driver(f: ca.Function, template: str) -> str:

@@ -1,12 +1,14 @@
-/* Block functions (codesign.codegen.simd): CS_LANES poses a call, each work variable a row of
-   CS_LANES doubles. Optimised for the vector unit here whatever the library's flags (-O3, no
-   FP-trap semantics: the loops then vectorise; no contraction into FMA: each lane's value is the
-   scalar code's IEEE result bit for bit), and on x86-64 also compiled for AVX2, taken when the
-   CPU has it (__builtin_cpu_supports). */
+/* Block functions (codesign.codegen.simd): CS_LANES poses a call, each work variable of a
+   stretch a local of its loop over the lanes. Vectorised here whatever the library's flags
+   (GCC: -O1 with the loop vectoriser, which -O3 adds to at four times the compile time for
+   the same speed; no FP-trap semantics, so the loops' selects vectorise; no contraction into
+   FMA: each lane's value is the scalar code's IEEE result bit for bit), for the vector unit of
+   the machine that compiles it (@TARGET_NOTE@; the target is part of the cache key). */
 #include <math.h>
 #define CS_LANES @LANES@
 #if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC optimize ("O3", "no-trapping-math", "fp-contract=off")
+#pragma GCC optimize ("O1", "tree-loop-vectorize", "no-trapping-math", "fp-contract=off")
+@TARGET@
 #define CS_SIMD _Pragma("GCC ivdep")
 #elif defined(__clang__)
 #pragma clang fp contract(off)
@@ -14,15 +16,6 @@
 #else
 #define CS_SIMD
 #endif
-#if (defined(__GNUC__) || defined(__clang__)) && defined(__x86_64__)
-#define CS_X86_AVX2 1
-#define CS_AVX2 __attribute__((target("avx2")))
-#else
-#define CS_X86_AVX2 0
-#endif
-
-typedef void (*cs_blk_t)(const double* restrict, const double* restrict, const double* restrict, double* restrict,
-                         double* restrict);
 
 /* One thread's rows: `rows` rows of CS_LANES doubles, 64-byte aligned (zeroed). */
 static double* cs_lanes_alloc(long long rows) {
