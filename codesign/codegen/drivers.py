@@ -29,6 +29,9 @@ def driver(header: str, maps=(), programs=(), metric: bool = False, batches=(), 
     simd.LANES poses a call (codesign.codegen.simd: the same values, bit for bit); the others (and
     any whose instructions simd does not write) call the generated function pose by pose."""
     blocks = dict(blocks or {})
+    if blocks:
+        from codesign.codegen.simd import enabled    # here: CasADi only for the libraries that have blocks
+        blocks = blocks if enabled() else {}
     parts = [HEAD, f'#include "{header}.h"\n', _source("cs_work.h")]
     parts += [_source("map.c.in").replace("@F@", f) for f in maps]
     lanes = []
@@ -61,7 +64,9 @@ def driver(header: str, maps=(), programs=(), metric: bool = False, batches=(), 
 def block_templates() -> str:
     """The sources a block driver is made of (for a cache key that is computed before the
     functions exist: with the functions' content, they decide the driver's text)."""
-    from codesign.codegen.simd import target     # here: CasADi only for the libraries that have blocks
+    from codesign.codegen.simd import enabled, target     # here: CasADi only for the libraries that have blocks
+    if not enabled():
+        return "blocks off"
     return "\0".join([_source(n) for n in ("cs_lanes.h", "batch_simd.c.in", "wsum_simd.c.in")] + [target()])
 
 

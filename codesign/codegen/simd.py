@@ -15,6 +15,8 @@ Ot[j * LANES + b] output 0's entry j, w the work rows (sz_w * LANES doubles).
 """
 from __future__ import annotations
 
+import os
+
 import casadi as ca
 
 LANES = 4
@@ -37,6 +39,12 @@ _LIBM_UNARY = {ca.OP_EXP: "exp", ca.OP_LOG: "log", ca.OP_SIN: "sin", ca.OP_COS: 
                ca.OP_CEIL: "ceil", ca.OP_ERF: "erf", ca.OP_SINH: "sinh", ca.OP_COSH: "cosh", ca.OP_TANH: "tanh",
                ca.OP_ASINH: "asinh", ca.OP_ACOSH: "acosh", ca.OP_ATANH: "atanh"}
 _LIBM_BINARY = {ca.OP_POW: "pow", ca.OP_CONSTPOW: "pow", ca.OP_ATAN2: "atan2", ca.OP_FMOD: "fmod"}
+
+
+def enabled() -> bool:
+    """False if the environment sets CODESIGN_BLOCKS=0: every program then calls its generated
+    function pose by pose (the values are the same; benchmarks/bench_blocks.py compares the two)."""
+    return os.environ.get("CODESIGN_BLOCKS", "1").strip() != "0"
 
 
 class Unsupported(ValueError):
