@@ -122,3 +122,13 @@ def test_a_function_the_blocks_do_not_write_keeps_the_scalar_driver():
     y, c = ca.SX.sym("y", 2), ca.SX.sym("c", 1)
     sparse = ca.Function("f_sp", [y, c], [ca.vertcat(y[0] * c, ca.SX(1, 1))])    # a structural zero
     assert "cs_f_sp_blk" not in drivers.driver("cs_sp", batches=("f_sp",), blocks={"f_sp": sparse})
+
+
+def test_codesign_blocks_0_gives_the_per_pose_driver_under_another_key(monkeypatch):
+    f = _every_op()
+    on_key = drivers.block_templates()
+    assert "cs_f_ops_blk" in drivers.driver("cs_ops", batches=("f_ops",), blocks={"f_ops": f})
+    monkeypatch.setenv("CODESIGN_BLOCKS", "0")
+    off = drivers.driver("cs_ops", batches=("f_ops",), blocks={"f_ops": f})
+    assert "cs_f_ops_blk" not in off and "cs_f_ops_batch" in off
+    assert drivers.block_templates() != on_key           # an evaluator's record key changes with it
