@@ -65,3 +65,22 @@ def test_smooth_quantile_ignores_one_outlier():
     y[0] = -1e6                       # one pose far off (a near-singular pose's margin)
     t1, g = smooth_quantile(y, 0.05, 0.02)
     assert t1 == pytest.approx(t0, abs=0.05) and g[0] == 0.0
+
+
+def test_the_medians_one_partition_is_numpys_median():
+    """_median and median_with_gradient (one partition at n // 2 and the largest value below it)
+    against numpy's median, odd and even sizes, with ties; the gradient on the middle order
+    statistics only."""
+    import numpy as np
+    from codesign.metric.smoothing import _median
+    rng = np.random.default_rng(1)
+    for n in (1, 2, 3, 4, 5, 10, 11, 1000, 1001):
+        for trial in range(12):
+            m = rng.uniform(0.5, 5, n)
+            if trial % 3 == 0:
+                m = np.round(m, 1)                       # ties
+            assert _median(np.log(m)) == np.median(np.log(m))
+            v, g = median_with_gradient(m)
+            srt = np.sort(m)
+            assert v == np.median(m) and abs(g.sum() - 1) < 1e-15
+            assert set(m[g > 0]) <= {srt[(n - 1) // 2], srt[n // 2]}

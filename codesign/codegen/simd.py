@@ -142,7 +142,7 @@ def target() -> str:
     machine whose CPU has it (/proc/cpuinfo), else "" (the compiler's default: SSE2 on x86-64).
     Part of the evaluators' cache key, so a cache shared with a machine without AVX2 is never
     handed a library it cannot run."""
-    import platform
+    import platform      # here: only when a driver with blocks is written
     if platform.machine() not in ("x86_64", "AMD64"):
         return ""
     try:

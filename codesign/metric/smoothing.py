@@ -51,6 +51,36 @@ def kernel_count_root(x, h, target, lo, hi, t, tol):
     return t
 
 
+def _sorted_count_root(x, h, target, lo, hi, t, tol):
+    """kernel_count_root's root for the smooth median: the same Newton steps in a bracket, each
+    evaluating the kernel on the values inside its support only (K is 0 below it and 1 above; the
+    band of a smooth median holds a few times more values than that support), with K's powers as
+    products (numpy's power is a pow() call per value). With _median, a smooth median of 115,232
+    values (eps 0.02) takes 2.0 to 2.4 ms against 4.1 to 4.6 ms, the same value (AMD EPYC, load 1.3).
+    The quantile rows keep kernel_count_root, whose steps their compiled twin repeats (where the
+    count is flat at the target, both land on one point of the interval)."""
+    x = np.sort(np.asarray(x, dtype=float))
+    for _ in range(200):
+        # support of K((t - x)/h): t - h < x < t + h, a slice of the sorted values
+        a, b = np.searchsorted(x, t - h, side="right"), np.searchsorted(x, t + h, side="left")
+        u = (t - x[a:b]) / h
+        u2 = u * u
+        f = a + float(np.sum(0.5 + u * (15.0 - 10.0 * u2 + 3.0 * u2 * u2) / 16.0)) - target
+        if abs(f) < tol:
+            break
+        if f > 0:
+            hi = t
+        else:
+            lo = t
+        w = 1.0 - u2
+        d = float(np.sum(15.0 / 16.0 * w * w)) / h
+        step = t - f / d if d > 0 else 0.5 * (lo + hi)
+        t = step if lo < step < hi else 0.5 * (lo + hi)
+        if hi - lo < 1e-15 * max(1.0, abs(t)):
+            break
+    return t
+
+
 def smooth_median(m, eps):
     """(t, dt/dm): surrogate median of positive values m (kg) and its gradient (per value)."""
     m = np.asarray(m, dtype=float)
@@ -64,12 +94,12 @@ def smooth_median(m, eps):
     n = z.size
     # Since 1[z < tau - eps] <= K((tau - z)/eps) <= 1[z < tau + eps], the root lies within
     # eps of the exact median, so only values within 2 eps of it need the kernel.
-    z_med = float(np.median(z))
+    z_med = _median(z)
     band = np.flatnonzero(np.abs(z - z_med) < 2 * eps)
     zb = z[band]
     below = np.count_nonzero(z <= z_med - 2 * eps)
     target = n / 2.0 - below
-    tau = kernel_count_root(zb, eps, target, z_med - eps, z_med + eps, z_med, 1e-12 * n)
+    tau = _sorted_count_root(zb, eps, target, z_med - eps, z_med + eps, z_med, 1e-12 * n)
     w = dK((tau - zb) / eps)
     if not w.sum() > 0:
         # eps below the gap between the middle order statistics: the surrogate is the median.
@@ -81,13 +111,26 @@ def smooth_median(m, eps):
     return t, grad
 
 
+def _median(z) -> float:
+    """np.median(z) of finite values (the same number): one partition at n // 2 and the largest
+    value below it (numpy's partition at two places at once took 7 times longer, 0.8 ms at
+    115,232 values against 0.12 ms)."""
+    n = z.size
+    p = np.partition(z, n // 2)
+    if n % 2:
+        return float(p[n // 2])
+    return float(0.5 * (p[:n // 2].max() + p[n // 2]))
+
+
 def median_with_gradient(m):
     """Exact sample median and a subgradient (weights on the middle order statistic(s))."""
     m = np.asarray(m, dtype=float)
     n = m.size
-    order = np.argpartition(m, [(n - 1) // 2, n // 2])
+    order = np.argpartition(m, n // 2)
     grad = np.zeros(n)
-    i, j = order[(n - 1) // 2], order[n // 2]
+    j = order[n // 2]
+    # the middle order statistics: (n - 1) // 2 is n // 2 for odd n, else the largest value below it
+    i = j if n % 2 else order[:n // 2][np.argmax(m[order[:n // 2]])]
     grad[i] += 0.5
     grad[j] += 0.5
     return 0.5 * (m[i] + m[j]), grad
