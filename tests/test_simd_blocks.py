@@ -75,7 +75,7 @@ def lib_in(lib, name) -> int:
 
 
 def _every_op():
-    """f(y[6], c[2]) -> 40 values using every instruction simd writes."""
+    """f(y[6], c[2]) -> 45 values using every instruction simd writes, and infinite, NaN and extreme constants."""
     y, c = ca.SX.sym("y", 6), ca.SX.sym("c", 2)
     a, b, d = y[0] * c[0], y[1] + c[1], y[2]
     e = ca.fabs(y[3]) + 0.5
@@ -84,7 +84,9 @@ def _every_op():
             -a, a ** 2, 2 * a, 1 / a, ca.sqrt(e), ca.fabs(a), ca.logic_not(a), ca.sign(d),
             ca.exp(a), ca.log(e), ca.sin(a), ca.cos(a), ca.tan(a), ca.asin(ca.fmin(e, 1) - 0.5), ca.acos(y[4]),
             ca.atan(a), ca.floor(a), ca.ceil(a), ca.tanh(a), ca.power(e, 1.7), ca.power(e, b), ca.atan2(a, d),
-            ca.fmod(a, e), ca.erf(a)]
+            ca.fmod(a, e), ca.erf(a),
+            ca.if_else(a > 0, ca.inf, a), ca.if_else(a > 0, -ca.inf, b), ca.fmin(a, ca.inf) + float("nan") * (d > 1e300),
+            1e-300 * a, -2.5e300 * b]
     return ca.Function("f_ops", [y, c], [ca.densify(ca.vertcat(*outs))], ["y", "c"], ["o"])
 
 

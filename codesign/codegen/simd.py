@@ -2,19 +2,21 @@
 
 CasADi generates one pose per call: straight-line scalar code, which the compiler cannot
 spread over the vector unit. block_source writes the same instructions (Function.instruction_*)
-with every work variable a row of LANES doubles, in loops over the lanes that the compiler
-vectorises (the driver's `#pragma GCC optimize`: -O3 without FP-trap semantics; no FMA
-contraction and no fast-math, so every lane is the scalar code's IEEE operation and the values
-are the scalar library's bit for bit). Transcendental functions (cos, acos, pow, exp, ...) are
-the C library's own, in scalar loops over the lanes between the vectorised stretches, for
-the same reason: a vector math library would round differently.
+as loops over the lanes that the compiler vectorises (codegen/c/cs_lanes.h: -O1 with the loop
+vectoriser, no FP-trap semantics, no FMA contraction and no fast-math, so every lane is the
+scalar code's IEEE operation and the values are the scalar library's bit for bit): each run of
+arithmetic one loop whose work variables are locals (registers to the vectoriser), a work slot a
+row w[slot * LANES + lane] only where a value crosses into a later loop. Transcendental functions
+(cos, acos, pow, exp, ...) are the C library's own, in scalar loops over the lanes between the
+vectorised ones, for the same reason: a vector math library would round differently.
 
 The block function: cs_<name>_blk(Yt, c, Wt, Ot, w): Yt[k * LANES + b] is input 0's entry k
 at lane b, c input 1 (one vector, shared by the lanes), Wt input 2 laid out as Yt (or NULL),
-Ot[j * LANES + b] output 0's entry j, w the work rows (sz_w * LANES doubles).
+Ot[j * LANES + b] output 0's entry j, w the work rows (block_source's count * LANES doubles).
 """
 from __future__ import annotations
 
+import math
 import os
 
 import casadi as ca
@@ -51,13 +53,22 @@ class Unsupported(ValueError):
     """The function has an instruction block_source does not write (the scalar driver serves it)."""
 
 
+def _constant(v: float) -> str:
+    """A double constant as C (repr round-trips a finite double exactly; math.h names the rest)."""
+    if math.isnan(v):
+        return "NAN"
+    if math.isinf(v):
+        return "INFINITY" if v > 0 else "(-INFINITY)"
+    return repr(v)
+
+
 def _instructions(f: ca.Function):
     """(vector?, C expression with {0}, {1} for the operands' slots, operand slots, result slot or
     None, output entry or None) per instruction of f; Unsupported for one it does not write."""
     for k in range(f.n_instructions()):
         op, out, ins = f.instruction_id(k), f.instruction_output(k), f.instruction_input(k)
         if op == ca.OP_CONST:
-            yield True, repr(float(f.instruction_constant(k))), (), out[0], None
+            yield True, _constant(float(f.instruction_constant(k))), (), out[0], None
         elif op == ca.OP_INPUT:
             i, nz = ins
             yield True, {0: f"Yt[{nz * LANES}+b]", 1: f"c[{nz}]", 2: f"Wt[{nz * LANES}+b]"}[i], (), out[0], None
