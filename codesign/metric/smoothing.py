@@ -30,25 +30,34 @@ def dK(x):
     return np.where(inside, 15.0 / 16.0 * (1.0 - x * x) ** 2, 0.0)
 
 
-def kernel_count_root(x, h, target, lo, hi, t, tol):
-    """The t in (lo, hi) where the smooth count sum_i K((t - x_i) / h) equals target, by Newton
-    steps kept inside a shrinking bracket (bisection where Newton would leave it); the count
-    is monotone in t, with count(lo) < target < count(hi). tol: on |count - target|."""
+def _newton_in_bracket(count, lo, hi, t, tol):
+    """The root of a monotone count in (lo, hi) by Newton steps kept inside a shrinking bracket
+    (bisection where Newton would leave it). count(t) -> (count - target at t, a function giving
+    its slope there, called only when a step needs it); tol: on |count - target|."""
     for _ in range(200):
-        u = (t - x) / h
-        f = K(u).sum() - target
+        f, slope = count(t)
         if abs(f) < tol:
             break
         if f > 0:
             hi = t
         else:
             lo = t
-        d = dK(u).sum() / h
+        d = slope()
         step = t - f / d if d > 0 else 0.5 * (lo + hi)
         t = step if lo < step < hi else 0.5 * (lo + hi)
         if hi - lo < 1e-15 * max(1.0, abs(t)):
             break
     return t
+
+
+def kernel_count_root(x, h, target, lo, hi, t, tol):
+    """The t in (lo, hi) where the smooth count sum_i K((t - x_i) / h) equals target, by Newton
+    steps kept inside a shrinking bracket (bisection where Newton would leave it); the count
+    is monotone in t, with count(lo) < target < count(hi). tol: on |count - target|."""
+    def count(t):
+        u = (t - x) / h
+        return K(u).sum() - target, lambda: dK(u).sum() / h
+    return _newton_in_bracket(count, lo, hi, t, tol)
 
 
 def _sorted_count_root(x, h, target, lo, hi, t, tol):
@@ -60,25 +69,15 @@ def _sorted_count_root(x, h, target, lo, hi, t, tol):
     The quantile rows keep kernel_count_root, whose steps their compiled twin repeats (where the
     count is flat at the target, both land on one point of the interval)."""
     x = np.sort(np.asarray(x, dtype=float))
-    for _ in range(200):
+
+    def count(t):
         # support of K((t - x)/h): t - h < x < t + h, a slice of the sorted values
         a, b = np.searchsorted(x, t - h, side="right"), np.searchsorted(x, t + h, side="left")
         u = (t - x[a:b]) / h
         u2 = u * u
         f = a + float(np.sum(0.5 + u * (15.0 - 10.0 * u2 + 3.0 * u2 * u2) / 16.0)) - target
-        if abs(f) < tol:
-            break
-        if f > 0:
-            hi = t
-        else:
-            lo = t
-        w = 1.0 - u2
-        d = float(np.sum(15.0 / 16.0 * w * w)) / h
-        step = t - f / d if d > 0 else 0.5 * (lo + hi)
-        t = step if lo < step < hi else 0.5 * (lo + hi)
-        if hi - lo < 1e-15 * max(1.0, abs(t)):
-            break
-    return t
+        return f, lambda: float(np.sum(15.0 / 16.0 * (1.0 - u2) * (1.0 - u2))) / h
+    return _newton_in_bracket(count, lo, hi, t, tol)
 
 
 def smooth_median(m, eps):
