@@ -239,12 +239,13 @@ def build_library(functions, name: str, driver: str = "", flags=DEFAULT_FLAGS, o
             if driver:
                 (tmp / f"{name}_driver.c").write_text(driver)
                 sources.append(f"{name}_driver.c")
-            if len(units) > 1:            # the units to objects side by side, then one link
-                steps = [[cc, *flags, "-c", file, "-o", f"{file[:-2]}.o"] for file in files]
+            if len(sources) > 1:          # the units and the driver to objects side by side, then one link
+                # (a driver with block functions takes as long to compile as CasADi's own source)
+                steps = [[cc, *flags, "-c", file, "-o", f"{file[:-2]}.o"] for file in sources]
                 for step, (returncode, stderr) in zip(steps, run_compilers(steps, tmp)):
                     if returncode != 0:
                         raise CompilerError(f"compiling {name} failed ({' '.join(step)}):\n{stderr[-2000:]}")
-                sources = [f"{file[:-2]}.o" for file in files] + sources[len(files):]
+                sources = [f"{file[:-2]}.o" for file in sources]
             cmd = [cc, *flags, *sources, "-o", f"lib{name}.so", "-lm"]
             returncode, stderr = run_compiler(cmd, tmp)
             if returncode != 0:
