@@ -92,6 +92,7 @@ def _every_op():
 
 def test_every_op_of_the_blocks_is_casadis_own_value(tmp_path, monkeypatch):
     monkeypatch.setenv("CODESIGN_CACHE", str(tmp_path / "cache"))
+    monkeypatch.delenv("CODESIGN_BLOCKS", raising=False)      # the blocks on, whatever the caller's environment
     f = _every_op()
     driver = drivers.driver("cs_ops", batches=("f_ops",), blocks={"f_ops": f})
     assert "cs_f_ops_blk" in driver                     # the block driver, not the scalar one
@@ -127,6 +128,7 @@ def test_a_function_the_blocks_do_not_write_keeps_the_scalar_driver():
 
 
 def test_codesign_blocks_0_gives_the_per_pose_driver_under_another_key(monkeypatch):
+    monkeypatch.delenv("CODESIGN_BLOCKS", raising=False)
     f = _every_op()
     on_key = drivers.block_templates()
     assert "cs_f_ops_blk" in drivers.driver("cs_ops", batches=("f_ops",), blocks={"f_ops": f})
