@@ -116,12 +116,25 @@ def test_every_op_of_the_blocks_is_casadis_own_value(tmp_path, monkeypatch):
     assert np.array_equal(np.signbit(O), np.signbit(want))
 
 
+def test_the_work_rows_hold_every_slot_the_block_function_addresses():
+    """block_source's work rows (the buffer each thread allocates) cover every w[slot] its C reads
+    or writes, in the vector and the C library stretches alike (a chain of library calls whose
+    middle value no later stretch reads included)."""
+    import re
+    y, c = ca.SX.sym("y", 3), ca.SX.sym("c", 1)
+    chain = ca.Function("chain", [y, c], [ca.vertcat(ca.exp(ca.sin(ca.cos(y[0] * c))) + y[1], y[2] * c)])
+    for f in (_every_op(), chain):
+        body, n_work = simd.block_source(f)
+        slots = [int(k) // simd.LANES for k in re.findall(r"w\[(\d+)\+b\]", body)]
+        assert slots and max(slots) < n_work, f.name()
+
+
 def test_a_function_the_blocks_do_not_write_keeps_the_scalar_driver():
     x, c = ca.MX.sym("x", 2), ca.MX.sym("c", 1)
     mx = ca.Function("f_mx", [x, c], [x * c])
     assert "cs_f_mx_blk" not in drivers.driver("cs_mx", batches=("f_mx",), blocks={"f_mx": mx})
     with pytest.raises(simd.Unsupported, match="not an SX function"):
-        simd.block_source(mx, "f_mx")
+        simd.block_source(mx)
     y, c = ca.SX.sym("y", 2), ca.SX.sym("c", 1)
     sparse = ca.Function("f_sp", [y, c], [ca.vertcat(y[0] * c, ca.SX(1, 1))])    # a structural zero
     assert "cs_f_sp_blk" not in drivers.driver("cs_sp", batches=("f_sp",), blocks={"f_sp": sparse})

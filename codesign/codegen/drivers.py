@@ -30,8 +30,8 @@ def driver(header: str, maps=(), programs=(), metric: bool = False, batches=(), 
     any whose instructions simd does not write) call the generated function pose by pose."""
     blocks = dict(blocks or {})
     if blocks:
-        from codesign.codegen.simd import enabled    # here: CasADi only for the libraries that have blocks
-        blocks = blocks if enabled() else {}
+        from codesign.codegen import simd      # here: CasADi only for the libraries that have blocks
+        blocks = blocks if simd.enabled() else {}
     parts = [HEAD, f'#include "{header}.h"\n', _source("cs_work.h")]
     parts += [_source("map.c.in").replace("@F@", f) for f in maps]
     lanes = []
@@ -39,7 +39,6 @@ def driver(header: str, maps=(), programs=(), metric: bool = False, batches=(), 
     def one(name, kind):
         """cs_<name>_batch (kind "batch") or cs_<name>_wsum ("wsum"): over blocks if it can be."""
         if name in blocks:
-            from codesign.codegen import simd      # here: CasADi only for the libraries that have blocks
             make = simd.batch_driver if kind == "batch" else simd.wsum_driver
             try:
                 lanes.append(make(blocks[name], _source(f"{kind}_simd.c.in")))
@@ -55,8 +54,7 @@ def driver(header: str, maps=(), programs=(), metric: bool = False, batches=(), 
     if metric:
         parts.append(_source("metric.c"))
     if lanes:                     # last: cs_lanes.h's optimisation pragma holds to the end of the file
-        from codesign.codegen.simd import header    # here: CasADi only for the libraries that have blocks
-        parts.append(header(_source("cs_lanes.h")))
+        parts.append(simd.header(_source("cs_lanes.h")))
         parts += lanes
     return "\n".join(parts)
 

@@ -16,6 +16,7 @@ Ot[j * LANES + b] output 0's entry j, w the work rows (block_source's count * LA
 """
 from __future__ import annotations
 
+import functools
 import math
 import os
 
@@ -86,9 +87,9 @@ def _instructions(f: ca.Function):
             raise Unsupported(f"{f.name()}: instruction {op} at {k}")
 
 
-def block_source(f: ca.Function, name: str) -> tuple[str, int]:
-    """(body of cs_<name>_blk, its work rows) for the SX function f (inputs: y, c and optionally w;
-    one output). Raises Unsupported for an MX function, a call, or an instruction it does not know.
+def block_source(f: ca.Function) -> tuple[str, int]:
+    """(body of f's block function cs_<f>_blk, its work rows) for the SX function f (inputs: y, c and
+    optionally w; one output). Raises Unsupported for an MX function, a call, or an instruction it does not know.
 
     The instructions are cut into stretches: runs of arithmetic (a loop over the lanes whose work
     variables are locals, so the vectoriser sees registers, not memory) and runs of the C library's
@@ -113,10 +114,12 @@ def block_source(f: ca.Function, name: str) -> tuple[str, int]:
                 seen.add(res)
         live_in.append(need)
         written.append(seen)
-    n_work = 1 + max([0] + [a for need in live_in for a in need])
-    body = []
+    body, rows = [], {0}          # rows: every slot that is a row of w (the buffer's size)
     for s, (vec, instrs) in enumerate(stretches):
         later = set().union(*live_in[s + 1:]) if s + 1 < len(stretches) else set()
+        # a vector stretch loads its live-in slots and stores what a later stretch reads; a C
+        # library stretch reads and writes its slots in w directly
+        rows |= (live_in[s] | (written[s] & later)) if vec else (live_in[s] | written[s])
         if vec:
             local = sorted(written[s] | live_in[s])
             lines = [f"double {', '.join(f'a{j}' for j in local[i:i + 16])};" for i in range(0, len(local), 16)]
@@ -137,22 +140,23 @@ def block_source(f: ca.Function, name: str) -> tuple[str, int]:
         body.append(("  CS_SIMD\n" if vec else "") + "  for (int b = 0; b < CS_LANES; ++b) {")
         body.extend("    " + ln for ln in lines)
         body.append("  }")
-    return "\n".join(body), n_work
+    return "\n".join(body), 1 + max(rows)
 
 
-def _definitions(f: ca.Function, name: str) -> tuple[str, int]:
-    """(cs_<name>_blk, work rows)."""
-    body, n_work = block_source(f, name)
+def _definitions(f: ca.Function) -> tuple[str, int]:
+    """(cs_<f>_blk, work rows)."""
+    body, n_work = block_source(f)
     return (f"/* {f.name()} at CS_LANES poses a call (codesign.codegen.simd) */\n"
-            f"static void cs_{name}_blk(const double* restrict Yt, const double* restrict c, "
+            f"static void cs_{f.name()}_blk(const double* restrict Yt, const double* restrict c, "
             f"const double* restrict Wt, double* restrict Ot, double* restrict w) {{\n  (void)Wt;\n{body}\n}}\n"), n_work
 
 
+@functools.lru_cache(maxsize=None)
 def target() -> str:
     """The vector extension the block functions are compiled for: "avx2" on an x86-64 Linux
     machine whose CPU has it (/proc/cpuinfo), else "" (the compiler's default: SSE2 on x86-64).
     Part of the evaluators' cache key, so a cache shared with a machine without AVX2 is never
-    handed a library it cannot run."""
+    handed a library it cannot run. Read once a process (every evaluator's cache key asks)."""
     import platform      # here: only when a driver with blocks is written
     if platform.machine() not in ("x86_64", "AMD64"):
         return ""
@@ -174,7 +178,7 @@ def header(template: str) -> str:
 
 def batch_driver(f: ca.Function, template: str) -> str:
     """cs_<f>_batch over blocks (template: codegen/c/batch_simd.c.in) with f's block functions."""
-    defs, n_work = _definitions(f, f.name())
+    defs, n_work = _definitions(f)
     return defs + (template.replace("@F@", f.name()).replace("@NY@", str(f.nnz_in(0)))
                    .replace("@NO@", str(f.nnz_out(0))).replace("@NW@", str(n_work)))
 
@@ -182,7 +186,7 @@ def batch_driver(f: ca.Function, template: str) -> str:
 def wsum_driver(g: ca.Function, template: str) -> str:
     """cs_<g>_wsum over blocks (template: codegen/c/wsum_simd.c.in) with g's block functions;
     g(y, c, w) -> w . do/dc."""
-    defs, n_work = _definitions(g, g.name())
+    defs, n_work = _definitions(g)
     return defs + (template.replace("@G@", g.name()).replace("@NY@", str(g.nnz_in(0)))
                    .replace("@NWT@", str(g.nnz_in(2))).replace("@NO@", str(g.nnz_out(0)))
                    .replace("@NW@", str(n_work)))
