@@ -282,7 +282,7 @@ def test_rebuilds_share_the_profiles_derivatives_and_solve_alike(tmp_path, monke
     made = []
 
     def counted(f, kind, make):
-        return original(f, kind, lambda: made.append(kind) or make())
+        return original(f, kind, lambda sx: made.append(kind) or make(sx))
     original = joint._derived
     monkeypatch.setattr(joint, "_derived", counted)
     joint._DERIVED.clear()

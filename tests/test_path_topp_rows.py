@@ -156,3 +156,30 @@ def test_assembled_derivatives_are_casadis_own(n, sizes, dwells):
         H2 = np.array(ca.densify(theirs["hess_lag"](x, p, lam_f, lam_g)))
         assert np.count_nonzero(np.diag(H2)) >= nlp.K - 2 * len(sizes) and np.count_nonzero(np.triu(H2, 1))
         np.testing.assert_allclose(H1, H2, rtol=1e-12, atol=1e-12 * np.abs(H2).max())
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_the_check_at_2N_from_the_profile_at_N_is_the_cold_solve_at_2N(cycle, name):
+    """The grid-convergence check's profile at 2N started from the one at N (ToppNLP.refined_start):
+    the cold start's optimum, its dT/dP, in fewer iterations; a layout that is not twice as fine is
+    refused."""
+    cyc, Y0, D0 = cycle
+    nlp, Y, D = _case(cycle, name)
+    fine_cycle = PathCycle(cyc.model, cyc.spec, cyc.model.design(ratio=40.0), 2 * cyc.N)
+    kv, kw, kc = CASES[name]
+    Yf, Df = fine_cycle.program.values(cyc.model.design(ratio=40.0))
+    Yf, Df = Yf.copy(), Df.copy()
+    Yf[3 * N_JOINTS + 2] *= kv
+    Df[2 * N_JOINTS:3 * N_JOINTS] *= kw
+    Df[N_JOINTS:2 * N_JOINTS] *= kc
+    coarse = nlp.solve(Y, D, warm=False)
+    cold = fine_cycle.nlp.solve(Yf, Df, warm=False)
+    fine_cycle.nlp._warm = None
+    start = fine_cycle.nlp.refined_start(nlp, coarse, Yf, Df)
+    refined = fine_cycle.nlp.solve(Yf, Df, warm=False, start=start)
+    assert cold.converged and refined.converged
+    assert refined.time_s == pytest.approx(cold.time_s, rel=1e-7)
+    assert refined.iterations < cold.iterations
+    assert np.allclose(-refined.lam_p, -cold.lam_p, rtol=1e-3, atol=1e-6 * np.max(np.abs(cold.lam_p)))
+    with pytest.raises(ValueError, match="half the intervals"):
+        nlp.refined_start(nlp, coarse, Y, D)

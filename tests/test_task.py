@@ -149,14 +149,15 @@ def test_pareto_front_runs_outward_from_an_anchor(tmp_path, monkeypatch):
     import codesign.study.pareto as pareto
     from codesign.errors import InputError
     prob = _load(tmp_path, TASK, "front")         # its own payload: 5 kg
-    given = solve(prob, progress=lambda *a: None).as_dict()
+    given_result = solve(prob, progress=lambda *a: None)
+    given = given_result.as_dict()
     assert given["status"] == "converged"
     calls = []
     real = pareto.solve
 
     def recording(problem, *a, **k):
         calls.append((problem.task.payload_kg, problem.solver.multistart,
-                      np.concatenate([np.atleast_1d(v.initial) for v in problem.variables])))
+                      np.concatenate([np.atleast_1d(v.initial) for v in problem.variables]), k.get("warm")))
         return real(problem, *a, **k)
     monkeypatch.setattr(pareto, "solve", recording)
     lines = []
@@ -167,6 +168,7 @@ def test_pareto_front_runs_outward_from_an_anchor(tmp_path, monkeypatch):
     assert rows[1]["objective"] == given["objective"] and rows[1]["design"] == given["design"]
     # one solve per other point, one start each: after the anchor in order, then the one before it
     assert [c[0] for c in calls] == [7.5, 8.0, 2.5] and all(c[1] == 1 for c in calls)
+    assert calls[0][3] is None and calls[2][3] is None and calls[1][3] is not None   # the anchor: no IPOPT point
     x_given = np.concatenate([np.atleast_1d(np.asarray(v, dtype=float)) for v in given["design"].values()])
     lo = np.concatenate([np.broadcast_to(v.lower, np.shape(v.initial)) for v in prob.variables])
     hi = np.concatenate([np.broadcast_to(v.upper, np.shape(v.initial)) for v in prob.variables])
@@ -201,6 +203,16 @@ def test_pareto_front_runs_outward_from_an_anchor(tmp_path, monkeypatch):
     assert any("not used" in ln for ln in lines[n:])
     # the anchored point's record is strict JSON, as a solve writes it
     json.loads((tmp_path / "anchored" / "point_01" / "result.json").read_text(), parse_constant=pytest.fail)
+    # with the anchor's primal-dual point (a solve of this process), its neighbours start from it too
+    # (without it, from the design alone); the front is the same
+    state = given_result.warm_state()
+    assert state is not None
+    calls.clear()
+    warm_rows = pareto.trace(prob, "payload_kg", values, tmp_path / "anchored_warm", progress=lines.append,
+                             figures=False, anchor=(5.0, given, state))
+    assert [c[0] for c in calls] == [7.5, 8.0, 2.5]
+    assert calls[0][3] is state and calls[2][3] is state and calls[1][3] not in (None, state)
+    assert [r["objective"] for r in warm_rows] == pytest.approx([r["objective"] for r in plain], rel=1e-4)
 
 
 @pytest.mark.slow

@@ -53,10 +53,15 @@ class PathCycle:
         self.last = None
         self._memo = None
 
-    def solve(self, p, warm=True):
-        """(ToppSolution, Y, D) of the time-optimal profile at numeric design p."""
+    def solve(self, p, warm=True, refine_of=None):
+        """(ToppSolution, Y, D) of the time-optimal profile at numeric design p. refine_of: (a PathCycle
+        of the same path on half the intervals, its ToppSolution at p): start from that profile
+        refined (ToppNLP.refined_start; a cold start where it did not converge or this one does not)."""
         Y, D = self.program.values(np.asarray(p, dtype=float))
-        sol = self.nlp.solve(Y, D, warm)
+        start = None
+        if refine_of is not None and refine_of[1].converged:
+            start = self.nlp.refined_start(refine_of[0].nlp, refine_of[1], Y, D)
+        sol = self.nlp.solve(Y, D, warm, start)
         interrupt.check()          # CasADi turns a signal during IPOPT into a stopped solve: raise it here
         self.last = (sol, Y, D)
         return sol, Y, D
@@ -116,13 +121,16 @@ class PathCycle:
                 "collision_model": self.model.readings.collision_model}, table
 
 
-def grid_convergence(cycle, p, time_N=None, tolerance=None):
+def grid_convergence(cycle, p, time_N=None, tolerance=None, coarse=None):
     """(T at N, T at 2N, relative difference, passed) of the declared grid-convergence check of a
-    PathCycle at design p (time_N: its time at N if already solved)."""
+    PathCycle at design p (time_N: its time at N if already solved; coarse: that ToppSolution, which
+    the profile at 2N then starts from, refined: the same optimum in a third of the iterations)."""
     tol = cycle.spec.convergence_tolerance if tolerance is None else tolerance
     if time_N is None:
-        time_N = cycle.solve(p, warm=False)[0].time_s
-    fine, _, _ = PathCycle(cycle.model, cycle.spec, p, 2 * cycle.N).solve(p, warm=False)
+        coarse = cycle.solve(p, warm=False)[0]
+        time_N = coarse.time_s
+    refine_of = None if coarse is None else (cycle, coarse)
+    fine, _, _ = PathCycle(cycle.model, cycle.spec, p, 2 * cycle.N).solve(p, warm=False, refine_of=refine_of)
     if not fine.converged:
         raise NotConverged(f"path: the profile on {2 * cycle.N} intervals per segment did not converge ({fine.status})")
     rel = abs(time_N - fine.time_s) / fine.time_s
@@ -155,7 +163,7 @@ def evaluate_path(path_file, design: DesignPoint | str | tuple = "hd", *, setup:
                 "design": model.layout.describe(p), "payload_kg": spec.payload_kg,
                 "readings": model.readings.as_dict()})
     if convergence:
-        res["grid_convergence"] = grid_convergence(cycle, p, sol.time_s)
+        res["grid_convergence"] = grid_convergence(cycle, p, sol.time_s, coarse=sol)
     if compare_hd:
         hd = ArmModel(arm, "hd", readings, catalogue=catalogue)
         p_hd = hd.design(ratio=100.0, reach=design.reach)

@@ -42,7 +42,7 @@ import codesign.solve.ipopt as ipopt
 
 B_FLOOR = 1e-6          # 1/s^2: sqrt(b + B_FLOOR) in the time and the joint rates (s_dot floor 1e-3 1/s)
 RMS_TIME_SCALE_S = 1.0  # s, scale of the RMS rows, as in topp.py
-DERIVED_KEPT = 4        # derivative functions kept by _derived (each a few MB)
+DERIVED_KEPT = 4        # derivative functions kept by _derived (each a few MB; under two keys each)
 
 # The SX Jacobian and Hessian of the expanded cheap parts (JointProfile.jacobian, .hessian), by the
 # content of what they differentiate: a staged solve's sub-sample and refine NLPs, every start and
@@ -53,11 +53,21 @@ _DERIVED: OrderedDict = OrderedDict()
 
 
 def _derived(f, kind, make):
-    """make() (a ca.Function deriving f), or the one made for an identical f in this process:
-    keyed by kind and the SHA-256 of f's serialisation (its whole expression graph, constants
-    included), so only the same expressions share a derivative."""
-    key = (kind, hashlib.sha256(f.serialize().encode()).hexdigest())
-    return kept_newest(_DERIVED, key, make, DERIVED_KEPT)
+    """make(f.expand()) (a ca.Function deriving the MX function f, expanded to SX), or the one made
+    for identical expressions in this process: keyed by kind and the SHA-256 of the expanded
+    function's serialisation (its whole expression graph, constants included), so only the same
+    expressions share a derivative. The MX function's own serialisation (its mapped calls hold one
+    interval's and one point's expressions: a fraction of the time of the expansion) keys it first:
+    the same MX graph has the same expansion, and a rebuild of the same NLP (the next point of a
+    front, a staged solve's refine) then needs neither; another MX graph of the same expressions
+    finds it by the expansion."""
+    graph = (kind, "mx", hashlib.sha256(f.serialize().encode()).hexdigest())
+    found = _DERIVED.get(graph)
+    if found is None:
+        sx = f.expand()
+        found = kept_newest(_DERIVED, (kind, hashlib.sha256(sx.serialize().encode()).hexdigest()),
+                            lambda: make(sx), 2 * DERIVED_KEPT)
+    return kept_newest(_DERIVED, graph, lambda: found, 2 * DERIVED_KEPT)     # both keys of one derivative
 
 
 def _sqrt(b):
@@ -327,12 +337,12 @@ class JointProfile:
         g_cheap += [self.g_prof_cheap, self.y]          # the lifting without F(p): its curvature follows
         gamma = lam_f * f_cheap + ca.dot(lam_g, ca.vertcat(*g_cheap))
         # the cheap part has only SX functions inside: expanded, its Hessian builds in seconds, not minutes
-        f_gamma = ca.Function("gamma", [x_all, lam_f, lam_g, self.params], [gamma]).expand()
+        f_gamma = ca.Function("gamma", [x_all, lam_f, lam_g, self.params], [gamma])
 
-        def make():
+        def make(sx_gamma):
             xs, lfs, lgs = ca.SX.sym("x", x_all.shape[0]), ca.SX.sym("lf"), ca.SX.sym("lg", ng)
             ps = ca.SX.sym("p", self.params.shape[0])
-            return ca.Function("hess_cheap", [xs, lfs, lgs, ps], [ca.hessian(f_gamma(xs, lfs, lgs, ps), xs)[0]])
+            return ca.Function("hess_cheap", [xs, lfs, lgs, ps], [ca.hessian(sx_gamma(xs, lfs, lgs, ps), xs)[0]])
         H = _derived(f_gamma, "hessian", make)(x_all, lam_f, lam_g, self.params)
         n_p = self.Mz.shape[0]
         nrow, K = self.y_scale.shape
@@ -357,11 +367,11 @@ class JointProfile:
         g_cheap = ca.vertcat(*pieces)
         # expanded to SX where no callback is inside (fast to evaluate); a callback's row keeps its own
         smooth = [e for e in pieces if not _is_callback_expr(e)]
-        f_s = ca.Function("rows_cheap", [x_all, self.params], [ca.vertcat(*smooth)]).expand()
+        f_s = ca.Function("rows_cheap", [x_all, self.params], [ca.vertcat(*smooth)])
 
-        def make():
+        def make(sx_rows):
             xs, ps = ca.SX.sym("x", x_all.shape[0]), ca.SX.sym("p", self.params.shape[0])
-            return ca.Function("jac_cheap", [xs, ps], [ca.jacobian(f_s(xs, ps), xs)])
+            return ca.Function("jac_cheap", [xs, ps], [ca.jacobian(sx_rows(xs, ps), xs)])
         J_s = _derived(f_s, "jacobian", make)(x_all, self.params)
         blocks, pos = [], 0
         for e in pieces:

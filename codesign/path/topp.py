@@ -78,6 +78,7 @@ class ToppSolution:
     g: np.ndarray                 # the rows of f_rows at the solution (family_slices layout)
     iterations: int
     seconds: float
+    state: tuple | None = None    # (x, lam_x, lam_g) of the solved NLP where converged: a warm start's point
 
 
 def _interval_function(n):
@@ -315,10 +316,45 @@ class ToppNLP:
         shared = {"cache": {name: self.solver.get_function(name) for name in SHARED_FUNCTIONS}}
         return ipopt.nlpsol("topp_warm", self._nlp, {**self._opts, **WARM_OPTIONS, **derived, **shared})
 
-    def solve(self, Y, D, warm=True) -> ToppSolution:
+    def refined_start(self, coarse: "ToppNLP", sol: ToppSolution, Y, D) -> tuple:
+        """(x0, lam_x0, lam_g0) of this layout, whose every segment has twice the intervals of
+        `coarse`'s, from coarse's converged solution `sol` (the grid-convergence check at 2N from the
+        profile at N; solve's `start`). The coarse grid's points are every other point here; at a
+        new midpoint b = c^2 is the mean of its neighbours' (b is linear on an interval) and a
+        bound's multiplier the mean of theirs. The multipliers scale with the grid: a speed bound's
+        with ds (the time's derivative in c_k), a torque row's with ds^2 (its derivative in c_k
+        grows as 1/ds), so they are halved and quartered; each coarse interval's torque
+        multipliers serve both of its halves. The RMS rows' are the same on any grid, and every
+        block row's follows from them (_row_multipliers)."""
+        n = self.n
+        if n != coarse.n or self.sizes != [2 * N for N in coarse.sizes] or sol.state is None:
+            raise ValueError("refined_start: needs a converged solution of a layout with half the intervals")
+        _, lam_x, lam_g = sol.state
+        n_pair = 2 * n * sum(coarse.sizes)
+        pair = lam_g[:n_pair].reshape(-1, 2 * n)
+        c, lam_c, lam_pair, m0 = [], [], [], 0
+        for sl, N in zip(coarse.segment_slices, coarse.sizes):
+            b, lc = sol.c[sl] ** 2, lam_x[sl]
+            cf, lf = np.empty(2 * N + 1), np.empty(2 * N + 1)
+            cf[0::2], cf[1::2] = np.sqrt(b), np.sqrt(0.5 * (b[:-1] + b[1:]))
+            lf[0::2], lf[1::2] = lc, 0.5 * (lc[:-1] + lc[1:])
+            c.append(cf)
+            lam_c.append(0.5 * lf)
+            lam_pair.append(0.25 * np.repeat(pair[m0:m0 + N], 2, axis=0))
+            m0 += N
+        c = np.concatenate(c)
+        P = self.parameters(Y, D)
+        x0 = np.r_[c, np.array(self.f_blocks(c, P)).ravel(order="F")]
+        lam_rms = lam_g[n_pair:n_pair + n]
+        mu = -(lam_rms @ np.array(self.f_rms_total(P)))
+        lam_g0 = np.r_[np.concatenate(lam_pair).ravel(), lam_rms, np.tile(mu, len(self.block_starts))]
+        return x0, np.r_[np.concatenate(lam_c), np.zeros(x0.size - c.size)], lam_g0
+
+    def solve(self, Y, D, warm=True, start=None) -> ToppSolution:
         """The time-optimal profile at the per-point values Y and design limits D (pointwise).
         warm: start from the last converged solution and its multipliers (a nearby design: a few
-        iterations), falling back to a cold start if that does not converge."""
+        iterations), falling back to a cold start if that does not converge; start: (x, lam_x,
+        lam_g) to start from instead (refined_start), with the same fallback."""
         n = self.n
         if np.any(D[2 * n:3 * n] > D[3 * n:4 * n] * (1 + 1e-9)):
             # the paired torque rows tau^2 <= lim^2 hold |tau| <= lim only where lim >= 0
@@ -330,11 +366,11 @@ class ToppNLP:
         nR = self._n_block_rows
         lbx, ubx = np.r_[np.zeros(self.K), np.full(nR, -np.inf)], np.r_[ub, np.full(nR, np.inf)]
         sol, st = None, {}
-        if warm and self._warm is not None:
+        if start is not None or (warm and self._warm is not None):
             warm_solver = self._shared["warm_solver"]
             if warm_solver is None:
                 warm_solver = self._shared["warm_solver"] = self.warm_solver()
-            x0, lam_x0, lam_g0 = self._warm
+            x0, lam_x0, lam_g0 = self._warm if start is None else start
             sol = warm_solver(x0=np.minimum(x0, ubx), lam_x0=lam_x0, lam_g0=lam_g0, p=P, lbx=lbx, ubx=ubx,
                               lbg=self.lbg, ubg=self.ubg)
             st = warm_solver.stats()
@@ -357,7 +393,8 @@ class ToppNLP:
         T, seg = self.f_time(c, P)
         rows = np.array(self.f_rows(self.lifted(c, P), P)).ravel()
         lam_rows, lam_p = self._row_multipliers(P, rows, lam_x, lam_g, cap, slope, np.array(sol["lam_p"]).ravel())
-        return ToppSolution(c, float(T), np.array(seg).ravel(), status, ok, lam_p, lam_rows, rows, iters, dt)
+        return ToppSolution(c, float(T), np.array(seg).ravel(), status, ok, lam_p, lam_rows, rows, iters, dt,
+                            self._warm if ok else None)
 
     def _row_multipliers(self, P, rows, lam_x, lam_g, cap, slope, lam_p):
         """(multipliers of f_rows' rows, lam_p) of the lifted NLP from the solved one's: a bound

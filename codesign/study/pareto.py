@@ -82,7 +82,10 @@ def trace(problem, quantity, values, out_dir, progress=print, figures=True, anch
     record of `problem` itself at that value of `quantity`, e.g. with more starts than a front
     point gets): if it converged and value is one of `values`, it is that point's result, and the
     front runs outward from it (the values after it, each warm from the one before; then those
-    before it, each warm from the one after), so no point needs the problem's cold starts."""
+    before it, each warm from the one after), so no point needs the problem's cold starts;
+    (value, result, warm_state): with that solve's SolveResult.warm_state() (a solve in this
+    process), the anchor's two neighbours start from its primal-dual point too, as every later point
+    does from its neighbour's."""
     if quantity not in QUANTITIES:
         raise InputError(f"--quantity: expected one of {', '.join(QUANTITIES)}, got {quantity!r}")
     section = "[path]" if quantity in PATH_QUANTITIES else "[task]"
@@ -115,7 +118,8 @@ def trace(problem, quantity, values, out_dir, progress=print, figures=True, anch
     for chain in chains:
         # each point warm from the one before: its design, and IPOPT's primal-dual point where that
         # point was solved in this run (SolveResult.warm_state: a few iterations, not tens)
-        x_prev, warm = (None if a is None else _design_vector(anchor[1])), None
+        x_prev = None if a is None else _design_vector(anchor[1])
+        warm = anchor[2] if a is not None and len(anchor) > 2 else None
         for k in chain:
             row, state = run.point(k, values[k], x_prev, warm)
             if row["status"] == CONVERGED:
@@ -131,7 +135,7 @@ def _anchor_index(problem, quantity, values, anchor) -> int | None:
     no value of the front; an anchor of another problem is refused."""
     if anchor is None:
         return None
-    value, res = anchor
+    value, res = anchor[0], anchor[1]
     if not isinstance(res, dict) or res.get("problem") != problem.name:
         raise InputError(f"pareto anchor: expected a result of problem {problem.name!r}, got "
                          f"{res.get('problem') if isinstance(res, dict) else type(res).__name__!r}")

@@ -15,7 +15,8 @@ from codesign.codegen.build import cache_root
 from codesign.metric.sampling import SampleSpec
 from codesign.study.report.comparison import paper_comparison
 from codesign.study.report.context import ReportContext
-from codesign.study.report.cycle import CHECKS_STEP, cycle_checks, cycle_results, solve_cycle
+from codesign.study.report.cycle import (CHECKS_STEP, CODESIGN_CHECK_STEP, codesign_check, cycle_results,
+                                         fixed_design_checks, joined_checks, solve_cycle)
 from codesign.study.report.cycle_front import as_front, front_record
 from codesign.study.report.distribution import distribution
 from codesign.study.report.global_ratio import global_points, global_ratio
@@ -105,9 +106,10 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
     Order: the grids of the global-ratio, wrist and reach analyses run as one background sweep,
     and the cycle co-design, its Pareto front, and the task problems with their payload front each
     in a lane (a worker process), while this process builds its evaluators and solves the per-joint
-    problems; the sensitivity windows (which need the optima) run as a second background sweep, and
-    the cycle section's fixed-design profiles in the co-design's lane, while this process draws the
-    figures and does the analytic analyses.
+    problems; as soon as the first sweep has ended, the sensitivity windows (which need its optima)
+    run as a second background sweep and the cycle section's fixed-design profiles in a fourth lane
+    (then the co-design's own, once solved), while this process draws the figures and does the
+    analytic analyses and the sensitivity; whatever waits on a lane comes last.
     """
     run = as_run(run, **fields)
     sample, grid, docs_page, progress = run.sample, run.grid, run.docs_page, run.progress
@@ -141,17 +143,12 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
                     ctx.evaluator(t, wrist=True)
             with ctx.timed("per-joint IPOPT solves (Table 3)"):
                 solves = solve_per_joint(ctx)
-            if cycle:
-                (cycle_solve,) = lanes[0].result(keep=True)
-                (cycle_front,) = lanes[1].result()
-                cycle_front = as_front(ctx, cycle_front)
             bg.result()
         gr = global_ratio(ctx)
-        # the cycle section's fixed-design profiles (the section-1 optima, so only now) in the co-design's
-        # lane, whose process has the path's NLP built, while this process does the rest and draws
-        checks = lanes[0].then("safe cycle time: fixed designs", [
-            (CHECKS_STEP,
-             functools.partial(cycle_checks, designs=gr.designs(), solved=cycle_solve))]) if cycle else None
+        # the cycle section's fixed-design profiles (the section-1 optima, so only now) in a lane of
+        # their own, beside the cycle's solves; the co-design's row follows in the same process
+        checks = Lane(ctx, "safe cycle time: fixed designs", [
+            (CHECKS_STEP, functools.partial(fixed_design_checks, designs=gr.designs()))]) if cycle else None
         wr = wrist_at_elbow(ctx, gr)
         rm = reach_map(ctx)
         bg = ctx.sweep_background(SENS, sensitivity_points(ctx, gr, rm), chunk=2 * grid.window_points,
@@ -163,21 +160,26 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
             dist = distribution(ctx, gr)
             with ctx.timed("figures (PNG + PDF)"):
                 ctx.draw_deferred()
+            bg.result()
+            sens = sensitivity(ctx, gr, rm)       # while the lanes solve
+            if cycle:
+                (cycle_solve,) = lanes[0].result()
+                (cycle_front,) = lanes[1].result()
+                cycle_front = as_front(ctx, cycle_front)
+                (fixed,) = checks.result(keep=True)
+                checks.then("safe cycle time: the co-design", [
+                    (CODESIGN_CHECK_STEP, functools.partial(codesign_check, solved=cycle_solve))])
             tk = None
             if beyond:                           # the figures above were drawn while the task lane solved
                 task_solves, task_front = task_lane.result()
                 tk = task_results(ctx, task_solves, task_front)
-                with ctx.timed("figure of the task problems (PNG + PDF)"):
-                    ctx.draw_deferred()
             cy = None
             if cycle:
-                (cycle_checked,) = checks.result()
-                cy = cycle_results(ctx, gr, cycle_solve, cycle_front, cycle_checked)
-                with ctx.timed("figures of the safe cycle time (PNG + PDF)"):
-                    ctx.draw_deferred()
-            bg.result()
+                (co,) = checks.result()
+                cy = cycle_results(ctx, gr, cycle_solve, cycle_front, joined_checks(fixed, co))
+            with ctx.timed("figures of sections 8, 10 and 11 (PNG + PDF)"):
+                ctx.draw_deferred()
         ctx.defer_figures = False
-        sens = sensitivity(ctx, gr, rm)
         pc = paper_comparison(ctx, gr, wr, rm, pj)
     compiled = len(_cache_entries() - before)
     total = time.perf_counter() - t0

@@ -45,7 +45,8 @@ PROFILE_COLUMNS = ["design", "segment", "s", "t_s", "tool_speed_m_s", "permissib
 HD_100 = "HD 100:1 (reference)"
 CODESIGN = "co-design"
 CODESIGN_START = "co-design start"
-CHECKS_STEP = "safe cycle time: fixed-design profiles at N and 2N"    # cycle_checks' timing row
+CHECKS_STEP = "safe cycle time: fixed-design profiles at N and 2N"    # fixed_design_checks' timing row
+CODESIGN_CHECK_STEP = "safe cycle time: the co-design's profiles at N and 2N"    # codesign_check's
 
 
 @dataclass(frozen=True, eq=False)
@@ -125,25 +126,25 @@ class _Cycles:
                                         catalogue=self.prob.catalogue)
         return self.models[key]
 
-    def solve(self, model, p, N):
+    def cycle(self, model, p, N) -> PathCycle:
         reach = float(model.layout.reach_of(p))
         key = (id(model), N, reach)
         if key not in self.cycles:
             where = (model.wrist_delocalised, N, reach)
             self.cycles[key] = cyc = PathCycle(model, self.prob.task_path, p, N, grids=self.grids.get(where))
             self.grids[where] = cyc.grids
-        cyc = self.cycles[key]
-        sol, Y, D = cyc.solve(p, warm=False)
-        return sol, (cyc.table(sol, Y, D) if sol.converged else None)
+        return self.cycles[key]
 
     def evaluate(self, model, p) -> tuple[dict, pd.DataFrame | None]:
-        """(row, profile table) of one design: the TOPP on N intervals per segment (cold start, as
-        `codesign evaluate --path FILE`) and on 2N (the grid-convergence check)."""
+        """(row, profile table) of one design: the TOPP on N intervals per segment (cold start) and
+        on 2N from it (the grid-convergence check), as `codesign evaluate --path FILE` solves them."""
         N = self.prob.task_path.grid_points
-        sol, table = self.solve(model, p, N)
-        if table is None:
+        coarse = self.cycle(model, p, N)
+        sol, Y, D = coarse.solve(p, warm=False)
+        if not sol.converged:
             return {"status": sol.status}, None
-        fine, _ = self.solve(model, p, 2 * N)
+        table = coarse.table(sol, Y, D)
+        fine = self.cycle(model, p, 2 * N).solve(p, warm=False, refine_of=(coarse, sol))[0]
         row = {"status": "converged", "cycle_time_s": sol.time_s,
                "cycle_time_2N_s": fine.time_s if fine.converged else np.nan,
                **{f"share_{f}": v for f, v in limiting_shares(table).items()},
@@ -154,14 +155,27 @@ class _Cycles:
         return row, table
 
 
-def cycle_checks(ctx, designs, solved: dict | None = None) -> dict:
-    """The fixed-design time-optimal profiles of the section, at N and 2N intervals per segment:
-    {"rows": one dict per design (table cycle_designs' columns but the comparisons with HD 100:1),
-    "tables": design label -> its profile table at N (None where it did not converge)}. designs:
-    GlobalRatio.designs(); solved: solve_cycle's record (None: no co-design rows). The heavy part of
-    cycle_results (14 cold profile solves, two NLP layouts), a lane's step in build_report."""
+# the section's _Cycles of this process: the co-design's row (codesign_check, a later step of the
+# lane that ran fixed_design_checks) reuses its models, grids and built NLP layouts
+_SECTION_CYCLES: dict = {}
+
+
+def _section_cycles(prob) -> _Cycles:
+    key = (prob.sha256, repr(prob.task_path), repr(prob.readings.as_dict()))
+    if key not in _SECTION_CYCLES:
+        _SECTION_CYCLES.clear()
+        _SECTION_CYCLES[key] = _Cycles(prob)
+    return _SECTION_CYCLES[key]
+
+
+def fixed_design_checks(ctx, designs) -> dict:
+    """The fixed-design time-optimal profiles of the section, at N and 2N intervals per segment, of
+    the designs (GlobalRatio.designs()) and, with ReportGrid.cycle_codesign, of the co-design's start
+    design: {"rows": one dict per design (table cycle_designs' columns but the comparisons with HD
+    100:1), "tables": design label -> its profile table at N (None where it did not converge)}.
+    Independent of the co-design's solve, so a lane runs it beside that solve (build_report)."""
     prob = cycle_problem(ctx)
-    cycles = _Cycles(prob)
+    cycles = _section_cycles(prob)
     rows, tables = [], {}
     M_ref = next(M for _, _, M, ref in designs if ref)
     for t, r, M, ref in designs:
@@ -170,21 +184,45 @@ def cycle_checks(ctx, designs, solved: dict | None = None) -> dict:
         row, tables[label] = cycles.evaluate(m, m.design(ratio=r))
         rows.append({"design": label, "technology": t, "source": "reference" if ref else "section 1 optimum",
                      "ratio": r, "R_100_HD": M_ref / M, **row})
-    if solved is not None:
+    if ctx.grid.cycle_codesign:
         m = cycles.model(prob.technologies, prob.wrist_delocalised)
         tech = "+".join(dict.fromkeys(prob.technologies))
-        starts = f"{solved['solver']['n_converged']}/{solved['solver']['multistart']}"
         row, tables[CODESIGN_START] = cycles.evaluate(m, design_vector(m, prob, {}))
         rows.append({"design": CODESIGN_START, "technology": tech, "source": f"{prob.name} initial design", **row})
-        if solved["status"] == "converged":
-            row, tables[CODESIGN] = cycles.evaluate(m, design_vector(m, prob, solved["design"]))
-            row["solve_cycle_time_s"] = solved["metrics"]["cycle_time_s"]
-            row["R_100_HD"] = solved["metrics"].get("R_100_HD", np.nan)     # on the report's sample
-        else:
-            row = {"status": solved["status"]}
-        rows.append({"design": CODESIGN, "technology": tech, "source": f"{prob.name} solved", **row,
-                     "converged_starts": starts, "solve_time_s": solved["solver"].get("total_time_s")})
     return {"rows": rows, "tables": tables}
+
+
+def codesign_check(ctx, solved: dict | None) -> dict:
+    """The co-design's row of table cycle_designs (its solved design's profiles at N and 2N, beside
+    the solve's own record), in fixed_design_checks' layout; no row if solved is None."""
+    if solved is None:
+        return {"rows": [], "tables": {}}
+    prob = cycle_problem(ctx)
+    cycles = _section_cycles(prob)
+    m = cycles.model(prob.technologies, prob.wrist_delocalised)
+    tech = "+".join(dict.fromkeys(prob.technologies))
+    starts = f"{solved['solver']['n_converged']}/{solved['solver']['multistart']}"
+    tables = {}
+    if solved["status"] == "converged":
+        row, tables[CODESIGN] = cycles.evaluate(m, design_vector(m, prob, solved["design"]))
+        row["solve_cycle_time_s"] = solved["metrics"]["cycle_time_s"]
+        row["R_100_HD"] = solved["metrics"].get("R_100_HD", np.nan)     # on the report's sample
+    else:
+        row = {"status": solved["status"]}
+    return {"rows": [{"design": CODESIGN, "technology": tech, "source": f"{prob.name} solved", **row,
+                      "converged_starts": starts, "solve_time_s": solved["solver"].get("total_time_s")}],
+            "tables": tables}
+
+
+def joined_checks(*parts) -> dict:
+    """fixed_design_checks' and codesign_check's records as one, rows in order."""
+    return {"rows": [r for part in parts for r in part["rows"]],
+            "tables": {k: v for part in parts for k, v in part["tables"].items()}}
+
+
+def cycle_checks(ctx, designs, solved: dict | None = None) -> dict:
+    """fixed_design_checks and codesign_check in one (14 cold profile solves, two NLP layouts)."""
+    return joined_checks(fixed_design_checks(ctx, designs), codesign_check(ctx, solved))
 
 
 def cycle_results(ctx, global_ratio: GlobalRatio, solved: dict | None = None,

@@ -53,10 +53,16 @@ def _problem(ctx, tech):
                                objective=dataclasses.replace(prob.objective, smoothing=eps))
 
 
+# IPOPT's primal-dual point of each task solve of this process (SolveResult.warm_state), by its
+# folder: the payload front, a later step of the same lane, starts the anchor's neighbours from it
+_WARM_STATES: dict = {}
+
+
 def solve_tasks(ctx) -> dict:
     """Solve each task problem (multistart reduced to the grid's) on the report's sample; results
     in OUT/solves/<problem>/, reused on a rerun with the same problem, sample, starts and code."""
     solves = {}
+    _WARM_STATES.clear()
     for t in TASK_TECHS:
         prob = _problem(ctx, t)
         out = ctx.out / "solves" / prob.name
@@ -66,6 +72,8 @@ def solve_tasks(ctx) -> dict:
         cached = _cached(out, marker)
         ctx.count_solve(resumed=cached is not None)
         res = cached or _solve(ctx, solve, prob, out, marker)
+        if not isinstance(res, dict):
+            _WARM_STATES[str(out)] = res.warm_state()
         solves[t] = res if isinstance(res, dict) else res.as_dict()
     return solves
 
@@ -92,7 +100,9 @@ def trace_front(ctx, prob, quantity: str, values, out, anchor=None) -> list:
 def _front(ctx, prob, solves: dict | None = None) -> pd.DataFrame:
     # the task problem's own solve (more starts) is the front's point at the file's payload, and the
     # front runs outward from it: one solve fewer, and no point needs cold starts
-    anchor = None if not solves or FRONT_TECH not in solves else (prob.task.payload_kg, solves[FRONT_TECH])
+    # (from its primal-dual point too where it was solved in this process)
+    anchor = None if not solves or FRONT_TECH not in solves else \
+        (prob.task.payload_kg, solves[FRONT_TECH], _WARM_STATES.get(str(ctx.out / "solves" / prob.name)))
     rows = trace_front(ctx, prob, "payload_kg", FRONT_PAYLOADS, ctx.out / "solves" / f"pareto_payload_{FRONT_TECH}",
                        anchor=anchor)
     return pd.DataFrame([{k: v for k, v in r.items() if k != "design"} for r in rows])
