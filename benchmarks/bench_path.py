@@ -29,7 +29,13 @@ times after a first round that compiles what the cache lacks (its times printed 
 library's generation and compile: on an empty CODESIGN_CACHE, both flag sets'): wall and CPU of the NLP's
 construction and of the solve, iterations, and whether the optima are equal to the last bit.
 
-    python benchmarks/bench_path.py [--repeat 3] [--codesign] [--build] [--flags] [--topp-build]
+Part 6 (--check-2n, alone): the grid-convergence check of the report's cycle section (the fixed
+designs of docs/results.md section 11: HD 100:1 and each technology at its section-1 optimum): each
+design's profile at 2N solved cold against started from its profile at N refined
+(codesign.path.topp.ToppNLP.refined_start, the package's), in turn --repeat times: iterations,
+seconds, the cycle times' relative difference.
+
+    python benchmarks/bench_path.py [--repeat 3] [--codesign] [--build] [--flags] [--topp-build] [--check-2n]
 """
 from __future__ import annotations
 
@@ -209,6 +215,46 @@ def topp_build(repeat):
               f"{ends[list(routes)[0]] == ends[list(routes)[1]]}")
 
 
+CHECK_DESIGNS = (("hd", 100.0), ("hd", 56.68), ("gen1", 50.43), ("gen2", 181.6), ("gen3", 120.0))
+
+
+def check_2n(repeat):
+    """Part 6: the 2N profile of each fixed design cold against from its N profile refined."""
+    import statistics
+
+    from codesign.model import ArmModel
+    from codesign.path.cycle import PathCycle
+    from codesign.path.spec import load_path_file
+    from codesign.problem.loader import load_problem
+    file = ROOT / "problems" / "ur5e_cycle_gen2.toml"
+    prob = load_problem(file)
+    N = prob.task_path.grid_points
+    rows, tot = [], {"cold": [], "refined": []}
+    for tech, ratio in CHECK_DESIGNS:
+        model = ArmModel(prob.arm, tech, prob.readings)
+        spec = load_path_file(file, 6, model.catalogue)
+        p = model.design(ratio=ratio)
+        coarse = PathCycle(model, spec, p, N)
+        fine = PathCycle(model, spec, p, 2 * N)
+        sol = coarse.solve(p, warm=False)[0]
+        got = {"cold": [], "refined": []}
+        for _ in range(repeat):
+            for how in got:
+                s = fine.solve(p, warm=False, refine_of=(coarse, sol) if how == "refined" else None)[0]
+                got[how].append((s.seconds, s.iterations, s.time_s, s.status))
+        med = {h: statistics.median(g[0] for g in v) for h, v in got.items()}
+        for h in tot:
+            tot[h].append(med[h])
+        rel = abs(got["refined"][0][2] - got["cold"][0][2]) / got["cold"][0][2]
+        rows.append(f"  {tech} {ratio:g}:1  cold {got['cold'][0][1]:3d} it {med['cold']:.3f} s; refined "
+                    f"{got['refined'][0][1]:3d} it {med['refined']:.3f} s ({got['refined'][0][3]}); "
+                    f"cycle times differ by {rel:.1e} (relative)")
+    print(f"the 2N profile ({2 * N} intervals per segment) of {file.name}'s path, medians of {repeat}:")
+    print("\n".join(rows))
+    print(f"  all five: cold {sum(tot['cold']):.2f} s, refined {sum(tot['refined']):.2f} s, "
+          f"{sum(tot['cold']) / sum(tot['refined']):.2f}x")
+
+
 def per_point_flags(repeat):
     """Part 4: the cycle co-design's start with the per-point libraries of two flag sets, in turn."""
     import statistics
@@ -271,6 +317,7 @@ def main():
     ap.add_argument("--build", action="store_true", help="only the warm-start solver's construction")
     ap.add_argument("--flags", action="store_true", help="only the per-point libraries' flags, in a co-design start")
     ap.add_argument("--topp-build", action="store_true", help="only the TOPP NLP's construction, both derivative routes")
+    ap.add_argument("--check-2n", action="store_true", help="only the 2N check, cold against refined from N")
     args = ap.parse_args()
     import os
     import subprocess
@@ -284,6 +331,9 @@ def main():
         return
     if args.topp_build:
         topp_build(args.repeat)
+        return
+    if args.check_2n:
+        check_2n(args.repeat)
         return
     fixed_design(args.repeat)
     if args.codesign:

@@ -184,3 +184,50 @@ def test_every_code_fingerprint_covers_the_cache_format(tmp_path, monkeypatch):
         assert provenance.code_fingerprint(None) == provenance.code_fingerprint(None)   # all files: counted once
     finally:
         provenance.code_fingerprint.cache_clear()      # no fingerprint of the temporary tree outlives the test
+
+
+def _function():
+    import casadi as ca
+    x = ca.SX.sym("x", 3)
+    return ca.Function("f", [x], [ca.hessian(ca.sin(x[0]) * ca.exp(x[1] * x[2]), x)[0]])
+
+
+@pytest.mark.parametrize("damage", [None, "flip", "truncate", "version", "key"])
+def test_a_function_entry_loads_back_equal_and_a_damaged_one_is_recomputed(store, damage, capsys):
+    calls = []
+    first = cache.cached_function("fn", "k1", lambda: calls.append(1) or _function())
+    path = store / "fn" / "k1.casadi.z"
+    assert path.exists() and calls == [1]
+    if damage is not None:
+        head, payload = path.read_bytes().split(b"\n", 1)
+        meta = json.loads(head)
+        if damage == "flip":
+            payload = bytearray(payload)
+            payload[len(payload) // 2] ^= 0x01
+        elif damage == "truncate":
+            payload = payload[: len(payload) // 2]
+        else:
+            meta["casadi" if damage == "version" else "key"] = "other"
+        path.write_bytes(json.dumps(meta).encode() + b"\n" + bytes(payload))
+    again = cache.cached_function("fn", "k1", lambda: calls.append(1) or _function())
+    x = np.array([0.3, -0.7, 1.1])
+    assert np.array_equal(np.array(again(x)), np.array(first(x)))
+    assert calls == ([1] if damage is None else [1, 1])
+    err = capsys.readouterr().err
+    assert ("recomputing" in err) == (damage is not None)
+    if damage is not None:
+        assert (store / "fn" / "corrupt" / "k1.casadi.z").exists()
+        assert cache.cached_function("fn", "k1", lambda: calls.append(1) or _function()) is not None
+        assert calls == [1, 1]                     # stored again, whole
+    assert not [p for p in (store / "fn").iterdir() if p.name.startswith(".")]     # no temporary file left
+
+
+def test_a_function_entry_that_cannot_be_written_is_still_computed(store, monkeypatch):
+    from codesign.infra import atomic
+
+    def full(*a, **k):
+        raise OSError(28, "No space left on device")
+    monkeypatch.setattr(atomic, "atomic_write_bytes", full)
+    f = cache.cached_function("fn", "k2", _function)
+    assert np.isfinite(np.array(f(np.ones(3)))).all()
+    assert not list((store / "fn").iterdir())       # nothing half-written, no temporary file

@@ -285,6 +285,7 @@ def test_rebuilds_share_the_profiles_derivatives_and_solve_alike(tmp_path, monke
         return original(f, kind, lambda sx: made.append(kind) or make(sx))
     original = joint._derived
     monkeypatch.setattr(joint, "_derived", counted)
+    monkeypatch.setattr(joint, "DERIVED_ON_DISK", False)      # this process's store alone (the disk's: below)
     joint._DERIVED.clear()
 
     def solved(problem):
@@ -310,3 +311,47 @@ def test_rebuilds_share_the_profiles_derivatives_and_solve_alike(tmp_path, monke
     DesignNLP(prob).build()
     DesignNLP(dataclasses.replace(prob, task_path=dataclasses.replace(prob.task_path, grid_points=5))).build()
     assert len(made) == 10                                 # the first again, then the other grid's own
+
+
+@pytest.mark.slow
+def test_the_profiles_derivatives_are_kept_on_disk_for_the_next_process(tmp_path, monkeypatch, capsys):
+    """The derived Jacobian and Hessian of the profile's cheap parts are stored in the cache
+    (codesign.infra.cache.cached_function) and a process without them in memory (here: its store
+    cleared) loads them instead of deriving, to a bit-identical solve; a damaged entry is derived
+    again and replaced."""
+    from codesign.infra import cache
+    from codesign.path import joint
+    from codesign.solve.nlp import DesignNLP
+    real_store = cache._store
+    disk = tmp_path / "derivatives"
+
+    def store(kind):                      # the derivatives in a folder of their own, the libraries as usual
+        if kind != "joint_derivatives":
+            return real_store(kind)
+        disk.mkdir(exist_ok=True)
+        return disk
+    monkeypatch.setattr(cache, "_store", store)
+    prob = _problem(tmp_path, PARETO.read_text(), grid_points=4, n_raw=3000, multistart=1, max_cycle_time_s=3.3,
+                    max_iter=6)
+    made = []
+
+    def counted(f, kind, make):
+        return original(f, kind, lambda sx: made.append(kind) or make(sx))
+    original = joint._derived
+    monkeypatch.setattr(joint, "_derived", counted)
+
+    def solved():
+        joint._DERIVED.clear()              # as a new process
+        nlp = DesignNLP(prob)
+        nlp.build()
+        return nlp.solve_from(0, nlp.starts()[0])
+    first = solved()
+    assert sorted(made) == ["hessian", "jacobian"] and len(list(disk.glob("*.casadi.z"))) == 2
+    loaded = solved()
+    assert len(made) == 2                  # nothing derived: both loaded
+    victim = sorted(disk.glob("*.casadi.z"))[0]
+    victim.write_bytes(victim.read_bytes()[:100])
+    again = solved()
+    assert len(made) == 3 and "recomputing" in capsys.readouterr().err
+    for other in (loaded, again):
+        assert other.iterations == first.iterations and other.x == first.x and other.objective == first.objective

@@ -21,6 +21,7 @@ import math
 import os
 import sys
 import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -328,3 +329,62 @@ def cached_record(kind: str, key: str, compute, valid=None) -> dict:
     read. A record with a non-finite number is returned but not kept."""
     return _cached(kind, key, ".json", lambda path: _read_value(path, key, valid, True),
                    lambda path, value: _write_value(path, key, value), compute)
+
+
+# A CasADi Function entry: one JSON header line (key, CasADi's version, SHA-256 of the payload), then
+# the Function's binary serialisation (Function.save) compressed by zlib (level 1: the expression
+# graphs of derivatives shrink about 7x in a fraction of the time their serialisation takes)
+_FUNCTION_SUFFIX = ".casadi.z"
+
+
+def _function_file(path: Path, data: bytes):
+    """A Function from its decompressed serialisation (CasADi loads binary ones from a file only)."""
+    # lazy: casadi, which the arrays' and numbers' entries do not need
+    import casadi as ca
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.load")
+    try:
+        tmp.write_bytes(data)
+        return ca.Function.load(str(tmp))
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _read_function(path: Path, key: str):
+    """The Function of an entry, or the phrase saying why it cannot be used."""
+    # lazy: casadi (see _function_file)
+    import casadi as ca
+    try:
+        raw = path.read_bytes()
+        head, payload = raw.split(b"\n", 1)
+        meta = json.loads(head)
+    except Exception as exc:              # noqa: BLE001 (any damage means: recompute)
+        return None, f"unreadable ({type(exc).__name__})"
+    if meta.get("key") != key or meta.get("sha256") != hashlib.sha256(payload).hexdigest():
+        return None, "without a matching content hash"
+    if meta.get("casadi") != ca.__version__:
+        return None, f"of CasADi {meta.get('casadi')}, not {ca.__version__}"
+    try:
+        return _function_file(path, zlib.decompress(payload)), None
+    except Exception as exc:              # noqa: BLE001
+        return None, f"not a loadable CasADi function ({type(exc).__name__})"
+
+
+def cached_function(kind: str, key: str, compute):
+    """compute() -> a casadi.Function (SX or MX, no Python callbacks inside), stored as
+    KIND/KEY.casadi.z (compressed, with its key, CasADi's version and a content hash) and loaded
+    while they hold: for derivatives that take longer to derive than to load."""
+    # lazy: casadi (see _function_file)
+    import casadi as ca
+    # lazy: infra.atomic, which a warm evaluate (reading only) never loads
+    from codesign.infra.atomic import atomic_write_bytes
+
+    def write(path, f):
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.save")
+        try:
+            f.save(str(tmp))
+            payload = zlib.compress(tmp.read_bytes(), 1)
+        finally:
+            tmp.unlink(missing_ok=True)
+        head = json.dumps({"key": key, "casadi": ca.__version__, "sha256": hashlib.sha256(payload).hexdigest()})
+        atomic_write_bytes(path, head.encode() + b"\n" + payload)
+    return _cached(kind, key, _FUNCTION_SUFFIX, lambda path: _read_function(path, key), write, compute)

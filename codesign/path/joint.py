@@ -35,6 +35,7 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 
+from codesign.infra.cache import cached_function, digest
 from codesign.infra.recent import kept_newest
 from codesign.model.motor_envelope import torque_fraction
 from codesign.path.pointwise import design_size, point_size
@@ -43,6 +44,7 @@ import codesign.solve.ipopt as ipopt
 B_FLOOR = 1e-6          # 1/s^2: sqrt(b + B_FLOOR) in the time and the joint rates (s_dot floor 1e-3 1/s)
 RMS_TIME_SCALE_S = 1.0  # s, scale of the RMS rows, as in topp.py
 DERIVED_KEPT = 4        # derivative functions kept by _derived (each a few MB; under two keys each)
+DERIVED_ON_DISK = True  # _derived's functions also kept in the cache (codesign.infra.cache.cached_function)
 
 # The SX Jacobian and Hessian of the expanded cheap parts (JointProfile.jacobian, .hessian), by the
 # content of what they differentiate: a staged solve's sub-sample and refine NLPs, every start and
@@ -65,8 +67,12 @@ def _derived(f, kind, make):
     found = _DERIVED.get(graph)
     if found is None:
         sx = f.expand()
-        found = kept_newest(_DERIVED, (kind, hashlib.sha256(sx.serialize().encode()).hexdigest()),
-                            lambda: make(sx), 2 * DERIVED_KEPT)
+        content = hashlib.sha256(sx.serialize().encode()).hexdigest()
+        # across processes too (DERIVED_ON_DISK): a report's cycle lanes and every later run of the
+        # same problem load what one derived (a cycle NLP's Hessian: 1.1 s against 3.6 s)
+        stored = (lambda: cached_function("joint_derivatives", digest(kind, content), lambda: make(sx))) \
+            if DERIVED_ON_DISK else (lambda: make(sx))
+        found = kept_newest(_DERIVED, (kind, content), stored, 2 * DERIVED_KEPT)
     return kept_newest(_DERIVED, graph, lambda: found, 2 * DERIVED_KEPT)     # both keys of one derivative
 
 
