@@ -35,7 +35,13 @@ design's profile at 2N solved cold against started from its profile at N refined
 (codesign.path.topp.ToppNLP.refined_start, the package's), in turn --repeat times: iterations,
 seconds, the cycle times' relative difference.
 
+Part 7 (--derivatives, alone): the cycle co-design NLP's Jacobian and Hessian of the profile's cheap
+parts (codesign.path.joint._derived) derived against loaded from the cache (DERIVED_ON_DISK), in
+turn --repeat times after one build that stores them: seconds per function (each including the
+expansion and hashing both do) and the entries' sizes.
+
     python benchmarks/bench_path.py [--repeat 3] [--codesign] [--build] [--flags] [--topp-build] [--check-2n]
+        [--derivatives]
 """
 from __future__ import annotations
 
@@ -255,6 +261,44 @@ def check_2n(repeat):
           f"{sum(tot['cold']) / sum(tot['refined']):.2f}x")
 
 
+def derivatives(repeat):
+    """Part 7: the joint NLP's derivatives derived against loaded from the cache."""
+    import dataclasses
+    import statistics
+
+    from codesign.infra.cache import cache_root
+    from codesign.path import joint
+    from codesign.problem.loader import load_problem
+    from codesign.solve.nlp import DesignNLP
+    prob = load_problem(ROOT / "problems" / "ur5e_cycle_gen2.toml")
+    prob = dataclasses.replace(prob, solver=dataclasses.replace(prob.solver, multistart=1))
+    original, times = joint._derived, {}
+
+    def timed(f, kind, make):
+        t = time.perf_counter()
+        out = original(f, kind, make)
+        times.setdefault((how, kind), []).append(time.perf_counter() - t)
+        return out
+    joint._derived = timed
+    try:
+        how = "first (stores)"
+        DesignNLP(prob).build()
+        for _ in range(repeat):
+            for how, on_disk in (("derived", False), ("loaded", True)):
+                joint._DERIVED.clear()
+                joint.DERIVED_ON_DISK = on_disk
+                DesignNLP(prob).build()
+    finally:
+        joint._derived, joint.DERIVED_ON_DISK = original, True
+    print(f"the derivatives of {prob.name}'s NLP ({prob.task_path.grid_points} intervals per segment), "
+          f"medians of {repeat}:")
+    for kind in ("jacobian", "hessian"):
+        d, ld = (statistics.median(times[h, kind]) for h in ("derived", "loaded"))
+        print(f"  {kind}: derived {d:.2f} s, loaded {ld:.2f} s ({d / ld:.1f}x)")
+    sizes = sorted(p.stat().st_size for p in (cache_root() / "joint_derivatives").glob("*.casadi.z"))
+    print(f"  entries in the cache: {', '.join(f'{b / 1e6:.1f} MB' for b in sizes)}")
+
+
 def per_point_flags(repeat):
     """Part 4: the cycle co-design's start with the per-point libraries of two flag sets, in turn."""
     import statistics
@@ -318,6 +362,7 @@ def main():
     ap.add_argument("--flags", action="store_true", help="only the per-point libraries' flags, in a co-design start")
     ap.add_argument("--topp-build", action="store_true", help="only the TOPP NLP's construction, both derivative routes")
     ap.add_argument("--check-2n", action="store_true", help="only the 2N check, cold against refined from N")
+    ap.add_argument("--derivatives", action="store_true", help="only the joint NLP's derivatives, derived or loaded")
     args = ap.parse_args()
     import os
     import subprocess
@@ -334,6 +379,9 @@ def main():
         return
     if args.check_2n:
         check_2n(args.repeat)
+        return
+    if args.derivatives:
+        derivatives(args.repeat)
         return
     fixed_design(args.repeat)
     if args.codesign:

@@ -222,12 +222,21 @@ def test_a_function_entry_loads_back_equal_and_a_damaged_one_is_recomputed(store
     assert not [p for p in (store / "fn").iterdir() if p.name.startswith(".")]     # no temporary file left
 
 
-def test_a_function_entry_that_cannot_be_written_is_still_computed(store, monkeypatch):
+@pytest.mark.parametrize("where", ["entry", "serialisation"])
+def test_a_function_entry_that_cannot_be_written_is_still_computed(store, monkeypatch, where):
+    import casadi as ca
+
     from codesign.infra import atomic
 
     def full(*a, **k):
         raise OSError(28, "No space left on device")
-    monkeypatch.setattr(atomic, "atomic_write_bytes", full)
+
+    def casadi_full(self, *a, **k):           # CasADi reports a file it cannot write as its own error
+        raise RuntimeError("Function::save: failed to write")
+    if where == "entry":
+        monkeypatch.setattr(atomic, "atomic_write_bytes", full)
+    else:
+        monkeypatch.setattr(ca.Function, "save", casadi_full)
     f = cache.cached_function("fn", "k2", _function)
     assert np.isfinite(np.array(f(np.ones(3)))).all()
     assert not list((store / "fn").iterdir())       # nothing half-written, no temporary file

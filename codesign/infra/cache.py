@@ -381,7 +381,10 @@ def cached_function(kind: str, key: str, compute):
     def write(path, f):
         tmp = path.with_name(f".{path.name}.{os.getpid()}.save")
         try:
-            f.save(str(tmp))
+            try:
+                f.save(str(tmp))
+            except RuntimeError as exc:   # CasADi's own error for a file it cannot write: the disk's
+                raise OSError(f"cannot write {tmp}: {exc}") from exc
             payload = zlib.compress(tmp.read_bytes(), 1)
         finally:
             tmp.unlink(missing_ok=True)
