@@ -368,21 +368,13 @@ def main():
     import subprocess
     cpu = subprocess.run(["grep", "-m1", "model name", "/proc/cpuinfo"], capture_output=True, text=True).stdout.strip()
     print(f"{cpu}; load {os.getloadavg()[0]:.2f} (1 min)")
-    if args.build:
-        warm_solver_build(args.repeat)
-        return
-    if args.flags:
-        per_point_flags(args.repeat)
-        return
-    if args.topp_build:
-        topp_build(args.repeat)
-        return
-    if args.check_2n:
-        check_2n(args.repeat)
-        return
-    if args.derivatives:
-        derivatives(args.repeat)
-        return
+    # the parts that run alone, by option
+    alone = {"build": warm_solver_build, "flags": per_point_flags, "topp_build": topp_build, "check_2n": check_2n,
+             "derivatives": derivatives}
+    for option, part in alone.items():
+        if getattr(args, option):
+            part(args.repeat)
+            return
     fixed_design(args.repeat)
     if args.codesign:
         codesign_run()
