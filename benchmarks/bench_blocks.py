@@ -15,6 +15,7 @@ split the poses differently), the CPU model, the vector target and the load aver
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import statistics
 import sys
@@ -75,7 +76,7 @@ def main(argv=None):
               f"median of {a.repeat} calls (ms)")
         print(f"{'pass':<22}{'threads':>8}{'per pose':>10}{'blocks':>9}{'ratio':>8}  equal")
         for threads in ("1", "default"):
-            ctx = serial_openmp_in_this_thread() if threads == "1" else _nothing()
+            ctx = serial_openmp_in_this_thread() if threads == "1" else contextlib.nullcontext()
             with ctx:
                 for prog in ev_block.programs:
                     c, _ = ev_block.coefficients(p, speed=(prog == "speed"))
@@ -95,14 +96,6 @@ def main(argv=None):
                 t0, t1 = (_median_ms(lambda ev=ev: ev.report(p), a.repeat) for ev in (ev_scalar, ev_block))
                 print(f"{'report value':<22}{threads:>8}{t0:>10.1f}{t1:>9.1f}{t0 / t1:>7.2f}x  {same}")
     print(f"after: {load()}")
-
-
-class _nothing:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        return False
 
 
 if __name__ == "__main__":

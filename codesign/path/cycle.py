@@ -124,10 +124,11 @@ class PathCycle:
 def grid_convergence(cycle, p, time_N=None, tolerance=None, coarse=None):
     """(T at N, T at 2N, relative difference, passed) of the declared grid-convergence check of a
     PathCycle at design p (time_N: its time at N if already solved; coarse: that ToppSolution, which
-    the profile at 2N then starts from, refined: the same optimum in a third of the iterations)."""
+    gives time_N if it is not given and which the profile at 2N then starts from, refined: the same
+    optimum in a third of the iterations)."""
     tol = cycle.spec.convergence_tolerance if tolerance is None else tolerance
     if time_N is None:
-        coarse = cycle.solve(p, warm=False)[0]
+        coarse = coarse if coarse is not None else cycle.solve(p, warm=False)[0]
         time_N = coarse.time_s
     refine_of = None if coarse is None else (cycle, coarse)
     fine, _, _ = PathCycle(cycle.model, cycle.spec, p, 2 * cycle.N).solve(p, warm=False, refine_of=refine_of)
@@ -163,7 +164,7 @@ def evaluate_path(path_file, design: DesignPoint | str | tuple = "hd", *, setup:
                 "design": model.layout.describe(p), "payload_kg": spec.payload_kg,
                 "readings": model.readings.as_dict()})
     if convergence:
-        res["grid_convergence"] = grid_convergence(cycle, p, sol.time_s, coarse=sol)
+        res["grid_convergence"] = grid_convergence(cycle, p, coarse=sol)
     if compare_hd:
         hd = ArmModel(arm, "hd", readings, catalogue=catalogue)
         p_hd = hd.design(ratio=100.0, reach=design.reach)

@@ -168,6 +168,11 @@ def _section_cycles(prob) -> _Cycles:
     return _SECTION_CYCLES[key]
 
 
+def _codesign_model(cycles, prob) -> tuple:
+    """(the co-design's model in the section's _Cycles, its technologies as the table's label)."""
+    return cycles.model(prob.technologies, prob.wrist_delocalised), "+".join(dict.fromkeys(prob.technologies))
+
+
 def fixed_design_checks(ctx, designs) -> dict:
     """The fixed-design time-optimal profiles of the section, at N and 2N intervals per segment, of
     the designs (GlobalRatio.designs()) and, with ReportGrid.cycle_codesign, of the co-design's start
@@ -185,8 +190,7 @@ def fixed_design_checks(ctx, designs) -> dict:
         rows.append({"design": label, "technology": t, "source": "reference" if ref else "section 1 optimum",
                      "ratio": r, "R_100_HD": M_ref / M, **row})
     if ctx.grid.cycle_codesign:
-        m = cycles.model(prob.technologies, prob.wrist_delocalised)
-        tech = "+".join(dict.fromkeys(prob.technologies))
+        m, tech = _codesign_model(cycles, prob)
         row, tables[CODESIGN_START] = cycles.evaluate(m, design_vector(m, prob, {}))
         rows.append({"design": CODESIGN_START, "technology": tech, "source": f"{prob.name} initial design", **row})
     return {"rows": rows, "tables": tables}
@@ -199,8 +203,7 @@ def codesign_check(ctx, solved: dict | None) -> dict:
         return {"rows": [], "tables": {}}
     prob = cycle_problem(ctx)
     cycles = _section_cycles(prob)
-    m = cycles.model(prob.technologies, prob.wrist_delocalised)
-    tech = "+".join(dict.fromkeys(prob.technologies))
+    m, tech = _codesign_model(cycles, prob)
     starts = f"{solved['solver']['n_converged']}/{solved['solver']['multistart']}"
     tables = {}
     if solved["status"] == "converged":
