@@ -40,8 +40,19 @@ parts (codesign.path.joint._derived) derived against loaded from the cache (DERI
 turn --repeat times after one build that stores them: seconds per function (each including the
 expansion and hashing both do) and the entries' sizes.
 
+Part 8 (--pivot, alone): the cold starts of the cycle co-design (problems/ur5e_cycle_gen2.toml, its
+three starts) with MUMPS's automatic fill-reducing order against QAMD (codesign.solve.nlp.
+JOINT_LINEAR_OPTIONS), the two NLPs built once and their starts alternating --repeat times: per start
+the wall time, IPOPT's own (print_timing_statistics) and its linear solver's share, iterations and
+objective; then the medians.
+
+Part 9 (--warm-front, alone): the report's cycle-time Pareto front (codesign.study.report.cycle_front,
+four bounds) with each warm point on the full sample (codesign.solve.staged.WARM_PATH_ON_FULL_SAMPLE)
+against through a sub-sample stage first, alternating --repeat times after one warm-up front:
+wall and CPU, each point's stages and iterations, and the fronts' M_gm.
+
     python benchmarks/bench_path.py [--repeat 3] [--codesign] [--build] [--flags] [--topp-build] [--check-2n]
-        [--derivatives]
+        [--derivatives] [--pivot] [--warm-front]
 """
 from __future__ import annotations
 
@@ -299,6 +310,81 @@ def derivatives(repeat):
     print(f"  entries in the cache: {', '.join(f'{b / 1e6:.1f} MB' for b in sizes)}")
 
 
+def pivot_order(repeat):
+    """Part 8: the cycle co-design's cold starts, MUMPS's automatic order against QAMD."""
+    import dataclasses
+    import re
+    import statistics
+    import tempfile
+
+    from codesign.problem.loader import load_problem
+    from codesign.solve import nlp as nlp_module
+    prob = load_problem(ROOT / "problems" / "ur5e_cycle_gen2.toml")
+    prob = dataclasses.replace(prob, solver=dataclasses.replace(
+        prob.solver, print_level=0, ipopt={**prob.solver.ipopt, "print_timing_statistics": "yes"}))
+    logs = Path(tempfile.mkdtemp(prefix="bench-pivot-"))
+    kept, nlps = dict(nlp_module.JOINT_LINEAR_OPTIONS), {}
+    try:
+        for name, opts in (("automatic", {}), ("QAMD", kept)):
+            nlp_module.JOINT_LINEAR_OPTIONS.clear()
+            nlp_module.JOINT_LINEAR_OPTIONS.update(opts)
+            nlps[name] = nlp_module.DesignNLP(prob)
+            nlps[name].build(log_file=logs / f"{name}.log")
+    finally:
+        nlp_module.JOINT_LINEAR_OPTIONS.clear()
+        nlp_module.JOINT_LINEAR_OPTIONS.update(kept)
+    zs = nlps["automatic"].starts()
+    rows = {name: [] for name in nlps}
+
+    def last(pattern, text):
+        return float(re.findall(pattern + r"\.+:\s+([\d.]+)", text)[-1])
+    for _ in range(repeat):
+        for name, nlp in nlps.items():
+            for k, z0 in enumerate(zs):
+                t = time.perf_counter()
+                st = nlp.solve_from(k, z0)
+                wall = time.perf_counter() - t
+                log = (logs / f"{name}.log").read_text()
+                rows[name].append((wall, last("OverallAlgorithm", log), last("StdAugSystemSolverMultiSolve", log)))
+                print(f"  {name:9s} start {k + 1}: {wall:.2f} s, IPOPT {rows[name][-1][1]:.2f} s, of it the linear "
+                      f"solver {rows[name][-1][2]:.2f} s; {st.iterations} it, cycle time {st.objective:.10f} s", flush=True)
+    print(f"medians over {repeat} x {len(zs)} starts:")
+    for name, r in rows.items():
+        print(f"  {name:9s}: start {statistics.median(x[0] for x in r):.2f} s, IPOPT "
+              f"{statistics.median(x[1] for x in r):.2f} s, linear solver {statistics.median(x[2] for x in r):.2f} s")
+
+
+def warm_front(repeat):
+    """Part 9: the report's cycle-time front, warm points on the full sample against through a sub-sample."""
+    import os
+    import tempfile
+
+    import pandas as pd
+
+    from codesign.metric.sampling import SampleSpec
+    from codesign.solve import staged
+    from codesign.study.report.context import ReportContext
+    from codesign.study.report.cycle_front import front_record
+    from codesign.study.report.grids import ReportGrid
+    kept = staged.WARM_PATH_ON_FULL_SAMPLE
+    try:
+        for round_ in ["warm-up"] + ["sub-sample first", "full sample"] * repeat:
+            staged.WARM_PATH_ON_FULL_SAMPLE = round_ != "sub-sample first"
+            with tempfile.TemporaryDirectory() as d:
+                ctx = ReportContext(d, SampleSpec(), ReportGrid(), None, None, False, None)
+                t, c = time.perf_counter(), time.process_time()
+                front_record(ctx)
+                wall, cpu = time.perf_counter() - t, time.process_time() - c
+                points = sorted(Path(d).glob("solves/*/point_*/starts.csv"))
+                stages = [" + ".join(f"{st} {it}" for st, it in zip(df["stage"], df["iterations"]))
+                          for df in map(pd.read_csv, points)]
+                m_gm = [pd.read_csv(f)["objective"].iloc[-1] for f in points]
+            print(f"  {round_:16s}: wall {wall:.1f} s, CPU {cpu:.1f} s, load {os.getloadavg()[0]:.1f}; points "
+                  f"{'; '.join(stages)}; M_gm {', '.join(f'{m:.7f}' for m in m_gm)} kg", flush=True)
+    finally:
+        staged.WARM_PATH_ON_FULL_SAMPLE = kept
+
+
 def per_point_flags(repeat):
     """Part 4: the cycle co-design's start with the per-point libraries of two flag sets, in turn."""
     import statistics
@@ -363,6 +449,8 @@ def main():
     ap.add_argument("--topp-build", action="store_true", help="only the TOPP NLP's construction, both derivative routes")
     ap.add_argument("--check-2n", action="store_true", help="only the 2N check, cold against refined from N")
     ap.add_argument("--derivatives", action="store_true", help="only the joint NLP's derivatives, derived or loaded")
+    ap.add_argument("--pivot", action="store_true", help="only the co-design's starts, MUMPS's automatic order or QAMD")
+    ap.add_argument("--warm-front", action="store_true", help="only the cycle-time front, warm points on the full sample or not")
     args = ap.parse_args()
     import os
     import subprocess
@@ -370,7 +458,7 @@ def main():
     print(f"{cpu}; load {os.getloadavg()[0]:.2f} (1 min)")
     # the parts that run alone, by option
     alone = {"build": warm_solver_build, "flags": per_point_flags, "topp_build": topp_build, "check_2n": check_2n,
-             "derivatives": derivatives}
+             "derivatives": derivatives, "pivot": pivot_order, "warm_front": warm_front}
     for option, part in alone.items():
         if getattr(args, option):
             part(args.repeat)

@@ -208,6 +208,53 @@ def test_staged_solve_with_a_path_reaches_the_full_sample_optimum(tmp_path):
 
 
 @pytest.mark.slow
+def test_a_warm_staged_solve_with_a_path_runs_on_the_full_sample(tmp_path, monkeypatch):
+    """The next point of a front (warm from the last one's SolveResult.warm_state): with a [path] the
+    warm start runs on the full sample (staged.WARM_PATH_ON_FULL_SAMPLE), from the last point's
+    full-sample refine, with no sub-sample stage; it lands where the sub-sample route and a cold
+    staged solve of the same problem land. A warm state of another layout leaves the staged cold
+    starts to run."""
+    import dataclasses
+
+    from codesign.solve import staged
+    from codesign.solve.multistart import solve
+    kw = {"grid_points": 10, "multistart": 1, "n_raw": 12000, "convergence_tolerance": 0.2, "presolve_poses": 2000}
+    first = solve(_problem(tmp_path, PARETO.read_text(), **kw, max_cycle_time_s=3.3), progress=lambda s: None)
+    assert first.success, first.message
+    warm = first.warm_state()
+    refine = [s for s in first.starts if s.stage == "refine"][-1]
+    assert np.array_equal(warm["x"], refine.solution["x"])       # the full-sample optimum, not the sub-sample's
+    nxt = _problem(tmp_path, PARETO.read_text(), **kw, max_cycle_time_s=3.4)
+    x_prev = np.array(first.x)
+    pos, variables = 0, []
+    for v in nxt.variables:                              # started from the last optimum, as pareto.trace does
+        variables.append(dataclasses.replace(v, initial=x_prev[pos:pos + v.size]))
+        pos += v.size
+    nxt = dataclasses.replace(nxt, variables=tuple(variables))
+    direct = solve(nxt, progress=lambda s: None, warm=warm)
+    assert direct.success, direct.message
+    assert [s.stage for s in direct.starts] == ["refine"]
+    assert direct.solver["presolve"]["warm_on_full_sample"] is True
+    assert direct.starts[0].iterations < 40
+    # in the scales the last point was solved in (its profile's and multipliers'), not its own start's
+    assert np.array_equal(direct.starts[0].solution["profile_scales"], warm["profile_scales"])
+    assert not np.allclose(direct.nlp.joint.parameter_values()[:len(warm["profile_scales"])], warm["profile_scales"])
+    cold = solve(nxt, progress=lambda s: None)
+    assert [s.stage for s in cold.starts] == ["presolve", "refine"]
+    assert direct.fun == pytest.approx(cold.fun, rel=1e-5)          # kg of M_gm, the same sample
+    assert direct.metrics["cycle_time_s"] <= 3.4 * (1 + 1e-3)
+    monkeypatch.setattr(staged, "WARM_PATH_ON_FULL_SAMPLE", False)
+    via_sub = solve(nxt, progress=lambda s: None, warm=first.warm_state())
+    assert [s.stage for s in via_sub.starts] == ["presolve", "refine"]
+    assert via_sub.fun == pytest.approx(direct.fun, rel=1e-5)
+    monkeypatch.setattr(staged, "WARM_PATH_ON_FULL_SAMPLE", True)
+    other = {**warm, "lam_g": np.zeros(len(warm["lam_g"]) + 1)}       # not this NLP's rows
+    fallback = solve(nxt, progress=lambda s: None, warm=other)
+    assert [s.stage for s in fallback.starts] == ["presolve", "refine"]
+    assert fallback.fun == pytest.approx(cold.fun, rel=1e-6)
+
+
+@pytest.mark.slow
 def test_a_refine_takes_the_metrics_curvature_from_the_sub_sample(tmp_path):
     """A staged refine with a [path] (exact Hessian) differences the metric's gradient on the
     sub-sample NLP (curvature_from = its metric_gradients), not on its own sample: its own gradient is computed once per

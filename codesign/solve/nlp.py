@@ -32,6 +32,15 @@ from codesign.solve.task_constraints import task_poses, task_requirement
 # exact gradients only), a tight tolerance, and a cap on a start's iterations.
 DEFAULT_OPTIONS = {"ipopt.hessian_approximation": "limited-memory", "ipopt.tol": 1e-8, "ipopt.max_iter": 300}
 
+# The [path] NLP's linear systems (some 11,000 variables and 15,000 rows for the shipped cycle):
+# MUMPS's fill-reducing order QAMD (mumps_pivot_order 6) instead of its automatic choice. IPOPT
+# reorders the KKT matrix once per start and factorises it every iteration; with QAMD the ordering
+# took 0.02 s instead of 0.5 s and the iterations' factorisations and solves 1.2 s instead of 1.7 s
+# of a 32-iteration start of ur5e_cycle_gen2, the same iterates (its objective to 1e-9 s): starts
+# alternating in one process, 4.4 s against 5.3 s on average (docs/path.md, benchmarks/bench_path.py
+# --pivot). The TOPP's banded systems gained nothing, and keep MUMPS's choice.
+JOINT_LINEAR_OPTIONS = {"ipopt.mumps_pivot_order": 6}
+
 # A warm start from a nearby optimum (the sub-sample solve): start the barrier small and
 # keep the start point and its multipliers, so IPOPT does not first push the variables on
 # their bounds back into the interior.
@@ -213,7 +222,7 @@ class DesignNLP:
             design = tr.design_expressions
             # the curvature of a metric on the sub-sample: n + 1 gradient passes per Hessian over its poses
             # instead of the whole sample's (80 % of a refine of ur5e_cycle_pareto_gen2 on 115,232 poses)
-            exact = {"ipopt.hessian_approximation": "exact",
+            exact = {"ipopt.hessian_approximation": "exact", **JOINT_LINEAR_OPTIONS,
                      "hess_lag": joint.hessian(nlp["x"], f, design, metric_cbs, curvature_from),
                      "jac_g": joint.jacobian(nlp["x"], design)}
         if tr.g is not None:
@@ -295,14 +304,18 @@ class DesignNLP:
         return self._built_or_raise().objective.cached.calls
 
     def solve_from(self, index, z0, lam_x0=None, lam_g0=None, stage="full", x0_reported=None,
-                   profile0=None) -> Start:
+                   profile0=None, profile_scales0=None) -> Start:
         """One IPOPT run from z0 (normalised variables); lam_x0 / lam_g0: multipliers of a warm
         start (the .solution of another run's Start); stage: the Start's stage (full, presolve,
         refine); x0_reported: the start point the Start reports (SI; default x(z0): a refine
         reports its chain's first point); profile0: with a [path], the profile's variables to start
         from (an earlier solution's "x_with_profile" beyond the design part, with lam_x0 its
         "lam_x_with_profile": a nearby NLP of the same layout, e.g. the next point of a front),
-        default the start design's own TOPP profile. IPOPT's raw solution is the Start's .solution."""
+        default the start design's own TOPP profile; profile_scales0: the scales that profile0 is in (that
+        solution's "profile_scales": JointProfile.parameter_values() without its PARAMETERS), used as this
+        NLP's own for this solve, so that profile0 and its multipliers start where they ended (the scales
+        are NLP parameters: any near a start's values condition it alike). IPOPT's raw solution is the
+        Start's .solution (with a [path] also "profile_scales", the scales it was solved in)."""
         built = self._built_or_raise()
         t = time.perf_counter()
         if built.iteration is not None:
@@ -316,6 +329,9 @@ class DesignNLP:
         lbx, ubx, x0 = 0.0, 1.0, z0
         if joint is not None:     # the profile: the start design's own TOPP; a warm start's multipliers
             kw["p"] = joint.parameter_values()          # its scales and numbers (JointProfile.params)
+            n_scales = len(kw["p"]) - len(joint.PARAMETERS)
+            if profile0 is not None and profile_scales0 is not None and np.size(profile_scales0) == n_scales:
+                kw["p"][:n_scales] = np.ravel(profile_scales0)
             lbx, ubx = np.r_[np.zeros(self.nx), joint.lbx], np.r_[np.ones(self.nx), joint.ubx]
             x0 = np.r_[z0, joint.warm_start(self.p_of_x(self.x_of_z(z0))) if profile0 is None else profile0]
             for key, size in (("lam_x0", len(x0)), ("lam_g0", len(lbg))):    # of the design part only
@@ -323,10 +339,11 @@ class DesignNLP:
                     kw[key] = np.r_[np.ravel(kw[key]), np.zeros(size - np.size(kw[key]))][:size]
         sol = built.solver(x0=x0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, **kw)
         raw = {k: np.array(v).ravel() for k, v in sol.items()}
-        if joint is not None:     # the design part, as explain() reads it; the profile kept
+        if joint is not None:     # the design part, as explain() reads it; the profile kept, and its scales
             for key in ("x", "lam_x"):
                 raw[key + "_with_profile"] = raw[key]
                 raw[key] = raw[key][:self.nx]
+            raw["profile_scales"] = np.array(kw["p"][:len(kw["p"]) - len(joint.PARAMETERS)])
         raw["lbg"], raw["ubg"] = np.array(lbg), np.array(ubg)
         st = built.solver.stats()
         dt = time.perf_counter() - t

@@ -79,11 +79,15 @@ class SolveResult:
     def warm_state(self) -> dict | None:
         """IPOPT's primal-dual solution (Start.solution) that a solve of a nearby problem of the same NLP
         layout warm-starts from (multistart.solve's `warm`: the next point of a front): the first-stage
-        start of the best chain (its sub-sample optimum in a staged solve), None if none converged."""
+        start of the best chain (its sub-sample optimum in a staged solve), or the start of the stage
+        its solver record names (`warm_from_stage`: a staged [path] solve's full-sample refine), None
+        if none converged."""
         if self.best_start is None:
             return None
         k = self.best_start - 1
-        stage = "presolve" if any(s.stage == "presolve" for s in self.starts) else "full"
+        # the stage the solve names (a staged solve: codesign.solve.staged), else the first one
+        stage = (self.solver or {}).get("warm_from_stage") or (
+            "presolve" if any(s.stage == "presolve" for s in self.starts) else "full")
         # the last such start: a warm start that did not converge is followed by cold ones, numbered anew
         first = [s for s in self.starts if s.index == k and s.stage == stage and s.solution is not None]
         return first[-1].solution if first and converged(first[-1], acceptable=True) else None

@@ -108,6 +108,20 @@ MIDDLE_RATIO = 16
 # (the shipped problems' presolve_poses).
 CURVATURE_FROM_SUBSAMPLE = True
 CURVATURE_POSES = 2000
+# A [path] NLP warm from a nearby problem's optimum (the next point of a front) starts on the full
+# sample, from that problem's full-sample optimum (SolveResult.warm_state), its curvature from the
+# sub-sample (subsample_curvature): its iterations cost the profile's work on any sample, so the
+# sub-sample stage before the refine bought nothing but a second NLP to build and a second chain of
+# iterations. If it does not converge, the staged cold starts run as without it.
+# It starts in the scales its warm state was solved in (Start.solution "profile_scales", the NLP's
+# parameters, DesignNLP.solve_from): the report's cycle-time front's first warm point took 88 iterations
+# in its own start design's scales, steps of 1e-11 at first, against 27 in the last point's. Its
+# options: the refine's, with the warm point pushed 1e-6 inside its bounds instead of 1e-9: the front's
+# three warm points 23, 14 and 14 iterations against 27, 14 and 14, the optima the same to 1e-7 kg
+# (benchmarks/bench_path.py --warm-front, docs/path.md).
+WARM_PATH_ON_FULL_SAMPLE = True
+WARM_REFINE_OPTIONS = {**REFINE_OPTIONS, "ipopt.warm_start_bound_push": 1e-6, "ipopt.warm_start_mult_bound_push": 1e-6,
+                       "ipopt.warm_start_slack_bound_push": 1e-6}
 
 
 def presolve_plan(problem, n_poses: int, presolve_poses: int | None = None) -> tuple[int, str]:
@@ -139,19 +153,37 @@ def presolve_size(problem, n_poses: int, presolve_poses: int | None = None) -> i
     return presolve_plan(problem, n_poses, presolve_poses)[0]
 
 
-def subsample_curvature(nlp) -> dict | None:
+def subsample_curvature(nlp, n_sub=None) -> dict | None:
     """{"objective": gradient in z of nlp's objective metric on a sub-sample of its poses}, the
-    `curvature_from` of DesignNLP.build for a [path] NLP solved whole (not staged): the sub-sample
-    and band of a staged solve (PRESOLVE_FRACTION of the poses, at least CURVATURE_POSES, the band
-    widened by presolve_band). None where that is more than a quarter of the sample, where the
-    problem has no [path] or its objective is the cycle time, or with CURVATURE_FROM_SUBSAMPLE off."""
+    `curvature_from` of DesignNLP.build for a [path] NLP solved whole (not staged, or a staged solve's
+    warm start on the full sample): the sub-sample and band of a staged solve (n_sub poses, default
+    PRESOLVE_FRACTION of the poses, at least CURVATURE_POSES; the band widened by presolve_band).
+    None where that is more than a quarter of the sample, where the problem has no [path] or its
+    objective is the cycle time, or with CURVATURE_FROM_SUBSAMPLE off."""
     n = nlp.sample.n
-    n_c = max(CURVATURE_POSES, int(round(PRESOLVE_FRACTION * n)))
+    n_c = max(CURVATURE_POSES, int(round(PRESOLVE_FRACTION * n))) if n_sub is None else int(n_sub)
     if (not CURVATURE_FROM_SUBSAMPLE or nlp.problem.task_path is None or nlp.metric == "cycle_time"
             or n < MIN_RATIO * n_c):
         return None
     ev, eps = nlp.ev.for_sample(subsample(nlp.sample, n_c)), presolve_band(nlp.eps, n, n_c)
     return {"objective": lambda z: nlp.objective_gradient(z, eps=eps, evaluator=ev)}
+
+
+def _warm_refine_record(nlp, st, n_sub) -> dict:
+    """solve_staged's solver-record entries for a [path] NLP's warm start converged on the full
+    sample (WARM_PATH_ON_FULL_SAMPLE): no sub-sample start ran."""
+    return {"presolve": {"poses": n_sub, "smoothing": presolve_band(nlp.eps, nlp.sample.n, n_sub), "n_converged": 0,
+                         "n_acceptable": 0, "n_dropped": 0, "n_iteration_limit": 0, "refined": [st.index],
+                         "objective_evaluations": 0, "warm_on_full_sample": True},
+            "middle": None, "n_converged": 0, "refine_converged": 1, "warm_from_stage": warm_from_stage(nlp),
+            "message": f"the warm start converged on all {nlp.sample.n} poses (a [path] NLP: no sub-sample stage)"}
+
+
+def warm_from_stage(nlp) -> str:
+    """The stage whose primal-dual point a staged solve of nlp hands the next point of a front
+    (SolveResult.warm_state): the full-sample refine's for a [path] NLP, which the next point starts
+    on the full sample (WARM_PATH_ON_FULL_SAMPLE), else the sub-sample start's."""
+    return "refine" if WARM_PATH_ON_FULL_SAMPLE and nlp.problem.task_path is not None else "presolve"
 
 
 def middle_size(problem, n_poses: int, n_sub: int) -> int:
@@ -240,7 +272,8 @@ def warm_start(nlp, z0, warm, label, output, clock, usable, stage="full", **buil
     kw = {"lam_x0": warm["lam_x"], "lam_g0": warm["lam_g"]}
     if nlp.joint is not None:
         kw = {"lam_x0": warm["lam_x_with_profile"], "lam_g0": warm["lam_g"],
-              "profile0": np.asarray(warm["x_with_profile"])[nlp.nx:]}
+              "profile0": np.asarray(warm["x_with_profile"])[nlp.nx:],
+              "profile_scales0": warm.get("profile_scales") if WARM_PATH_ON_FULL_SAMPLE else None}
     st, text = run_start(nlp, 0, z0, label, output, clock=clock, stage=stage, **kw)
     if not usable(st):
         output.progress(f"  the warm start ended {st.status}: cold starts")
@@ -269,9 +302,17 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start, warm=None):
         if on_start is not None:
             on_start(st, text)
 
-    sub = on_fewer(n_sub)
     output = StartOutput(ipopt_log, progress)    # on_start is called here, after a start is marked dropped
     t_stage = time.perf_counter()            # the start lines' elapsed time and time left count from here
+    if warm is not None and WARM_PATH_ON_FULL_SAMPLE and nlp.problem.task_path is not None:
+        st_text = warm_start(nlp, zs[0], warm, f"warm start 1/{len(zs)} ({nlp.sample.n} poses)", output,
+                             (t_stage, 1, len(zs)), converged, stage="refine", options=WARM_REFINE_OPTIONS,
+                             curvature_from=subsample_curvature(nlp, n_sub))
+        if st_text is not None:
+            record(*st_text)
+            if converged(st_text[0]):
+                return starts, logs, [st_text[0]], _warm_refine_record(nlp, st_text[0], n_sub)
+    sub = on_fewer(n_sub)
     if warm is not None:
         st_text = warm_start(sub, zs[0], warm, f"warm start 1/{len(zs)} ({n_sub} poses)", output,
                              (t_stage, 1, len(zs)), _usable, stage="presolve", options=WARM_PRESOLVE_OPTIONS)
@@ -343,6 +384,7 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start, warm=None):
              "middle": None if mid is None else {"poses": n_mid, "smoothing": mid.eps,
                                                  "n_converged": sum(converged(s) for s in middles),
                                                  "objective_evaluations": mid.objective_evaluations},
-             "n_converged": n_pre, "refine_converged": len(refined), "message": message}
+             "n_converged": n_pre, "refine_converged": len(refined), "warm_from_stage": warm_from_stage(nlp),
+             "message": message}
     return starts, logs, refined, extra
 
