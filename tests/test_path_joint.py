@@ -252,6 +252,21 @@ def test_a_warm_staged_solve_with_a_path_runs_on_the_full_sample(tmp_path, monke
     fallback = solve(nxt, progress=lambda s: None, warm=other)
     assert [s.stage for s in fallback.starts] == ["presolve", "refine"]
     assert fallback.fun == pytest.approx(cold.fun, rel=1e-6)
+    # one that ends unconverged is recorded, and the staged cold starts run (not the sub-sample's warm start)
+    real = staged.warm_start
+
+    def stalls(nlp, *a, stage="full", **k):
+        st, text = real(nlp, *a, stage=stage, **k)
+        if stage == "refine":            # as if IPOPT had stopped at its iteration limit
+            st = dataclasses.replace(st, status="Maximum_Iterations_Exceeded", return_status="Maximum_Iterations_Exceeded")
+        return st, text
+    monkeypatch.setattr(staged, "warm_start", stalls)
+    stalled = solve(nxt, progress=lambda s: None, warm=warm)
+    assert [s.stage for s in stalled.starts] == ["refine", "presolve", "refine"]
+    assert stalled.starts[0].return_status == "Maximum_Iterations_Exceeded"
+    assert stalled.success and stalled.fun == pytest.approx(cold.fun, rel=1e-6)
+    labels = [line for line in stalled.log.splitlines() if line.startswith("=====")]
+    assert labels[0].startswith("===== warm start 1/1 (") and labels[1].startswith("===== start 1/1 (")
 
 
 @pytest.mark.slow

@@ -312,6 +312,7 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start, warm=None):
             record(*st_text)
             if converged(st_text[0]):
                 return starts, logs, [st_text[0]], _warm_refine_record(nlp, st_text[0], n_sub)
+        warm = None                          # tried (or not of this layout): the staged cold starts
     sub = on_fewer(n_sub)
     if warm is not None:
         st_text = warm_start(sub, zs[0], warm, f"warm start 1/{len(zs)} ({n_sub} poses)", output,
