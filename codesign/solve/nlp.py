@@ -34,11 +34,11 @@ DEFAULT_OPTIONS = {"ipopt.hessian_approximation": "limited-memory", "ipopt.tol":
 
 # The [path] NLP's linear systems (some 11,000 variables and 15,000 rows for the shipped cycle):
 # MUMPS's fill-reducing order QAMD (mumps_pivot_order 6) instead of its automatic choice. IPOPT
-# reorders the KKT matrix once per start and factorises it every iteration; with QAMD the ordering
-# took 0.02 s instead of 0.5 s and the iterations' factorisations and solves 1.2 s instead of 1.7 s
-# of a 32-iteration start of ur5e_cycle_gen2, the same iterates (its objective to 1e-9 s): starts
-# alternating in one process, 4.4 s against 5.3 s on average (docs/path.md, benchmarks/bench_path.py
-# --pivot). The TOPP's banded systems gained nothing, and keep MUMPS's choice.
+# orders the KKT matrix once per start (0.02 s with QAMD, 0.5 s automatic) and factorises it every
+# iteration: ur5e_cycle_gen2's three starts alternating, a start 3.27 s against 3.77 s, its linear
+# solver 0.96 s against 1.39 s (medians of six), the same iterates, the cycle time to 10 digits
+# (benchmarks/bench_path.py --pivot, docs/path.md). The TOPP's banded systems gained nothing, and
+# keep MUMPS's choice.
 JOINT_LINEAR_OPTIONS = {"ipopt.mumps_pivot_order": 6}
 
 # A warm start from a nearby optimum (the sub-sample solve): start the barrier small and
