@@ -343,7 +343,7 @@ class DesignNLP:
             for key in ("x", "lam_x"):
                 raw[key + "_with_profile"] = raw[key]
                 raw[key] = raw[key][:self.nx]
-            raw["profile_scales"] = np.array(kw["p"][:len(kw["p"]) - len(joint.PARAMETERS)])
+            raw["profile_scales"] = np.array(kw["p"][:n_scales])
         raw["lbg"], raw["ubg"] = np.array(lbg), np.array(ubg)
         st = built.solver.stats()
         dt = time.perf_counter() - t

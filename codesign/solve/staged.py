@@ -169,14 +169,22 @@ def subsample_curvature(nlp, n_sub=None) -> dict | None:
     return {"objective": lambda z: nlp.objective_gradient(z, eps=eps, evaluator=ev)}
 
 
+def _stage_record(nlp, presolve: dict, middle, n_refined: int, message: str) -> dict:
+    """solve_staged's solver-record entries: presolve (the sub-sample stage's poses, band, how its
+    starts ended, the refined starts, its objective evaluations), middle (the middle stage's, or
+    None), the refines converged, the stage the next warm start takes (warm_from_stage), the message."""
+    return {"presolve": presolve, "middle": middle, "n_converged": presolve["n_converged"],
+            "refine_converged": n_refined, "warm_from_stage": warm_from_stage(nlp), "message": message}
+
+
 def _warm_refine_record(nlp, st, n_sub) -> dict:
-    """solve_staged's solver-record entries for a [path] NLP's warm start converged on the full
-    sample (WARM_PATH_ON_FULL_SAMPLE): no sub-sample start ran."""
-    return {"presolve": {"poses": n_sub, "smoothing": presolve_band(nlp.eps, nlp.sample.n, n_sub), "n_converged": 0,
-                         "n_acceptable": 0, "n_dropped": 0, "n_iteration_limit": 0, "refined": [st.index],
-                         "objective_evaluations": 0, "warm_on_full_sample": True},
-            "middle": None, "n_converged": 0, "refine_converged": 1, "warm_from_stage": warm_from_stage(nlp),
-            "message": f"the warm start converged on all {nlp.sample.n} poses (a [path] NLP: no sub-sample stage)"}
+    """_stage_record of a [path] NLP's warm start converged on the full sample
+    (WARM_PATH_ON_FULL_SAMPLE): no sub-sample start ran."""
+    presolve = {"poses": n_sub, "smoothing": presolve_band(nlp.eps, nlp.sample.n, n_sub), "n_converged": 0,
+                "n_acceptable": 0, "n_dropped": 0, "n_iteration_limit": 0, "refined": [st.index],
+                "objective_evaluations": 0, "warm_on_full_sample": True}
+    return _stage_record(nlp, presolve, None, 1,
+                         f"the warm start converged on all {nlp.sample.n} poses (a [path] NLP: no sub-sample stage)")
 
 
 def warm_from_stage(nlp) -> str:
@@ -379,13 +387,11 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start, warm=None):
             message += f"; best is start {best.index + 1}"
     else:
         message = f"no start converged on the {n_sub}-pose sub-sample"
-    extra = {"presolve": {"poses": n_sub, "smoothing": sub.eps, "n_converged": n_pre, "n_acceptable": n_acc,
-                          "n_dropped": n_drop, "n_iteration_limit": n_cap, "refined": tried,
-                          "objective_evaluations": sub.objective_evaluations},
-             "middle": None if mid is None else {"poses": n_mid, "smoothing": mid.eps,
-                                                 "n_converged": sum(converged(s) for s in middles),
-                                                 "objective_evaluations": mid.objective_evaluations},
-             "n_converged": n_pre, "refine_converged": len(refined), "warm_from_stage": warm_from_stage(nlp),
-             "message": message}
-    return starts, logs, refined, extra
+    presolve = {"poses": n_sub, "smoothing": sub.eps, "n_converged": n_pre, "n_acceptable": n_acc,
+                "n_dropped": n_drop, "n_iteration_limit": n_cap, "refined": tried,
+                "objective_evaluations": sub.objective_evaluations}
+    middle = None if mid is None else {"poses": n_mid, "smoothing": mid.eps,
+                                       "n_converged": sum(converged(s) for s in middles),
+                                       "objective_evaluations": mid.objective_evaluations}
+    return starts, logs, refined, _stage_record(nlp, presolve, middle, len(refined), message)
 
