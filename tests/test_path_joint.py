@@ -379,26 +379,39 @@ def test_rebuilds_share_the_profiles_derivatives_and_solve_alike(tmp_path, monke
 def test_the_profiles_derivatives_are_kept_on_disk_for_the_next_process(tmp_path, monkeypatch, capsys):
     """The derived Jacobian and Hessian of the profile's cheap parts are stored in the cache
     (codesign.infra.cache.cached_function) and a process without them in memory (here: its store
-    cleared) loads them instead of deriving, to a bit-identical solve; a damaged entry is derived
-    again and replaced."""
+    cleared) loads them instead of deriving, to a bit-identical solve, and without expanding the MX
+    functions again (a record names each MX graph's expansion); a damaged entry or record is
+    derived (or expanded) again and replaced."""
     from codesign.infra import cache
     from codesign.path import joint
     from codesign.solve.nlp import DesignNLP
     real_store = cache._store
-    disk = tmp_path / "derivatives"
+    disk, graphs = tmp_path / "derivatives", tmp_path / "graphs"
 
-    def store(kind):                      # the derivatives in a folder of their own, the libraries as usual
-        if kind != "joint_derivatives":
+    def store(kind):                      # the derivatives in folders of their own, the libraries as usual
+        folder = {"joint_derivatives": disk, "joint_derivative_graphs": graphs}.get(kind)
+        if folder is None:
             return real_store(kind)
-        disk.mkdir(exist_ok=True)
-        return disk
+        folder.mkdir(exist_ok=True)
+        return folder
     monkeypatch.setattr(cache, "_store", store)
     prob = _problem(tmp_path, PARETO.read_text(), grid_points=4, n_raw=3000, multistart=1, max_cycle_time_s=3.3,
                     max_iter=6)
-    made = []
+    made, expanded = [], []
+
+    class Counting:                       # the MX function, its expansions counted
+        def __init__(self, f, kind):
+            self.f, self.kind = f, kind
+
+        def serialize(self):
+            return self.f.serialize()
+
+        def expand(self):
+            expanded.append(self.kind)
+            return self.f.expand()
 
     def counted(f, kind, make):
-        return original(f, kind, lambda sx: made.append(kind) or make(sx))
+        return original(Counting(f, kind), kind, lambda sx: made.append(kind) or make(sx))
     original = joint._derived
     monkeypatch.setattr(joint, "_derived", counted)
 
@@ -408,12 +421,28 @@ def test_the_profiles_derivatives_are_kept_on_disk_for_the_next_process(tmp_path
         nlp.build()
         return nlp.solve_from(0, nlp.starts()[0])
     first = solved()
-    assert sorted(made) == ["hessian", "jacobian"] and len(list(disk.glob("*.casadi.z"))) == 2
+    assert sorted(made) == sorted(expanded) == ["hessian", "jacobian"]
+    assert len(list(disk.glob("*.casadi.z"))) == 2 and len(list(graphs.glob("*.json"))) == 2
     loaded = solved()
     assert len(made) == 2                  # nothing derived: both loaded
+    # a later build in a process assembles other (equal) MX graphs than its first: each graph
+    # expanded once, then found by its record
+    n_graphs = len(list(graphs.glob("*.json")))
+    n_expanded = len(expanded)
+    assert n_expanded == n_graphs and n_graphs in (2, 4)
+    loaded_again = solved()
+    assert len(made) == 2 and len(expanded) == n_expanded   # nothing derived, nothing expanded
     victim = sorted(disk.glob("*.casadi.z"))[0]
     victim.write_bytes(victim.read_bytes()[:100])
     again = solved()
-    assert len(made) == 3 and "recomputing" in capsys.readouterr().err
-    for other in (loaded, again):
+    assert len(made) == 3 and len(expanded) == n_expanded + 1 and "recomputing" in capsys.readouterr().err
+    for record in graphs.glob("*.json"):  # records damaged: each graph expanded again, nothing derived
+        record.write_text(record.read_text().replace('"content": "', '"content": "0'))
+    relinked = solved()
+    err = capsys.readouterr().err
+    assert len(made) == 3 and len(expanded) == n_expanded + 3
+    assert f"cache entry {graphs}" in err and "content hash" in err
+    # the two this build read were moved aside and written again (the others, unread, stay as they are)
+    assert len(list(graphs.glob("*.json"))) == n_graphs and len(list((graphs / "corrupt").glob("*.json"))) == 2
+    for other in (loaded, loaded_again, again, relinked):
         assert other.iterations == first.iterations and other.x == first.x and other.objective == first.objective

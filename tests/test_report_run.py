@@ -147,3 +147,20 @@ def test_cli_fidelity_runs_the_paper_sections_only_under_the_preset(monkeypatch,
     assert default.grid == ReportGrid() and default.grid.beyond_paper and not default.readings
     assert preset.grid == ReportGrid(beyond_paper=False) and preset.readings
     assert str(out2).endswith("preset_paper") and preset.sample == default.sample
+
+
+def test_a_sweep_beside_the_lanes_gets_the_cores_they_leave(monkeypatch, tmp_path):
+    """_cores_left: the run's --workers when given (or with a Dask scheduler: its own); else the
+    cores left by the lanes still solving and this process, at least one."""
+    from codesign.study.report.build import _cores_left
+    monkeypatch.setattr("os.cpu_count", lambda: 8)
+    ctx = ReportContext(tmp_path / "a", SampleSpec(n_raw=3000), ReportGrid(), None, None, False, None)
+    assert _cores_left(ctx, ["cycle", "front"], "task", "checks") == 3       # 8 - 4 lanes - this process
+    assert _cores_left(ctx, [], None, None) == 7                             # no lanes: all but this one
+    monkeypatch.setattr("os.cpu_count", lambda: 2)
+    assert _cores_left(ctx, ["cycle", "front"], "task", "checks") == 1
+    assert _cores_left(ctx, [], None, None) == 1
+    given = ReportContext(tmp_path / "b", SampleSpec(n_raw=3000), ReportGrid(), None, 5, False, None)
+    assert _cores_left(given, ["cycle", "front"], "task", "checks") == 5
+    dask = ReportContext(tmp_path / "c", SampleSpec(n_raw=3000), ReportGrid(), "tcp://x:8786", None, False, None)
+    assert _cores_left(dask, ["cycle"], None, None) is None                  # the scheduler's workers

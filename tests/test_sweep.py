@@ -128,3 +128,23 @@ def test_a_mass_point_is_the_full_points_M_gm_from_the_mass_program(tmp_path):
         assert np.isfinite(a[col]) and np.isnan(b[col]), col
     with pytest.raises(ValueError, match="metrics"):
         SweepPoint("gen2", 50.0, metrics="speed")
+
+
+def test_a_points_key_is_computed_once_per_object_and_follows_its_fields(monkeypatch):
+    """SweepPoint.key keeps its value on the object (a memo outside the fields): asked again it is
+    not recomputed; equality, hashing, repr and pickling see the fields alone; another point, or the
+    same fields in a new object, computes its own."""
+    import dataclasses
+    import pickle
+    from codesign.study.sweep import SweepPoint
+    pt = SweepPoint("gen2", ratio=50.0, readings=(("structure_share", 0.5),))
+    k = pt.key()
+    other = dataclasses.replace(pt, ratio=60.0).key()
+    assert other != k and len(k) == 20
+    calls = []
+    monkeypatch.setattr(SweepPoint, "_key_of_fields", lambda self: calls.append(self) or "recomputed")
+    assert pt.key() == k and not calls                                   # kept
+    twin = SweepPoint("gen2", ratio=50.0, readings=(("structure_share", 0.5),))
+    assert twin == pt and hash(twin) == hash(pt) and repr(twin) == repr(pt)
+    assert twin.key() == "recomputed" and calls == [twin]                # a new object computes its own
+    assert pickle.loads(pickle.dumps(pt)).key() == k

@@ -35,7 +35,7 @@ from types import SimpleNamespace
 import casadi as ca
 import numpy as np
 
-from codesign.infra.cache import cached_function, digest
+from codesign.infra.cache import cached_function, digest, read_record, store_record
 from codesign.infra.recent import kept_newest
 from codesign.model.motor_envelope import torque_fraction
 from codesign.path.pointwise import design_size, point_size
@@ -62,18 +62,34 @@ def _derived(f, kind, make):
     interval's and one point's expressions: a fraction of the time of the expansion) keys it first:
     the same MX graph has the same expansion, and a rebuild of the same NLP (the next point of a
     front, a staged solve's refine) then needs neither; another MX graph of the same expressions
-    finds it by the expansion."""
-    graph = (kind, "mx", hashlib.sha256(f.serialize().encode()).hexdigest())
+    finds it by the expansion. On disk (DERIVED_ON_DISK) the MX graph's key names the expansion's
+    (a record of its own), so that another process loads the derivative without expanding f."""
+    graph_sha = hashlib.sha256(f.serialize().encode()).hexdigest()
+    graph = (kind, "mx", graph_sha)
     found = _DERIVED.get(graph)
     if found is None:
-        sx = f.expand()
-        content = hashlib.sha256(sx.serialize().encode()).hexdigest()
+        alias = digest(kind, "mx", graph_sha, ca.__version__)
+        known = read_record("joint_derivative_graphs", alias, valid=_names_content) if DERIVED_ON_DISK else None
+        if known is not None:
+            # the expansion of this graph, as a process that expanded it found it
+            content, expand = known["content"], f.expand
+        else:
+            sx = f.expand()
+            content, expand = hashlib.sha256(sx.serialize().encode()).hexdigest(), (lambda: sx)
         # across processes too (DERIVED_ON_DISK): a report's cycle lanes and every later run of the
         # same problem load what one derived (a cycle NLP's Hessian: 1.1 s against 3.6 s)
-        stored = (lambda: cached_function("joint_derivatives", digest(kind, content), lambda: make(sx))) \
-            if DERIVED_ON_DISK else (lambda: make(sx))
+        stored = (lambda: cached_function("joint_derivatives", digest(kind, content), lambda: make(expand()))) \
+            if DERIVED_ON_DISK else (lambda: make(expand()))
         found = kept_newest(_DERIVED, (kind, content), stored, 2 * DERIVED_KEPT)
+        if DERIVED_ON_DISK and known is None:
+            store_record("joint_derivative_graphs", alias, {"content": content})
     return kept_newest(_DERIVED, graph, lambda: found, 2 * DERIVED_KEPT)     # both keys of one derivative
+
+
+def _names_content(record) -> bool:
+    """A joint_derivative_graphs record: the SHA-256 (hex) of an expansion's serialisation."""
+    c = record["content"]
+    return isinstance(c, str) and len(c) == 64 and all(ch in "0123456789abcdef" for ch in c)
 
 
 def _sqrt(b):

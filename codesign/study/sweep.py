@@ -78,7 +78,16 @@ class SweepPoint:
 
     def key(self) -> str:
         """Checkpoint key: the point's fields, the readings resolved to every value, and a
-        fingerprint of the package's code and data, so a changed model never reuses a result."""
+        fingerprint of the package's code and data, so a changed model never reuses a result.
+        Computed once per point object (the report asks each point's key a dozen times: 1.6 s of
+        its process in dataclasses.asdict at 520 points)."""
+        k = self.__dict__.get("_key")
+        if k is None:
+            k = self._key_of_fields()
+            object.__setattr__(self, "_key", k)       # frozen: a memo, not a field (eq, hash, repr unchanged)
+        return k
+
+    def _key_of_fields(self) -> str:
         resolved = Readings().replace(**dict(self.readings)).as_dict()
         fields = {k: v for k, v in self._record().items() if k not in ("readings", "catalogue")}
         if self.metrics == "all":          # the keys of every point of earlier releases stay as they were

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import os
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -80,6 +81,17 @@ def as_run(run: ReportRun | SampleSpec = ReportRun(), **fields) -> ReportRun:
     return dataclasses.replace(run, **fields) if fields else run
 
 
+def _cores_left(ctx, *lanes) -> int | None:
+    """Workers of a background sweep that starts while lanes solve: the run's --workers if given,
+    else the cores the lanes and this process leave (at least one). On 2 cores, the sensitivity
+    windows' two workers used 4.7 CPU-s more than one (each reads and builds its share of 54
+    configurations) and ended no sooner, the lanes having the cores (benchmarks/report_process_cpu.py)."""
+    if ctx.workers or ctx.scheduler is not None:
+        return ctx.workers
+    busy = 1 + sum(len(x) if isinstance(x, list) else x is not None for x in lanes)
+    return max(1, (os.cpu_count() or 1) - busy)
+
+
 def _python_call(out_dir, run: ReportRun) -> str:
     """The Python call that repeats this run (the page's command when none is given)."""
     fields = [f"sample=SampleSpec(n_raw={run.sample.n_raw}, seed={run.sample.seed})"]
@@ -107,9 +119,10 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
     and the cycle co-design, its Pareto front, and the task problems with their payload front each
     in a lane (a worker process), while this process builds its evaluators and solves the per-joint
     problems; as soon as the first sweep has ended, the sensitivity windows (which need its optima)
-    run as a second background sweep and the cycle section's fixed-design profiles in a fourth lane
-    (then the co-design's own, once solved), while this process draws the figures and does the
-    analytic analyses and the sensitivity; whatever waits on a lane comes last.
+    run as a second background sweep (on the cores the lanes leave, _cores_left) and the cycle
+    section's fixed-design profiles in a fourth lane (then the co-design's own, as soon as it is
+    solved), while this process draws the figures and does the analytic analyses and the
+    sensitivity; whatever waits on a lane comes last.
     """
     run = as_run(run, **fields)
     sample, grid, docs_page, progress = run.sample, run.grid, run.docs_page, run.progress
@@ -152,7 +165,7 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
         wr = wrist_at_elbow(ctx, gr)
         rm = reach_map(ctx)
         bg = ctx.sweep_background(SENS, sensitivity_points(ctx, gr, rm), chunk=2 * grid.window_points,
-                                  label="sensitivity windows")
+                                  label="sensitivity windows", workers=_cores_left(ctx, lanes, task_lane, checks))
         with serial_openmp_in_this_thread():
             pj = per_joint(ctx, gr, solves)
             ss = safe_speeds(ctx, gr)
@@ -162,13 +175,18 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
                 ctx.draw_deferred()
             bg.result()
             sens = sensitivity(ctx, gr, rm)       # while the lanes solve
+            # section 8's figure now, beside the lanes, rather than after them with a core idle
+            with ctx.timed("figures of section 8 (PNG + PDF)"):
+                ctx.draw_deferred()
             if cycle:
+                # the co-design's profiles as soon as it is solved (the checks lane has its N and 2N
+                # NLPs built), beside the front's and the task lane's last solves
                 (cycle_solve,) = lanes[0].result()
-                (cycle_front,) = lanes[1].result()
-                cycle_front = as_front(ctx, cycle_front)
                 (fixed,) = checks.result(keep=True)
                 checks.then("safe cycle time: the co-design", [
                     (CODESIGN_CHECK_STEP, functools.partial(codesign_check, solved=cycle_solve))])
+                (cycle_front,) = lanes[1].result()
+                cycle_front = as_front(ctx, cycle_front)
             tk = None
             if beyond:                           # the figures above were drawn while the task lane solved
                 task_solves, task_front = task_lane.result()
@@ -177,7 +195,7 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
             if cycle:
                 (co,) = checks.result()
                 cy = cycle_results(ctx, gr, cycle_solve, cycle_front, joined_checks(fixed, co))
-            with ctx.timed("figures of sections 8, 10 and 11 (PNG + PDF)"):
+            with ctx.timed("figures of sections 10 and 11 (PNG + PDF)"):
                 ctx.draw_deferred()
         ctx.defer_figures = False
         pc = paper_comparison(ctx, gr, wr, rm, pj)

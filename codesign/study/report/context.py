@@ -181,7 +181,13 @@ class ReportContext:
 
     # -- sample and evaluators (this process)
     def sample(self, spec=None):
-        return load_sample(ARM, spec or self.spec)
+        """The pose sample of spec (default: the run's), read once in this process (the report's
+        analyses ask for it some 16 times: each a read of the arm file and of the kept sample)."""
+        spec = spec or self.spec
+        kept = self.__dict__.setdefault("_samples", {})
+        if spec not in kept:
+            kept[spec] = load_sample(ARM, spec)
+        return kept[spec]
 
     def evaluator(self, tech, wrist=False, readings=(), spec=None):
         """Compiled evaluator of one configuration in this process (the report's region), the
@@ -229,8 +235,8 @@ class ReportContext:
             self._cur["points_resumed"] += earlier
         return df
 
-    def sweep_background(self, name, points, chunk=None, label=None) -> "Background":
-        bg = Background(self, name, list(dict.fromkeys(points)), chunk, label)
+    def sweep_background(self, name, points, chunk=None, label=None, workers=None) -> "Background":
+        bg = Background(self, name, list(dict.fromkeys(points)), chunk, label, workers)
         self.backgrounds.append(bg)
         return bg
 
@@ -261,14 +267,14 @@ class Background:
     """A sweep running in threads while this process does other work: with the local pool,
     one single-worker sweep per core over a partition of whole configurations."""
 
-    def __init__(self, ctx: ReportContext, name, points, chunk, label=None):
+    def __init__(self, ctx: ReportContext, name, points, chunk, label=None, workers=None):
         self.ctx, self.name = ctx, name
         self.errors, self.dfs = [], []
         todo = ctx.todo(name, points)
         # resumed: found from an earlier run, not points an earlier sweep of this run computed
         earlier = len({(name, p.key()) for p in points} - ctx.computed_keys)
         if ctx.scheduler is None:
-            parts = partition_points(points, ctx.workers or os.cpu_count() or 1)
+            parts = partition_points(points, workers or ctx.workers or os.cpu_count() or 1)
             jobs = [(part, 1) for part in parts]
         else:
             parts, jobs = [points], [(points, ctx.workers)]
