@@ -278,8 +278,8 @@ class Background:
             jobs = [(part, 1) for part in parts]
         else:
             parts, jobs = [points], [(points, ctx.workers)]
-        self.record = {"analysis": f"background sweep: {label or name} ({len(parts)} workers; overlaps the rows "
-                                   f"below it)",
+        workers_text = f"{len(parts)} worker" + ("s" if len(parts) > 1 else "")
+        self.record = {"analysis": f"background sweep: {label or name} ({workers_text}; overlaps the rows below it)",
                        "time_s": 0.0, "points_computed": todo, "points_resumed": earlier}
         ctx.timings.append(self.record)         # listed where it starts; time_s set when it ends
         self.t0 = time.perf_counter()
