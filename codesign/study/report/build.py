@@ -191,11 +191,14 @@ def build_report(out_dir, run: ReportRun | SampleSpec = ReportRun(), **fields) -
             if beyond:                           # the figures above were drawn while the task lane solved
                 task_solves, task_front = task_lane.result()
                 tk = task_results(ctx, task_solves, task_front)
+                # section 10's figures while the co-design's profiles may still be solving
+                with ctx.timed("figures of section 10 (PNG + PDF)"):
+                    ctx.draw_deferred()
             cy = None
             if cycle:
                 (co,) = checks.result()
                 cy = cycle_results(ctx, gr, cycle_solve, cycle_front, joined_checks(fixed, co))
-            with ctx.timed("figures of sections 10 and 11 (PNG + PDF)"):
+            with ctx.timed("figures of section 11 (PNG + PDF)"):
                 ctx.draw_deferred()
         ctx.defer_figures = False
         pc = paper_comparison(ctx, gr, wr, rm, pj)
