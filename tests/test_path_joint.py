@@ -444,5 +444,18 @@ def test_the_profiles_derivatives_are_kept_on_disk_for_the_next_process(tmp_path
     assert f"cache entry {graphs}" in err and "content hash" in err
     # the two this build read were moved aside and written again (the others, unread, stay as they are)
     assert len(list(graphs.glob("*.json"))) == n_graphs and len(list((graphs / "corrupt").glob("*.json"))) == 2
-    for other in (loaded, loaded_again, again, relinked):
+    # records intact but naming another expansion (whose derivative is not on disk): each graph is
+    # expanded, checked against its record, found on disk by its own expansion, and its record mended;
+    # nothing is stored under the record's wrong name
+    keys = [r.stem for r in graphs.glob("*.json")]
+    wrong = "f" * 64
+    for key in keys:
+        cache.store_record("joint_derivative_graphs", key, {"content": wrong})
+    n_files = len(list(disk.glob("*.casadi.z")))
+    misnamed = solved()
+    assert len(made) == 3 and len(expanded) == n_expanded + 5
+    assert len(list(disk.glob("*.casadi.z"))) == n_files
+    contents = [cache.read_record("joint_derivative_graphs", key) for key in keys]
+    assert sum(c is not None and c["content"] != wrong for c in contents) == 2      # the two read, mended
+    for other in (loaded, loaded_again, again, relinked, misnamed):
         assert other.iterations == first.iterations and other.x == first.x and other.objective == first.objective

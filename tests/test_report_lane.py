@@ -99,3 +99,38 @@ def test_a_stopped_lane_leaves_no_process(tmp_path):
     assert time.monotonic() - t < 15
     with pytest.raises(ProcessLookupError):
         os.kill(pid, 0)
+
+
+def test_a_signal_while_waiting_for_a_lane_ends_its_process_at_once(tmp_path):
+    """Ctrl-C or SIGTERM (interrupt.Interrupted) during result(): the lane's process is ended
+    then, not when its solve would have ended (the shutdown waited for it; stop() saw no future)."""
+    import signal
+
+    from codesign.infra.interrupt import Interrupted
+
+    def _raise(signum, frame):
+        raise Interrupted(signum)
+
+    for keep in (False, True):
+        ctx = _ctx(tmp_path / str(keep))
+        lane = Lane(ctx, "sleeping", [("sleep", _sleep)])
+        marker = ctx.out / "sleeping"
+        deadline = time.monotonic() + 60
+        while not marker.exists() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        pid = int(marker.read_text())
+        old = signal.signal(signal.SIGALRM, _raise)
+        try:
+            signal.setitimer(signal.ITIMER_REAL, 0.5)
+            t = time.monotonic()
+            with pytest.raises(Interrupted):
+                lane.result(keep=keep)
+            ctx.stop_backgrounds()                     # what the report does next
+            assert time.monotonic() - t < 15           # the step sleeps for 120 s
+        finally:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, old)
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
+        with pytest.raises(RuntimeError, match="process has ended"):
+            lane.then("after the signal", [("where", _where)])

@@ -132,8 +132,8 @@ def test_a_mass_point_is_the_full_points_M_gm_from_the_mass_program(tmp_path):
 
 def test_a_points_key_is_computed_once_per_object_and_follows_its_fields(monkeypatch):
     """SweepPoint.key keeps its value on the object (a memo outside the fields): asked again it is
-    not recomputed; equality, hashing, repr and pickling see the fields alone; another point, or the
-    same fields in a new object, computes its own."""
+    not recomputed; equality, hashing and repr see the fields alone; another point, the same fields
+    in a new object, or the point pickled (a worker's copy) computes its own."""
     import dataclasses
     import pickle
     from codesign.study.sweep import SweepPoint
@@ -147,4 +147,8 @@ def test_a_points_key_is_computed_once_per_object_and_follows_its_fields(monkeyp
     twin = SweepPoint("gen2", ratio=50.0, readings=(("structure_share", 0.5),))
     assert twin == pt and hash(twin) == hash(pt) and repr(twin) == repr(pt)
     assert twin.key() == "recomputed" and calls == [twin]                # a new object computes its own
-    assert pickle.loads(pickle.dumps(pt)).key() == k
+    # pickled (to a worker process), the point computes its own key there: a worker of other code
+    # must not store its result under the driver's key
+    sent = pickle.loads(pickle.dumps(pt))
+    assert sent == pt and "_key" not in sent.__dict__
+    assert sent.key() == "recomputed" and calls == [twin, sent]

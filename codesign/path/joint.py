@@ -45,6 +45,7 @@ B_FLOOR = 1e-6          # 1/s^2: sqrt(b + B_FLOOR) in the time and the joint rat
 RMS_TIME_SCALE_S = 1.0  # s, scale of the RMS rows, as in topp.py
 DERIVED_KEPT = 4        # derivative functions kept by _derived (each a few MB; under two keys each)
 DERIVED_ON_DISK = True  # _derived's functions also kept in the cache (codesign.infra.cache.cached_function)
+DERIVED_FORMAT = 1      # in the keys of _derived's disk entries: raise it when a make() of this module changes
 
 # The SX Jacobian and Hessian of the expanded cheap parts (JointProfile.jacobian, .hessian), by the
 # content of what they differentiate: a staged solve's sub-sample and refine NLPs, every start and
@@ -58,8 +59,8 @@ def _derived(f, kind, make):
     """make(f.expand()) (a ca.Function deriving the MX function f, expanded to SX), or the one made
     for identical expressions in this process: keyed by kind and the SHA-256 of the expanded
     function's serialisation (its whole expression graph, constants included), so only the same
-    expressions share a derivative. The MX function's own serialisation (its mapped calls hold one
-    interval's and one point's expressions: a fraction of the time of the expansion) keys it first:
+    expressions share it. The SHA-256 of f's own MX graph (its serialisation, without expanding it:
+    a fraction of the time of the expansion) keys it first:
     the same MX graph has the same expansion, and a rebuild of the same NLP (the next point of a
     front, a staged solve's refine) then needs neither; another MX graph of the same expressions
     finds it by the expansion. On disk (DERIVED_ON_DISK) the MX graph's key names the expansion's
@@ -68,22 +69,50 @@ def _derived(f, kind, make):
     graph = (kind, "mx", graph_sha)
     found = _DERIVED.get(graph)
     if found is None:
-        alias = digest(kind, "mx", graph_sha, ca.__version__)
+        alias = digest(kind, "mx", graph_sha, ca.__version__, DERIVED_FORMAT)
         known = read_record("joint_derivative_graphs", alias, valid=_names_content) if DERIVED_ON_DISK else None
+        sx = None
         if known is not None:
-            # the expansion of this graph, as a process that expanded it found it
-            content, expand = known["content"], f.expand
-        else:
-            sx = f.expand()
-            content, expand = hashlib.sha256(sx.serialize().encode()).hexdigest(), (lambda: sx)
-        # across processes too (DERIVED_ON_DISK): a report's cycle lanes and every later run of the
-        # same problem load what one derived (a cycle NLP's Hessian: 1.1 s against 3.6 s)
-        stored = (lambda: cached_function("joint_derivatives", digest(kind, content), lambda: make(expand()))) \
-            if DERIVED_ON_DISK else (lambda: make(expand()))
-        found = kept_newest(_DERIVED, (kind, content), stored, 2 * DERIVED_KEPT)
-        if DERIVED_ON_DISK and known is None:
-            store_record("joint_derivative_graphs", alias, {"content": content})
+            # the expansion of this graph, as a process that expanded it found it; should its
+            # derivative have to be made after all, the expansion is checked against the record
+            try:
+                found = _by_content(kind, known["content"], make, f.expand)
+            except _OtherExpansion as other:
+                sx = other.sx                 # the record named another expansion: replaced below
+        if found is None:
+            sx = f.expand() if sx is None else sx
+            content = _sha(sx)
+            found = _by_content(kind, content, make, lambda: sx)
+            if DERIVED_ON_DISK:
+                store_record("joint_derivative_graphs", alias, {"content": content})
     return kept_newest(_DERIVED, graph, lambda: found, 2 * DERIVED_KEPT)     # both keys of one derivative
+
+
+class _OtherExpansion(Exception):
+    """An expansion whose SHA-256 is not the one its joint_derivative_graphs record names."""
+
+    def __init__(self, sx):
+        super().__init__("the expansion differs from its record")
+        self.sx = sx
+
+
+def _sha(fn) -> str:
+    return hashlib.sha256(fn.serialize().encode()).hexdigest()
+
+
+def _by_content(kind, content, make, expand):
+    """The derivative of the expansion whose SHA-256 is content: in this process, on disk, or
+    make(expand()), where expand() must be that expansion (else _OtherExpansion: nothing is stored)."""
+    def derive():
+        sx = expand()
+        if _sha(sx) != content:
+            raise _OtherExpansion(sx)
+        return make(sx)
+    # across processes too (DERIVED_ON_DISK): a report's cycle lanes and every later run of the
+    # same problem load what one derived (a cycle NLP's Hessian: 1.1 s against 3.6 s)
+    stored = (lambda: cached_function("joint_derivatives", digest(kind, content, DERIVED_FORMAT), derive)) \
+        if DERIVED_ON_DISK else derive
+    return kept_newest(_DERIVED, (kind, content), stored, 2 * DERIVED_KEPT)
 
 
 def _names_content(record) -> bool:

@@ -87,6 +87,11 @@ class SweepPoint:
             object.__setattr__(self, "_key", k)       # frozen: a memo, not a field (eq, hash, repr unchanged)
         return k
 
+    def __getstate__(self):
+        # the memo stays in this process: a worker (another process, perhaps of other code) names
+        # its checkpoint by its own key, and a mismatch is caught when the driver gathers it
+        return {k: v for k, v in self.__dict__.items() if k != "_key"}
+
     def _key_of_fields(self) -> str:
         resolved = Readings().replace(**dict(self.readings)).as_dict()
         fields = {k: v for k, v in self._record().items() if k not in ("readings", "catalogue")}

@@ -78,6 +78,13 @@ class Lane:
         for then()'s steps (an idle process until then; stop() or the last result() ends it)."""
         try:
             out = self.future.result()
+        except BaseException:
+            # a signal while waiting: end the running steps' process now (the shutdown below and
+            # stop() would otherwise wait for its solve to end)
+            if not self.future.done():
+                _stop(self.ex, [self.future])
+                self._ended = True
+            raise
         finally:
             self.future = None
             if not keep:
