@@ -65,7 +65,7 @@ def _derived(f, kind, make):
     front, a staged solve's refine) then needs neither; another MX graph of the same expressions
     finds it by the expansion. On disk (DERIVED_ON_DISK) the MX graph's key names the expansion's
     (a record of its own), so that another process loads the derivative without expanding f."""
-    graph_sha = hashlib.sha256(f.serialize().encode()).hexdigest()
+    graph_sha = _sha(f)
     graph = (kind, "mx", graph_sha)
     found = _DERIVED.get(graph)
     if found is None:
@@ -97,6 +97,7 @@ class _OtherExpansion(Exception):
 
 
 def _sha(fn) -> str:
+    """SHA-256 (hex) of a function's serialisation: its whole expression graph, constants included."""
     return hashlib.sha256(fn.serialize().encode()).hexdigest()
 
 

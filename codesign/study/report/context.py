@@ -71,6 +71,7 @@ class ReportContext:
         self.defer_figures = False
         self._deferred = []
         self._evs = {}
+        self._samples = {}                  # sample(): spec -> PoseSample
         self.computed_keys, self.found_keys = set(), set()
         self._cur = None
         self.backgrounds: list = []                  # background sweeps and lanes started (stop_backgrounds)
@@ -184,10 +185,9 @@ class ReportContext:
         """The pose sample of spec (default: the run's), read once in this process (the report's
         analyses ask for it some 16 times: each a read of the arm file and of the kept sample)."""
         spec = spec or self.spec
-        kept = self.__dict__.setdefault("_samples", {})
-        if spec not in kept:
-            kept[spec] = load_sample(ARM, spec)
-        return kept[spec]
+        if spec not in self._samples:
+            self._samples[spec] = load_sample(ARM, spec)
+        return self._samples[spec]
 
     def evaluator(self, tech, wrist=False, readings=(), spec=None):
         """Compiled evaluator of one configuration in this process (the report's region), the

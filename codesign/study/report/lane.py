@@ -82,7 +82,7 @@ class Lane:
             # a signal while waiting: end the running steps' process now (the shutdown below and
             # stop() would otherwise wait for its solve to end)
             if not self.future.done():
-                _stop(self.ex, [self.future])
+                self.stop()
                 self._ended = True
             raise
         finally:
