@@ -1,6 +1,7 @@
 """The staged solve (starts on a sub-sample, refine on the full sample) against the plain
 full-sample multistart, and progress while a start runs."""
 import csv
+import json
 import re
 import dataclasses
 
@@ -67,6 +68,14 @@ def test_staged_matches_full_sample_multistart(problem, tmp_path, monkeypatch):
     rows = list(csv.DictReader(open(tmp_path / "s" / "starts.csv")))
     assert [r["stage"] for r in rows] == stages
     assert staged["solver"]["presolve"]["poses"] == 1500
+    # each stage's IPOPT options recorded, in result.json too: the sub-sample starts' (no second-order
+    # corrections, the loose tol) beside the refine's, which the record's own "options" are
+    recorded = json.loads((tmp_path / "s" / "result.json").read_text())["solver"]
+    pre_opts, refine_opts = recorded["presolve"]["options"], recorded["options"]
+    assert pre_opts["ipopt.max_soc"] == 0 and pre_opts["ipopt.tol"] == 3e-3
+    assert pre_opts["ipopt.limited_memory_aug_solver"] == "extended"
+    assert refine_opts["ipopt.tol"] == 1e-4 and refine_opts["ipopt.warm_start_init_point"] == "yes"
+    assert "ipopt.max_soc" not in refine_opts and "ipopt.warm_start_init_point" not in pre_opts
     assert staged["solver"]["path"]["kind"] == "staged" and staged["solver"]["path"]["presolve_poses"] == 1500
     assert any(ln.strip().startswith("path: staged, every start on 1500 poses") for ln in lines)
     # the sub-sample stage ends by IPOPT's convergence test, not by the iteration cap
@@ -205,6 +214,8 @@ def test_a_middle_stage_between_the_sub_sample_and_the_full_sample(problem, tmp_
     assert stages == ["presolve"] * 3 + ["middle", "refine"]
     assert [r["stage"] for r in csv.DictReader(open(tmp_path / "m" / "starts.csv"))] == stages
     assert res["solver"]["middle"]["poses"] == n_mid and res["solver"]["middle"]["n_converged"] == 1
+    mid_opts = res["solver"]["middle"]["options"]        # the middle stage: warm, at the refine's tol
+    assert mid_opts["ipopt.warm_start_init_point"] == "yes" and mid_opts["ipopt.tol"] == 1e-4
     assert res.fun == pytest.approx(full.fun, rel=1e-5)
     # a flat optimum: joint 2's ratio within a few % (44.4 and 45.6) at the same M_gm to 1e-5
     assert np.allclose(res.x, full.x, rtol=5e-2, atol=1e-3)

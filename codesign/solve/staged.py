@@ -67,10 +67,17 @@ HISTORY = {"ipopt.limited_memory_max_history": 20}
 # either way (which sub-sample optimum the refine starts from decides its length: 17 or 27
 # iterations on codesign_gen2_speed's full sample). The refine keeps Sherman-Morrison: there the
 # pass over all the poses is most of an iteration.
+# max_soc 0: no second-order corrections. Where a full step raised the constraint violation, IPOPT
+# tried a corrected step first: one more evaluation of every row and of the objective (a pass over
+# the poses) that these starts then mostly rejected. Without them the six starts of codesign_gen2_speed
+# take 208 iterations instead of 243, ur5e_task_gen2's 298 instead of 312, codesign_gen3_speed's 152
+# instead of 171, the same optima after the refine (their sub-sample ends move within the stage's
+# tol); at 2,000 poses an iteration evaluates the objective 1.29 times instead of 1.53. The other
+# shipped problems never tried one: the same iterations either way (docs/solving.md, "Cost of an iteration").
 PRESOLVE_OPTIONS = {**HISTORY, "ipopt.tol": 3e-3, "ipopt.constr_viol_tol": 1e-6, "ipopt.max_iter": 200,
                     "ipopt.mu_strategy": "monotone", "ipopt.acceptable_tol": 1e-2,
                     "ipopt.acceptable_obj_change_tol": 1e-5, "ipopt.acceptable_iter": 5,
-                    "ipopt.limited_memory_aug_solver": "extended"}
+                    "ipopt.limited_memory_aug_solver": "extended", "ipopt.max_soc": 0}
 # The refine: tol 1e-4 on the scaled objective (~1) with the constraints held to 1e-8;
 # the objective then agrees with that of tol 1e-6 well within the metric's sampling error
 # (benchmarks/bench_joint_solve.py), at about half the full-sample iterations. IPOPT's own
@@ -387,11 +394,12 @@ def solve_staged(nlp, zs, n_sub, ipopt_log, progress, on_start, warm=None):
             message += f"; best is start {best.index + 1}"
     else:
         message = f"no start converged on the {n_sub}-pose sub-sample"
+    # each stage's IPOPT options (the solver record's own "options" are the full-sample refine's)
     presolve = {"poses": n_sub, "smoothing": sub.eps, "n_converged": n_pre, "n_acceptable": n_acc,
                 "n_dropped": n_drop, "n_iteration_limit": n_cap, "refined": tried,
-                "objective_evaluations": sub.objective_evaluations}
+                "objective_evaluations": sub.objective_evaluations, "options": sub.options}
     middle = None if mid is None else {"poses": n_mid, "smoothing": mid.eps,
                                        "n_converged": sum(converged(s) for s in middles),
-                                       "objective_evaluations": mid.objective_evaluations}
+                                       "objective_evaluations": mid.objective_evaluations, "options": mid.options}
     return starts, logs, refined, _stage_record(nlp, presolve, middle, len(refined), message)
 
