@@ -17,8 +17,10 @@ solve's sub-sample), the script times:
              rows' callback (the margins over the task poses, their Jacobian, the smooth
              quantiles) and the rest (IPOPT itself, CasADi's symbolic rows, glue);
 
-and prints iteration / pass. --profile prints cProfile's top functions (by own time) of the runs. The CPU model
-and the load average are printed with the figures (a shared machine: compare ratios).
+and prints iteration / pass; then, as the floor under the iteration's other work, the time an iteration
+costs IPOPT alone (with CasADi's calls) on an NLP of the same size with no pose work (ipopt_alone).
+--profile prints cProfile's top functions (by own time) of the runs. The CPU model and the load
+average are printed with the figures (a shared machine: compare ratios).
 
     python benchmarks/bench_iteration.py [PROBLEM ...] [--poses 2000 0] [--iterations 20] [--starts]
 """
@@ -114,6 +116,35 @@ def measure(nlp, iterations, passes, profile=False, options=None, repeat=3, star
     return statistics.median(t_pass), t_it, t_cb, t_task, it, calls / repeat
 
 
+def ipopt_alone(nx, lbg, ubg, options, repeat=5):
+    """(wall time an iteration (s), iterations) of IPOPT on an NLP of the same size as the problem's
+    and no pose work: nx variables in [0, 1], a chained Rosenbrock objective (a curved valley that
+    takes tens of quasi-Newton iterations) and len(lbg) linear rows of the same kinds (a lower bound
+    where lbg is finite, an upper where ubg is), about 1 apart from the valley's points; CasADi's SX
+    functions, DesignNLP's defaults under the stage's options (the median of `repeat` runs). What an
+    iteration costs IPOPT and CasADi themselves: the floor under the iteration's other work."""
+    import casadi as ca
+    from codesign.solve import ipopt
+    from codesign.solve.nlp import DEFAULT_OPTIONS
+    z = ca.SX.sym("z", nx)
+    f = sum((1 - z[i]) ** 2 + 10 * (z[i + 1] - z[i] ** 2) ** 2 for i in range(nx - 1))
+    A = np.random.default_rng(0).normal(size=(len(lbg), nx))
+    mid = A @ np.full(nx, 0.5)
+    lo = np.where(np.isfinite(lbg), mid - 1.0, -np.inf)
+    hi = np.where(np.isfinite(ubg), mid + 1.0, np.inf)
+    nlp = {"x": z, "f": f}
+    if len(lbg):
+        nlp["g"] = ca.mtimes(ca.DM(A), z)
+    solver = ipopt.nlpsol("alone", nlp, ipopt.options(DEFAULT_OPTIONS, {"ipopt.print_level": 0}, options))
+    runs = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        solver(x0=np.full(nx, 0.05), lbx=0.0, ubx=1.0, **({"lbg": lo, "ubg": hi} if len(lbg) else {}))
+        it = max(int(solver.stats()["iter_count"]), 1)
+        runs.append(((time.perf_counter() - t) / it, it))
+    return sorted(runs)[len(runs) // 2]
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("problems", nargs="*", default=[str(p) for p in DEFAULT_PROBLEMS])
@@ -150,6 +181,10 @@ def main(argv=None):
                   f"{1e3 * t_task:7.2f} ms, IPOPT/glue {1e3 * (t_it - t_cb - t_task):7.2f} ms; {it} iterations"
                   f"{' over all starts' if a.starts else ''}, "
                   f"{calls / it:.2f} objective evaluations each); iteration / pass = {t_it / t_pass:.2f}  ({load()})",
+                  flush=True)
+            t_alone, it_alone = ipopt_alone(nlp.nx, nlp.lbg, nlp.ubg, opts)
+            print(f"  {'':<22s} IPOPT alone on an NLP of this size ({nlp.nx} variables, {len(nlp.lbg)} rows, no pose "
+                  f"work; {it_alone} iterations): {1e3 * t_alone:.2f} ms an iteration = {t_alone / t_pass:.2f} passes",
                   flush=True)
 
 
