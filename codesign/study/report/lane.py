@@ -72,6 +72,7 @@ class Lane:
         if self.future is not None and not self.future.done():
             _stop(self.ex, [self.future])
         self.ex.shutdown(wait=True)
+        self._ended = True
 
     def result(self, keep: bool = False) -> list:
         """The steps' records, in order (an error of a step is raised here). keep: the process stays
@@ -83,7 +84,6 @@ class Lane:
             # stop() would otherwise wait for its solve to end)
             if not self.future.done():
                 self.stop()
-                self._ended = True
             raise
         finally:
             self.future = None
