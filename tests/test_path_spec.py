@@ -69,6 +69,26 @@ def test_spline_passes_through_waypoints_and_matches_its_derivative():
     assert np.allclose(np.gradient(g.dq, g.s, axis=0)[1:-1], g.ddq[1:-1], atol=5e-3)
 
 
+def test_spline_grid_kept_in_the_cache_is_scipys_and_a_damaged_entry_is_recomputed(tmp_path, monkeypatch):
+    """The grid of a segment with a via point comes from the cache on a second call, bit for bit
+    SciPy's CubicSpline (natural, chord-length knots); a damaged entry is recomputed, not read."""
+    from scipy.interpolate import CubicSpline
+    monkeypatch.setenv("CODESIGN_CACHE", str(tmp_path))         # a private cache: its entry is damaged below
+    W = np.radians([[0, -90, 90, -90, -90, 0], [20, -100, 95, -80, -90, 10], [45, -80, 80, -90, -90, 0]])
+    u = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(W, axis=0), axis=1))])
+    cs = CubicSpline(u / u[-1], W, bc_type="natural", axis=0)
+    s = np.linspace(0.0, 1.0, 31)
+    first = spline_segment(W, 30)
+    (entry,) = (tmp_path / "path_splines").iterdir()
+    kept = spline_segment(W, 30)
+    for g in (first, kept):
+        assert np.array_equal(g.q, cs(s)) and np.array_equal(g.dq, cs(s, 1)) and np.array_equal(g.ddq, cs(s, 2))
+    entry.write_bytes(entry.read_bytes()[:100])                 # cut short
+    again = spline_segment(W, 30)
+    assert np.array_equal(again.ddq, cs(s, 2))
+    assert spline_segment(W, 31).q.shape == (32, 6)             # another N: another entry, not this one's
+
+
 def test_straight_segment_keeps_the_tool_on_the_line():
     """IK: the tool point lies on the straight line; q' and q'' match finite differences of the IK."""
     model = ArmModel(None, "hd")

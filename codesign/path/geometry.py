@@ -19,6 +19,8 @@ import casadi as ca
 import numpy as np
 
 from codesign.errors import InputError
+from codesign.infra.cache import cached_arrays, digest
+from codesign.infra.provenance import versions
 
 
 @dataclass(frozen=True)
@@ -31,8 +33,6 @@ class SegmentGrid:
 
 def spline_segment(waypoints, N: int) -> SegmentGrid:
     """Natural cubic spline through waypoints (rad, (m+1, n)) in the chord-length parameter."""
-    # lazy: scipy.interpolate ~0.5 s
-    from scipy.interpolate import CubicSpline
     W = np.asarray(waypoints, dtype=float)
     d = np.linalg.norm(np.diff(W, axis=0), axis=1)
     if np.any(d <= 1e-12):
@@ -42,8 +42,19 @@ def spline_segment(waypoints, N: int) -> SegmentGrid:
     if len(W) == 2:                       # the natural spline through two points is the line
         dq = np.tile(W[1] - W[0], (N + 1, 1))
         return SegmentGrid(s, W[0] + np.outer(s, W[1] - W[0]), dq, np.zeros_like(dq))
-    cs = CubicSpline(u, W, bc_type="natural", axis=0)
-    return SegmentGrid(s, cs(s), cs(s, 1), cs(s, 2))
+
+    def compute():
+        # lazy: scipy.interpolate (0.6 CPU-s to import, AMD EPYC), only when the grid is not kept
+        from scipy.interpolate import CubicSpline
+        cs = CubicSpline(u, W, bc_type="natural", axis=0)
+        return {"q": cs(s), "dq": cs(s, 1), "ddq": cs(s, 2)}
+    # kept in the cache, keyed by the waypoints (their bytes), N and SciPy's version: each process of
+    # a report that solves the path (its lanes) then skips that import
+    shape = (N + 1, W.shape[1])
+    g = cached_arrays("path_splines", digest("path_spline", W.tobytes(), W.shape, int(N), versions().get("scipy")),
+                      compute, valid=lambda a: all(a[k].shape == shape and np.all(np.isfinite(a[k]))
+                                                   for k in ("q", "dq", "ddq")))
+    return SegmentGrid(s, g["q"], g["dq"], g["ddq"])
 
 
 def _log_so3(R):

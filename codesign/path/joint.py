@@ -433,12 +433,14 @@ class JointProfile:
                 blocks.append(J_s[pos:pos + e.shape[0], :])
                 pos += e.shape[0]
         J = ca.vertcat(*blocks)
-        _, JF = self._f_jac(*self._grid, ca.repmat(self.p_of_z, 1, K))        # (nrow, n_p K)
+        F, JF = self._f_jac(*self._grid, ca.repmat(self.p_of_z, 1, K))        # (nrow, K), (nrow, n_p K)
         JF = ca.vertcat(*ca.horzsplit(JF, n_p))                                 # (nrow K, n_p), vec order
         JFz = -ca.mtimes(JF, ca.DM(self.Mz)) / ca.repmat(self._Ys, 1, nz)
         ng, nx = g_cheap.shape[0], x_all.shape[0]
         J = J + ca.vertcat(ca.MX(ng - self.n_eq, nx), ca.horzcat(JFz, ca.MX(self.n_eq, nx - nz)))
-        g = ca.vertcat(*design_rows, self.g)
+        # the lifting rows from the values the Jacobian's call returns beside it: a second mapped
+        # call of the per-point values (self.g's F) cost as much again as these rows' part of jac_g
+        g = ca.vertcat(*design_rows, self.g_prof_cheap, self.y - ca.vec(F) / self._Ys)
         return ca.Function("nlp_jac_g", [x_all, self.params], [g, J], ["x", "p"], ["g", "jac_g_x"])
 
 
