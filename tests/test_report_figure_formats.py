@@ -37,3 +37,19 @@ def test_png_and_pdf_have_the_same_layout(tmp_path, monkeypatch):
     assert np.abs(boxes[0][:, 0] - np.array([0.125, 0.398, 0.671])).max() > 1e-3
     assert np.array_equal(boxes[0], boxes[1])
     assert ctx.figures == {"layout": "a caption"}
+
+
+def test_cell_medians_are_scipys_binned_medians():
+    """The distribution map's per-cell medians against scipy.stats.binned_statistic_2d (the baseline):
+    empty cells NaN, points on the upper edge in the last cell, points outside the range in none."""
+    from scipy.stats import binned_statistic_2d
+    from codesign.study.report.distribution import cell_medians
+    rng = np.random.default_rng(3)
+    x, y = rng.uniform(-200, 200, 20000), rng.uniform(-150, 180, 20000)
+    x[:5], y[:5] = 180.0, 180.0                        # on the upper edges
+    v = rng.lognormal(size=x.size)
+    ref, ex, ey, _ = binned_statistic_2d(x, y, v, "median", bins=12, range=[[-180, 180], [-180, 180]])
+    got, gx, gy = cell_medians(x, y, v, bins=12, lo=-180.0, hi=180.0)
+    assert np.array_equal(np.isnan(got), np.isnan(ref)) and np.isnan(ref).any()
+    assert np.allclose(got[~np.isnan(ref)], ref[~np.isnan(ref)], rtol=0, atol=1e-12)
+    assert np.allclose(gx, ex) and np.allclose(gy, ey)

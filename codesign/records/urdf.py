@@ -45,9 +45,10 @@ def is_urdf_arm(path) -> bool:
     p = Path(s)
     if p.suffix.lower() == ".toml" and p.is_file():
         try:
-            return "urdf" in load_toml(p) and "joints" not in load_toml(p)
+            doc = load_toml(p)
         except Exception:
             return False
+        return "urdf" in doc and "joints" not in doc
     return False
 
 

@@ -58,11 +58,27 @@ def _fig_histogram(ctx, data):
                "sample (log-spaced bins, 0.05-99.9 % quantiles), medians dashed.")
 
 
+def cell_medians(x, y, v, bins: int, lo: float, hi: float):
+    """(medians (bins, bins), x edges, y edges): the median of v over the points (x, y) of each cell
+    of a bins x bins grid on [lo, hi]^2 (NaN: no point), as scipy.stats.binned_statistic_2d's
+    "median" bins them (a point on the upper edge in the last cell; outside: in none). pandas'
+    group median, which the report has imported anyway: scipy.stats cost this process 0.5 to 1.1 CPU-s
+    to import for this one figure (AMD EPYC)."""
+    edges = np.linspace(lo, hi, bins + 1)
+    x, y, v = (np.asarray(a, dtype=float) for a in (x, y, v))
+    i = np.where(x == hi, bins - 1, np.digitize(x, edges) - 1)
+    j = np.where(y == hi, bins - 1, np.digitize(y, edges) - 1)
+    inside = (i >= 0) & (i < bins) & (j >= 0) & (j < bins)
+    med = pd.Series(v[inside]).groupby(i[inside] * bins + j[inside]).median()
+    out = np.full(bins * bins, np.nan)
+    out[med.index.to_numpy()] = med.to_numpy()
+    return out.reshape(bins, bins), edges, edges.copy()
+
+
 @styled
 def _fig_map(ctx, designs, data, opt):
-    # lazy: matplotlib/scipy.stats, only when used
+    # lazy: matplotlib, only when used
     from matplotlib.colors import LogNorm
-    from scipy.stats import binned_statistic_2d
     q = ctx.sample().q
     # the reference against the MR technology with the lowest M_gm
     best = min(TECHS[1:], key=lambda t: opt.loc[t].M_gm_opt_kg)
@@ -71,8 +87,7 @@ def _fig_map(ctx, designs, data, opt):
     stats = []
     for label, t, r in show:
         m = data[label][1]
-        st, ex, ey, _ = binned_statistic_2d(np.degrees(q[:, 2]), np.degrees(q[:, 4]), m, "median", bins=48,
-                                            range=[[-180, 180], [-180, 180]])
+        st, ex, ey = cell_medians(np.degrees(q[:, 2]), np.degrees(q[:, 4]), m, bins=48, lo=-180.0, hi=180.0)
         stats.append((label, st, ex, ey, np.median(m)))
     finite = np.concatenate([s[1][np.isfinite(s[1])] for s in stats])
     norm = LogNorm(vmin=np.quantile(finite, 0.01), vmax=np.quantile(finite, 0.99))

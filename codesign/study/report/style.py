@@ -30,11 +30,15 @@ def styled(fn):
 
 
 def plain_log_axis(axis, ticks):
+    """A log axis with labelled major ticks at `ticks` (each call passes a 1-2-5 or 1-2-3-5 series)
+    and no minor ticks: the labelled series and its grid lines carry the reading, and the unlabelled
+    minor marks of every decade cost a fifth of the report's figure drawing (their Tick artists are
+    laid out and drawn in the PNG and again in the PDF)."""
     # lazy: matplotlib (~0.2 s), only for figures
-    from matplotlib.ticker import FixedLocator, NullFormatter, ScalarFormatter
+    from matplotlib.ticker import FixedLocator, NullLocator, ScalarFormatter
     axis.set_major_locator(FixedLocator(ticks))
     axis.set_major_formatter(ScalarFormatter())
-    axis.set_minor_formatter(NullFormatter())
+    axis.set_minor_locator(NullLocator())
 
 
 DECADE_SPAN = 10.0     # a panel whose positive values span more than this factor is drawn on a log axis
