@@ -51,8 +51,14 @@ four bounds) with each warm point on the full sample (codesign.solve.staged.WARM
 against through a sub-sample stage first, alternating --repeat times after one warm-up front:
 wall and CPU, each point's stages and iterations, and the fronts' M_gm.
 
+Part 10 (--nlp-functions, alone): the functions IPOPT calls in every iteration of the cycle
+co-design (problems/ur5e_cycle_gen2.toml's NLP, built once): nlp_jac_g, nlp_hess_l, nlp_g and
+nlp_grad_f, each evaluated at the start design's point (its TOPP profile, multipliers of one),
+CPU ms per call, best of --repeat rounds of 10 calls each taking turns; then the sum an iteration
+calls (one of each; IPOPT's own linear algebra not included).
+
     python benchmarks/bench_path.py [--repeat 3] [--codesign] [--build] [--flags] [--topp-build] [--check-2n]
-        [--derivatives] [--pivot] [--warm-front]
+        [--derivatives] [--pivot] [--warm-front] [--nlp-functions]
 """
 from __future__ import annotations
 
@@ -440,6 +446,31 @@ def per_point_flags(repeat):
           f"the same optimum to the last bit: {len(set(ends.values())) == 1}")
 
 
+def nlp_functions(repeat):
+    """Part 10: CPU per call of the functions an iteration of the cycle co-design's NLP calls."""
+    from codesign.problem.loader import load_problem
+    from codesign.solve.nlp import DesignNLP
+    prob = load_problem(ROOT / "problems" / "ur5e_cycle_gen2.toml")
+    nlp = DesignNLP(prob)
+    solver = nlp.build()
+    joint = nlp.built.joint
+    z0 = nlp.starts()[0]
+    x = np.r_[z0, joint.warm_start(nlp.p_of_x(nlp.x_of_z(z0)))]
+    p = joint.parameter_values()
+    ng = len(nlp.lbg)
+    args = {"nlp_jac_g": (x, p), "nlp_g": (x, p), "nlp_grad_f": (x, p), "nlp_hess_l": (x, p, 1.0, np.ones(ng))}
+    funs = {name: solver.get_function(name) for name in args}
+    calls = 10
+    best = _timed([(lambda f=f, a=args[n]: [f(*a) for _ in range(calls)]) for n, f in funs.items()], repeat)
+    print(f"{prob.name}: {nlp.nx} design variables, {x.size} variables with the profile's, {ng} rows; "
+          f"CPU per call, best of {repeat} rounds of {calls} calls:")
+    total = 0.0
+    for (name, _), (_, cpu, _) in zip(funs.items(), best):
+        total += cpu / calls
+        print(f"  {name:11s} {cpu / calls * 1e3:7.2f} ms")
+    print(f"  one of each (an iteration's function work, without IPOPT's linear algebra): {total * 1e3:.2f} ms")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
@@ -451,6 +482,7 @@ def main():
     ap.add_argument("--derivatives", action="store_true", help="only the joint NLP's derivatives, derived or loaded")
     ap.add_argument("--pivot", action="store_true", help="only the co-design's starts, MUMPS's automatic order or QAMD")
     ap.add_argument("--warm-front", action="store_true", help="only the cycle-time front, warm points on the full sample or not")
+    ap.add_argument("--nlp-functions", action="store_true", help="only the co-design NLP's functions, CPU per call")
     args = ap.parse_args()
     import os
     import subprocess
@@ -458,7 +490,8 @@ def main():
     print(f"{cpu}; load {os.getloadavg()[0]:.2f} (1 min)")
     # the parts that run alone, by option
     alone = {"build": warm_solver_build, "flags": per_point_flags, "topp_build": topp_build, "check_2n": check_2n,
-             "derivatives": derivatives, "pivot": pivot_order, "warm_front": warm_front}
+             "derivatives": derivatives, "pivot": pivot_order, "warm_front": warm_front,
+             "nlp_functions": nlp_functions}
     for option, part in alone.items():
         if getattr(args, option):
             part(args.repeat)
