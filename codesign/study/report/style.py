@@ -29,16 +29,21 @@ def styled(fn):
     return wrapper
 
 
-def plain_log_axis(axis, ticks):
-    """A log axis with labelled major ticks at `ticks` (each call passes a 1-2-5 or 1-2-3-5 series)
-    and no minor ticks: the labelled series and its grid lines carry the reading, and the unlabelled
-    minor marks of every decade cost a fifth of the report's figure drawing (their Tick artists are
-    laid out and drawn in the PNG and again in the PDF)."""
+def plain_log_axis(axis, ticks, minor=True):
+    """A log axis with labelled major ticks at `ticks`; minor: unlabelled minor marks in every
+    decade too (False: none, where the major series is dense enough to read between, as the
+    global ratio's 3-5-10-20-30-50-100-200-300: their Tick artists are laid out and drawn in the
+    PNG and again in the PDF, a fifth of the report's figure drawing)."""
     # lazy: matplotlib (~0.2 s), only for figures
-    from matplotlib.ticker import FixedLocator, NullLocator, ScalarFormatter
+    from matplotlib.ticker import FixedLocator, FormatStrFormatter, NullFormatter, NullLocator
     axis.set_major_locator(FixedLocator(ticks))
-    axis.set_major_formatter(ScalarFormatter())
-    axis.set_minor_locator(NullLocator())
+    # each tick as written (0.5, 2, 100): a common format of the series (0.5, 2.0, 100.0) ran the
+    # labels of a wide axis into each other
+    axis.set_major_formatter(FormatStrFormatter("%g"))
+    if minor:
+        axis.set_minor_formatter(NullFormatter())
+    else:
+        axis.set_minor_locator(NullLocator())
 
 
 DECADE_SPAN = 10.0     # a panel whose positive values span more than this factor is drawn on a log axis
@@ -54,7 +59,7 @@ def spans_decades(values) -> bool:
 
 def log_ratio_axis(ax):
     ax.set_xscale("log")
-    plain_log_axis(ax.xaxis, [3, 5, 10, 20, 30, 50, 100, 200, 300])
+    plain_log_axis(ax.xaxis, [3, 5, 10, 20, 30, 50, 100, 200, 300], minor=False)
     ax.set_xlabel("global gearing ratio i (-)")
 
 
