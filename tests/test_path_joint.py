@@ -459,3 +459,42 @@ def test_the_profiles_derivatives_are_kept_on_disk_for_the_next_process(tmp_path
     assert sum(c is not None and c["content"] != wrong for c in contents) == 2      # the two read, mended
     for other in (loaded, loaded_again, again, relinked, misnamed):
         assert other.iterations == first.iterations and other.x == first.x and other.objective == first.objective
+
+
+@pytest.mark.slow
+def test_assembled_jacobian_and_hessian_match_finite_differences_of_the_nlps_own_functions(tmp_path):
+    """The co-design NLP's jac_g and hess_lag (JointProfile.jacobian / .hessian: cheap SX parts plus the
+    per-point model's mapped Jacobian and weighted Hessian) against central differences of CasADi's own
+    nlp_g and of its Lagrangian gradient nlp_grad (AD through the differentiable per-point values), at
+    an interior point of the start design's profile; jac_g's row values are nlp_g's."""
+    from codesign.solve.nlp import DesignNLP
+    prob = _problem(tmp_path, CYCLE.read_text(), grid_points=4, n_raw=3000)
+    nlp = DesignNLP(prob)
+    solver = nlp.build()
+    joint = nlp.built.joint
+    z0 = np.full(nlp.nx, 0.4)
+    x = np.r_[z0, joint.warm_start(nlp.p_of_x(nlp.x_of_z(z0)))]
+    p = joint.parameter_values()
+    ng = len(nlp.lbg)
+    rng = np.random.default_rng(5)
+    lam = rng.normal(size=ng)
+    f_g, f_jac = solver.get_function("nlp_g"), solver.get_function("nlp_jac_g")
+    f_hess, f_grad = solver.get_function("nlp_hess_l"), solver.get_function("nlp_grad")
+    g_of = lambda v: np.array(f_g(v, p)).ravel()                                       # noqa: E731
+    grad_of = lambda v: np.array(f_grad(v, p, 1.0, lam)[2]).ravel()                    # noqa: E731
+    g, J = f_jac(x, p)
+    assert np.allclose(np.array(g).ravel(), g_of(x), rtol=0, atol=1e-12)
+    J = np.array(J.full())
+    H = np.array(f_hess(x, p, 1.0, lam).full())
+    H = H + np.triu(H, 1).T                                   # nlp_hess_l is the upper triangle
+    # the variables fixed by their bounds (b = 0 at rest, the running sums' start) stay put: at b = 0
+    # sqrt(b + B_FLOOR) bends on a scale of 1e-6, where no difference step resolves it
+    fixed = np.r_[np.zeros(nlp.nx, bool), joint.lbx == joint.ubx]
+    for _ in range(3):
+        d = rng.normal(size=x.size) * np.maximum(np.abs(x), 1e-2)
+        d[fixed] = 0.0
+        h = 1e-5
+        fd_J = (g_of(x + h * d) - g_of(x - h * d)) / (2 * h)
+        fd_H = (grad_of(x + h * d) - grad_of(x - h * d)) / (2 * h)
+        assert np.allclose(J @ d, fd_J, rtol=1e-5, atol=1e-6 * max(1.0, np.abs(fd_J).max()))
+        assert np.allclose(H @ d, fd_H, rtol=1e-4, atol=1e-5 * max(1.0, np.abs(fd_H).max()))
