@@ -6,12 +6,16 @@ without the noise of the whole report's five processes on two cores.
            time spent building NLPs (DesignNLP.build) and in IPOPT (DesignNLP.solve_from), per
            stage and sample size;
   sweeps   the global-ratio, wrist and reach grids, then the sensitivity windows, each as one
-           sweep with one worker process (codesign.study.report.context.ReportContext.sweep).
+           sweep with one worker process (codesign.study.report.context.ReportContext.sweep);
+  figures  the figures of sections 1 to 7 (Figures 8 to 11, the safe speeds, the reachable safe
+           speed, the distribution), after the grids' sweep: their drawing functions' inputs kept,
+           then each drawn to PNG and PDF --repeat times with minor ticks on the global-ratio axes
+           and without (codesign.study.report.style.RATIO_MINOR_TICKS), in turn: CPU per round.
 
 Each part runs on an empty output folder (a temporary one), so nothing is resumed; the compile
 cache is the user's (warm after one run). Prints the CPU model and the load average.
 
-    python benchmarks/bench_report_parts.py [front] [sweeps] [--samples 164000]
+    python benchmarks/bench_report_parts.py [front] [sweeps] [figures] [--samples 164000] [--repeat 3]
 """
 from __future__ import annotations
 
@@ -62,12 +66,13 @@ def _timed_nlp():
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("parts", nargs="*", help="front, sweeps (default: both)")
+    ap.add_argument("parts", nargs="*", help="front, sweeps, figures (default: front and sweeps)")
     ap.add_argument("--samples", type=int, default=None, help="raw poses (default: the report's default sample)")
+    ap.add_argument("--repeat", type=int, default=3, help="figures: rounds of each way")
     a = ap.parse_args(argv)
     a.parts = a.parts or ["front", "sweeps"]
-    if set(a.parts) - {"front", "sweeps"}:
-        ap.error(f"parts: expected front or sweeps, got {' '.join(a.parts)}")
+    if set(a.parts) - {"front", "sweeps", "figures"}:
+        ap.error(f"parts: expected front, sweeps or figures, got {' '.join(a.parts)}")
     from codesign.metric.sampling import SampleSpec
     from codesign.study.report.context import ReportContext
     from codesign.study.report.cycle_front import front_record
@@ -99,6 +104,53 @@ def main(argv=None):
             ctx.sweep(SENS, sensitivity_points(ctx, gr, rm), chunk=6)
             print(f"  sensitivity sweep (one worker): wall {time.perf_counter() - t:6.1f} s, CPU {_cpu() - c:6.1f} s  "
                   f"({load()})")
+        if "figures" in a.parts:
+            figures(ctx, a.repeat, swept="sweeps" in a.parts)
+
+
+def figures(ctx, repeat, swept=False):
+    """Part figures: sections 1 to 7's figures drawn again and again, global-ratio minor ticks on and off."""
+    import statistics
+
+    from codesign.study.report import style
+    from codesign.study.report.distribution import distribution
+    from codesign.study.report.global_ratio import global_points, global_ratio
+    from codesign.study.report.grids import GRIDS
+    from codesign.study.report.reach import reach_map, reach_points
+    from codesign.study.report.reachable import reachable
+    from codesign.study.report.safety import safe_speeds
+    from codesign.study.report.wrist import wrist_at_elbow, wrist_points
+    if not swept:
+        ctx.sweep(GRIDS, global_points(ctx) + wrist_points(ctx) + reach_points(ctx), chunk=10 ** 6)
+    ctx.defer_figures = True                     # the drawing functions and their inputs, kept
+    gr = global_ratio(ctx)
+    wrist_at_elbow(ctx, gr)
+    reach_map(ctx)
+    safe_speeds(ctx, gr)
+    reachable(ctx, gr)
+    distribution(ctx, gr)
+    drawings = list(ctx._deferred)
+    ctx._deferred.clear()
+    kept = style.RATIO_MINOR_TICKS
+    cpu = {True: [], False: []}
+    try:
+        for fn, args in drawings[:1]:            # matplotlib's imports and font cache, unmeasured
+            fn(ctx, *args)
+        for _ in range(repeat):
+            for minor in (True, False):
+                style.RATIO_MINOR_TICKS = minor
+                c = time.process_time()
+                for fn, args in drawings:
+                    fn(ctx, *args)
+                cpu[minor].append(time.process_time() - c)
+    finally:
+        style.RATIO_MINOR_TICKS = kept
+    names = ", ".join(getattr(fn, "__name__", "?") for fn, _ in drawings)
+    print(f"  {len(drawings)} figures ({names}), PNG and PDF each, CPU per round ({load()}):")
+    for minor in (True, False):
+        print(f"    global-ratio minor ticks {'on ' if minor else 'off'}: "
+              f"{', '.join(f'{x:.2f}' for x in cpu[minor])} s; median {statistics.median(cpu[minor]):.2f} s")
+    print(f"    on / off: {statistics.median(cpu[True]) / statistics.median(cpu[False]):.2f}x")
 
 
 if __name__ == "__main__":

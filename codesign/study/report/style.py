@@ -33,7 +33,7 @@ def plain_log_axis(axis, ticks, minor=True):
     """A log axis with labelled major ticks at `ticks`; minor: unlabelled minor marks in every
     decade too (False: none, where the major series is dense enough to read between, as the
     global ratio's 3-5-10-20-30-50-100-200-300: their Tick artists are laid out and drawn in the
-    PNG and again in the PDF, a fifth of the report's figure drawing)."""
+    PNG and again in the PDF)."""
     # lazy: matplotlib (~0.2 s), only for figures
     from matplotlib.ticker import FixedLocator, FormatStrFormatter, NullFormatter, NullLocator
     axis.set_major_locator(FixedLocator(ticks))
@@ -57,9 +57,14 @@ def spans_decades(values) -> bool:
     return v.size > 1 and v.max() / v.min() > DECADE_SPAN
 
 
+# the global-ratio axes without minor ticks (plain_log_axis; benchmarks/bench_report_parts.py figures
+# draws the report's figures both ways)
+RATIO_MINOR_TICKS = False
+
+
 def log_ratio_axis(ax):
     ax.set_xscale("log")
-    plain_log_axis(ax.xaxis, [3, 5, 10, 20, 30, 50, 100, 200, 300], minor=False)
+    plain_log_axis(ax.xaxis, [3, 5, 10, 20, 30, 50, 100, 200, 300], minor=RATIO_MINOR_TICKS)
     ax.set_xlabel("global gearing ratio i (-)")
 
 
