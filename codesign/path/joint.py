@@ -322,7 +322,7 @@ class JointProfile:
         D = pr._f_design(p_of_z)
         self.time, g_prof, self.slices = pr.expressions(self.w, Y, D, b_ref=self.params[nrow * K:nrow * K + K])
         F = pr.values(p_of_z)[0]
-        self.g_eq = self.y - ca.vec(F) / self._Ys    # == 0: the lifted per-point values
+        self.g_eq = self._lifting(F)
         self.g_prof_cheap = g_prof
         self.g = ca.vertcat(g_prof, self.g_eq)
         self.n_prof, self.n_eq = g_prof.shape[0], self.g_eq.shape[0]
@@ -337,6 +337,11 @@ class JointProfile:
         self._f_hess = cycle.program.mapped("path_point_hess")
         self._f_jac = cycle.program.mapped("path_point_jac")
         self._grid = pr._grid
+
+    def _lifting(self, F):
+        """The lifting rows (== 0) of the per-point values F (nrow x K, as PathProgram's mapped
+        calls return them): the lifted variables y against F in y's scale."""
+        return self.y - ca.vec(F) / self._Ys
 
     # numbers of rows and objectives that are NLP parameters (parameter()): the cycle-time bound
     # (s, rows.cycle_time_block) and the cycle-time objective's scale (1/s, DesignNLP.build)
@@ -440,7 +445,7 @@ class JointProfile:
         J = J + ca.vertcat(ca.MX(ng - self.n_eq, nx), ca.horzcat(JFz, ca.MX(self.n_eq, nx - nz)))
         # the lifting rows from the values the Jacobian's call returns beside it: a second mapped
         # call of the per-point values (self.g's F) cost as much again as these rows' part of jac_g
-        g = ca.vertcat(*design_rows, self.g_prof_cheap, self.y - ca.vec(F) / self._Ys)
+        g = ca.vertcat(*design_rows, self.g_prof_cheap, self._lifting(F))
         return ca.Function("nlp_jac_g", [x_all, self.params], [g, J], ["x", "p"], ["g", "jac_g_x"])
 
 
