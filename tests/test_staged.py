@@ -220,6 +220,13 @@ def test_a_middle_stage_between_the_sub_sample_and_the_full_sample(problem, tmp_
     # a flat optimum: joint 2's ratio within a few % (44.4 and 45.6) at the same M_gm to 1e-5
     assert np.allclose(res.x, full.x, rtol=5e-2, atol=1e-3)
     middle, refine = res.starts[3], res.starts[4]
+    # solve.log holds each stage's whole IPOPT log: the middle and refine solvers are both built
+    # (their log file opened) before either runs, and neither overwrites the other's part
+    parts = (tmp_path / "m" / "solve.log").read_text().split("===== ")[1:]
+    assert [p.split(" (")[0] for p in parts] == ["start 1/3", "start 2/3", "start 3/3", f"middle start {middle.index + 1}",
+                                                 f"refine start {refine.index + 1}"]
+    for part, st in zip(parts, res.starts):
+        assert part.count("EXIT:") == 1 and f"Number of Iterations....: {st.iterations}\n" in part, part[:300]
     assert middle.index == refine.index and middle.x0 == refine.x0 == res.starts[middle.index].x0
     # with the ratio out of reach, the sub-sample optimum goes straight to the full-sample refine
     orig = staged.MIDDLE_RATIO

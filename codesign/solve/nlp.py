@@ -227,7 +227,11 @@ class DesignNLP:
                      "jac_g": joint.jacobian(nlp["x"], design)}
         if tr.g is not None:
             nlp["g"] = tr.g
-        log = {} if log_file is None else {"ipopt.output_file": str(log_file), "ipopt.file_print_level": 5}
+        # file_append: IPOPT opens its log as the solver is built, and a staged solve builds the middle
+        # stage's and the refine's solvers before either runs; truncating, the refine wrote over the
+        # middle stage's part from the file's start, and solve.log got none of its own
+        log = {} if log_file is None else {"ipopt.output_file": str(log_file), "ipopt.file_print_level": 5,
+                                           "ipopt.file_append": "yes"}
         opts = ipopt.options(DEFAULT_OPTIONS, {"ipopt.print_level": prob.solver.print_level}, log,
                              WARM_START_OPTIONS if warm else {}, exact, options, user=prob.solver.ipopt)
         lbg, ubg = tr.lbg, tr.ubg
