@@ -57,8 +57,13 @@ nlp_grad_f, each evaluated at the start design's point (its TOPP profile, multip
 CPU ms per call, best of --repeat rounds of 10 calls each taking turns; then the sum an iteration
 calls (one of each; IPOPT's own linear algebra not included).
 
+Part 11 (--refinement, alone): as part 8, IPOPT's default of at least one iterative refinement step per
+linear solve against none unless the solve's residual asks for one (min_refinement_steps 0,
+codesign.solve.nlp.JOINT_LINEAR_OPTIONS); then the same choice on the fixed-design TOPP, which keeps
+IPOPT's default (Gen2 and HD at four global ratios: CPU, cycle times and iterations).
+
     python benchmarks/bench_path.py [--repeat 3] [--codesign] [--build] [--flags] [--topp-build] [--check-2n]
-        [--derivatives] [--pivot] [--warm-front] [--nlp-functions]
+        [--derivatives] [--pivot] [--warm-front] [--nlp-functions] [--refinement]
 """
 from __future__ import annotations
 
@@ -318,6 +323,57 @@ def derivatives(repeat):
 
 def pivot_order(repeat):
     """Part 8: the cycle co-design's cold starts, MUMPS's automatic order against QAMD."""
+    from codesign.solve import nlp as nlp_module
+    kept = dict(nlp_module.JOINT_LINEAR_OPTIONS)
+    rest = {k: v for k, v in kept.items() if k != "ipopt.mumps_pivot_order"}
+    _linear_options_ab(repeat, (("automatic", rest), ("QAMD", kept)))
+
+
+def refinement_steps(repeat):
+    """Part 11: the cycle co-design's cold starts, IPOPT's default of one iterative refinement step per
+    linear solve at least against none unless the residual asks for it (min_refinement_steps 0)."""
+    from codesign.solve import nlp as nlp_module
+    kept = dict(nlp_module.JOINT_LINEAR_OPTIONS)
+    rest = {k: v for k, v in kept.items() if k != "ipopt.min_refinement_steps"}
+    _linear_options_ab(repeat, (("refine 1", rest), ("refine 0", {**rest, "ipopt.min_refinement_steps": 0})))
+    _topp_refinement(repeat)
+
+
+def _topp_refinement(repeat):
+    """The same choice on the fixed-design TOPP (which keeps IPOPT's default): the shipped cycle's
+    profiles of Gen2 and HD at four global ratios each (the first cold, the rest warm), both solvers
+    alternating repeat times after a warm-up: CPU, and each profile's cycle time and iterations."""
+    import statistics
+
+    from codesign.model import ArmModel
+    from codesign.path.cycle import PathCycle
+    from codesign.problem.loader import load_problem
+    spec = load_problem(ROOT / "problems" / "ur5e_cycle_gen2.toml").task_path
+    cpu = {}
+    print("the fixed-design TOPP (N = 50), Gen2 and HD at ratios 20, 50, 100 and 150:")
+    for tech in ("gen2", "hd"):
+        model = ArmModel(technologies=tech)
+        designs = [model.design(ratio=r) for r in (20.0, 50.0, 100.0, 150.0)]
+        cycles = {name: PathCycle(model, spec, options=opts) for name, opts in
+                  (("refine 1", {}), ("refine 0", {"ipopt.min_refinement_steps": 0}))}
+        for c in cycles.values():
+            c.solve(designs[0], warm=False)
+        for _ in range(repeat):
+            for name, c in cycles.items():
+                t = time.process_time()
+                sols = [c.solve(p, warm=k > 0)[0] for k, p in enumerate(designs)]
+                cpu.setdefault(name, []).append(time.process_time() - t)
+                print(f"  {tech:4s} {name}: {cpu[name][-1]:.3f} s CPU; cycle times "
+                      f"{', '.join(f'{s.time_s:.12f}' for s in sols)} s; iterations {[s.iterations for s in sols]}",
+                      flush=True)
+    print("  medians: " + ", ".join(f"{name} {statistics.median(v):.3f} s CPU" for name, v in cpu.items()))
+
+
+def _linear_options_ab(repeat, variants):
+    """The cycle co-design's cold starts (problems/ur5e_cycle_gen2.toml, its three), one NLP built per
+    (name, JOINT_LINEAR_OPTIONS) variant and their starts alternating repeat times: per start the wall
+    time, IPOPT's own (print_timing_statistics), its linear solver's and back solves' shares,
+    iterations and the cycle time; then the medians."""
     import dataclasses
     import re
     import statistics
@@ -328,36 +384,39 @@ def pivot_order(repeat):
     prob = load_problem(ROOT / "problems" / "ur5e_cycle_gen2.toml")
     prob = dataclasses.replace(prob, solver=dataclasses.replace(
         prob.solver, print_level=0, ipopt={**prob.solver.ipopt, "print_timing_statistics": "yes"}))
-    logs = Path(tempfile.mkdtemp(prefix="bench-pivot-"))
+    logs = Path(tempfile.mkdtemp(prefix="bench-linear-"))
     kept, nlps = dict(nlp_module.JOINT_LINEAR_OPTIONS), {}
     try:
-        for name, opts in (("automatic", {}), ("QAMD", kept)):
+        for k, (name, opts) in enumerate(variants):
             nlp_module.JOINT_LINEAR_OPTIONS.clear()
             nlp_module.JOINT_LINEAR_OPTIONS.update(opts)
             nlps[name] = nlp_module.DesignNLP(prob)
-            nlps[name].build(log_file=logs / f"{name}.log")
+            nlps[name].build(log_file=logs / f"{k}.log")
     finally:
         nlp_module.JOINT_LINEAR_OPTIONS.clear()
         nlp_module.JOINT_LINEAR_OPTIONS.update(kept)
-    zs = nlps["automatic"].starts()
+    zs = next(iter(nlps.values())).starts()
     rows = {name: [] for name in nlps}
 
     def last(pattern, text):
         return float(re.findall(pattern + r"\.+:\s+([\d.]+)", text)[-1])
     for _ in range(repeat):
-        for name, nlp in nlps.items():
-            for k, z0 in enumerate(zs):
+        for k, (name, nlp) in enumerate(nlps.items()):
+            for i, z0 in enumerate(zs):
                 t = time.perf_counter()
-                st = nlp.solve_from(k, z0)
+                st = nlp.solve_from(i, z0)
                 wall = time.perf_counter() - t
-                log = (logs / f"{name}.log").read_text()
-                rows[name].append((wall, last("OverallAlgorithm", log), last("StdAugSystemSolverMultiSolve", log)))
-                print(f"  {name:9s} start {k + 1}: {wall:.2f} s, IPOPT {rows[name][-1][1]:.2f} s, of it the linear "
-                      f"solver {rows[name][-1][2]:.2f} s; {st.iterations} it, cycle time {st.objective:.10f} s", flush=True)
+                log = (logs / f"{k}.log").read_text()
+                rows[name].append((wall, last("OverallAlgorithm", log), last("StdAugSystemSolverMultiSolve", log),
+                                   last("LinearSystemBackSolve", log)))
+                r = rows[name][-1]
+                print(f"  {name:9s} start {i + 1}: {wall:.2f} s, IPOPT {r[1]:.2f} s, of it the linear solver {r[2]:.2f} s "
+                      f"(back solves {r[3]:.2f} s); {st.iterations} it, cycle time {st.objective!r} s", flush=True)
     print(f"medians over {repeat} x {len(zs)} starts:")
     for name, r in rows.items():
         print(f"  {name:9s}: start {statistics.median(x[0] for x in r):.2f} s, IPOPT "
-              f"{statistics.median(x[1] for x in r):.2f} s, linear solver {statistics.median(x[2] for x in r):.2f} s")
+              f"{statistics.median(x[1] for x in r):.2f} s, linear solver {statistics.median(x[2] for x in r):.2f} s, "
+              f"back solves {statistics.median(x[3] for x in r):.2f} s")
 
 
 def warm_front(repeat):
@@ -483,6 +542,8 @@ def main():
     ap.add_argument("--pivot", action="store_true", help="only the co-design's starts, MUMPS's automatic order or QAMD")
     ap.add_argument("--warm-front", action="store_true", help="only the cycle-time front, warm points on the full sample or not")
     ap.add_argument("--nlp-functions", action="store_true", help="only the co-design NLP's functions, CPU per call")
+    ap.add_argument("--refinement", action="store_true",
+                    help="only the co-design's starts, at least one iterative refinement step per linear solve or none")
     args = ap.parse_args()
     import os
     import subprocess
@@ -491,7 +552,7 @@ def main():
     # the parts that run alone, by option
     alone = {"build": warm_solver_build, "flags": per_point_flags, "topp_build": topp_build, "check_2n": check_2n,
              "derivatives": derivatives, "pivot": pivot_order, "warm_front": warm_front,
-             "nlp_functions": nlp_functions}
+             "nlp_functions": nlp_functions, "refinement": refinement_steps}
     for option, part in alone.items():
         if getattr(args, option):
             part(args.repeat)

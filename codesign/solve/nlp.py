@@ -38,8 +38,11 @@ DEFAULT_OPTIONS = {"ipopt.hessian_approximation": "limited-memory", "ipopt.tol":
 # iteration: ur5e_cycle_gen2's three starts alternating, a start 3.27 s against 3.77 s, its linear
 # solver 0.96 s against 1.39 s (medians of six), the same iterates, the cycle time to 10 digits
 # (benchmarks/bench_path.py --pivot, docs/path.md). The TOPP's banded systems gained nothing, and
-# keep MUMPS's choice.
-JOINT_LINEAR_OPTIONS = {"ipopt.mumps_pivot_order": 6}
+# keep MUMPS's choice. No iterative refinement step unless a solve's residual asks for one
+# (min_refinement_steps 0; IPOPT's default always takes one, a second back solve and residual): the
+# same iterations and cycle time (to 1e-15 s), IPOPT's own time a start 3 % to 18 % less (medians of
+# nine in three runs; benchmarks/bench_path.py --refinement, docs/path.md).
+JOINT_LINEAR_OPTIONS = {"ipopt.mumps_pivot_order": 6, "ipopt.min_refinement_steps": 0}
 
 # A warm start from a nearby optimum (the sub-sample solve): start the barrier small and
 # keep the start point and its multipliers, so IPOPT does not first push the variables on
