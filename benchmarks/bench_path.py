@@ -514,7 +514,7 @@ def nlp_functions(repeat):
     solver = nlp.build()
     joint = nlp.built.joint
     z0 = nlp.starts()[0]
-    x = np.r_[z0, joint.warm_start(nlp.p_of_x(nlp.x_of_z(z0)))]
+    x = nlp.start_with_profile(z0)
     p = joint.parameter_values()
     ng = len(nlp.lbg)
     args = {"nlp_jac_g": (x, p), "nlp_g": (x, p), "nlp_grad_f": (x, p), "nlp_hess_l": (x, p, 1.0, np.ones(ng))}

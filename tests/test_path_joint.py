@@ -473,7 +473,7 @@ def test_assembled_jacobian_and_hessian_match_finite_differences_of_the_nlps_own
     solver = nlp.build()
     joint = nlp.built.joint
     z0 = np.full(nlp.nx, 0.4)
-    x = np.r_[z0, joint.warm_start(nlp.p_of_x(nlp.x_of_z(z0)))]
+    x = nlp.start_with_profile(z0)
     p = joint.parameter_values()
     ng = len(nlp.lbg)
     rng = np.random.default_rng(5)

@@ -310,6 +310,11 @@ class DesignNLP:
         """Objective evaluations (distinct points) since the last build."""
         return self._built_or_raise().objective.cached.calls
 
+    def start_with_profile(self, z0) -> np.ndarray:
+        """A [path] NLP's whole start from the normalised design z0: z0 and the start design's own
+        time-optimal profile with its lifted values (JointProfile.warm_start), as solve_from starts."""
+        return np.r_[z0, self._built_or_raise().joint.warm_start(self.p_of_x(self.x_of_z(z0)))]
+
     def solve_from(self, index, z0, lam_x0=None, lam_g0=None, stage="full", x0_reported=None,
                    profile0=None, profile_scales0=None) -> Start:
         """One IPOPT run from z0 (normalised variables); lam_x0 / lam_g0: multipliers of a warm
@@ -340,7 +345,7 @@ class DesignNLP:
             if profile0 is not None and profile_scales0 is not None and np.size(profile_scales0) == n_scales:
                 kw["p"][:n_scales] = np.ravel(profile_scales0)
             lbx, ubx = np.r_[np.zeros(self.nx), joint.lbx], np.r_[np.ones(self.nx), joint.ubx]
-            x0 = np.r_[z0, joint.warm_start(self.p_of_x(self.x_of_z(z0))) if profile0 is None else profile0]
+            x0 = self.start_with_profile(z0) if profile0 is None else np.r_[z0, profile0]
             for key, size in (("lam_x0", len(x0)), ("lam_g0", len(lbg))):    # of the design part only
                 if key in kw:
                     kw[key] = np.r_[np.ravel(kw[key]), np.zeros(size - np.size(kw[key]))][:size]
